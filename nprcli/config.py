@@ -13,14 +13,13 @@ came from, the key path, and what is allowed.  Presets are data: TOML, no code.
 from __future__ import annotations
 
 import copy
-import difflib
 import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .errors import PresetError
+from .errors import PresetError, did_you_mean
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -189,8 +188,8 @@ def _c_floats(f: Field, v):
 
 def _c_choice(f: Field, v):
     if v not in (f.choices or ()):
-        close = difflib.get_close_matches(str(v), [str(c) for c in f.choices or ()], n=1)
-        raise Invalid(f.allowed() + (f" (did you mean {close[0]!r}?)" if close else ""))
+        hint = did_you_mean(str(v), f.choices or ())
+        raise Invalid(f.allowed() + (f" ({hint})" if hint else ""))
     return v
 
 
@@ -333,11 +332,7 @@ def parse_set(items: list[str] | tuple[str, ...]) -> dict:
 # --------------------------------------------------------------------------- validation
 
 def _unknown(key_path: str, valid, source: str) -> PresetError:
-    valid = list(valid)
-    close = difflib.get_close_matches(key_path.split(".")[-1], valid, n=1)
-    hint = f"valid keys: {', '.join(valid)}"
-    if close:
-        hint = f"did you mean {close[0]!r}? " + hint
+    hint = did_you_mean(key_path.split(".")[-1], valid, listing="valid keys: ")
     return PresetError(f"unknown key {key_path!r}", source, hint)
 
 

@@ -8,6 +8,8 @@ CLI can print a single actionable line.  ``NprError`` subclasses are *user* erro
 
 from __future__ import annotations
 
+from typing import Iterable
+
 
 class NprError(Exception):
     """Base class of every error caused by bad input or a missing system piece."""
@@ -48,3 +50,16 @@ class BackendError(NprError):
 
 class OutputError(NprError):
     """An output path cannot be written."""
+
+
+def did_you_mean(name: str, candidates: Iterable[str], cutoff: float = 0.6, listing: str | None = None) -> str:
+    """A hint naming the closest of ``candidates`` to ``name`` ("did you mean 'toon'? "),
+    followed by ``listing`` + the candidates when ``listing`` is given (e.g. "valid keys: ")."""
+    import difflib
+
+    names = [str(c) for c in candidates]
+    close = difflib.get_close_matches(str(name), names, n=1, cutoff=cutoff)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    if listing is not None:
+        hint += listing + ", ".join(names)
+    return hint.strip()

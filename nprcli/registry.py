@@ -14,14 +14,13 @@ shows what is wrong instead of hiding it.
 
 from __future__ import annotations
 
-import difflib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from .config import FIELD_TYPES, Field, Invalid, SCHEMA, read_toml, validate_layer
-from .errors import NprError, PresetError, StyleError
+from .errors import NprError, PresetError, StyleError, did_you_mean
 from .paths import presets_dir, styles_dir
 
 ENTRY_POINT_GROUP = "npr.styles"
@@ -189,8 +188,7 @@ class StyleRegistry:
     def get(self, name: str) -> Style:
         style = self.styles.get(name)
         if style is None:
-            close = difflib.get_close_matches(name, self.names(), n=1, cutoff=0.5)
-            hint = (f"did you mean {close[0]!r}? " if close else "") + "available: " + ", ".join(self.names())
+            hint = did_you_mean(name, self.names(), cutoff=0.5, listing="available: ")
             raise StyleError(f"unknown style {name!r}", "--style", hint)
         return style.check()
 
@@ -258,8 +256,7 @@ def find_preset(ref: str) -> Preset:
         if f.is_file():
             return _load_preset_file(f)
     names = [x.name for x in list_presets()]
-    close = difflib.get_close_matches(ref, names, n=1, cutoff=0.5)
-    hint = (f"did you mean {close[0]!r}? " if close else "") + "available: " + ", ".join(names)
+    hint = did_you_mean(ref, names, cutoff=0.5, listing="available: ")
     raise PresetError(f"unknown preset {ref!r}", "--preset", hint)
 
 

@@ -9,9 +9,7 @@ atomically.  ``svg_polylines`` reads back what ``write_svg`` writes.
 from __future__ import annotations
 
 import numbers
-import os
 import re
-import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,7 +17,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from nprcli.errors import OutputError
+from .errors import OutputError
+from .fileio import atomic_write_text
 
 __all__ = ["write_svg", "svg_text", "svg_polylines"]
 
@@ -187,34 +186,21 @@ def write_svg(
     per polyline; each layer becomes a ``<g id=name>`` (names made XML-safe and unique),
     in order of first appearance.  Coordinates have two decimals; polylines with fewer
     than two points are skipped.  The file is written to a temporary file in the same
-    folder and renamed over ``path``.
+    folder and renamed over ``path`` (:mod:`nprcli.fileio`); the folder must exist.
     """
     text = svg_text(
         polylines, width, height, stroke=stroke, stroke_width=stroke_width, background=background, groups=groups
     )
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
-    tmp = None
+    if not folder.is_dir():
+        raise OutputError(f"cannot write SVG: folder {folder} does not exist", str(path),
+                          "create the folder first")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        tmp = None
+        atomic_write_text(path, text)
     except OSError as exc:
-        raise OutputError(
-            f"cannot write SVG ({exc.strerror or exc})",
-            str(path),
-            "check that the folder exists and is writable",
-        ) from exc
-    finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
+        raise OutputError(f"cannot write SVG ({exc.strerror or exc})", str(path),
+                          "check that the folder is writable and the disk not full") from None
 
 
 _NUM = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")

@@ -77,6 +77,9 @@ def _write_vector(r, frame, out: Path):
     if writer is None:
         raise OutputError(f"style {r.style.name!r} has no vector output", str(out),
                           "use a line style (lines, suggestive) for .svg, or a raster format")
+    from ..fileio import ensure_parent
+
+    ensure_parent(out)   # as for images: the folder is made
     writer(r.mesh, frame.camera, out)
     return out
 

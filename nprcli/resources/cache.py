@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -72,17 +71,17 @@ def cached_arrays(
         a.setflags(write=False)
     _MEMORY[key] = arrays
     if path is not None:
+        import io
+
+        from ..errors import OutputError
+        from ..fileio import atomic_write_bytes
+
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{key}.", suffix=".npz", dir=folder)
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            os.replace(tmp, path)
-        except OSError:  # read-only home, full disk: memory cache still works
-            try:
-                os.unlink(tmp)  # type: ignore[possibly-undefined]
-            except Exception:
-                pass
+            atomic_write_bytes(path, buf.getvalue())
+        except (OSError, OutputError):  # read-only home, full disk: the memory cache still works
+            pass
     return arrays
 
 
