@@ -83,12 +83,13 @@ def main() -> None:
     rows.append(("charcoal CET 256^2 (once per parameter set)", t))
 
     from nprcli.painterly import PainterlyParams, plan_strokes
+    from nprcli.registry import find_preset
     from nprcli.renderer import Renderer
 
     ref = Renderer(None, "toon", size=(1024, 1024)).render_array()
     rgb = ref[..., :3].astype(np.float32) / 255.0
     for name in ("impressionist", "pointillist"):
-        p = PainterlyParams.from_style(name, flat_gradient=4.0)
+        p = PainterlyParams.from_mapping({**find_preset(name).data["params"], "flat_gradient": 4.0})
         t, strokes = timed(lambda: plan_strokes(rgb, p, painter=lambda c, b: c))
         rows.append((f"painterly planning 1024^2, {name} ({len(strokes)} strokes; per frame)", t))
 

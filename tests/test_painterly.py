@@ -274,28 +274,42 @@ def test_colour_jitter():
 # ------------------------------------------------------------------------ styles
 
 
+PAPER_STYLES = ("impressionist", "expressionist", "colorist-wash", "pointillist")
+
+
+def paper_style(name: str, **overrides) -> "P.PainterlyParams":
+    """The shipped preset of one of the paper's styles as planner parameters."""
+    from nprcli.registry import find_preset
+
+    values = dict(find_preset(name).data["params"])
+    values.update(overrides)
+    return P.PainterlyParams.from_mapping(values)
+
+
 def test_paper_styles():
-    assert set(P.PAPER_STYLES) == {"impressionist", "expressionist", "colorist-wash", "pointillist"}
-    imp = P.PainterlyParams.from_style("impressionist")
+    from nprcli.registry import find_preset
+
+    assert all(find_preset(n).style == "painterly" for n in PAPER_STYLES)
+    imp = paper_style("impressionist")
     assert (imp.threshold, tuple(imp.radii), imp.f_curvature, imp.f_sigma, imp.opacity, imp.f_grid,
             imp.min_length, imp.max_length) == (100, (8, 4, 2), 1, 0.5, 1, 1, 4, 16)
-    ex = P.PainterlyParams.from_style("expressionist")
+    ex = paper_style("expressionist")
     assert (ex.threshold, ex.f_curvature, ex.opacity, ex.min_length, ex.max_length, ex.jitter_value) == \
         (50, 0.25, 0.7, 10, 16, 0.5)
-    cw = P.PainterlyParams.from_style("colorist-wash")
+    cw = paper_style("colorist-wash")
     assert (cw.threshold, cw.opacity, cw.jitter_r, cw.jitter_g, cw.jitter_b) == (200, 0.5, 0.3, 0.3, 0.3)
-    pt = P.PainterlyParams.from_style("pointillist")
+    pt = paper_style("pointillist")
     assert (pt.threshold, tuple(pt.radii), pt.f_grid, pt.min_length, pt.max_length, pt.jitter_value,
             pt.jitter_hue) == (100, (4, 2), 0.5, 0, 0, 1.0, 0.3)
-    assert P.PainterlyParams.from_style("pointillist", seed=3).seed == 3
+    assert paper_style("pointillist", seed=3).seed == 3
     with pytest.raises(PresetError):
-        P.PainterlyParams.from_style("cubist")
+        find_preset("cubist")
 
 
-@pytest.mark.parametrize("style", sorted(P.PAPER_STYLES))
+@pytest.mark.parametrize("style", sorted(PAPER_STYLES))
 def test_every_style_paints(style):
     ref = gradient_reference(96)
-    canvas, batch = P.paint(ref, P.PainterlyParams.from_style(style, reference_height=192))
+    canvas, batch = P.paint(ref, paper_style(style, reference_height=192))
     assert len(batch) > 0 and canvas.shape == (96, 96, 4)
     assert np.isfinite(canvas).all() and canvas.min() >= 0 and canvas.max() <= 1
     if style == "pointillist":
@@ -416,11 +430,13 @@ def test_batched_compositing_equals_one_by_one(monkeypatch):
     ref = gradient_reference()
     canvas, batch = P.paint(ref, params(radii=(3, 2), f_grid=0.5, min_length=0, max_length=0,
                                         jitter_value=0.5, opacity=0.8))
-    assert len(batch) > P._BATCH_MIN
+    from nprcli.painterly import canvas as C
+
+    assert len(batch) > C._BATCH_MIN
     base = P.new_canvas(N, N, (0.5, 0.5, 0.5))
     fast = P.paint_strokes(base, batch)
     fast_small_budget = P.paint_strokes(base, batch, budget=5000)
-    monkeypatch.setattr(P, "_BATCH_MIN", 10**9)
+    monkeypatch.setattr(C, "_BATCH_MIN", 10**9)
     slow = P.paint_strokes(base, batch)
     np.testing.assert_allclose(fast, slow, atol=1e-6)
     np.testing.assert_allclose(fast_small_budget, slow, atol=1e-6)
