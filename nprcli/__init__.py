@@ -5,9 +5,8 @@
     r = nprcli.Renderer("bunny.obj", style="toon")      # load once, render many views
 """
 
-__version__ = "0.1.0"
-
-from .errors import NprError  # noqa: E402
+from ._version import __version__
+from .errors import NprError
 
 
 def __getattr__(name):

@@ -223,6 +223,42 @@ _CONVERTERS: dict[str, Callable[[Field, Any], Any]] = {
 FIELD_TYPES = tuple(_CONVERTERS)
 
 
+def param(type: str, default: Any, doc: str, range: tuple | list | None = None,
+          choices: tuple | list | None = None) -> Field:
+    """A parameter declaration (as in a style.toml ``[params.NAME]`` table): the default is
+    converted and checked like any value.  Raises ``ValueError`` for a bad declaration."""
+    if type not in FIELD_TYPES:
+        raise ValueError(f"type {type!r} is not one of {', '.join(FIELD_TYPES)}")
+    if range is not None and not (isinstance(range, (list, tuple)) and len(range) == 2):
+        raise ValueError("range must be [min, max]")
+    if type in ("choice", "choices") and not choices:
+        raise ValueError(f"a {type} parameter needs choices")
+    if not doc:
+        raise ValueError("no doc (one line saying what it does)")
+    lo, hi = range if range is not None else (None, None)
+    f = Field(type, None, str(doc), lo, hi, tuple(choices) if choices else None)
+    try:
+        f.default = f.convert(default)
+    except Invalid as inv:
+        raise ValueError(f"default {default!r} is invalid: expected {inv}") from None
+    return f
+
+
+def format_value(v: Any) -> str:
+    """A value as a user writes it: colours as #rrggbb(aa), tuples as [..], bools lower-case."""
+    if isinstance(v, tuple) and len(v) in (3, 4) and all(isinstance(x, float) for x in v) \
+            and all(0 <= x <= 1 for x in v):
+        alpha = "" if len(v) == 3 or v[3] == 1.0 else f"{round(v[3] * 255):02x}"
+        return "#" + "".join(f"{round(x * 255):02x}" for x in v[:3]) + alpha
+    if isinstance(v, tuple):
+        return "[" + ", ".join(format_value(x) if not isinstance(x, float) else f"{x:g}" for x in v) + "]"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
 # --------------------------------------------------------------------------- the schema
 
 EDGE_ATTRIBUTES = ("depth", "normal", "object", "material", "color")

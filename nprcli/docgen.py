@@ -11,16 +11,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .config import SCHEMA
+from .config import SCHEMA, format_value
 from .registry import StyleRegistry, list_presets
 
 IMAGE_SIZE = (360, 360)
 
 
 def _fmt(v) -> str:
-    from .cli.info import _fmt_default
-
-    return _fmt_default(v)
+    return format_value(v)
 
 
 def _cell(text: str) -> str:
@@ -57,8 +55,9 @@ def styles_markdown(reg: StyleRegistry | None = None) -> str:
         if s.defaults:
             changed = [f"`{sec}.{k} = {_fmt(v)}`" for sec, vals in s.defaults.items() for k, v in vals.items()]
             out += ["Settings this style changes: " + ", ".join(changed), ""]
-        passes = " → ".join(f"`{p.get('name', p.get('shader', p.get('kind')))}`"
-                            f" ({p.get('kind', 'fullscreen')})" for p in s.passes)
+        passes = " → ".join(f"`{p.name}` ({p.kind}"
+                            + (f": {', '.join(p.options['sources'])}" if "sources" in p.options else "") + ")"
+                            for p in s.passes)
         out += [f"Passes: {passes}.", ""]
     return "\n".join(out).rstrip() + "\n"
 

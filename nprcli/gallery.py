@@ -56,7 +56,7 @@ class Sheet:
     transparent: bool = False
 
     def metadata(self, file: str | None = None) -> dict:
-        from . import __version__
+        from ._version import __version__
 
         return {"npr_version": __version__, "file": file, "mesh": self.mesh,
                 "tiles": [t.as_dict() for t in self.tiles], "options": self.config}

@@ -71,6 +71,14 @@ class MeshData:
     def n_faces(self) -> int:
         return int(len(self.faces))
 
+    def derived(self, key: tuple, build):
+        """Data derived from this mesh (feature edges, curvature, ...): ``build()`` once
+        per ``key``, kept as long as the mesh.  The one per-mesh cache of npr."""
+        hit = self._cache.get(key)
+        if hit is None:
+            hit = self._cache[key] = build()
+        return hit
+
     def material_groups(self) -> list[tuple[int, int, int]]:
         """(first face, face count, material index) runs, faces sorted by material."""
         return self._cache["groups"]

@@ -1,37 +1,40 @@
-"""Style and preset discovery.
+"""Style and preset discovery, and ``style.toml`` parsing.
 
-A style is a folder holding ``style.toml`` (description, typed parameters,
-textures, passes, default settings) and its GLSL.  Built-in styles are found the
-same way as user ones: a search path of style folders --
-
-    built-in styles/  +  --style-path DIR...  +  $NPR_STYLE_PATH  +  entry points "npr.styles"
-
-A search-path entry is either a folder of style folders or one style folder.
-Two styles with the same name are an error naming both places.  A style whose
-``style.toml`` cannot be parsed stays listed, with its error, so ``npr styles``
-shows what is wrong instead of hiding it.
+A style is a folder holding ``style.toml`` and its GLSL, found on a search path:
+built-in ``styles/`` + ``--style-path`` + ``$NPR_STYLE_PATH`` + the ``npr.styles`` entry
+points.  Styles are discovered by folder name (two of one name are an error naming both)
+and parsed when first used; one that cannot be parsed stays listed with its error.
+docs/architecture.md describes the file format.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
-from .config import FIELD_TYPES, Field, Invalid, SCHEMA, read_toml, validate_layer
+from .config import SCHEMA, Field, param, read_toml, validate_layer
+from .core.passkind import COMMON_SPEC_KEYS, PassSpec
+from .core.targets import OUT, TARGET_FORMATS, uniform_name
 from .errors import NprError, PresetError, StyleError, did_you_mean
-from .paths import presets_dir, styles_dir
+from .paths import include_dir, presets_dir, styles_dir
 
 ENTRY_POINT_GROUP = "npr.styles"
 STYLE_FILE = "style.toml"
-_STYLE_KEYS = ("description", "reference", "notes", "params", "textures", "passes", "defaults", "output")
-_PASS_KEYS = ("name", "kind", "shader", "inputs", "output", "format", "defines", "blend", "scale")
-_TARGET_FORMATS = ("rgba8", "rgba16f", "rgba32f", "r8", "r16f", "r32f", "rg16f", "rg32f")
+_STYLE_KEYS = ("description", "reference", "notes", "params", "textures", "passes", "defaults")
+_PARAM_KEYS = ("type", "default", "range", "choices", "doc")
+_RESERVED = {"resolution", "pixel_scale"}
 
 
 @dataclass
 class Style:
+    """A parsed style: its parameters (its own and those its passes' kinds declare, with
+    the defaults the style gives them), textures, passes and the settings it changes."""
+
     name: str
     path: Path
     description: str = ""
@@ -39,11 +42,11 @@ class Style:
     notes: str = ""
     params: dict[str, Field] = field(default_factory=dict)
     textures: dict[str, dict] = field(default_factory=dict)
-    passes: list[dict] = field(default_factory=list)
+    passes: list[PassSpec] = field(default_factory=list)
     defaults: dict = field(default_factory=dict)
-    output: dict = field(default_factory=dict)
     origin: str = "built-in"
     error: str | None = None
+    param_owner: dict[str, str] = field(default_factory=dict)   # parameter -> "style" or the pass kind
 
     def check(self) -> "Style":
         if self.error:
@@ -52,37 +55,113 @@ class Style:
         return self
 
 
-def _parse_param(name: str, spec: Any, where: str) -> Field:
+# --------------------------------------------------------------------------- parsing
+
+def _parse_param(name: str, spec: Any) -> Field:
     if not isinstance(spec, dict):
         raise ValueError(f"params.{name} must be a table with type and default")
-    unknown = set(spec) - {"type", "default", "range", "choices", "doc"}
+    unknown = set(spec) - set(_PARAM_KEYS)
     if unknown:
-        raise ValueError(f"params.{name}: unknown keys {sorted(unknown)} (valid: type, default, range, choices, doc)")
-    ptype = spec.get("type")
-    if ptype not in FIELD_TYPES:
-        raise ValueError(f"params.{name}.type {ptype!r} is not one of {', '.join(FIELD_TYPES)}")
-    lo = hi = None
-    if "range" in spec:
-        rng = spec["range"]
-        if not (isinstance(rng, list) and len(rng) == 2):
-            raise ValueError(f"params.{name}.range must be [min, max]")
-        lo, hi = rng
-    choices = tuple(spec["choices"]) if "choices" in spec else None
-    if ptype in ("choice", "choices") and not choices:
-        raise ValueError(f"params.{name} of type {ptype} needs choices")
+        raise ValueError(f"params.{name}: unknown keys {sorted(unknown)} (valid: {', '.join(_PARAM_KEYS)})")
     if "default" not in spec:
         raise ValueError(f"params.{name} has no default")
-    f = Field(ptype, None, str(spec.get("doc", "")), lo, hi, choices)
     try:
-        f.default = f.convert(spec["default"])
-    except Invalid as inv:
-        raise ValueError(f"params.{name}.default {spec['default']!r} is invalid: expected {inv}") from None
-    if not f.doc:
-        raise ValueError(f"params.{name} has no doc (one line saying what it does)")
-    return f
+        return param(spec.get("type"), spec["default"], str(spec.get("doc", "")), spec.get("range"),
+                     spec.get("choices"))
+    except ValueError as exc:
+        raise ValueError(f"params.{name}: {exc}") from None
+
+
+def _parse_pass(i: int, table: Any, folder: Path) -> PassSpec:
+    from .passes import PassKindError, kind_names, pass_kind
+
+    if not isinstance(table, dict):
+        raise ValueError(f"passes[{i}] must be a table")
+    kind = table.get("kind", "fullscreen")
+    try:
+        cls = pass_kind(kind)
+    except PassKindError:
+        raise ValueError(f"passes[{i}]: unknown pass kind {kind!r} (use one of {', '.join(kind_names())})") from None
+    valid = (*COMMON_SPEC_KEYS, *cls.spec_keys)
+    bad = set(table) - set(valid)
+    if bad:
+        raise ValueError(f"passes[{i}]: unknown keys {sorted(bad)} (valid for kind {kind!r}: {', '.join(valid)})")
+    shader = table.get("shader")
+    if shader is not None and not (folder / shader).is_file():
+        raise ValueError(f"passes[{i}].shader {shader!r} not found in {folder}")
+    if kind == "fullscreen" and shader is None:
+        raise ValueError(f"passes[{i}] needs a shader")
+    fmt = table.get("format", "rgba8")
+    if fmt not in TARGET_FORMATS:
+        raise ValueError(f"passes[{i}].format must be one of {', '.join(TARGET_FORMATS)}")
+    inputs = table.get("inputs", [])
+    if isinstance(inputs, list) and all(isinstance(t, str) for t in inputs):
+        inputs = {uniform_name(t): t for t in inputs}
+    elif not (isinstance(inputs, dict) and all(isinstance(v, str) for v in inputs.values())):
+        raise ValueError(f"passes[{i}].inputs must be a list of targets or a table of sampler = target")
+    defines = table.get("defines", {})
+    if not isinstance(defines, dict):
+        raise ValueError(f"passes[{i}].defines must be a table")
+    spec = PassSpec(name=str(table.get("name", shader or "pass")), kind=kind, shader=shader, inputs=dict(inputs),
+                    output=str(table.get("output", OUT)), format=fmt, defines=dict(defines),
+                    options={k: table[k] for k in cls.spec_keys if k in table})
+    cls.check_spec(spec)
+    return spec
+
+
+def _merge_params(own: dict[str, Field], passes: list[PassSpec]) -> tuple[dict[str, Field], dict[str, str]]:
+    """The style's own parameters plus those its passes' kinds declare."""
+    from .passes import pass_kind
+
+    params = dict(own)
+    owner = {k: "style" for k in own}
+    for spec in passes:
+        for k, f in pass_kind(spec.kind).param_schema(spec).items():
+            if k in params:
+                if owner[k] == "style":
+                    raise ValueError(f"params.{k} is declared by pass kind {spec.kind!r}: give it this style's "
+                                     f"default in [defaults.params] instead of declaring it")
+                if (params[k].type, params[k].min, params[k].max, params[k].choices) != \
+                        (f.type, f.min, f.max, f.choices):
+                    raise ValueError(f"parameter {k!r} means different things to pass kinds {owner[k]!r} and "
+                                     f"{spec.kind!r}")
+                continue
+            params[k] = f
+            owner[k] = spec.kind
+    return params, owner
+
+
+def _shader_text(path: Path) -> str:
+    from .gl.program import SourceTable, expand
+
+    return "\n".join(t for t, _, _ in expand(path, SourceTable(), [path.parent, include_dir()]))
+
+
+def _unused_params(style: Style, data_textures: dict) -> list[str]:
+    """The style's own parameters that no shader that gets parameter uniforms, and no
+    texture argument, reads."""
+    from .passes import pass_kind
+
+    texts = [_shader_text(style.path / s.shader) for s in style.passes
+             if s.shader is not None and pass_kind(s.kind).receives_param_uniforms]
+    glsl = "\n".join(texts)
+    args = repr([t.get("args", {}) for t in data_textures.values()])
+    unused = []
+    for name, f in style.params.items():
+        if style.param_owner.get(name) != "style":
+            continue
+        if re.search(rf"\bu_{re.escape(name)}(_count|_kind)?\b", glsl) or f'"${name}"' in args \
+                or f"'${name}'" in args:
+            continue
+        if f.type == "choice" and re.search(rf"\b{re.escape(name.upper())}_\w+\b", glsl):
+            continue
+        unused.append(name)
+    return unused
 
 
 def load_style(folder: Path, origin: str = "built-in") -> Style:
+    """Parse ``folder/style.toml``; a problem becomes ``Style.error`` (the style stays
+    listed).  Errors in npr's own code propagate."""
     folder = Path(folder)
     style = Style(name=folder.name, path=folder, origin=origin)
     where = str(folder / STYLE_FILE)
@@ -94,35 +173,33 @@ def load_style(folder: Path, origin: str = "built-in") -> Style:
         style.description = str(data.get("description", "")).strip()
         style.reference = str(data.get("reference", "")).strip()
         style.notes = str(data.get("notes", "")).strip()
-        style.params = {k: _parse_param(k, v, where) for k, v in data.get("params", {}).items()}
-        clash = set(style.params) & {"resolution", "pixel_scale"}
+        own = {k: _parse_param(k, v) for k, v in data.get("params", {}).items()}
+        clash = set(own) & _RESERVED
         if clash:
             raise ValueError(f"parameter names {sorted(clash)} are reserved")
         style.textures = dict(data.get("textures", {}))
         for tname, tspec in style.textures.items():
             if not isinstance(tspec, dict) or "generator" not in tspec:
                 raise ValueError(f"textures.{tname} needs a generator")
-            if tname.startswith("u_") and tname[2:] in style.params:
+            if tname.startswith("u_") and tname[2:] in own:
                 raise ValueError(f"textures.{tname} clashes with the uniform of parameter {tname[2:]!r}; rename it")
         passes = data.get("passes", [])
         if not isinstance(passes, list) or not passes:
             raise ValueError("a style needs at least one [[passes]] entry")
-        for i, p in enumerate(passes):
-            bad = set(p) - set(_PASS_KEYS)
-            if bad:
-                raise ValueError(f"passes[{i}]: unknown keys {sorted(bad)} (valid: {', '.join(_PASS_KEYS)})")
-            kind = p.get("kind", "fullscreen")
-            if kind == "fullscreen" and "shader" not in p:
-                raise ValueError(f"passes[{i}] needs a shader")
-            if "shader" in p and not (folder / p["shader"]).is_file():
-                raise ValueError(f"passes[{i}].shader {p['shader']!r} not found in {folder}")
-            if p.get("format", "rgba8") not in _TARGET_FORMATS:
-                raise ValueError(f"passes[{i}].format must be one of {', '.join(_TARGET_FORMATS)}")
-        style.passes = passes
-        if passes[-1].get("output", "out") != "out":
+        style.passes = [_parse_pass(i, p, folder) for i, p in enumerate(passes)]
+        if style.passes[-1].output != OUT:
             raise ValueError("the last pass must write the target 'out'")
-        style.defaults = validate_layer(data.get("defaults", {}), where, style.params, style.name)
-        style.output = dict(data.get("output", {}))
+        style.params, style.param_owner = _merge_params(own, style.passes)
+        defaults = validate_layer(data.get("defaults", {}), where, style.params, style.name)
+        for k, v in defaults.pop("params", {}).items():
+            if style.param_owner[k] == "style":
+                raise ValueError(f"defaults.params.{k}: set the default in [params.{k}] itself")
+            style.params[k] = dataclasses.replace(style.params[k], default=v)
+        style.defaults = defaults
+        unused = _unused_params(style, style.textures)
+        if unused:
+            raise ValueError(f"parameters {', '.join(unused)} reach no shader uniform (u_NAME) and no texture "
+                             "argument: remove them or use them")
     except NprError as exc:
         style.error = exc.what
     except ValueError as exc:
@@ -130,24 +207,29 @@ def load_style(folder: Path, origin: str = "built-in") -> Style:
     return style
 
 
-def _entry_point_folders() -> list[Path]:
+# --------------------------------------------------------------------------- discovery
+
+@dataclass
+class _Found:
+    folder: Path | None
+    origin: str
+    error: str | None = None
+
+
+def _entry_point_folders() -> list[tuple[str, Path | None, str | None]]:
+    """(entry point name, folder, error) of each ``npr.styles`` entry point."""
     from importlib.metadata import entry_points
 
     out = []
-    try:
-        eps = entry_points(group=ENTRY_POINT_GROUP)
-    except TypeError:  # pragma: no cover (Python < 3.10 API)
-        eps = entry_points().get(ENTRY_POINT_GROUP, [])
-    for ep in eps:
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
             obj = ep.load()
-        except Exception:
-            continue
-        if callable(obj):
-            obj = obj()
-        path = getattr(obj, "__file__", None)
-        p = Path(path).parent if path else Path(str(obj))
-        out.append(p)
+            if callable(obj):
+                obj = obj()
+            path = getattr(obj, "__file__", None)
+            out.append((ep.name, Path(path).parent if path else Path(str(obj)), None))
+        except Exception as exc:     # a broken plugin: listed with its error, not dropped
+            out.append((ep.name, None, f"entry point {ep.value!r} failed to load ({type(exc).__name__}: {exc})"))
     return out
 
 
@@ -158,15 +240,40 @@ def style_search_path(extra: list[str | os.PathLike] | tuple = ()) -> list[tuple
     for p in os.environ.get("NPR_STYLE_PATH", "").split(os.pathsep):
         if p.strip():
             entries.append((Path(p.strip()), "NPR_STYLE_PATH"))
-    for p in _entry_point_folders():
-        entries.append((p, "entry point"))
     return entries
 
 
+class _LazyStyles(Mapping):
+    """name -> Style, parsing each style the first time it is asked for."""
+
+    def __init__(self, reg: "StyleRegistry") -> None:
+        self._reg = reg
+
+    def __getitem__(self, name: str) -> Style:
+        return self._reg._load(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._reg.names())
+
+    def __len__(self) -> int:
+        return len(self._reg._found)
+
+
 class StyleRegistry:
+    """The styles on a search path (see the module docs)."""
+
     def __init__(self, extra_paths: list | tuple = ()) -> None:
-        self.styles: dict[str, Style] = {}
-        for folder, origin in style_search_path(extra_paths):
+        self._found: dict[str, _Found] = {}
+        self._loaded: dict[str, Style] = {}
+        entries = style_search_path(extra_paths)
+        for name, folder, error in _entry_point_folders():
+            if error is None and not folder.is_dir():
+                error = f"entry point's style folder {folder} not found"
+            if error is not None:
+                self._add(name, _Found(None, "entry point", error))
+            else:
+                entries.append((folder, "entry point"))
+        for folder, origin in entries:
             if not folder.is_dir():
                 if origin != "built-in":
                     raise StyleError(f"style folder not found: {folder}", origin, "check the path")
@@ -175,28 +282,43 @@ class StyleRegistry:
                 d for d in folder.iterdir()
                 if d.is_dir() and not d.name.startswith(("_", ".")) and (d / STYLE_FILE).is_file())
             for d in candidates:
-                style = load_style(d, origin)
-                if style.name in self.styles:
-                    other = self.styles[style.name]
-                    raise StyleError(f"style {style.name!r} is defined twice: {other.path} and {d}",
-                                     origin, "rename one of the folders")
-                self.styles[style.name] = style
+                self._add(d.name, _Found(d, origin))
+        self.styles: Mapping[str, Style] = _LazyStyles(self)
+
+    def _add(self, name: str, found: _Found) -> None:
+        other = self._found.get(name)
+        if other is not None:
+            raise StyleError(f"style {name!r} is defined twice: {other.folder or other.origin} and "
+                             f"{found.folder or found.origin}", found.origin, "rename one of the folders")
+        self._found[name] = found
+
+    def _load(self, name: str) -> Style:
+        style = self._loaded.get(name)
+        if style is None:
+            found = self._found[name]
+            if found.folder is None:
+                style = Style(name=name, path=Path("."), origin=found.origin, error=found.error)
+            else:
+                style = load_style(found.folder, found.origin)
+            self._loaded[name] = style
+        return style
 
     def names(self) -> list[str]:
-        return sorted(self.styles)
+        return sorted(self._found)
 
     def get(self, name: str) -> Style:
-        style = self.styles.get(name)
-        if style is None:
-            hint = did_you_mean(name, self.names(), cutoff=0.5, listing="available: ")
-            raise StyleError(f"unknown style {name!r}", "--style", hint)
-        return style.check()
+        """The style ``name``, checked: an unknown or broken style is a StyleError."""
+        if name not in self._found:
+            raise StyleError(f"unknown style {name!r}", "--style",
+                             did_you_mean(name, self.names(), cutoff=0.5, listing="available: "))
+        return self._load(name).check()
 
 
 _REGISTRIES: dict[tuple, StyleRegistry] = {}
 
 
 def registry(extra_paths: list | tuple = ()) -> StyleRegistry:
+    """The registry of this search path (cached per path and ``$NPR_STYLE_PATH``)."""
     key = (tuple(str(p) for p in extra_paths), os.environ.get("NPR_STYLE_PATH", ""))
     reg = _REGISTRIES.get(key)
     if reg is None:
@@ -256,8 +378,8 @@ def find_preset(ref: str) -> Preset:
         if f.is_file():
             return _load_preset_file(f)
     names = [x.name for x in list_presets()]
-    hint = did_you_mean(ref, names, cutoff=0.5, listing="available: ")
-    raise PresetError(f"unknown preset {ref!r}", "--preset", hint)
+    raise PresetError(f"unknown preset {ref!r}", "--preset", did_you_mean(ref, names, cutoff=0.5,
+                                                                          listing="available: "))
 
 
-__all__ = ["Style", "StyleRegistry", "registry", "Preset", "find_preset", "list_presets", "SCHEMA"]
+__all__ = ["Style", "StyleRegistry", "registry", "load_style", "Preset", "find_preset", "list_presets", "SCHEMA"]

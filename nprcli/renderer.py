@@ -20,7 +20,7 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .camera import Camera, turntable_azimuths
 from .config import SCHEMA, Config, Layer, merge_layers, parse_set, validate_layer
 from .errors import PresetError
@@ -148,7 +148,7 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     # the per-vertex colours hold vertex colour x material colour: take the material out
     base = np.array([m.base_color for m in mesh.materials], np.float32)
     out.r_colors = mesh.r_colors / np.maximum(base[mesh.r_ids[:, 1].astype(int) - 1], 1e-6)
-    out._cache = dict(mesh._cache)
+    out._cache = mesh._cache      # the same geometry: derived data is shared
     out._texture_path = texture
     return out
 
@@ -209,7 +209,7 @@ class Renderer:
             from .pipeline import Pipeline
 
             t = time.perf_counter()
-            self._pipeline = Pipeline(self.engine, self.style, self.config)
+            self._pipeline = Pipeline(self.engine, self.style, self.config, registry(self.style_path).get)
             self.timings["compile"] = self.timings.get("compile", 0.0) + time.perf_counter() - t
         return self._pipeline
 

@@ -19,7 +19,7 @@ def _isolated_cache(tmp_path_factory):
 @pytest.fixture(scope="session")
 def engine():
     """The process-wide engine (one GL context, reused by every test)."""
-    from nprcli.pipeline import Engine
+    from nprcli.core.engine import Engine
 
     return Engine.get()
 

@@ -215,7 +215,7 @@ def test_no_fill_leaves_lines_over_the_background(cube):
 
 
 def test_feature_edges_are_extracted_once_per_mesh(part, monkeypatch):
-    import nprcli.passes.lines as L
+    import nprcli.lines.sources as L
 
     calls = []
     real = L.F.extract_feature_edges

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import nprcli.passes  # noqa: F401  (registers the pass kinds)
 from nprcli.errors import StyleError
 from nprcli.renderer import Renderer
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-import nprcli.passes  # noqa: F401
 from nprcli.mesh import from_trimesh
-from nprcli.passes.lines import SUGGESTIVE
+from nprcli.lines.types import SUGGESTIVE
 from nprcli.renderer import Renderer
 from conftest import analytic_sphere_radius_px
 
@@ -33,8 +32,8 @@ def test_sphere_has_nothing_beyond_the_silhouette(sphere_mesh, engine):
     expected = analytic_sphere_radius_px(r.camera())
     assert len(d) > 2 * np.pi * expected            # the contour is drawn
     assert np.abs(d - expected).max() < 3.0          # and nothing else
-    segs = r.pipeline.passes[-1]._last
-    assert not np.any(segs["types"] == SUGGESTIVE)
+    segs = r.pipeline.passes[-1].last
+    assert not np.any(segs.types == SUGGESTIVE)
 
 
 def test_torus_suggestive_lines_on_inner_saddle_only(engine):
@@ -43,10 +42,10 @@ def test_torus_suggestive_lines_on_inner_saddle_only(engine):
                  set=["params.smooth_contours=false", "params.silhouette=false", "params.boundary=false",
                       "params.threshold=0.005"])
     img = np.asarray(r.render().convert("L")).astype(float)
-    last = r.pipeline.passes[-1]._last
-    sel = last["types"] == SUGGESTIVE
+    last = r.pipeline.passes[-1].last
+    sel = last.types == SUGGESTIVE
     assert sel.sum() > 10
-    pts = last["segments"][sel].reshape(-1, 3)
+    pts = last.segments[sel].reshape(-1, 3)
     # undo the normalisation: distance from the torus axis (y) below R means the inner part
     rho = np.hypot(pts[:, 0], pts[:, 2]) * m.scale
     assert np.all(rho < 1.0 + 1e-3)
@@ -64,9 +63,9 @@ def test_turntable_frames_are_steady(engine):
     lengths = []
     for az in (0.0, 1.0, 2.0):
         r.render(azimuth=az)
-        last = r.pipeline.passes[-1]._last
-        sel = last["types"] == SUGGESTIVE
-        seg = last["segments"][sel]
+        last = r.pipeline.passes[-1].last
+        sel = last.types == SUGGESTIVE
+        seg = last.segments[sel]
         lengths.append(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1).sum())
     assert lengths[0] > 0
     assert max(lengths) / min(lengths) < 1.1          # no flicker between nearby frames
@@ -82,6 +81,6 @@ def test_threshold_is_scale_independent(engine):
         m = from_trimesh(trimesh.Trimesh(v * s, base.faces), name="s")
         r = Renderer(m, "suggestive", size=(128, 128), ssaa=1, set=["params.threshold=0.005"])
         r.render()
-        last = r.pipeline.passes[-1]._last
-        counts.append(int((last["types"] == SUGGESTIVE).sum()))
+        last = r.pipeline.passes[-1].last
+        counts.append(int((last.types == SUGGESTIVE).sum()))
     assert counts[0] > 0 and counts[0] == counts[1]

@@ -6,7 +6,7 @@ import traceback
 
 import click
 
-from .. import __version__
+from .._version import __version__
 from ..errors import NprError
 
 

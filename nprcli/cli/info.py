@@ -39,23 +39,12 @@ def styles_cmd(ctx, style_path, as_json):
         click.echo(f"{name:<{width}}  {desc}{origin}")
 
 
-def _fmt_default(v) -> str:
-    if isinstance(v, tuple) and len(v) in (3, 4) and all(isinstance(x, float) for x in v) and all(0 <= x <= 1 for x in v):
-        return "#" + "".join(f"{round(x * 255):02x}" for x in v[:3]) + ("" if len(v) == 3 or v[3] == 1.0 else f"{round(v[3] * 255):02x}")
-    if isinstance(v, tuple):
-        return "[" + ", ".join(_fmt_default(x) if not isinstance(x, float) else f"{x:g}" for x in v) + "]"
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return f"{v:g}"
-    return str(v)
-
-
 @styles_cmd.command("show")
 @click.argument("name")
 @click.pass_context
 def styles_show(ctx, name):
     """Print every parameter of style NAME: type, default, range and doc."""
+    from ..config import format_value
     from ..registry import registry
 
     reg = registry((ctx.obj or {}).get("style_path", ()))
@@ -68,7 +57,7 @@ def styles_show(ctx, name):
         click.echo("\n(no parameters)")
     else:
         click.echo("\nparameters (set with --set params.NAME=VALUE):")
-        rows = [(n, f.type, _fmt_default(f.default), f.describe_range(), f.doc) for n, f in s.params.items()]
+        rows = [(n, f.type, format_value(f.default), f.describe_range(), f.doc) for n, f in s.params.items()]
         w = [max(len(r[i]) for r in rows + [("name", "type", "default", "range", "")]) for i in range(4)]
         click.echo(f"  {'name':<{w[0]}}  {'type':<{w[1]}}  {'default':<{w[2]}}  {'range':<{w[3]}}  doc")
         for r in rows:
@@ -77,7 +66,7 @@ def styles_show(ctx, name):
         click.echo("\nsettings this style changes from the global defaults:")
         for sec, vals in s.defaults.items():
             for k, v in vals.items():
-                click.echo(f"  {sec}.{k} = {_fmt_default(v)}")
+                click.echo(f"  {sec}.{k} = {format_value(v)}")
 
 
 @styles_cmd.command("docs")

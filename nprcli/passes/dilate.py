@@ -1,20 +1,13 @@
-"""Python-backed pass kinds, registered with the pipeline on first use.
-
-- ``lines`` (:mod:`nprcli.passes.lines`): geometric feature lines drawn as wide,
-  antialiased screen-space capsules with hidden-line removal, and their SVG output.
-- ``dilate``: the tutorial's dilation of an edge map, repeated, then optionally a
-  round dilation to a radius (below).
-"""
+"""The ``dilate`` pass kind: the tutorial's dilation of an edge map, repeated, then
+optionally a round dilation to a radius (docs/styles.md, the ``edges`` style)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from ..errors import StyleError
-from ..pipeline import Frame, PassKind, register_pass_kind, set_uniforms
-from .lines import LinesPass
+from ..config import param
+from ..core.frame import Frame, draw_fullscreen
+from ..core.passkind import PassContext, PassKind, PassSpec
 
 
 class DilatePass(PassKind):
@@ -32,72 +25,59 @@ class DilatePass(PassKind):
 
     Spec: ``shader`` (the style's file with the three stages selected by the defines
     DILATE_5TAP, DILATE_DIST_H, DILATE_DIST_V), ``inputs`` (one target), ``output``.
-    Parameters (``dilation``, ``dilation_threshold``, ``radius``) come from the
-    style's params; missing ones default to 1, 0.5 and 0.
     """
 
-    def __init__(self, pipeline, spec: dict) -> None:
-        super().__init__(pipeline, spec)
-        inputs = spec.get("inputs", [])
-        if isinstance(inputs, dict):
-            inputs = list(inputs.values())
-        where = str(pipeline.style.path / "style.toml") if pipeline.style is not None else "pipeline"
-        if len(inputs) != 1 or "shader" not in spec:
-            raise StyleError(f"pass {self.name!r} (kind dilate) needs one input and a shader", where,
-                             'write e.g. inputs = ["edges"], shader = "dilate.glsl"')
-        self.source = inputs[0]
-        path = Path(pipeline.style.path) / spec["shader"]
-        eng = pipeline.engine
-        self.prog_tap = eng.program(path, {"DILATE_5TAP": 1})
-        self.prog_h = eng.program(path, {"DILATE_DIST_H": 1})
-        self.prog_v = eng.program(path, {"DILATE_DIST_V": 1})
-        p = pipeline.config.params
-        self.dilation = int(p.get("dilation", 1))
-        self.threshold = float(p.get("dilation_threshold", 0.5))
-        self.radius = float(p.get("radius", 0.0))
+    @classmethod
+    def param_schema(cls, spec: PassSpec) -> dict:
+        return {
+            "dilation": param("int", 1, "runs of the tutorial's 5-tap dilation, each thickening lines by one "
+                                        "output pixel per side", (0, 8)),
+            "dilation_threshold": param("float", 0.5, "the 5-tap sum from which a pixel becomes ink (about 1 = "
+                                                      "any full-ink neighbour; higher fills only where several "
+                                                      "are)", (0.01, 5.0)),
+            "radius": param("float", 0.0, "round dilation after the 5-tap runs: ink within this many output "
+                                          "pixels of a line (0 = off)", (0.0, 16.0)),
+        }
 
-    def needs(self) -> set[str]:
-        return {self.source} if self.source.startswith("gbuffer.") else set()
+    @classmethod
+    def check_spec(cls, spec: PassSpec) -> None:
+        if len(spec.inputs) != 1 or spec.shader is None:
+            raise ValueError(f"pass {spec.name!r} (kind dilate) needs one input and a shader "
+                             '(e.g. inputs = ["edges"], shader = "dilate.glsl")')
 
-    def _draw(self, frame: Frame, prog, src, out, uniforms: dict) -> None:
-        eng = frame.engine
-        fbo = eng.fbo((out,))
-        fbo.use()
-        fbo.viewport = (0, 0, *frame.size)
-        src.use(0)
-        set_uniforms(prog, {**frame.uniforms, "u_src": 0, **uniforms})
-        eng.fullscreen_vao(prog).render(vertices=3)
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx)
+        self.source = next(iter(ctx.spec.inputs.values()))
+        path = ctx.shader_path(ctx.spec.shader)
+        self.prog_tap = ctx.program(path, {"DILATE_5TAP": 1})
+        self.prog_h = ctx.program(path, {"DILATE_DIST_H": 1})
+        self.prog_v = ctx.program(path, {"DILATE_DIST_V": 1})
+        p = ctx.params
+        self.dilation = int(p["dilation"])
+        self.threshold = float(p["dilation_threshold"])
+        self.radius = float(p["radius"])
+
+    def _draw(self, frame: Frame, prog, out, uniforms: dict, textures: dict) -> None:
+        eng = self.ctx.engine
+        draw_fullscreen(eng, prog, eng.fbo((out,)), frame.size, {**frame.uniforms, **uniforms}, textures)
 
     def run(self, frame: Frame) -> None:
-        eng = frame.engine
-        src = frame.targets.get(self.source)
-        if src is None:
-            raise StyleError(f"pass {self.name!r} reads target {self.source!r}, which nothing writes",
-                             str(self.pipeline.style.path), "write it in an earlier pass")
+        src = self.input(frame, self.source)
         ssaa = frame.ssaa
         runs = self.dilation * ssaa + (ssaa - 1)
-        base = f"{self.pipeline.key}:{self.name}"
-        ping = [eng.target(f"{base}:a", frame.size, self.format), eng.target(f"{base}:b", frame.size, self.format)]
+        ping = [self.ctx.target("a", frame.size, self.format), self.ctx.target("b", frame.size, self.format)]
         cur = src
         for i in range(runs):
             nxt = ping[i % 2]
-            self._draw(frame, self.prog_tap, cur, nxt, {"u_threshold": self.threshold})
+            self._draw(frame, self.prog_tap, nxt, {"u_threshold": self.threshold}, {"u_src": cur})
             cur = nxt
         if self.radius > 0:
             half = self.radius * ssaa
             window = int(np.ceil(half)) + 1
-            dist = eng.target(f"{base}:dist", frame.size, "r16f")
-            self._draw(frame, self.prog_h, cur, dist, {"u_window": window})
+            dist = self.ctx.target("dist", frame.size, "r16f")
+            self._draw(frame, self.prog_h, dist, {"u_window": window}, {"u_src": cur})
             out = ping[runs % 2] if cur is not src else ping[0]
-            dist.use(1)
-            self._draw(frame, self.prog_v, cur, out, {"u_dist_h": 1, "u_window": window, "u_half": half})
+            self._draw(frame, self.prog_v, out, {"u_window": window, "u_half": half},
+                       {"u_src": cur, "u_dist_h": dist})
             cur = out
         frame.targets[self.output] = cur
-
-
-register_pass_kind("lines", LinesPass)
-register_pass_kind("dilate", DilatePass)
-
-from . import painterly, suggestive  # noqa: E402,F401  (register their pass kinds)
-
-__all__ = ["LinesPass", "DilatePass"]

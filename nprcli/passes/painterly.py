@@ -1,44 +1,57 @@
-"""The ``painterly`` pass kind: Hertzmann 1998 over a rendered reference image.
+"""The ``painterly`` pass kind: Hertzmann 1998 over a rendered reference image
+(docs/painterly.md).
 
-Per frame:
-
-1. the *reference* style (``toon`` by default; any style by name) is rendered with the
-   same camera, light and size -- a nested :class:`~nprcli.pipeline.Pipeline` on the
-   same engine, so its programs and textures are cached like any other;
-2. :func:`nprcli.painterly.plan_strokes` plans the layers on the CPU, largest brush
-   first; between layers the canvas is painted *on the GPU* at output size and read
-   back, so the next layer's error test sees the paint;
-3. all strokes are painted again at the supersampled size into ``out``.
-
-Strokes become geometry on the CPU (vectorised): each B-spline, densely sampled, is a
-ribbon of quads with mitred joints plus two round caps, drawn in paint order with
-the blending the planner's CPU painter uses; a per-stroke depth with a GREATER test
-keeps a stroke from blending twice where its ribbon folds.
+Per frame: the reference style (``toon`` by default) is rendered with the same camera
+by a nested pipeline; :func:`nprcli.painterly.plan_strokes` plans the layers on the
+CPU, largest brush first, and between layers the canvas is painted on the GPU at output
+size and read back, so the next layer's error test sees the paint; then every stroke is
+painted again at the supersampled size into ``out``.  Strokes become ribbons of quads
+with mitred joints and round caps, drawn in paint order; a per-stroke depth with a
+GREATER test keeps a stroke from blending twice where its ribbon folds.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..config import Config, merge_layers, Layer
+from ..config import Config, Layer, merge_layers, param
+from ..core.frame import Frame, draw_fullscreen, set_uniforms
+from ..core.passkind import PassContext, PassKind, PassSpec
 from ..errors import StyleError
-from ..pipeline import Frame, PassKind, Pipeline, register_pass_kind, set_uniforms
+from ..painterly import PainterlyParams, default_spacing, plan_strokes, spline_samples
 
 _VERTEX = np.dtype([("pos", "f4", 2), ("off", "f4", 2), ("radius", "f4"), ("color", "f4", 4), ("depth", "f4")])
 
-PARAM_MAP = {  # style parameter -> PainterlyParams field
-    "radii": "radii", "threshold": "threshold", "f_sigma": "f_sigma", "f_grid": "f_grid",
-    "f_curvature": "f_curvature", "min_length": "min_length", "max_length": "max_length",
-    "opacity": "opacity", "jitter_hue": "jitter_hue", "jitter_saturation": "jitter_saturation",
-    "jitter_value": "jitter_value", "jitter_r": "jitter_r", "jitter_g": "jitter_g", "jitter_b": "jitter_b",
-    "flat_gradient": "flat_gradient",
-}
+
+
+def _schema() -> dict:
+    return {
+        "reference": param("str", "toon", "style whose rendering is painted (any non-painterly style: toon, "
+                           "shaded, gooch, ...)"),
+        "radii": param("floats", [8.0, 4.0, 2.0], "brush radii R1 > ... > Rn in pixels at 512 px image height "
+                       "(scaled with the image)", (0.5, 128.0)),
+        "threshold": param("float", 100.0, "T: mean colour error (0..255 scale) of a grid cell above which a "
+                           "stroke starts", (0.0, 1000.0)),
+        "f_sigma": param("float", 0.5, "blur of the reference per layer: sigma = f_sigma * R", (0.0, 8.0)),
+        "f_grid": param("float", 1.0, "grid step of stroke starts: f_grid * R", (0.1, 8.0)),
+        "f_curvature": param("float", 1.0, "curvature filter: 1 follows the gradient freely, lower values "
+                             "straighten strokes", (0.0, 1.0)),
+        "min_length": param("int", 4, "minimum stroke length in steps of R", (0, 64)),
+        "max_length": param("int", 16, "maximum stroke length in steps of R (0 = dabs)", (0, 64)),
+        "opacity": param("float", 1.0, "paint opacity a", (0.01, 1.0)),
+        "jitter_hue": param("float", 0.0, "random hue offset per stroke", (0.0, 2.0)),
+        "jitter_saturation": param("float", 0.0, "random saturation offset per stroke", (0.0, 2.0)),
+        "jitter_value": param("float", 0.0, "random value (brightness) offset per stroke", (0.0, 2.0)),
+        "jitter_r": param("float", 0.0, "random red offset per stroke", (0.0, 2.0)),
+        "jitter_g": param("float", 0.0, "random green offset per stroke", (0.0, 2.0)),
+        "jitter_b": param("float", 0.0, "random blue offset per stroke", (0.0, 2.0)),
+        "flat_gradient": param("float", 4.0, "in flat areas (toon bands) steer by the gradient at sigma = k*R so "
+                               "strokes follow nearby forms (0 = as the paper: dabs there)", (0.0, 32.0)),
+    }
 
 
 def stroke_geometry(strokes, scale: float = 1.0) -> np.ndarray:
     """Triangles (as a flat vertex array) for every stroke, in paint order."""
-    from ..painterly import default_spacing, spline_samples
-
     n = len(strokes)
     if n == 0:
         return np.zeros(0, _VERTEX)
@@ -144,76 +157,76 @@ class StrokePainter:
             ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
 
 
-def _reference_config(pipeline: Pipeline, style) -> Config:
-    cfg = pipeline.config
+def _reference_config(config: Config, style) -> Config:
     layers = [Layer(f"style {style.name!r} defaults", style.defaults),
-              Layer("painterly frame", {"camera": dict(cfg.camera), "light": dict(cfg.light),
-                                        "render": dict(cfg.render)})]
+              Layer("painterly frame", {"camera": dict(config.camera), "light": dict(config.light),
+                                        "render": dict(config.render)})]
     ref = merge_layers(style.name, style.params, layers)
     ref.render["background"] = "transparent"     # the object's colours and its mask
     return ref
 
 
 class PainterlyPass(PassKind):
-    """Hertzmann's layered painting over the rendering of a reference style."""
+    """Hertzmann's layered painting over the rendering of a reference style.
 
-    def __init__(self, pipeline: Pipeline, spec: dict) -> None:
-        super().__init__(pipeline, spec)
-        from ..registry import registry
+    Spec: ``shader`` (the stroke program, default ``strokes.glsl`` of the style) and the
+    style's ``unpremultiply.glsl`` for transparent backgrounds.
+    """
 
-        params = pipeline.config.params
-        ref_name = params.get("reference", "toon")
-        if ref_name == pipeline.style.name:
-            raise StyleError("a painterly style cannot use itself as its reference",
-                             "params.reference", "name another style, e.g. toon or shaded")
-        ref_style = registry().get(ref_name)
-        if any(p.get("kind") == "painterly" for p in ref_style.passes):
-            raise StyleError(f"reference style {ref_name!r} is itself painterly", "params.reference",
-                             "use a non-painterly reference such as toon or shaded")
-        self.reference = Pipeline(pipeline.engine, ref_style, _reference_config(pipeline, ref_style))
-        folder = pipeline.style.path
-        self.program = pipeline.engine.program(folder / spec.get("shader", "strokes.glsl"))
-        self.unpremultiply = pipeline.engine.program(folder / "unpremultiply.glsl")
-        self.painter = StrokePainter(pipeline.engine, self.program)
+    @classmethod
+    def param_schema(cls, spec: PassSpec) -> dict:
+        return _schema()
+
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx)
+        ref_name = ctx.params["reference"]
+        if ref_name == ctx.style_name:
+            raise ctx.error("a painterly style cannot use itself as its reference",
+                            "params.reference: name another style, e.g. toon or shaded")
+        try:
+            ref_style = ctx.lookup_style(ref_name)
+        except StyleError as exc:        # name the parameter, not --style
+            raise StyleError(exc.what, f"params.reference of style {ctx.style_name!r}", exc.hint) from None
+        if any(p.kind == "painterly" for p in ref_style.passes):
+            raise ctx.error(f"reference style {ref_name!r} is itself painterly",
+                            "params.reference: use a non-painterly reference such as toon or shaded")
+        self.reference = ctx.nested(ref_style, _reference_config(ctx.config, ref_style))
+        self.program = ctx.program(ctx.shader_path(ctx.spec.shader or "strokes.glsl"))
+        self.unpremultiply = ctx.program(ctx.shader_path("unpremultiply.glsl"))
+        self.painter = StrokePainter(ctx.engine, self.program)
         self.strokes = None      # the last frame's strokes (tests, metadata)
 
     def needs(self) -> set[str]:
         return set()
 
-    def _params(self, seed: int, background):
-        from ..painterly import PainterlyParams
-
-        p = self.pipeline.config.params
-        kw = {field: p[name] for name, field in PARAM_MAP.items() if name in p}
-        kw["radii"] = tuple(kw.get("radii", (8, 4, 2)))
-        for k in ("min_length", "max_length"):
-            if k in kw:
-                kw[k] = int(kw[k])
+    def _params(self, seed: int, background) -> PainterlyParams:
+        p = self.ctx.params
+        kw = {name: p[name] for name in _schema() if name != "reference"}
+        kw["radii"] = tuple(kw["radii"])
+        kw["min_length"], kw["max_length"] = int(kw["min_length"]), int(kw["max_length"])
         kw["seed"] = seed
         kw["background"] = tuple(float(c) for c in background[:3])
-        return PainterlyParams(**kw).validated(f"style {self.pipeline.style.name!r}")
+        return PainterlyParams(**kw).validated(f"style {self.ctx.style_name!r}")
 
     def run(self, frame: Frame) -> None:
-        from ..painterly import plan_strokes
-
-        eng = frame.engine
+        ctx = self.ctx
+        eng = ctx.engine
         cam = frame.camera
         w, h = cam.width, cam.height
-        ref = self.reference.render(frame.mesh_gpu.mesh_ref(), cam, 0)      # (h, w, 4) uint8, top row first
+        ref = self.reference.render(frame.mesh, cam, 0)      # (h, w, 4) uint8, top row first
         rgb = ref[..., :3].astype(np.float32) / 255.0
         mask = ref[..., 3].astype(np.float32) / 255.0
-        bg = self.pipeline.config.render["background"]
+        bg = ctx.config.render["background"]
         transparent = bg == "transparent"
         paper = (1.0, 1.0, 1.0, 1.0) if transparent else tuple(bg)
-        params = self._params(int(self.pipeline.config.render["seed"]), paper)
+        params = self._params(int(ctx.config.render["seed"]), paper)
 
         # planning canvas at output size, painted on the GPU between layers
-        canvas_tex = eng.target(f"{self.pipeline.key}:painterly.canvas", (w, h), "rgba8")
+        canvas_tex = eng.target(f"{ctx.prefix}:painterly.canvas", (w, h), "rgba8")
         zbuf = eng.depth_target((w, h))
         canvas_fbo = eng.fbo((canvas_tex,), zbuf)
-        start = (*paper[:3], 0.0)
         canvas_fbo.use()
-        canvas_fbo.clear(*start, depth=0.0)
+        canvas_fbo.clear(*paper[:3], 0.0, depth=0.0)
         buf = bytearray(w * h * 4)
 
         def gpu_painter(canvas, batch):
@@ -227,21 +240,13 @@ class PainterlyPass(PassKind):
 
         # the final painting at the supersampled size
         size = frame.size
-        out = eng.target(f"{self.pipeline.key}:{self.output}", size, "rgba8")
+        out = ctx.output_target(size)
         ss_z = eng.depth_target(size)
         fbo = eng.fbo((out,), ss_z)
         self.painter.paint(fbo, size, stroke_geometry(strokes, float(frame.ssaa)),
                            clear=(*paper[:3], 0.0 if transparent else 1.0))
         if transparent:
-            straight = eng.target(f"{self.pipeline.key}:painterly.straight", size, "rgba8")
-            sfbo = eng.fbo((straight,))
-            sfbo.use()
-            sfbo.viewport = (0, 0, *size)
-            out.use(0)
-            set_uniforms(self.unpremultiply, {"canvas": 0})
-            eng.fullscreen_vao(self.unpremultiply).render(vertices=3)
+            straight = eng.target(f"{ctx.prefix}:painterly.straight", size, "rgba8")
+            draw_fullscreen(eng, self.unpremultiply, eng.fbo((straight,)), size, {}, {"canvas": out})
             out = straight
         frame.targets[self.output] = out
-
-
-register_pass_kind("painterly", PainterlyPass)

@@ -6,8 +6,8 @@ argument written ``"$name"`` takes the style parameter ``name``, and
 generator returns a :class:`TextureSpec`; the pipeline uploads it once per
 distinct argument set and reuses it for every frame.
 
-Generators are registered with :func:`generator`; packaged styles can register
-their own the same way.
+Built-in generators are listed in :data:`GENERATORS`; packaged styles add their own
+with :func:`register_generator`.
 """
 
 from __future__ import annotations
@@ -34,21 +34,29 @@ class TextureSpec:
         return a.shape[0], a.shape[1], (a.shape[2] if a.ndim == 3 else 1)
 
 
-GENERATORS: dict[str, Callable[..., TextureSpec]] = {}
+#: generator name -> "module:function" (modules relative to this package)
+GENERATORS: dict[str, str] = {
+    "toon_ramp": ".generators:toon_ramp",
+    "screen": ".generators:dither_screen",
+    "cet": ".generators:cet",
+    "paper_grain": ".generators:grain",
+    "tam": ".generators:tam_texture",
+}
+
+_REGISTERED: dict[str, Callable[..., TextureSpec]] = {}
 
 
-def generator(name: str):
-    def deco(fn):
-        GENERATORS[name] = fn
-        return fn
-    return deco
+def register_generator(name: str, fn: Callable[..., TextureSpec]) -> None:
+    """Make ``fn(**args) -> TextureSpec`` available to style files as ``generator = name``."""
+    _REGISTERED[name] = fn
 
 
 def get_generator(name: str) -> Callable[..., TextureSpec]:
-    if name not in GENERATORS:
-        _load_builtin_generators()
-    return GENERATORS[name]
+    """The generator ``name``; ``KeyError`` if there is none (import errors propagate)."""
+    fn = _REGISTERED.get(name)
+    if fn is not None:
+        return fn
+    module, _, attr = GENERATORS[name].partition(":")
+    import importlib
 
-
-def _load_builtin_generators() -> None:
-    from . import generators  # noqa: F401  (registers on import)
+    return getattr(importlib.import_module(module, __name__), attr)

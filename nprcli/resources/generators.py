@@ -1,10 +1,10 @@
-"""Built-in texture generators (registered by name for style.toml)."""
+"""Built-in texture generators (listed by name in :data:`nprcli.resources.GENERATORS`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import TextureSpec, generator
+from . import TextureSpec
 
 
 def toon_ramp_values(bands: int, thresholds=(), shades=(), min_shade: float = 0.35,
@@ -31,14 +31,12 @@ def toon_ramp_values(bands: int, thresholds=(), shades=(), min_shade: float = 0.
     return sh[np.searchsorted(th, x, side="right")].astype(np.float32)
 
 
-@generator("toon_ramp")
 def toon_ramp(bands: int = 3, thresholds=(), shades=(), min_shade: float = 0.35) -> TextureSpec:
     ramp = toon_ramp_values(int(bands), tuple(thresholds), tuple(shades), float(min_shade))
     return TextureSpec(levels=[ramp[None, :]], filter="nearest", wrap="clamp", dtype="f32",
                        meta={"bands": int(bands)})
 
 
-@generator("screen")
 def dither_screen(screen: str = "bayer8", seed: int = 0) -> TextureSpec:
     """A dither threshold screen (float thresholds, nearest filtering, tiled)."""
     from .screens import screen as make_screen
@@ -48,7 +46,6 @@ def dither_screen(screen: str = "bayer8", seed: int = 0) -> TextureSpec:
                        meta={"size": arr.shape})
 
 
-@generator("cet")
 def cet(size: int = 256, seed: int = 0, contrast: float = 10.0, grain: float = 0.35,
         stroke_angle: float = 0.0) -> TextureSpec:
     """The charcoal contrast-enhanced texture: x = surface u (repeats), y = enhanced intensity."""
@@ -59,7 +56,6 @@ def cet(size: int = 256, seed: int = 0, contrast: float = 10.0, grain: float = 0
     return TextureSpec(levels=[np.asarray(arr, dtype=np.float32)], filter="mipmap", wrap="repeat-x", dtype="f32")
 
 
-@generator("paper_grain")
 def grain(size: int = 256, seed: int = 0, scale: float = 1.0) -> TextureSpec:
     from .charcoal import paper_grain
 
@@ -90,7 +86,6 @@ def _tam_args(kind, tones, size, levels, seed, stroke_width, max_darkness, cross
     return kw
 
 
-@generator("tam")
 def tam_texture(index: int = 0, kind: str = "hatch", tones: int = 6, size: int = 256, levels: int = 4,
                 seed: int = 0, stroke_width: float = 1.6, max_darkness: float = 0.9, cross_from: float = 0.5,
                 dot_radius: float = 1.3, angle: float = 0.0) -> TextureSpec:

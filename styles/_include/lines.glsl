@@ -38,7 +38,7 @@ float linear_depth(float w) {
 // range (the surface's own slope: a line lies on its surface, which the buffer
 // samples up to a pixel away; at valleys and on grazing faces those samples are
 // nearer than the line).  Background counts as infinitely far (1e30).  The
-// capsules add u_depth_bias x depth.  nprcli/passes/lines.py repeats this test on
+// capsules add u_depth_bias x depth.  nprcli/lines/vector.py repeats this test on
 // the CPU for the SVG output.
 void main() {
     ivec2 q = pixel();
@@ -73,9 +73,9 @@ void main() {
 
 #else  // the capsules
 
-#define MAX_TYPES 10   // keep in step with nprcli/passes/lines.py
-uniform float u_width[MAX_TYPES];   // full width per line type, internal pixels
-uniform vec4 u_color[MAX_TYPES];    // straight RGBA per line type
+// MAX_LINE_TYPES and the LINE_<NAME> codes are defined from nprcli/lines/types.py
+uniform float u_width[MAX_LINE_TYPES];   // full width per line type, internal pixels
+uniform vec4 u_color[MAX_LINE_TYPES];    // straight RGBA per line type
 
 #if defined VERTEX_SHADER
 in vec3 in_p0;

@@ -1,4 +1,4 @@
-// The `edges` style, step 2 (pass kind `dilate`, nprcli/passes/__init__.py):
+// The `edges` style, step 2 (pass kind `dilate`, nprcli/passes/dilate.py):
 // thicken the edge map.  One stage per define:
 //   DILATE_5TAP    the tutorial's 5-tap filter: centre + 4 neighbours summed
 //                  against a threshold; where the sum reaches it the pixel takes

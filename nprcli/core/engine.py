@@ -1,0 +1,302 @@
+"""The engine: one per GL context, owning every GL resource npr creates.
+
+Programs (by file and defines), generated textures (by generator and arguments), mesh
+buffers (released when the mesh is garbage-collected), render targets and framebuffers
+(evicted least-recently-used past a memory budget, so a long batch over many sizes does
+not grow without bound) and readback buffers.  Nothing is compiled, generated or uploaded
+per frame that can be done once.  See docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+import weakref
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..gl.context import get_context, gl_info
+from ..gl.program import build_program
+from .targets import TARGET_FORMATS, ZBUFFER
+
+#: bytes of render targets kept alive between frames (at least 3x one frame's use)
+TARGET_BUDGET = 512 * 1024 * 1024
+
+_BYTES_PER_COMPONENT = {"f1": 1, "f2": 2, "f4": 4}
+
+
+class MeshGPU:
+    """A mesh's vertex/index buffers and material textures on the GPU.
+
+    Vertex layout: position (3f), normal (3f), uv (2f), colour (4f), ids (3f: object,
+    material, own-UV flag); faces sorted by material, drawn as ``groups`` ranges.
+    """
+
+    LAYOUT = "3f 3f 2f 4f 3f"
+    ATTRS = ("in_position", "in_normal", "in_uv", "in_color", "in_ids")
+
+    def __init__(self, engine: "Engine", mesh) -> None:
+        ctx = engine.ctx
+        data = np.hstack([mesh.r_positions, mesh.r_normals, mesh.r_uvs, mesh.r_colors, mesh.r_ids])
+        self.vbo = ctx.buffer(np.ascontiguousarray(data, dtype="f4").tobytes())
+        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.r_indices, dtype="u4").tobytes())
+        self.groups = mesh.material_groups()
+        self.has_uv = mesh.has_uv
+        self.textures = {}
+        for i, mat in enumerate(mesh.materials):
+            if mat.texture is not None:
+                from PIL import Image
+
+                img = mat.texture.transpose(Image.Transpose.FLIP_TOP_BOTTOM)  # GL's v runs upwards
+                tex = ctx.texture(img.size, 4, img.tobytes())
+                tex.build_mipmaps()  # photographic textures: standard mipmaps are right here
+                tex.repeat_x = tex.repeat_y = True
+                tex.anisotropy = 8.0
+                self.textures[i] = tex
+        self.vaos: dict[int, Any] = {}
+        self.mesh_ref = weakref.ref(mesh)
+        self.n_faces = mesh.n_faces
+
+    def vao(self, ctx, program):
+        key = program.glo
+        vao = self.vaos.get(key)
+        if vao is None:
+            vao = ctx.vertex_array(program, [(self.vbo, self.LAYOUT, *self.ATTRS)], self.ibo,
+                                   skip_errors=True)
+            self.vaos[key] = vao
+        return vao
+
+    def release(self) -> None:
+        for v in self.vaos.values():
+            v.release()
+        for t in self.textures.values():
+            t.release()
+        self.vbo.release()
+        self.ibo.release()
+
+
+class Engine:
+    """Process-wide GL state: the context, and caches of programs, textures, targets, meshes."""
+
+    _instance: "Engine | None" = None
+
+    def __init__(self, backend: str | None = None, device: int | None = None) -> None:
+        self.ctx = get_context(backend, device)
+        self.info = gl_info(self.ctx)
+        self.programs: dict[tuple, Any] = {}
+        self.textures: dict[tuple, Any] = {}
+        self.targets: dict[tuple, Any] = {}
+        self.fbos: dict[tuple, Any] = {}
+        self.meshes: dict[int, MeshGPU] = {}
+        self.fullscreen_vaos: dict[int, Any] = {}
+        self.readback: dict[tuple, bytearray] = {}
+        self.shared_objects: dict[str, Any] = {}
+        self.target_budget = TARGET_BUDGET
+        self._target_used: dict[tuple, int] = {}    # key -> tick of last use
+        self._target_bytes: dict[tuple, int] = {}
+        self._tick = 0
+
+    @classmethod
+    def get(cls, backend: str | None = None, device: int | None = None) -> "Engine":
+        """The engine of the process-wide context (made on first use)."""
+        ctx = get_context(backend, device)
+        if cls._instance is None or cls._instance.ctx is not ctx:
+            cls._instance = Engine(backend, device)
+        return cls._instance
+
+    # -- programs -----------------------------------------------------------------
+    def program(self, path: Path, defines: dict | None = None, varyings=()):
+        """The linked program of one pass file with ``defines`` (compiled once)."""
+        key = (str(path), tuple(sorted((defines or {}).items())), tuple(varyings))
+        prog = self.programs.get(key)
+        if prog is None:
+            prog = build_program(self.ctx, path, defines, [path.parent], varyings)
+            self.programs[key] = prog
+        return prog
+
+    def fullscreen_vao(self, program):
+        vao = self.fullscreen_vaos.get(program.glo)
+        if vao is None:
+            vao = self.ctx.vertex_array(program, [])
+            self.fullscreen_vaos[program.glo] = vao
+        return vao
+
+    def shared(self, key: str, make: Callable[[], Any]) -> Any:
+        """A GL object that pass kinds share on this engine (e.g. a dynamic vertex
+        buffer), made once by ``make()``."""
+        obj = self.shared_objects.get(key)
+        if obj is None:
+            obj = self.shared_objects[key] = make()
+        return obj
+
+    # -- meshes -------------------------------------------------------------------
+    def mesh(self, mesh) -> MeshGPU:
+        """The GPU buffers of ``mesh`` (a MeshData), uploaded once, released with the mesh."""
+        key = id(mesh)
+        gpu = self.meshes.get(key)
+        if gpu is None or gpu.mesh_ref() is not mesh:
+            if gpu is not None:
+                gpu.release()
+            gpu = MeshGPU(self, mesh)
+            self.meshes[key] = gpu
+            weakref.finalize(mesh, self._drop_mesh, key, gpu)
+        return gpu
+
+    def _drop_mesh(self, key: int, gpu: MeshGPU) -> None:
+        if self.meshes.get(key) is gpu:
+            del self.meshes[key]
+            try:
+                gpu.release()
+            except Exception:
+                pass
+
+    # -- textures -----------------------------------------------------------------
+    def texture(self, spec_key: tuple, make: Callable) -> Any:
+        """The uploaded texture of ``make()`` (a TextureSpec), built once per ``spec_key``."""
+        tex = self.textures.get(spec_key)
+        if tex is None:
+            tex = upload_texture(self.ctx, make())
+            self.textures[spec_key] = tex
+        return tex
+
+    # -- targets ------------------------------------------------------------------
+    def target(self, name: str, size: tuple[int, int], fmt: str):
+        """A render target (nearest filtering, clamped), one per (name, size, format)."""
+        key = (name, size, fmt)
+        tex = self.targets.get(key)
+        if tex is None:
+            import moderngl
+
+            comps, dtype = TARGET_FORMATS[fmt]
+            tex = self.ctx.texture(size, comps, dtype=dtype)
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            tex.repeat_x = tex.repeat_y = False
+            self.targets[key] = tex
+            self._target_bytes[key] = size[0] * size[1] * comps * _BYTES_PER_COMPONENT[dtype]
+        self._target_used[key] = self._tick
+        return tex
+
+    def depth_target(self, size: tuple[int, int]):
+        """A depth texture of ``size``, readable as plain depth values (comparison off)."""
+        key = (ZBUFFER, size, "depth")
+        tex = self.targets.get(key)
+        if tex is None:
+            tex = self.ctx.depth_texture(size)
+            tex.repeat_x = tex.repeat_y = False
+            # passes read it as plain depth values (sampler2D); with comparison on, that is
+            # undefined and some drivers flag the draw as an error
+            tex.compare_func = ""
+            self.targets[key] = tex
+            self._target_bytes[key] = size[0] * size[1] * 4
+        self._target_used[key] = self._tick
+        return tex
+
+    def fbo(self, colors: tuple, depth=None):
+        """The framebuffer of these attachments (made once)."""
+        key = (tuple(c.glo for c in colors), depth.glo if depth is not None else None)
+        fbo = self.fbos.get(key)
+        if fbo is None:
+            fbo = self.ctx.framebuffer(color_attachments=list(colors), depth_attachment=depth)
+            self.fbos[key] = fbo
+        return fbo
+
+    def readback_buffer(self, size: tuple[int, int]) -> bytearray:
+        """A reused RGBA8 host buffer of ``size``."""
+        buf = self.readback.get(size)
+        if buf is None:
+            buf = self.readback[size] = bytearray(size[0] * size[1] * 4)
+        return buf
+
+    # -- lifetime -------------------------------------------------------------------
+    def end_frame(self) -> None:
+        """Called after every frame: evicts the least recently used targets (never the
+        current frame's) while their memory exceeds the budget."""
+        current = {k for k, t in self._target_used.items() if t == self._tick}
+        used_now = sum(self._target_bytes[k] for k in current)
+        budget = max(self.target_budget, 3 * used_now)
+        total = sum(self._target_bytes.values())
+        if total > budget:
+            for key in sorted(self._target_used, key=self._target_used.get):
+                if total <= budget or key in current:
+                    break
+                total -= self._target_bytes[key]
+                self._release_target(key)
+            if len(self.readback) > 4:
+                self.readback.clear()
+        self._tick += 1
+
+    def _release_target(self, key: tuple) -> None:
+        tex = self.targets.pop(key)
+        self._target_used.pop(key, None)
+        self._target_bytes.pop(key, None)
+        glo = tex.glo
+        for fkey in [k for k in self.fbos if glo in k[0] or k[1] == glo]:
+            self.fbos.pop(fkey).release()
+        tex.release()
+
+    def trim(self, textures: bool = False) -> None:
+        """Release every render target, framebuffer and readback buffer (and with
+        ``textures`` the generated textures); they are made again when next needed."""
+        for key in list(self.targets):
+            self._release_target(key)
+        for fbo in self.fbos.values():
+            fbo.release()
+        self.fbos.clear()
+        self.readback.clear()
+        if textures:
+            for tex in self.textures.values():
+                tex.release()
+            self.textures.clear()
+
+    def target_bytes(self) -> int:
+        """Bytes held by render targets now."""
+        return sum(self._target_bytes.values())
+
+
+def upload_texture(ctx, spec):
+    """Upload a :class:`~nprcli.resources.TextureSpec` (explicit mip levels kept as given)."""
+    import moderngl
+
+    base = spec.levels[0]
+    h, w = base.shape[:2]
+    comps = base.shape[2] if base.ndim == 3 else 1
+    dtype = "f4" if spec.dtype == "f32" else "f1"
+
+    def to_bytes(a):
+        if dtype == "f4":
+            return np.ascontiguousarray(a, dtype="f4").tobytes()
+        if a.dtype != np.uint8:
+            a = np.clip(np.round(np.asarray(a) * 255.0), 0, 255).astype(np.uint8)
+        return np.ascontiguousarray(a).tobytes()
+
+    tex = ctx.texture((w, h), comps, to_bytes(base), dtype=dtype, alignment=1)
+    if len(spec.levels) > 1 or spec.filter == "mipmap":
+        # explicit levels: never build_mipmaps(), which would blur strokes away.  GL
+        # needs a complete chain down to 1x1, so levels past the given ones are box
+        # averages of the coarsest given level (only reached under extreme
+        # minification, where the mean tone is what should show).
+        levels = list(spec.levels)
+        while levels[-1].shape[0] > 1 or levels[-1].shape[1] > 1:
+            a = np.asarray(levels[-1], dtype=np.float32)
+            if levels[-1].dtype == np.uint8:
+                a = a / 255.0
+            lh, lw = max(1, a.shape[0] // 2), max(1, a.shape[1] // 2)
+            a = a[: lh * 2 if a.shape[0] > 1 else 1, : lw * 2 if a.shape[1] > 1 else 1]
+            fy, fx = (2 if a.shape[0] > 1 else 1), (2 if a.shape[1] > 1 else 1)
+            a = a.reshape(lh, fy, lw, fx, *a.shape[2:]).mean(axis=(1, 3))
+            levels.append(a)
+        tex.build_mipmaps()  # allocates the chain; every level is overwritten below
+        for lvl, a in enumerate(levels[1:], start=1):
+            tex.write(to_bytes(a), level=lvl, alignment=1)
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+    elif spec.filter == "nearest":
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    else:
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    if spec.wrap == "clamp":
+        tex.repeat_x = tex.repeat_y = False
+    elif spec.wrap == "repeat-x":
+        tex.repeat_x, tex.repeat_y = True, False
+    else:
+        tex.repeat_x = tex.repeat_y = True
+    return tex

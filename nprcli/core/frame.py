@@ -1,0 +1,108 @@
+"""What a pass sees while a frame renders, and the helpers every pass draws with."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..camera import Camera
+from ..errors import StyleError
+
+
+@dataclass
+class Frame:
+    """One frame in flight.
+
+    ``size`` is the internal (supersampled) size, ``ssaa`` internal pixels per output
+    pixel, ``uniforms`` the common uniforms of ``styles/_include/common.glsl``,
+    ``targets`` the named textures written so far (``gbuffer.*`` after the geometry pass,
+    then each pass's output), ``mesh`` the :class:`~nprcli.mesh.MeshData` and
+    ``mesh_gpu`` its buffers.
+    """
+
+    camera: Camera
+    size: tuple[int, int]
+    ssaa: int
+    uniforms: dict[str, Any]
+    mesh: Any
+    mesh_gpu: Any
+    index: int = 0
+    targets: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def out_size(self) -> tuple[int, int]:
+        return (self.camera.width, self.camera.height)
+
+
+def set_uniforms(program, values: Mapping[str, Any]) -> None:
+    """Set each uniform of ``values`` that ``program`` declares (others are skipped)."""
+    for name, value in values.items():
+        u = program.get(name, None)
+        if u is None or not hasattr(u, "value"):
+            continue
+        try:
+            if getattr(u, "array_length", 1) > 1 and isinstance(value, (list, tuple)):
+                n = u.array_length
+                flat = list(value)[:n]
+                if u.dimension == 1:
+                    flat = [float(x) for x in flat] + [0.0] * (n - len(flat))
+                    u.value = tuple(flat)
+                else:
+                    u.value = tuple(tuple(x) for x in flat)
+            else:
+                u.value = value
+        except Exception as exc:  # a type mismatch between style.toml and GLSL
+            raise StyleError(f"cannot set uniform {name} to {value!r} ({exc})", "style shader",
+                             "make the parameter's type match the GLSL declaration") from None
+
+
+def draw_fullscreen(engine, program, fbo, size: tuple[int, int], uniforms: Mapping[str, Any] = (),
+                    textures: Mapping[str, Any] = ()) -> None:
+    """Draw the full-screen triangle with ``program`` into ``fbo`` (viewport ``size``):
+    ``textures`` ({sampler uniform: texture}) are bound to units 0, 1, ... in order and
+    ``uniforms`` set; depth testing is off."""
+    import moderngl
+
+    values = dict(uniforms)
+    for unit, (uname, tex) in enumerate(dict(textures).items()):
+        tex.use(unit)
+        values[uname] = unit
+    set_uniforms(program, values)
+    fbo.use()
+    fbo.viewport = (0, 0, *size)
+    engine.ctx.disable(moderngl.DEPTH_TEST)
+    engine.fullscreen_vao(program).render(vertices=3)
+
+
+def matrix_uniform(m: np.ndarray) -> tuple:
+    """A 4x4 numpy matrix as a column-major GLSL ``mat4`` value."""
+    return tuple(np.asarray(m, dtype="f4").T.reshape(-1))
+
+
+def frame_uniforms(config, camera: Camera, size: tuple[int, int], ssaa: int, frame_index: int) -> dict:
+    """The common uniforms (``styles/_include/common.glsl``) of one frame."""
+    light = np.asarray(config.light["direction"], dtype=np.float64)
+    light = light / max(np.linalg.norm(light), 1e-9)
+    view = camera.view_matrix()
+    if config.light["space"] == "world":
+        light = view[:3, :3] @ light
+    proj = camera.projection_matrix()
+    bg = config.render["background"]
+    bg = (0.0, 0.0, 0.0, 0.0) if bg == "transparent" else tuple(bg)
+    return {
+        "u_resolution": (float(size[0]), float(size[1])),
+        "u_pixel_scale": float(ssaa),
+        "u_light_dir": tuple(float(x) for x in light),
+        "u_light_intensity": float(config.light["intensity"]),
+        "u_ambient": float(config.light["ambient"]),
+        "u_background": bg,
+        "u_seed": int(config.render["seed"]),
+        "u_frame": int(frame_index),
+        "u_ortho": 1.0 if camera.orthographic else 0.0,
+        "u_model": matrix_uniform(camera.model_matrix()),
+        "u_view": matrix_uniform(view),
+        "u_proj": matrix_uniform(proj),
+        "u_inv_proj": matrix_uniform(np.linalg.inv(proj)),
+    }

@@ -1,0 +1,67 @@
+"""The ``lines`` pass's parameters resolved per line type (enable, colour, width)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..config import Field, param
+from .types import LINE_TYPES, MAX_LINE_TYPES
+
+HIDDEN_MODES = ("off", "faint", "dashed")
+BLACK = (0.0, 0.0, 0.0, 1.0)
+
+
+def common_params() -> dict[str, Field]:
+    """Parameters of every ``lines`` pass, whatever its sources."""
+    return {
+        "line_width": param("float", 2.0, "line width in output pixels (before the per-type factors)",
+                            (0.25, 32.0)),
+        "relative_width": param("bool", False, "scale widths and dash length by image height / 480 "
+                                "(Freestyle's relative thickness)"),
+        "hidden": param("choice", "off", "hidden lines: not drawn, drawn faint, or drawn dashed",
+                        choices=HIDDEN_MODES),
+        "hidden_alpha": param("float", 0.35, "opacity of hidden lines (faint and dashed)", (0.0, 1.0)),
+        "hidden_width": param("float", 0.6, "width factor of hidden lines", (0.05, 1.0)),
+        "dash_length": param("float", 6.0, "dash period of dashed hidden lines in output pixels (half dash, "
+                             "half gap)", (1.0, 100.0)),
+        "depth_bias": param("float", 0.002, "depth tolerance of the visibility test, relative to the depth "
+                            "(raise if lines break up)", (0.0, 0.1)),
+    }
+
+
+@dataclass
+class LineSettings:
+    """Per type code: on, straight RGBA colour, width in output pixels; and the
+    hidden-line settings.  Built from the parameters and the pass's sources."""
+
+    enabled: tuple[bool, ...]
+    colors: tuple[tuple, ...]
+    widths: tuple[float, ...]
+    hidden: int                  # index into HIDDEN_MODES
+    hidden_alpha: float
+    hidden_width: float
+    dash_length: float           # output pixels
+    depth_bias: float
+
+    @classmethod
+    def from_params(cls, params, sources, image_height: int) -> "LineSettings":
+        scale = image_height / 480.0 if params["relative_width"] else 1.0
+        w = float(params["line_width"]) * scale
+        on = [False] * MAX_LINE_TYPES
+        for src in sources:
+            if src.enabled(params):
+                for c in src.types:
+                    on[c] = True
+        enabled, colors, widths = [], [], []
+        for code in range(MAX_LINE_TYPES):
+            if code < len(LINE_TYPES) and on[code]:
+                t = LINE_TYPES[code]
+                col, fac = params[t.color_param], float(params[t.width_param])
+            else:
+                col, fac = BLACK, 0.0
+            enabled.append(on[code] and fac > 0)
+            colors.append(tuple(float(c) for c in col))
+            widths.append(w * fac)
+        return cls(tuple(enabled), tuple(colors), tuple(widths), HIDDEN_MODES.index(params["hidden"]),
+                   float(params["hidden_alpha"]), float(params["hidden_width"]),
+                   float(params["dash_length"]) * scale, float(params["depth_bias"]))

@@ -1,0 +1,38 @@
+"""The ``fullscreen`` pass kind (the default): one GLSL fragment program over the whole
+target, reading named targets.  A style's fullscreen pass also gets the style's
+parameter uniforms and generated textures."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from ..core.frame import Frame, draw_fullscreen
+from ..core.passkind import PassContext, PassKind
+
+
+class FullscreenPass(PassKind):
+    """Spec: ``shader`` (a file of the style), ``inputs`` (sampler -> target), ``output``,
+    ``format``, ``defines``.  ``uniforms``: extra values for the pipeline's own passes."""
+
+    receives_param_uniforms = True
+
+    def __init__(self, ctx: PassContext, uniforms: Mapping[str, Any] | None = None) -> None:
+        super().__init__(ctx)
+        self.inputs = dict(ctx.spec.inputs)
+        self.program = ctx.program(ctx.shader_path(ctx.spec.shader))
+        self.extra_uniforms = dict(uniforms or {})
+
+    def run(self, frame: Frame) -> None:
+        ctx = self.ctx
+        values = dict(frame.uniforms)
+        values.update(ctx.param_uniforms)
+        values.update(self.extra_uniforms)
+        textures = {uname: self.input(frame, target) for uname, target in self.inputs.items()}
+        for uname, tex in ctx.textures.items():
+            if self.program.get(uname, None) is not None:
+                textures[uname] = tex
+        out = ctx.output_target(frame.size)
+        if any(tex is out for tex in textures.values()):
+            out = ctx.output_target(frame.size, alternate=True)   # never read and write one texture
+        draw_fullscreen(ctx.engine, self.program, ctx.engine.fbo((out,)), frame.size, values, textures)
+        frame.targets[self.output] = out

@@ -1,0 +1,166 @@
+"""A style and a configuration compiled for one engine, and its frame loop.
+
+    geometry pass -> G-buffer targets (only those the frame reads)
+    style passes  -> each reads named targets, writes one named target
+    outline       -> optional, over ``out``, for any style
+    final pass    -> box-filter the supersampled ``out`` to the output size,
+                     composite over the background, flip rows; read back
+
+See docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from ..camera import Camera
+from ..config import Config
+from ..core.engine import Engine
+from ..core.frame import Frame, draw_fullscreen, frame_uniforms
+from ..core.passkind import PassContext, PassKind, PassSpec
+from ..core.targets import OUT
+from ..errors import OutputError, PresetError, StyleError
+from ..paths import styles_dir
+from ..passes import pass_kind
+from ..registry import Style
+from ..resources import get_generator
+from .gbuffer import GeometryPass
+from .outline import outline_geometry, outline_passes
+from .uniforms import choice_defines, hashable, param_uniforms, resolve_arg
+
+__all__ = ["Pipeline", "Engine"]
+
+
+def passes_dir():
+    return styles_dir() / "_passes"
+
+
+def _default_lookup(name: str) -> Style:
+    from ..registry import registry
+
+    return registry().get(name)
+
+
+class Pipeline:
+    """A style + configuration compiled for one engine: programs, textures, passes.
+
+    ``lookup_style`` finds styles by name for passes that render another style (the
+    renderer passes its registry's lookup, so ``--style-path`` applies).
+    """
+
+    def __init__(self, engine: Engine, style: Style, config: Config,
+                 lookup_style: Callable[[str], Style] | None = None) -> None:
+        self.engine = engine
+        self.style = style
+        self.config = config
+        self.lookup_style = lookup_style or _default_lookup
+        self.key = f"{style.name}"
+        self.where = str(style.path / "style.toml")
+        self.defines = choice_defines(style.params)
+        self.param_values = param_uniforms(style.params, config.params)
+        self.style_textures = self._textures()
+        self.passes: list[PassKind] = [pass_kind(spec.kind)(self._context(spec)) for spec in style.passes]
+        h, ssaa = int(config.render["size"][1]), int(config.render["ssaa"])
+        self.outline_passes: list[PassKind] = []
+        if config.outline["enabled"]:
+            self.outline_passes = outline_passes(self._internal_context, config.outline, h, ssaa)
+            self.outline_half_width = outline_geometry(config.outline, h, ssaa)[1]
+        self.final_program = engine.program(passes_dir() / "final.glsl")
+        needs = {"gbuffer.normal"}  # coverage
+        for p in self.passes + self.outline_passes:
+            needs |= p.needs()
+        self.geometry = GeometryPass(engine, sorted(needs))
+        self.gbuffer_targets = self.geometry.targets
+
+    # -- building -------------------------------------------------------------------
+    def _context(self, spec: PassSpec) -> PassContext:
+        return PassContext(engine=self.engine, spec=spec, style_name=self.style.name, style_dir=self.style.path,
+                           where=self.where, config=self.config, defines=self.defines,
+                           param_uniforms=self.param_values, textures=self.style_textures, prefix=self.key,
+                           lookup_style=self.lookup_style, nested=self._nested)
+
+    def _internal_context(self, spec: PassSpec) -> PassContext:
+        """The context of the pipeline's own passes (outline): their own shaders, no style
+        parameters or textures."""
+        return PassContext(engine=self.engine, spec=spec, style_name=self.style.name, style_dir=passes_dir(),
+                           where="pipeline", config=self.config, defines={}, param_uniforms={}, textures={},
+                           prefix=self.key, lookup_style=self.lookup_style, nested=self._nested)
+
+    def _nested(self, style: Style, config: Config) -> "Pipeline":
+        return Pipeline(self.engine, style, config, self.lookup_style)
+
+    def _textures(self) -> dict[str, Any]:
+        style, config, engine = self.style, self.config, self.engine
+        out: dict[str, Any] = {}
+        for uname, tspec in style.textures.items():
+            gen_name = tspec["generator"]
+            try:
+                gen = get_generator(gen_name)
+            except KeyError:
+                raise StyleError(f"unknown texture generator {gen_name!r}", self.where,
+                                 "use a generator that npr provides") from None
+            args = {k: resolve_arg(v, config) for k, v in tspec.get("args", {}).items()}
+            key = (gen_name, tuple(sorted((k, hashable(v)) for k, v in args.items())))
+
+            def make(gen=gen, args=args, gen_name=gen_name):
+                try:
+                    return gen(**args)
+                except (ValueError, TypeError, OSError) as exc:
+                    raise PresetError(f"cannot build texture {gen_name!r}: {exc}", f"style {style.name!r}",
+                                      "check the style's parameters") from None
+            out[uname] = engine.texture(key, make)
+        return out
+
+    # -- frames ---------------------------------------------------------------------
+    def frame_uniforms(self, camera: Camera, size: tuple[int, int], ssaa: int, frame_index: int) -> dict:
+        return frame_uniforms(self.config, camera, size, ssaa, frame_index)
+
+    def render(self, mesh, camera: Camera, frame_index: int = 0) -> np.ndarray:
+        """Render one frame; returns an (H, W, 4) uint8 RGBA array, top row first."""
+        eng = self.engine
+        ssaa = int(self.config.render["ssaa"])
+        w, h = camera.width, camera.height
+        size = (w * ssaa, h * ssaa)
+        limit = eng.info.max_texture_size or 16384
+        if max(size) > limit:
+            raise PresetError(f"size {w}x{h} at ssaa {ssaa} needs {max(size)}-pixel render targets, "
+                              f"more than this GL allows ({limit})", "render.size / render.ssaa",
+                              "lower --size or --ssaa")
+        uniforms = self.frame_uniforms(camera, size, ssaa, frame_index)
+        uniforms["u_uv_density"] = float(getattr(mesh, "uv_density", 1.0))
+        frame = Frame(camera=camera, size=size, ssaa=ssaa, uniforms=uniforms, mesh=mesh,
+                      mesh_gpu=eng.mesh(mesh), index=frame_index)
+        self.geometry.run(frame)
+        for p in self.passes:
+            p.run(frame)
+        for p in self.outline_passes:
+            p.run(frame)
+        image = self._final(frame, (w, h), ssaa)
+        eng.end_frame()
+        return image
+
+    def _final(self, frame: Frame, out_size: tuple[int, int], ssaa: int) -> np.ndarray:
+        eng = self.engine
+        src = frame.targets.get(OUT)
+        if src is None:
+            raise StyleError("no pass wrote the target 'out'", str(self.style.path), "write 'out' last")
+        fbo = eng.fbo((eng.target("final", out_size, "rgba8"),))
+        draw_fullscreen(eng, self.final_program, fbo, out_size,
+                        {"u_factor": ssaa, "u_background": frame.uniforms["u_background"]}, {"u_src": src})
+        buf = eng.readback_buffer(out_size)
+        fbo.read_into(buf, components=4, alignment=1)
+        return np.frombuffer(buf, dtype=np.uint8).reshape(out_size[1], out_size[0], 4).copy()
+
+    # -- vector output --------------------------------------------------------------
+    def write_svg(self, mesh, camera: Camera, path) -> None:
+        """Render the frame, then write its vector lines through the first pass that has
+        a ``write_svg`` (the ``lines`` pass kind)."""
+        for p in self.passes:
+            if hasattr(p, "write_svg"):
+                self.render(mesh, camera)
+                p.write_svg(mesh, camera, path)
+                return
+        raise OutputError(f"style {self.style.name!r} has no vector output", str(path),
+                          "use a line style (lines, suggestive) for .svg, or a raster format")
