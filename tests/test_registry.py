@@ -124,3 +124,121 @@ def test_glsl_error_in_an_include_names_that_file(tmp_path, engine):
     src = ProgramSource(d / "flat.glsl")
     for stage in src.stages.values():
         assert [l for l in stage.splitlines() if l.startswith("#line")] == ["#line 1"]
+
+
+# --------------------------------------------------------------------- wiring bugs
+
+
+def test_painterly_reference_found_through_style_path(tmp_path, engine):
+    """The reference style is looked up on the renderer's --style-path (it used the
+    global registry and said "unknown style ... in --style")."""
+    from click.testing import CliRunner
+
+    from nprcli.cli import cli
+
+    make_style(tmp_path / "mine")
+    out = tmp_path / "p.png"
+    res = CliRunner().invoke(cli, ["render", "--style", "painterly", "--style-path", str(tmp_path / "mine"),
+                                   "--set", 'params.reference="flat"', "--size", "96x96", "-o", str(out), "-q"])
+    assert res.exit_code == 0, res.output
+    img = np.asarray(__import__("PIL.Image", fromlist=["Image"]).open(out).convert("RGB")).astype(int)
+    red = (img[..., 0] > 150) & (img[..., 1] < 110) & (img[..., 2] < 110)
+    assert red.sum() > 500            # the flat red reference, painted
+    res = CliRunner().invoke(cli, ["render", "--style", "painterly", "--set", 'params.reference="nosuch"',
+                                   "--size", "64x64", "-o", str(tmp_path / "q.png"), "-q"])
+    assert res.exit_code == 2
+    assert "unknown style 'nosuch'" in res.output and "params.reference" in res.output
+    assert "--style" not in res.output.split("(")[0]
+
+
+def test_import_error_in_a_pass_kind_is_not_an_unknown_kind(monkeypatch, engine):
+    """A broken pass-kind module is reported as the import error it is, not blamed on
+    the style file as an unknown pass kind."""
+    import sys
+
+    from click.testing import CliRunner
+
+    from nprcli import passes, registry as R
+    from nprcli.cli import cli
+
+    monkeypatch.setitem(sys.modules, "nprcli.passes.lines", None)   # importing it raises ImportError
+    monkeypatch.setattr(passes, "_LOADED", {})
+    monkeypatch.setattr(R, "_REGISTRIES", {})
+    with pytest.raises(ImportError):
+        StyleRegistry().styles["lines"]
+    res = CliRunner().invoke(cli, ["render", "--style", "lines", "--size", "32x32", "-o", "/dev/null"])
+    assert res.exit_code == 1
+    assert "internal failure (ModuleNotFoundError" in res.output and "nprcli.passes.lines" in res.output
+    assert "unknown pass kind" not in res.output
+
+
+def test_import_error_in_a_command_is_reported(monkeypatch):
+    import sys
+
+    from click.testing import CliRunner
+
+    from nprcli.cli import cli
+
+    monkeypatch.setitem(sys.modules, "nprcli.cli.batch", None)
+    res = CliRunner().invoke(cli, ["batch", "--help"])
+    assert res.exit_code == 1 and "internal failure (ModuleNotFoundError" in res.output
+    assert "No such command" not in res.output
+
+
+def test_broken_entry_point_style_is_listed_with_its_error(monkeypatch):
+    import importlib.metadata as md
+
+    from click.testing import CliRunner
+
+    from nprcli import registry as R
+    from nprcli.cli import cli
+
+    class BrokenEP:
+        name, value = "fancy", "fancy_styles:folder"
+
+        def load(self):
+            raise ModuleNotFoundError("No module named 'fancy_styles'")
+
+    real = md.entry_points
+    monkeypatch.setattr(md, "entry_points", lambda **kw: [BrokenEP()] if kw.get("group") == R.ENTRY_POINT_GROUP
+                        else real(**kw))
+    monkeypatch.setattr(R, "_REGISTRIES", {})
+    res = CliRunner().invoke(cli, ["styles"])
+    assert res.exit_code == 0
+    line = next(l for l in res.output.splitlines() if l.startswith("fancy"))
+    assert "BROKEN" in line and "fancy_styles" in line
+    with pytest.raises(StyleError):
+        StyleRegistry().get("fancy")
+
+
+def test_a_parameter_nothing_reads_is_a_style_error(tmp_path):
+    toml = STYLE_TOML + '[params.unused_knob]\ntype = "float"\ndefault = 1.0\ndoc = "reaches nothing"\n'
+    make_style(tmp_path / "u", "knob", toml=toml.replace('[[passes]]', '[params.tint2]\ntype = "float"\n'
+                                                        'default = 0.0\ndoc = "x"\n[[passes]]', 1))
+    reg = StyleRegistry([tmp_path / "u"])
+    err = reg.styles["knob"].error
+    assert "unused_knob" in err and "tint2" in err and "tint," not in err
+
+
+def test_pass_kind_parameters_are_declared_once(tmp_path):
+    """A style may not re-declare a parameter of its pass kind; [defaults.params]
+    changes the default, which `styles show` then shows."""
+    lines = (Path_of_styles() / "lines" / "style.toml").read_text()
+    redeclare = lines.replace("[params.fill]", '[params.line_width]\ntype = "float"\ndefault = 3.0\n'
+                              'doc = "again"\n\n[params.fill]', 1)
+    d = tmp_path / "s" / "mylines"
+    d.mkdir(parents=True)
+    (d / "style.toml").write_text(redeclare)
+    (d / "fill.glsl").write_text((Path_of_styles() / "lines" / "fill.glsl").read_text())
+    reg = StyleRegistry([tmp_path / "s"])
+    assert "declared by pass kind 'lines'" in reg.styles["mylines"].error
+    (d / "style.toml").write_text(lines + "\n[defaults.params]\nline_width = 3.0\n")
+    reg = StyleRegistry([tmp_path / "s"])
+    s = reg.get("mylines")
+    assert s.params["line_width"].default == 3.0 and s.param_owner["line_width"] == "lines"
+
+
+def Path_of_styles():
+    from nprcli.paths import styles_dir
+
+    return styles_dir()

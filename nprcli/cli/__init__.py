@@ -1,7 +1,12 @@
-"""The ``npr`` command line: a thin layer over :mod:`nprcli.renderer`."""
+"""The ``npr`` command line: a thin layer over :mod:`nprcli.renderer`.
+
+Commands are listed in :data:`COMMANDS` and imported when used, so ``npr render``
+loads only what rendering needs.
+"""
 
 from __future__ import annotations
 
+import importlib
 import traceback
 
 import click
@@ -10,8 +15,34 @@ from .._version import __version__
 from ..errors import NprError
 
 
+#: command -> "module:attribute" (modules relative to this package)
+COMMANDS: dict[str, str] = {
+    "render": ".render:render_cmd",
+    "turntable": ".turntable:turntable_cmd",
+    "batch": ".batch:batch_cmd",
+    "gallery": ".batch:gallery_cmd",
+    "styles": ".info:styles_cmd",
+    "presets": ".info:presets_cmd",
+    "doctor": ".info:doctor_cmd",
+}
+
+
 class NprGroup(click.Group):
-    """Turns library errors into one ``Error: ...`` line and an exit code."""
+    """Commands from :data:`COMMANDS`, imported on use (an import error is reported as
+    the internal failure it is); library errors become one ``Error: ...`` line and an
+    exit code."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*COMMANDS, *self.commands})
+
+    def get_command(self, ctx: click.Context, name: str):
+        if name in self.commands:
+            return self.commands[name]
+        ref = COMMANDS.get(name)
+        if ref is None:
+            return None
+        module, _, attr = ref.partition(":")
+        return getattr(importlib.import_module(module, __name__), attr)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -59,24 +90,6 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
-
-
-def _register() -> None:
-    from . import info, render, turntable  # noqa: F401
-
-    for mod in (render, turntable, info):
-        for cmd in getattr(mod, "COMMANDS", []):
-            cli.add_command(cmd)
-    try:
-        from . import batch  # noqa: F401
-
-        for cmd in getattr(batch, "COMMANDS", []):
-            cli.add_command(cmd)
-    except ImportError:
-        pass
-
-
-_register()
 
 
 def main(argv=None) -> None:

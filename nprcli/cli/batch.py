@@ -209,5 +209,3 @@ def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, backgroun
     if failed:
         ctx.exit(1)
 
-
-COMMANDS = [batch_cmd, gallery_cmd]

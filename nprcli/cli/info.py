@@ -151,5 +151,3 @@ def doctor_cmd(backend, as_json):
         click.echo(textwrap.fill("note: a software renderer (CPU). It works everywhere; a GPU with EGL "
                                  "drivers renders far faster.", 100))
 
-
-COMMANDS = [styles_cmd, presets_cmd, doctor_cmd]

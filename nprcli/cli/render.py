@@ -83,5 +83,3 @@ def _write_vector(r, frame, out: Path):
     writer(r.mesh, frame.camera, out)
     return out
 
-
-COMMANDS = [render_cmd]

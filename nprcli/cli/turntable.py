@@ -128,5 +128,3 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
     elif not kw["quiet"]:
         click.echo(f"wrote {frames} frames to {out}", err=True)
 
-
-COMMANDS = [turntable_cmd]

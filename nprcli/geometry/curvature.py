@@ -30,6 +30,9 @@ in a principal frame ``C0 = ∂k1/∂d1``, ``C1 = ∂k1/∂d2``, ``C2 = ∂k2/�
 ``C3 = ∂k2/∂d2``.
 
 Everything is vectorised over faces and vertices.
+
+Long module: the five steps above are one estimator sharing frames, weights and the
+smoother; split apart they would have to pass all of it around.
 """
 
 from __future__ import annotations

@@ -48,6 +48,9 @@ parameters (seeds 0-9): max error 0.0004 / 0.002 / 0.003 / 0.0063 (hatch) and
 Defaults take about 1 s to build on one core.
 
 Use :func:`tam` (cached in memory and on disk); :func:`generate_tam` always builds.
+
+Long module: one generator (strokes and dots share the greedy placement, the nesting
+and the tolerance checks).
 """
 
 from __future__ import annotations
