@@ -16,6 +16,37 @@ def _isolated_cache(tmp_path_factory):
     yield
 
 
+def _gl_problem() -> str | None:
+    """None when an OpenGL context can be made here, else why not (once per session)."""
+    global _GL_PROBLEM
+    if _GL_PROBLEM is None:
+        from nprcli.errors import NprError
+        from nprcli.gl.context import get_context
+
+        try:
+            get_context()
+            _GL_PROBLEM = ""
+        except NprError as exc:
+            _GL_PROBLEM = exc.line()
+    return _GL_PROBLEM or None
+
+
+_GL_PROBLEM: str | None = None
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that render (marked ``gl``, or using the ``engine`` fixture) are skipped
+    with the `npr doctor` hint on a machine where no OpenGL context can be made."""
+    gl_items = [it for it in items if it.get_closest_marker("gl") or "engine" in getattr(it, "fixturenames", ())]
+    if not gl_items:
+        return
+    problem = _gl_problem()
+    if problem:
+        skip = pytest.mark.skip(reason=f"no OpenGL context ({problem}); run `npr doctor` for what to install")
+        for it in gl_items:
+            it.add_marker(skip)
+
+
 @pytest.fixture(scope="session")
 def engine():
     """The process-wide engine (one GL context, reused by every test)."""

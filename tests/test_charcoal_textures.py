@@ -134,6 +134,12 @@ def test_cet_disk_cache_round_trip(tmp_path, monkeypatch):
     a = np.array(contrast_enhanced_texture(64, seed=9))
     assert list(tmp_path.glob("charcoal-cet-*.npz"))
     cache.clear_memory()
+    from nprcli.resources import charcoal
+
+    def not_again(*a, **k):
+        raise AssertionError("the generator ran although its result is on disk")
+
+    monkeypatch.setattr(charcoal, "_build_cet", not_again)
     b = contrast_enhanced_texture(64, seed=9)
     np.testing.assert_array_equal(a, b)
     assert not b.flags.writeable

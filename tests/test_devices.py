@@ -69,6 +69,7 @@ def test_missing_device_is_a_clear_error_before_rendering(tmp_path):
     assert res.exit_code == 2 and "--devices" in res.output
 
 
+@pytest.mark.gl
 def test_worker_renders_on_the_device_it_was_given(tmp_path):
     import trimesh
 

@@ -11,6 +11,8 @@ from scipy.ndimage import distance_transform_edt
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
 
+pytestmark = pytest.mark.gl   # every test here renders
+
 LUMA = np.array([0.3, 0.59, 0.11])
 ONLY = {  # every attribute off; a test switches on the ones it wants
     "color_weight": 0.0, "object_weight": 0.0, "material_weight": 0.0, "normal_weight": 0.0,

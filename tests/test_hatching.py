@@ -107,16 +107,16 @@ def test_strokes_stick_to_the_surface(sphere_mesh, engine):
     assert np.mean(np.abs(a - b) > 100) > 0.03   # different strokes
 
 
-def test_tam_cached_second_render_is_fast(engine, sphere_mesh):
-    import time
-
-    from nprcli.resources import cache
+def test_tam_second_render_is_served_from_the_disk_cache(engine, sphere_mesh, monkeypatch):
+    from nprcli.resources import cache, tam as T
 
     Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1, set=["params.tam_size=128"]).render()
     cache.clear_memory()
-    t = time.perf_counter()
-    from nprcli.resources.tam import tam
 
-    tam(tones=6, size=128, levels=4, kind="hatch", seed=0, stroke_width=1.6, max_darkness=0.9,
-        cross_from=0.5, angle=0.0)
-    assert time.perf_counter() - t < 0.5   # served from the disk cache
+    def not_again(*a, **k):
+        raise AssertionError("the TAM was generated again although it is on disk")
+
+    monkeypatch.setattr(T, "_build", not_again)
+    t = T.tam(tones=6, size=128, levels=4, kind="hatch", seed=0, stroke_width=1.6, max_darkness=0.9,
+              cross_from=0.5, angle=0.0)
+    assert t.tones == 6 and t.size == 128

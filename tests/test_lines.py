@@ -13,6 +13,8 @@ from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
 from nprcli.svg import svg_polylines
 
+pytestmark = pytest.mark.gl   # every test here renders
+
 CAM = dict(azimuth=30.0, elevation=25.0)
 LUMA = np.array([0.3, 0.59, 0.11])
 

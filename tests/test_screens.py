@@ -192,6 +192,11 @@ def test_blue_noise_disk_cache_round_trip(tmp_path, monkeypatch):
     a = np.array(blue_noise(32, seed=1))
     assert list(tmp_path.glob("screen-blue-noise-*.npz"))
     cache.clear_memory()
+
+    def not_again(*a, **k):
+        raise AssertionError("the generator ran although its result is on disk")
+
+    monkeypatch.setattr(screens, "_void_and_cluster_ranks", not_again)
     b = blue_noise(32, seed=1)  # read back from disk
     np.testing.assert_array_equal(a, b)
     assert not b.flags.writeable

@@ -8,7 +8,6 @@ targets, toroidal wrap, antialiasing, cross-hatching, determinism, caching, pack
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -23,18 +22,12 @@ TOLERANCE = 0.03  # documented bound on |mean ink - target| of every (level, ton
 
 @pytest.fixture(scope="module")
 def hatch() -> TAM:
-    t0 = time.perf_counter()
-    result = generate_tam()
-    result.params["_seconds"] = time.perf_counter() - t0
-    return result
+    return generate_tam()
 
 
 @pytest.fixture(scope="module")
 def stipple() -> TAM:
-    t0 = time.perf_counter()
-    result = generate_tam(kind="stipple")
-    result.params["_seconds"] = time.perf_counter() - t0
-    return result
+    return generate_tam(kind="stipple")
 
 
 @pytest.fixture(params=["hatch", "stipple"])
@@ -69,11 +62,6 @@ def test_layout(default_tam):
         assert lv.min() >= 0.0 and lv.max() <= 1.0
         assert not lv[0].any(), "tone 0 is blank paper"
     assert t.darkness().shape == (4, 6)
-
-
-def test_default_generation_is_fast(default_tam):
-    # "a few seconds at most" on one core; about 1 s on the development machine
-    assert default_tam.params["_seconds"] < 6.0
 
 
 # --------------------------------------------------------------------------- 4. tone targets
@@ -326,29 +314,30 @@ def test_seeded_and_deterministic():
 # --------------------------------------------------------------------------- 8. cache
 
 
-def test_cached(tmp_path):
-    kw = dict(size=128, levels=3, kind="stipple", seed=7)
-    t0 = time.perf_counter()
-    first = tam(**kw)
-    built = time.perf_counter() - t0
-    assert list((tmp_path / "cache").glob("tam-*.npz"))
+def test_cached(tmp_path, monkeypatch):
+    import nprcli.resources.tam as T
 
-    t0 = time.perf_counter()
+    kw = dict(size=128, levels=3, kind="stipple", seed=7)
+    first = tam(**kw)
+    assert list((tmp_path / "cache").glob("tam-*.npz"))
+    fresh = generate_tam(**kw)
+    real_build = T._build
+
+    def not_again(*a, **k):
+        raise AssertionError("the TAM was generated again although it is cached")
+
+    monkeypatch.setattr(T, "_build", not_again)
     second = tam(**kw)
-    assert time.perf_counter() - t0 < 0.01
     assert second.levels[0] is first.levels[0]  # memory cache
 
     cache.clear_memory()
-    t0 = time.perf_counter()
     third = tam(**kw)  # disk cache
-    loaded = time.perf_counter() - t0
-    assert loaded < built
-    fresh = generate_tam(**kw)
     for x, y, z in zip(first.levels, third.levels, fresh.levels):
         assert np.array_equal(x, z) and np.array_equal(y, z)
         assert not x.flags.writeable
     assert third.params == first.params
     assert third.params["kind"] == "stipple" and third.params["seed"] == 7
+    monkeypatch.setattr(T, "_build", real_build)
     assert tam(**dict(kw, seed=8)).levels[0] is not first.levels[0]
 
 

@@ -88,6 +88,7 @@ def test_user_image_screen(tmp_path, sphere_mesh, engine):
     assert len(np.unique(img[inside][:, :3], axis=0)) == 2
 
 
+@pytest.mark.gl
 def test_missing_screen_image_is_a_clear_error(tmp_path, sphere_mesh):
     from nprcli.errors import NprError
 
