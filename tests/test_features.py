@@ -8,6 +8,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from nprcli.geometry.chains import chain_segments, is_closed
+from nprcli.mesh import weld
 from nprcli.geometry.features import (
     BOUNDARY,
     CREASE,
@@ -20,7 +21,6 @@ from nprcli.geometry.features import (
     face_facing,
     silhouette_edges,
     smooth_contours,
-    weld,
 )
 
 
@@ -208,13 +208,14 @@ def test_inconsistent_winding_and_non_manifold_edges():
 def test_weld_merges_split_vertices():
     box = trimesh.creation.box()
     soup = box.vertices[box.faces].reshape(-1, 3)
-    v, f, index = weld(soup, np.arange(len(soup)).reshape(-1, 3))
+    v, index = weld(soup, 1e-9)
+    f = index.reshape(-1, 3)
     assert len(v) == 8
     np.testing.assert_array_equal(v[f], box.vertices[box.faces])
     np.testing.assert_array_equal(v[index], soup)
     fe = extract_feature_edges(v, f)
     assert len(fe.select(CREASE_RIDGE)) == 12
-    v2, f2, _ = weld(soup + 1e-9, np.arange(len(soup)).reshape(-1, 3), tol=1e-6)
+    v2, _ = weld(soup + 1e-9, 1e-6)
     assert len(v2) == 8
     # unwelded, every edge is a border
     raw = extract_feature_edges(soup, np.arange(len(soup)).reshape(-1, 3))

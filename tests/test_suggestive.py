@@ -5,12 +5,12 @@ import pytest
 import trimesh
 
 from nprcli.geometry.curvature import compute_curvature
+from nprcli.geometry.chains import chain_segments
 from nprcli.geometry.suggestive import (
     Lines,
     ViewPoint,
     as_viewpoint,
     contour_segments,
-    link_segments,
     radial_curvature,
     suggestive_segments,
 )
@@ -68,7 +68,7 @@ def test_sphere_contour_is_the_tangent_cone_circle(sphere, d, direction):
     assert np.abs(np.linalg.norm(pts, axis=1) - 1).max() < 3e-3
     assert np.abs(pts @ e - 1 / d).max() < 3e-3
     # one closed loop: every end point shared by exactly two segments
-    assert link_segments(lines)[1] == 1
+    assert len(chain_segments(lines.points, tol=0)) == 1
     assert np.all(end_point_multiplicity(lines) == 2)
     # orientation: seen from outside, the front-facing side is on the left
     mid = pts.reshape(-1, 2, 3).mean(1)
@@ -172,7 +172,7 @@ def test_highlights_have_the_opposite_derivative_sign(ring):
 def test_curves_are_long_and_connected(bumpy):
     verts, faces, curv = bumpy
     lines = suggestive_segments(verts, faces, curv, ViewPoint(np.array([0.0, -4.0, 1.5])))
-    labels, n_curves = link_segments(lines)
+    n_curves = len(chain_segments(lines.points, tol=0))
     assert len(lines) > 150
     assert len(lines) / n_curves > 10  # measured: 261 segments in 10 curves
     # shared end points: most end points are used by two segments (interior points)

@@ -4,7 +4,7 @@ smooth contours.
 Everything here works on *welded* topology: one vertex per position, so that two
 triangles that touch along an edge reference the same two vertex indices.  A mesh whose
 vertices were split for rendering (flat or crease-split normals, UV seams) reads as a
-pile of separate triangles, every edge a border; weld it first with :func:`weld`.
+pile of separate triangles, every edge a border; weld it first (:func:`nprcli.mesh.weld`).
 
 The per-mesh work (:func:`extract_feature_edges`) is done once; the per-view work
 (:func:`silhouette_edges`, :func:`smooth_contours`) is a few vectorised passes over the
@@ -50,7 +50,6 @@ __all__ = [
     "OBJECT",
     "NONMANIFOLD",
     "FeatureEdges",
-    "weld",
     "face_normals",
     "extract_feature_edges",
     "face_facing",
@@ -91,43 +90,6 @@ class FeatureEdges:
         e = self.edges if index is None else self.edges[index]
         v = np.asarray(vertices, dtype=np.float64)
         return v[e]
-
-
-# --------------------------------------------------------------------------- welding
-
-
-def weld(vertices, faces, tol: float = 0.0):
-    """Merge vertices at the same position (within ``tol`` by quantisation; exact when
-    ``tol`` is 0).
-
-    Returns ``(welded_vertices, welded_faces, index)`` where ``index[i]`` is the welded
-    vertex of input vertex ``i``.  Welded vertices are ordered by first use in the
-    input, so welding an already welded mesh returns it unchanged.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    if len(v) == 0:
-        return v.reshape(0, 3), f.reshape(-1, 3), np.zeros(0, np.int64)
-    key = np.floor(v / tol + 0.5) if tol > 0 else v
-    # Treat -0.0 and 0.0 alike.
-    key = key + 0.0
-    order = np.lexsort(key.T[::-1])
-    ks = key[order]
-    new = np.empty(len(v), dtype=bool)
-    new[0] = True
-    np.any(ks[1:] != ks[:-1], axis=1, out=new[1:])
-    gid = np.cumsum(new) - 1
-    group = np.empty(len(v), np.int64)
-    group[order] = gid
-    # The sort is stable, so each group's first sorted entry is its lowest input index;
-    # renumber groups by it so the output follows the input order.
-    first = order[new]
-    rank = np.empty_like(first)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-    index = rank[group]
-    welded = np.empty((len(first), 3), np.float64)
-    welded[rank] = v[first]
-    return welded, index[f], index
 
 
 # --------------------------------------------------------------------------- normals

@@ -41,7 +41,6 @@ __all__ = [
     "radial_curvature",
     "contour_segments",
     "suggestive_segments",
-    "link_segments",
 ]
 
 #: Default dimensionless threshold on ``num/den`` (times ``1 / feature_size²``).
@@ -260,20 +259,14 @@ def _zero_crossings(vertices, faces, values, face_mask, fields):
 
 def contour_segments(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
                      camera) -> Lines:
-    """Smooth occluding contours: the zero set of ``n·v``.
+    """Smooth occluding contours, the zero set of ``n·v``, as :class:`Lines` (alpha 1):
+    :func:`nprcli.geometry.features.smooth_contours` for a camera given as anything
+    :func:`as_viewpoint` takes.  Visibility is not resolved here."""
+    from .features import smooth_contours
 
-    ``v`` is the unit vector from each vertex to the eye (perspective) or minus the
-    view direction (orthographic); ``n·v`` is interpolated linearly inside every
-    triangle whose vertices differ in sign.  All segments have ``alpha = 1``.  The
-    front-facing side lies to the left of each segment seen from outside.
-    Visibility is not resolved here.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    n = np.asarray(normals, dtype=np.float64)
-    ndotv = _dot_rows(n, _view(v, as_viewpoint(camera)))
-    pts, _ = _zero_crossings(v, f, ndotv, None, None)
-    return _make_lines(pts, np.ones(pts.shape[:2]))
+    cam = as_viewpoint(camera)
+    seg = smooth_contours(vertices, faces, normals, cam.position, cam.orthographic, cam.direction)
+    return _make_lines(seg, np.ones(seg.shape[:2]))
 
 
 def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature,
@@ -346,33 +339,3 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
         alpha = (t_end > 0).astype(np.float64)
     alpha = np.clip(alpha, 0.0, 1.0)
     return _make_lines(pts, alpha)
-
-
-# --------------------------------------------------------------------------- curves
-
-
-def link_segments(lines: Lines) -> tuple[np.ndarray, int]:
-    """Group segments into connected curves by their shared end points.
-
-    Returns ``(labels (N,), number_of_curves)``.  End points are matched exactly,
-    which works because crossings are computed per edge (see the module notes).
-    """
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
-    nseg = len(lines)
-    if nseg == 0:
-        return np.zeros(0, np.int64), 0
-    ends = np.ascontiguousarray(lines.points.reshape(-1, 3))
-    keys = ends.view(np.dtype((np.void, ends.dtype.itemsize * 3))).ravel()
-    _, node = np.unique(keys, return_inverse=True)
-    node = node.reshape(-1, 2)
-    nn = int(node.max()) + 1
-    # Bipartite graph: segment i -- its two end nodes.
-    rows = np.repeat(np.arange(nseg), 2)
-    g = sp.csr_matrix((np.ones(2 * nseg), (rows, nseg + node.ravel())),
-                      shape=(nseg + nn, nseg + nn))
-    ncomp, labels = connected_components(g, directed=False)
-    seg_labels = labels[:nseg]
-    uniq, seg_labels = np.unique(seg_labels, return_inverse=True)
-    return seg_labels, len(uniq)
