@@ -1,0 +1,103 @@
+"""Batch rendering: manifests, items, shards, resume, a crash-tolerant worker pool, Dask.
+
+A batch is a list of *items*, one per (mesh, style, view), each writing one image:
+manifest (``manifest.py``) -> plan, shards and tasks (``plan.py``) -> resume
+(``resume.py``) -> a runner: local worker processes (``pool.py``, ``worker.py``,
+``protocol.py``) or a Dask cluster (``cluster.py``) -> ``batch-report.json``
+(``report.py``).  ``run_batch`` here ties them together.  See docs/batch.md.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+from ..errors import NprError
+from .cluster import run_dask
+from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
+from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
+from .pool import LocalPool, cpu_count, default_workers, run_inprocess, worker_devices
+from .protocol import error_line
+from .report import REPORT_NAME, BatchResult, _scheduler_name, summary_line, write_report
+from .resume import RECORD_KEY, clean_partials, completed_items, config_hash, item_done, record_path
+from .worker import RenderState
+
+
+def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = None, resume: bool = False,
+              shard: tuple[int, int] | None = None, scheduler=None, report: Path | str | None = None,
+              progress: bool = False, write: bool = True) -> BatchResult:
+    """Render a plan.  Never raises for a failing item: see ``BatchResult.status``."""
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    devices = list(devices) if devices else [None]
+    items = select_shard(plan.items, *shard) if shard else list(plan.items)
+    status: dict[int, str] = {it.id: "pending" for it in items}
+    errors: dict[int, str] = {}
+    clean_partials(plan, items)
+    if resume:
+        for i in completed_items(plan, items):
+            status[i] = "skipped"
+    todo = [it for it in items if status[it.id] == "pending"]
+    n_workers = default_workers(devices) if workers is None else workers
+    if report is None:
+        report = plan.default_report if not shard else plan.root / f"batch-report.shard-{shard[0]}-of-{shard[1]}.json"
+    report = Path(report)
+    skipped = len(items) - len(todo)
+    bar = tqdm(total=len(todo), unit="frame", desc="npr batch" + (f" ({skipped} done before)" if skipped else ""),
+               disable=not progress, dynamic_ncols=True, smoothing=0.1)
+    lock = threading.Lock()
+    failed = [0]
+
+    def on_result(item_id: int, st: str, info) -> None:
+        with lock:
+            if status.get(item_id) != "pending":
+                return
+            status[item_id] = st
+            if st == "failed":
+                errors[item_id] = str(info)
+                failed[0] += 1
+                bar.set_postfix_str(f"failed={failed[0]}", refresh=False)
+            elif isinstance(info, dict):
+                timings[item_id] = {k: round(float(v), 4) for k, v in info.items()}
+            bar.update(1)
+
+    timings: dict[int, dict] = {}
+    result = BatchResult(plan, items, status, errors, 0.0, report if write else None, timings=timings)
+    tasks = make_tasks(todo, max(1, n_workers))
+    extra = {"shard": f"{shard[0]}/{shard[1]}" if shard else None,
+             "workers": n_workers if scheduler is None else None,
+             "devices": list(devices) if scheduler is None else None,
+             "scheduler": _scheduler_name(scheduler), "resume": resume}
+    try:
+        if tasks:
+            if scheduler is not None:
+                run_dask(plan, tasks, scheduler, on_result)
+            elif n_workers == 0:
+                run_inprocess(plan, tasks, on_result, devices[0])
+            else:
+                pool = LocalPool(plan, n_workers, devices, on_result)
+                try:
+                    pool.run(tasks)
+                finally:
+                    result.crashes = pool.crashes
+    except KeyboardInterrupt:
+        result.interrupted = True
+        raise
+    finally:
+        bar.close()
+        result.seconds = time.perf_counter() - t0
+        if write:
+            try:
+                write_report(result, report, extra)
+            except NprError:
+                if not result.interrupted:
+                    raise
+    return result
+
+
+__all__ = ["Item", "Spec", "Plan", "Overrides", "Task", "BatchResult", "load_manifest", "shortcut_manifest",
+           "make_plan", "parse_shard", "select_shard", "worker_devices", "default_workers", "item_done",
+           "completed_items", "clean_partials", "make_tasks", "RenderState", "LocalPool", "run_inprocess",
+           "run_dask", "run_batch", "write_report", "record_path", "config_hash", "summary_line"]

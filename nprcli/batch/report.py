@@ -1,0 +1,98 @@
+"""The result of a batch: per-item status, ``batch-report.json``, the summary line.
+See docs/batch.md (the report).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .plan import Item, Plan
+
+REPORT_NAME = "batch-report.json"
+
+
+@dataclass
+class BatchResult:
+    plan: Plan
+    items: list[Item]                       # this shard's items
+    status: dict[int, str]                  # id -> rendered | skipped | failed | pending
+    errors: dict[int, str]
+    seconds: float
+    report_path: Path | None
+    interrupted: bool = False
+    crashes: int = 0
+    timings: dict[int, dict] = field(default_factory=dict)   # id -> {"render": s, "encode": s}
+
+    def count(self, status: str) -> int:
+        return sum(1 for it in self.items if self.status.get(it.id) == status)
+
+    @property
+    def failed(self) -> int:
+        return self.count("failed")
+
+    @property
+    def ok(self) -> bool:
+        return self.failed == 0 and not self.interrupted
+
+
+def _rel(path: str, root: Path) -> str:
+    try:
+        return Path(path).relative_to(root).as_posix()
+    except ValueError:
+        return path
+
+
+def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> None:
+    from .. import __version__
+    from ..output import write_json
+
+    plan = result.plan
+    entries = []
+    failures = []
+    for it in result.items:
+        st = result.status.get(it.id, "pending")
+        e = {"job": it.job, "mesh": it.mesh_display, "style": it.style_label, "frame": it.frame,
+             "azimuth": it.azimuth, "elevation": it.elevation, "output": _rel(it.output, plan.root),
+             "status": st}
+        if st == "failed":
+            e["error"] = result.errors.get(it.id, "")
+            failures.append(e)
+        elif st == "rendered" and it.id in result.timings:
+            e["seconds"] = result.timings[it.id]
+        entries.append(e)
+    rendered = result.count("rendered")
+    data = {
+        "npr_version": __version__, "manifest": plan.source, "root": str(plan.root),
+        "items": len(result.items), "rendered": rendered, "skipped": result.count("skipped"),
+        "failed": len(failures), "pending": result.count("pending"), "interrupted": result.interrupted,
+        "worker_crashes": result.crashes, "seconds": round(result.seconds, 3),
+        "frames_per_second": round(rendered / result.seconds, 3) if result.seconds > 0 else None,
+        **(extra or {}), "failures": failures, "results": entries,
+    }
+    write_json(path, data)
+
+
+def _scheduler_name(scheduler) -> str | None:
+    if scheduler is None:
+        return None
+    if isinstance(scheduler, (str, os.PathLike)):
+        return str(scheduler)
+    return str(getattr(getattr(scheduler, "scheduler", None), "address", "") or "dask client")
+
+
+def summary_line(result: BatchResult) -> str:
+    parts = [f"{result.count('rendered')} rendered"]
+    if result.count("skipped"):
+        parts.append(f"{result.count('skipped')} already done")
+    parts.append(f"{result.failed} failed")
+    if result.count("pending"):
+        parts.append(f"{result.count('pending')} not run")
+    fps = result.count("rendered") / result.seconds if result.seconds > 0 else 0.0
+    line = f"npr batch: {len(result.items)} frames: " + ", ".join(parts) + f" in {result.seconds:.1f} s ({fps:.1f} frames/s)"
+    if result.report_path is not None:
+        line += f"; report: {result.report_path}"
+    return line

@@ -1,0 +1,219 @@
+"""The worker side of a batch: a renderer kept across tasks, threaded frame writing, the loop
+of a spawned worker process.  See docs/batch.md (workers).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable
+
+from ..errors import NprError
+from .protocol import error_line
+from .resume import RECORD_KEY, config_hash, record_path
+
+
+def _test_crash_hook(mesh: str) -> None:
+    stem = os.environ.get("NPR_BATCH_TEST_CRASH")
+    if not stem or Path(mesh).stem != stem:
+        return
+    once = os.environ.get("NPR_BATCH_TEST_CRASH_ONCE")
+    if once:
+        if os.path.exists(once):
+            return
+        Path(once).write_text("crashed\n")
+    os._exit(86)
+
+
+class _FrameWriter:
+    """Encodes and writes frames (then their records) on threads; reports each item."""
+
+    def __init__(self, threads: int, emit: Callable) -> None:
+        self.threads = max(1, threads)
+        self.pool = ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="npr-encode")
+        self.slots = threading.BoundedSemaphore(2 * self.threads + 1)
+        self.futures: list = []
+        self.emit = emit
+
+    def submit(self, task_id: int, item: dict, image, meta: dict, spec_cfg: dict, seconds: float) -> None:
+        from ..output import write_image, write_json
+
+        self.slots.acquire()
+
+        def job():
+            try:
+                t = time.perf_counter()
+                out = Path(item["output"])
+                write_image(image, out, **spec_cfg["write"])
+                write_json(record_path(out, spec_cfg["sidecar"]), meta)
+                self.emit(("done", task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t}))
+            except Exception as exc:
+                self.emit(("fail", task_id, item["id"], error_line(exc)))
+            finally:
+                self.slots.release()
+
+        self.futures.append(self.pool.submit(job))
+
+    def flush(self) -> None:
+        for f in self.futures:
+            f.exception()
+        self.futures.clear()
+
+    def close(self) -> None:
+        self.flush()
+        self.pool.shutdown(wait=True)
+
+
+class RenderState:
+    """What one worker holds: a renderer for its current mesh, reused across tasks."""
+
+    def __init__(self, backend: str | None = None, device: int | None = None, encode_threads: int = 2) -> None:
+        self.backend = backend
+        self.device = device
+        self.renderer = None
+        self.mesh_key: tuple | None = None
+        self.spec_key: str | None = None
+        self.spec_cfg: dict = {}
+        self.writer: _FrameWriter | None = None
+        self.encode_threads = encode_threads
+        self._emit: Callable = lambda msg: None
+
+    def _emit_proxy(self, msg) -> None:
+        self._emit(msg)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+    @staticmethod
+    def _spec_args(spec: dict) -> dict:
+        return {k: spec[k] for k in ("style", "preset", "set", "options")}
+
+    def _use_spec(self, spec: dict, fresh: bool = False) -> None:
+        args = self._spec_args(spec)
+        key = json.dumps(args, sort_keys=True, default=str)
+        if key == self.spec_key:
+            return
+        self.spec_key = None
+        if not fresh:
+            self.renderer.restyle(**args)
+        cfg = self.renderer.config
+        self.spec_cfg = {
+            "hash": config_hash(cfg), "sidecar": bool(cfg.output["sidecar"]),
+            "write": {"compress_level": cfg.output["compress_level"], "grayscale": cfg.output["grayscale"],
+                      "transparent": self.renderer.transparent},
+        }
+        self.spec_key = key
+
+    def run(self, task: dict, emit: Callable) -> None:
+        from ..renderer import Renderer
+
+        self._emit = emit
+        if self.writer is None:
+            self.writer = _FrameWriter(self.encode_threads, self._emit_proxy)
+        tid = task["id"]
+        items = task["items"]
+        mesh = task["mesh"]
+        specs = {int(k): v for k, v in task["specs"].items()}
+        style_path = tuple(task.get("style_path") or ())
+        _test_crash_hook(mesh)
+        delay = float(os.environ.get("NPR_BATCH_TEST_DELAY", "0") or 0)
+        try:
+            st = os.stat(mesh)
+            key = (mesh, st.st_size, st.st_mtime_ns, style_path)
+            if self.renderer is None or self.mesh_key != key:
+                self.renderer = None
+                self.spec_key = None
+                first = specs[int(items[0]["spec"])]
+                self.renderer = Renderer(mesh, **self._spec_args(first), style_path=style_path,
+                                         backend=task.get("backend") or self.backend, device=self.device)
+                self.mesh_key = key
+                self._use_spec(first, fresh=True)
+            r = self.renderer
+        except Exception as exc:
+            line = error_line(exc)
+            for it in items:
+                emit(("fail", tid, it["id"], line))
+            return
+        bad_spec: dict[int, str] = {}
+        for it in items:
+            sid = int(it["spec"])
+            if sid in bad_spec:
+                emit(("fail", tid, it["id"], bad_spec[sid]))
+                continue
+            try:
+                self._use_spec(specs[sid])
+            except Exception as exc:
+                bad_spec[sid] = error_line(exc)
+                emit(("fail", tid, it["id"], bad_spec[sid]))
+                continue
+            try:
+                if delay:
+                    time.sleep(delay)
+                fr = r.render_frame(it["azimuth"], it["elevation"], it["frame"])
+                meta = r.metadata(fr.camera)
+                meta["file"] = Path(it["output"]).name
+                meta[RECORD_KEY] = {
+                    "config_sha256": self.spec_cfg["hash"], "mesh_sha256": r.mesh.sha256,
+                    "mesh_size": st.st_size, "mesh_mtime_ns": st.st_mtime_ns, "file": meta["file"],
+                    "job": it["job"], "style": it["style"], "frame": it["frame"],
+                    "azimuth": it["azimuth"], "elevation": it["elevation"], "device": self.device,
+                }
+            except Exception as exc:
+                emit(("fail", tid, it["id"], error_line(exc)))
+                continue
+            self.writer.submit(tid, it, fr.image, meta, self.spec_cfg, fr.seconds)
+        self.writer.flush()
+
+
+def _worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cover - runs in a child
+    """Entry point of a local worker process (started with the "spawn" method)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent decides when to stop
+    if device is not None:
+        os.environ["NPR_EGL_DEVICE"] = str(device)
+    if cfg.get("lp_threads") and "LP_NUM_THREADS" not in os.environ:
+        os.environ["LP_NUM_THREADS"] = str(cfg["lp_threads"])   # Mesa llvmpipe: share the cores
+    lock = threading.Lock()
+
+    def send(msg):
+        with lock:
+            try:
+                conn.send(msg)
+            except (BrokenPipeError, EOFError, OSError):
+                os._exit(0)   # the parent is gone
+
+    try:
+        from ..gl.context import get_context
+
+        get_context(cfg.get("backend"), device)
+    except NprError as exc:
+        send(("fatal", type(exc).__name__, exc.what, exc.where, exc.hint))
+        return
+    except Exception as exc:
+        send(("fatal", "BackendError", f"cannot create an OpenGL context ({error_line(exc)})", None, None))
+        return
+    state = RenderState(cfg.get("backend"), device, cfg.get("encode_threads", 2))
+    send(("ready", os.getpid()))
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            break
+        if msg[0] == "stop":
+            break
+        if msg[0] == "task":
+            try:
+                state.run(msg[1], send)
+            except Exception as exc:  # never leave a task without an answer
+                for it in msg[1]["items"]:
+                    send(("fail", msg[1]["id"], it["id"], error_line(exc)))
+            send(("end", msg[1]["id"]))
+    state.close()
+    os._exit(0)   # skip interpreter teardown (GL driver atexit handlers)
