@@ -12,7 +12,7 @@ from typing import Callable
 
 from ..errors import BackendError
 from .plan import Plan, Task
-from .protocol import error_line
+from .protocol import Dispatcher, WorkerHooks, error_line
 from .worker import RenderState
 
 
@@ -54,6 +54,16 @@ def _dask_render_on_gl_thread(task: dict) -> list:
     return out
 
 
+class _Answered(WorkerHooks):
+    """The items a Dask task's messages answered."""
+
+    def __init__(self) -> None:
+        self.ids: set[int] = set()
+
+    def answered(self, item_id: int) -> None:
+        self.ids.add(item_id)
+
+
 def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable) -> None:
     """Run the tasks on a Dask distributed cluster (``scheduler``: an address,
     a scheduler JSON file, or a ``distributed.Client``)."""
@@ -74,6 +84,7 @@ def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable) -> N
                                "start one with `dask scheduler` and workers with `dask worker ADDRESS "
                                "--nthreads 1`") from None
         own = True
+    dispatch = Dispatcher(on_result)
     try:
         token = hashlib.sha1(f"{time.time()}:{os.getpid()}".encode()).hexdigest()[:10]
         futures = {}
@@ -91,15 +102,11 @@ def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable) -> N
                 for it in t.items:
                     on_result(it.id, "failed", line)
                 continue
-            reported = set()
+            reported = _Answered()
             for msg in msgs:
-                if msg[0] == "done":
-                    on_result(msg[2], "rendered", msg[3])
-                elif msg[0] == "fail":
-                    on_result(msg[2], "failed", msg[3])
-                reported.add(msg[2])
+                dispatch(msg, reported)
             for it in t.items:
-                if it.id not in reported:
+                if it.id not in reported.ids:
                     on_result(it.id, "failed", "no result from the Dask worker")
     finally:
         if own:

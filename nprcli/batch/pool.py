@@ -5,12 +5,12 @@ its task retried once; and ``--workers 0`` (render in this process).  See docs/b
 from __future__ import annotations
 
 import os
-import threading
 from collections import deque
 from typing import Callable
 
-from ..errors import BackendError, NprError
+from ..errors import BackendError
 from .plan import Plan, Task
+from .protocol import Dispatcher, RunTask, Stop, WorkerHooks
 from .worker import RenderState, _worker_main
 
 
@@ -50,7 +50,9 @@ def _exit_description(code: int | None) -> str:
     return f"exit code {code}"
 
 
-class _Slot:
+class _Slot(WorkerHooks):
+    """One worker process of the pool, and what its messages said."""
+
     def __init__(self, index: int, device) -> None:
         self.index = index
         self.device = device
@@ -59,6 +61,15 @@ class _Slot:
         self.ready = False
         self.task: Task | None = None
         self.finished: set[int] = set()
+
+    def started(self, pid: int) -> None:
+        self.ready = True
+
+    def answered(self, item_id: int) -> None:
+        self.finished.add(item_id)
+
+    def task_done(self, task_id: int) -> None:
+        self.task = None
 
 
 class LocalPool:
@@ -73,6 +84,7 @@ class LocalPool:
         self.workers = max(1, workers)
         self.devices = worker_devices(self.workers, devices)
         self.on_result = on_result
+        self.dispatch = Dispatcher(on_result)
         cores = cpu_count()
         per = max(1, cores // self.workers)
         self.cfg = {"backend": plan.backend, "encode_threads": encode_threads or max(1, min(4, per)),
@@ -95,7 +107,6 @@ class LocalPool:
         pending = deque(tasks)
         slots = [_Slot(i, self.devices[i]) for i in range(min(self.workers, len(tasks)))]
         startup_deaths = 0
-        fatal: NprError | None = None
         try:
             for s in slots:
                 self._spawn(s)
@@ -105,7 +116,7 @@ class LocalPool:
                         s.task = pending.popleft()
                         s.finished = set()
                         try:
-                            s.conn.send(("task", s.task.payload(self.plan)))
+                            s.conn.send(RunTask(s.task.payload(self.plan)))
                         except (BrokenPipeError, OSError):
                             pass   # found dead below
                 live = [s for s in slots if s.proc is not None]
@@ -124,18 +135,9 @@ class LocalPool:
                     alive = True
                     try:
                         while s.conn.poll():
-                            msg = s.conn.recv()
-                            if msg[0] == "fatal":
-                                from .. import errors
-
-                                cls = getattr(errors, msg[1], BackendError)
-                                fatal = cls(msg[2], msg[3], msg[4])
-                            else:
-                                self._handle(s, msg)
+                            self.dispatch(s.conn.recv(), s)   # raises a worker's WorkerFatal
                     except (EOFError, OSError):
                         alive = False
-                    if fatal is not None:
-                        raise fatal
                     if not alive or obj is s.proc.sentinel or not s.proc.is_alive():
                         s.proc.join(timeout=5)
                         if s.proc.is_alive():
@@ -153,19 +155,6 @@ class LocalPool:
             self._shutdown(slots, graceful=False)
             raise
         self._shutdown(slots, graceful=True)
-
-    def _handle(self, s: _Slot, msg: tuple) -> None:
-        kind = msg[0]
-        if kind == "ready":
-            s.ready = True
-        elif kind == "done":
-            s.finished.add(msg[2])
-            self.on_result(msg[2], "rendered", msg[3])
-        elif kind == "fail":
-            s.finished.add(msg[2])
-            self.on_result(msg[2], "failed", msg[3])
-        elif kind == "end":
-            s.task = None
 
     def _dead(self, s: _Slot, pending: deque) -> None:
         code = s.proc.exitcode
@@ -198,7 +187,7 @@ class LocalPool:
                 continue
             if graceful:
                 try:
-                    s.conn.send(("stop",))
+                    s.conn.send(Stop())
                 except (BrokenPipeError, OSError):
                     pass
         for s in slots:
@@ -222,17 +211,9 @@ class LocalPool:
 def run_inprocess(plan: Plan, tasks: list[Task], on_result: Callable, device=None) -> None:
     """Render in this process (``--workers 0``): no isolation, easiest to debug."""
     state = RenderState(plan.backend, device, encode_threads=max(1, min(4, cpu_count())))
-    lock = threading.Lock()
-
-    def emit(msg):
-        with lock:
-            if msg[0] == "done":
-                on_result(msg[2], "rendered", msg[3])
-            elif msg[0] == "fail":
-                on_result(msg[2], "failed", msg[3])
-
+    dispatch = Dispatcher(on_result)
     try:
         for t in tasks:
-            state.run(t.payload(plan), emit)
+            state.run(t.payload(plan), dispatch)
     finally:
         state.close()

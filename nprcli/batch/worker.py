@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import NprError
-from .protocol import error_line
+from .protocol import FrameDone, ItemFailed, Ready, RunTask, Stop, TaskDone, WorkerFatal, error_line
 from .resume import RECORD_KEY, config_hash, record_path
 
 
@@ -50,9 +50,9 @@ class _FrameWriter:
                 out = Path(item["output"])
                 write_image(image, out, **spec_cfg["write"])
                 write_json(record_path(out, spec_cfg["sidecar"]), meta)
-                self.emit(("done", task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t}))
+                self.emit(FrameDone(task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t}))
             except Exception as exc:
-                self.emit(("fail", task_id, item["id"], error_line(exc)))
+                self.emit(ItemFailed(task_id, item["id"], error_line(exc)))
             finally:
                 self.slots.release()
 
@@ -138,19 +138,19 @@ class RenderState:
         except Exception as exc:
             line = error_line(exc)
             for it in items:
-                emit(("fail", tid, it["id"], line))
+                emit(ItemFailed(tid, it["id"], line))
             return
         bad_spec: dict[int, str] = {}
         for it in items:
             sid = int(it["spec"])
             if sid in bad_spec:
-                emit(("fail", tid, it["id"], bad_spec[sid]))
+                emit(ItemFailed(tid, it["id"], bad_spec[sid]))
                 continue
             try:
                 self._use_spec(specs[sid])
             except Exception as exc:
                 bad_spec[sid] = error_line(exc)
-                emit(("fail", tid, it["id"], bad_spec[sid]))
+                emit(ItemFailed(tid, it["id"], bad_spec[sid]))
                 continue
             try:
                 if delay:
@@ -165,7 +165,7 @@ class RenderState:
                     "azimuth": it["azimuth"], "elevation": it["elevation"], "device": self.device,
                 }
             except Exception as exc:
-                emit(("fail", tid, it["id"], error_line(exc)))
+                emit(ItemFailed(tid, it["id"], error_line(exc)))
                 continue
             self.writer.submit(tid, it, fr.image, meta, self.spec_cfg, fr.seconds)
         self.writer.flush()
@@ -194,26 +194,27 @@ def _worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cov
 
         get_context(cfg.get("backend"), device)
     except NprError as exc:
-        send(("fatal", type(exc).__name__, exc.what, exc.where, exc.hint))
+        send(WorkerFatal.of(exc))
         return
     except Exception as exc:
-        send(("fatal", "BackendError", f"cannot create an OpenGL context ({error_line(exc)})", None, None))
+        send(WorkerFatal("BackendError", f"cannot create an OpenGL context ({error_line(exc)})"))
         return
     state = RenderState(cfg.get("backend"), device, cfg.get("encode_threads", 2))
-    send(("ready", os.getpid()))
+    send(Ready(os.getpid()))
     while True:
         try:
             msg = conn.recv()
         except (EOFError, OSError):
             break
-        if msg[0] == "stop":
+        if isinstance(msg, Stop):
             break
-        if msg[0] == "task":
+        if isinstance(msg, RunTask):
+            task = msg.payload
             try:
-                state.run(msg[1], send)
+                state.run(task, send)
             except Exception as exc:  # never leave a task without an answer
-                for it in msg[1]["items"]:
-                    send(("fail", msg[1]["id"], it["id"], error_line(exc)))
-            send(("end", msg[1]["id"]))
+                for it in task["items"]:
+                    send(ItemFailed(task["id"], it["id"], error_line(exc)))
+            send(TaskDone(task["id"]))
     state.close()
     os._exit(0)   # skip interpreter teardown (GL driver atexit handlers)
