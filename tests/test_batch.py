@@ -24,6 +24,7 @@ from PIL import Image
 from nprcli import batch
 from nprcli.cli import cli
 
+HERE = Path(__file__).resolve().parent     # batch_faults.py: render functions workers import
 SMALL = '[defaults]\nrender = { size = [32, 32], ssaa = 1 }\n'
 
 
@@ -269,7 +270,8 @@ def test_killed_batch_resumes_without_redoing_finished_frames(tmp_path, engine):
     m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["toon", "shaded"]\n'
                                    'views = { frames = 4 }\n')
     total = 3 * 2 * 4
-    env = dict(os.environ, NPR_BATCH_TEST_DELAY="0.12")
+    env = dict(os.environ, NPR_BATCH_RENDER="batch_faults:slow_render", NPR_TEST_RENDER_DELAY="0.12",
+               PYTHONPATH=os.pathsep.join([str(HERE), *filter(None, [os.environ.get("PYTHONPATH")])]))
     proc = subprocess.Popen([sys.executable, "-m", "nprcli", "batch", str(m), "-j", "2", "-q"], cwd=tmp_path,
                             env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 60
@@ -344,8 +346,9 @@ def test_crashed_worker_is_replaced_and_its_task_retried(tmp_path, engine, monke
     make_meshes(tmp_path / "m", bad=False)
     m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["toon"]\nviews = { frames = 2 }\n')
     marker = tmp_path / "crashed-once"
-    monkeypatch.setenv("NPR_BATCH_TEST_CRASH", "brick")
-    monkeypatch.setenv("NPR_BATCH_TEST_CRASH_ONCE", str(marker))
+    monkeypatch.setenv("NPR_BATCH_RENDER", "batch_faults:crash_render")   # tests/batch_faults.py
+    monkeypatch.setenv("NPR_TEST_CRASH", "brick")
+    monkeypatch.setenv("NPR_TEST_CRASH_ONCE", str(marker))
     res = run(["batch", str(m), "-j", "2", "-q"])
     assert res.exit_code == 0, res.output
     assert marker.exists()                                  # the worker did die once
@@ -354,13 +357,25 @@ def test_crashed_worker_is_replaced_and_its_task_retried(tmp_path, engine, monke
     assert all(drawn(tmp_path / mm / "toon" / f"frame_{k:04d}.png") > 40 for mm in ("ball", "brick", "ring")
                for k in range(2))
     # a mesh that kills its worker every time: retried once, then recorded; the rest completes
-    monkeypatch.delenv("NPR_BATCH_TEST_CRASH_ONCE")
+    monkeypatch.delenv("NPR_TEST_CRASH_ONCE")
     res = run(["batch", str(m), "-j", "2", "-q"])
     assert res.exit_code == 1
     rep = report(tmp_path / "batch-report.json")
     assert rep["rendered"] == 4 and rep["failed"] == 2
     assert {f["mesh"] for f in rep["failures"]} == {"m/brick.obj"}
     assert all("crashed" in f["error"] and "retry" in f["error"] for f in rep["failures"])
+
+
+def test_a_render_function_that_cannot_be_loaded_is_one_line_exit_2(tmp_path, monkeypatch):
+    make_meshes(tmp_path / "m", bad=False)
+    monkeypatch.setenv("NPR_BATCH_RENDER", "batch_faults:no_such_function")
+    res = run(["batch", str(tmp_path / "m" / "ball.obj"), "-o", str(tmp_path / "o"), "-j", "2"])
+    assert res.exit_code == 2, res.output
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: cannot load the render function "
+                                                   "'batch_faults:no_such_function'"), res.output
+    assert "NPR_BATCH_RENDER" in lines[0]
+    assert not (tmp_path / "o").exists()                    # nothing rendered, no report
 
 
 def test_dask_cluster_renders_the_same_images_as_local_workers(tmp_path, engine):

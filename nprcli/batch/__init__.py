@@ -9,6 +9,7 @@ manifest (``manifest.py``) -> plan, shards and tasks (``plan.py``) -> resume
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -21,15 +22,24 @@ from .pool import LocalPool, cpu_count, default_workers, run_inprocess, worker_d
 from .protocol import error_line
 from .report import REPORT_NAME, BatchResult, _scheduler_name, summary_line, write_report
 from .resume import RECORD_KEY, clean_partials, completed_items, config_hash, item_done, record_path
-from .worker import RenderState
+from .worker import DEFAULT_RENDER, RENDER_ENV, RenderState, load_render, render_frame
 
 
 def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = None, resume: bool = False,
               shard: tuple[int, int] | None = None, scheduler=None, report: Path | str | None = None,
-              progress: bool = False, write: bool = True) -> BatchResult:
-    """Render a plan.  Never raises for a failing item: see ``BatchResult.status``."""
+              progress: bool = False, write: bool = True, render: str | None = None) -> BatchResult:
+    """Render a plan.  Never raises for a failing item: see ``BatchResult.status``.
+
+    ``render`` ("module:function", default ``$NPR_BATCH_RENDER``, else the renderer's
+    own ``render_frame``) is the function each worker calls per item, as
+    ``fn(renderer, azimuth, elevation, frame) -> FrameResult``: a place to wrap or
+    instrument rendering (the test suite injects crashes and delays there).
+    """
     from tqdm import tqdm
 
+    render = render if render is not None else (os.environ.get(RENDER_ENV) or None)
+    if render:
+        load_render(render)   # a bad name fails here, before anything renders
     t0 = time.perf_counter()
     devices = list(devices) if devices else [None]
     items = select_shard(plan.items, *shard) if shard else list(plan.items)
@@ -73,11 +83,11 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
     try:
         if tasks:
             if scheduler is not None:
-                run_dask(plan, tasks, scheduler, on_result)
+                run_dask(plan, tasks, scheduler, on_result, render)
             elif n_workers == 0:
-                run_inprocess(plan, tasks, on_result, devices[0])
+                run_inprocess(plan, tasks, on_result, devices[0], render)
             else:
-                pool = LocalPool(plan, n_workers, devices, on_result)
+                pool = LocalPool(plan, n_workers, devices, on_result, render=render)
                 try:
                     pool.run(tasks)
                 finally:

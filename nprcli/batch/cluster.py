@@ -64,7 +64,7 @@ class _Answered(WorkerHooks):
         self.ids.add(item_id)
 
 
-def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable) -> None:
+def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable, render: str | None = None) -> None:
     """Run the tasks on a Dask distributed cluster (``scheduler``: an address,
     a scheduler JSON file, or a ``distributed.Client``)."""
     try:
@@ -89,7 +89,7 @@ def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable) -> N
         token = hashlib.sha1(f"{time.time()}:{os.getpid()}".encode()).hexdigest()[:10]
         futures = {}
         for t in tasks:
-            fut = client.submit(_dask_render, t.payload(plan), key=f"npr-batch-{token}-{t.id}", pure=False)
+            fut = client.submit(_dask_render, t.payload(plan, render), key=f"npr-batch-{token}-{t.id}", pure=False)
             futures[fut] = t
         for fut in distributed.as_completed(list(futures)):
             t = futures[fut]

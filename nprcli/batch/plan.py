@@ -295,12 +295,14 @@ class Task:
     items: list[Item]
     attempt: int = 0
 
-    def payload(self, plan: Plan) -> dict:
+    def payload(self, plan: Plan, render: str | None = None) -> dict:
+        """What a worker gets (plain data): the mesh, its items and their specs; ``render``
+        names the render function ("module:function", None: the default)."""
         sids = sorted({it.spec for it in self.items})
         return {"id": self.id, "mesh": self.mesh, "attempt": self.attempt,
                 "specs": {s: {**plan.specs[s].renderer_args(), "sidecar": plan.specs[s].sidecar} for s in sids},
                 "items": [it.payload() for it in self.items],
-                "style_path": list(plan.style_path), "backend": plan.backend}
+                "style_path": list(plan.style_path), "backend": plan.backend, "render": render}
 
 
 def make_tasks(items: list[Item], workers: int, min_chunk: int = 4, max_chunk: int = 256) -> list[Task]:

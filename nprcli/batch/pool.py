@@ -76,7 +76,7 @@ class LocalPool:
     """N spawned worker processes; a dead worker is replaced and its task retried once."""
 
     def __init__(self, plan: Plan, workers: int, devices: list, on_result: Callable,
-                 encode_threads: int | None = None) -> None:
+                 encode_threads: int | None = None, render: str | None = None) -> None:
         import multiprocessing as mp
 
         self.ctx = mp.get_context("spawn")
@@ -84,6 +84,7 @@ class LocalPool:
         self.workers = max(1, workers)
         self.devices = worker_devices(self.workers, devices)
         self.on_result = on_result
+        self.render = render
         self.dispatch = Dispatcher(on_result)
         cores = cpu_count()
         per = max(1, cores // self.workers)
@@ -116,7 +117,7 @@ class LocalPool:
                         s.task = pending.popleft()
                         s.finished = set()
                         try:
-                            s.conn.send(RunTask(s.task.payload(self.plan)))
+                            s.conn.send(RunTask(s.task.payload(self.plan, self.render)))
                         except (BrokenPipeError, OSError):
                             pass   # found dead below
                 live = [s for s in slots if s.proc is not None]
@@ -208,12 +209,13 @@ class LocalPool:
             s.proc = s.conn = None
 
 
-def run_inprocess(plan: Plan, tasks: list[Task], on_result: Callable, device=None) -> None:
+def run_inprocess(plan: Plan, tasks: list[Task], on_result: Callable, device=None,
+                  render: str | None = None) -> None:
     """Render in this process (``--workers 0``): no isolation, easiest to debug."""
     state = RenderState(plan.backend, device, encode_threads=max(1, min(4, cpu_count())))
     dispatch = Dispatcher(on_result)
     try:
         for t in tasks:
-            state.run(t.payload(plan), dispatch)
+            state.run(t.payload(plan, render), dispatch)
     finally:
         state.close()

@@ -4,6 +4,8 @@ of a spawned worker process.  See docs/batch.md (workers).
 
 from __future__ import annotations
 
+import functools
+import importlib
 import json
 import os
 import threading
@@ -12,21 +14,39 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
 
-from ..errors import NprError
+from ..errors import NprError, PresetError
 from .protocol import FrameDone, ItemFailed, Ready, RunTask, Stop, TaskDone, WorkerFatal, error_line
 from .resume import RECORD_KEY, config_hash, record_path
 
 
-def _test_crash_hook(mesh: str) -> None:
-    stem = os.environ.get("NPR_BATCH_TEST_CRASH")
-    if not stem or Path(mesh).stem != stem:
-        return
-    once = os.environ.get("NPR_BATCH_TEST_CRASH_ONCE")
-    if once:
-        if os.path.exists(once):
-            return
-        Path(once).write_text("crashed\n")
-    os._exit(86)
+RENDER_ENV = "NPR_BATCH_RENDER"
+DEFAULT_RENDER = "nprcli.batch.worker:render_frame"
+
+
+def render_frame(renderer, azimuth: float, elevation: float, frame: int):
+    """The render function of a batch worker: ``renderer.render_frame`` (a ``FrameResult``:
+    image (H, W, 4) uint8, camera, seconds).  ``run_batch(render="module:function")`` or
+    ``$NPR_BATCH_RENDER`` name another with this signature (to wrap or instrument it)."""
+    return renderer.render_frame(azimuth, elevation, frame)
+
+
+@functools.lru_cache(maxsize=16)
+def load_render(name: str | None) -> Callable:
+    """The render function named ``"module:function"`` (None or "": ``render_frame``)."""
+    if not name:
+        return render_frame
+    module, sep, attr = str(name).partition(":")
+    where = f"{RENDER_ENV} / run_batch(render=)"
+    if not sep or not module or not attr:
+        raise PresetError(f"render function {name!r} is not module:function", where, f"e.g. {DEFAULT_RENDER}")
+    try:
+        fn = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise PresetError(f"cannot load the render function {name!r} ({error_line(exc)})", where,
+                          "name a function that this process and every worker can import") from None
+    if not callable(fn):
+        raise PresetError(f"render function {name!r} is not callable", where, f"e.g. {DEFAULT_RENDER}")
+    return fn
 
 
 class _FrameWriter:
@@ -121,9 +141,8 @@ class RenderState:
         mesh = task["mesh"]
         specs = {int(k): v for k, v in task["specs"].items()}
         style_path = tuple(task.get("style_path") or ())
-        _test_crash_hook(mesh)
-        delay = float(os.environ.get("NPR_BATCH_TEST_DELAY", "0") or 0)
         try:
+            render = load_render(task.get("render"))
             st = os.stat(mesh)
             key = (mesh, st.st_size, st.st_mtime_ns, style_path)
             if self.renderer is None or self.mesh_key != key:
@@ -153,9 +172,7 @@ class RenderState:
                 emit(ItemFailed(tid, it["id"], bad_spec[sid]))
                 continue
             try:
-                if delay:
-                    time.sleep(delay)
-                fr = r.render_frame(it["azimuth"], it["elevation"], it["frame"])
+                fr = render(r, it["azimuth"], it["elevation"], it["frame"])
                 meta = r.metadata(fr.camera)
                 meta["file"] = Path(it["output"]).name
                 meta[RECORD_KEY] = {
