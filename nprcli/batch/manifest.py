@@ -14,9 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-import difflib
-
-from ..errors import PresetError
+from ..errors import PresetError, did_you_mean
 
 
 MANIFEST_KEYS = ("description", "defaults", "jobs")
@@ -65,9 +63,7 @@ def _check_keys(table: Any, valid: Iterable[str], path: str, where: str) -> dict
     for key in table:
         if key not in valid:
             kp = f"{path}.{key}" if path else key
-            close = difflib.get_close_matches(key, valid, n=1)
-            hint = (f"did you mean {close[0]!r}? " if close else "") + "valid keys: " + ", ".join(valid)
-            raise _err(f"unknown key {kp!r}", where, hint)
+            raise _err(f"unknown key {kp!r}", where, did_you_mean(key, valid, listing="valid keys: "))
     return table
 
 
@@ -171,8 +167,11 @@ def _check_template(template: Any, where: str, path: str) -> str:
         if name is None:
             continue
         if name not in TEMPLATE_FIELDS:
-            close = difflib.get_close_matches(name, TEMPLATE_FIELDS, n=1)
-            hint = (f"did you mean {{{close[0]}}}? " if close else "") + f"fields: {fields}"
+            # did_you_mean quotes the name ('mesh'); a template writes a field as {mesh}
+            close = did_you_mean(name, TEMPLATE_FIELDS)
+            for f in TEMPLATE_FIELDS:
+                close = close.replace(repr(f), "{" + f + "}")
+            hint = (close + " " if close else "") + f"fields: {fields}"
             raise _err(f"unknown field {{{name}}} in output template {template!r}", f"{where} ({path})", hint)
     try:
         sample = template.format(mesh="m", style="s", frame=0, azimuth=0.0, elevation=0.0, job="j")
@@ -250,7 +249,7 @@ def _check_params_used(layer: _Layer, styles: list) -> None:
             known.setdefault(k, None)
     for k in params:
         if k not in known:
-            close = difflib.get_close_matches(k, list(known), n=1)
-            hint = ((f"did you mean {close[0]!r}? " if close else "") + "parameters of "
+            close = did_you_mean(k, known)
+            hint = ((close + " " if close else "") + "parameters of "
                     + ", ".join(sorted({s.name for s in styles})) + ": " + (", ".join(known) or "none"))
             raise _err(f"unknown key 'params.{k}' (no style of this batch has it)", layer.where, hint)
