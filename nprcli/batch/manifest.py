@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-from ..errors import PresetError, did_you_mean
+from ..errors import NprError, PresetError, did_you_mean
+from .meshes import expand_meshes
 
 
 MANIFEST_KEYS = ("description", "defaults", "jobs")
@@ -219,7 +220,7 @@ def _split_sections(table: dict, where: str, path: str, template_ok: bool) -> tu
     return sections, template
 
 
-class _Layer:
+class Layer:
     """One manifest table's preset sections, checked against the styles it applies to."""
 
     def __init__(self, sections: dict, where: str, strict: bool = False):
@@ -227,21 +228,21 @@ class _Layer:
         self.where = where
         self.strict = strict
 
+    def for_style(self, style) -> dict:
+        """The sections for ``style``: validated, with only the parameters it has."""
+        from ..config import validate_layer
 
-def _validate_layer_for(layer: _Layer, style) -> dict:
-    from ..config import validate_layer
-
-    validate_layer(layer.sections, layer.where, style.params, style.name, strict_params=layer.strict)
-    params = layer.sections.get("params")
-    out = {k: dict(v) for k, v in layer.sections.items() if k != "params"}
-    if params:
-        kept = {k: v for k, v in params.items() if k in style.params}
-        if kept:
-            out["params"] = kept
-    return out
+        validate_layer(self.sections, self.where, style.params, style.name, strict_params=self.strict)
+        params = self.sections.get("params")
+        out = {k: dict(v) for k, v in self.sections.items() if k != "params"}
+        if params:
+            kept = {k: v for k, v in params.items() if k in style.params}
+            if kept:
+                out["params"] = kept
+        return out
 
 
-def _check_params_used(layer: _Layer, styles: list) -> None:
+def _check_params_used(layer: Layer, styles: list) -> None:
     params = layer.sections.get("params") or {}
     known: dict[str, None] = {}
     for st in styles:
@@ -253,3 +254,136 @@ def _check_params_used(layer: _Layer, styles: list) -> None:
             hint = ((close + " " if close else "") + "parameters of "
                     + ", ".join(sorted({s.name for s in styles})) + ": " + (", ".join(known) or "none"))
             raise _err(f"unknown key 'params.{k}' (no style of this batch has it)", layer.where, hint)
+
+
+@dataclass
+class Variant:
+    """One style entry of a job, checked: its {style} label, style, preset chain and own sections."""
+
+    label: str
+    style: Any              # the registry's Style
+    presets: list[str]
+    layer: Layer
+
+
+@dataclass
+class Job:
+    """One [[jobs]] table, checked: its mesh files, output template, views and styles."""
+
+    name: str
+    where: str
+    meshes: list[Path]
+    template: str
+    views: dict             # frames, start, azimuths, elevations (None where not given)
+    layer: Layer
+    variants: list[Variant]
+
+
+@dataclass
+class Manifest:
+    """A checked manifest: the layers over every job ([defaults], --set) and the jobs."""
+
+    defaults: Layer
+    cli: Layer
+    jobs: list[Job]
+
+
+def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manifest:
+    """Check a manifest (``base``: its resolved folder) and expand its mesh globs; raises
+    PresetError naming the file, the table and the key.  Nothing is rendered."""
+    from ..renderer import resolve_config
+
+    _check_keys(data, MANIFEST_KEYS, "", source)
+    defaults = _check_keys(data.get("defaults", {}), DEFAULTS_KEYS, "defaults", source)
+    jobs = data.get("jobs")
+    if not isinstance(jobs, list) or not jobs or not all(isinstance(j, dict) for j in jobs):
+        raise _err("the manifest has no [[jobs]]", source,
+                   'add at least one [[jobs]] table with meshes = ["..."]')
+    dwhere = f"{source} [defaults]"
+    d_sections, d_template = _split_sections(defaults, dwhere, "defaults", True)
+    if d_template is not None:
+        _check_template(d_template, dwhere, "defaults.output")
+    d_presets = _resolve_preset_refs(_str_list(defaults["preset"], "defaults.preset", dwhere), base) \
+        if "preset" in defaults else []
+    d_views = _parse_views(defaults["views"], dwhere, "defaults.views") if "views" in defaults else None
+    d_styles = None
+    if "styles" in defaults or "style" in defaults:
+        if "styles" in defaults and "style" in defaults:
+            raise _err("defaults gives both style and styles", dwhere, "use one")
+        key = "styles" if "styles" in defaults else "style"
+        d_styles = _str_list(defaults[key], f"defaults.{key}", dwhere, allow_tables=True)
+    d_layer = Layer(d_sections, dwhere)
+    cli_layer = Layer({k: v for k, v in ov.sets.items() if k != "style"}, "--set")
+    if "style" in ov.sets:
+        raise _err("--set style= does not apply to a batch", "--set", "give styles in the manifest or with --style")
+
+    parsed_jobs: list[Job] = []
+    all_styles = []
+    names: set[str] = set()
+    for j, job in enumerate(jobs):
+        jname = job.get("name", f"job{j + 1}")
+        jwhere = f"{source} [[jobs]] #{j + 1}" + (f" ({jname!r})" if "name" in job else "")
+        _check_keys(job, JOB_KEYS, f"jobs[{j}]", jwhere)
+        if not isinstance(jname, str) or not jname.strip():
+            raise _err(f"jobs[{j}].name must be a non-empty string", jwhere)
+        if jname in names:
+            raise _err(f"two jobs are named {jname!r}", jwhere, "give each job its own name")
+        names.add(jname)
+        if "meshes" not in job:
+            raise _err(f"jobs[{j}] has no meshes", jwhere, 'add meshes = ["models/**/*.obj"]')
+        patterns = _str_list(job["meshes"], f"jobs[{j}].meshes", jwhere)
+        meshes = expand_meshes(patterns, base, jwhere)
+        j_sections, j_template = _split_sections(job, jwhere, f"jobs[{j}]", True)
+        template = j_template if j_template is not None else (d_template or DEFAULT_TEMPLATE)
+        _check_template(template, jwhere, f"jobs[{j}].output")
+        j_presets = _resolve_preset_refs(_str_list(job["preset"], f"jobs[{j}].preset", jwhere), base) \
+            if "preset" in job else []
+        views = _merge_views(d_views, _parse_views(job["views"], jwhere, f"jobs[{j}].views")
+                             if "views" in job else None)
+        if "styles" in job and "style" in job:
+            raise _err(f"jobs[{j}] gives both style and styles", jwhere, "use one")
+        if "styles" in job or "style" in job:
+            key = "styles" if "styles" in job else "style"
+            entries = _str_list(job[key], f"jobs[{j}].{key}", jwhere, allow_tables=True)
+        else:
+            entries = d_styles or [None]
+        j_layer = Layer(j_sections, jwhere)
+        variants: list[Variant] = []
+        labels: set[str] = set()
+        for v, entry in enumerate(entries):
+            vwhere = f"{jwhere} styles[{v}]"
+            if isinstance(entry, dict):
+                _check_keys(entry, VARIANT_KEYS, f"jobs[{j}].styles[{v}]", vwhere)
+                v_style = entry.get("style")
+                if v_style is not None and not isinstance(v_style, str):
+                    raise _err(f"jobs[{j}].styles[{v}].style must be a string", vwhere)
+                v_presets = _resolve_preset_refs(
+                    _str_list(entry["preset"], f"jobs[{j}].styles[{v}].preset", vwhere), base) \
+                    if "preset" in entry else []
+                v_sections, _ = _split_sections(entry, vwhere, f"jobs[{j}].styles[{v}]", False)
+                v_label = entry.get("name")
+            else:
+                v_style, v_presets, v_sections, v_label = entry, [], {}, None
+            presets = [*d_presets, *j_presets, *v_presets, *ov.presets]
+            try:
+                st, _, _ = resolve_config(v_style, presets, None, None, ov.style_path)
+            except NprError as exc:
+                raise _err(exc.what, vwhere if entry is not None else jwhere, exc.hint) from None
+            label = v_label or (v_presets[-1] if v_presets and v_style is None else st.name)
+            label = Path(label).stem if label.endswith(".toml") else label
+            if not isinstance(label, str) or not label:
+                raise _err(f"jobs[{j}].styles[{v}].name must be a non-empty string", vwhere)
+            if label in labels:
+                raise _err(f"two styles of the job are labelled {label!r}", vwhere,
+                           "give the table a distinct name = \"...\"")
+            labels.add(label)
+            v_layer = Layer(v_sections, vwhere, strict=True)
+            variants.append(Variant(label, st, presets, v_layer))
+            all_styles.append(st)
+        parsed_jobs.append(Job(jname, jwhere, meshes, template, views, j_layer, variants))
+
+    _check_params_used(d_layer, all_styles)
+    _check_params_used(cli_layer, all_styles)
+    for pj in parsed_jobs:
+        _check_params_used(pj.layer, [v.style for v in pj.variants])
+    return Manifest(d_layer, cli_layer, parsed_jobs)

@@ -9,10 +9,13 @@ import glob as _glob
 import os
 from pathlib import Path
 
-from .manifest import _err
+from ..errors import PresetError
 
 
-def _expand_meshes(patterns: list[str], base: Path, where: str) -> list[Path]:
+def expand_meshes(patterns: list[str], base: Path, where: str) -> list[Path]:
+    """The mesh files that ``patterns`` (paths or globs, relative to ``base``) name: absolute,
+    each once, in pattern order (a glob's matches sorted).  PresetError for a pattern that
+    names nothing, a folder, or an unsupported format."""
     from ..mesh import MESH_FORMATS
 
     found: dict[str, Path] = {}
@@ -26,17 +29,18 @@ def _expand_meshes(patterns: list[str], base: Path, where: str) -> list[Path]:
                 hits = [str(base / h) for h in _glob.glob(expanded, root_dir=str(base), recursive=True)]
             files = sorted(h for h in hits if os.path.isfile(h) and Path(h).suffix.lower() in MESH_FORMATS)
             if not files:
-                raise _err(f"meshes pattern {pat!r} matches no mesh files", where,
-                           f"looked in {base}; mesh formats: {', '.join(MESH_FORMATS)}")
+                raise PresetError(f"meshes pattern {pat!r} matches no mesh files", where,
+                                  f"looked in {base}; mesh formats: {', '.join(MESH_FORMATS)}")
         else:
             p = Path(expanded) if is_abs else base / expanded
             if not p.exists():
-                raise _err(f"mesh file not found: {pat}", where, f"paths are relative to {base}")
+                raise PresetError(f"mesh file not found: {pat}", where, f"paths are relative to {base}")
             if p.is_dir():
-                raise _err(f"mesh path is a folder: {pat}", where, f"use a glob, e.g. '{pat.rstrip('/')}/**/*.obj'")
+                raise PresetError(f"mesh path is a folder: {pat}", where,
+                                  f"use a glob, e.g. '{pat.rstrip('/')}/**/*.obj'")
             if p.suffix.lower() not in MESH_FORMATS:
-                raise _err(f"unsupported mesh format {p.suffix or '(none)'!r}: {pat}", where,
-                           f"use one of {', '.join(MESH_FORMATS)}")
+                raise PresetError(f"unsupported mesh format {p.suffix or '(none)'!r}: {pat}", where,
+                                  f"use one of {', '.join(MESH_FORMATS)}")
             files = [str(p)]
         for f in files:
             rp = Path(os.path.abspath(f))
@@ -44,14 +48,15 @@ def _expand_meshes(patterns: list[str], base: Path, where: str) -> list[Path]:
     return list(found.values())
 
 
-def _display(path: Path, base: Path) -> str:
+def display_path(path: Path, base: Path) -> str:
+    """``path`` relative to ``base`` where it lies below it, else absolute (for reports)."""
     try:
         return path.relative_to(base).as_posix()
     except ValueError:
         return str(path)
 
 
-def _mesh_labels(paths: list[Path], base: Path) -> dict[str, str]:
+def mesh_labels(paths: list[Path], base: Path) -> dict[str, str]:
     """{mesh}: the file stem, made unique where two files share one."""
     labels = {str(p): p.stem for p in paths}
 
@@ -67,7 +72,7 @@ def _mesh_labels(paths: list[Path], base: Path) -> dict[str, str]:
             break
         for keys in groups:
             for k in keys:
-                rel = _display(Path(k), base).lstrip("/")
+                rel = display_path(Path(k), base).lstrip("/")
                 suffix = Path(rel).suffix
                 if keep_suffix:
                     rel = rel[: -len(suffix)] + "_" + suffix[1:] if suffix else rel

@@ -14,10 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import NprError, PresetError
-from .manifest import (DEFAULT_TEMPLATE, DEFAULTS_KEYS, JOB_KEYS, MANIFEST_KEYS, VARIANT_KEYS, Overrides, _check_keys,
-                       _check_params_used, _check_template, _err, _Layer, _merge_views, _parse_views,
-                       _resolve_preset_refs, _split_sections, _str_list, _validate_layer_for)
-from .meshes import _display, _expand_meshes, _mesh_labels
+from .manifest import Job, Manifest, Overrides, parse_manifest
+from .meshes import display_path, mesh_labels
 from .report import REPORT_NAME
 from .resume import config_hash
 
@@ -95,119 +93,36 @@ def _deep_merge(layers: list[dict]) -> dict:
 def make_plan(data: dict, source: str, base: Path, root: Path | None = None,
               overrides: Overrides | None = None) -> Plan:
     """Validate a manifest and expand it into items.  Raises PresetError before any rendering."""
-    from ..camera import turntable_azimuths
-    from ..renderer import resolve_config
-
     ov = overrides or Overrides()
     base = Path(base).resolve()
     root = Path(root).resolve() if root is not None else base
-    _check_keys(data, MANIFEST_KEYS, "", source)
-    defaults = _check_keys(data.get("defaults", {}), DEFAULTS_KEYS, "defaults", source)
-    jobs = data.get("jobs")
-    if not isinstance(jobs, list) or not jobs or not all(isinstance(j, dict) for j in jobs):
-        raise _err("the manifest has no [[jobs]]", source,
-                   'add at least one [[jobs]] table with meshes = ["..."]')
-    dwhere = f"{source} [defaults]"
-    d_sections, d_template = _split_sections(defaults, dwhere, "defaults", True)
-    if d_template is not None:
-        _check_template(d_template, dwhere, "defaults.output")
-    d_presets = _resolve_preset_refs(_str_list(defaults["preset"], "defaults.preset", dwhere), base) \
-        if "preset" in defaults else []
-    d_views = _parse_views(defaults["views"], dwhere, "defaults.views") if "views" in defaults else None
-    d_styles = None
-    if "styles" in defaults or "style" in defaults:
-        if "styles" in defaults and "style" in defaults:
-            raise _err("defaults gives both style and styles", dwhere, "use one")
-        key = "styles" if "styles" in defaults else "style"
-        d_styles = _str_list(defaults[key], f"defaults.{key}", dwhere, allow_tables=True)
-    d_layer = _Layer(d_sections, dwhere)
-    cli_layer = _Layer({k: v for k, v in ov.sets.items() if k != "style"}, "--set")
-    if "style" in ov.sets:
-        raise _err("--set style= does not apply to a batch", "--set", "give styles in the manifest or with --style")
+    manifest = parse_manifest(data, source, base, ov)
+    specs, views = _resolve_specs(manifest, ov)
+    items = _expand_items(manifest.jobs, views, base, root)
+    return Plan(source=source, base=base, root=root, items=items, specs=specs,
+                jobs=[job.name for job in manifest.jobs], style_path=tuple(ov.style_path), backend=ov.backend)
+
+
+def _resolve_specs(manifest: Manifest, ov: Overrides) -> tuple[list[Spec], list[list[tuple]]]:
+    """Each (job, style) resolved into a spec (equal ones shared), and its views:
+    per job, a list of (label, spec index, [(elevation, azimuth), ...])."""
+    from ..camera import turntable_azimuths
+    from ..renderer import resolve_config
 
     specs: list[Spec] = []
     spec_index: dict[str, int] = {}
-    parsed_jobs = []
-    all_styles = []
-    names: set[str] = set()
-    for j, job in enumerate(jobs):
-        jname = job.get("name", f"job{j + 1}")
-        jwhere = f"{source} [[jobs]] #{j + 1}" + (f" ({jname!r})" if "name" in job else "")
-        _check_keys(job, JOB_KEYS, f"jobs[{j}]", jwhere)
-        if not isinstance(jname, str) or not jname.strip():
-            raise _err(f"jobs[{j}].name must be a non-empty string", jwhere)
-        if jname in names:
-            raise _err(f"two jobs are named {jname!r}", jwhere, "give each job its own name")
-        names.add(jname)
-        if "meshes" not in job:
-            raise _err(f"jobs[{j}] has no meshes", jwhere, 'add meshes = ["models/**/*.obj"]')
-        patterns = _str_list(job["meshes"], f"jobs[{j}].meshes", jwhere)
-        meshes = _expand_meshes(patterns, base, jwhere)
-        j_sections, j_template = _split_sections(job, jwhere, f"jobs[{j}]", True)
-        template = j_template if j_template is not None else (d_template or DEFAULT_TEMPLATE)
-        _check_template(template, jwhere, f"jobs[{j}].output")
-        j_presets = _resolve_preset_refs(_str_list(job["preset"], f"jobs[{j}].preset", jwhere), base) \
-            if "preset" in job else []
-        views = _merge_views(d_views, _parse_views(job["views"], jwhere, f"jobs[{j}].views")
-                             if "views" in job else None)
-        if "styles" in job and "style" in job:
-            raise _err(f"jobs[{j}] gives both style and styles", jwhere, "use one")
-        if "styles" in job or "style" in job:
-            key = "styles" if "styles" in job else "style"
-            entries = _str_list(job[key], f"jobs[{j}].{key}", jwhere, allow_tables=True)
-        else:
-            entries = d_styles or [None]
-        j_layer = _Layer(j_sections, jwhere)
-        variants = []
-        labels: set[str] = set()
-        for v, entry in enumerate(entries):
-            vwhere = f"{jwhere} styles[{v}]"
-            if isinstance(entry, dict):
-                _check_keys(entry, VARIANT_KEYS, f"jobs[{j}].styles[{v}]", vwhere)
-                v_style = entry.get("style")
-                if v_style is not None and not isinstance(v_style, str):
-                    raise _err(f"jobs[{j}].styles[{v}].style must be a string", vwhere)
-                v_presets = _resolve_preset_refs(
-                    _str_list(entry["preset"], f"jobs[{j}].styles[{v}].preset", vwhere), base) \
-                    if "preset" in entry else []
-                v_sections, _ = _split_sections(entry, vwhere, f"jobs[{j}].styles[{v}]", False)
-                v_label = entry.get("name")
-            else:
-                v_style, v_presets, v_sections, v_label = entry, [], {}, None
-            presets = [*d_presets, *j_presets, *v_presets, *ov.presets]
-            try:
-                st, _, _ = resolve_config(v_style, presets, None, None, ov.style_path)
-            except NprError as exc:
-                raise _err(exc.what, vwhere if entry is not None else jwhere, exc.hint) from None
-            label = v_label or (v_presets[-1] if v_presets and v_style is None else st.name)
-            label = Path(label).stem if label.endswith(".toml") else label
-            if not isinstance(label, str) or not label:
-                raise _err(f"jobs[{j}].styles[{v}].name must be a non-empty string", vwhere)
-            if label in labels:
-                raise _err(f"two styles of the job are labelled {label!r}", vwhere,
-                           "give the table a distinct name = \"...\"")
-            labels.add(label)
-            v_layer = _Layer(v_sections, vwhere, strict=True)
-            variants.append((label, st, presets, v_layer))
-            all_styles.append(st)
-        parsed_jobs.append((jname, jwhere, meshes, template, views, j_layer, variants))
-
-    _check_params_used(d_layer, all_styles)
-    _check_params_used(cli_layer, all_styles)
-    for jname, jwhere, meshes, template, views, j_layer, variants in parsed_jobs:
-        _check_params_used(j_layer, [v[1] for v in variants])
-
-    # resolve each (job, style) into a spec; expand views
-    job_variants = []
-    for jname, jwhere, meshes, template, views, j_layer, variants in parsed_jobs:
+    job_poses = []
+    for job in manifest.jobs:
         resolved = []
-        for label, st, presets, v_layer in variants:
-            layers = [_validate_layer_for(layer, st) for layer in (d_layer, j_layer, v_layer, cli_layer)]
+        views = job.views
+        for variant in job.variants:
+            label, st, presets, v_layer = variant.label, variant.style, variant.presets, variant.layer
+            layers = [layer.for_style(st) for layer in (manifest.defaults, job.layer, v_layer, manifest.cli)]
             sets = _deep_merge(layers)
             try:
                 st2, cfg, _ = resolve_config(st.name, presets, sets, ov.options, ov.style_path)
             except NprError as exc:
-                raise _err(exc.what, exc.where or v_layer.where, exc.hint) from None
+                raise PresetError(exc.what, exc.where or v_layer.where, exc.hint) from None
             h = config_hash(cfg)
             key = json.dumps([label, h, presets, sets, ov.options], sort_keys=True, default=str)
             if key not in spec_index:
@@ -225,19 +140,25 @@ def make_plan(data: dict, source: str, base: Path, root: Path | None = None,
             el = views.get("elevations") or [cfg.camera["elevation"]]
             poses = [(e, a) for e in el for a in az]
             resolved.append((label, spec_index[key], poses))
-        job_variants.append((jname, jwhere, meshes, template, resolved))
+        job_poses.append(resolved)
+    return specs, job_poses
 
+
+def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], base: Path, root: Path) -> list[Item]:
+    """The ordered items: meshes (in the order the jobs name them), then jobs, styles, views;
+    an error if two items would write one file."""
     all_meshes: dict[str, Path] = {}
-    for _, _, meshes, _, _ in job_variants:
-        for m in meshes:
+    for job in jobs:
+        for m in job.meshes:
             all_meshes.setdefault(str(m), m)
-    labels = _mesh_labels(list(all_meshes.values()), base)
+    labels = mesh_labels(list(all_meshes.values()), base)
 
     items: list[Item] = []
     outputs: dict[str, Item] = {}
     for mesh in all_meshes:
         mpath = all_meshes[mesh]
-        for jname, jwhere, meshes, template, resolved in job_variants:
+        for job, resolved in zip(jobs, job_poses):
+            jname, jwhere, meshes, template = job.name, job.where, job.meshes, job.template
             if mpath not in meshes:
                 continue
             for label, sid, poses in resolved:
@@ -247,18 +168,18 @@ def make_plan(data: dict, source: str, base: Path, root: Path | None = None,
                     out = Path(name).expanduser()
                     out = Path(os.path.abspath(out if out.is_absolute() else root / out))
                     it = Item(id=len(items), job=jname, mesh=mesh, mesh_label=labels[mesh],
-                              mesh_display=_display(mpath, base), style_label=label, spec=sid, frame=frame,
+                              mesh_display=display_path(mpath, base), style_label=label, spec=sid, frame=frame,
                               azimuth=float(az), elevation=float(el), output=str(out))
                     other = outputs.get(it.output)
                     if other is not None:
-                        raise _err(f"two items write the same file {_display(out, root)}", jwhere,
-                                   f"(job {other.job!r}, {other.mesh_display}, {other.style_label}, frame "
-                                   f"{other.frame}) and (job {jname!r}, {it.mesh_display}, {label}, frame "
-                                   f"{frame}): put {{mesh}}, {{style}}, {{frame}} (and {{job}}) in the template")
+                        raise PresetError(
+                            f"two items write the same file {display_path(out, root)}", jwhere,
+                            f"(job {other.job!r}, {other.mesh_display}, {other.style_label}, frame "
+                            f"{other.frame}) and (job {jname!r}, {it.mesh_display}, {label}, frame "
+                            f"{frame}): put {{mesh}}, {{style}}, {{frame}} (and {{job}}) in the template")
                     outputs[it.output] = it
                     items.append(it)
-    return Plan(source=source, base=base, root=root, items=items, specs=specs,
-                jobs=[j[0] for j in job_variants], style_path=tuple(ov.style_path), backend=ov.backend)
+    return items
 
 
 def parse_shard(spec: str | None) -> tuple[int, int] | None:
