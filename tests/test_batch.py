@@ -366,6 +366,43 @@ def test_crashed_worker_is_replaced_and_its_task_retried(tmp_path, engine, monke
     assert all("crashed" in f["error"] and "retry" in f["error"] for f in rep["failures"])
 
 
+def test_worker_messages_pickle_and_one_dispatcher_routes_them():
+    import pickle
+
+    from nprcli.batch import protocol as p
+    from nprcli.errors import BackendError
+
+    msgs = [p.Ready(7), p.FrameDone(1, 3, {"render": 0.5, "encode": 0.1}), p.ItemFailed(1, 4, "boom"), p.TaskDone(1)]
+    assert [pickle.loads(pickle.dumps(m)) for m in msgs] == msgs      # they cross process boundaries
+
+    class Hooks(p.WorkerHooks):
+        def __init__(self):
+            self.events = []
+
+        def started(self, pid):
+            self.events.append(("started", pid))
+
+        def answered(self, item_id):
+            self.events.append(("answered", item_id))
+
+        def task_done(self, task_id):
+            self.events.append(("task_done", task_id))
+
+    results, hooks = [], Hooks()
+    dispatch = p.Dispatcher(lambda *r: results.append(r))
+    for m in msgs:
+        dispatch(m, hooks)
+    assert results == [(3, "rendered", {"render": 0.5, "encode": 0.1}), (4, "failed", "boom")]
+    assert hooks.events == [("started", 7), ("answered", 3), ("answered", 4), ("task_done", 1)]
+    fatal = pickle.loads(pickle.dumps(p.WorkerFatal.of(BackendError("no EGL display", "worker 0", "see npr doctor"))))
+    with pytest.raises(BackendError) as e:
+        dispatch(fatal)
+    assert e.value.line() == "no EGL display, in worker 0 (see npr doctor)"
+    with pytest.raises(TypeError):
+        dispatch(("done", 1, 3, {}))                                   # a bare tuple is not a message
+    assert len(results) == 2
+
+
 def test_a_render_function_that_cannot_be_loaded_is_one_line_exit_2(tmp_path, monkeypatch):
     make_meshes(tmp_path / "m", bad=False)
     monkeypatch.setenv("NPR_BATCH_RENDER", "batch_faults:no_such_function")

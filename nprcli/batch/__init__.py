@@ -20,7 +20,7 @@ from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manif
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
 from .pool import LocalPool, cpu_count, default_workers, run_inprocess, worker_devices
 from .protocol import error_line
-from .report import REPORT_NAME, BatchResult, _scheduler_name, summary_line, write_report
+from .report import REPORT_NAME, BatchResult, scheduler_name, summary_line, write_report
 from .resume import RECORD_KEY, clean_partials, completed_items, config_hash, item_done, record_path
 from .worker import DEFAULT_RENDER, RENDER_ENV, RenderState, load_render, render_frame
 
@@ -79,7 +79,7 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
     extra = {"shard": f"{shard[0]}/{shard[1]}" if shard else None,
              "workers": n_workers if scheduler is None else None,
              "devices": list(devices) if scheduler is None else None,
-             "scheduler": _scheduler_name(scheduler), "resume": resume}
+             "scheduler": scheduler_name(scheduler), "resume": resume}
     try:
         if tasks:
             if scheduler is not None:
@@ -108,6 +108,8 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
 
 
 __all__ = ["Item", "Spec", "Plan", "Overrides", "Task", "BatchResult", "load_manifest", "shortcut_manifest",
-           "make_plan", "parse_shard", "select_shard", "worker_devices", "default_workers", "item_done",
+           "make_plan", "parse_shard", "select_shard", "worker_devices", "default_workers", "cpu_count", "item_done",
            "completed_items", "clean_partials", "make_tasks", "RenderState", "LocalPool", "run_inprocess",
-           "run_dask", "run_batch", "write_report", "record_path", "config_hash", "summary_line"]
+           "run_dask", "run_batch", "write_report", "record_path", "config_hash", "summary_line", "error_line",
+           "render_frame", "load_render", "DEFAULT_RENDER", "RENDER_ENV", "DEFAULT_TEMPLATE", "REPORT_NAME",
+           "RECORD_KEY"]

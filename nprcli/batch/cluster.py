@@ -1,4 +1,6 @@
-"""Running a batch on a Dask distributed cluster (``--scheduler``).  See docs/batch.md (Dask).
+"""Running a batch on a Dask distributed cluster (``--scheduler``): one Dask task per batch
+task, rendered by the worker code of ``worker.py``; its messages come back as the task's
+result.  See docs/batch.md (A Dask cluster).
 """
 
 from __future__ import annotations
@@ -12,20 +14,16 @@ from typing import Callable
 
 from ..errors import BackendError
 from .plan import Plan, Task
-from .protocol import Dispatcher, WorkerHooks, error_line
+from .protocol import Dispatcher, Message, WorkerHooks, error_line
 from .worker import RenderState
 
 
 _DASK_LOCK = threading.Lock()
+_DASK_GL: ThreadPoolExecutor | None = None      # the Dask worker process's GL thread
+_DASK_STATE: RenderState | None = None          # ... and what it holds
 
 
-_DASK_GL: ThreadPoolExecutor | None = None
-
-
-_DASK_STATE: RenderState | None = None
-
-
-def _dask_render(task: dict) -> list:
+def _dask_render(task: dict) -> list[Message]:
     """Runs on a Dask worker: renders one task on the process's single GL thread.
 
     An EGL context is current on one thread only, so every task of the worker
@@ -39,7 +37,7 @@ def _dask_render(task: dict) -> list:
     return _DASK_GL.submit(_dask_render_on_gl_thread, task).result()
 
 
-def _dask_render_on_gl_thread(task: dict) -> list:
+def _dask_render_on_gl_thread(task: dict) -> list[Message]:
     global _DASK_STATE
     if _DASK_STATE is None:
         _DASK_STATE = RenderState(task.get("backend"), None, encode_threads=2)

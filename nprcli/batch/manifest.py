@@ -2,7 +2,7 @@
 
 Keys, views, output templates, presets and preset sections are checked here, before
 anything renders; every error names the file, the table and the key.  The format is
-described in docs/batch.md.
+described in docs/batch.md (The manifest).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Mesh globs of a manifest, and the {mesh} label of each file.
 
-See docs/batch.md (manifests, output templates).
+See docs/batch.md (The manifest: meshes, output templates).
 """
 
 from __future__ import annotations

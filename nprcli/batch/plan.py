@@ -2,7 +2,7 @@
 
 ``make_plan`` validates a manifest (``manifest.py``) and expands it into ordered items;
 ``select_shard`` takes shard K of N; ``make_tasks`` groups the items of a mesh into the
-units a worker renders.  See docs/batch.md.
+units a worker renders.  See docs/batch.md (The manifest; Sharding).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Local runners: spawned worker processes (one GL context each), a dead worker replaced and
-its task retried once; and ``--workers 0`` (render in this process).  See docs/batch.md.
+its task retried once; and ``--workers 0`` (render in this process).  See docs/batch.md (Workers and devices).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from typing import Callable
 from ..errors import BackendError
 from .plan import Plan, Task
 from .protocol import Dispatcher, RunTask, Stop, WorkerHooks
-from .worker import RenderState, _worker_main
+from .worker import RenderState, worker_main
 
 
 def worker_devices(n_workers: int, devices: list) -> list:
@@ -24,13 +24,11 @@ def default_workers(devices: list | None = None) -> int:
     """One worker per core; with an explicit device list, one per device."""
     if devices and any(d is not None for d in devices):
         return len(devices)
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    return cpu_count()
 
 
 def cpu_count() -> int:
+    """The cores this process may run on."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # pragma: no cover
@@ -95,7 +93,7 @@ class LocalPool:
 
     def _spawn(self, slot: _Slot) -> None:
         parent, child = self.ctx.Pipe(duplex=True)
-        p = self.ctx.Process(target=_worker_main, args=(child, slot.index, slot.device, self.cfg),
+        p = self.ctx.Process(target=worker_main, args=(child, slot.index, slot.device, self.cfg),
                              name=f"npr-batch-worker-{slot.index}", daemon=True)
         p.start()
         child.close()
@@ -103,6 +101,9 @@ class LocalPool:
         slot.finished = set()
 
     def run(self, tasks: list[Task]) -> None:
+        """Render every task; returns when each item is answered (a crash too: ``on_result``
+        "failed").  Raises a worker's ``WorkerFatal`` error, or BackendError when workers
+        keep dying as they start."""
         from multiprocessing.connection import wait
 
         pending = deque(tasks)

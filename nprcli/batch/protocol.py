@@ -3,7 +3,7 @@
 A worker (a spawned process, this process with ``--workers 0``, or a Dask task) reports
 each item as ``FrameDone`` or ``ItemFailed``; a spawned process also says ``Ready``,
 ``TaskDone`` and, when it cannot start, ``WorkerFatal``.  Messages are small frozen
-dataclasses, so they pickle across spawned processes and Dask.  See docs/batch.md.
+dataclasses, so they pickle across spawned processes and Dask.  See docs/batch.md (Workers and devices).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The result of a batch: per-item status, ``batch-report.json``, the summary line.
-See docs/batch.md (the report).
+See docs/batch.md (What a batch writes).
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ REPORT_NAME = "batch-report.json"
 
 @dataclass
 class BatchResult:
+    """What ``run_batch`` did: every item's status, the errors, the timings."""
+
     plan: Plan
     items: list[Item]                       # this shard's items
     status: dict[int, str]                  # id -> rendered | skipped | failed | pending
@@ -47,6 +49,8 @@ def _rel(path: str, root: Path) -> str:
 
 
 def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> None:
+    """Write ``batch-report.json`` (atomically): counts, ``extra`` (shard, workers, ...),
+    the failures, and one entry per item of the shard."""
     from .. import __version__
     from ..output import write_json
 
@@ -76,7 +80,8 @@ def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> 
     write_json(path, data)
 
 
-def _scheduler_name(scheduler) -> str | None:
+def scheduler_name(scheduler) -> str | None:
+    """How the report names a Dask scheduler (an address, a file, or a client's address)."""
     if scheduler is None:
         return None
     if isinstance(scheduler, (str, os.PathLike)):
@@ -85,6 +90,7 @@ def _scheduler_name(scheduler) -> str | None:
 
 
 def summary_line(result: BatchResult) -> str:
+    """The one line ``npr batch`` prints at the end."""
     parts = [f"{result.count('rendered')} rendered"]
     if result.count("skipped"):
         parts.append(f"{result.count('skipped')} already done")

@@ -2,7 +2,7 @@
 
 Every image's record (its sidecar, or a hidden ``.NAME.npr.json``) holds the
 configuration hash, the mesh's sha256 (with size and mtime) and the view; see
-docs/batch.md (resume).
+docs/batch.md (Resume).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from .plan import Item, Plan, Spec
 
 
-RECORD_KEY = "batch"
+RECORD_KEY = "batch"    # the record's section in a frame's metadata
 
 
 def config_hash(config) -> str:
@@ -37,6 +37,8 @@ def record_path(output: str | Path, sidecar: bool) -> Path:
 
 
 class _MeshHashes:
+    """sha256 of mesh files, each hashed once (shared by the resume checking threads)."""
+
     def __init__(self):
         self._lock = threading.Lock()
         self._cache: dict[str, str | None] = {}
@@ -103,7 +105,8 @@ def completed_items(plan: Plan, items: list[Item], threads: int = 8) -> set[int]
 
 
 def clean_partials(plan: Plan, items: list[Item]) -> int:
-    """Remove temporary ``.NAME.*.part`` files left by a killed run (only this run's items)."""
+    """Remove temporary ``.NAME.*.part`` files (``nprcli.fileio.atomic_path``'s) left by a
+    killed run (only this run's items)."""
     by_dir: dict[str, set[str]] = {}
     for it in items:
         out = Path(it.output)

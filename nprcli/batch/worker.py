@@ -1,5 +1,6 @@
-"""The worker side of a batch: a renderer kept across tasks, threaded frame writing, the loop
-of a spawned worker process.  See docs/batch.md (workers).
+"""The worker side of a batch: a renderer kept across tasks, threaded frame writing, the
+render function (an injection point), the loop of a spawned worker process.  See
+docs/batch.md (Workers and devices; Wrapping the render function).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import NprError, PresetError
-from .protocol import FrameDone, ItemFailed, Ready, RunTask, Stop, TaskDone, WorkerFatal, error_line
+from .protocol import FrameDone, ItemFailed, Message, Ready, RunTask, Stop, TaskDone, WorkerFatal, error_line
 from .resume import RECORD_KEY, config_hash, record_path
 
 
@@ -52,7 +53,7 @@ def load_render(name: str | None) -> Callable:
 class _FrameWriter:
     """Encodes and writes frames (then their records) on threads; reports each item."""
 
-    def __init__(self, threads: int, emit: Callable) -> None:
+    def __init__(self, threads: int, emit: Callable[[Message], None]) -> None:
         self.threads = max(1, threads)
         self.pool = ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="npr-encode")
         self.slots = threading.BoundedSemaphore(2 * self.threads + 1)
@@ -130,7 +131,9 @@ class RenderState:
         }
         self.spec_key = key
 
-    def run(self, task: dict, emit: Callable) -> None:
+    def run(self, task: dict, emit: Callable[[Message], None]) -> None:
+        """Render ``task`` (a ``Task.payload``), answering each item to ``emit`` as ``FrameDone``
+        (from the encoding threads) or ``ItemFailed``; returns when every item is answered."""
         from ..renderer import Renderer
 
         self._emit = emit
@@ -188,8 +191,10 @@ class RenderState:
         self.writer.flush()
 
 
-def _worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cover - runs in a child
-    """Entry point of a local worker process (started with the "spawn" method)."""
+def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cover - runs in a child
+    """Entry point of a local worker process (started with the "spawn" method): creates its GL
+    context (``WorkerFatal`` if it cannot), says ``Ready``, then renders each ``RunTask``
+    (answering ``TaskDone``) until ``Stop``."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent decides when to stop
