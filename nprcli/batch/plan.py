@@ -37,6 +37,7 @@ class Item:
     output: str             # absolute path
 
     def payload(self) -> dict:
+        """The item as a worker gets it (plain data)."""
         return {"id": self.id, "job": self.job, "style": self.style_label, "spec": self.spec,
                 "frame": self.frame, "azimuth": self.azimuth, "elevation": self.elevation,
                 "output": self.output}
@@ -62,6 +63,8 @@ class Spec:
 
 @dataclass
 class Plan:
+    """A checked batch: its ordered items and the specs they use (``make_plan``)."""
+
     source: str
     base: Path                  # globs and relative preset paths resolve here
     root: Path                  # relative output templates resolve here
