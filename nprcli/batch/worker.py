@@ -1,0 +1,242 @@
+"""The worker side of a batch: a renderer kept across tasks, threaded frame writing, the
+render function (an injection point), the loop of a spawned worker process.  See
+docs/batch.md (Workers and devices; Wrapping the render function).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import json
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable
+
+from ..errors import NprError, PresetError
+from .protocol import FrameDone, ItemFailed, Message, Ready, RunTask, Stop, TaskDone, WorkerFatal, error_line
+from .resume import RECORD_KEY, config_hash, record_path
+
+
+RENDER_ENV = "NPR_BATCH_RENDER"
+DEFAULT_RENDER = "nprcli.batch.worker:render_frame"
+
+
+def render_frame(renderer, azimuth: float, elevation: float, frame: int):
+    """The render function of a batch worker: ``renderer.render_frame`` (a ``FrameResult``:
+    image (H, W, 4) uint8, camera, seconds).  ``run_batch(render="module:function")`` or
+    ``$NPR_BATCH_RENDER`` name another with this signature (to wrap or instrument it)."""
+    return renderer.render_frame(azimuth, elevation, frame)
+
+
+@functools.lru_cache(maxsize=16)
+def load_render(name: str | None) -> Callable:
+    """The render function named ``"module:function"`` (None or "": ``render_frame``)."""
+    if not name:
+        return render_frame
+    module, sep, attr = str(name).partition(":")
+    where = f"{RENDER_ENV} / run_batch(render=)"
+    if not sep or not module or not attr:
+        raise PresetError(f"render function {name!r} is not module:function", where, f"e.g. {DEFAULT_RENDER}")
+    try:
+        fn = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise PresetError(f"cannot load the render function {name!r} ({error_line(exc)})", where,
+                          "name a function that this process and every worker can import") from None
+    if not callable(fn):
+        raise PresetError(f"render function {name!r} is not callable", where, f"e.g. {DEFAULT_RENDER}")
+    return fn
+
+
+class _FrameWriter:
+    """Encodes and writes frames (then their records) on threads; reports each item."""
+
+    def __init__(self, threads: int, emit: Callable[[Message], None]) -> None:
+        self.threads = max(1, threads)
+        self.pool = ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="npr-encode")
+        self.slots = threading.BoundedSemaphore(2 * self.threads + 1)
+        self.futures: list = []
+        self.emit = emit
+
+    def submit(self, task_id: int, item: dict, image, meta: dict, spec_cfg: dict, seconds: float) -> None:
+        from ..output import write_image, write_json
+
+        self.slots.acquire()
+
+        def job():
+            try:
+                t = time.perf_counter()
+                out = Path(item["output"])
+                write_image(image, out, **spec_cfg["write"])
+                write_json(record_path(out, spec_cfg["sidecar"]), meta)
+                self.emit(FrameDone(task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t}))
+            except Exception as exc:
+                self.emit(ItemFailed(task_id, item["id"], error_line(exc)))
+            finally:
+                self.slots.release()
+
+        self.futures.append(self.pool.submit(job))
+
+    def flush(self) -> None:
+        for f in self.futures:
+            f.exception()
+        self.futures.clear()
+
+    def close(self) -> None:
+        self.flush()
+        self.pool.shutdown(wait=True)
+
+
+class RenderState:
+    """What one worker holds: a renderer for its current mesh, reused across tasks."""
+
+    def __init__(self, backend: str | None = None, device: int | None = None, encode_threads: int = 2) -> None:
+        self.backend = backend
+        self.device = device
+        self.renderer = None
+        self.mesh_key: tuple | None = None
+        self.spec_key: str | None = None
+        self.spec_cfg: dict = {}
+        self.writer: _FrameWriter | None = None
+        self.encode_threads = encode_threads
+        self._emit: Callable = lambda msg: None
+
+    def _emit_proxy(self, msg) -> None:
+        self._emit(msg)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+    @staticmethod
+    def _spec_args(spec: dict) -> dict:
+        return {k: spec[k] for k in ("style", "preset", "set", "options")}
+
+    def _use_spec(self, spec: dict, fresh: bool = False) -> None:
+        args = self._spec_args(spec)
+        key = json.dumps(args, sort_keys=True, default=str)
+        if key == self.spec_key:
+            return
+        self.spec_key = None
+        if not fresh:
+            self.renderer.restyle(**args)
+        cfg = self.renderer.config
+        self.spec_cfg = {
+            "hash": config_hash(cfg), "sidecar": bool(cfg.output["sidecar"]),
+            "write": {"compress_level": cfg.output["compress_level"], "grayscale": cfg.output["grayscale"],
+                      "transparent": self.renderer.transparent},
+        }
+        self.spec_key = key
+
+    def run(self, task: dict, emit: Callable[[Message], None]) -> None:
+        """Render ``task`` (a ``Task.payload``), answering each item to ``emit`` as ``FrameDone``
+        (from the encoding threads) or ``ItemFailed``; returns when every item is answered."""
+        from ..renderer import Renderer
+
+        self._emit = emit
+        if self.writer is None:
+            self.writer = _FrameWriter(self.encode_threads, self._emit_proxy)
+        tid = task["id"]
+        items = task["items"]
+        mesh = task["mesh"]
+        specs = {int(k): v for k, v in task["specs"].items()}
+        style_path = tuple(task.get("style_path") or ())
+        try:
+            render = load_render(task.get("render"))
+            st = os.stat(mesh)
+            key = (mesh, st.st_size, st.st_mtime_ns, style_path)
+            if self.renderer is None or self.mesh_key != key:
+                self.renderer = None
+                self.spec_key = None
+                first = specs[int(items[0]["spec"])]
+                self.renderer = Renderer(mesh, **self._spec_args(first), style_path=style_path,
+                                         backend=task.get("backend") or self.backend, device=self.device)
+                self.mesh_key = key
+                self._use_spec(first, fresh=True)
+            r = self.renderer
+        except Exception as exc:
+            line = error_line(exc)
+            for it in items:
+                emit(ItemFailed(tid, it["id"], line))
+            return
+        bad_spec: dict[int, str] = {}
+        for it in items:
+            sid = int(it["spec"])
+            if sid in bad_spec:
+                emit(ItemFailed(tid, it["id"], bad_spec[sid]))
+                continue
+            try:
+                self._use_spec(specs[sid])
+            except Exception as exc:
+                bad_spec[sid] = error_line(exc)
+                emit(ItemFailed(tid, it["id"], bad_spec[sid]))
+                continue
+            try:
+                fr = render(r, it["azimuth"], it["elevation"], it["frame"])
+                meta = r.metadata(fr.camera)
+                meta["file"] = Path(it["output"]).name
+                meta[RECORD_KEY] = {
+                    "config_sha256": self.spec_cfg["hash"], "mesh_sha256": r.mesh.sha256,
+                    "mesh_size": st.st_size, "mesh_mtime_ns": st.st_mtime_ns, "file": meta["file"],
+                    "job": it["job"], "style": it["style"], "frame": it["frame"],
+                    "azimuth": it["azimuth"], "elevation": it["elevation"], "device": self.device,
+                }
+            except Exception as exc:
+                emit(ItemFailed(tid, it["id"], error_line(exc)))
+                continue
+            self.writer.submit(tid, it, fr.image, meta, self.spec_cfg, fr.seconds)
+        self.writer.flush()
+
+
+def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cover - runs in a child
+    """Entry point of a local worker process (started with the "spawn" method): creates its GL
+    context (``WorkerFatal`` if it cannot), says ``Ready``, then renders each ``RunTask``
+    (answering ``TaskDone``) until ``Stop``."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent decides when to stop
+    if device is not None:
+        os.environ["NPR_EGL_DEVICE"] = str(device)
+    if cfg.get("lp_threads") and "LP_NUM_THREADS" not in os.environ:
+        os.environ["LP_NUM_THREADS"] = str(cfg["lp_threads"])   # Mesa llvmpipe: share the cores
+    lock = threading.Lock()
+
+    def send(msg):
+        with lock:
+            try:
+                conn.send(msg)
+            except (BrokenPipeError, EOFError, OSError):
+                os._exit(0)   # the parent is gone
+
+    try:
+        from ..gl.context import get_context
+
+        get_context(cfg.get("backend"), device)
+    except NprError as exc:
+        send(WorkerFatal.of(exc))
+        return
+    except Exception as exc:
+        send(WorkerFatal("BackendError", f"cannot create an OpenGL context ({error_line(exc)})"))
+        return
+    state = RenderState(cfg.get("backend"), device, cfg.get("encode_threads", 2))
+    send(Ready(os.getpid()))
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            break
+        if isinstance(msg, Stop):
+            break
+        if isinstance(msg, RunTask):
+            task = msg.payload
+            try:
+                state.run(task, send)
+            except Exception as exc:  # never leave a task without an answer
+                for it in task["items"]:
+                    send(ItemFailed(task["id"], it["id"], error_line(exc)))
+            send(TaskDone(task["id"]))
+    state.close()
+    os._exit(0)   # skip interpreter teardown (GL driver atexit handlers)
