@@ -63,3 +63,12 @@ def did_you_mean(name: str, candidates: Iterable[str], cutoff: float = 0.6, list
     if listing is not None:
         hint += listing + ", ".join(names)
     return hint.strip()
+
+
+def error_line(exc: BaseException) -> str:
+    """One line describing a failure: an :class:`NprError`'s line, or "internal
+    failure (Type: message)" for anything else (reports, logs)."""
+    if isinstance(exc, NprError):
+        return exc.line()
+    msg = " ".join(str(exc).split())[:300]
+    return f"internal failure ({type(exc).__name__}{': ' + msg if msg else ''})"

@@ -202,7 +202,7 @@ def make_gallery(mesh=None, entries: list[GalleryEntry] | None = None, *, sets: 
                                   f"tile {e.label!r}", "do not set render.size per preset in a gallery")
             rendered.append((e.label, img, None))
         except Exception as exc:
-            from .batch import error_line
+            from .errors import error_line
 
             rendered.append((e.label, None, error_line(exc)))
         meta_tiles.append((e, st, time.perf_counter() - t))

@@ -3,7 +3,8 @@
     python tests/importgraph.py            # print the layer table
     python tests/importgraph.py --write    # put it into docs/architecture.md
 
-Every import counts, at module level or inside a function.  ``tests/test_architecture.py``
+Every import counts, at module level or inside a function, except those under
+``if TYPE_CHECKING:`` (annotations only; they never run).  ``tests/test_architecture.py``
 checks that the graph has no cycle, that imports only point down the layers below, and
 that docs/architecture.md shows the current table.
 """
@@ -62,7 +63,13 @@ def imports_of(name: str, path: Path, known: set[str]) -> set[str]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
     is_package = path.name == "__init__.py"
     out: set[str] = set()
+    typing_only = set()
     for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            typing_only |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):

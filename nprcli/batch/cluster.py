@@ -14,7 +14,8 @@ from typing import Callable
 
 from ..errors import BackendError
 from .plan import Plan, Task
-from .protocol import Dispatcher, Message, WorkerHooks, error_line
+from ..errors import error_line
+from .protocol import Dispatcher, Message, WorkerHooks
 from .worker import RenderState
 
 

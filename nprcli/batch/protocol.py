@@ -15,14 +15,6 @@ from typing import Any, Callable, Union
 from ..errors import NprError
 
 
-def error_line(exc: BaseException) -> str:
-    """One line describing a failure, as the report records it."""
-    if isinstance(exc, NprError):
-        return exc.line()
-    msg = " ".join(str(exc).split())[:300]
-    return f"internal failure ({type(exc).__name__}{': ' + msg if msg else ''})"
-
-
 # ----------------------------------------------------------------- batch -> worker
 
 

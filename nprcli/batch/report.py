@@ -51,7 +51,7 @@ def _rel(path: str, root: Path) -> str:
 def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> None:
     """Write ``batch-report.json`` (atomically): counts, ``extra`` (shard, workers, ...),
     the failures, and one entry per item of the shard."""
-    from .. import __version__
+    from .._version import __version__
     from ..output import write_json
 
     plan = result.plan

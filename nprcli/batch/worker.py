@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import NprError, PresetError
-from .protocol import FrameDone, ItemFailed, Message, Ready, RunTask, Stop, TaskDone, WorkerFatal, error_line
+from ..errors import error_line
+from .protocol import FrameDone, ItemFailed, Message, Ready, RunTask, Stop, TaskDone, WorkerFatal
 from .resume import RECORD_KEY, config_hash, record_path
 
 
