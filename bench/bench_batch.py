@@ -249,7 +249,8 @@ def machine() -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--meshes", type=Path, default=REPO.parent / "shared" / "meshes", help="folder of the source meshes")
+    ap.add_argument("--meshes", type=Path, default=REPO.parent / "shared" / "meshes",
+                    help="folder of the source meshes")
     ap.add_argument("--pyrender-python", default=None, help="interpreter with pyrender installed (else skipped)")
     ap.add_argument("--workers", default="1,2", help="worker counts to measure (comma list)")
     ap.add_argument("--keep", type=Path, default=None, help="keep the outputs in this folder")

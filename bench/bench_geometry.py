@@ -19,7 +19,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-
 from benchutil import timed
 
 HERE = Path(__file__).resolve().parent
@@ -90,7 +89,7 @@ def main() -> None:
     rgb = ref[..., :3].astype(np.float32) / 255.0
     for name in ("impressionist", "pointillist"):
         p = PainterlyParams.from_mapping({**find_preset(name).data["params"], "flat_gradient": 4.0})
-        t, strokes = timed(lambda: plan_strokes(rgb, p, painter=lambda c, b: c))
+        t, strokes = timed(lambda p=p: plan_strokes(rgb, p, painter=lambda c, b: c))
         rows.append((f"painterly planning 1024^2, {name} ({len(strokes)} strokes; per frame)", t))
 
     print(f"\nmesh: {args.mesh} subdivided {args.subdivide}x -> {md.n_faces} faces, {len(md.vertices)} vertices")

@@ -25,7 +25,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-
 from benchutil import timed
 
 HERE = Path(__file__).resolve().parent
@@ -75,13 +74,13 @@ def main() -> None:
     n_sil = n_con = 0
     for cam in cams:
         eye = cam.eye_in_model()
-        t, sil = timed(lambda: silhouette_edges(fe, None, eye))
+        t, sil = timed(lambda eye=eye: silhouette_edges(fe, None, eye))
         sil_t.append(t)
         n_sil += len(sil)
-        t, con = timed(lambda: smooth_contours(md.vertices, md.faces, md.vertex_normals, eye))
+        t, con = timed(lambda eye=eye: smooth_contours(md.vertices, md.faces, md.vertex_normals, eye))
         con_t.append(t)
         n_con += len(con)
-        t, _ = timed(lambda: ml.view_segments(cam, s_sil))
+        t, _ = timed(lambda cam=cam: ml.view_segments(cam, s_sil))
         seg_t.append(t)
     rows.append(("per view", f"silhouette edges (~{n_sil // len(cams)} per view)", float(np.mean(sil_t))))
     rows.append(("per view", f"smooth contours (~{n_con // len(cams)} segments)", float(np.mean(con_t))))

@@ -76,7 +76,8 @@ def main() -> None:
           f"at {args.size}x{args.size}, ssaa {args.ssaa}")
     print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; GL: {info.renderer}")
     print("cold render: a fresh `npr render` process with an empty resource cache\n")
-    print(f"| {'style':<12} | {'turntable frames/s':>18} | {'render ms/frame':>15} | {'36 frames s':>11} | {'cold render s':>13} |")
+    print(f"| {'style':<12} | {'turntable frames/s':>18} | {'render ms/frame':>15} | {'36 frames s':>11} "
+          f"| {'cold render s':>13} |")
     print(f"|{'-' * 14}|{'-' * 20}|{'-' * 17}|{'-' * 13}|{'-' * 15}|")
     for style, fps, ms, total, cold in rows:
         print(f"| {style:<12} | {fps:>18.2f} | {ms:>15.1f} | {total:>11.2f} | {cold:>13.2f} |")

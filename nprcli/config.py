@@ -160,7 +160,8 @@ def _c_size(f: Field, v):
             raise Invalid(f.allowed()) from None
     if isinstance(v, int) and not isinstance(v, bool):
         v = [v, v]
-    if not (isinstance(v, (list, tuple)) and len(v) == 2 and all(isinstance(x, int) and not isinstance(x, bool) for x in v)):
+    if not (isinstance(v, (list, tuple)) and len(v) == 2
+            and all(isinstance(x, int) and not isinstance(x, bool) for x in v)):
         raise Invalid(f.allowed())
     if not all(1 <= x <= 16384 for x in v):
         raise Invalid(f.allowed())

@@ -46,7 +46,8 @@ def torus_knot(p: int = 2, q: int = 3, samples: int = 480, sides: int = 28,
     ang = np.arctan2(last @ b0, last @ n[0])
     twist = -ang * np.arange(samples) / samples
     b = np.cross(tang, n)
-    n, b = n * np.cos(twist)[:, None] + b * np.sin(twist)[:, None], b * np.cos(twist)[:, None] - n * np.sin(twist)[:, None]
+    c, s = np.cos(twist)[:, None], np.sin(twist)[:, None]
+    n, b = n * c + b * s, b * c - n * s
     phi = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
     ring = np.cos(phi)[None, :, None] * n[:, None, :] + np.sin(phi)[None, :, None] * b[:, None, :]
     verts = (c[:, None, :] + tube * ring)

@@ -46,7 +46,6 @@ def test_long_modules_say_why():
 import re  # noqa: E402
 
 import numpy as np  # noqa: E402
-import pytest  # noqa: E402
 
 
 def _example_files(heading: str) -> dict[str, str]:

@@ -126,7 +126,7 @@ def test_bad_meshes_exit_2_with_one_line(tmp_path):
     for name, (path, needle) in _bad_files(tmp_path).items():
         res = CliRunner().invoke(cli, ["render", str(path), "-o", str(tmp_path / f"{name}.png"), *SMALL])
         assert res.exit_code == 2, (name, res.output)
-        lines = [l for l in res.output.strip().splitlines() if l]
+        lines = [ln for ln in res.output.strip().splitlines() if ln]
         assert len(lines) == 1 and lines[0].startswith("Error: "), (name, res.output)
         assert needle.lower() in lines[0].lower(), (name, lines[0])
         assert "Traceback" not in res.output

@@ -15,7 +15,6 @@ from nprcli.geometry.curvature import (
     vertex_normals,
 )
 
-
 # --------------------------------------------------------------------------- shapes
 
 

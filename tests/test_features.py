@@ -8,7 +8,6 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from nprcli.geometry.chains import chain_segments, is_closed
-from nprcli.mesh import weld
 from nprcli.geometry.features import (
     BOUNDARY,
     CREASE,
@@ -22,6 +21,7 @@ from nprcli.geometry.features import (
     silhouette_edges,
     smooth_contours,
 )
+from nprcli.mesh import weld
 
 
 def edge_set(fe, idx):

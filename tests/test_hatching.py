@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import trimesh
 from scipy import ndimage
+from styles_helpers import binned, sphere_ndotl, sphere_render
 
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
-from styles_helpers import binned, sphere_ndotl, sphere_render
 
 
 def darkness(img):
@@ -108,7 +108,8 @@ def test_strokes_stick_to_the_surface(sphere_mesh, engine):
 
 
 def test_tam_second_render_is_served_from_the_disk_cache(engine, sphere_mesh, monkeypatch):
-    from nprcli.resources import cache, tam as T
+    from nprcli.resources import cache
+    from nprcli.resources import tam as T
 
     Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1, set=["params.tam_size=128"]).render()
     cache.clear_memory()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import analytic_sphere_radius_px
 from scipy.ndimage import distance_transform_edt
 
-from conftest import analytic_sphere_radius_px
 from nprcli.geometry.features import extract_feature_edges
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer

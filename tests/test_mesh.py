@@ -33,8 +33,9 @@ def test_gltf_scene_instancing_materials(tmp_path):
     b.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
         baseColorFactor=[0, 0, 255, 255], name="blue"))
     scene = trimesh.Scene()
-    scene.add_geometry(a, geom_name="cube", node_name="cube0", transform=trimesh.transformations.translation_matrix((-2, 0, 0)))
-    scene.add_geometry(a, geom_name="cube", node_name="cube1", transform=trimesh.transformations.translation_matrix((2, 0, 0)))
+    move = trimesh.transformations.translation_matrix
+    scene.add_geometry(a, geom_name="cube", node_name="cube0", transform=move((-2, 0, 0)))
+    scene.add_geometry(a, geom_name="cube", node_name="cube1", transform=move((2, 0, 0)))
     scene.add_geometry(b, geom_name="ball", node_name="ball")
     path = tmp_path / "scene.glb"
     scene.export(str(path))
@@ -59,13 +60,17 @@ def test_smooth_normals_on_sphere_and_crease_angle():
     md_c = from_trimesh(cyl, crease_angle=30)
     md_all = from_trimesh(cyl, crease_angle=0.0)
     assert len(md_c.r_positions) < len(md_all.r_positions)  # sides smooth, caps split
-    # rim corners have both a side normal and a cap normal
-    rim = np.abs(np.abs(md_c.r_positions[:, 1]) - md_c.r_positions[:, 1].max()) < 1e-6
+    # rim corners have both a side normal and a cap normal (the cylinder's axis is z)
+    pos, nrm = md_c.r_positions, md_c.r_normals
+    radial = np.hypot(pos[:, 0], pos[:, 1])
+    rim = (np.abs(np.abs(pos[:, 2]) - np.abs(pos[:, 2]).max()) < 1e-6) & (radial > radial.max() - 1e-6)
+    assert rim.sum() >= 2 * 32
+    assert (np.abs(nrm[rim, 2]) > 0.99).sum() >= 32 and (np.abs(nrm[rim, 2]) < 0.01).sum() >= 32
 
 
 def test_uv_seams_are_welded_for_topology():
+    from nprcli.mesh import Material, build_mesh_data
     from nprcli.sample import torus_knot
-    from nprcli.mesh import build_mesh_data, Material
 
     v, f, uv = torus_knot(samples=60, sides=8)
     md = build_mesh_data(v, f, uv, np.ones((len(v), 4)), np.ones(len(f), np.int32), np.ones(len(f), np.int32),
@@ -134,7 +139,8 @@ def test_texture_option_applies_image(tmp_path, engine):
     from nprcli.renderer import Renderer
 
     p = tmp_path / "uv.obj"
-    p.write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    p.write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                 "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
     tex = tmp_path / "red.png"
     Image.new("RGB", (4, 4), (255, 0, 0)).save(tex)
     r = Renderer(str(p), "shaded", size=(64, 64), ssaa=1, azimuth=0.0, elevation=0.0, texture=str(tex),

@@ -79,7 +79,7 @@ def test_glsl_error_names_file_and_line(tmp_path, engine):
     with pytest.raises(StyleError) as e:
         Renderer(None, "badglsl", style_path=[tmp_path / "g"], size=(32, 32)).render()
     line = e.value.line()
-    expected_line = bad.splitlines().index([l for l in bad.splitlines() if "undefined_thing" in l][0]) + 1
+    expected_line = bad.splitlines().index([ln for ln in bad.splitlines() if "undefined_thing" in ln][0]) + 1
     assert f"badglsl/flat.glsl:{expected_line}" in line, line
 
 
@@ -123,7 +123,7 @@ def test_glsl_error_in_an_include_names_that_file(tmp_path, engine):
 
     src = ProgramSource(d / "flat.glsl")
     for stage in src.stages.values():
-        assert [l for l in stage.splitlines() if l.startswith("#line")] == ["#line 1"]
+        assert [ln for ln in stage.splitlines() if ln.startswith("#line")] == ["#line 1"]
 
 
 # --------------------------------------------------------------------- wiring bugs
@@ -158,7 +158,8 @@ def test_import_error_in_a_pass_kind_is_not_an_unknown_kind(monkeypatch, engine)
 
     from click.testing import CliRunner
 
-    from nprcli import passes, registry as R
+    from nprcli import passes
+    from nprcli import registry as R
     from nprcli.cli import cli
 
     monkeypatch.setitem(sys.modules, "nprcli.passes.lines", None)   # importing it raises ImportError
@@ -205,7 +206,7 @@ def test_broken_entry_point_style_is_listed_with_its_error(monkeypatch):
     monkeypatch.setattr(R, "_REGISTRIES", {})
     res = CliRunner().invoke(cli, ["styles"])
     assert res.exit_code == 0
-    line = next(l for l in res.output.splitlines() if l.startswith("fancy"))
+    line = next(ln for ln in res.output.splitlines() if ln.startswith("fancy"))
     assert "BROKEN" in line and "fancy_styles" in line
     with pytest.raises(StyleError):
         StyleRegistry().get("fancy")

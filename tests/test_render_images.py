@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import analytic_sphere_radius_px, rgba
+
 from nprcli.renderer import Renderer
 
 

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 import trimesh
+from test_curvature import R_BIG, R_SMALL, torus
 
-from nprcli.geometry.curvature import compute_curvature
 from nprcli.geometry.chains import chain_segments
+from nprcli.geometry.curvature import compute_curvature
 from nprcli.geometry.suggestive import (
     Lines,
     ViewPoint,
@@ -14,8 +15,6 @@ from nprcli.geometry.suggestive import (
     radial_curvature,
     suggestive_segments,
 )
-
-from test_curvature import R_BIG, R_SMALL, torus
 
 
 def rot_z(vec, degrees):

@@ -4,11 +4,11 @@ on a torus, steady across turntable frames."""
 from __future__ import annotations
 
 import numpy as np
-
-from nprcli.mesh import from_trimesh
-from nprcli.lines.types import SUGGESTIVE
-from nprcli.renderer import Renderer
 from conftest import analytic_sphere_radius_px
+
+from nprcli.lines.types import SUGGESTIVE
+from nprcli.mesh import from_trimesh
+from nprcli.renderer import Renderer
 
 
 def torus(R=1.0, r=0.4, nu=96, nv=48):

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from styles_helpers import binned, sphere_ndotl, sphere_render
 
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
-from styles_helpers import binned, sphere_ndotl, sphere_render
 
 
 def lum(img):
@@ -114,7 +114,8 @@ def test_gooch_warm_to_cool(sphere_mesh, engine):
 
 def test_gooch_uses_material_colour(engine):
     m = trimesh.creation.icosphere(subdivisions=3)
-    m.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(baseColorFactor=[0, 200, 0, 255]))
+    green = trimesh.visual.material.PBRMaterial(baseColorFactor=[0, 200, 0, 255])
+    m.visual = trimesh.visual.TextureVisuals(material=green)
     md = from_trimesh(m)
     r, img = sphere_render(md, "gooch", size=96, sets=["outline.enabled=false"])
     ndl, inside = sphere_ndotl(r)

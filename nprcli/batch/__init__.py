@@ -14,12 +14,11 @@ import threading
 import time
 from pathlib import Path
 
-from ..errors import NprError
+from ..errors import NprError, error_line
 from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
 from .pool import LocalPool, cpu_count, default_workers, run_inprocess, worker_devices
-from ..errors import error_line
 from .report import REPORT_NAME, BatchResult, scheduler_name, summary_line, write_report
 from .resume import RECORD_KEY, clean_partials, completed_items, config_hash, item_done, record_path
 from .worker import DEFAULT_RENDER, RENDER_ENV, RenderState, load_render, render_frame

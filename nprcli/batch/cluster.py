@@ -12,12 +12,10 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
-from ..errors import BackendError
+from ..errors import BackendError, error_line
 from .plan import Plan, Task
-from ..errors import error_line
 from .protocol import Dispatcher, Message, WorkerHooks
 from .worker import RenderState
-
 
 _DASK_LOCK = threading.Lock()
 _DASK_GL: ThreadPoolExecutor | None = None      # the Dask worker process's GL thread

@@ -17,7 +17,6 @@ from typing import Any, Iterable
 from ..errors import NprError, PresetError, did_you_mean
 from .meshes import expand_meshes
 
-
 MANIFEST_KEYS = ("description", "defaults", "jobs")
 
 

@@ -14,7 +14,6 @@ from typing import Any, Callable, Union
 
 from ..errors import NprError
 
-
 # ----------------------------------------------------------------- batch -> worker
 
 

@@ -98,7 +98,8 @@ def summary_line(result: BatchResult) -> str:
     if result.count("pending"):
         parts.append(f"{result.count('pending')} not run")
     fps = result.count("rendered") / result.seconds if result.seconds > 0 else 0.0
-    line = f"npr batch: {len(result.items)} frames: " + ", ".join(parts) + f" in {result.seconds:.1f} s ({fps:.1f} frames/s)"
+    line = (f"npr batch: {len(result.items)} frames: " + ", ".join(parts)
+            + f" in {result.seconds:.1f} s ({fps:.1f} frames/s)")
     if result.report_path is not None:
         line += f"; report: {result.report_path}"
     return line

@@ -15,11 +15,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
 
-from ..errors import NprError, PresetError
-from ..errors import error_line
+from ..errors import NprError, PresetError, error_line
 from .protocol import FrameDone, ItemFailed, Message, Ready, RunTask, Stop, TaskDone, WorkerFatal
 from .resume import RECORD_KEY, config_hash, record_path
-
 
 RENDER_ENV = "NPR_BATCH_RENDER"
 DEFAULT_RENDER = "nprcli.batch.worker:render_frame"

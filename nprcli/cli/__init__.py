@@ -14,7 +14,6 @@ import click
 from .._version import __version__
 from ..errors import NprError
 
-
 #: command -> "module:attribute" (modules relative to this package)
 COMMANDS: dict[str, str] = {
     "render": ".render:render_cmd",

@@ -62,8 +62,17 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
       npr batch models/*.obj --style toon,hatching --frames 8 -o out/
       npr batch jobs.toml --scheduler tcp://10.0.0.5:8786
     """
-    from ..batch import (Overrides, completed_items, load_manifest, make_plan, parse_shard, run_batch,
-                         select_shard, shortcut_manifest, summary_line)
+    from ..batch import (
+        Overrides,
+        completed_items,
+        load_manifest,
+        make_plan,
+        parse_shard,
+        run_batch,
+        select_shard,
+        shortcut_manifest,
+        summary_line,
+    )
     from ..config import parse_set
 
     inputs = list(inputs)

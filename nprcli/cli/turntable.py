@@ -87,8 +87,7 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
     """Render the turntable into memory and encode one animated file."""
     from tqdm import tqdm
 
-    from ..output import write_animation
-    from ..output import sidecar_path, write_json
+    from ..output import sidecar_path, write_animation, write_json
     from ..renderer import Renderer
 
     t0 = time.perf_counter()

@@ -336,7 +336,7 @@ class _Smoother:
         for _ in range(iterations):
             tj = tens[self.j]
 
-            def quad(x, y):
+            def quad(x, y, tj=tj):
                 return (tj[:, 0] * x[:, 0] * y[:, 0]
                         + tj[:, 1] * (x[:, 0] * y[:, 1] + x[:, 1] * y[:, 0])
                         + tj[:, 2] * x[:, 1] * y[:, 1])

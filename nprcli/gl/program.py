@@ -70,7 +70,8 @@ def display_path(path: Path) -> str:
     return str(path)
 
 
-def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path, ...] = ()) -> list[tuple[str, int, int]]:
+def expand(path: Path, table: SourceTable, search: list[Path],
+           stack: tuple[Path, ...] = ()) -> list[tuple[str, int, int]]:
     """The file with its includes inlined: (text, file id, line number) per line."""
     path = path.resolve()
     if path in stack:

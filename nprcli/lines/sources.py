@@ -20,8 +20,18 @@ import numpy as np
 from ..config import Field, param
 from ..geometry import features as F
 from ..geometry.suggestive import ViewPoint
-from .types import (BOUNDARY, CONTOUR, HIGHLIGHT, LINE_TYPES, MATERIAL_BORDER, OBJECT_BORDER, RIDGE,
-                    SILHOUETTE, SUGGESTIVE, VALLEY)
+from .types import (
+    BOUNDARY,
+    CONTOUR,
+    HIGHLIGHT,
+    LINE_TYPES,
+    MATERIAL_BORDER,
+    OBJECT_BORDER,
+    RIDGE,
+    SILHOUETTE,
+    SUGGESTIVE,
+    VALLEY,
+)
 
 DEFAULT_CREASE_ANGLE = 30.0
 

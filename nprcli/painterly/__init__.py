@@ -6,8 +6,16 @@ docs/painterly.md; the GPU pass kind is :mod:`nprcli.passes.painterly`.
 
 from .canvas import new_canvas, paint_strokes
 from .params import PainterlyParams
-from .planner import (blur_reference, coarse_gradient, jitter_colors, luminance_gradient, make_stroke,
-                      make_strokes, paint, plan_strokes)
+from .planner import (
+                      blur_reference,
+                      coarse_gradient,
+                      jitter_colors,
+                      luminance_gradient,
+                      make_stroke,
+                      make_strokes,
+                      paint,
+                      plan_strokes,
+)
 from .strokes import StrokeBatch, default_spacing, spline_samples
 
 __all__ = [

@@ -22,8 +22,8 @@ from ..core.frame import Frame, draw_fullscreen, frame_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import OUT
 from ..errors import OutputError, PresetError, StyleError
-from ..paths import styles_dir
 from ..passes import pass_kind
+from ..paths import styles_dir
 from ..registry import Style
 from ..resources import get_generator
 from .gbuffer import GeometryPass
