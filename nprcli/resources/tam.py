@@ -1,51 +1,7 @@
-"""Procedural tonal art maps (TAMs) for real-time hatching and stippling.
-
-After Praun, Hoppe, Webb & Finkelstein, "Real-time hatching" (SIGGRAPH 2001).  A TAM is
-a sequence of ``tones`` tileable (toroidal) ink images, each with ``levels`` mip levels
-(level 0 is the finest, ``size`` squared; level k is ``size >> k`` squared).  Tone 0 is
-blank paper; tone i targets the mean ink ``i / (tones - 1) * max_darkness`` at *every*
-mip level.
-
-Construction (the paper's greedy stroke placement):
-
-* for each tone, lightest first, start from the previous tone's images;
-* for each mip level, coarsest first, add strokes until the level reaches the tone's
-  target;
-* each stroke is the best of ``candidates`` random candidates: the one whose ink moves
-  the mean darkness of the current level *and every finer level* toward the target the
-  most per unit stroke length (``sum_j |t - m_j| - |t - m_j - dm_j|`` divided by the
-  ink the stroke would lay on blank paper, caps included), less ``spacing`` times the
-  weighted mean ink under the stroke and within ``hatch_gap`` texels of its rim (keeps
-  the hatching evenly spaced);
-* a level stops when no candidate would bring it closer to its target (near the
-  target, lengths are drawn from the short end of the range so the last stroke fits);
-* the chosen stroke is drawn into the current level and every finer level, at that
-  level's resolution, with the same width in texels (so a stroke of a coarse level is
-  present, thinner in tile units, in all finer levels);
-* ink is composited as ``a + (1 - a) * s`` (clamped to 1), which never lowers ink, so
-  darker tones contain every stroke of the lighter tones exactly.
-
-Strokes are antialiased capsules: the coverage of a texel centre at distance ``d`` (in
-texels) from the stroke's segment is ``clip(w/2 + 1/2 - d, 0, 1)``.  That is the width-w
-box convolved with a one-texel box, so a column through a horizontal stroke always sums
-to exactly ``w`` texels of ink, whatever the sub-texel offset.  Strokes wrap around the
-tile.  They run along the texture u axis (array rows) with a small random angle, a
-random position and a random length in ``length`` (fractions of the tile width); tones
-whose target exceeds ``cross_from`` add strokes rotated by 90 degrees (cross-hatching).
-
-``kind="stipple"`` uses the same machinery with antialiased discs of radius
-``dot_radius`` texels at every level; ``spacing`` then favours candidates far from the
-nearest inked texel (best-candidate sampling), so the dots stay apart until the density
-forces them together.  Dots are local, so each round picks several dots at once, one per
-group of candidates, keeping only winners whose sampling boxes are disjoint (each is
-then exactly the best of its candidates against the current images).
-
-Tolerance: every (level, tone) mean darkness ends within ``tolerance`` (default 0.03)
-of its target, else a RuntimeWarning says which one missed.  Measured with the default
-parameters (seeds 0-9): max error 0.0004 / 0.002 / 0.003 / 0.0063 (hatch) and
-0.0001 / 0.0002 / 0.0004 / 0.0027 (stipple) at 256, 128, 64, 32 squared.
-
-Defaults take about 1 s to build on one core.
+"""Procedural tonal art maps (TAMs) for hatching and stippling, after Praun, Hoppe, Webb &
+Finkelstein, "Real-time hatching" (SIGGRAPH 2001): greedy placement of antialiased strokes
+(or dots) nested across tones and mip levels.  docs/tam.md explains the construction, the
+parameters and the measured tolerances.
 
 Use :func:`tam` (cached in memory and on disk); :func:`generate_tam` always builds.
 
