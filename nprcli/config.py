@@ -264,6 +264,14 @@ def format_value(v: Any) -> str:
 
 EDGE_ATTRIBUTES = ("depth", "normal", "object", "material", "color")
 
+#: image height at which a size in pixels is taken literally (render.pixel_sizes = "relative")
+REFERENCE_HEIGHT = 1024
+
+
+def size_scale(render: dict, height: int) -> float:
+    """Output pixels per pixel of a size setting: height / 1024, or 1 with absolute sizes."""
+    return 1.0 if render.get("pixel_sizes") == "absolute" else float(height) / REFERENCE_HEIGHT
+
 SCHEMA: dict[str, dict[str, Field]] = {
     "camera": {
         "azimuth": Field("float", 30.0, "orbit angle around the up axis, degrees (0 = front)"),
@@ -286,6 +294,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "background": Field("background", (1.0, 1.0, 1.0, 1.0), "background colour or 'transparent'"),
         "crease_angle": Field("float", 30.0, "normals are split at edges sharper than this, degrees", 0.0, 180.0),
         "seed": Field("int", 0, "seed for every random choice", 0, 2**31 - 1),
+        "pixel_sizes": Field("choice", "relative", "sizes in pixels (line and outline widths, dots, dashes, screen "
+                             "cells) are pixels at a 1024-px image height, scaled with the output (relative), or "
+                             "output pixels (absolute)", choices=("relative", "absolute")),
         "texture": Field("path", "", "base-colour image for a mesh with UVs whose file names none (e.g. an OBJ "
                                      "without mtllib); empty = the mesh's own"),
     },
@@ -298,8 +309,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "outline": {
         "enabled": Field("bool", False, "draw image-space outlines over the style"),
-        "width": Field("float", 2.0, "outline width in output pixels", 0.5, 64.0),
-        "relative": Field("bool", False, "scale the width by image height / 480"),
+        "width": Field("float", 2.0, "outline width in pixels (at a 1024-px image height, see render.pixel_sizes)",
+                       0.5, 64.0),
         "color": Field("color", (0.0, 0.0, 0.0, 1.0), "outline colour"),
         "attributes": Field("choices", ("depth", "normal", "object"), "G-buffer attributes to detect edges on",
                             choices=EDGE_ATTRIBUTES),

@@ -53,9 +53,12 @@ def part():
     return from_trimesh(box_and_cylinder(), name="part")
 
 
-def render(mesh, style="lines", size=192, sets=(), ssaa=1, **kw):
+def render(mesh, style="lines", size=192, sets=(), ssaa=1, sizes="absolute", **kw):
+    """Render with widths in output pixels (``sizes``: render.pixel_sizes), as these tests
+    measure them."""
     cam = {**CAM, **kw}
-    r = Renderer(mesh, style, size=(size, size), ssaa=ssaa, background="transparent", set=list(sets), **cam)
+    sets = [f"render.pixel_sizes={sizes}", *sets]
+    r = Renderer(mesh, style, size=(size, size), ssaa=ssaa, background="transparent", set=sets, **cam)
     img = np.asarray(r.render().convert("RGBA")).astype(np.float64) / 255.0
     return r, img
 
@@ -194,9 +197,9 @@ def test_width_is_in_output_pixels_at_any_ssaa_and_relative_scales(part):
     _, a = render(part, sets=["params.line_width=3"], ssaa=1)
     _, b = render(part, sets=["params.line_width=3"], ssaa=3)
     assert 0.85 <= ink_amount(b) / ink_amount(a) <= 1.15
-    # relative width: x image height / 480, so a 240-pixel image gets half the width
-    _, rel = render(part, size=240, sets=["params.line_width=4", "params.relative_width=true"], ssaa=2)
-    _, absw = render(part, size=240, sets=["params.line_width=2"], ssaa=2)
+    # relative sizes (the default): pixels at a 1024-px height, so a 384-pixel image gets 3/8
+    _, rel = render(part, size=384, sets=["params.line_width=4"], ssaa=2, sizes="relative")
+    _, absw = render(part, size=384, sets=["params.line_width=1.5"], ssaa=2)
     assert 0.9 <= ink_amount(rel) / ink_amount(absw) <= 1.1
 
 

@@ -25,7 +25,8 @@ def torus(R=1.0, r=0.4, nu=96, nv=48):
 
 
 def test_sphere_has_nothing_beyond_the_silhouette(sphere_mesh, engine):
-    r = Renderer(sphere_mesh, "suggestive", size=(192, 192), ssaa=1, set=["params.threshold=0.0"])
+    r = Renderer(sphere_mesh, "suggestive", size=(192, 192), ssaa=1,
+                 set=["params.threshold=0.0", "render.pixel_sizes=absolute"])
     img = np.asarray(r.render().convert("L")).astype(float)
     ys, xs = np.nonzero(img < 128)
     d = np.hypot(xs + 0.5 - 96, ys + 0.5 - 96)

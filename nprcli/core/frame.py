@@ -8,6 +8,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..camera import Camera
+from ..config import size_scale
 from ..errors import StyleError
 
 
@@ -16,7 +17,9 @@ class Frame:
     """One frame in flight.
 
     ``size`` is the internal (supersampled) size, ``ssaa`` internal pixels per output
-    pixel, ``uniforms`` the common uniforms of ``styles/_include/common.glsl``,
+    pixel, ``px`` internal pixels per pixel of a size setting (``ssaa`` times
+    :func:`nprcli.config.size_scale`: a 2-px line is ``2 * px`` internal pixels wide),
+    ``uniforms`` the common uniforms of ``styles/_include/common.glsl``,
     ``targets`` the named textures written so far (``gbuffer.*`` after the geometry pass,
     then each pass's output), ``mesh`` the :class:`~nprcli.mesh.MeshData` and
     ``mesh_gpu`` its buffers.
@@ -29,7 +32,13 @@ class Frame:
     mesh: Any
     mesh_gpu: Any
     index: int = 0
+    px: float = 1.0
     targets: dict[str, Any] = field(default_factory=dict)
+
+    def width_px(self, size: float, minimum: float = 1.0) -> float:
+        """A size setting in internal pixels, at least ``minimum`` output pixels (so small
+        images keep visible lines)."""
+        return max(size * self.px, minimum * self.ssaa) if size > 0 else 0.0
 
     @property
     def out_size(self) -> tuple[int, int]:
@@ -81,6 +90,11 @@ def matrix_uniform(m: np.ndarray) -> tuple:
     return tuple(np.asarray(m, dtype="f4").T.reshape(-1))
 
 
+def frame_px(config, camera: Camera, ssaa: int) -> float:
+    """Internal pixels per pixel of a size setting (see :class:`Frame`)."""
+    return ssaa * size_scale(config.render, camera.height)
+
+
 def frame_uniforms(config, camera: Camera, size: tuple[int, int], ssaa: int, frame_index: int) -> dict:
     """The common uniforms (``styles/_include/common.glsl``) of one frame."""
     light = np.asarray(config.light["direction"], dtype=np.float64)
@@ -93,7 +107,8 @@ def frame_uniforms(config, camera: Camera, size: tuple[int, int], ssaa: int, fra
     bg = (0.0, 0.0, 0.0, 0.0) if bg == "transparent" else tuple(bg)
     return {
         "u_resolution": (float(size[0]), float(size[1])),
-        "u_pixel_scale": float(ssaa),
+        "u_pixel_scale": float(frame_px(config, camera, ssaa)),
+        "u_ssaa": float(ssaa),
         "u_light_dir": tuple(float(x) for x in light),
         "u_light_intensity": float(config.light["intensity"]),
         "u_ambient": float(config.light["ambient"]),

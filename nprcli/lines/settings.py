@@ -14,16 +14,14 @@ BLACK = (0.0, 0.0, 0.0, 1.0)
 def common_params() -> dict[str, Field]:
     """Parameters of every ``lines`` pass, whatever its sources."""
     return {
-        "line_width": param("float", 2.0, "line width in output pixels (before the per-type factors)",
-                            (0.25, 32.0)),
-        "relative_width": param("bool", False, "scale widths and dash length by image height / 480 "
-                                "(Freestyle's relative thickness)"),
+        "line_width": param("float", 2.0, "line width in pixels at a 1024-px image height (before the per-type "
+                            "factors; see render.pixel_sizes)", (0.25, 32.0)),
         "hidden": param("choice", "off", "hidden lines: not drawn, drawn faint, or drawn dashed",
                         choices=HIDDEN_MODES),
         "hidden_alpha": param("float", 0.35, "opacity of hidden lines (faint and dashed)", (0.0, 1.0)),
         "hidden_width": param("float", 0.6, "width factor of hidden lines", (0.05, 1.0)),
-        "dash_length": param("float", 6.0, "dash period of dashed hidden lines in output pixels (half dash, "
-                             "half gap)", (1.0, 100.0)),
+        "dash_length": param("float", 6.0, "dash period of dashed hidden lines in pixels (half dash, half gap)",
+                             (1.0, 100.0)),
         "depth_bias": param("float", 0.002, "depth tolerance of the visibility test, relative to the depth "
                             "(raise if lines break up)", (0.0, 0.1)),
     }
@@ -31,8 +29,9 @@ def common_params() -> dict[str, Field]:
 
 @dataclass
 class LineSettings:
-    """Per type code: on, straight RGBA colour, width in output pixels; and the
-    hidden-line settings.  Built from the parameters and the pass's sources."""
+    """Per type code: on, straight RGBA colour, width in output pixels (sizes scaled to
+    the image, at least one output pixel); and the hidden-line settings.  Built from the
+    parameters and the pass's sources."""
 
     enabled: tuple[bool, ...]
     colors: tuple[tuple, ...]
@@ -44,8 +43,8 @@ class LineSettings:
     depth_bias: float
 
     @classmethod
-    def from_params(cls, params, sources, image_height: int) -> "LineSettings":
-        scale = image_height / 480.0 if params["relative_width"] else 1.0
+    def from_params(cls, params, sources, scale: float = 1.0) -> "LineSettings":
+        """``scale``: output pixels per pixel of a size setting (:func:`nprcli.config.size_scale`)."""
         w = float(params["line_width"]) * scale
         on = [False] * MAX_LINE_TYPES
         for src in sources:
@@ -61,7 +60,7 @@ class LineSettings:
                 col, fac = BLACK, 0.0
             enabled.append(on[code] and fac > 0)
             colors.append(tuple(float(c) for c in col))
-            widths.append(w * fac)
+            widths.append(max(w * fac, 1.0) if fac > 0 else 0.0)
         return cls(tuple(enabled), tuple(colors), tuple(widths), HIDDEN_MODES.index(params["hidden"]),
                    float(params["hidden_alpha"]), float(params["hidden_width"]),
-                   float(params["dash_length"]) * scale, float(params["depth_bias"]))
+                   max(float(params["dash_length"]) * scale, 1.0), float(params["depth_bias"]))

@@ -13,13 +13,15 @@ from ..core.passkind import PassContext, PassKind, PassSpec
 class DilatePass(PassKind):
     """Thicken an edge map (one channel, 1 = ink).
 
-    1. The tutorial's 5-tap filter, ``dilation`` times per output pixel: a pixel
+    Sizes are pixels at a 1024-px image height (``render.pixel_sizes``).
+
+    1. The tutorial's 5-tap filter, ``dilation`` times per pixel: a pixel
        becomes ink (the strongest of the five taps) where the centre and its four
        neighbours sum to at least ``dilation_threshold``, and keeps its value
        otherwise.  Each run grows a line by one internal pixel on each side, so at
        ``--ssaa s`` it runs ``s`` times per step, plus ``s - 1`` runs that bring the
        one-internal-pixel edges to about one output pixel.
-    2. With ``radius`` > 0 (output pixels): a round dilation by an exact Euclidean
+    2. With ``radius`` > 0 (pixels): a round dilation by an exact Euclidean
        distance transform inside a window (a horizontal then a vertical pass) with
        antialiased coverage; pixels under 0.5 keep their own value.
 
@@ -31,12 +33,12 @@ class DilatePass(PassKind):
     def param_schema(cls, spec: PassSpec) -> dict:
         return {
             "dilation": param("int", 1, "runs of the tutorial's 5-tap dilation, each thickening lines by one "
-                                        "output pixel per side", (0, 8)),
+                                        "pixel per side", (0, 8)),
             "dilation_threshold": param("float", 0.5, "the 5-tap sum from which a pixel becomes ink (about 1 = "
                                                       "any full-ink neighbour; higher fills only where several "
                                                       "are)", (0.01, 5.0)),
-            "radius": param("float", 0.0, "round dilation after the 5-tap runs: ink within this many output "
-                                          "pixels of a line (0 = off)", (0.0, 16.0)),
+            "radius": param("float", 0.0, "round dilation after the 5-tap runs: ink within this many pixels "
+                                          "of a line (0 = off)", (0.0, 16.0)),
         }
 
     @classmethod
@@ -64,7 +66,7 @@ class DilatePass(PassKind):
     def run(self, frame: Frame) -> None:
         src = self.input(frame, self.source)
         ssaa = frame.ssaa
-        runs = self.dilation * ssaa + (ssaa - 1)
+        runs = int(round(self.dilation * frame.px)) + (ssaa - 1)
         ping = [self.ctx.target("a", frame.size, self.format), self.ctx.target("b", frame.size, self.format)]
         cur = src
         for i in range(runs):
@@ -72,7 +74,7 @@ class DilatePass(PassKind):
             self._draw(frame, self.prog_tap, nxt, {"u_threshold": self.threshold}, {"u_src": cur})
             cur = nxt
         if self.radius > 0:
-            half = self.radius * ssaa
+            half = frame.width_px(self.radius)
             window = int(np.ceil(half)) + 1
             dist = self.ctx.target("dist", frame.size, "r16f")
             self._draw(frame, self.prog_h, dist, {"u_window": window}, {"u_src": cur})

@@ -9,8 +9,8 @@ grown by doubling); ``styles/_include/lines.glsl`` expands each instance into a
 capsule of constant pixel width with round caps, antialiased, into a premultiplied
 line layer (MAX blending, so joints do not darken), composited over the target under
 it.  Visibility is tested on the segment's centre line against the geometry pass's
-depth (see the shader).  Widths are output pixels (x height / 480 with
-``relative_width``), times the supersampling factor.
+depth (see the shader).  Widths are pixels at a 1024-px image height, scaled with the
+output (``render.pixel_sizes``), at least one output pixel.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Field
+from ..config import Field, size_scale
 from ..core.frame import Frame, draw_fullscreen, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
@@ -141,7 +141,8 @@ class LinesPass(PassKind):
         return set()
 
     def settings(self, camera) -> LineSettings:
-        return LineSettings.from_params(self.ctx.params, self.sources, camera.height)
+        return LineSettings.from_params(self.ctx.params, self.sources,
+                                        size_scale(self.ctx.config.render, camera.height))
 
     def select(self, mesh, camera, settings: LineSettings) -> LineSet:
         """The frame's lines: every enabled source's selection, merged."""

@@ -16,9 +16,9 @@ from typing import Any, Callable
 import numpy as np
 
 from ..camera import Camera
-from ..config import Config
+from ..config import Config, size_scale
 from ..core.engine import Engine
-from ..core.frame import Frame, draw_fullscreen, frame_uniforms
+from ..core.frame import Frame, draw_fullscreen, frame_px, frame_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import OUT
 from ..errors import OutputError, PresetError, StyleError
@@ -62,11 +62,12 @@ class Pipeline:
         self.param_values = param_uniforms(style.params, config.params)
         self.style_textures = self._textures()
         self.passes: list[PassKind] = [pass_kind(spec.kind)(self._context(spec)) for spec in style.passes]
-        h, ssaa = int(config.render["size"][1]), int(config.render["ssaa"])
+        ssaa = int(config.render["ssaa"])
+        px = ssaa * size_scale(config.render, int(config.render["size"][1]))
         self.outline_passes: list[PassKind] = []
         if config.outline["enabled"]:
-            self.outline_passes = outline_passes(self._internal_context, config.outline, h, ssaa)
-            self.outline_half_width = outline_geometry(config.outline, h, ssaa)[1]
+            self.outline_passes = outline_passes(self._internal_context, config.outline, px, ssaa)
+            self.outline_half_width = outline_geometry(config.outline, px, ssaa)[1]
         self.final_program = engine.program(passes_dir() / "final.glsl")
         needs = {"gbuffer.normal"}  # coverage
         for p in self.passes + self.outline_passes:
@@ -131,7 +132,7 @@ class Pipeline:
         uniforms = self.frame_uniforms(camera, size, ssaa, frame_index)
         uniforms["u_uv_density"] = float(getattr(mesh, "uv_density", 1.0))
         frame = Frame(camera=camera, size=size, ssaa=ssaa, uniforms=uniforms, mesh=mesh,
-                      mesh_gpu=eng.mesh(mesh), index=frame_index)
+                      mesh_gpu=eng.mesh(mesh), index=frame_index, px=frame_px(self.config, camera, ssaa))
         self.geometry.run(frame)
         for p in self.passes:
             p.run(frame)

@@ -11,14 +11,14 @@ from ..core.passkind import PassSpec
 from ..passes.fullscreen import FullscreenPass
 
 
-def outline_geometry(outline: dict, frame_h: int, ssaa: int) -> tuple[int, float]:
-    """(window radius in internal pixels, half width in internal pixels)."""
-    width = outline["width"] * (frame_h / 480.0 if outline["relative"] else 1.0)
-    half = width * ssaa / 2.0
+def outline_geometry(outline: dict, px: float, ssaa: int) -> tuple[int, float]:
+    """(window radius, half width), internal pixels, for ``px`` internal pixels per size
+    pixel; the outline is at least one output pixel wide."""
+    half = max(outline["width"] * px, ssaa) / 2.0
     return int(np.ceil(half)) + 1, half
 
 
-def outline_passes(make_ctx, outline: dict, frame_h: int, ssaa: int) -> list[FullscreenPass]:
+def outline_passes(make_ctx, outline: dict, px: float, ssaa: int) -> list[FullscreenPass]:
     """The three passes of the outline; ``make_ctx(spec)`` gives each its context."""
     o = outline
     attrs = set(o["attributes"])
@@ -32,7 +32,7 @@ def outline_passes(make_ctx, outline: dict, frame_h: int, ssaa: int) -> list[Ful
         inputs["gbuffer_ids"] = "gbuffer.ids"
     if "color" in attrs:
         inputs["gbuffer_color"] = "gbuffer.color"
-    radius, half = outline_geometry(o, frame_h, ssaa)
+    radius, half = outline_geometry(o, px, ssaa)
     edges = PassSpec("outline-edges", shader="outline_edges.glsl", inputs=inputs, output="outline.edges",
                      format="r8", defines=defines)
     dist = PassSpec("outline-dist", shader="outline_dist_h.glsl", inputs={"edges": "outline.edges"},

@@ -1,6 +1,8 @@
 // Uniforms every pass may use; the pipeline sets whichever a program declares.
 uniform vec2 u_resolution;       // size of the render targets in pixels (supersampled)
-uniform float u_pixel_scale;     // internal pixels per output pixel (= ssaa)
+uniform float u_pixel_scale;     // internal pixels per pixel of a size setting (ssaa x height/1024,
+                                 // or ssaa with render.pixel_sizes = "absolute")
+uniform float u_ssaa;            // internal pixels per output pixel
 uniform vec3 u_light_dir;        // unit vector towards the key light, view space
 uniform float u_light_intensity;
 uniform float u_ambient;

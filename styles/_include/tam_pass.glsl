@@ -28,11 +28,14 @@ void main() {
         vec2 uv, dx, dy;
         // the same tiles per model unit as the triplanar case, whatever the UV atlas' scale
         uv_setup(gbuffer_uv, p, u_density * u_uv_density * u_uv_scale, uv, dx, dy);
-        // strokes keep their width on screen: the explicit mip levels do that
-        v = tam_value_grad(uv, dx * u_pixel_scale, dy * u_pixel_scale, w02, w35);
+        // strokes keep their width on screen: the explicit mip levels do that; a texel is
+        // a size pixel (scaled with the image), never less than an output pixel
+        float k = max(u_pixel_scale, u_ssaa);
+        v = tam_value_grad(uv, dx * k, dy * k, w02, w35);
     } else {
         Tri t = triplanar_setup(gbuffer_position, gbuffer_objnormal, p, u_density, u_tri_sharp);
-        for (int i = 0; i < 3; ++i) { t.dx[i] *= u_pixel_scale; t.dy[i] *= u_pixel_scale; }
+        float k = max(u_pixel_scale, u_ssaa);
+        for (int i = 0; i < 3; ++i) { t.dx[i] *= k; t.dy[i] *= k; }
         v = tam_value_tri(t, w02, w35);
     }
     if (v > u_gray_threshold) v = 1.0;

@@ -45,7 +45,7 @@ void main() {
     if (pos.w < 0.5) { o_color = vec4(0.0); return; }
     float I = u_tone == TONE_COLOR ? luminance(fetch(gbuffer_color, p).rgb) : fetch(gbuffer_light, p).y;
     I = pow(clamp(I, 0.0, 1.0), u_gamma);
-    float cell_px = u_scale * u_pixel_scale;            // internal pixels per screen cell
+    float cell_px = max(u_scale * u_pixel_scale, u_ssaa);   // internal pixels per screen cell (>= 1 output px)
     vec2 cell;
     if (u_space == SPACE_OBJECT) {
         vec3 n = abs(fetch(gbuffer_objnormal, p).xyz);
