@@ -927,7 +927,7 @@ class RenderState:
             try:
                 if delay:
                     time.sleep(delay)
-                fr = r.render_frame(it["azimuth"], it["elevation"], it["frame"])
+                fr = r.render_frame(it["azimuth"], it["elevation"], it["frame"], over="turn")   # all views alike
                 meta = r.metadata(fr.camera)
                 meta["file"] = Path(it["output"]).name
                 meta[RECORD_KEY] = {

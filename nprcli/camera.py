@@ -1,24 +1,61 @@
-"""Orbit camera, projections, framing and turntable poses.
+"""Orbit camera, model axes, projections, and framing fitted to the silhouette.
 
-The mesh is normalised to the unit sphere, so framing is a property of the camera
-alone: the distance (perspective) or the half-height (orthographic) is chosen so
-that the whole bounding sphere, times ``margin``, fits the narrower image axis.
-The sphere is the same at every azimuth, so turntables never clip.
+Conventions (docs/architecture.md, "Camera and framing"): the render frame is
+right-handed with +y up; the model matrix turns the model's ``up`` axis to +y and
+its ``front`` axis to +z, so azimuth 0 looks at the model's front; positive azimuth
+orbits counter-clockwise seen from above; elevation is positive above the equator.
 
-Conventions: right-handed, y up in the render frame; azimuth 0 looks at the
-model's front (+z towards the camera), positive azimuth orbits counter-clockwise
-seen from above; elevation is positive above the equator.  ``up = "z"`` rotates a
-z-up model into this frame first.
+Framing projects the model's convex-hull vertices (enough: extremes of a projection
+lie on the hull) and chooses the distance (perspective) or half-height
+(orthographic) at which their bounding box spans ``1 - margin`` of the frame along
+its tighter axis, centred by a lens shift that leaves the eye where it is.  A turn
+(``fit_camera(..., azimuths=TURN)``) fits the union over every azimuth at once, so
+all its frames share one distance.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-Z_UP_TO_Y_UP = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], dtype=np.float64)
+from .errors import PresetError
+
+AXES = ("x", "y", "z", "-x", "-y", "-z")
+# the natural front of each up axis: the one the shortest rotation taking +y to `up` takes +z to
+NATURAL_FRONT = {"y": "z", "-y": "-z", "z": "-y", "-z": "y", "x": "z", "-x": "z"}
+TURN = tuple(float(a) for a in range(0, 360, 5))    # the azimuths a whole turn is fitted over
+ORTHO_DISTANCE = 4.0                                 # eye distance of orthographic views (outside the unit sphere)
+
+
+def axis_vector(name: str) -> np.ndarray:
+    """The unit vector (3,) of an axis name: 'x', '-z', ..."""
+    v = np.zeros(3)
+    v["xyz".index(name[-1])] = -1.0 if name.startswith("-") else 1.0
+    return v
+
+
+def axis_label(name: str) -> str:
+    """'z' -> '+Z', '-x' -> '-X'."""
+    return ("-" if name.startswith("-") else "+") + name[-1].upper()
+
+
+def model_rotation(up: str, front: str | None = None) -> np.ndarray:
+    """The 4x4 rotation taking the model's ``up`` axis to +y and ``front`` to +z.
+
+    ``front`` None or 'auto' is :data:`NATURAL_FRONT` of ``up``.  Raises PresetError
+    when they are parallel.
+    """
+    front = NATURAL_FRONT[up] if front in (None, "auto") else front
+    u, f = axis_vector(up), axis_vector(front)
+    if abs(float(u @ f)) > 0.5:
+        ok = [a for a in AXES if a[-1] != up[-1]]
+        raise PresetError(f"camera.front {front!r} is parallel to the up axis {axis_label(up)}",
+                          "camera.front / --front", f"give a front axis across the up axis: {', '.join(ok)}")
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = np.cross(u, f), u, f
+    return m
 
 
 def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
@@ -55,16 +92,38 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     return m
 
 
+def orbit_direction(azimuth: float, elevation: float) -> np.ndarray:
+    """Unit vector (3,) from the origin towards the eye, in the render frame."""
+    az, el = math.radians(azimuth), math.radians(elevation)
+    return np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+
+
+def view_basis(azimuth: float, elevation: float) -> np.ndarray:
+    """Rows (3, 3): the camera's right, up and towards-the-eye axes in the render frame."""
+    w = orbit_direction(azimuth, elevation)
+    r = look_at(w, np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    return r[:3, :3]
+
+
 @dataclass
 class Camera:
-    azimuth: float = 30.0
+    """An orbit camera.  ``distance``/``half_height``/``shift`` come from :func:`fit_camera`;
+    left None, the unit sphere is fitted (the framing of a camera built by hand)."""
+
+    azimuth: float = 0.0
     elevation: float = 20.0
     fov: float = 35.0
     projection: str = "perspective"
-    up: str = "y"
-    margin: float = 1.08
+    up: str = "y"                 # the model axis drawn upwards (resolved: never 'auto')
+    margin: float = 0.1           # fraction of the frame left free around the silhouette
     width: int = 1024
     height: int = 1024
+    front: str | None = None      # the model axis facing azimuth 0; None = NATURAL_FRONT[up]
+    distance: float | None = None     # eye distance from the model centre (normalised units)
+    half_height: float | None = None  # orthographic: half the frame height in normalised units
+    shift: tuple[float, float] = (0.0, 0.0)   # lens shift, in NDC units (centres the silhouette)
+    fit: str = "view"             # what was fitted: 'view' or 'turn' (or 'sphere' when not fitted)
+    notes: dict = field(default_factory=dict, compare=False)   # why: {"up": ..., "azimuth": ...} when chosen
 
     @property
     def aspect(self) -> float:
@@ -75,23 +134,22 @@ class Camera:
         return self.projection == "orthographic"
 
     def model_matrix(self) -> np.ndarray:
-        return Z_UP_TO_Y_UP.copy() if self.up == "z" else np.eye(4)
+        return model_rotation(self.up, self.front)
 
     def _fit(self) -> tuple[float, float]:
-        """(distance, orthographic half-height) that fit the unit sphere x margin."""
-        r = self.margin
+        """(distance, orthographic half-height)."""
+        if self.distance is not None:
+            return self.distance, (self.half_height or 0.0)
+        r = 1.0 / max(1.0 - self.margin, 1e-3)   # the unit sphere, inside the free margin
+        if self.orthographic:
+            return ORTHO_DISTANCE, r / min(1.0, self.aspect)
         half_v = math.radians(self.fov) / 2.0
         half_h = math.atan(math.tan(half_v) * self.aspect)
-        half = min(half_v, half_h)
-        if self.orthographic:
-            return 3.0 * r + 1.0, r / min(1.0, self.aspect)
-        return r / math.sin(half), 0.0
+        return r / math.sin(min(half_v, half_h)), 0.0
 
     def eye(self) -> np.ndarray:
         """Camera position in the render (y-up) frame."""
-        d, _ = self._fit()
-        az, el = math.radians(self.azimuth), math.radians(self.elevation)
-        return d * np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+        return self._fit()[0] * orbit_direction(self.azimuth, self.elevation)
 
     def view_matrix(self) -> np.ndarray:
         return look_at(self.eye(), np.zeros(3), np.array([0.0, 1.0, 0.0]))
@@ -103,10 +161,14 @@ class Camera:
 
     def projection_matrix(self) -> np.ndarray:
         near, far = self.clip_range()
+        sx, sy = self.shift
         if self.orthographic:
-            _, half_h = self._fit()
-            return orthographic(half_h, self.aspect, near, far)
-        return perspective(self.fov, self.aspect, near, far)
+            m = orthographic(self._fit()[1], self.aspect, near, far)
+            m[0, 3], m[1, 3] = sx, sy
+            return m
+        m = perspective(self.fov, self.aspect, near, far)
+        m[0, 2], m[1, 2] = -sx, -sy     # NDC = f * x / depth + shift
+        return m
 
     def eye_in_model(self) -> np.ndarray:
         """Camera position in the normalised model's own frame (for per-view geometry)."""
@@ -116,13 +178,99 @@ class Camera:
     def view_dir_in_model(self) -> np.ndarray:
         """Unit direction the camera looks along, in the model's frame."""
         inv = np.linalg.inv(self.model_matrix())
-        d = -self.eye() / np.linalg.norm(self.eye())
-        return inv[:3, :3] @ d
+        return inv[:3, :3] @ -orbit_direction(self.azimuth, self.elevation)
 
     def as_dict(self) -> dict:
-        return {"azimuth": self.azimuth, "elevation": self.elevation, "fov": self.fov,
-                "projection": self.projection, "up": self.up, "margin": self.margin,
-                "size": [self.width, self.height]}
+        d, hh = self._fit()
+        out = {"azimuth": self.azimuth, "elevation": self.elevation, "fov": self.fov,
+               "projection": self.projection, "up": self.up, "front": self.front or NATURAL_FRONT[self.up],
+               "margin": self.margin, "size": [self.width, self.height], "distance": round(d, 6),
+               "shift": [round(s, 6) for s in self.shift], "fit": self.fit if self.distance is not None else "sphere"}
+        if self.orthographic:
+            out["half_height"] = round(hh, 6)
+        return out
+
+
+def _projected(cam: Camera, pts: np.ndarray, azimuths) -> np.ndarray:
+    """(3, V, N): right, up and towards-the-eye coordinates of ``pts`` (N, 3; render frame)
+    in each of the V views at ``azimuths``."""
+    bases = np.stack([view_basis(az, cam.elevation) for az in azimuths])     # (V, 3, 3)
+    return np.einsum("vij,nj->ivn", bases, pts)
+
+
+def _extents(cam: Camera, suw: np.ndarray, d: float) -> tuple[float, float, float, float]:
+    """NDC box (xmin, xmax, ymin, ymax) of the projected points at eye distance ``d``
+    (perspective), or at half-height 1 (orthographic)."""
+    s, u, w = suw
+    if cam.orthographic:
+        x, y = s / cam.aspect, u
+    else:
+        f = 1.0 / math.tan(math.radians(cam.fov) / 2.0)
+        inv = 1.0 / np.maximum(d - w, 1e-9)
+        x, y = f / cam.aspect * s * inv, f * u * inv
+    return float(x.min()), float(x.max()), float(y.min()), float(y.max())
+
+
+def fit_camera(cam: Camera, points: np.ndarray, azimuths=None) -> Camera:
+    """``cam`` with distance, half-height and lens shift fitted to ``points`` (N, 3).
+
+    ``points`` are in the normalised model frame (inside the unit sphere), typically the
+    convex hull's vertices.  ``azimuths`` None fits the camera's own view; a sequence
+    (e.g. :data:`TURN`) fits the union of the views at those azimuths, the same framing
+    for each (``fit = 'turn'``).  The silhouette's box spans ``1 - margin`` of the frame
+    along its tighter axis.
+    """
+    pts = np.asarray(points, dtype=np.float64) @ cam.model_matrix()[:3, :3].T
+    suw = _projected(cam, pts, [cam.azimuth] if azimuths is None else list(azimuths))
+    fill = max(1.0 - cam.margin, 1e-3)
+    if cam.orthographic:
+        x0, x1, y0, y1 = _extents(cam, suw, 1.0)
+        hh = max((x1 - x0) / 2.0, (y1 - y0) / 2.0, 1e-6) / fill
+        shift = (-(x0 + x1) / 2.0 / hh, -(y0 + y1) / 2.0 / hh)
+        d = ORTHO_DISTANCE
+    else:
+        nearest = float(suw[2].max())
+
+        def fits(d: float) -> bool:
+            x0, x1, y0, y1 = _extents(cam, suw, d)
+            return max(x1 - x0, y1 - y0) <= 2.0 * fill
+
+        lo, hi = nearest + 1e-3, max(nearest, 0.0) + 1.0
+        while not fits(hi):
+            lo, hi = hi, hi * 2.0
+        for _ in range(40):     # bisection to ~1e-12 of the distance
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if fits(mid) else (mid, hi)
+        d, hh = hi, None
+        x0, x1, y0, y1 = _extents(cam, suw, d)
+        shift = (-(x0 + x1) / 2.0, -(y0 + y1) / 2.0)
+    return replace(cam, distance=float(d), half_height=None if hh is None else float(hh),
+                   shift=(float(shift[0]), float(shift[1])), fit="view" if azimuths is None else "turn")
+
+
+def resolve_axes(up: str, front: str, convention: tuple[str, str] | None) -> tuple[str, str | None, str]:
+    """(up, front, why) for camera.up / camera.front values; 'auto' up follows ``convention``
+    ((axis, why) of the file format, or None: +Y).  Raises PresetError when they are parallel."""
+    why = "set"
+    if up == "auto":
+        up, why = convention if convention else ("y", "+Y up: the format has no convention")
+        why = "auto: " + why
+    front = None if front == "auto" else front
+    model_rotation(up, front)
+    return up, front, why
+
+
+def framed(cam: Camera, mesh, over=None) -> Camera:
+    """``cam`` fitted to ``mesh`` (a MeshData): :func:`fit_camera` over its convex hull,
+    cached on the mesh.  ``over``: None (this view), 'turn' (:data:`TURN`) or azimuths."""
+    views = None if over is None else TURN if over == "turn" else tuple(float(a) for a in over)
+    cache = mesh._cache.setdefault("views", {})
+    key = ("fit", cam.azimuth if views is None else None, cam.elevation, cam.fov, cam.projection, cam.up,
+           cam.front, cam.margin, cam.aspect, views)
+    if key not in cache:
+        cache[key] = fit_camera(cam, mesh.hull_points(), views)
+    f = cache[key]
+    return replace(cam, distance=f.distance, half_height=f.half_height, shift=f.shift, fit=f.fit)
 
 
 def turntable_azimuths(frames: int, start: float = 0.0) -> list[float]:

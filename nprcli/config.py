@@ -69,6 +69,7 @@ class Field:
             "str": "a string",
             "path": "a file path (string)",
             "screen": "a screen name or an image path",
+            "azimuth": "a number of degrees or 'auto'",
         }.get(t, t)
 
     def describe_range(self) -> str:
@@ -186,6 +187,20 @@ def _c_floats(f: Field, v):
     return tuple(out)
 
 
+def _c_azimuth(f: Field, v):
+    if isinstance(v, str):
+        t = v.strip().lower()
+        if t == "auto":
+            return "auto"
+        try:
+            v = float(t)
+        except ValueError:
+            raise Invalid(f.allowed()) from None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise Invalid(f.allowed())
+    return float(v)
+
+
 def _c_choice(f: Field, v):
     if v not in (f.choices or ()):
         hint = did_you_mean(str(v), f.choices or ())
@@ -218,23 +233,32 @@ def _c_screen(f: Field, v):
 _CONVERTERS: dict[str, Callable[[Field, Any], Any]] = {
     "float": _c_float, "int": _c_int, "bool": _c_bool, "color": _c_color,
     "background": _c_background, "size": _c_size, "vec3": _c_vec3, "floats": _c_floats,
-    "choice": _c_choice, "choices": _c_choices, "str": _c_str, "path": _c_str, "screen": _c_screen,
+    "azimuth": _c_azimuth, "choice": _c_choice, "choices": _c_choices, "str": _c_str, "path": _c_str, "screen": _c_screen,
 }
-FIELD_TYPES = tuple(_CONVERTERS)
+FIELD_TYPES = tuple(t for t in _CONVERTERS if t != "azimuth")   # the types a style parameter may have
 
 
 # --------------------------------------------------------------------------- the schema
 
+AXIS_CHOICES = ("auto", "x", "y", "z", "-x", "-y", "-z")
 EDGE_ATTRIBUTES = ("depth", "normal", "object", "material", "color")
 
 SCHEMA: dict[str, dict[str, Field]] = {
     "camera": {
-        "azimuth": Field("float", 30.0, "orbit angle around the up axis, degrees (0 = front)"),
+        "azimuth": Field("azimuth", 0.0, "orbit angle around the up axis in degrees (0 = the front), or 'auto': "
+                                          "the side that shows the most of the object. Unset: 'auto' for single "
+                                          "views (render, gallery), 0 for turntables and batches"),
         "elevation": Field("float", 20.0, "angle above the equator, degrees", -90.0, 90.0),
         "fov": Field("float", 35.0, "vertical field of view, degrees (perspective)", 1.0, 150.0),
         "projection": Field("choice", "perspective", "projection", choices=("perspective", "orthographic")),
-        "up": Field("choice", "y", "the model's up axis", choices=("y", "z")),
-        "margin": Field("float", 1.08, "bounding sphere x margin fits the frame", 0.2, 10.0),
+        "up": Field("choice", "auto", "the model's up axis; 'auto' follows the file format: +Z for STL "
+                                      "(3D printing, CAD), +Y for glTF (its specification) and for PLY, OBJ, OFF", choices=AXIS_CHOICES),
+        "front": Field("choice", "auto", "the model axis that faces azimuth 0 (must cross the up axis); 'auto': "
+                                         "+Z for up y, -Y for up z (the usual front of each)", choices=AXIS_CHOICES),
+        "margin": Field("float", 0.1, "fraction of the frame left free around the object's silhouette, along "
+                                      "its tighter axis (half on each side)", 0.0, 0.9),
+        "fit": Field("choice", "view", "framing: fit this view's silhouette, or the union over a whole turn "
+                                       "(one distance at every azimuth, as turntables do)", choices=("view", "turn")),
     },
     "light": {
         "direction": Field("vec3", (-0.45, 0.55, 0.70), "direction towards the key light"),

@@ -41,10 +41,11 @@ class Tile:
     box: tuple[int, int, int, int]        # x, y, width, height of the image (label below it)
     error: str | None = None
     seconds: float = 0.0
+    camera: dict | None = None             # the view: up, azimuth (and whether chosen), distance
 
     def as_dict(self) -> dict:
         return {"label": self.label, "style": self.style, "preset": self.preset, "box": list(self.box),
-                "error": self.error, "seconds": round(self.seconds, 4)}
+                "error": self.error, "seconds": round(self.seconds, 4), "camera": self.camera}
 
 
 @dataclass
@@ -194,9 +195,13 @@ def make_gallery(mesh=None, entries: list[GalleryEntry] | None = None, *, sets: 
     rendered, meta_tiles = [], []
     for e, st in tqdm(resolved, desc="gallery", unit="tile", disable=not progress):
         t = time.perf_counter()
+        cam = None
         try:
             r.restyle(st.name, preset=[e.preset] if e.preset else None, set=_filter_sets(sets, st), options=options)
-            img = r.render_frame().image
+            fr = r.render_frame()
+            img = fr.image
+            cam = {k: fr.camera.as_dict()[k] for k in ("up", "front", "azimuth", "elevation", "distance")}
+            cam["chosen"] = fr.camera.notes
             if tuple(img.shape[1::-1]) != size:
                 raise PresetError(f"tile size {img.shape[1]}x{img.shape[0]} differs from {size[0]}x{size[1]}",
                                   f"tile {e.label!r}", "do not set render.size per preset in a gallery")
@@ -205,10 +210,10 @@ def make_gallery(mesh=None, entries: list[GalleryEntry] | None = None, *, sets: 
             from .batch import error_line
 
             rendered.append((e.label, None, error_line(exc)))
-        meta_tiles.append((e, st, time.perf_counter() - t))
+        meta_tiles.append((e, st, time.perf_counter() - t, cam))
     image, boxes = compose_sheet(rendered, size, columns, title, transparent)
-    tiles = [Tile(label=e.label, style=st.name, preset=e.preset, box=box, error=err, seconds=sec)
-             for (e, st, sec), box, (_, _, err) in zip(meta_tiles, boxes, rendered)]
+    tiles = [Tile(label=e.label, style=st.name, preset=e.preset, box=box, error=err, seconds=sec, camera=cam)
+             for (e, st, sec, cam), box, (_, _, err) in zip(meta_tiles, boxes, rendered)]
     m = r.mesh
     return Sheet(image=image, tiles=tiles, mesh={"path": m.source or m.name, "sha256": m.sha256, **m.summary()},
                  config={"options": {k: list(v) if isinstance(v, tuple) else v for k, v in options.items()},

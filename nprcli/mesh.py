@@ -29,6 +29,13 @@ import numpy as np
 from .errors import MeshError
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+# formats whose up axis is a strong convention: (axis, why) -- camera.up = "auto" follows it.
+# PLY, OBJ and OFF files come both ways in the wild: no guess (+Y, as the render frame).
+UP_CONVENTIONS = {
+    "stl": ("z", "STL files are +Z up by the 3D-printing and CAD convention"),
+    "glb": ("y", "glTF is +Y up by its specification"),
+    "gltf": ("y", "glTF is +Y up by its specification"),
+}
 DEFAULT_COLOR = (0.80, 0.80, 0.80, 1.0)
 
 
@@ -65,6 +72,7 @@ class MeshData:
     scale: float = 1.0
     crease_angle: float = 30.0
     uv_density: float = 1.0       # model units per UV unit (sqrt of surface area / UV area)
+    format: str | None = None     # the file's format ('stl', 'obj', 'glb', ...); None in memory
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -75,11 +83,29 @@ class MeshData:
         """(first face, face count, material index) runs, faces sorted by material."""
         return self._cache["groups"]
 
+    def up_convention(self) -> tuple[str, str] | None:
+        """(axis, why) when the file format fixes the up axis (:data:`UP_CONVENTIONS`), else None."""
+        return UP_CONVENTIONS.get(self.format or "")
+
+    def hull_points(self) -> np.ndarray:
+        """The convex hull's vertices (H, 3), normalised frame: what framing projects.
+
+        All vertices when the hull is degenerate (a flat mesh)."""
+        if "hull" not in self._cache:
+            from scipy.spatial import ConvexHull, QhullError
+
+            try:
+                pts = self.vertices[ConvexHull(self.vertices).vertices]
+            except (QhullError, ValueError):
+                pts = self.vertices
+            self._cache["hull"] = np.ascontiguousarray(pts, dtype=np.float64)
+        return self._cache["hull"]
+
     def summary(self) -> dict:
         return {
             "name": self.name, "faces": self.n_faces, "vertices": int(len(self.vertices)),
             "render_vertices": int(len(self.r_positions)), "objects": len(self.objects),
-            "materials": len(self.materials), "has_uv": self.has_uv,
+            "materials": len(self.materials), "has_uv": self.has_uv, "format": self.format,
         }
 
 
@@ -117,8 +143,10 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 30.0) -> MeshDat
         msg = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise MeshError(f"cannot read mesh ({msg})", where,
                         "check that the file is a valid " + ext[1:].upper() + " file") from None
-    return from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
-                      crease_angle=crease_angle, where=where)
+    md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
+                    crease_angle=crease_angle, where=where)
+    md.format = ext[1:]
+    return md
 
 
 def from_trimesh(obj, *, name: str = "mesh", crease_angle: float = 30.0) -> MeshData:

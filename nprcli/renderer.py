@@ -7,6 +7,9 @@
 
     img = render("part.stl", style="toon", size=(512, 512), up="z")
 
+    with Renderer("bunny.obj", style="toon") as r:     # close() drops the pipeline and mesh
+        r.render().save("bunny.png")
+
 The CLI is a thin layer over this module.
 """
 
@@ -21,7 +24,7 @@ from typing import Any, Iterable, Iterator
 import numpy as np
 
 from . import __version__
-from .camera import Camera, turntable_azimuths
+from .camera import Camera, framed, resolve_axes, turntable_azimuths
 from .config import SCHEMA, Config, Layer, merge_layers, parse_set, validate_layer
 from .errors import PresetError
 from .mesh import MeshData, from_trimesh, load_mesh
@@ -32,7 +35,8 @@ OPTION_KEYS = {
     "size": ("render", "size"), "ssaa": ("render", "ssaa"), "background": ("render", "background"),
     "seed": ("render", "seed"), "crease_angle": ("render", "crease_angle"), "texture": ("render", "texture"),
     "azimuth": ("camera", "azimuth"), "elevation": ("camera", "elevation"), "fov": ("camera", "fov"),
-    "up": ("camera", "up"), "projection": ("camera", "projection"), "margin": ("camera", "margin"),
+    "up": ("camera", "up"), "front": ("camera", "front"), "projection": ("camera", "projection"),
+    "margin": ("camera", "margin"),
     "compress_level": ("output", "compress_level"),
 }
 
@@ -189,6 +193,19 @@ class Renderer:
         self.engine = Engine.get(backend, device)
         self.timings["context"] = time.perf_counter() - t
         self._pipeline = None
+        self.axes()     # up parallel to front: an error now, before anything renders
+
+    # -- lifetime -----------------------------------------------------------------
+    def close(self) -> None:
+        """Drop the pipeline and the mesh (idempotent); the Renderer cannot render after it."""
+        self._pipeline = None
+        self.mesh = None
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     # -- configuration ------------------------------------------------------------
     def restyle(self, style: str | None = None, *, preset=None, set=None, options: dict | None = None,
@@ -196,11 +213,13 @@ class Renderer:
         """Switch style/preset/options, keeping the mesh (reloaded only if crease_angle changes)."""
         opts = dict(options or {})
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
+        self._live()
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
         if self.config.render["crease_angle"] != self.mesh.crease_angle and self.mesh_ref is not None:
             self.mesh = get_mesh(self.mesh_ref, self.config.render["crease_angle"])
         self.mesh = with_texture(self.mesh, self.config.render["texture"])
         self._pipeline = None
+        self.axes()
         return self
 
     @property
@@ -213,36 +232,82 @@ class Renderer:
             self.timings["compile"] = self.timings.get("compile", 0.0) + time.perf_counter() - t
         return self._pipeline
 
-    def camera(self, azimuth: float | None = None, elevation: float | None = None) -> Camera:
-        c = self.config.camera
+    def axes(self) -> tuple[str, str | None, str]:
+        """(up, front, why): camera.up / camera.front resolved for this mesh ('auto' up follows
+        the file format, :data:`nprcli.mesh.UP_CONVENTIONS`)."""
+        c = self._live().config.camera
+        return resolve_axes(c["up"], c["front"], self.mesh.up_convention())
+
+    def auto_azimuth(self, elevation: float | None = None) -> tuple[float, dict]:
+        """The azimuth that shows the most of the mesh at ``elevation`` (cached per mesh), and why."""
+        from .views import auto_azimuth
+
+        t = time.perf_counter()
+        up, front, _ = self.axes()
+        el = self.config.camera["elevation"] if elevation is None else float(elevation)
+        out = auto_azimuth(self.mesh, up, front, el)
+        self.timings["auto_azimuth"] = self.timings.get("auto_azimuth", 0.0) + time.perf_counter() - t
+        return out
+
+    def camera(self, azimuth: float | str | None = None, elevation: float | None = None, *,
+               over=None) -> Camera:
+        """The camera of one view, framed to the mesh's silhouette.
+
+        ``azimuth`` None is camera.azimuth, or 'auto' when no preset or option sets it;
+        ``over`` None frames this view alone (the whole turn when camera.fit = 'turn'),
+        'turn' frames the union over every azimuth (one distance for all: turntables,
+        batches), a list of azimuths frames their union.
+        """
+        c = self._live().config.camera
         w, h = self.config.render["size"]
-        return Camera(azimuth=c["azimuth"] if azimuth is None else float(azimuth),
-                      elevation=c["elevation"] if elevation is None else float(elevation),
-                      fov=c["fov"], projection=c["projection"], up=c["up"], margin=c["margin"],
-                      width=w, height=h)
+        up, front, why = self.axes()
+        el = c["elevation"] if elevation is None else float(elevation)
+        notes = {"up": why} if why != "set" else {}
+        if azimuth is None:
+            azimuth = c["azimuth"] if self.config.origins.get("camera.azimuth") != "default" else "auto"
+        if azimuth == "auto":
+            azimuth, info = self.auto_azimuth(el)
+            notes["azimuth"] = {"auto": True, **info}
+        cam = Camera(azimuth=float(azimuth), elevation=el, fov=c["fov"], projection=c["projection"], up=up,
+                     front=front, margin=c["margin"], width=w, height=h, notes=notes)
+        return framed(cam, self.mesh, "turn" if over is None and c["fit"] == "turn" else over)
+
+    def _live(self) -> "Renderer":
+        if self.mesh is None:
+            raise RuntimeError("this Renderer is closed")
+        return self
 
     # -- rendering ----------------------------------------------------------------
-    def render_frame(self, azimuth: float | None = None, elevation: float | None = None,
-                     index: int = 0) -> FrameResult:
+    def render_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
+                     index: int = 0, *, over=None) -> FrameResult:
+        """Render one view (see :meth:`camera` for the arguments)."""
+        cam = self.camera(azimuth, elevation, over=over)
         pipe = self.pipeline
-        cam = self.camera(azimuth, elevation)
         t = time.perf_counter()
         img = pipe.render(self.mesh, cam, index)
         dt = time.perf_counter() - t
         self.timings["render"] = self.timings.get("render", 0.0) + dt
         return FrameResult(img, cam, dt, index)
 
-    def render_array(self, azimuth: float | None = None, elevation: float | None = None) -> np.ndarray:
+    def render_array(self, azimuth: float | str | None = None, elevation: float | None = None) -> np.ndarray:
+        """Render one view; returns the (H, W, 4) uint8 RGBA array."""
         return self.render_frame(azimuth, elevation).image
 
-    def render(self, azimuth: float | None = None, elevation: float | None = None):
+    def render(self, azimuth: float | str | None = None, elevation: float | None = None):
         """Render one view; returns a PIL.Image (RGBA, or RGB/L where exact)."""
         return self.render_frame(azimuth, elevation).pil(self.config.output["grayscale"], self.transparent)
 
-    def turntable(self, frames: int, start: float | None = None) -> Iterator[FrameResult]:
-        start = self.config.camera["azimuth"] if start is None else start
-        for k, az in enumerate(turntable_azimuths(frames, start)):
-            yield self.render_frame(az, None, k)
+    def turntable_azimuths(self, frames: int, start: float | str | None = None) -> list[float]:
+        """The frames' azimuths: from ``start``, else camera.azimuth (0 unless set; 'auto' = the best side)."""
+        start = self._live().config.camera["azimuth"] if start is None else start
+        if start == "auto":
+            start = self.auto_azimuth()[0]
+        return turntable_azimuths(frames, float(start))
+
+    def turntable(self, frames: int, start: float | str | None = None) -> Iterator[FrameResult]:
+        """Render ``frames`` views around the up axis, all framed alike (the union over the turn)."""
+        for k, az in enumerate(self.turntable_azimuths(frames, start)):
+            yield self.render_frame(az, None, k, over="turn")
 
     @property
     def transparent(self) -> bool:
@@ -251,7 +316,7 @@ class Renderer:
     # -- metadata -----------------------------------------------------------------
     def metadata(self, camera: Camera | None = None) -> dict:
         info = self.engine.info
-        m = self.mesh
+        m = self._live().mesh
         meta = {
             "npr_version": __version__,
             "mesh": {"path": m.source or m.name, "sha256": m.sha256, **m.summary()},
@@ -261,6 +326,8 @@ class Renderer:
         }
         if camera is not None:
             meta["camera"] = camera.as_dict()
+            if camera.notes:
+                meta["camera"]["chosen"] = camera.notes
         return meta
 
 
@@ -268,7 +335,9 @@ def render(mesh=None, style: str = "toon", size: tuple[int, int] | None = None, 
     """Render one image of ``mesh`` (path, trimesh object, or None for the sample).
 
     ``options``: preset=, set=[...], params={...}, and any of ssaa, background, seed,
-    azimuth, elevation, fov, up, projection, margin, crease_angle, backend.
+    azimuth (degrees or 'auto', the default), elevation, fov, up, front, projection,
+    margin, crease_angle, backend.  A PIL image displays itself in a notebook; use
+    ``Renderer(...).render_array()`` for the pixels as an array.
     """
     kw = {k: options.pop(k) for k in ("preset", "set", "style_path", "backend", "device") if k in options}
     r = Renderer(mesh, style, options={"size": size, **options}, **kw)

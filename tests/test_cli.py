@@ -61,7 +61,11 @@ def test_render_json_summary_and_sidecar(tmp_path, sphere_path, engine):
     import hashlib
 
     assert meta["mesh"]["sha256"] == hashlib.sha256(sphere_path.read_bytes()).hexdigest()
-    assert meta["camera"]["azimuth"] == 30.0
+    # the side was chosen (no azimuth given): recorded in the sidecar and the summary
+    assert meta["camera"]["chosen"]["azimuth"]["auto"] is True
+    assert summary["camera"]["azimuth"] == meta["camera"]["azimuth"]
+    assert summary["camera"]["up"] == meta["camera"]["up"] == "y"
+    assert summary["camera"]["distance"] == meta["camera"]["distance"] > 1.0
 
 
 def test_same_inputs_give_identical_bytes(tmp_path, sphere_path, engine):
@@ -81,7 +85,9 @@ def test_turntable_frames_and_frame0_equals_render(tmp_path, sphere_path, engine
     manifest = json.loads((d / "manifest.json").read_text())
     assert [f["azimuth"] for f in manifest["frames"]] == [10.0, 100.0, 190.0, 280.0]
     single = tmp_path / "single.png"
-    run(["render", str(sphere_path), "--azimuth", "10", "-o", str(single), *SMALL, "--style", "toon"])
+    # a turntable frames the whole turn: a single view with the same framing is frame 0
+    run(["render", str(sphere_path), "--azimuth", "10", "--set", "camera.fit=turn", "-o", str(single), *SMALL,
+         "--style", "toon"])
     assert np.array_equal(np.asarray(Image.open(single)), np.asarray(Image.open(frames[0])))
 
 

@@ -105,7 +105,7 @@ def test_turntable_gif_and_webp(tmp_path, ring_path, engine):
             else:
                 assert diff.mean() < 3.0                        # one shared palette, no dithering
         meta = json.loads(Path(str(out) + ".json").read_text())
-        assert meta["fps"] == 10 and [f["azimuth"] for f in meta["frames"]] == [30.0 + 60 * k for k in range(6)]
+        assert meta["fps"] == 10 and [f["azimuth"] for f in meta["frames"]] == [60.0 * k for k in range(6)]
     out = tmp_path / "clear.gif"
     assert run(["turntable", str(ring_path), "--frames", "2", *TINY, "--background", "transparent", "-o", str(out),
                 "-q"]).exit_code == 0

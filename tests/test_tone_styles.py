@@ -34,7 +34,7 @@ def test_dither_is_binary_and_ink_tracks_intensity(sphere_mesh, screen, engine):
 def _flat_face_render(screen, space="screen", azimuth=0.0, size=160, intensity=0.5):
     box = from_trimesh(trimesh.creation.box(extents=(1.6, 1.6, 0.2)), name="slab")
     r = Renderer(box, "dither", size=(size, size), ssaa=1, projection="orthographic", azimuth=azimuth,
-                 elevation=0.0, set=[f'params.screen="{screen}"', f'params.space="{space}"',
+                 elevation=0.0, set=["camera.fit=\"turn\"", f'params.screen="{screen}"', f'params.space="{space}"',
                                      "light.direction=[0.0, 0.0, 1.0]", f"light.ambient={intensity}",
                                      "light.intensity=0.0"])
     return r, (lum(np.asarray(r.render().convert("RGB")).astype(float)) < 0.5)
@@ -63,7 +63,8 @@ def test_object_space_screen_moves_with_the_surface(engine):
         r1, a = _flat_face_render("white-noise", space, 0.0, size=200)
         r2, b = _flat_face_render("white-noise", space, theta, size=200)
         cam = r1.camera()
-        half = cam.margin  # orthographic half-height in model units
+        half = cam.half_height  # orthographic half-height in model units, the same at both azimuths
+        assert cam.shift == r2.camera().shift == (0.0, 0.0) and half == r2.camera().half_height
         px = 200 / (2 * half)
         # front face at z = 0.1 (normalised units); the camera's right axis at azimuth t is (cos t, 0, -sin t)
         z = 0.1 / np.linalg.norm([0.8, 0.8, 0.1])

@@ -9,7 +9,8 @@ from pathlib import Path
 import click
 
 from ..errors import PresetError
-from .options import _size, emit_json, mesh_label, progress_enabled, render_options, renderer_kwargs
+from .options import (AZIMUTH_OPTION, FRONT_OPTION, UP_OPTION, _size, emit_json, mesh_label, progress_enabled,
+                      render_options, renderer_kwargs)
 
 
 def _split_list(value: str | None) -> list[str]:
@@ -72,6 +73,9 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
                           "e.g. npr batch jobs.toml, or npr batch models/*.obj --style toon -o out/")
     tomls = [i for i in inputs if i.lower().endswith(".toml")]
     args = renderer_kwargs(kw)
+    if str(args["options"].get("azimuth", "")).strip().lower() == "auto":
+        raise PresetError("--azimuth auto is for single renders", "npr batch",
+                          "give degrees, or views = { azimuths = [...] } in a manifest")
     styles = _split_list(kw.get("style"))
     ov = Overrides(presets=tuple(args["preset"]), sets=parse_set(list(kw.get("sets") or [])),
                    options=args["options"], style_path=tuple(args["style_path"]), backend=args["backend"])
@@ -157,9 +161,10 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
               help="Override a setting in every tile (parameters apply to the styles that have them).")
 @click.option("--ssaa", type=int, default=None, help="Supersampling factor 1-4.")
 @click.option("--background", "-b", default=None, metavar="COLOR|transparent", help="Tile background.")
-@click.option("--azimuth", type=float, default=None, help="Camera azimuth in degrees.")
+@AZIMUTH_OPTION
 @click.option("--elevation", type=float, default=None, help="Camera elevation in degrees.")
-@click.option("--up", type=click.Choice(["y", "z"]), default=None, help="The mesh's up axis.")
+@UP_OPTION
+@FRONT_OPTION
 @click.option("--seed", type=int, default=None, help="Seed for every random choice.")
 @click.option("--title/--no-title", default=True, show_default=True, help="A title line with the mesh name.")
 @click.option("--style-path", "style_path", multiple=True, type=click.Path(), help="Extra folder of styles.")
@@ -169,15 +174,17 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @click.pass_context
-def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, background, azimuth, elevation, up, seed,
-                title, style_path, backend, output, as_json, quiet):
+def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, background, azimuth, elevation, up, front,
+                seed, title, style_path, backend, output, as_json, quiet):
     """A contact sheet: MESH (default: the sample) in every style or preset, labelled.
 
     \b
     Examples:
       npr gallery bunny.obj -o sheet.png
-      npr gallery part.stl --up z --styles toon,hatching,stipple --size 320x320
+      npr gallery part.stl --styles toon,hatching,stipple --size 320x320
       npr gallery bunny.obj --presets cartoon,clay,ink-silhouette
+
+    Every tile shows the same side: --azimuth, else the one that shows the most.
     """
     from ..config import parse_set
     from ..gallery import gallery_entries, make_gallery
@@ -185,7 +192,8 @@ def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, backgroun
 
     entries = gallery_entries(_split_list(styles), _split_list(presets), tuple(style_path))
     options = {k: v for k, v in {"size": size or (256, 256), "ssaa": ssaa, "background": background,
-                                 "azimuth": azimuth, "elevation": elevation, "up": up, "seed": seed}.items()
+                                 "azimuth": azimuth, "elevation": elevation, "up": up, "front": front,
+                                 "seed": seed}.items()
                if v is not None}
     out = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-gallery.png"
     from .render import _check_suffix

@@ -22,6 +22,37 @@ def _size(ctx, param, value):
         raise PresetError(f"bad --size {value!r}", "--size", f"expected {inv}") from None
 
 
+AXES_METAVAR = "auto|x|y|z|-x|-y|-z"
+# shared by every rendering command; the values are checked by the configuration schema
+AZIMUTH_OPTION = click.option("--azimuth", default=None, metavar="DEG|auto",
+                              help="Camera azimuth in degrees, or 'auto': the side that shows the most "
+                                   "(the default of single views; turntables start at 0).")
+UP_OPTION = click.option("--up", default=None, metavar=AXES_METAVAR,
+                         help="The mesh's up axis (default auto: +Z for STL, +Y otherwise).")
+FRONT_OPTION = click.option("--front", default=None, metavar=AXES_METAVAR,
+                            help="The mesh axis that faces azimuth 0 (default: +Z for up y, -Y for up z).")
+
+
+def note_up(r, mesh: str | None, quiet: bool) -> None:
+    """One line on stderr when the up axis was chosen (camera.up = 'auto') and is not +Y."""
+    from ..camera import axis_label
+
+    up, _, why = r.axes()
+    if not quiet and why.startswith("auto: ") and up != "y":
+        name = Path(mesh).name if mesh else "sample"
+        click.echo(f"{name}: {axis_label(up)} taken as up ({why[6:]}); --up y keeps +Y up", err=True)
+
+
+def camera_summary(camera) -> dict:
+    """The view a render used, for --json: up, front, azimuth, elevation, distance, what was chosen."""
+    d = camera.as_dict()
+    out = {k: d[k] for k in ("up", "front", "azimuth", "elevation", "distance", "projection", "fit")}
+    if "half_height" in d:
+        out["half_height"] = d["half_height"]
+    out["chosen"] = camera.notes
+    return out
+
+
 def render_options(fn):
     """Decorator: the options of `render`, `turntable` (and `batch`)."""
     opts = [
@@ -34,9 +65,10 @@ def render_options(fn):
         click.option("--ssaa", type=int, default=None, help="Supersampling factor 1-4 (1 = exact masks)."),
         click.option("--background", "-b", default=None, metavar="COLOR|transparent",
                      help="Background colour (#rrggbb, name) or 'transparent'."),
-        click.option("--azimuth", type=float, default=None, help="Camera azimuth in degrees."),
+        AZIMUTH_OPTION,
         click.option("--elevation", type=float, default=None, help="Camera elevation in degrees."),
-        click.option("--up", type=click.Choice(["y", "z"]), default=None, help="The mesh's up axis."),
+        UP_OPTION,
+        FRONT_OPTION,
         click.option("--fov", type=float, default=None, help="Vertical field of view in degrees."),
         click.option("--ortho", "projection", flag_value="orthographic", default=None,
                      help="Orthographic projection."),
@@ -56,7 +88,7 @@ def render_options(fn):
 
 def renderer_kwargs(kw: dict) -> dict:
     """Split the parsed options into Renderer arguments."""
-    options = {k: kw.get(k) for k in ("size", "ssaa", "background", "azimuth", "elevation", "up", "fov",
+    options = {k: kw.get(k) for k in ("size", "ssaa", "background", "azimuth", "elevation", "up", "front", "fov",
                                       "projection", "seed", "texture")}
     return dict(style=kw.get("style"), preset=list(kw.get("presets") or []), set=list(kw.get("sets") or []),
                 options={k: v for k, v in options.items() if v is not None},

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from .options import emit_json, mesh_label, render_options, renderer_kwargs
+from .options import camera_summary, emit_json, mesh_label, note_up, render_options, renderer_kwargs
 
 DEFAULT_DIR = Path("npr-out")
 
@@ -25,7 +25,11 @@ def render_cmd(mesh, output, **kw):
     Examples:
       npr render --style toon
       npr render bunny.obj --style hatching --size 800x800 -o bunny.png
-      npr render part.stl --up z --preset technical --background transparent
+      npr render part.stl --preset technical --background transparent
+      npr render scan.ply --up z --azimuth 90
+
+    The side shown is chosen (--azimuth auto) unless --azimuth or a preset sets it;
+    STL files are taken as +Z up, glTF and the other formats as +Y up (--up).
     """
     from ..output import sidecar_path, write_image, write_json
     from ..renderer import Renderer
@@ -35,6 +39,7 @@ def render_cmd(mesh, output, **kw):
     r = Renderer(mesh, **args)
     out = Path(output) if output else DEFAULT_DIR / f"{mesh_label(mesh)}-{r.style.name}.png"
     _check_suffix(out)
+    note_up(r, mesh, kw["quiet"])
     frame = r.render_frame()
     t = time.perf_counter()
     extra = _write_vector(r, frame, out)
@@ -52,10 +57,12 @@ def render_cmd(mesh, output, **kw):
     if kw["as_json"]:
         emit_json({"command": "render", "files": files, "style": r.style.name,
                    "size": list(r.config.render["size"]), "mesh": r.mesh.source or r.mesh.name,
+                   "camera": camera_summary(frame.camera),
                    "seconds": {**{k: round(v, 4) for k, v in r.timings.items()},
                                "write": round(write_seconds, 4), "total": round(total, 4)}})
     elif not kw["quiet"]:
-        click.echo(f"wrote {out}", err=True)
+        auto = " (azimuth %g, chosen)" % frame.camera.azimuth if "azimuth" in frame.camera.notes else ""
+        click.echo(f"wrote {out}{auto}", err=True)
 
 
 def _check_suffix(out: Path) -> None:

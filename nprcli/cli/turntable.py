@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from .options import emit_json, mesh_label, progress_enabled, render_options, renderer_kwargs
+from .options import (camera_summary, emit_json, mesh_label, note_up, progress_enabled, render_options,
+                      renderer_kwargs)
 
 
 @click.command("turntable")
@@ -25,8 +26,10 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
 
     Writes DIR/frame_0000.png ... and DIR/manifest.json, or with -o NAME.gif,
     .webp or .mp4 one looping animation (and NAME.gif.json); the start azimuth
-    is --azimuth (or the preset's camera.azimuth).  Frame 0 is identical to
-    `npr render` at the same azimuth.
+    is --azimuth (or the preset's camera.azimuth; 0 unless set, 'auto' = the
+    side `npr render` picks).  Every frame has the same camera distance, fitted
+    to the whole turn: frame 0 is identical to `npr render --azimuth START --set
+    camera.fit=turn`.
 
     \b
     Examples:
@@ -51,27 +54,30 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
 
     t0 = time.perf_counter()
     r = Renderer(mesh, **renderer_kwargs(kw))
+    note_up(r, mesh, kw["quiet"])
     out_dir = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-{r.style.name}"
     pattern = r.config.output["pattern"]
     files = []
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
-    views = []
+    views, cams = [], []
     with AsyncWriter() as writer:
         for fr in r.turntable(frames):
+            cams.append(fr.camera)
             path = out_dir / pattern.format(frame=fr.index, azimuth=fr.camera.azimuth)
             writer.submit(fr.image, path, after=bar.update, compress_level=r.config.output["compress_level"],
                           grayscale=r.config.output["grayscale"], transparent=r.transparent)
             files.append(str(path))
             views.append({"frame": fr.index, "file": path.name, "azimuth": fr.camera.azimuth})
     bar.close()
-    meta = r.metadata(r.camera())
+    meta = r.metadata(cams[0])
     meta["frames"] = views
     write_json(out_dir / "manifest.json", meta)
     total = time.perf_counter() - t0
     if kw["as_json"]:
         emit_json({"command": "turntable", "files": files + [str(out_dir / "manifest.json")],
                    "frames": frames, "style": r.style.name, "size": list(r.config.render["size"]),
+                   "camera": camera_summary(cams[0]),
                    "seconds": {**{k: round(v, 4) for k, v in r.timings.items()},
                                "encode": round(writer.encode_seconds, 4), "total": round(total, 4)},
                    "frames_per_second": round(frames / max(total, 1e-9), 3)})
@@ -101,10 +107,12 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
             raise OutputError("MP4 output needs imageio-ffmpeg", str(out),
                               "pip install 'npr[video]', or write .gif or .webp") from None
     r = Renderer(mesh, **renderer_kwargs(kw))
+    note_up(r, mesh, kw["quiet"])
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
-    images, views = [], []
+    images, views, cams = [], [], []
     for fr in r.turntable(frames):
+        cams.append(fr.camera)
         images.append(fr.image)
         views.append({"frame": fr.index, "azimuth": fr.camera.azimuth})
         bar.update(1)
@@ -114,14 +122,14 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
     encode = time.perf_counter() - t
     files = [str(out)]
     if r.config.output["sidecar"]:
-        meta = r.metadata(r.camera())
+        meta = r.metadata(cams[0])
         meta.update({"file": out.name, "fps": fps, "frames": views})
         write_json(sidecar_path(out), meta)
         files.append(str(sidecar_path(out)))
     total = time.perf_counter() - t0
     if kw["as_json"]:
         emit_json({"command": "turntable", "files": files, "frames": frames, "fps": fps, "style": r.style.name,
-                   "size": list(r.config.render["size"]),
+                   "size": list(r.config.render["size"]), "camera": camera_summary(cams[0]),
                    "seconds": {**{k: round(v, 4) for k, v in r.timings.items()}, "encode": round(encode, 4),
                                "total": round(total, 4)},
                    "frames_per_second": round(frames / max(total, 1e-9), 3)})

@@ -1,0 +1,127 @@
+"""Choosing the side a single view shows (``camera.azimuth = "auto"``).
+
+Candidate azimuths around the up axis are scored on the CPU, with a small
+orthographic z-buffer of face ids (numpy; the mesh clustered to the raster's cell
+size first, so the cost does not grow with a scan's triangle count): the largest
+silhouette wins, and among the sides within ``TOLERANCE`` of it, the one that shows
+the most surface (area seen, not hidden) -- which tells a part's detailed face from
+its flat back, whose silhouettes are alike.  See docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import model_rotation, view_basis
+
+CANDIDATES = tuple(float(a) for a in range(0, 360, 10))
+RESOLUTION = 64           # raster cells across the unit sphere's diameter (areas to ~1 %)
+TOLERANCE = 0.03          # silhouettes within 3 % of the largest count as equal
+
+
+def _expand(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(owner, k): for each of ``counts.sum()`` items, its group and its index within it."""
+    owner = np.repeat(np.arange(len(counts)), counts)
+    k = np.arange(len(owner)) - np.repeat(np.cumsum(counts) - counts, counts)
+    return owner, k
+
+
+def face_buffer(xy: np.ndarray, depth: np.ndarray, faces: np.ndarray, res: int) -> np.ndarray:
+    """Nearest face per pixel of a ``res`` x ``res`` raster: (res*res,) int64, -1 = empty.
+
+    ``xy`` (V, 2) vertex positions in pixel units (pixel i covers [i, i+1)), ``depth``
+    (V,) smaller = nearer, ``faces`` (F, 3).  A pixel belongs to a triangle that
+    contains its centre; depth is interpolated linearly in the image (orthographic).
+    Scanline order: each triangle's rows, then each row's span, so a sliver costs its
+    rows, not its bounding box.
+    """
+    tx, ty, tz = xy[faces, 0], xy[faces, 1], depth[faces]          # (F, 3) each
+    t0, t1, t2 = ty.T
+    y0 = np.clip(np.ceil(np.minimum(np.minimum(t0, t1), t2) - 0.5), 0, res).astype(np.int64)
+    y1 = np.clip(np.floor(np.maximum(np.maximum(t0, t1), t2) - 0.5), -1, res - 1).astype(np.int64)
+    ex, ey = tx - tx[:, [2]], ty - ty[:, [2]]                     # corners relative to corner 2
+    den = ex[:, 0] * ey[:, 1] - ex[:, 1] * ey[:, 0]
+    live = np.flatnonzero((y1 >= y0) & (np.abs(den) > 1e-12))
+    ex, ey, tz, den, x2, y2 = ex[live], ey[live], tz[live], den[live], tx[live, 2], ty[live, 2]
+    # barycentrics l0, l1 (and l2 = 1 - l0 - l1) and depth are planes a x + b y + c
+    a0, b0 = ey[:, 1] / den, -ex[:, 1] / den
+    a1, b1 = -ey[:, 0] / den, ex[:, 0] / den
+    c0, c1 = -(a0 * x2 + b0 * y2), -(a1 * x2 + b1 * y2)
+    dz0, dz1 = tz[:, 0] - tz[:, 2], tz[:, 1] - tz[:, 2]
+    az, bz, cz = a0 * dz0 + a1 * dz1, b0 * dz0 + b1 * dz1, c0 * dz0 + c1 * dz1 + tz[:, 2]
+    # rows: the x-span where all three barycentrics are >= 0 at the row's centre height
+    tri, k = _expand((y1 - y0 + 1)[live])
+    cy = (y0[live][tri] + k) + 0.5
+    lo = np.full(len(tri), -np.inf)
+    hi = np.full(len(tri), np.inf)
+    for a, c in ((a0[tri], b0[tri] * cy + c0[tri]), (a1[tri], b1[tri] * cy + c1[tri]),
+                 (-(a0 + a1)[tri], 1.0 - (b0 + b1)[tri] * cy - (c0 + c1)[tri])):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            root = -c / a
+        lo = np.where(a > 0, np.maximum(lo, root), lo)
+        hi = np.where(a < 0, np.minimum(hi, root), hi)
+        empty = (a == 0) & (c < 0)
+        hi[empty] = -np.inf
+    px0 = np.clip(np.ceil(lo - 0.5 - 1e-9), 0, res).astype(np.int64)
+    px1 = np.clip(np.floor(hi - 0.5 + 1e-9), -1, res - 1).astype(np.int64)
+    n = np.maximum(px1 - px0 + 1, 0)
+    row, dx = _expand(n)
+    px = px0[row] + dx
+    t = tri[row]
+    z = az[t] * (px + 0.5) + bz[t] * cy[row] + cz[t]
+    pix = (cy[row] - 0.5).astype(np.int64) * res + px
+    zbuf = np.full(res * res, np.inf)
+    np.minimum.at(zbuf, pix, z)
+    win = z <= zbuf[pix]
+    ids = np.full(res * res, -1, np.int64)
+    ids[pix[win]] = live[t[win]]
+    return ids
+
+
+def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarray, up: str,
+                front: str | None, elevation: float, azimuths=CANDIDATES,
+                res: int = RESOLUTION) -> np.ndarray:
+    """(A, 2): silhouette area and visible surface area (normalised units squared) per azimuth.
+
+    ``vertices`` (V, 3) in the normalised model frame (inside the unit sphere), ``faces``
+    (F, 3), ``face_normals`` (F, 3); the views are orthographic at ``elevation``.
+    """
+    from .mesh import weld
+
+    rot = model_rotation(up, front)[:3, :3]
+    # cluster to the cell size: the silhouette is unchanged at this resolution
+    v, inv = weld(np.asarray(vertices, np.float64) @ rot.T, 2.0 / res)
+    f = inv[np.asarray(faces)]
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    faces, normals = f[keep], np.asarray(face_normals, np.float64)[keep] @ rot.T
+    cell = (2.0 / res) ** 2
+    out = []
+    for az in azimuths:
+        s, u, w = view_basis(az, elevation)
+        xy = np.column_stack([(v @ s + 1.0) * res / 2.0, (v @ u + 1.0) * res / 2.0])
+        ids = face_buffer(xy, -(v @ w), faces, res)
+        seen = ids[ids >= 0]
+        cos = np.abs(normals[seen] @ w)
+        out.append((len(seen) * cell, float(np.sum(1.0 / np.maximum(cos, 0.2))) * cell))
+    return np.array(out)
+
+
+def auto_azimuth(mesh, up: str, front: str | None, elevation: float) -> tuple[float, dict]:
+    """:func:`best_azimuth` of a MeshData, cached on it (a gallery restyles, the side stays)."""
+    cache = mesh._cache.setdefault("views", {})
+    key = ("azimuth", up, front, float(elevation))
+    if key not in cache:
+        cache[key] = best_azimuth(mesh.vertices, mesh.faces, mesh.face_normals, up, front, elevation)
+    return cache[key]
+
+
+def best_azimuth(vertices, faces, face_normals, up: str, front: str | None, elevation: float,
+                 azimuths=CANDIDATES) -> tuple[float, dict]:
+    """The azimuth that shows the most of the object, and the scores behind the choice."""
+    scores = side_scores(vertices, faces, face_normals, up, front, elevation, azimuths)
+    area, surface = scores[:, 0], scores[:, 1]
+    near_best = area >= (1.0 - TOLERANCE) * area.max()
+    k = int(np.argmax(np.where(near_best, surface, -np.inf)))
+    return float(azimuths[k]), {"candidates": len(azimuths), "silhouette_area": round(float(area[k]), 5),
+                                "largest_silhouette_area": round(float(area.max()), 5),
+                                "visible_surface": round(float(surface[k]), 5)}
