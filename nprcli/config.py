@@ -233,7 +233,8 @@ def _c_screen(f: Field, v):
 _CONVERTERS: dict[str, Callable[[Field, Any], Any]] = {
     "float": _c_float, "int": _c_int, "bool": _c_bool, "color": _c_color,
     "background": _c_background, "size": _c_size, "vec3": _c_vec3, "floats": _c_floats,
-    "azimuth": _c_azimuth, "choice": _c_choice, "choices": _c_choices, "str": _c_str, "path": _c_str, "screen": _c_screen,
+    "azimuth": _c_azimuth, "choice": _c_choice, "choices": _c_choices, "str": _c_str, "path": _c_str,
+    "screen": _c_screen,
 }
 FIELD_TYPES = tuple(t for t in _CONVERTERS if t != "azimuth")   # the types a style parameter may have
 
@@ -252,7 +253,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "fov": Field("float", 35.0, "vertical field of view, degrees (perspective)", 1.0, 150.0),
         "projection": Field("choice", "perspective", "projection", choices=("perspective", "orthographic")),
         "up": Field("choice", "auto", "the model's up axis; 'auto' follows the file format: +Z for STL "
-                                      "(3D printing, CAD), +Y for glTF (its specification) and for PLY, OBJ, OFF", choices=AXIS_CHOICES),
+                                      "(3D printing, CAD), +Y for glTF (its specification) and for PLY, OBJ, OFF",
+                    choices=AXIS_CHOICES),
         "front": Field("choice", "auto", "the model axis that faces azimuth 0 (must cross the up axis); 'auto': "
                                          "+Z for up y, -Y for up z (the usual front of each)", choices=AXIS_CHOICES),
         "margin": Field("float", 0.1, "fraction of the frame left free around the object's silhouette, along "
