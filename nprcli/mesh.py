@@ -27,8 +27,17 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MeshError
+from .geometry.normals import _corner_angles, smooth_normals_with_creases
+from .geometry.weld import unique_rows, weld
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+# formats whose up axis is a strong convention: (axis, why) -- camera.up = "auto" follows it.
+# PLY, OBJ and OFF files come both ways in the wild: no guess (+Y, as the render frame).
+UP_CONVENTIONS = {
+    "stl": ("z", "STL files are +Z up by the 3D-printing and CAD convention"),
+    "glb": ("y", "glTF is +Y up by its specification"),
+    "gltf": ("y", "glTF is +Y up by its specification"),
+}
 DEFAULT_COLOR = (0.80, 0.80, 0.80, 1.0)
 
 
@@ -65,6 +74,7 @@ class MeshData:
     scale: float = 1.0
     crease_angle: float = 30.0
     uv_density: float = 1.0       # model units per UV unit (sqrt of surface area / UV area)
+    format: str | None = None     # the file's format ('stl', 'obj', 'glb', ...); None in memory
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -83,11 +93,29 @@ class MeshData:
         """(first face, face count, material index) runs, faces sorted by material."""
         return self._cache["groups"]
 
+    def up_convention(self) -> tuple[str, str] | None:
+        """(axis, why) when the file format fixes the up axis (:data:`UP_CONVENTIONS`), else None."""
+        return UP_CONVENTIONS.get(self.format or "")
+
+    def hull_points(self) -> np.ndarray:
+        """The convex hull's vertices (H, 3), normalised frame: what framing projects.
+
+        All vertices when the hull is degenerate (a flat mesh)."""
+        if "hull" not in self._cache:
+            from scipy.spatial import ConvexHull, QhullError
+
+            try:
+                pts = self.vertices[ConvexHull(self.vertices).vertices]
+            except (QhullError, ValueError):
+                pts = self.vertices
+            self._cache["hull"] = np.ascontiguousarray(pts, dtype=np.float64)
+        return self._cache["hull"]
+
     def summary(self) -> dict:
         return {
             "name": self.name, "faces": self.n_faces, "vertices": int(len(self.vertices)),
             "render_vertices": int(len(self.r_positions)), "objects": len(self.objects),
-            "materials": len(self.materials), "has_uv": self.has_uv,
+            "materials": len(self.materials), "has_uv": self.has_uv, "format": self.format,
         }
 
 
@@ -125,8 +153,10 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 30.0) -> MeshDat
         msg = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise MeshError(f"cannot read mesh ({msg})", where,
                         "check that the file is a valid " + ext[1:].upper() + " file") from None
-    return from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
-                      crease_angle=crease_angle, where=where)
+    md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
+                    crease_angle=crease_angle, where=where)
+    md.format = ext[1:]
+    return md
 
 
 def from_trimesh(obj, *, name: str = "mesh", crease_angle: float = 30.0) -> MeshData:
@@ -282,103 +312,6 @@ def _to_rgba(tex):
 
 
 # --------------------------------------------------------------------------- processing
-
-def unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(index of the first of each distinct row, inverse) for an integer array (N, k).
-
-    A lexsort and a diff: several times faster than ``np.unique(axis=0)`` on millions
-    of rows.  Distinct rows are numbered in sorted order.
-    """
-    a = np.asarray(a)
-    if a.ndim == 1:
-        a = a[:, None]
-    order = np.lexsort(a.T[::-1])
-    sa = a[order]
-    new = np.ones(len(a), bool)
-    if len(a) > 1:
-        new[1:] = np.any(sa[1:] != sa[:-1], axis=1)
-    ids = np.cumsum(new) - 1
-    inverse = np.empty(len(a), np.int64)
-    inverse[order] = ids
-    return order[new], inverse
-
-
-def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Merge vertices closer than ``tol`` (by quantisation); returns (unique, inverse)."""
-    q = np.round(vertices / tol).astype(np.int64)
-    q -= q.min(axis=0)
-    span = q.max(axis=0) + 1
-    if np.prod(span.astype(np.float64)) < 2.0**62:   # one int64 key per vertex: a 1-D unique
-        key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
-        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    else:
-        first, inverse = unique_rows(q)
-    return vertices[first], inverse.reshape(-1)
-
-
-def _corner_angles(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    p = v[f]  # (F,3,3)
-    a = p[:, [1, 2, 0]] - p
-    b = p[:, [2, 0, 1]] - p
-    na = np.linalg.norm(a, axis=2)
-    nb = np.linalg.norm(b, axis=2)
-    cos = np.einsum("fij,fij->fi", a, b) / np.maximum(na * nb, 1e-30)
-    return np.arccos(np.clip(cos, -1.0, 1.0))
-
-
-def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs of half-edges (as indices f*3+j of the edge starting at corner j) on the same edge.
-
-    Manifold edges give one pair; on non-manifold edges consecutive half-edges in
-    sorted order are paired.  Returns (h1, h2).
-    """
-    a = faces.reshape(-1)
-    b = faces[:, [1, 2, 0]].reshape(-1)
-    key = np.minimum(a, b) * (int(faces.max()) + 1) + np.maximum(a, b)
-    order = np.argsort(key, kind="stable")
-    ks = key[order]
-    same = np.nonzero(ks[1:] == ks[:-1])[0]
-    return order[same], order[same + 1]
-
-
-def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, crease_angle):
-    """Per-corner normals: corners around a vertex join across edges flatter than
-    ``crease_angle`` (and within one object); each group gets the angle-weighted
-    mean of its faces' normals.  Returns (corner group labels (F*3,), group normals)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    n_corners = f.size
-    h1, h2 = half_edge_pairs(f)
-    f1, f2 = h1 // 3, h2 // 3
-    cos_lim = np.cos(np.radians(crease_angle))
-    smooth = (np.einsum("ij,ij->i", face_normals[f1], face_normals[f2]) >= cos_lim)
-    smooth &= face_object[f1] == face_object[f2]
-    h1, h2, f1, f2 = h1[smooth], h2[smooth], f1[smooth], f2[smooth]
-    # half-edge h = 3f+j runs from corner j to corner (j+1)%3 of face f
-    j1, j2 = h1 % 3, h2 % 3
-    a1, b1 = f1 * 3 + j1, f1 * 3 + (j1 + 1) % 3
-    a2, b2 = f2 * 3 + j2, f2 * 3 + (j2 + 1) % 3
-    flat = f.reshape(-1)
-    same_dir = flat[a1] == flat[a2]
-    # match the corners sharing a vertex
-    ca = np.where(same_dir, a2, b2)
-    cb = np.where(same_dir, b2, a2)
-    rows = np.concatenate([a1, b1])
-    cols = np.concatenate([ca, cb])
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_corners, n_corners))
-    _, labels = connected_components(graph, directed=False)
-    weights = (face_normals[:, None, :] * face_angle_w[:, :, None]).reshape(-1, 3)
-    n_groups = int(labels.max()) + 1
-    acc = np.zeros((n_groups, 3))
-    np.add.at(acc, labels, weights)
-    norm = np.linalg.norm(acc, axis=1, keepdims=True)
-    # a group whose faces cancel out (degenerate): fall back to its first face normal
-    fallback = np.zeros((n_groups, 3))
-    fallback[labels] = np.repeat(face_normals, 3, axis=0)
-    acc = np.where(norm > 1e-12, acc / np.maximum(norm, 1e-30), fallback)
-    return labels, acc
-
 
 def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, materials, objects, *,
                     name, source, sha256, crease_angle=30.0, where="mesh", uv_mask=None) -> MeshData:

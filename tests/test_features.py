@@ -21,7 +21,7 @@ from nprcli.geometry.features import (
     silhouette_edges,
     smooth_contours,
 )
-from nprcli.mesh import weld
+from nprcli.geometry.weld import weld
 
 
 def edge_set(fe, idx):

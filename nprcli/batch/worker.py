@@ -27,7 +27,7 @@ def render_frame(renderer, azimuth: float, elevation: float, frame: int):
     """The render function of a batch worker: ``renderer.render_frame`` (a ``FrameResult``:
     image (H, W, 4) uint8, camera, seconds).  ``run_batch(render="module:function")`` or
     ``$NPR_BATCH_RENDER`` name another with this signature (to wrap or instrument it)."""
-    return renderer.render_frame(azimuth, elevation, frame)
+    return renderer.render_frame(azimuth, elevation, frame, over="turn")   # every view framed alike
 
 
 @functools.lru_cache(maxsize=16)

@@ -225,7 +225,16 @@ class Engine:
                 self.readback.clear()
         self._tick += 1
 
+    def _park(self) -> None:
+        """Bind a framebuffer that is never released: moderngl re-binds the current one
+        after making a framebuffer, which must not be one released since."""
+        park = self.shared_objects.get("engine.park")
+        if park is None:
+            park = self.shared_objects["engine.park"] = self.ctx.framebuffer([self.ctx.renderbuffer((1, 1))])
+        park.use()
+
     def _release_target(self, key: tuple) -> None:
+        self._park()
         tex = self.targets.pop(key)
         self._target_used.pop(key, None)
         self._target_bytes.pop(key, None)
@@ -237,6 +246,7 @@ class Engine:
     def trim(self, textures: bool = False) -> None:
         """Release every render target, framebuffer and readback buffer (and with
         ``textures`` the generated textures); they are made again when next needed."""
+        self._park()
         for key in list(self.targets):
             self._release_target(key)
         for fbo in self.fbos.values():

@@ -4,7 +4,7 @@ smooth contours.
 Everything here works on *welded* topology: one vertex per position, so that two
 triangles that touch along an edge reference the same two vertex indices.  A mesh whose
 vertices were split for rendering (flat or crease-split normals, UV seams) reads as a
-pile of separate triangles, every edge a border; weld it first (:func:`nprcli.mesh.weld`).
+pile of separate triangles, every edge a border; weld it first (:func:`nprcli.geometry.weld.weld`).
 
 The per-mesh work (:func:`extract_feature_edges`) is done once; the per-view work
 (:func:`silhouette_edges`, :func:`smooth_contours`) is a few vectorised passes over the
