@@ -318,7 +318,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "size": Field("size", (1024, 1024), "output size in pixels [width, height]"),
         "ssaa": Field("int", 2, "supersampling factor per axis (1 = no antialiasing, exact masks)", 1, 4),
         "background": Field("background", (1.0, 1.0, 1.0, 1.0), "background colour or 'transparent'"),
-        "crease_angle": Field("float", 30.0, "normals are split at edges sharper than this, degrees", 0.0, 180.0),
+        "crease_angle": Field("float", 40.0, "normals are split at creases: edges sharper than this (degrees) in "
+                              "chains at least crease_length long or sharper than 70", 0.0, 180.0),
+        "crease_length": Field("float", 0.08, "shortest crease chain that splits normals, as a fraction of the "
+                               "model's radius (0 = split at every edge sharper than crease_angle)", 0.0, 2.0),
         "seed": Field("int", 0, "seed for every random choice", 0, 2**31 - 1),
         "pixel_sizes": Field("choice", "relative", "sizes in pixels (line and outline widths, dots, dashes, screen "
                              "cells) are pixels at a 1024-px image height, scaled with the output (relative), or "

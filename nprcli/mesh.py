@@ -10,7 +10,8 @@ Two views of the same surface are kept:
   merged away), used for every topological computation (feature edges,
   curvature, contours);
 * the *render* mesh -- one vertex per distinct (smoothing group, UV, colour), with
-  smooth normals split at creases sharper than ``crease_angle`` and never shared
+  smooth normals split at creases (sharper than ``crease_angle``, see
+  :mod:`nprcli.geometry.creases`) and never shared
   across objects.
 
 Everything is normalised to the unit sphere around the bounding-box centre.
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MeshError
+from .geometry.creases import MIN_LENGTH
 from .geometry.normals import _corner_angles, smooth_normals_with_creases
 from .geometry.weld import unique_rows, weld
 
@@ -72,7 +74,8 @@ class MeshData:
     has_uv: bool = False
     center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     scale: float = 1.0
-    crease_angle: float = 30.0
+    crease_angle: float = 40.0
+    crease_length: float = MIN_LENGTH
     uv_density: float = 1.0       # model units per UV unit (sqrt of surface area / UV area)
     format: str | None = None     # the file's format ('stl', 'obj', 'glb', ...); None in memory
     _cache: dict = field(default_factory=dict, repr=False)
@@ -129,7 +132,8 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 # --------------------------------------------------------------------------- loading
 
-def load_mesh(path: str | os.PathLike, *, crease_angle: float = 30.0) -> MeshData:
+def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
+              crease_length: float = MIN_LENGTH) -> MeshData:
     """Load a mesh file (OBJ, PLY, STL, OFF, GLB/glTF) into :class:`MeshData`."""
     import trimesh
 
@@ -154,17 +158,19 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 30.0) -> MeshDat
         raise MeshError(f"cannot read mesh ({msg})", where,
                         "check that the file is a valid " + ext[1:].upper() + " file") from None
     md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
-                    crease_angle=crease_angle, where=where)
+                    crease_angle=crease_angle, crease_length=crease_length, where=where)
     md.format = ext[1:]
     return md
 
 
-def from_trimesh(obj, *, name: str = "mesh", crease_angle: float = 30.0) -> MeshData:
+def from_trimesh(obj, *, name: str = "mesh", crease_angle: float = 40.0,
+                 crease_length: float = MIN_LENGTH) -> MeshData:
     """Build MeshData from an in-memory trimesh.Trimesh or trimesh.Scene."""
     import trimesh
 
     scene = obj if isinstance(obj, trimesh.Scene) else trimesh.Scene(obj)
-    return from_scene(scene, name=name, source=None, sha256=None, crease_angle=crease_angle, where=name)
+    return from_scene(scene, name=name, source=None, sha256=None, crease_angle=crease_angle,
+                      crease_length=crease_length, where=name)
 
 
 def _material_of(visual) -> tuple[object | None, tuple, object | None]:
@@ -213,7 +219,7 @@ def _is_placeholder(mat, color, tex) -> bool:
 
 
 def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
-               crease_angle: float, where: str) -> MeshData:
+               crease_angle: float, where: str, crease_length: float = MIN_LENGTH) -> MeshData:
     import trimesh
 
     pos_parts, face_parts, uv_parts, col_parts, obj_parts, mat_parts = [], [], [], [], [], []
@@ -294,7 +300,7 @@ def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
     face_material = np.concatenate(mat_parts)
     return build_mesh_data(verts, faces, uvs if any_uv else None, colors, face_object, face_material,
                            materials, objects, name=name, source=source, sha256=sha256,
-                           crease_angle=crease_angle, where=where,
+                           crease_angle=crease_angle, crease_length=crease_length, where=where,
                            uv_mask=has_uv_vertex if any_uv else None)
 
 
@@ -314,7 +320,8 @@ def _to_rgba(tex):
 # --------------------------------------------------------------------------- processing
 
 def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, materials, objects, *,
-                    name, source, sha256, crease_angle=30.0, where="mesh", uv_mask=None) -> MeshData:
+                    name, source, sha256, crease_angle=40.0, crease_length=MIN_LENGTH, where="mesh",
+                    uv_mask=None) -> MeshData:
     """Normalise, weld, drop degenerate faces, split normals; see the module docstring.
 
     ``uvs`` (V,2) or None; ``uv_mask`` (V,) marks vertices whose UVs are the mesh's
@@ -353,7 +360,8 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     wf = remap[wf]
 
     angles = _corner_angles(wv, wf)
-    labels, group_normals = smooth_normals_with_creases(wv, wf, fn, angles, face_object, crease_angle)
+    labels, group_normals = smooth_normals_with_creases(wv, wf, fn, angles, face_object, crease_angle,
+                                                        crease_length)
 
     vnorm = np.zeros_like(wv)
     np.add.at(vnorm, wf.reshape(-1), np.repeat(cross, 3, axis=0) * 0.5)
@@ -399,7 +407,7 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
         face_material=face_material.astype(np.int32), vertex_normals=vnorm, face_normals=fn,
         r_positions=r_positions, r_normals=r_normals, r_uvs=r_uvs, r_colors=r_colors, r_ids=r_ids,
         r_indices=r_indices, materials=materials, objects=objects, has_uv=uvs is not None,
-        center=center, scale=radius, crease_angle=float(crease_angle),
+        center=center, scale=radius, crease_angle=float(crease_angle), crease_length=float(crease_length),
     )
     md._cache["groups"] = groups
     if uvs is not None:

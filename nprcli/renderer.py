@@ -34,6 +34,7 @@ from .registry import find_preset, registry
 OPTION_KEYS = {
     "size": ("render", "size"), "ssaa": ("render", "ssaa"), "background": ("render", "background"),
     "seed": ("render", "seed"), "crease_angle": ("render", "crease_angle"), "texture": ("render", "texture"),
+    "crease_length": ("render", "crease_length"),
     "azimuth": ("camera", "azimuth"), "elevation": ("camera", "elevation"), "fov": ("camera", "fov"),
     "up": ("camera", "up"), "front": ("camera", "front"), "projection": ("camera", "projection"),
     "margin": ("camera", "margin"),
@@ -90,33 +91,35 @@ def resolve_config(style: str | None = None, presets: Iterable[str] | str | None
 _MESH_CACHE: dict[tuple, MeshData] = {}
 
 
-def get_mesh(mesh, crease_angle: float = 30.0) -> MeshData:
-    """A MeshData from a path, a trimesh object, MeshData, or None (the sample)."""
+def get_mesh(mesh, crease_angle: float = 40.0, crease_length: float = 0.08) -> MeshData:
+    """A MeshData from a path, a trimesh object, MeshData, or None (the sample); normals
+    split at creases (``crease_angle``, ``crease_length``: see render settings)."""
+    creases = dict(crease_angle=crease_angle, crease_length=crease_length)
     if isinstance(mesh, MeshData):
         return mesh
     if mesh is None:
         from .sample import sample_mesh
 
-        key = ("<sample>", crease_angle)
+        key = ("<sample>", crease_angle, crease_length)
         if key not in _MESH_CACHE:
-            _MESH_CACHE[key] = sample_mesh(crease_angle)
+            _MESH_CACHE[key] = sample_mesh(**creases)
         return _MESH_CACHE[key]
     if isinstance(mesh, (str, os.PathLike)):
         p = Path(mesh)
         try:
             st = p.stat()
-            key = (str(p.resolve()), st.st_mtime_ns, st.st_size, crease_angle)
+            key = (str(p.resolve()), st.st_mtime_ns, st.st_size, crease_angle, crease_length)
         except OSError:
             key = None
         if key is not None and key in _MESH_CACHE:
             return _MESH_CACHE[key]
-        md = load_mesh(p, crease_angle=crease_angle)
+        md = load_mesh(p, **creases)
         if key is not None:
             if len(_MESH_CACHE) > 8:
                 _MESH_CACHE.clear()
             _MESH_CACHE[key] = md
         return md
-    return from_trimesh(mesh, crease_angle=crease_angle)
+    return from_trimesh(mesh, **creases)
 
 
 def with_texture(mesh: MeshData, texture: str) -> MeshData:
@@ -186,7 +189,7 @@ class Renderer:
         self.style_path = tuple(style_path)
         self.timings["config"] = time.perf_counter() - t
         t = time.perf_counter()
-        self.mesh = with_texture(get_mesh(mesh, self.config.render["crease_angle"]), self.config.render["texture"])
+        self.mesh = with_texture(get_mesh(mesh, *self._creases()), self.config.render["texture"])
         self.mesh_ref = mesh if isinstance(mesh, (str, os.PathLike)) else None
         self.timings["load"] = time.perf_counter() - t
         t = time.perf_counter()
@@ -196,6 +199,9 @@ class Renderer:
         self.axes()     # up parallel to front: an error now, before anything renders
 
     # -- lifetime -----------------------------------------------------------------
+    def _creases(self) -> tuple[float, float]:
+        return float(self.config.render["crease_angle"]), float(self.config.render["crease_length"])
+
     def close(self) -> None:
         """Drop the pipeline and the mesh and release the engine's render targets
         (idempotent); the Renderer cannot render after it.  The GL context, compiled
@@ -215,13 +221,13 @@ class Renderer:
     # -- configuration ------------------------------------------------------------
     def restyle(self, style: str | None = None, *, preset=None, set=None, options: dict | None = None,
                 **shortcuts) -> "Renderer":
-        """Switch style/preset/options, keeping the mesh (reloaded only if crease_angle changes)."""
+        """Switch style/preset/options, keeping the mesh (reloaded only if its crease settings change)."""
         opts = dict(options or {})
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self._live()
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
-        if self.config.render["crease_angle"] != self.mesh.crease_angle and self.mesh_ref is not None:
-            self.mesh = get_mesh(self.mesh_ref, self.config.render["crease_angle"])
+        if self._creases() != (self.mesh.crease_angle, self.mesh.crease_length) and self.mesh_ref is not None:
+            self.mesh = get_mesh(self.mesh_ref, *self._creases())
         self.mesh = with_texture(self.mesh, self.config.render["texture"])
         self._pipeline = None
         self.axes()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry.creases import MIN_LENGTH
 from .mesh import Material, MeshData, build_mesh_data
 
 SAMPLE_NAME = "sample"
@@ -74,7 +75,7 @@ def box(lo, hi):
     return np.asarray(m.vertices) + (np.add(lo, hi) / 2.0), np.asarray(m.faces)
 
 
-def sample_mesh(crease_angle: float = 30.0) -> MeshData:
+def sample_mesh(crease_angle: float = 40.0, crease_length: float = MIN_LENGTH) -> MeshData:
     kv, kf, kuv = torus_knot()
     kv = kv + np.array([0.0, 0.62, 0.0])
     parts = [
@@ -98,6 +99,7 @@ def sample_mesh(crease_angle: float = 30.0) -> MeshData:
     return build_mesh_data(
         V, np.concatenate(faces), np.concatenate(uvs), np.ones((len(V), 4)),
         np.concatenate(fobj).astype(np.int32), np.concatenate(fmat).astype(np.int32), mats, objs,
-        name=SAMPLE_NAME, source=None, sha256=None, crease_angle=crease_angle, where="built-in sample",
+        name=SAMPLE_NAME, source=None, sha256=None, crease_angle=crease_angle, crease_length=crease_length,
+        where="built-in sample",
         uv_mask=np.concatenate(mask),
     )

@@ -20,7 +20,7 @@ import numpy as np
 from .errors import OutputError
 from .fileio import atomic_write_text
 
-__all__ = ["write_svg", "svg_text", "svg_polylines"]
+__all__ = ["write_svg", "svg_text", "svg_polylines", "svg_stroke_widths"]
 
 SVG_NS = "http://www.w3.org/2000/svg"
 
@@ -68,11 +68,39 @@ def _per_line(value, n: int, convert, name: str) -> list:
     return [convert(v) for v in values]
 
 
-def _width(w) -> float:
+def _width(w):
+    """A width, or per-point widths (an array; one value when they are all equal)."""
+    if isinstance(w, np.ndarray) and w.ndim == 1:
+        if not (np.all(np.isfinite(w)) and np.all(w >= 0)):
+            raise ValueError("invalid stroke widths")
+        if len(w) and float(w.max() - w.min()) <= 1e-3:
+            return float(w.mean())
+        return np.asarray(w, np.float64)
     w = float(w)
     if not (np.isfinite(w) and w >= 0):
         raise ValueError(f"invalid stroke width {w!r}")
     return w
+
+
+def _varies(w) -> bool:
+    return isinstance(w, np.ndarray)
+
+
+def _outline(p: np.ndarray, w: np.ndarray) -> str:
+    """The path data of a polyline of varying width: both sides offset by half the width
+    along the point normals, joined by round caps (closed strokes: two rings)."""
+    closed = len(p) > 2 and np.allclose(p[0], p[-1])
+    d = np.gradient(p, axis=0) if len(p) > 2 else np.repeat(p[-1:] - p[:1], len(p), axis=0)
+    if closed:
+        d[0] = d[-1] = p[1] - p[-2]
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    n = np.stack([-d[:, 1], d[:, 0]], axis=1) * (0.5 * w)[:, None]
+    left, right = p + n, (p - n)[::-1]
+    if closed:
+        return f"M{_points(left)}Z M{_points(right)}Z"
+    r0, r1 = _num(0.5 * w[0]), _num(0.5 * w[-1])
+    return (f"M{_points(left)} A{r1},{r1} 0 0 1 {_points(right[:1])} L{_points(right)} "
+            f"A{r0},{r0} 0 0 1 {_points(left[:1])}Z")
 
 
 _ID_BAD = re.compile(r"[^A-Za-z0-9_.\-]")
@@ -149,13 +177,19 @@ def svg_text(
         if g is not None:
             attrs.insert(0, f"id={quoteattr(_group_id(g, used))}")
         same_colour = len({colours[i] for i in idx}) == 1
-        same_width = len({widths[i] for i in idx}) == 1
+        same_width = not any(_varies(widths[i]) for i in idx) and len({widths[i] for i in idx}) == 1
         if same_colour:
             attrs.append(f"stroke={quoteattr(colours[idx[0]])}")
         if same_width:
             attrs.append(f'stroke-width="{_num(widths[idx[0]])}"')
         out.append("<g " + " ".join(attrs) + ">")
         for i in idx:
+            if _varies(widths[i]):      # a filled outline; the centre line and widths as data
+                wd = " ".join(_num(x) for x in np.round(widths[i], 2))
+                out.append(f'<path fill={quoteattr(colours[i])} stroke="none" fill-rule="evenodd" '
+                           f'd="{_outline(lines[i], widths[i])}" data-points="{_points(lines[i])}" '
+                           f'data-widths="{wd}"/>')
+                continue
             extra = ""
             if not same_colour:
                 extra += f" stroke={quoteattr(colours[i])}"
@@ -181,7 +215,9 @@ def write_svg(
     """Write polylines (each ``(M,2)`` pixel coordinates, y down) as an SVG 1.1 file.
 
     ``stroke``: one colour (CSS string or RGB floats in [0, 1]) or one per polyline.
-    ``stroke_width``: one width in pixels or one per polyline.  ``background``: None for
+    ``stroke_width``: one width in pixels, or one per polyline; a polyline's entry may be
+    an array of widths per point, and where they vary the stroke is a filled outline
+    ``<path>`` (its centre line and widths in ``data-points`` / ``data-widths``).  ``background``: None for
     transparent, or a colour drawn as a full-size rectangle.  ``groups``: a layer name
     per polyline; each layer becomes a ``<g id=name>`` (names made XML-safe and unique),
     in order of first appearance.  Coordinates have two decimals; polylines with fewer
@@ -206,16 +242,18 @@ def write_svg(
 _NUM = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
+def _document(path_or_text) -> str:
+    if isinstance(path_or_text, bytes):
+        return path_or_text.decode("utf-8")
+    if isinstance(path_or_text, str) and path_or_text.lstrip().startswith("<"):
+        return path_or_text
+    return Path(path_or_text).read_text(encoding="utf-8")
+
+
 def svg_polylines(path_or_text, group: str | None = None) -> list[np.ndarray]:
     """Read the ``<polyline>`` elements of an SVG (a path, or the document text) back as
     ``(M,2)`` arrays in document order; only those inside ``<g id=group>`` when given."""
-    if isinstance(path_or_text, bytes):
-        text = path_or_text.decode("utf-8")
-    elif isinstance(path_or_text, str) and path_or_text.lstrip().startswith("<"):
-        text = path_or_text
-    else:
-        text = Path(path_or_text).read_text(encoding="utf-8")
-    root = ET.fromstring(text)
+    root = ET.fromstring(_document(path_or_text))
     if group is not None:
         scopes = [g for g in root.iter(f"{{{SVG_NS}}}g") if g.get("id") == group]
         if not scopes:
@@ -225,7 +263,32 @@ def svg_polylines(path_or_text, group: str | None = None) -> list[np.ndarray]:
     out = []
     for scope in scopes:
         for el in scope.iter():
-            if el.tag in (f"{{{SVG_NS}}}polyline", "polyline"):
-                vals = np.array([float(x) for x in _NUM.findall(el.get("points", ""))], dtype=np.float64)
+            tag = el.tag.rsplit("}", 1)[-1]
+            text = el.get("points") if tag == "polyline" else el.get("data-points") if tag == "path" else None
+            if text is not None:
+                vals = np.array([float(x) for x in _NUM.findall(text)], dtype=np.float64)
                 out.append(vals.reshape(-1, 2))
+    return out
+
+
+def svg_stroke_widths(path_or_text) -> list[np.ndarray]:
+    """Per-point widths of each drawn line of an SVG that :func:`write_svg` wrote, in
+    document order (a polyline's ``stroke-width``, its own or its group's, at every
+    point; a variable-width path's ``data-widths``)."""
+    text = _document(path_or_text)
+    root = ET.fromstring(text)
+    out = []
+
+    def walk(el, inherited):
+        width = el.get("stroke-width", inherited)
+        tag = el.tag.rsplit("}", 1)[-1]
+        if tag == "polyline":
+            n = len(_NUM.findall(el.get("points", ""))) // 2
+            out.append(np.full(n, float(width or 1.0)))
+        elif tag == "path" and el.get("data-widths"):
+            out.append(np.array([float(x) for x in _NUM.findall(el.get("data-widths"))]))
+        for child in el:
+            walk(child, width)
+
+    walk(root, None)
     return out

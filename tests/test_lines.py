@@ -157,7 +157,9 @@ def test_back_edges_are_not_drawn_unless_asked(cube, projection):
 
 def test_per_type_colours_and_switches():
     block = from_trimesh(step_block(), name="step")
-    sets = ['params.ridge_color="#ff0000"', 'params.valley_color="#0000ff"', 'params.silhouette_color="#00ff00"']
+    # mesh silhouette edges (not the default smooth contours) carry their own colour
+    sets = ['params.ridge_color="#ff0000"', 'params.valley_color="#0000ff"', 'params.silhouette_color="#00ff00"',
+            "params.smooth_contours=false"]
     _, img = render(block, sets=sets)
     rgb = img[..., :3]
     opaque = img[..., 3] > 0.9
@@ -264,7 +266,7 @@ def test_svg_polylines_match_the_png_lines(part, tmp_path, ssaa):
     root = ET.parse(path).getroot()
     assert root.tag.endswith("svg") and root.get("viewBox") == "0 0 192 192"
     groups = {g.get("id") for g in root.iter("{http://www.w3.org/2000/svg}g")}
-    assert {"silhouette", "crease-ridge"} <= groups
+    assert {"contour", "crease-ridge"} <= groups      # the smooth contour (default) and creases
     polylines = svg_polylines(path)
     assert polylines and all(len(p) >= 2 for p in polylines)
     # chained: far fewer polylines than segments

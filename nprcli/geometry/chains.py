@@ -13,9 +13,27 @@ one array per polyline.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["chain_segments", "clip_polylines_by_mask", "is_closed"]
+__all__ = ["Chains", "chain_flat", "chain_segments", "clip_polylines_by_mask", "is_closed"]
+
+
+@dataclass
+class Chains:
+    """Polylines, flat: ``points`` (M,D), polyline k is ``points[offsets[k]:offsets[k+1]]``
+    (closed loops repeat their first point); ``point_node`` (M,) the node of each point,
+    ``endpoint_node`` (N,2) the node of each input segment's ends (-1 for dropped,
+    non-finite segments), so per-segment attributes can be carried to the points."""
+
+    points: np.ndarray
+    offsets: np.ndarray
+    point_node: np.ndarray
+    endpoint_node: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
 
 
 _MIX = (0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0x27D4EB2F165667C5)
@@ -113,15 +131,15 @@ def _rank(prev: np.ndarray, spacing: int = 16):
     return sp[up][owner], d[owner] + offset
 
 
-def chain_segments(segments, tol: float = 1e-6) -> list[np.ndarray]:
+def chain_flat(segments, tol: float = 1e-6) -> Chains:
     """Join segments ``(N,2,D)`` (D = 2 or 3) that share end points into polylines.
 
     End points are merged when they fall in the same cell of a grid of step ``tol``
     (quantisation: two points closer than ``tol`` but on either side of a cell border
     stay apart; points computed identically always merge; ``tol`` 0 merges only exactly
     equal points).  Zero-length and duplicate
-    segments (either direction) are dropped.  Each polyline is an ``(M,D)`` float64
-    array; closed loops repeat the first point at the end.  Polylines stop at nodes
+    segments (either direction) are dropped.  Closed loops repeat the first point at the
+    end.  Polylines stop at nodes
     where other than two segments meet (free ends, T-junctions, crossings).
 
     The result does not depend on the order or direction of the input segments: nodes
@@ -130,22 +148,25 @@ def chain_segments(segments, tol: float = 1e-6) -> list[np.ndarray]:
     points gives a node its coordinates).
     """
     seg = np.asarray(segments, dtype=np.float64)
-    if seg.size == 0:
-        return []
-    if seg.ndim != 3 or seg.shape[1] != 2:
+    if seg.size and (seg.ndim != 3 or seg.shape[1] != 2):
         raise ValueError(f"segments must have shape (N,2,D), got {seg.shape}")
-    seg = seg[np.isfinite(seg).all(axis=(1, 2))]
+    dim = seg.shape[2] if seg.ndim == 3 else 2
+    finite = np.isfinite(seg).all(axis=(1, 2)) if seg.size else np.zeros(0, bool)
+    end_node = np.full((len(seg), 2), -1, np.int64)
+    empty = Chains(np.zeros((0, dim)), np.zeros(1, np.int64), np.zeros(0, np.int64), end_node)
+    seg = seg[finite] if seg.size else seg
     if len(seg) == 0:
-        return []
-    dim = seg.shape[2]
+        return empty
     node, xyz = _node_ids(seg.reshape(-1, dim), tol)
+    end_node[finite] = node.reshape(-1, 2)
+    empty.endpoint_node = end_node
     nn = len(xyz)
     u, w = node[0::2], node[1::2]
     keep = u != w
     lo = np.minimum(u, w)[keep]
     hi = np.maximum(u, w)[keep]
     if len(lo) == 0:
-        return []
+        return empty
     ekey = np.sort(lo * np.int64(nn) + hi)  # canonical edges ...
     ekey = ekey[np.r_[True, ekey[1:] != ekey[:-1]]]  # ... without duplicates
     lo = ekey // nn
@@ -197,7 +218,7 @@ def chain_segments(segments, tol: float = 1e-6) -> list[np.ndarray]:
     # is lower than the reverse chain's first half-edge (the twin of this one's last).
     roots = roots[~drop[roots] & (roots < (last[roots] ^ 1))]
     if len(roots) == 0:
-        return []
+        return empty
     npts = size[roots] + 1
     offsets = np.concatenate([[0], np.cumsum(npts)])
     chain_at = np.full(nh, -1, np.int64)
@@ -206,9 +227,15 @@ def chain_segments(segments, tol: float = 1e-6) -> list[np.ndarray]:
     out = np.empty(offsets[-1], np.int64)
     out[offsets[:-1]] = tail[roots]
     out[chain_at[root[member]] + 1 + dist[member]] = head[member]
-    pts = xyz[out]
-    bounds = offsets.tolist()
-    return [pts[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    return Chains(xyz[out], offsets, out, end_node)
+
+
+def chain_segments(segments, tol: float = 1e-6) -> list[np.ndarray]:
+    """Join segments ``(N,2,D)`` that share end points into polylines: :func:`chain_flat`
+    as a list of ``(M,D)`` float64 arrays."""
+    c = chain_flat(segments, tol)
+    bounds = c.offsets.tolist()
+    return [c.points[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def is_closed(polyline: np.ndarray) -> bool:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .creases import MIN_LENGTH, crease_chains
+
 
 def _corner_angles(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     p = v[f]  # (F,3,3)
@@ -30,10 +32,13 @@ def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return order[same], order[same + 1]
 
 
-def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, crease_angle):
-    """Per-corner normals: corners around a vertex join across edges flatter than
-    ``crease_angle`` (and within one object); each group gets the angle-weighted
-    mean of its faces' normals.  Returns (corner group labels (F*3,), group normals)."""
+def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, crease_angle,
+                                crease_length=MIN_LENGTH):
+    """Per-corner normals: corners around a vertex join across every edge that is not a
+    crease (:mod:`nprcli.geometry.creases`: sharper than ``crease_angle`` and in a chain
+    at least ``crease_length`` long or sharp) within one object; each group gets the
+    angle-weighted mean of its faces' normals.  Returns (corner group labels (F*3,),
+    group normals)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -41,7 +46,14 @@ def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, c
     h1, h2 = half_edge_pairs(f)
     f1, f2 = h1 // 3, h2 // 3
     cos_lim = np.cos(np.radians(crease_angle))
-    smooth = (np.einsum("ij,ij->i", face_normals[f1], face_normals[f2]) >= cos_lim)
+    cosines = np.einsum("ij,ij->i", face_normals[f1], face_normals[f2])
+    sharp = np.flatnonzero(cosines < cos_lim)
+    if len(sharp):
+        keep = crease_chains(v, *_signed_edges(v, f, face_normals, h1[sharp], h2[sharp], cosines[sharp]),
+                             min_length=crease_length)
+        cosines = cosines.copy()
+        cosines[sharp[~keep]] = 1.0          # not a crease: smooth across it
+    smooth = cosines >= cos_lim
     smooth &= face_object[f1] == face_object[f2]
     h1, h2, f1, f2 = h1[smooth], h2[smooth], f1[smooth], f2[smooth]
     # half-edge h = 3f+j runs from corner j to corner (j+1)%3 of face f
@@ -67,3 +79,15 @@ def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, c
     fallback[labels] = np.repeat(face_normals, 3, axis=0)
     acc = np.where(norm > 1e-12, acc / np.maximum(norm, 1e-30), fallback)
     return labels, acc
+
+
+def _signed_edges(v, f, fn, h1, h2, cosines):
+    """(edges (K,2), signed angles (K,) degrees: + convex) of half-edge pairs."""
+    f1, f2 = h1 // 3, h2 // 3
+    j1, j2 = h1 % 3, h2 % 3
+    a, b = f[f1, j1], f[f1, (j1 + 1) % 3]
+    opp1, opp2 = f[f1, (j1 + 2) % 3], f[f2, (j2 + 2) % 3]
+    angle = np.degrees(np.arccos(np.clip(cosines, -1.0, 1.0)))
+    p = v[a]
+    side = np.einsum("ij,ij->i", fn[f1], v[opp2] - p) + np.einsum("ij,ij->i", fn[f2], v[opp1] - p)
+    return np.stack([a, b], axis=1), np.where(side > 0, -angle, angle)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..config import Field, param
 from ..geometry import features as F
+from ..geometry.creases import MIN_LENGTH, crease_chains
 from ..geometry.suggestive import ViewPoint
 from .types import (
     BOUNDARY,
@@ -33,7 +34,7 @@ from .types import (
     VALLEY,
 )
 
-DEFAULT_CREASE_ANGLE = 30.0
+DEFAULT_CREASE_ANGLE = 40.0
 
 
 @dataclass
@@ -104,6 +105,17 @@ def mesh_curvature(mesh, smooth: int):
     return mesh.derived(("curvature", int(smooth)), build)
 
 
+def mesh_corner_normals(mesh, crease_angle: float):
+    """(render normals per face corner (F,3,3), the edges they are split across), once
+    per mesh."""
+    def build():
+        from ..geometry.contours import split_edges
+
+        cn = np.asarray(mesh.r_normals, np.float64)[np.asarray(mesh.r_indices, np.int64)]
+        return cn, split_edges(feature_edges(mesh, crease_angle), mesh.faces, cn)
+    return mesh.derived(("corner-normals", float(crease_angle)), build)
+
+
 def view_of(camera) -> ViewPoint:
     """The camera as seen from the model's own frame."""
     return ViewPoint(position=camera.eye_in_model(), direction=camera.view_dir_in_model(),
@@ -161,18 +173,29 @@ class _EdgeSource(LineSource):
     bits: ClassVar[tuple[tuple[int, int], ...]]     # (feature bit, type code)
 
     @classmethod
+    def keep(cls, mesh, fe: F.FeatureEdges, idx: np.ndarray, p) -> np.ndarray:
+        """Which of the selected edges ``idx`` to draw (all, unless a source says)."""
+        return np.ones(len(idx), bool)
+
+    @classmethod
+    def cache_key(cls, p) -> tuple:
+        return (_crease_angle(p),)
+
+    @classmethod
     def select(cls, mesh, view, p, types_on):
-        angle = _crease_angle(p)
-        key = ("line-source", cls.name, angle, tuple(types_on[c] for c in cls.types))
+        key = ("line-source", cls.name, *cls.cache_key(p), tuple(types_on[c] for c in cls.types))
 
         def build():
-            fe = feature_edges(mesh, angle)
+            fe = feature_edges(mesh, _crease_angle(p))
+            bits = [(bit, code) for bit, code in cls.bits if types_on[code]]
+            any_bit = np.uint8(sum(bit for bit, _ in bits))
+            idx = np.flatnonzero((fe.kind & any_bit) != 0) if bits else np.zeros(0, np.int64)
+            idx = idx[cls.keep(mesh, fe, idx, p)]
             parts = []
-            for bit, code in cls.bits:
-                if types_on[code]:
-                    idx = np.flatnonzero((fe.kind & bit) != 0)
-                    parts.append((idx, np.full(len(idx), code, np.int64)))
-            if not parts:
+            for bit, code in bits:
+                sel = idx[(fe.kind[idx] & bit) != 0]
+                parts.append((sel, np.full(len(sel), code, np.int64)))
+            if not parts or not len(idx):
                 return LineSet.empty()
             idx = np.concatenate([i for i, _ in parts])
             types = np.concatenate([t for _, t in parts])
@@ -183,16 +206,31 @@ class _EdgeSource(LineSource):
 
 
 class Creases(_EdgeSource):
+    """Ridges and valleys: edges sharper than ``crease_angle`` in chains that are long or
+    sharp (:mod:`nprcli.geometry.creases`), so scan noise draws nothing."""
+
     name = "creases"
     types = (RIDGE, VALLEY)
     switch = "crease"
-    switch_doc = "draw creases: edges whose faces meet at more than crease_angle"
+    switch_doc = "draw creases: edges whose faces meet at more than crease_angle (see crease_length)"
     bits = ((F.CREASE_RIDGE, RIDGE), (F.CREASE_VALLEY, VALLEY))
 
     @classmethod
     def own_params(cls):
         return {"crease_angle": param("float", DEFAULT_CREASE_ANGLE, "angle between face normals (degrees) "
-                                      "from which an edge is a crease", (0.0, 180.0))}
+                                      "from which an edge is a crease", (0.0, 180.0)),
+                "crease_length": param("float", MIN_LENGTH, "shortest chain of such edges drawn, as a fraction of "
+                                       "the model's radius, unless sharper than 70 degrees (0 = every edge)",
+                                       (0.0, 2.0))}
+
+    @classmethod
+    def cache_key(cls, p) -> tuple:
+        return (_crease_angle(p), float(p.get("crease_length", MIN_LENGTH)))
+
+    @classmethod
+    def keep(cls, mesh, fe, idx, p):
+        return crease_chains(mesh.vertices, fe.edges[idx], fe.dihedral[idx],
+                             min_length=float(p.get("crease_length", MIN_LENGTH)))
 
 
 class Boundaries(_EdgeSource):
@@ -235,21 +273,29 @@ class Silhouettes(LineSource):
 
 
 class Contours(LineSource):
-    """The smooth contour: the zero set of n.v inside triangles (DeCarlo et al. 2003)."""
+    """The contour of a piecewise-smooth surface: the zero set of n.v inside smooth patches
+    (DeCarlo et al. 2003) and the silhouette along the creases between them, one
+    connected line (:mod:`nprcli.geometry.contours`).  Normals are the render normals,
+    split at creases (``render.crease_angle``)."""
 
     name = "contours"
     types = (CONTOUR,)
     switch = "smooth_contours"
-    switch_doc = ("draw smooth contours (zero set of n.v inside triangles) instead of mesh silhouette "
-                  "edges; for smooth meshes")
-    switch_default = False
+    switch_doc = ("draw contours as smooth curves (n.v = 0 inside smooth patches, on the edge at creases) "
+                  "instead of mesh silhouette edges")
+    switch_default = True
 
     @classmethod
     def select(cls, mesh, view, p, types_on):
-        c = F.smooth_contours(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64),
-                              np.asarray(mesh.vertex_normals, np.float64), view.position, view.orthographic,
-                              view.direction)
-        return LineSet.of(c, np.full(len(c), CONTOUR, np.int64)) if len(c) else LineSet.empty()
+        from ..geometry.contours import piecewise_contours
+
+        fe = feature_edges(mesh, _crease_angle(p))
+        corner_normals, split = mesh_corner_normals(mesh, _crease_angle(p))
+        seg, edges = piecewise_contours(mesh.vertices, mesh.faces, corner_normals, split, fe, view.position,
+                                        view.orthographic, view.direction)
+        if not len(seg):
+            return LineSet.empty()
+        return LineSet.of(seg, np.full(len(seg), CONTOUR, np.int64), edges=edges)
 
 
 def _curvature_params() -> dict[str, Field]:

@@ -39,7 +39,7 @@ LINE_TYPES: tuple[LineType, ...] = (
     LineType(5, "object", "border-object", "border_color", "border_width",
              "colour of material/object border lines", "width factor of border lines (0 = off)", priority=2),
     LineType(6, "contour", "contour", "contour_color", "contour_width",
-             "colour of smooth contour lines", "width factor of smooth contour lines (0 = off)"),
+             "colour of smooth contour lines", "width factor of smooth contour lines (0 = off)", priority=5),
     LineType(7, "suggestive", "suggestive-contour", "suggestive_color", "suggestive_width",
              "colour of suggestive contours", "width factor of suggestive contours (0 = off)"),
     LineType(8, "highlight", "suggestive-highlight", "highlight_color", "highlight_width",

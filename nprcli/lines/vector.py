@@ -1,16 +1,15 @@
-"""Visible lines as polylines, for vector (SVG) output.
+"""Visible strokes as polylines, for vector (SVG) output.
 
 The raster test of ``styles/_include/lines.glsl`` repeated on the CPU against the depth
-buffer of the frame just rendered: each segment is cut into pieces about one internal
-pixel long; a piece is visible when the test passes at its midpoint.  The visible pieces
-of each line type are chained into polylines in output pixels (y down).
+buffer of the frame just rendered: every stroke segment is cut into pieces about one
+internal pixel long; a piece is visible when the test passes at its midpoint.  Runs of
+visible pieces along a stroke become polylines (the stroke's own points inside a run,
+cut points at its ends), in output pixels (y down), with their widths.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-from .types import MAX_LINE_TYPES
 
 
 def linear_depth(window_depth: np.ndarray, proj: np.ndarray, orthographic: bool) -> np.ndarray:
@@ -40,64 +39,48 @@ def visible_at(depth: np.ndarray, points: np.ndarray, z: np.ndarray, bias: float
     return z <= zmax + (zmax - zmin) + bias * z
 
 
-def visible_polylines(segments: np.ndarray, types: np.ndarray, window_depth: np.ndarray, camera,
-                      ssaa: int, depth_bias: float) -> tuple[list[np.ndarray], list[int]]:
-    """Visible polylines of model-space ``segments`` (N,2,3) with type codes ``types``
-    (N,), given the frame's depth buffer ``window_depth`` (H,W internal pixels, row 0 at
-    the bottom).  Returns polylines in output pixels (y down) and the type of each."""
-    if len(segments) == 0:
-        return [], []
-    from ..geometry.chains import chain_segments
-
-    h, w = window_depth.shape
-    proj = camera.projection_matrix()
-    depth = linear_depth(window_depth, proj, camera.orthographic)
-    mv = camera.view_matrix() @ camera.model_matrix()
-    mvp = proj @ mv
-    pts = segments.reshape(-1, 3)
-    hom = np.c_[pts, np.ones(len(pts))]
-    clip = hom @ mvp.T
-    win = (clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * np.array([w, h], dtype=np.float64)
-    zv = -(hom @ mv.T)[:, 2]
-    a, b = win[0::2], win[1::2]
-    za, zb = zv[0::2], zv[1::2]
-    # pieces of about one internal pixel
+def visible_strokes(strokes, window_depth: np.ndarray, camera, ssaa: int,
+                    depth_bias: float) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
+    """The visible parts of ``strokes`` (:class:`~nprcli.lines.strokes.Strokes`) given the
+    frame's depth buffer ``window_depth`` (H,W internal pixels, row 0 at the bottom):
+    polylines (M,2) in output pixels (y down), their widths (M,) in output pixels, and
+    the line type of each."""
+    seg = strokes.segment_index()
+    if len(seg) == 0:
+        return [], [], []
+    h = window_depth.shape[0]
+    depth = linear_depth(window_depth, camera.projection_matrix(), camera.orthographic)
+    p, z = strokes.points, strokes.depth
+    a, b = p[seg], p[seg + 1]
     k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1)).astype(np.int64))
-    seg_of = np.repeat(np.arange(len(a)), k)
-    start = np.cumsum(k) - k
-    j = np.arange(len(seg_of)) - start[seg_of]
-    kk = k[seg_of].astype(np.float64)
-    sm = (j + 0.5) / kk
-    aa, bb = a[seg_of], b[seg_of]
-    mid = aa * (1.0 - sm[:, None]) + bb * sm[:, None]
-    z0, z1 = za[seg_of], zb[seg_of]
-    zm = z0 + (z1 - z0) * sm if camera.orthographic else 1.0 / (1.0 / z0 + (1.0 / z1 - 1.0 / z0) * sm)
+    piece_seg = np.repeat(np.arange(len(seg)), k)
+    j = np.arange(len(piece_seg)) - np.repeat(np.cumsum(k) - k, k)
+    kk = k[piece_seg].astype(np.float64)
+    tm = (j + 0.5) / kk
+    i0 = seg[piece_seg]
+    mid = p[i0] * (1.0 - tm[:, None]) + p[i0 + 1] * tm[:, None]
+    z0, z1 = z[i0], z[i0 + 1]
+    zm = z0 + (z1 - z0) * tm if camera.orthographic else 1.0 / (1.0 / z0 + (1.0 / z1 - 1.0 / z0) * tm)
     vis = visible_at(depth, mid, zm, depth_bias)
-    # runs of visible pieces of a segment become one sub-segment; its ends are the
-    # segment's own end points where the run reaches them (bit-identical across the
-    # segments that share a vertex, so the chains join)
-    last_piece = j == k[seg_of] - 1
-    prev_vis = np.r_[False, vis[:-1]] & (j > 0)
-    next_vis = np.r_[vis[1:], False] & ~last_piece
-    run_start = np.flatnonzero(vis & ~prev_vis)
-    run_end = np.flatnonzero(vis & ~next_vis)
-    rs = seg_of[run_start]
-    ta = (j[run_start] / kk[run_start])[:, None]
-    tb = ((j[run_end] + 1) / kk[run_end])[:, None]
-    p0 = a[rs] * (1.0 - ta) + b[rs] * ta
-    p1 = a[rs] * (1.0 - tb) + b[rs] * tb
-    polylines: list[np.ndarray] = []
-    line_types: list[int] = []
-    ptype = types[rs]
-    for t in range(MAX_LINE_TYPES):
-        sel = ptype == t
-        if not sel.any():
-            continue
-        pieces = np.stack([p0[sel], p1[sel]], axis=1)
-        for pl in chain_segments(pieces, tol=1e-6):
-            out = np.empty_like(pl)
-            out[:, 0] = pl[:, 0] / ssaa
-            out[:, 1] = (h - pl[:, 1]) / ssaa
-            polylines.append(out)
-            line_types.append(t)
-    return polylines, line_types
+    # a run: consecutive visible pieces of one stroke
+    stroke_of_point = strokes.point_stroke()
+    piece_stroke = stroke_of_point[i0]
+    new_run = vis & ~(np.r_[False, vis[:-1]] & (np.r_[-1, piece_stroke[:-1]] == piece_stroke))
+    end_run = vis & ~(np.r_[vis[1:], False] & (np.r_[piece_stroke[1:], -1] == piece_stroke))
+    starts, ends = np.flatnonzero(new_run), np.flatnonzero(end_run)
+    polylines, widths, types = [], [], []
+    for s, e in zip(starts.tolist(), ends.tolist()):
+        ga, gb = i0[s], i0[e]                              # first and last segment (point index)
+        ta, tb = j[s] / kk[s], (j[e] + 1) / kk[e]
+        pts = np.concatenate([[p[ga] * (1 - ta) + p[ga + 1] * ta], p[ga + 1:gb + 1],
+                              [p[gb] * (1 - tb) + p[gb + 1] * tb]])
+        w = strokes.width
+        ws = np.concatenate([[w[ga] * (1 - ta) + w[ga + 1] * ta], w[ga + 1:gb + 1],
+                             [w[gb] * (1 - tb) + w[gb + 1] * tb]])
+        out = np.empty_like(pts)
+        out[:, 0] = pts[:, 0] / ssaa
+        out[:, 1] = (h - pts[:, 1]) / ssaa
+        polylines.append(out)
+        widths.append(ws / ssaa)
+        types.append(int(strokes.types[piece_stroke[s]]))
+    return polylines, widths, types

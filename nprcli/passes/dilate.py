@@ -25,8 +25,9 @@ class DilatePass(PassKind):
        distance transform inside a window (a horizontal then a vertical pass) with
        antialiased coverage; pixels under 0.5 keep their own value.
 
-    Spec: ``shader`` (the style's file with the three stages selected by the defines
-    DILATE_5TAP, DILATE_DIST_H, DILATE_DIST_V), ``inputs`` (one target), ``output``.
+    Spec: ``inputs`` (one target), ``output``, and optionally ``shader`` (a file with
+    the three stages selected by the defines DILATE_5TAP, DILATE_DIST_H, DILATE_DIST_V;
+    default ``styles/_include/dilate.glsl``).
     """
 
     @classmethod
@@ -43,14 +44,13 @@ class DilatePass(PassKind):
 
     @classmethod
     def check_spec(cls, spec: PassSpec) -> None:
-        if len(spec.inputs) != 1 or spec.shader is None:
-            raise ValueError(f"pass {spec.name!r} (kind dilate) needs one input and a shader "
-                             '(e.g. inputs = ["edges"], shader = "dilate.glsl")')
+        if len(spec.inputs) != 1:
+            raise ValueError(f"pass {spec.name!r} (kind dilate) needs one input (e.g. inputs = [\"edges\"])")
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
         self.source = next(iter(ctx.spec.inputs.values()))
-        path = ctx.shader_path(ctx.spec.shader)
+        path = ctx.shader_path(ctx.spec.shader, "dilate.glsl")
         self.prog_tap = ctx.program(path, {"DILATE_5TAP": 1})
         self.prog_h = ctx.program(path, {"DILATE_DIST_H": 1})
         self.prog_v = ctx.program(path, {"DILATE_DIST_V": 1})

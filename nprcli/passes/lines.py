@@ -28,8 +28,10 @@ from ..errors import OutputError
 from ..lines import types as T
 from ..lines.settings import LineSettings, common_params
 from ..lines.sources import DEFAULT_SOURCES, SOURCES, LineSet, merge, view_of
+from ..lines.strokes import Strokes, build_strokes, stroke_params
 
-FLOATS_PER_SEGMENT = 8   # two model-space end points, the line type, the strength
+FLOATS_PER_SEGMENT = 10   # end points (window px), their depths, their widths, the line type, the strength
+LAYOUT = ("2f 2f 2f 2f 1f 1f/i", "in_a", "in_b", "in_z", "in_w", "in_type", "in_strength")
 
 
 @dataclass
@@ -42,6 +44,7 @@ class FrameLines:
     ssaa: int
     zbuffer: Any
     lines: LineSet
+    strokes: Strokes
     settings: LineSettings
 
     @property
@@ -81,8 +84,7 @@ class _SegmentBuffer:
     def vao(self, program):
         v = self.vaos.get(program.glo)
         if v is None:
-            v = self.ctx.vertex_array(program, [(self.buffer, "3f 3f 1f 1f/i", "in_p0", "in_p1", "in_type",
-                                                 "in_strength")])
+            v = self.ctx.vertex_array(program, [(self.buffer, *LAYOUT)])
             self.vaos[program.glo] = v
         return v
 
@@ -121,6 +123,7 @@ class LinesPass(PassKind):
     @classmethod
     def param_schema(cls, spec: PassSpec) -> dict[str, Field]:
         out = common_params()
+        out.update(stroke_params())
         for n in cls.source_names(spec):
             for k, f in SOURCES[n].params().items():
                 out.setdefault(k, f)
@@ -164,12 +167,20 @@ class LinesPass(PassKind):
                                  "put a pass that writes it (e.g. a fill) before the lines")
         s = self.settings(frame.camera)
         lines = self.select(mesh, frame.camera, s)
-        n = len(lines)
+        light = np.asarray(frame.uniforms["u_light_dir"], np.float64)
+        strokes = build_strokes(lines, mesh, frame.camera, frame.size, frame.px, frame.ssaa, s.widths,
+                                self.ctx.params, light)
+        i = strokes.segment_index()
+        n = len(i)
         data = np.empty((n, FLOATS_PER_SEGMENT), np.float32)
-        data[:, 0:3] = lines.segments[:, 0]
-        data[:, 3:6] = lines.segments[:, 1]
-        data[:, 6] = lines.types
-        data[:, 7] = lines.strength
+        data[:, 0:2] = strokes.points[i]
+        data[:, 2:4] = strokes.points[i + 1]
+        data[:, 4] = strokes.depth[i]
+        data[:, 5] = strokes.depth[i + 1]
+        data[:, 6] = strokes.width[i]
+        data[:, 7] = strokes.width[i + 1]
+        data[:, 8] = np.repeat(strokes.types, np.diff(strokes.offsets) - 1)
+        data[:, 9] = 0.5 * (strokes.strength[i] + strokes.strength[i + 1])
         buf = eng.shared("lines.segments", lambda: _SegmentBuffer(ctx))
         buf.upload(data)
 
@@ -189,7 +200,6 @@ class LinesPass(PassKind):
             prog = self.program
             values = dict(frame.uniforms)
             values.update({
-                "u_width": [w * ssaa for w in s.widths],
                 "u_color": list(s.colors),
                 "u_visdepth": 0,
                 "u_hidden": s.hidden,
@@ -213,13 +223,13 @@ class LinesPass(PassKind):
                         {"u_under": under, "u_layer": layer})
         frame.targets[self.output] = out
         self.last = FrameLines(mesh=mesh, camera=frame.camera.as_dict(), size=frame.size, ssaa=ssaa,
-                               zbuffer=zbuf, lines=lines, settings=s)
+                               zbuffer=zbuf, lines=lines, strokes=strokes, settings=s)
 
     # -- vector output --------------------------------------------------------------
-    def visible_polylines(self, mesh, camera) -> tuple[list[np.ndarray], list[int]]:
-        """Visible polylines (output pixels, y down) of the frame just rendered, and the
-        line type of each."""
-        from ..lines.vector import visible_polylines
+    def visible_strokes(self, mesh, camera) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
+        """The visible strokes of the frame just rendered: polylines (output pixels, y down),
+        their per-point widths (output pixels) and the line type of each."""
+        from ..lines.vector import visible_strokes
 
         last = self.last
         if last is None or last.camera != camera.as_dict() or last.mesh is not mesh:
@@ -227,19 +237,25 @@ class LinesPass(PassKind):
                               "render the frame before asking for its vector lines")
         w, h = last.size
         raw = np.frombuffer(last.zbuffer.read(), dtype="f4").reshape(h, w)
-        return visible_polylines(last.lines.segments, last.lines.types, raw, camera, last.ssaa,
-                                 last.settings.depth_bias)
+        return visible_strokes(last.strokes, raw, camera, last.ssaa, last.settings.depth_bias)
+
+    def visible_polylines(self, mesh, camera) -> tuple[list[np.ndarray], list[int]]:
+        """Visible polylines (output pixels, y down) of the frame just rendered, and the
+        line type of each."""
+        polylines, _, types = self.visible_strokes(mesh, camera)
+        return polylines, types
 
     def write_svg(self, mesh, camera, path) -> None:
-        """Write the visible lines of the frame just rendered as SVG polylines, one
-        group per line type."""
+        """Write the visible strokes of the frame just rendered, one group per line type:
+        polylines, or filled outlines where the width varies (the same widths as the
+        raster)."""
         from ..svg import write_svg
 
-        polylines, line_types = self.visible_polylines(mesh, camera)
+        polylines, widths, line_types = self.visible_strokes(mesh, camera)
         s = self.last.settings
         bg = self.ctx.config.render["background"]
         write_svg(path, polylines, camera.width, camera.height,
-                  stroke=[s.colors[t] for t in line_types], stroke_width=[s.widths[t] for t in line_types],
+                  stroke=[s.colors[t] for t in line_types], stroke_width=widths,
                   background=None if bg == "transparent" else bg,
                   groups=[T.LINE_TYPES[t].svg_group for t in line_types])
 

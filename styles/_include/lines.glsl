@@ -1,11 +1,11 @@
-// The `lines` pass kind (nprcli/passes/lines.py): feature-line segments drawn as
-// screen-space capsules of constant pixel width, one instance per segment.
+// The `lines` pass kind (nprcli/passes/lines.py): stroke segments drawn as
+// screen-space capsules, one instance per segment (nprcli/lines/strokes.py gives
+// window-pixel end points, their depths and widths).
 //
-// The capsules: the vertex stage projects the segment's two model-space end
-// points and expands a 4-vertex strip around them by half the width plus one
-// pixel; the fragment stage measures the distance from the pixel to the segment
-// (round caps, so chains join without gaps) and turns it into antialiased
-// coverage.  Visibility is decided per point of the segment's centre line, not
+// The capsules: the vertex stage expands a 4-vertex strip around the segment by
+// half the larger width plus one pixel; the fragment stage measures the distance
+// from the pixel to the segment and compares it with the width interpolated along
+// it (round caps, so strokes join without gaps), antialiased.  Visibility is decided per point of the segment's centre line, not
 // per fragment of the widened quad: every fragment takes the centre-line point
 // closest to it, interpolates that point's depth and compares it with the depth
 // buffer at that point, so a line is never clipped by the very surface it lies
@@ -74,40 +74,36 @@ void main() {
 #else  // the capsules
 
 // MAX_LINE_TYPES and the LINE_<NAME> codes are defined from nprcli/lines/types.py
-uniform float u_width[MAX_LINE_TYPES];   // full width per line type, internal pixels
 uniform vec4 u_color[MAX_LINE_TYPES];    // straight RGBA per line type
 
 #if defined VERTEX_SHADER
-in vec3 in_p0;
-in vec3 in_p1;
+in vec2 in_a;             // stroke segment end points, window pixels of the internal size
+in vec2 in_b;
+in vec2 in_z;             // linear view depth of the ends
+in vec2 in_w;             // full width at the ends, internal pixels
 in float in_type;
 in float in_strength;     // alpha factor of this segment (suggestive contours fade)
 flat out float v_strength;
-flat out vec2 v_a;        // end points, window pixels
+flat out vec2 v_a;
 flat out vec2 v_b;
-flat out vec2 v_depth;    // linear view depth of the ends
+flat out vec2 v_depth;
+flat out vec2 v_half;     // half widths at the ends
 flat out int v_type;
 
 void main() {
-    int type = int(in_type + 0.5);
-    v_type = type;
+    v_type = int(in_type + 0.5);
     v_strength = in_strength;
-    vec4 ea = u_view * (u_model * vec4(in_p0, 1.0));
-    vec4 eb = u_view * (u_model * vec4(in_p1, 1.0));
-    vec4 ca = u_proj * ea;
-    vec4 cb = u_proj * eb;
-    v_depth = vec2(-ea.z, -eb.z);
-    vec2 a = (ca.xy / ca.w * 0.5 + 0.5) * u_resolution;
-    vec2 b = (cb.xy / cb.w * 0.5 + 0.5) * u_resolution;
-    v_a = a;
-    v_b = b;
-    float ext = 0.5 * u_width[type] + 1.0;
-    vec2 d = b - a;
+    v_a = in_a;
+    v_b = in_b;
+    v_depth = in_z;
+    v_half = 0.5 * in_w;
+    float ext = max(v_half.x, v_half.y) + 1.0;
+    vec2 d = in_b - in_a;
     float len = length(d);
     vec2 t = len > 1e-6 ? d / len : vec2(1.0, 0.0);
     vec2 n = vec2(-t.y, t.x);
     int corner = gl_VertexID;
-    vec2 p = ((corner & 1) == 0 ? a - t * ext : b + t * ext) + n * ((corner & 2) == 0 ? -ext : ext);
+    vec2 p = ((corner & 1) == 0 ? in_a - t * ext : in_b + t * ext) + n * ((corner & 2) == 0 ? -ext : ext);
     gl_Position = vec4(p / u_resolution * 2.0 - 1.0, 0.0, 1.0);
 }
 #endif
@@ -116,6 +112,7 @@ void main() {
 flat in vec2 v_a;
 flat in vec2 v_b;
 flat in vec2 v_depth;
+flat in vec2 v_half;
 flat in int v_type;
 flat in float v_strength;
 
@@ -134,7 +131,7 @@ void main() {
     float t = l2 > 1e-12 ? clamp(dot(p - v_a, ab) / l2, 0.0, 1.0) : 0.0;
     vec2 c = v_a + t * ab;
     float dist = length(p - c);
-    float hw = 0.5 * u_width[v_type];
+    float hw = mix(v_half.x, v_half.y, t);       // the width changes along the segment
     if (dist > hw + 0.5) discard;
     // depth along the centre line: 1/z is affine in screen space under perspective
     float z = u_ortho > 0.5 ? mix(v_depth.x, v_depth.y, t)
@@ -151,7 +148,8 @@ void main() {
             if (fract(s / u_dash) >= 0.5) discard;
         }
     }
-    float cov = clamp(hw + 0.5 - dist, 0.0, 1.0) * alpha;
+    // thin lines keep their ink: below a pixel, coverage is the width
+    float cov = (hw < 0.5 ? clamp(1.0 - dist, 0.0, 1.0) * 2.0 * hw : clamp(hw + 0.5 - dist, 0.0, 1.0)) * alpha;
     if (cov <= 0.0) discard;
     o_color = vec4(u_color[v_type].rgb * cov, cov);
 }

@@ -1,5 +1,5 @@
-// The `edges` style, step 2 (pass kind `dilate`, nprcli/passes/dilate.py):
-// thicken the edge map.  One stage per define:
+// The `dilate` pass kind (nprcli/passes/dilate.py; the `edges` and `silhouette`
+// styles): thicken an edge map.  One stage per define:
 //   DILATE_5TAP    the tutorial's 5-tap filter: centre + 4 neighbours summed
 //                  against a threshold; where the sum reaches it the pixel takes
 //                  the strongest tap, elsewhere it keeps its value

@@ -1,0 +1,122 @@
+"""Contours of piecewise-smooth meshes: smooth n·v = 0 curves inside smooth patches, and
+the silhouette along the creases between them, as one connected line.
+
+The normal field is given per face corner (the render normals: smooth inside a patch,
+split at creases and object borders).  Inside a face the contour is the zero set of
+``n·v`` interpolated linearly from its corners (DeCarlo et al. 2003); two faces that
+share a smooth edge have the same corner values there, so their crossings coincide
+exactly.  Along a *split* edge the two faces' values differ: where one face is front-
+and the other back-facing, the silhouette runs on the edge itself (Hertzmann & Zorin
+2000 treat creases so).  Its ends are where one side's ``n·v`` crosses zero on the edge
+-- where that side's smooth contour arrives -- so the pieces join into one curve.  On a
+CAD part the outline runs exactly on its edges; on a scan it is the smooth curve,
+without the zig-zag of mesh silhouette edges.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .features import FeatureEdges, _view
+
+
+@dataclass
+class SplitEdges:
+    """Edges whose two faces disagree in their corner normals (per mesh)."""
+
+    edges: np.ndarray    # (S,) indices into the feature edges
+    f1: np.ndarray       # (S,) faces
+    f2: np.ndarray
+    c1: np.ndarray       # (S, 2) corner (0..2) of each end vertex in f1
+    c2: np.ndarray       # (S, 2) the same in f2
+
+
+def split_edges(fe: FeatureEdges, faces: np.ndarray, corner_normals: np.ndarray, tol: float = 1e-6) -> SplitEdges:
+    """The interior edges across which ``corner_normals`` (F,3,3) jump (creases, object
+    borders)."""
+    faces = np.asarray(faces, np.int64)
+    inner = np.flatnonzero((fe.faces[:, 1] >= 0) & fe.consistent)
+    e = fe.edges[inner]
+    f1, f2 = fe.faces[inner, 0], fe.faces[inner, 1]
+
+    def corner(f, vert):
+        return np.argmax(faces[f] == vert[:, None], axis=1)
+
+    c1 = np.stack([corner(f1, e[:, 0]), corner(f1, e[:, 1])], axis=1)
+    c2 = np.stack([corner(f2, e[:, 0]), corner(f2, e[:, 1])], axis=1)
+    n1 = corner_normals[f1[:, None], c1]
+    n2 = corner_normals[f2[:, None], c2]
+    jump = np.abs(n1 - n2).max(axis=(1, 2)) > tol
+    return SplitEdges(inner[jump], f1[jump], f2[jump], c1[jump], c2[jump])
+
+
+def _corner_ndotv(vertices, faces, corner_normals, eye, orthographic, direction) -> np.ndarray:
+    e, d = _view(eye, orthographic, direction)
+    n = corner_normals
+    nl = np.sqrt(np.einsum("fij,fij->fi", n, n))
+    nl[nl == 0] = 1.0
+    if d is not None:
+        return (n @ (-d)) / nl
+    w = e - vertices                                   # per vertex, towards the eye
+    wl = np.sqrt(np.einsum("ij,ij->i", w, w))
+    wl[wl == 0] = 1.0
+    wu = w / wl[:, None]
+    return np.einsum("fij,fij->fi", n, wu[faces]) / nl
+
+
+def piecewise_contours(vertices, faces, corner_normals, split: SplitEdges, fe: FeatureEdges, eye,
+                       orthographic: bool = False, direction=None) -> tuple[np.ndarray, np.ndarray]:
+    """The contour of this view: (segments (N,2,3), mesh edge (N,) of the pieces that run on
+    a split edge, -1 for the smooth pieces inside faces)."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    g = _corner_ndotv(v, f, corner_normals, eye, orthographic, direction)     # (F,3)
+    pos = g > 0
+    mixed = np.flatnonzero(pos.any(axis=1) & ~pos.all(axis=1))
+    parts, ids = [], []
+    if len(mixed):
+        fm, gm, sm = f[mixed], g[mixed], pos[mixed]
+        lone = np.where(sm[:, 0] == sm[:, 1], 2, np.where(sm[:, 0] == sm[:, 2], 1, 0))
+        rows = np.arange(len(fm))
+        others = ((lone + 1) % 3, (lone + 2) % 3)
+
+        def crossing(ci, cj):                          # per edge, from its lower-index end
+            vi, vj = fm[rows, ci], fm[rows, cj]
+            swap = vi > vj
+            lo_c, hi_c = np.where(swap, cj, ci), np.where(swap, ci, cj)
+            glo, ghi = gm[rows, lo_c], gm[rows, hi_c]
+            t = glo / (glo - ghi)
+            return (1.0 - t)[:, None] * v[fm[rows, lo_c]] + t[:, None] * v[fm[rows, hi_c]]
+
+        seg = np.stack([crossing(lone, others[0]), crossing(others[1], lone)], axis=1)
+        keep = np.any(seg[:, 0] != seg[:, 1], axis=1)
+        parts.append(seg[keep])
+        ids.append(np.full(int(keep.sum()), -1, np.int64))
+    if len(split.edges):
+        s = split
+        ga = np.stack([g[s.f1, s.c1[:, 0]], g[s.f1, s.c1[:, 1]]], axis=1)       # (S,2): face 1 at a, b
+        gb = np.stack([g[s.f2, s.c2[:, 0]], g[s.f2, s.c2[:, 1]]], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = np.where((ga[:, 0] > 0) != (ga[:, 1] > 0), ga[:, 0] / (ga[:, 0] - ga[:, 1]), np.nan)
+            tb = np.where((gb[:, 0] > 0) != (gb[:, 1] > 0), gb[:, 0] / (gb[:, 0] - gb[:, 1]), np.nan)
+        cuts = np.sort(np.stack([np.zeros(len(ta)), np.nan_to_num(ta, nan=1.0), np.nan_to_num(tb, nan=1.0),
+                                 np.ones(len(ta))], axis=1), axis=1)
+        e = fe.edges[s.edges]
+        pa, pb = v[e[:, 0]], v[e[:, 1]]
+        for k in range(3):
+            t0, t1 = cuts[:, k], cuts[:, k + 1]
+            tm = 0.5 * (t0 + t1)
+            front_a = (ga[:, 0] + tm * (ga[:, 1] - ga[:, 0])) > 0
+            front_b = (gb[:, 0] + tm * (gb[:, 1] - gb[:, 0])) > 0
+            on = (front_a != front_b) & (t1 > t0)
+            if on.any():
+                # the smooth pieces' crossing formula, so the ends meet exactly
+                p0 = (1.0 - t0[on, None]) * pa[on] + t0[on, None] * pb[on]
+                p1 = (1.0 - t1[on, None]) * pa[on] + t1[on, None] * pb[on]
+                parts.append(np.stack([p0, p1], axis=1))
+                ids.append(s.edges[on])
+    if not parts:
+        return np.zeros((0, 2, 3)), np.zeros(0, np.int64)
+    return np.concatenate(parts), np.concatenate(ids)

@@ -1,0 +1,227 @@
+"""Strokes: a frame's lines chained into polylines on screen, each point with a width.
+
+Select -> chain -> shade, after Freestyle.  The merged segments of a frame
+(:class:`~nprcli.lines.sources.LineSet`) are chained per line type where they share end
+points (in model space, so chains follow the surface), projected to window pixels,
+dropped where shorter than ``min_stroke``, smoothed (``smoothing`` passes of a
+Laplacian that keeps corners), and given a width per point: the type's width times a
+taper towards the ends (``taper``), a depth factor (nearer is heavier,
+``weight_depth``), a light factor (heavier on the shadow side, ``weight_light``) and a
+curvature factor (heavier where the stroke bends, ``weight_curvature``).  The raster
+pass and the SVG writer draw the same strokes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Field, param
+from ..geometry.chains import chain_flat
+
+#: corners sharper than this (degrees of turn) are kept by the smoothing
+CORNER = 60.0
+#: thinnest taper, as a fraction of the stroke's width
+TAPER_MIN = 0.08
+
+
+def stroke_params() -> dict[str, Field]:
+    """Parameters of the strokes of a ``lines`` pass (sizes: pixels at a 1024-px height)."""
+    return {
+        "taper": param("float", 0.0, "length over which strokes thin to a point at their ends, in pixels "
+                       "(0 = blunt ends)", (0.0, 400.0)),
+        "weight_depth": param("float", 0.0, "nearer lines heavier: width x (model distance / depth)^k "
+                              "(0 = off)", (0.0, 3.0)),
+        "weight_light": param("float", 0.0, "lines heavier on the shadow side, thinner where lit: width x "
+                              "(1 - k N.L) (0 = off)", (0.0, 0.95)),
+        "weight_curvature": param("float", 0.0, "lines heavier where they bend (0 = off)", (0.0, 3.0)),
+        "smoothing": param("int", 2, "smoothing passes over the chained strokes on screen (corners are kept)",
+                           (0, 20)),
+        "min_stroke": param("float", 3.0, "strokes shorter than this many pixels are not drawn", (0.0, 100.0)),
+    }
+
+
+@dataclass
+class Strokes:
+    """Polylines in window pixels of the internal size (x right, y up): stroke k is
+    points ``offsets[k]:offsets[k+1]`` with line type ``types[k]``; per point its linear
+    view ``depth``, full ``width`` (internal pixels) and ``strength`` (alpha factor)."""
+
+    points: np.ndarray
+    depth: np.ndarray
+    width: np.ndarray
+    strength: np.ndarray
+    offsets: np.ndarray
+    types: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    @classmethod
+    def empty(cls) -> "Strokes":
+        z = np.zeros(0)
+        return cls(np.zeros((0, 2)), z, z, z, np.zeros(1, np.int64), np.zeros(0, np.int64))
+
+    def segment_index(self) -> np.ndarray:
+        """Index i of every segment (point i to i + 1) inside a stroke."""
+        last = np.zeros(len(self.points), bool)
+        last[self.offsets[1:] - 1] = True
+        return np.flatnonzero(~last)
+
+    def point_stroke(self) -> np.ndarray:
+        return np.repeat(np.arange(len(self)), np.diff(self.offsets))
+
+
+# --------------------------------------------------------------------------- building
+
+def _chain(lines, tol: float = 1e-9):
+    """Chain per type: model points (M,3), strengths (M,), offsets, types, point normals'
+    source positions."""
+    pts, strength, offsets, types = [], [], [0], []
+    for t in np.unique(lines.types):
+        sel = lines.types == t
+        c = chain_flat(lines.segments[sel], tol)
+        if not len(c):
+            continue
+        nodes = c.endpoint_node.ravel()
+        ok = nodes >= 0
+        w = np.repeat(lines.strength[sel], 2)[ok]
+        nn = int(c.point_node.max()) + 1
+        node_strength = np.bincount(nodes[ok], weights=w, minlength=nn) / np.maximum(
+            np.bincount(nodes[ok], minlength=nn), 1)
+        pts.append(c.points)
+        strength.append(node_strength[c.point_node])
+        offsets.extend((c.offsets[1:] + offsets[-1]).tolist())
+        types.append(np.full(len(c), t, np.int64))
+    if not pts:
+        return None
+    return (np.concatenate(pts), np.concatenate(strength), np.asarray(offsets, np.int64),
+            np.concatenate(types))
+
+
+def _neighbours(offsets: np.ndarray, closed: np.ndarray, n: int):
+    """prev, next index of every point within its stroke (itself at open ends; closed
+    strokes wrap, skipping the repeated last point)."""
+    idx = np.arange(n)
+    prev, nxt = idx - 1, idx + 1
+    first, last = offsets[:-1], offsets[1:] - 1
+    prev[first] = np.where(closed, last - 1, first)
+    nxt[last] = np.where(closed, first + 1, last)
+    return prev, nxt
+
+
+def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    if iterations <= 0 or len(p) < 3:
+        return p, z
+    prev, nxt = _neighbours(offsets, closed, len(p))
+    fixed = np.zeros(len(p), bool)
+    ends = np.concatenate([offsets[:-1][~closed], offsets[1:][~closed] - 1])
+    fixed[ends] = True
+    d0, d1 = p - p[prev], p[nxt] - p
+    l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
+    cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
+    fixed |= cos < np.cos(np.radians(CORNER))                   # corners stay where they are
+    move = ~fixed
+    last = offsets[1:] - 1
+    for _ in range(iterations):
+        p_new, z_new = p.copy(), z.copy()
+        p_new[move] = 0.5 * p[move] + 0.25 * (p[prev[move]] + p[nxt[move]])
+        z_new[move] = 0.5 * z[move] + 0.25 * (z[prev[move]] + z[nxt[move]])
+        p_new[last[closed]] = p_new[offsets[:-1][closed]]      # closed strokes stay closed
+        z_new[last[closed]] = z_new[offsets[:-1][closed]]
+        p, z = p_new, z_new
+    return p, z
+
+
+def _arc(p, offsets):
+    """Arc length from each stroke's start (per point) and each stroke's length."""
+    seg = np.r_[0.0, np.linalg.norm(np.diff(p, axis=0), axis=1)]
+    seg[offsets[:-1]] = 0.0
+    s = np.cumsum(seg)
+    start = s[offsets[:-1]]
+    s = s - np.repeat(start, np.diff(offsets))
+    length = s[offsets[1:] - 1]
+    return s, length
+
+
+def point_normals(mesh, points: np.ndarray) -> np.ndarray:
+    """Unit surface normals (model space) near model-space ``points`` (M,3): the smooth
+    vertex normals of the three nearest vertices, weighted by inverse distance."""
+    def build():
+        from scipy.spatial import cKDTree
+
+        return cKDTree(np.asarray(mesh.vertices, np.float64))
+    tree = mesh.derived(("vertex-kdtree",), build)
+    k = min(3, len(mesh.vertices))
+    dist, idx = tree.query(points, k=k)
+    dist, idx = np.asarray(dist).reshape(len(points), k), np.asarray(idx).reshape(len(points), k)
+    w = 1.0 / np.maximum(dist, 1e-9)
+    n = np.einsum("mk,mkj->mj", w, np.asarray(mesh.vertex_normals)[idx])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: int, widths,
+                  params, light_view: np.ndarray) -> Strokes:
+    """The strokes of ``lines`` for ``camera`` at the internal ``size``.
+
+    ``widths``: full width per type code in output pixels; ``px``: internal pixels per
+    size pixel; ``params``: the pass's parameters (:func:`stroke_params`);
+    ``light_view``: unit vector towards the light in view space."""
+    chained = _chain(lines)
+    if chained is None:
+        return Strokes.empty()
+    pts, strength, offsets, types = chained
+    n_strokes = len(types)
+    closed = np.zeros(n_strokes, bool)
+    two = np.diff(offsets) > 2
+    closed[two] = np.all(pts[offsets[:-1][two]] == pts[offsets[1:][two] - 1], axis=1)
+
+    mv = camera.view_matrix() @ camera.model_matrix()
+    mvp = camera.projection_matrix() @ mv
+    hom = np.c_[pts, np.ones(len(pts))]
+    clip = hom @ mvp.T
+    win = (clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * np.array(size, np.float64)
+    depth = -(hom @ mv.T)[:, 2]
+
+    # short strokes (specks, dots of small bumps) go
+    _, length = _arc(win, offsets)
+    keep = length >= float(params["min_stroke"]) * px
+    if not keep.all():
+        sel = np.repeat(keep, np.diff(offsets))
+        counts = np.diff(offsets)[keep]
+        pts, win, depth, strength = pts[sel], win[sel], depth[sel], strength[sel]
+        offsets = np.r_[0, np.cumsum(counts)].astype(np.int64)
+        types, closed = types[keep], closed[keep]
+    if not len(types):
+        return Strokes.empty()
+
+    win, depth = _smooth(win, depth, offsets, closed, int(params["smoothing"]))
+    stroke_of = np.repeat(np.arange(len(types)), np.diff(offsets))
+    base = np.asarray(widths, np.float64)[types] * ssaa
+    w = base[stroke_of].copy()
+    taper = float(params["taper"]) * px
+    if taper > 0:
+        s, length = _arc(win, offsets)
+        ln = length[stroke_of]
+        t = np.minimum(np.minimum(s, ln - s) / np.minimum(taper, 0.5 * np.maximum(ln, 1e-9)), 1.0)
+        t = np.where(closed[stroke_of], 1.0, TAPER_MIN + (1.0 - TAPER_MIN) * np.sqrt(np.clip(t, 0.0, 1.0)))
+        w *= t
+    k = float(params["weight_depth"])
+    if k > 0:
+        ref = float(np.linalg.norm(camera.eye()))
+        w *= np.clip(ref / np.maximum(depth, 1e-6), 0.25, 4.0) ** k
+    k = float(params["weight_light"])
+    if k > 0:
+        light_model = mv[:3, :3].T @ np.asarray(light_view, np.float64)
+        ndotl = point_normals(mesh, pts) @ light_model
+        w *= np.clip(1.0 - k * ndotl, 0.05, 2.0)
+    k = float(params["weight_curvature"])
+    if k > 0:
+        prev, nxt = _neighbours(offsets, closed, len(win))
+        d0, d1 = win - win[prev], win[nxt] - win
+        l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
+        turn = np.arccos(np.clip(np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12), -1.0, 1.0))
+        curvature = turn / np.maximum(0.5 * (l0 + l1), 1e-6)            # radians per internal pixel
+        w *= 1.0 + k * np.minimum(1.0, curvature * 8.0 * px)
+    return Strokes(win, depth, w, strength.astype(np.float64), offsets, types)

@@ -1,0 +1,55 @@
+// The `silhouette` style, step 1.  width mode: the silhouette one pixel thin -- the
+// object's border against the background, depth discontinuities (inner silhouettes
+// over farther surface; edges.glsl), and pixels within a pixel of the N.V = 0 curve,
+// by the isophote distance N.V / |grad N.V| (gradient from neighbours on the same
+// surface).  threshold mode: the tutorial's |N.V| < threshold, soft over `smooth`.
+#include "common.glsl"
+#include "edges.glsl"
+#if defined FRAGMENT_SHADER
+uniform sampler2D gbuffer_normal;   // xyz normal, w linear depth (0 = background)
+uniform sampler2D gbuffer_light;    // z = N.V
+uniform int u_mode;
+uniform float u_threshold;
+uniform float u_smooth;
+uniform float u_depth_threshold;
+out vec4 o_edge;
+
+// N.V at p + d if that pixel is on the same surface as the centre, else the centre's
+float ndv_near(ivec2 p, ivec2 d, float zc, float gc) {
+    ivec2 q = clamp(p + d, ivec2(0), textureSize(gbuffer_light, 0) - 1);
+    float z = texelFetch(gbuffer_normal, q, 0).w;
+    if (z <= 0.0 || abs(z - zc) > 0.02 * zc) return gc;
+    return texelFetch(gbuffer_light, q, 0).z;
+}
+
+void main() {
+    ivec2 p = pixel();
+    if (u_mode == MODE_THRESHOLD) {
+        vec4 g = fetch(gbuffer_light, p);
+        bool inside = g != vec4(0.0);
+        float ndv = abs(g.z);
+        float ink = u_smooth > 0.0 ? 1.0 - smoothstep(u_threshold - u_smooth, u_threshold + u_smooth, ndv)
+                                   : (ndv < u_threshold ? 1.0 : 0.0);
+        o_edge = vec4(inside ? ink : 0.0, 0.0, 0.0, 1.0);
+        return;
+    }
+    ivec2 q[9];
+    float cov[9];
+    vec3 nrm[9];
+    float dep[9];
+    edge_coords(p, textureSize(gbuffer_normal, 0), q);
+    edge_gather(gbuffer_normal, q, cov, nrm, dep);
+    float e = edge_silhouette(cov, EDGE_ROBERTS);
+    if (cov[4] > 0.5) {
+        // Sobel: the far side of an occluding contour has a normal N.V, so it reports the jump
+        e = max(e, edge_step(edge_depth(dep, nrm[4].z, EDGE_SOBEL), u_depth_threshold));
+        float zc = dep[4];
+        float gc = abs(fetch(gbuffer_light, p).z);
+        float gx = 0.5 * (abs(ndv_near(p, ivec2(1, 0), zc, gc)) - abs(ndv_near(p, ivec2(-1, 0), zc, gc)));
+        float gy = 0.5 * (abs(ndv_near(p, ivec2(0, 1), zc, gc)) - abs(ndv_near(p, ivec2(0, -1), zc, gc)));
+        float dist = gc / max(length(vec2(gx, gy)), 1e-6);      // internal pixels to N.V = 0
+        e = max(e, dist < 1.0 ? 1.0 : 0.0);      // a whole pixel: the widening antialiases
+    }
+    o_edge = vec4(clamp(e, 0.0, 1.0), 0.0, 0.0, 1.0);
+}
+#endif
