@@ -72,6 +72,10 @@ class Strokes:
     def point_stroke(self) -> np.ndarray:
         return np.repeat(np.arange(len(self)), np.diff(self.offsets))
 
+    def arc_length(self) -> np.ndarray:
+        """(M,) distance along its stroke from the stroke's start, internal pixels."""
+        return _arc(self.points, self.offsets)[0]
+
 
 # --------------------------------------------------------------------------- building
 

@@ -39,20 +39,14 @@ def visible_at(depth: np.ndarray, points: np.ndarray, z: np.ndarray, bias: float
     return z <= zmax + (zmax - zmin) + bias * z
 
 
-def visible_strokes(strokes, window_depth: np.ndarray, camera, ssaa: int,
-                    depth_bias: float) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
-    """The visible parts of ``strokes`` (:class:`~nprcli.lines.strokes.Strokes`) given the
-    frame's depth buffer ``window_depth`` (H,W internal pixels, row 0 at the bottom):
-    polylines (M,2) in output pixels (y down), their widths (M,) in output pixels, and
-    the line type of each."""
+def _pieces(strokes, depth: np.ndarray, camera, depth_bias: float):
+    """Every stroke segment cut into pieces about one internal pixel long: (segment
+    point index i0, piece j, pieces of its segment k, piece length, visible)."""
     seg = strokes.segment_index()
-    if len(seg) == 0:
-        return [], [], []
-    h = window_depth.shape[0]
-    depth = linear_depth(window_depth, camera.projection_matrix(), camera.orthographic)
     p, z = strokes.points, strokes.depth
     a, b = p[seg], p[seg + 1]
-    k = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1)).astype(np.int64))
+    seg_len = np.linalg.norm(b - a, axis=1)
+    k = np.maximum(1, np.ceil(seg_len).astype(np.int64))
     piece_seg = np.repeat(np.arange(len(seg)), k)
     j = np.arange(len(piece_seg)) - np.repeat(np.cumsum(k) - k, k)
     kk = k[piece_seg].astype(np.float64)
@@ -62,6 +56,44 @@ def visible_strokes(strokes, window_depth: np.ndarray, camera, ssaa: int,
     z0, z1 = z[i0], z[i0 + 1]
     zm = z0 + (z1 - z0) * tm if camera.orthographic else 1.0 / (1.0 / z0 + (1.0 / z1 - 1.0 / z0) * tm)
     vis = visible_at(depth, mid, zm, depth_bias)
+    return piece_seg, i0, j, kk, (seg_len / k)[piece_seg], vis
+
+
+def short_hidden_segments(strokes, window_depth: np.ndarray, camera, depth_bias: float,
+                          min_length: float) -> np.ndarray:
+    """(S,) bool over ``strokes.segment_index()``: segments hidden all along that lie in a
+    hidden run of their stroke shorter than ``min_length`` internal pixels (fragments
+    that would draw as specks instead of dashes)."""
+    seg = strokes.segment_index()
+    drop = np.zeros(len(seg), bool)
+    if len(seg) == 0:
+        return drop
+    depth = linear_depth(window_depth, camera.projection_matrix(), camera.orthographic)
+    piece_seg, i0, _, _, plen, vis = _pieces(strokes, depth, camera, depth_bias)
+    stroke = strokes.point_stroke()[i0]
+    hidden = ~vis
+    starts = hidden & ~(np.r_[False, hidden[:-1]] & (np.r_[-1, stroke[:-1]] == stroke))
+    run = np.cumsum(starts) - 1                       # run id of each hidden piece
+    run_len = np.bincount(run[hidden], weights=plen[hidden], minlength=int(starts.sum()))
+    short_piece = np.zeros(len(vis), bool)
+    short_piece[hidden] = run_len[run[hidden]] < min_length
+    all_short = np.bincount(piece_seg, weights=short_piece, minlength=len(seg)) == \
+        np.bincount(piece_seg, minlength=len(seg))
+    return all_short
+
+
+def visible_strokes(strokes, window_depth: np.ndarray, camera, ssaa: int,
+                    depth_bias: float) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
+    """The visible parts of ``strokes`` (:class:`~nprcli.lines.strokes.Strokes`) given the
+    frame's depth buffer ``window_depth`` (H,W internal pixels, row 0 at the bottom):
+    polylines (M,2) in output pixels (y down), their widths (M,) in output pixels, and
+    the line type of each."""
+    if len(strokes.segment_index()) == 0:
+        return [], [], []
+    h = window_depth.shape[0]
+    depth = linear_depth(window_depth, camera.projection_matrix(), camera.orthographic)
+    p = strokes.points
+    _, i0, j, kk, _, vis = _pieces(strokes, depth, camera, depth_bias)
     # a run: consecutive visible pieces of one stroke
     stroke_of_point = strokes.point_stroke()
     piece_stroke = stroke_of_point[i0]

@@ -23,7 +23,8 @@ class DilatePass(PassKind):
        one-internal-pixel edges to about one output pixel.
     2. With ``radius`` > 0 (pixels): a round dilation by an exact Euclidean
        distance transform inside a window (a horizontal then a vertical pass) with
-       antialiased coverage; pixels under 0.5 keep their own value.
+       antialiased coverage, so a one-pixel line becomes ``2 x radius`` wide (at least
+       one output pixel); pixels under 0.5 keep their own value.
 
     Spec: ``inputs`` (one target), ``output``, and optionally ``shader`` (a file with
     the three stages selected by the defines DILATE_5TAP, DILATE_DIST_H, DILATE_DIST_V;
@@ -38,8 +39,8 @@ class DilatePass(PassKind):
             "dilation_threshold": param("float", 0.5, "the 5-tap sum from which a pixel becomes ink (about 1 = "
                                                       "any full-ink neighbour; higher fills only where several "
                                                       "are)", (0.01, 5.0)),
-            "radius": param("float", 0.0, "round dilation after the 5-tap runs: ink within this many pixels "
-                                          "of a line (0 = off)", (0.0, 16.0)),
+            "radius": param("float", 0.0, "round dilation after the 5-tap runs: a one-pixel line becomes "
+                                          "2 x radius pixels wide (0 = off)", (0.0, 16.0)),
         }
 
     @classmethod
@@ -66,7 +67,10 @@ class DilatePass(PassKind):
     def run(self, frame: Frame) -> None:
         src = self.input(frame, self.source)
         ssaa = frame.ssaa
-        runs = int(round(self.dilation * frame.px)) + (ssaa - 1)
+        runs = int(round(self.dilation * frame.px))
+        if runs or self.radius <= 0:
+            runs += ssaa - 1          # one-internal-pixel edges to about one output pixel
+
         ping = [self.ctx.target("a", frame.size, self.format), self.ctx.target("b", frame.size, self.format)]
         cur = src
         for i in range(runs):
@@ -74,7 +78,8 @@ class DilatePass(PassKind):
             self._draw(frame, self.prog_tap, nxt, {"u_threshold": self.threshold}, {"u_src": cur})
             cur = nxt
         if self.radius > 0:
-            half = frame.width_px(self.radius)
+            # a line 2 x radius wide around one-pixel edges (at least one output pixel)
+            half = max(self.radius * frame.px, 0.5 * ssaa) - 0.5
             window = int(np.ceil(half)) + 1
             dist = self.ctx.target("dist", frame.size, "r16f")
             self._draw(frame, self.prog_h, dist, {"u_window": window}, {"u_src": cur})

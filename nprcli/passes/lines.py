@@ -30,8 +30,9 @@ from ..lines.settings import LineSettings, common_params
 from ..lines.sources import DEFAULT_SOURCES, SOURCES, LineSet, merge, view_of
 from ..lines.strokes import Strokes, build_strokes, stroke_params
 
-FLOATS_PER_SEGMENT = 10   # end points (window px), their depths, their widths, the line type, the strength
-LAYOUT = ("2f 2f 2f 2f 1f 1f/i", "in_a", "in_b", "in_z", "in_w", "in_type", "in_strength")
+# end points (window px), their depths, widths and arc lengths, the line type, the strength
+FLOATS_PER_SEGMENT = 12
+LAYOUT = ("2f 2f 2f 2f 2f 1f 1f/i", "in_a", "in_b", "in_z", "in_w", "in_s", "in_type", "in_strength")
 
 
 @dataclass
@@ -171,6 +172,15 @@ class LinesPass(PassKind):
         strokes = build_strokes(lines, mesh, frame.camera, frame.size, frame.px, frame.ssaa, s.widths,
                                 self.ctx.params, light)
         i = strokes.segment_index()
+        zbuf = frame.targets[ZBUFFER]
+        if s.hidden and len(i):
+            # hidden fragments shorter than a dash would draw as specks: drop them
+            from ..lines.vector import short_hidden_segments
+
+            w, h = frame.size
+            raw = np.frombuffer(zbuf.read(), dtype="f4").reshape(h, w)
+            i = i[~short_hidden_segments(strokes, raw, frame.camera, s.depth_bias,
+                                         max(s.dash_length * frame.ssaa, 1.0))]
         n = len(i)
         data = np.empty((n, FLOATS_PER_SEGMENT), np.float32)
         data[:, 0:2] = strokes.points[i]
@@ -179,13 +189,15 @@ class LinesPass(PassKind):
         data[:, 5] = strokes.depth[i + 1]
         data[:, 6] = strokes.width[i]
         data[:, 7] = strokes.width[i + 1]
-        data[:, 8] = np.repeat(strokes.types, np.diff(strokes.offsets) - 1)
-        data[:, 9] = 0.5 * (strokes.strength[i] + strokes.strength[i + 1])
+        arc = strokes.arc_length()
+        data[:, 8] = arc[i]
+        data[:, 9] = arc[i + 1]
+        data[:, 10] = strokes.types[strokes.point_stroke()[i]]
+        data[:, 11] = 0.5 * (strokes.strength[i] + strokes.strength[i + 1])
         buf = eng.shared("lines.segments", lambda: _SegmentBuffer(ctx))
         buf.upload(data)
 
         ssaa = frame.ssaa
-        zbuf = frame.targets[ZBUFFER]
         visdepth = self.ctx.target("visdepth", frame.size, "r32f")
         if n:
             # per pixel, the farthest visible line depth (once per frame, not per fragment)

@@ -81,6 +81,7 @@ in vec2 in_a;             // stroke segment end points, window pixels of the int
 in vec2 in_b;
 in vec2 in_z;             // linear view depth of the ends
 in vec2 in_w;             // full width at the ends, internal pixels
+in vec2 in_s;             // distance along the stroke at the ends (dashes), internal pixels
 in float in_type;
 in float in_strength;     // alpha factor of this segment (suggestive contours fade)
 flat out float v_strength;
@@ -88,6 +89,7 @@ flat out vec2 v_a;
 flat out vec2 v_b;
 flat out vec2 v_depth;
 flat out vec2 v_half;     // half widths at the ends
+flat out vec2 v_s;
 flat out int v_type;
 
 void main() {
@@ -97,6 +99,7 @@ void main() {
     v_b = in_b;
     v_depth = in_z;
     v_half = 0.5 * in_w;
+    v_s = in_s;
     float ext = max(v_half.x, v_half.y) + 1.0;
     vec2 d = in_b - in_a;
     float len = length(d);
@@ -113,6 +116,7 @@ flat in vec2 v_a;
 flat in vec2 v_b;
 flat in vec2 v_depth;
 flat in vec2 v_half;
+flat in vec2 v_s;
 flat in int v_type;
 flat in float v_strength;
 
@@ -142,10 +146,8 @@ void main() {
         hw *= u_hidden_width;
         alpha *= u_hidden_alpha;
         if (u_hidden == 2) {
-            // dashes follow the centre line's coordinate along its dominant axis, so
-            // they run on continuously across the segments of a chain
-            float s = abs(ab.x) >= abs(ab.y) ? c.x : c.y;
-            if (fract(s / u_dash) >= 0.5) discard;
+            // dashes follow the distance along the stroke: even across its segments
+            if (fract(mix(v_s.x, v_s.y, t) / u_dash) >= 0.5) discard;
         }
     }
     // thin lines keep their ink: below a pixel, coverage is the width

@@ -41,14 +41,17 @@ void main() {
     edge_gather(gbuffer_normal, q, cov, nrm, dep);
     float e = edge_silhouette(cov, EDGE_ROBERTS);
     if (cov[4] > 0.5) {
-        // Sobel: the far side of an occluding contour has a normal N.V, so it reports the jump
-        e = max(e, edge_step(edge_depth(dep, nrm[4].z, EDGE_SOBEL), u_depth_threshold));
+        // the jump seen from the occluding side, whose own N.V is near 0 at its contour:
+        // compensate with the neighbourhood's largest N.V
+        float ndv = 0.0;
+        for (int k = 0; k < 9; ++k) ndv = max(ndv, abs(nrm[k].z));
+        e = max(e, edge_step(edge_depth(dep, ndv, EDGE_ROBERTS), u_depth_threshold));
         float zc = dep[4];
         float gc = abs(fetch(gbuffer_light, p).z);
         float gx = 0.5 * (abs(ndv_near(p, ivec2(1, 0), zc, gc)) - abs(ndv_near(p, ivec2(-1, 0), zc, gc)));
         float gy = 0.5 * (abs(ndv_near(p, ivec2(0, 1), zc, gc)) - abs(ndv_near(p, ivec2(0, -1), zc, gc)));
         float dist = gc / max(length(vec2(gx, gy)), 1e-6);      // internal pixels to N.V = 0
-        e = max(e, dist < 1.0 ? 1.0 : 0.0);      // a whole pixel: the widening antialiases
+        e = max(e, dist < 0.5 ? 1.0 : 0.0);      // one pixel thin; the widening antialiases
     }
     o_edge = vec4(clamp(e, 0.0, 1.0), 0.0, 0.0, 1.0);
 }

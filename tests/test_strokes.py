@@ -1,0 +1,221 @@
+"""Lines on noisy scans, an even silhouette, widths that scale with the image, strokes with
+weight, and the same strokes in SVG -- measured on procedural meshes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from scipy import ndimage
+
+from nprcli.mesh import from_trimesh
+from nprcli.renderer import Renderer
+from nprcli.svg import svg_polylines, svg_stroke_widths
+
+pytestmark = pytest.mark.gl
+
+
+def noisy(mesh: trimesh.Trimesh, sigma: float = 0.003, seed: int = 7) -> trimesh.Trimesh:
+    """Gaussian vertex noise of ``sigma`` x the bounding radius (a scan's roughness)."""
+    m = mesh.copy()
+    radius = np.linalg.norm(m.vertices - m.bounds.mean(axis=0), axis=1).max()
+    m.vertices = m.vertices + np.random.default_rng(seed).normal(0.0, sigma * radius, m.vertices.shape)
+    return m
+
+
+def gray(r: Renderer, **kw) -> np.ndarray:
+    return np.asarray(r.render(**kw).convert("L")).astype(np.float64) / 255.0
+
+
+def coverage(mesh, size=256, **kw) -> np.ndarray:
+    r = Renderer(mesh, "shaded", size=(size, size), ssaa=1, background="transparent", **kw)
+    return r.render_array()[..., 3] > 127
+
+
+def inner_ink_fraction(img: np.ndarray, mask: np.ndarray, margin: int = 6) -> float:
+    """Ink in small components well inside the figure, as a fraction of its interior."""
+    interior = ndimage.binary_erosion(mask, iterations=margin)
+    lab, n = ndimage.label(img < 0.5, structure=np.ones((3, 3)))
+    if n == 0:
+        return 0.0
+    idx = np.arange(1, n + 1)
+    size = ndimage.sum(np.ones_like(lab), lab, idx)
+    inside = ndimage.sum(interior, lab, idx)
+    small_inside = (inside >= 0.9 * size) & (size < 0.01 * interior.sum())
+    return float(size[small_inside].sum() / max(interior.sum(), 1))
+
+
+@pytest.fixture(scope="module")
+def noisy_meshes():
+    return {"sphere": from_trimesh(noisy(trimesh.creation.icosphere(subdivisions=5)), name="noisy-sphere"),
+            "torus": from_trimesh(noisy(trimesh.creation.torus(1.0, 0.4, major_sections=96, minor_sections=48)),
+                                  name="noisy-torus")}
+
+
+@pytest.mark.parametrize("which", ["sphere", "torus"])
+@pytest.mark.parametrize("style", ["lines", "toon"])
+def test_noisy_scans_draw_their_outline_and_nothing_inside(noisy_meshes, which, style):
+    mesh = noisy_meshes[which]
+    r = Renderer(mesh, style, size=(256, 256), ssaa=1, elevation=30.0, azimuth=20.0)
+    img = gray(r)
+    mask = coverage(mesh, elevation=30.0, azimuth=20.0)
+    assert inner_ink_fraction(img, mask) <= 0.005
+    # the outline is there: ink on most of the silhouette
+    rim = mask & ~ndimage.binary_erosion(mask, iterations=2)
+    near_ink = ndimage.binary_dilation(img < 0.5, iterations=2)
+    assert near_ink[rim].mean() > 0.9
+
+
+def test_noise_free_creases_are_all_found():
+    """The crease decision keeps every edge of a box and the steps of a part."""
+    from nprcli.geometry import features as F
+    from nprcli.geometry.creases import crease_chains
+
+    for mesh, expected in ((trimesh.creation.box(), 12),
+                           (trimesh.creation.cylinder(0.5, 1.0, sections=48), 96)):
+        md = from_trimesh(mesh)
+        fe = F.extract_feature_edges(md.vertices, md.faces, crease_angle=40.0)
+        cand = np.flatnonzero((fe.kind & F.CREASE) != 0)
+        assert crease_chains(md.vertices, fe.edges[cand], fe.dihedral[cand]).sum() == expected
+    # and no normal is split on a noisy sphere: its shading stays smooth
+    md = from_trimesh(noisy(trimesh.creation.icosphere(subdivisions=5)))
+    assert len(md.r_positions) == len(md.vertices)
+
+
+# ------------------------------------------------------------------ the silhouette style
+
+
+def box_and_cylinder():
+    box = trimesh.creation.box(extents=(1.6, 0.5, 1.0))
+    cyl = trimesh.creation.cylinder(radius=0.3, height=0.6, sections=48)
+    cyl.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+    cyl.apply_translation((0.3, 0.55, 0.0))
+    return trimesh.util.concatenate([box, cyl])
+
+
+@pytest.mark.parametrize("make", [trimesh.creation.box, box_and_cylinder])
+def test_silhouette_outlines_flat_faces_continuously(make):
+    mesh = from_trimesh(make())
+    cam = dict(elevation=25.0, azimuth=35.0)
+    img = gray(Renderer(mesh, "silhouette", size=(256, 256), ssaa=2, **cam))
+    mask = coverage(mesh, **cam)
+    outline = mask & ~ndimage.binary_erosion(mask)
+    ink = img < 0.75                      # a one-pixel antialiased line at this size
+    near = ndimage.binary_dilation(ink, iterations=2)
+    assert near[outline].mean() >= 0.95
+
+
+def test_silhouette_width_is_even_around_a_sphere(sphere_mesh):
+    img = gray(Renderer(sphere_mesh, "silhouette", size=(512, 512), ssaa=2, set=["params.radius=2"]))
+    widths = outline_widths(img)
+    assert len(widths) == 72 and widths.min() > 0
+    assert widths.max() <= 2.0 * widths.min()
+
+
+def test_threshold_mode_is_the_tutorial_test(sphere_mesh):
+    wide = gray(Renderer(sphere_mesh, "silhouette", size=(128, 128), ssaa=1,
+                         set=['params.mode="threshold"', "params.threshold=0.4", "params.smooth=0"]))
+    thin = gray(Renderer(sphere_mesh, "silhouette", size=(128, 128), ssaa=1,
+                         set=['params.mode="threshold"', "params.threshold=0.1", "params.smooth=0"]))
+    assert (wide < 0.5).sum() > 2.5 * (thin < 0.5).sum()     # the band grows with the threshold
+
+
+# ------------------------------------------------------------------ widths scale with the image
+
+
+def outline_widths(img: np.ndarray, ink_below: float = 1.0) -> np.ndarray:
+    """Widths of a disc's outline: the darkness (below ``ink_below``, scaled to 0..1)
+    integrated along 72 rays from the image centre, across the outermost ink."""
+    h, w = img.shape
+    dark = np.clip((ink_below - img) / ink_below, 0.0, 1.0)
+    c = np.array([h / 2.0, w / 2.0])
+    r = np.arange(0.0, 0.5 * min(h, w), 0.25)
+    out = []
+    for a in np.linspace(0, 2 * np.pi, 72, endpoint=False):
+        pts = c[:, None] + np.array([np.sin(a), np.cos(a)])[:, None] * r[None]
+        d = ndimage.map_coordinates(dark, pts, order=1)
+        ink = np.flatnonzero(d > 0.5)
+        if not len(ink):
+            continue
+        edge = r[ink[-1]]                                  # the outermost ink along the ray
+        near = np.abs(r - edge) < 0.05 * min(h, w)
+        out.append(d[near].sum() * 0.25)
+    return np.array(out)
+
+
+def outline_width_px(img: np.ndarray, ink_below: float = 1.0) -> float:
+    return float(np.median(outline_widths(img, ink_below)))
+
+
+@pytest.mark.parametrize("style", ["lines", "toon", "silhouette"])
+def test_widths_are_a_share_of_the_image_height(style):
+    mesh = from_trimesh(trimesh.creation.icosphere(subdivisions=4))
+    w = {}
+    for size, ssaa in ((512, 2), (2048, 1)):          # widths are output pixels at any ssaa
+        img = gray(Renderer(mesh, style, size=(size, size), ssaa=ssaa))
+        # toon: the black outline, not the tone bands (the darkest band is 0.45)
+        w[size] = outline_width_px(img, 0.4 if style == "toon" else 1.0) / size
+    assert w[2048] == pytest.approx(w[512], rel=0.15)
+
+
+# ------------------------------------------------------------------ strokes with weight
+
+
+def stroke_widths(r: Renderer):
+    r.render_frame()
+    return r.pipeline.passes[-1].last.strokes
+
+
+def test_taper_thins_the_ends():
+    mesh = from_trimesh(box_and_cylinder())
+    r = Renderer(mesh, "lines", size=(512, 512), ssaa=1, elevation=25.0, azimuth=35.0,
+                 set=["params.taper=40", "params.line_width=6"])
+    s = stroke_widths(r)
+    open_strokes = [k for k in range(len(s)) if not np.allclose(s.points[s.offsets[k]], s.points[s.offsets[k + 1] - 1])]
+    assert open_strokes
+    ends, mids = [], []
+    for k in open_strokes:
+        w = s.width[s.offsets[k]:s.offsets[k + 1]]
+        ends += [w[0], w[-1]]
+        mids.append(w.max())
+    assert np.mean(ends) < 0.5 * np.mean(mids)
+
+
+def test_light_weight_is_heavier_on_the_shadow_side(sphere_mesh):
+    # light from the left: the right half of the outline is in shadow
+    r = Renderer(sphere_mesh, "lines", size=(512, 512), ssaa=1, azimuth=0.0, elevation=0.0,
+                 set=["params.weight_light=0.6", "params.line_width=6", "light.direction=[-1, 0, 0.2]"])
+    s = stroke_widths(r)
+    x = s.points[:, 0]
+    centre = 0.5 * (x.min() + x.max())
+    lit, shadow = s.width[x < centre - 20].mean(), s.width[x > centre + 20].mean()
+    assert shadow >= 1.3 * lit
+    # and in the image: the ink is thicker on the shadow side
+    img = gray(r)
+    left, right = (img[:, :256] < 0.5).sum(), (img[:, 256:] < 0.5).sum()
+    assert right >= 1.2 * left
+
+
+def test_svg_has_the_widths_of_the_raster(sphere_mesh, tmp_path):
+    r = Renderer(sphere_mesh, "lines", size=(400, 400), ssaa=2, azimuth=0.0, elevation=0.0,
+                 set=["params.weight_light=0.6", "params.line_width=8", "light.direction=[-1, 0, 0.2]"])
+    frame = r.render_frame()
+    path = tmp_path / "w.svg"
+    r.pipeline.write_svg(r.mesh, frame.camera, path)
+    assert "<path" in path.read_text()                  # varying width: filled outlines
+    lines, widths = svg_polylines(path), svg_stroke_widths(path)
+    assert len(lines) == len(widths) and lines
+    img = np.asarray(frame.image[..., :3].mean(axis=2)) / 255.0
+    ink_dist = ndimage.distance_transform_edt(img >= 0.5)
+    inside = ndimage.distance_transform_edt(img < 0.5)
+    checked = 0
+    for pts, w in zip(lines, widths):
+        for (x, y), wi in zip(pts[::7], w[::7]):
+            xi, yi = int(round(x)), int(round(y))
+            if not (8 <= xi < 392 and 8 <= yi < 392) or ink_dist[yi, xi] > 1.0:
+                continue
+            # raster width at that point: twice the largest inscribed distance nearby
+            raster = 2.0 * inside[yi - 3:yi + 4, xi - 3:xi + 4].max()
+            assert raster == pytest.approx(wi, abs=1.6)
+            checked += 1
+    assert checked > 30
