@@ -8,8 +8,8 @@ sample) is Loop-subdivided ``--subdivide`` times (twice: about 1.1M faces for th
 bunny) and prints a table:
 
 - per mesh, once: load into MeshData, feature-edge extraction (creases, boundaries,
-  borders on the welded topology);
-- per view: silhouette edges, smooth contours, the whole segment list of a frame;
+  borders on the welded topology), the crease decision, corner normals;
+- per view: silhouette edges, contours, the frame's lines, its strokes;
 - per frame: a `lines` render (lines + depth-buffer visibility) and an `edges`
   render, next to `shaded` as the baseline, render only (no PNG encoding);
 - SVG: visibility readback, chaining and writing of one view.
@@ -45,9 +45,12 @@ def main() -> None:
     import trimesh
 
     from nprcli.camera import turntable_azimuths
-    from nprcli.geometry.features import extract_feature_edges, silhouette_edges, smooth_contours
+    from nprcli.geometry.contours import piecewise_contours
+    from nprcli.geometry.creases import crease_chains
+    from nprcli.geometry.features import CREASE, extract_feature_edges, silhouette_edges
+    from nprcli.lines.sources import feature_edges, mesh_corner_normals, view_of
+    from nprcli.lines.strokes import build_strokes
     from nprcli.mesh import from_trimesh
-    from nprcli.passes.lines import LineSettings, MeshLines
     from nprcli.renderer import Renderer
 
     if args.mesh:
@@ -61,30 +64,46 @@ def main() -> None:
     t_sub, (v, f) = timed(lambda: _subdivide(v, f, args.subdivide))
     rows = []
     t_load, md = timed(lambda: from_trimesh(trimesh.Trimesh(v, f, process=False), name="bench"))
-    rows.append(("per mesh", "MeshData (normalise, weld, normals)", t_load))
-    t_fe, fe = timed(lambda: extract_feature_edges(md.vertices, md.faces, md.face_object, md.face_material, 30.0),
+    rows.append(("per mesh", "MeshData (normalise, weld, crease-split normals)", t_load))
+    t_fe, fe = timed(lambda: extract_feature_edges(md.vertices, md.faces, md.face_object, md.face_material, 40.0),
                      repeat=3)
     rows.append(("per mesh", f"feature edges ({len(fe)} edges)", t_fe))
+    cand = np.flatnonzero((fe.kind & CREASE) != 0)
+    t_ch, keep = timed(lambda: crease_chains(md.vertices, fe.edges[cand], fe.dihedral[cand]), repeat=3)
+    rows.append(("per mesh", f"crease chains ({int(keep.sum())} of {len(cand)} candidates)", t_ch))
+    feature_edges(md, 40.0)
+    t_cn, (field, split) = timed(lambda: mesh_corner_normals(md, 40.0))
+    rows.append(("per mesh", f"corner normal field, split edges ({len(split.edges)})", t_cn))
 
     r = Renderer(md, "lines", size=(args.size, args.size), ssaa=args.ssaa)
-    cams = [r.camera(az) for az in turntable_azimuths(args.views)]
-    sil_t, con_t, seg_t = [], [], []
-    ml = MeshLines(md, 30.0)
-    s_sil = LineSettings.from_params({}, args.size)
-    n_sil = n_con = 0
+    r.render_frame()
+    lines_pass = r.pipeline.passes[-1]
+    cams = [r.camera(az, over="turn") for az in turntable_azimuths(args.views)]
+    sil_t, con_t, seg_t, str_t = [], [], [], []
+    n_sil = n_con = n_str = 0
+    size = (args.size * args.ssaa,) * 2
     for cam in cams:
-        eye = cam.eye_in_model()
-        t, sil = timed(lambda eye=eye: silhouette_edges(fe, None, eye))
+        view = view_of(cam)
+        t, sil = timed(lambda view=view: silhouette_edges(fe, None, view.position))
         sil_t.append(t)
         n_sil += len(sil)
-        t, con = timed(lambda eye=eye: smooth_contours(md.vertices, md.faces, md.vertex_normals, eye))
+        t, con = timed(lambda view=view: piecewise_contours(md.vertices, md.faces, field, split, fe,
+                                                                 view.position))
         con_t.append(t)
-        n_con += len(con)
-        t, _ = timed(lambda cam=cam: ml.view_segments(cam, s_sil))
+        n_con += len(con[0])
+        settings = lines_pass.settings(cam)
+        t, lines = timed(lambda cam=cam, settings=settings: lines_pass.select(md, cam, settings))
         seg_t.append(t)
+        t, st = timed(lambda cam=cam, lines=lines, settings=settings: build_strokes(
+            lines, md, cam, size, args.ssaa * 1.0, args.ssaa, settings.widths, r.config.params,
+            np.array([0.0, 0.0, 1.0])))
+        str_t.append(t)
+        n_str += len(st)
     rows.append(("per view", f"silhouette edges (~{n_sil // len(cams)} per view)", float(np.mean(sil_t))))
-    rows.append(("per view", f"smooth contours (~{n_con // len(cams)} segments)", float(np.mean(con_t))))
-    rows.append(("per view", "segment list of a frame (static + silhouettes)", float(np.mean(seg_t))))
+    rows.append(("per view", f"contours (~{n_con // len(cams)} segments)", float(np.mean(con_t))))
+    rows.append(("per view", "the frame's lines (select, merge)", float(np.mean(seg_t))))
+    rows.append(("per view", f"strokes (chain, project, smooth, widths; ~{n_str // len(cams)})",
+                 float(np.mean(str_t))))
 
     for style in ("shaded", "lines", "edges"):
         r.restyle(style, size=(args.size, args.size), ssaa=args.ssaa)

@@ -1,8 +1,8 @@
 """Contours of piecewise-smooth meshes: smooth n·v = 0 curves inside smooth patches, and
 the silhouette along the creases between them, as one connected line.
 
-The normal field is given per face corner (the render normals: smooth inside a patch,
-split at creases and object borders).  Inside a face the contour is the zero set of
+The normal field is given per face corner (:class:`CornerField`: the render normals,
+smooth inside a patch, split at creases and object borders).  Inside a face the contour is the zero set of
 ``n·v`` interpolated linearly from its corners (DeCarlo et al. 2003); two faces that
 share a smooth edge have the same corner values there, so their crossings coincide
 exactly.  Along a *split* edge the two faces' values differ: where one face is front-
@@ -23,8 +23,29 @@ from .features import FeatureEdges, _view
 
 
 @dataclass
+class CornerField:
+    """The render normals of a mesh as a per-corner field, without a (F,3,3) copy:
+    corner j of face f has the normal ``normals[index[f, j]]``; render vertex r lies on
+    topology vertex ``vertex[r]``."""
+
+    normals: np.ndarray   # (N,3) unit render normals
+    index: np.ndarray     # (F,3) render vertex of each face corner
+    vertex: np.ndarray    # (N,) topology vertex of each render vertex
+
+    @classmethod
+    def of(cls, faces: np.ndarray, render_normals: np.ndarray, render_index: np.ndarray) -> "CornerField":
+        n = np.asarray(render_normals, np.float64)
+        n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+        index = np.asarray(render_index, np.int64).reshape(-1, 3)
+        vertex = np.zeros(len(n), np.int64)
+        vertex[index.ravel()] = np.asarray(faces, np.int64).ravel()
+        return cls(n, index, vertex)
+
+
+@dataclass
 class SplitEdges:
-    """Edges whose two faces disagree in their corner normals (per mesh)."""
+    """Edges whose two faces do not share their corners' render vertices (creases,
+    object borders, UV seams), per mesh."""
 
     edges: np.ndarray    # (S,) indices into the feature edges
     f1: np.ndarray       # (S,) faces
@@ -33,46 +54,42 @@ class SplitEdges:
     c2: np.ndarray       # (S, 2) the same in f2
 
 
-def split_edges(fe: FeatureEdges, faces: np.ndarray, corner_normals: np.ndarray, tol: float = 1e-6) -> SplitEdges:
-    """The interior edges across which ``corner_normals`` (F,3,3) jump (creases, object
-    borders)."""
+def split_edges(fe: FeatureEdges, faces: np.ndarray, field: CornerField) -> SplitEdges:
+    """The interior edges across which the corner field is split."""
     faces = np.asarray(faces, np.int64)
     inner = np.flatnonzero((fe.faces[:, 1] >= 0) & fe.consistent)
     e = fe.edges[inner]
     f1, f2 = fe.faces[inner, 0], fe.faces[inner, 1]
-
-    def corner(f, vert):
-        return np.argmax(faces[f] == vert[:, None], axis=1)
-
-    c1 = np.stack([corner(f1, e[:, 0]), corner(f1, e[:, 1])], axis=1)
-    c2 = np.stack([corner(f2, e[:, 0]), corner(f2, e[:, 1])], axis=1)
-    n1 = corner_normals[f1[:, None], c1]
-    n2 = corner_normals[f2[:, None], c2]
-    jump = np.abs(n1 - n2).max(axis=(1, 2)) > tol
+    fa, fb = faces[f1], faces[f2]
+    c1 = np.stack([np.argmax(fa == e[:, :1], axis=1), np.argmax(fa == e[:, 1:], axis=1)], axis=1)
+    c2 = np.stack([np.argmax(fb == e[:, :1], axis=1), np.argmax(fb == e[:, 1:], axis=1)], axis=1)
+    r1 = np.take_along_axis(field.index[f1], c1, axis=1)
+    r2 = np.take_along_axis(field.index[f2], c2, axis=1)
+    jump = np.any(r1 != r2, axis=1)
     return SplitEdges(inner[jump], f1[jump], f2[jump], c1[jump], c2[jump])
 
 
-def _corner_ndotv(vertices, faces, corner_normals, eye, orthographic, direction) -> np.ndarray:
+def _corner_ndotv(vertices, field: CornerField, eye, orthographic, direction) -> np.ndarray:
+    """(F,3) n.v at every face corner (unit vectors)."""
     e, d = _view(eye, orthographic, direction)
-    n = corner_normals
-    nl = np.sqrt(np.einsum("fij,fij->fi", n, n))
-    nl[nl == 0] = 1.0
     if d is not None:
-        return (n @ (-d)) / nl
-    w = e - vertices                                   # per vertex, towards the eye
-    wl = np.sqrt(np.einsum("ij,ij->i", w, w))
-    wl[wl == 0] = 1.0
-    wu = w / wl[:, None]
-    return np.einsum("fij,fij->fi", n, wu[faces]) / nl
+        g = field.normals @ (-d)
+    else:
+        w = e - vertices                                   # per topology vertex, towards the eye
+        wl = np.sqrt(np.einsum("ij,ij->i", w, w))
+        wl[wl == 0] = 1.0
+        wu = w / wl[:, None]
+        g = np.einsum("ij,ij->i", field.normals, wu[field.vertex])
+    return g[field.index]
 
 
-def piecewise_contours(vertices, faces, corner_normals, split: SplitEdges, fe: FeatureEdges, eye,
+def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, fe: FeatureEdges, eye,
                        orthographic: bool = False, direction=None) -> tuple[np.ndarray, np.ndarray]:
     """The contour of this view: (segments (N,2,3), mesh edge (N,) of the pieces that run on
     a split edge, -1 for the smooth pieces inside faces)."""
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
-    g = _corner_ndotv(v, f, corner_normals, eye, orthographic, direction)     # (F,3)
+    g = _corner_ndotv(v, field, eye, orthographic, direction)     # (F,3)
     pos = g > 0
     mixed = np.flatnonzero(pos.any(axis=1) & ~pos.all(axis=1))
     parts, ids = [], []

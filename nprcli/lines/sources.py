@@ -106,13 +106,13 @@ def mesh_curvature(mesh, smooth: int):
 
 
 def mesh_corner_normals(mesh, crease_angle: float):
-    """(render normals per face corner (F,3,3), the edges they are split across), once
-    per mesh."""
+    """(the render normals as a corner field, the edges it is split across), once per
+    mesh."""
     def build():
-        from ..geometry.contours import split_edges
+        from ..geometry.contours import CornerField, split_edges
 
-        cn = np.asarray(mesh.r_normals, np.float64)[np.asarray(mesh.r_indices, np.int64)]
-        return cn, split_edges(feature_edges(mesh, crease_angle), mesh.faces, cn)
+        field = CornerField.of(mesh.faces, mesh.r_normals, mesh.r_indices)
+        return field, split_edges(feature_edges(mesh, crease_angle), mesh.faces, field)
     return mesh.derived(("corner-normals", float(crease_angle)), build)
 
 
@@ -290,8 +290,8 @@ class Contours(LineSource):
         from ..geometry.contours import piecewise_contours
 
         fe = feature_edges(mesh, _crease_angle(p))
-        corner_normals, split = mesh_corner_normals(mesh, _crease_angle(p))
-        seg, edges = piecewise_contours(mesh.vertices, mesh.faces, corner_normals, split, fe, view.position,
+        field, split = mesh_corner_normals(mesh, _crease_angle(p))
+        seg, edges = piecewise_contours(mesh.vertices, mesh.faces, field, split, fe, view.position,
                                         view.orthographic, view.direction)
         if not len(seg):
             return LineSet.empty()
