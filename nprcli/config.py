@@ -341,6 +341,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "width": Field("float", 2.0, "outline width in pixels (at a 1024-px image height, see render.pixel_sizes)",
                        0.5, 64.0),
         "color": Field("color", (0.0, 0.0, 0.0, 1.0), "outline colour"),
+        "resolution": Field("choice", "output", "where the outline is found and widened: at the output size (fast; "
+                            "antialiased over two pixels) or supersampled (smoother diagonals, slower on a CPU)",
+                            choices=("output", "supersampled")),
         "attributes": Field("choices", ("depth", "normal", "object"), "G-buffer attributes to detect edges on",
                             choices=EDGE_ATTRIBUTES),
         "operator": Field("choice", "sobel", "edge operator", choices=("sobel", "roberts")),

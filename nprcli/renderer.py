@@ -315,10 +315,28 @@ class Renderer:
             start = self.auto_azimuth()[0]
         return turntable_azimuths(frames, float(start))
 
-    def turntable(self, frames: int, start: float | str | None = None) -> Iterator[FrameResult]:
-        """Render ``frames`` views around the up axis, all framed alike (the union over the turn)."""
+    def turntable(self, frames: int, start: float | str | None = None, depth: int = 2) -> Iterator[FrameResult]:
+        """Render ``frames`` views around the up axis, all framed alike (the union over the
+        turn).  Up to ``depth`` frames are in flight: frame k renders while frame k-1
+        is read back (and the caller encodes frame k-2)."""
+        from collections import deque
+
+        pipe = self.pipeline
+        pending: deque = deque()
         for k, az in enumerate(self.turntable_azimuths(frames, start)):
-            yield self.render_frame(az, None, k, over="turn")
+            cam = self.camera(az, None, over="turn")
+            t = time.perf_counter()
+            pending.append((pipe.submit(self.mesh, cam, k), cam, k, t))
+            if len(pending) > depth:
+                yield self._collect(*pending.popleft())
+        while pending:
+            yield self._collect(*pending.popleft())
+
+    def _collect(self, ticket, cam, k, t0) -> FrameResult:
+        img = ticket.result()
+        dt = time.perf_counter() - t0
+        self.timings["render"] = self.timings.get("render", 0.0) + dt
+        return FrameResult(img, cam, dt, k)
 
     @property
     def transparent(self) -> bool:

@@ -123,15 +123,15 @@ def test_threshold_mode_is_the_tutorial_test(sphere_mesh):
 # ------------------------------------------------------------------ widths scale with the image
 
 
-def outline_widths(img: np.ndarray, ink_below: float = 1.0) -> np.ndarray:
+def outline_widths(img: np.ndarray, ink_below: float = 1.0, rays: int = 72) -> np.ndarray:
     """Widths of a disc's outline: the darkness (below ``ink_below``, scaled to 0..1)
-    integrated along 72 rays from the image centre, across the outermost ink."""
+    integrated along ``rays`` rays from the image centre, across the outermost ink."""
     h, w = img.shape
     dark = np.clip((ink_below - img) / ink_below, 0.0, 1.0)
     c = np.array([h / 2.0, w / 2.0])
     r = np.arange(0.0, 0.5 * min(h, w), 0.25)
     out = []
-    for a in np.linspace(0, 2 * np.pi, 72, endpoint=False):
+    for a in np.linspace(0, 2 * np.pi, rays, endpoint=False):
         pts = c[:, None] + np.array([np.sin(a), np.cos(a)])[:, None] * r[None]
         d = ndimage.map_coordinates(dark, pts, order=1)
         ink = np.flatnonzero(d > 0.5)
@@ -144,17 +144,19 @@ def outline_widths(img: np.ndarray, ink_below: float = 1.0) -> np.ndarray:
 
 
 def outline_width_px(img: np.ndarray, ink_below: float = 1.0) -> float:
-    return float(np.median(outline_widths(img, ink_below)))
+    """Along the four axis directions, where an aliased line's width reads exactly."""
+    return float(np.median(outline_widths(img, ink_below, rays=4)))
 
 
 @pytest.mark.parametrize("style", ["lines", "toon", "silhouette"])
 def test_widths_are_a_share_of_the_image_height(style):
     mesh = from_trimesh(trimesh.creation.icosphere(subdivisions=4))
     w = {}
-    for size, ssaa in ((512, 2), (2048, 1)):          # widths are output pixels at any ssaa
-        img = gray(Renderer(mesh, style, size=(size, size), ssaa=ssaa))
-        # toon: the black outline, not the tone bands (the darkest band is 0.45)
-        w[size] = outline_width_px(img, 0.4 if style == "toon" else 1.0) / size
+    for size, ssaa in ((512, 2), (2048, 1)):     # antialiased where lines are thin; widths are output px
+        # toon: one band, so only the outline is dark (the grey material is 0.8)
+        sets = ["params.bands=2", "params.shades=[1.0, 1.0]"] if style == "toon" else []
+        img = gray(Renderer(mesh, style, size=(size, size), ssaa=ssaa, set=sets))
+        w[size] = outline_width_px(img, 0.8 if style == "toon" else 1.0) / size
     assert w[2048] == pytest.approx(w[512], rel=0.15)
 
 

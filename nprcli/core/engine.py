@@ -91,6 +91,7 @@ class Engine:
         self.fullscreen_vaos: dict[int, Any] = {}
         self.readback: dict[tuple, bytearray] = {}
         self.shared_objects: dict[str, Any] = {}
+        self._pack_pool: dict[int, list] = {}
         self.target_budget = TARGET_BUDGET
         self._target_used: dict[tuple, int] = {}    # key -> tick of last use
         self._target_bytes: dict[tuple, int] = {}
@@ -207,6 +208,19 @@ class Engine:
             buf = self.readback[size] = bytearray(size[0] * size[1] * 4)
         return buf
 
+    def pack_buffer(self, nbytes: int):
+        """A pixel-pack buffer of ``nbytes`` from the pool (return it with
+        :meth:`release_pack_buffer`): reads into it do not wait for the GPU."""
+        pool = self._pack_pool.setdefault(nbytes, [])
+        return pool.pop() if pool else self.ctx.buffer(reserve=nbytes, dynamic=True)
+
+    def release_pack_buffer(self, buf) -> None:
+        pool = self._pack_pool.setdefault(buf.size, [])
+        if len(pool) < 8:
+            pool.append(buf)
+        else:
+            buf.release()
+
     # -- lifetime -------------------------------------------------------------------
     def end_frame(self) -> None:
         """Called after every frame: evicts the least recently used targets (never the
@@ -253,6 +267,10 @@ class Engine:
             fbo.release()
         self.fbos.clear()
         self.readback.clear()
+        for pool in self._pack_pool.values():
+            for buf in pool:
+                buf.release()
+        self._pack_pool.clear()
         if textures:
             for tex in self.textures.values():
                 tex.release()

@@ -22,8 +22,13 @@ class FullscreenPass(PassKind):
         self.program = ctx.program(ctx.shader_path(ctx.spec.shader))
         self.extra_uniforms = dict(uniforms or {})
 
+    def target_size(self, frame: Frame) -> tuple[int, int]:
+        """The size of the target this pass writes (the frame's internal size)."""
+        return frame.size
+
     def run(self, frame: Frame) -> None:
         ctx = self.ctx
+        size = self.target_size(frame)
         values = dict(frame.uniforms)
         values.update(ctx.param_uniforms)
         values.update(self.extra_uniforms)
@@ -31,8 +36,8 @@ class FullscreenPass(PassKind):
         for uname, tex in ctx.textures.items():
             if self.program.get(uname, None) is not None:
                 textures[uname] = tex
-        out = ctx.output_target(frame.size)
+        out = ctx.output_target(size)
         if any(tex is out for tex in textures.values()):
-            out = ctx.output_target(frame.size, alternate=True)   # never read and write one texture
-        draw_fullscreen(ctx.engine, self.program, ctx.engine.fbo((out,)), frame.size, values, textures)
+            out = ctx.output_target(size, alternate=True)   # never read and write one texture
+        draw_fullscreen(ctx.engine, self.program, ctx.engine.fbo((out,)), size, values, textures)
         frame.targets[self.output] = out

@@ -27,7 +27,7 @@ from ..paths import styles_dir
 from ..registry import Style
 from ..resources import get_generator
 from .gbuffer import GeometryPass
-from .outline import outline_geometry, outline_passes
+from .outline import final_defines, outline_geometry, outline_passes
 from .uniforms import choice_defines, hashable, param_uniforms, resolve_arg
 
 __all__ = ["Pipeline", "Engine"]
@@ -68,7 +68,7 @@ class Pipeline:
         if config.outline["enabled"]:
             self.outline_passes = outline_passes(self._internal_context, config.outline, px, ssaa)
             self.outline_half_width = outline_geometry(config.outline, px, ssaa)[1]
-        self.final_program = engine.program(passes_dir() / "final.glsl")
+        self.final_program = engine.program(passes_dir() / "final.glsl", final_defines(config.outline, px, ssaa))
         needs = {"gbuffer.normal"}  # coverage
         for p in self.passes + self.outline_passes:
             needs |= p.needs()
@@ -120,6 +120,11 @@ class Pipeline:
 
     def render(self, mesh, camera: Camera, frame_index: int = 0) -> np.ndarray:
         """Render one frame; returns an (H, W, 4) uint8 RGBA array, top row first."""
+        return self.submit(mesh, camera, frame_index).result()
+
+    def submit(self, mesh, camera: Camera, frame_index: int = 0) -> "PendingFrame":
+        """Render one frame and start reading it back without waiting for the GPU: the
+        next frame can be submitted before :meth:`PendingFrame.result` is asked for."""
         eng = self.engine
         ssaa = int(self.config.render["ssaa"])
         w, h = camera.width, camera.height
@@ -138,21 +143,26 @@ class Pipeline:
             p.run(frame)
         for p in self.outline_passes:
             p.run(frame)
-        image = self._final(frame, (w, h), ssaa)
+        pending = self._final(frame, (w, h), ssaa)
         eng.end_frame()
-        return image
+        return pending
 
-    def _final(self, frame: Frame, out_size: tuple[int, int], ssaa: int) -> np.ndarray:
+    def _final(self, frame: Frame, out_size: tuple[int, int], ssaa: int) -> "PendingFrame":
         eng = self.engine
         src = frame.targets.get(OUT)
         if src is None:
             raise StyleError("no pass wrote the target 'out'", str(self.style.path), "write 'out' last")
         fbo = eng.fbo((eng.target("final", out_size, "rgba8"),))
-        draw_fullscreen(eng, self.final_program, fbo, out_size,
-                        {"u_factor": ssaa, "u_background": frame.uniforms["u_background"]}, {"u_src": src})
-        buf = eng.readback_buffer(out_size)
-        fbo.read_into(buf, components=4, alignment=1)
-        return np.frombuffer(buf, dtype=np.uint8).reshape(out_size[1], out_size[0], 4).copy()
+        uniforms = {"u_factor": ssaa, "u_background": frame.uniforms["u_background"]}
+        textures = {"u_src": src}
+        if "outline.dist" in frame.targets and self.outline_passes and len(self.outline_passes) == 2:
+            o = self.config.outline
+            uniforms.update({"u_half_width": self.outline_half_width, "u_color": tuple(o["color"])})
+            textures["u_outline_dist"] = frame.targets["outline.dist"]
+        draw_fullscreen(eng, self.final_program, fbo, out_size, uniforms, textures)
+        pbo = eng.pack_buffer(out_size[0] * out_size[1] * 4)
+        fbo.read_into(pbo, components=4, alignment=1)      # queued: the GPU copies when it gets there
+        return PendingFrame(eng, pbo, out_size)
 
     # -- vector output --------------------------------------------------------------
     def write_svg(self, mesh, camera: Camera, path) -> None:
@@ -165,3 +175,21 @@ class Pipeline:
                 return
         raise OutputError(f"style {self.style.name!r} has no vector output", str(path),
                           "use a line style (lines, suggestive) for .svg, or a raster format")
+
+
+class PendingFrame:
+    """A frame whose pixels are on their way back from the GPU."""
+
+    def __init__(self, engine: Engine, pbo, size: tuple[int, int]) -> None:
+        self._engine, self._pbo, self.size = engine, pbo, size
+        self._image: np.ndarray | None = None
+
+    def result(self) -> np.ndarray:
+        """The (H, W, 4) uint8 RGBA array, top row first (waits for the GPU if needed)."""
+        if self._image is None:
+            w, h = self.size
+            self._image = np.empty((h, w, 4), np.uint8)
+            self._pbo.read_into(self._image)
+            self._engine.release_pack_buffer(self._pbo)
+            self._pbo = None
+        return self._image

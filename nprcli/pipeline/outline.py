@@ -1,6 +1,12 @@
 """The image-space outline any style may add (``[outline]``): an edge map over chosen
 G-buffer attributes, an exact distance transform inside the line's radius, an
-antialiased composite over ``out``.  Shaders: ``styles/_passes/outline_*.glsl``."""
+antialiased composite over ``out``.  Shaders: ``styles/_passes/outline_*.glsl``.
+
+At ``resolution = "output"`` (the default) the edge map and the horizontal distance
+pass run at the output size over the supersampled G-buffer, and the final resolve
+does the vertical pass and the composite (``final.glsl`` with ``OUTLINE``): a quarter
+of the pixels at 2x2 supersampling.  ``"supersampled"`` runs all three at the
+internal size, before the resolve."""
 
 from __future__ import annotations
 
@@ -11,15 +17,36 @@ from ..core.passkind import PassSpec
 from ..passes.fullscreen import FullscreenPass
 
 
+class _OutputSizePass(FullscreenPass):
+    """A pass of the outline that writes a target of the output size."""
+
+    def target_size(self, frame):
+        return frame.out_size
+
+
+def at_output(outline: dict, ssaa: int) -> bool:
+    return outline["resolution"] == "output"
+
+
 def outline_geometry(outline: dict, px: float, ssaa: int) -> tuple[int, float]:
-    """(window radius, half width), internal pixels, for ``px`` internal pixels per size
-    pixel; the outline is at least one output pixel wide."""
+    """(window radius, half width) in the pixels the outline is widened at (output
+    pixels at ``resolution = "output"``, else internal), for ``px`` internal pixels per
+    size pixel; the outline is at least one output pixel wide."""
     half = max(outline["width"] * px, ssaa) / 2.0
+    if at_output(outline, ssaa):
+        half /= ssaa
     return int(np.ceil(half)) + 1, half
 
 
+def final_defines(outline: dict, px: float, ssaa: int) -> dict:
+    """Defines of the final resolve: the outline's last pass when it runs at output size."""
+    if not (outline["enabled"] and at_output(outline, ssaa)):
+        return {}
+    return {"OUTLINE": 1, "RADIUS": outline_geometry(outline, px, ssaa)[0]}
+
+
 def outline_passes(make_ctx, outline: dict, px: float, ssaa: int) -> list[FullscreenPass]:
-    """The three passes of the outline; ``make_ctx(spec)`` gives each its context."""
+    """The passes of the outline; ``make_ctx(spec)`` gives each its context."""
     o = outline
     attrs = set(o["attributes"])
     defines = {f"EDGE_{a.upper()}": 1 for a in attrs}
@@ -33,17 +60,23 @@ def outline_passes(make_ctx, outline: dict, px: float, ssaa: int) -> list[Fullsc
     if "color" in attrs:
         inputs["gbuffer_color"] = "gbuffer.color"
     radius, half = outline_geometry(o, px, ssaa)
+    output = at_output(o, ssaa)
+    if output:
+        defines.update(STRIDE=ssaa, ONE_SIDED=1)
     edges = PassSpec("outline-edges", shader="outline_edges.glsl", inputs=inputs, output="outline.edges",
-                     format="r8", defines=defines)
+                     format="rgba8" if output else "r8", defines=defines)
     dist = PassSpec("outline-dist", shader="outline_dist_h.glsl", inputs={"edges": "outline.edges"},
-                    output="outline.dist", format="r16f", defines={"RADIUS": radius})
-    comp = PassSpec("outline-composite", shader="outline_composite.glsl",
-                    inputs={"src": "out", "dist_h": "outline.dist"}, output="out", defines={"RADIUS": radius})
-    return [
-        FullscreenPass(make_ctx(edges), uniforms={
+                    output="outline.dist", format="rg16f" if output else "r16f", defines={"RADIUS": radius})
+    kind = _OutputSizePass if output else FullscreenPass
+    passes = [
+        kind(make_ctx(edges), uniforms={
             "u_depth_threshold": o["depth_threshold"], "u_normal_threshold": o["normal_threshold"],
             "u_color_threshold": o["color_threshold"],
             **{f"u_{a}_weight": o[f"{a}_weight"] for a in EDGE_ATTRIBUTES}}),
-        FullscreenPass(make_ctx(dist)),
-        FullscreenPass(make_ctx(comp), uniforms={"u_color": tuple(o["color"]), "u_half_width": half}),
+        kind(make_ctx(dist)),
     ]
+    if not output:            # at output size the final resolve composites (final_defines)
+        comp = PassSpec("outline-composite", shader="outline_composite.glsl",
+                        inputs={"src": "out", "dist_h": "outline.dist"}, output="out", defines={"RADIUS": radius})
+        passes.append(FullscreenPass(make_ctx(comp), uniforms={"u_color": tuple(o["color"]), "u_half_width": half}))
+    return passes

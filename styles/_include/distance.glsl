@@ -14,6 +14,24 @@ float row_distance(sampler2D ink, ivec2 p, int window) {
     return best;
 }
 
+// row_distance of the second channel
+float row_distance2(sampler2D ink, ivec2 p, int window) {
+    float best = 1e4;
+    for (int dx = -window; dx <= window; ++dx)
+        if (fetch(ink, p + ivec2(dx, 0)).y > 0.5) best = min(best, float(abs(dx)));
+    return best;
+}
+
+// window_distance of the second channel
+float window_distance2(sampler2D row_dist, ivec2 p, int window) {
+    float best = 1e8;
+    for (int dy = -window; dy <= window; ++dy) {
+        float dx = fetch(row_dist, p + ivec2(0, dy)).y;
+        best = min(best, dx * dx + float(dy * dy));
+    }
+    return sqrt(best);
+}
+
 float window_distance(sampler2D row_dist, ivec2 p, int window) {
     float best = 1e8;
     for (int dy = -window; dy <= window; ++dy) {

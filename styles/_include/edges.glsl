@@ -52,6 +52,13 @@ void edge_coords(ivec2 p, ivec2 size, out ivec2 q[9]) {
     for (int k = 0; k < 9; ++k) q[k] = clamp(p + edge_offset(k), ivec2(0), size - 1);
 }
 
+// The same at a coarser grid: output pixel p samples the supersampled G-buffer at the
+// centre of its stride x stride block, and its neighbours one block away.
+void edge_coords_stride(ivec2 p, ivec2 size, int stride, out ivec2 q[9]) {
+    ivec2 c = p * stride + stride / 2;
+    for (int k = 0; k < 9; ++k) q[k] = clamp(c + edge_offset(k) * stride, ivec2(0), size - 1);
+}
+
 // Coverage, view-space normals and linear depths of the neighbourhood, all from
 // gbuffer.normal (xyz normal, w linear depth, 0 = background): one fetch per
 // neighbour serves three attributes.  Outside pixels get the centre's values.

@@ -2,10 +2,21 @@
 // (premultiplied, so antialiased edges over a transparent background keep the
 // right colour), composite over the background, and flip rows so the readback is
 // already top-down.
+// With OUTLINE (the outline at the output size): the vertical distance pass of the
+// outline's transform (styles/_include/distance.glsl) and its antialiased coverage,
+// composited over the resolved colour before the background.
 #include "common.glsl"
+#ifdef OUTLINE
+#include "distance.glsl"
+#endif
 #if defined FRAGMENT_SHADER
 uniform sampler2D u_src;
 uniform int u_factor;
+#ifdef OUTLINE
+uniform sampler2D u_outline_dist;   // output size, GL rows (not flipped)
+uniform float u_half_width;         // output pixels
+uniform vec4 u_color;
+#endif
 out vec4 o_color;
 void main() {
     ivec2 size = textureSize(u_src, 0);
@@ -19,6 +30,13 @@ void main() {
             acc += vec4(c.rgb * c.a, c.a);
         }
     acc /= float(u_factor * u_factor);
+#ifdef OUTLINE
+    ivec2 q = ivec2(dst.x, textureSize(u_outline_dist, 0).y - 1 - dst.y);
+    // both-sided edges straddle the discontinuity; one-sided ones are a pixel on its side
+    float cov = max(clamp(u_half_width - window_distance(u_outline_dist, q, RADIUS), 0.0, 1.0),
+                    clamp(u_half_width + 0.5 - window_distance2(u_outline_dist, q, RADIUS), 0.0, 1.0)) * u_color.a;
+    acc = vec4(acc.rgb * (1.0 - cov) + u_color.rgb * cov, acc.a * (1.0 - cov) + cov);
+#endif
     vec4 bg = u_background;
     // composite premultiplied source over straight background
     float a = acc.a + bg.a * (1.0 - acc.a);

@@ -7,6 +7,7 @@
 uniform sampler2D edges;
 out vec4 o_dist;
 void main() {
-    o_dist = vec4(row_distance(edges, pixel(), RADIUS), 0.0, 0.0, 1.0);
+    // R: both-sided edges; G: one-sided edges (the outline at the output size)
+    o_dist = vec4(row_distance(edges, pixel(), RADIUS), row_distance2(edges, pixel(), RADIUS), 0.0, 1.0);
 }
 #endif
