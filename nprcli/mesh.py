@@ -41,6 +41,8 @@ UP_CONVENTIONS = {
     "gltf": ("y", "glTF is +Y up by its specification"),
 }
 DEFAULT_COLOR = (0.80, 0.80, 0.80, 1.0)
+#: meshes with more vertices are framed by their convex hull's vertices
+HULL_FROM = 20000
 
 
 @dataclass
@@ -101,18 +103,19 @@ class MeshData:
         return UP_CONVENTIONS.get(self.format or "")
 
     def hull_points(self) -> np.ndarray:
-        """The convex hull's vertices (H, 3), normalised frame: what framing projects.
+        """Points whose projection frames the mesh (H, 3), normalised frame: the convex
+        hull's vertices, or all vertices for a small or flat mesh (as cheap to project)."""
+        def build():
+            pts = self.vertices
+            if len(pts) > HULL_FROM:
+                from scipy.spatial import ConvexHull, QhullError
 
-        All vertices when the hull is degenerate (a flat mesh)."""
-        if "hull" not in self._cache:
-            from scipy.spatial import ConvexHull, QhullError
-
-            try:
-                pts = self.vertices[ConvexHull(self.vertices).vertices]
-            except (QhullError, ValueError):
-                pts = self.vertices
-            self._cache["hull"] = np.ascontiguousarray(pts, dtype=np.float64)
-        return self._cache["hull"]
+                try:
+                    pts = self.vertices[ConvexHull(self.vertices).vertices]
+                except (QhullError, ValueError):
+                    pass
+            return np.ascontiguousarray(pts, dtype=np.float64)
+        return self.derived(("hull",), build)
 
     def summary(self) -> dict:
         return {

@@ -68,11 +68,17 @@ def torus_knot(p: int = 2, q: int = 3, samples: int = 480, sides: int = 28,
     return verts.reshape(-1, 3), faces, uvs
 
 
-def box(lo, hi):
-    import trimesh
+_BOX_FACES = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                       [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
 
-    m = trimesh.creation.box(extents=np.subtract(hi, lo))
-    return np.asarray(m.vertices) + (np.add(lo, hi) / 2.0), np.asarray(m.faces)
+
+def box(lo, hi):
+    """An axis-aligned box from corner ``lo`` to ``hi``: (8, 3) vertices, (12, 3) faces
+    wound counter-clockwise seen from outside."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], np.float64)
+    return v, _BOX_FACES.copy()
 
 
 def sample_mesh(crease_angle: float = 40.0, crease_length: float = MIN_LENGTH) -> MeshData:
