@@ -342,9 +342,14 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     # welded topology
     wv, inv = weld(vn, 2.0**-21)   # about 5e-7 of the bounding radius
     wf = inv[faces]
-    fv = wv[wf]
-    cross = np.cross(fv[:, 1] - fv[:, 0], fv[:, 2] - fv[:, 0])
-    area2 = np.linalg.norm(cross, axis=1)
+    p0 = wv[wf[:, 0]]
+    ea, eb = wv[wf[:, 1]] - p0, wv[wf[:, 2]] - p0
+    cross = np.empty_like(ea)
+    cross[:, 0] = ea[:, 1] * eb[:, 2] - ea[:, 2] * eb[:, 1]
+    cross[:, 1] = ea[:, 2] * eb[:, 0] - ea[:, 0] * eb[:, 2]
+    cross[:, 2] = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
+    del p0, ea, eb
+    area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
     keep = (area2 > 1e-14) & (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 2] != wf[:, 0])
     if not keep.any():
         raise MeshError("mesh has only zero-area faces", where, "give a mesh with real triangles")
@@ -366,13 +371,12 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     labels, group_normals = smooth_normals_with_creases(wv, wf, fn, angles, face_object, crease_angle,
                                                         crease_length)
 
-    vnorm = np.zeros_like(wv)
-    np.add.at(vnorm, wf.reshape(-1), np.repeat(cross, 3, axis=0) * 0.5)
+    vnorm = np.stack([np.bincount(wf.reshape(-1), weights=np.repeat(cross[:, j], 3), minlength=len(wv))
+                      for j in range(3)], axis=1)
     vnorm /= np.maximum(np.linalg.norm(vnorm, axis=1, keepdims=True), 1e-30)
 
     corner_orig = faces.reshape(-1)
     corner_uv = uvs[corner_orig] if uvs is not None else np.zeros((len(corner_orig), 2))
-    corner_col = colors[corner_orig]
     corner_hasuv = uv_mask[corner_orig] if uv_mask is not None else np.zeros(len(corner_orig), bool)
     corner_mat = np.repeat(face_material, 3)
     corner_obj = np.repeat(face_object, 3)
@@ -380,20 +384,21 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     cols = [labels.astype(np.int64) * (int(corner_mat.max()) + 1) + corner_mat]
     if uvs is not None:
         cols += list(np.round(corner_uv * 2**20).astype(np.int64).T)
-    cq = np.round(corner_col * 255).astype(np.int64)
-    if np.any(cq != 255):
-        cols.append(((cq[:, 0] * 256 + cq[:, 1]) * 256 + cq[:, 2]) * 256 + cq[:, 3])
+    vq = np.round(colors * 255).astype(np.int64)
+    if np.any(vq != 255):
+        vq = ((vq[:, 0] * 256 + vq[:, 1]) * 256 + vq[:, 2]) * 256 + vq[:, 3]
+        cols.append(vq[corner_orig])
     if len(cols) == 1:
         _, first, rinv = np.unique(cols[0], return_index=True, return_inverse=True)
     else:
         first, rinv = unique_rows(np.column_stack(cols))
     rinv = rinv.reshape(-1)
     c_first = first
-    r_positions = wv[wf.reshape(-1)][c_first].astype(np.float32)
+    r_positions = wv[wf.reshape(-1)[c_first]].astype(np.float32)
     r_normals = group_normals[labels[c_first]].astype(np.float32)
     r_uvs = corner_uv[c_first].astype(np.float32)
     mat_colors = np.array([m.base_color for m in materials], dtype=np.float64)
-    r_colors = (corner_col[c_first] * mat_colors[corner_mat[c_first] - 1]).astype(np.float32)
+    r_colors = (colors[corner_orig[c_first]] * mat_colors[corner_mat[c_first] - 1]).astype(np.float32)
     r_ids = np.column_stack([corner_obj[c_first], corner_mat[c_first], corner_hasuv[c_first]]).astype(np.float32)
     r_indices = rinv.reshape(-1, 3).astype(np.uint32)
 

@@ -8,13 +8,15 @@ from .creases import MIN_LENGTH, crease_chains
 
 
 def _corner_angles(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    p = v[f]  # (F,3,3)
-    a = p[:, [1, 2, 0]] - p
-    b = p[:, [2, 0, 1]] - p
-    na = np.linalg.norm(a, axis=2)
-    nb = np.linalg.norm(b, axis=2)
-    cos = np.einsum("fij,fij->fi", a, b) / np.maximum(na * nb, 1e-30)
-    return np.arccos(np.clip(cos, -1.0, 1.0))
+    """(F,3) interior angle of every face corner (radians)."""
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    e0, e1, e2 = p1 - p0, p2 - p1, p0 - p2          # edge j leaves corner j
+    l0, l1, l2 = (np.sqrt(np.einsum("ij,ij->i", e, e)) for e in (e0, e1, e2))
+
+    def angle(a, b, la, lb):                        # between a and -b
+        return np.arccos(np.clip(-np.einsum("ij,ij->i", a, b) / np.maximum(la * lb, 1e-30), -1.0, 1.0))
+
+    return np.stack([angle(e0, e2, l0, l2), angle(e1, e0, l1, l0), angle(e2, e1, l2, l1)], axis=1)
 
 
 def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -38,11 +40,11 @@ def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, c
     crease (:mod:`nprcli.geometry.creases`: sharper than ``crease_angle`` and in a chain
     at least ``crease_length`` long or sharp) within one object; each group gets the
     angle-weighted mean of its faces' normals.  Returns (corner group labels (F*3,),
-    group normals)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    group normals).
 
-    n_corners = f.size
+    Only the corners of vertices on a split edge need the connected-components pass; the
+    corners of every other vertex form one group, the vertex itself."""
+    flat = f.reshape(-1)
     h1, h2 = half_edge_pairs(f)
     f1, f2 = h1 // 3, h2 // 3
     cos_lim = np.cos(np.radians(crease_angle))
@@ -53,32 +55,57 @@ def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, c
                              min_length=crease_length)
         cosines = cosines.copy()
         cosines[sharp[~keep]] = 1.0          # not a crease: smooth across it
-    smooth = cosines >= cos_lim
-    smooth &= face_object[f1] == face_object[f2]
-    h1, h2, f1, f2 = h1[smooth], h2[smooth], f1[smooth], f2[smooth]
+    smooth = (cosines >= cos_lim) & (face_object[f1] == face_object[f2])
+    # every vertex on a split edge (and on a boundary or non-manifold edge: its fan may
+    # be open or several) is resolved by components; the others are one group each
+    deg = np.bincount(flat, minlength=len(v))
+    paired = np.bincount(np.concatenate([flat[h1[smooth]], flat[f1[smooth] * 3 + (h1[smooth] % 3 + 1) % 3]]),
+                         minlength=len(v))
+    # a closed fan of k corners has k smooth edges around the vertex
+    simple = paired == deg
+    labels = flat.astype(np.int64)            # group ids: the vertex, or V + a component
+    complex_corner = ~simple[flat]
+    if complex_corner.any():
+        h1s, h2s = h1[smooth], h2[smooth]
+        near = complex_corner[h1s] | complex_corner[f1[smooth] * 3 + (h1s % 3 + 1) % 3]
+        labels = labels.copy()
+        labels[complex_corner] = len(v) + _corner_components(f, flat, h1s[near], h2s[near], complex_corner)
+    n_groups = int(labels.max()) + 1
+    acc = np.stack([np.bincount(labels, weights=(face_angle_w * face_normals[:, j, None]).reshape(-1),
+                                minlength=n_groups) for j in range(3)], axis=1)
+    norm = np.sqrt(np.einsum("ij,ij->i", acc, acc))
+    acc /= np.maximum(norm, 1e-30)[:, None]
+    # a group whose faces cancel out (degenerate): fall back to one of its face normals
+    bad = norm <= 1e-12
+    if bad.any():
+        corners = np.flatnonzero(bad[labels])
+        acc[labels[corners]] = face_normals[corners // 3]
+    return labels, acc
+
+
+def _corner_components(f, flat, h1, h2, use):
+    """Connected components of the corners ``use`` (mask over F*3) joined across the
+    smooth half-edge pairs (h1, h2); labels 0.. for those corners."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f1, f2 = h1 // 3, h2 // 3
     # half-edge h = 3f+j runs from corner j to corner (j+1)%3 of face f
     j1, j2 = h1 % 3, h2 % 3
     a1, b1 = f1 * 3 + j1, f1 * 3 + (j1 + 1) % 3
     a2, b2 = f2 * 3 + j2, f2 * 3 + (j2 + 1) % 3
-    flat = f.reshape(-1)
     same_dir = flat[a1] == flat[a2]
     # match the corners sharing a vertex
     ca = np.where(same_dir, a2, b2)
     cb = np.where(same_dir, b2, a2)
     rows = np.concatenate([a1, b1])
     cols = np.concatenate([ca, cb])
-    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n_corners, n_corners))
+    sel = use[rows]
+    ids = np.cumsum(use) - 1
+    n = int(use.sum())
+    graph = coo_matrix((np.ones(int(sel.sum()), dtype=np.int8), (ids[rows[sel]], ids[cols[sel]])), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
-    weights = (face_normals[:, None, :] * face_angle_w[:, :, None]).reshape(-1, 3)
-    n_groups = int(labels.max()) + 1
-    acc = np.zeros((n_groups, 3))
-    np.add.at(acc, labels, weights)
-    norm = np.linalg.norm(acc, axis=1, keepdims=True)
-    # a group whose faces cancel out (degenerate): fall back to its first face normal
-    fallback = np.zeros((n_groups, 3))
-    fallback[labels] = np.repeat(face_normals, 3, axis=0)
-    acc = np.where(norm > 1e-12, acc / np.maximum(norm, 1e-30), fallback)
-    return labels, acc
+    return labels
 
 
 def _signed_edges(v, f, fn, h1, h2, cosines):
