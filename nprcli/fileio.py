@@ -1,18 +1,29 @@
-"""Atomic file writes: every file npr writes goes through here.
+"""Every file npr writes goes through here: atomic writes, write errors, folder locks.
 
 A write goes to a temporary file in the destination folder, which is renamed over the
 destination when complete, so an interrupted run never leaves a truncated file and a
 failed write leaves the previous file as it was.  Finished files get the usual
-permissions (``0o666`` minus the umask), not the temporary file's ``0o600``.
+permissions (``0o666`` minus the umask), not the temporary file's ``0o600``.  Several
+files that belong together (an image and its record) are staged first and renamed
+after, so a full disk never replaces one without the other.  A failed write is an
+``OutputError`` naming the file and the cause (disk full, read-only, ...).
+
+``FolderLock`` is the advisory lock of an output folder (``.npr-lock``): a second
+writer is refused with who holds it; a lock left by a killed run is no lock.  See
+docs/security.md.
 """
 
 from __future__ import annotations
 
+import errno
+import json
 import os
+import socket
 import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 from .errors import OutputError
 
@@ -25,50 +36,392 @@ def _umask() -> int:
 
 FILE_MODE = 0o666 & ~_umask()
 
+#: bytes of a file's name kept in the name of its temporary file (names near the
+#: filesystem's limit still get a temporary file)
+TEMP_NAME_KEEP = 200
+
+_CAUSES = {
+    errno.ENOSPC: ("no space left on device (the disk is full)", "free some space or write somewhere else"),
+    errno.EDQUOT: ("disk quota exceeded", "free some space or write somewhere else"),
+    errno.EROFS: ("read-only file system", "choose a writable output folder"),
+    errno.EACCES: ("permission denied", "choose a folder you can write to"),
+    errno.EPERM: ("operation not permitted", "choose a folder you can write to"),
+    errno.ENAMETOOLONG: ("file name too long", "shorten the file name"),
+    errno.EISDIR: ("it is a folder", "give a file name"),
+}
+
+
+def write_error(exc: OSError, path: str | os.PathLike, action: str = "write") -> OutputError:
+    """An ``OSError`` while writing ``path`` as the one-line ``OutputError`` naming the
+    file and the cause."""
+    cause, hint = _CAUSES.get(exc.errno, (exc.strerror or str(exc) or type(exc).__name__,
+                                          "check the output folder"))
+    return OutputError(f"cannot {action} {path} ({cause})", None, hint)
+
 
 def ensure_parent(path: Path) -> None:
     """Create ``path``'s folder; an error naming the path if it cannot be made, or if
     ``path`` itself is a folder."""
+    path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create folder {path.parent}: {exc.strerror}", str(path),
-                          "choose a writable output path") from None
+        raise write_error(exc, path.parent, "create the folder") from None
     if path.is_dir():
         raise OutputError(f"output path is a folder: {path}", str(path), "give a file name")
+
+
+def _cut(name: str, keep: int) -> str:
+    raw = name.encode("utf-8", "surrogateescape")
+    return raw[:keep].decode("utf-8", "ignore") if len(raw) > keep else name
+
+
+def temp_prefix(name: str) -> str:
+    """The prefix of the temporary files of a file called ``name``: ``.NAME.`` (the name
+    cut to ``TEMP_NAME_KEEP`` bytes)."""
+    return f".{_cut(name, TEMP_NAME_KEEP)}."
+
+
+def temp_owner(entry: str) -> str | None:
+    """The (possibly cut) name whose temporary file ``entry`` is, or None: the inverse of
+    ``temp_prefix`` for ``.NAME.XXXXXXXX.part``."""
+    if not (entry.startswith(".") and entry.endswith(".part")):
+        return None
+    owner, sep, _ = entry[1:-5].rpartition(".")
+    return owner if sep else None
+
+
+def cut_name(name: str) -> str:
+    """``name`` as ``temp_owner`` gives it back for ``name``'s temporary files."""
+    return _cut(name, TEMP_NAME_KEEP)
+
+
+def _make_temp(path: Path) -> str:
+    ensure_parent(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(path.name), suffix=".part", dir=path.parent)
+    except OSError as exc:
+        raise write_error(exc, path) from None
+    os.close(fd)
+    return tmp
+
+
+def _discard(tmp: str) -> None:
+    try:
+        os.unlink(tmp)
+    except OSError:
+        pass
+
+
+def _place(tmp: str, path: Path) -> None:
+    try:
+        os.chmod(tmp, FILE_MODE)
+        os.replace(tmp, path)
+    except OSError as exc:
+        _discard(tmp)
+        raise write_error(exc, path) from None
 
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     """Yield a temporary file name beside ``path``; rename it into place on success,
-    remove it on any failure."""
+    remove it on any failure.  An ``OSError`` (also one raised while writing the
+    temporary file) becomes an ``OutputError`` naming ``path``."""
     path = Path(path)
-    ensure_parent(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    except OSError as exc:
-        raise OutputError(f"cannot write in {path.parent}: {exc.strerror}", str(path),
-                          "choose a writable output folder") from None
-    os.close(fd)
+    tmp = _make_temp(path)
     try:
         yield tmp
-        os.chmod(tmp, FILE_MODE)
-        os.replace(tmp, path)
+    except OSError as exc:
+        _discard(tmp)
+        raise write_error(exc, path) from None
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        _discard(tmp)
         raise
+    _place(tmp, path)
+
+
+def _write_all(fh, data: bytes) -> None:
+    """Write ``data`` to the open file ``fh`` (the one place bytes reach the disk)."""
+    fh.write(data)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
-            fh.write(data)
+            _write_all(fh, data)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """``atomic_write_bytes`` of UTF-8 text with ``\\n`` line ends."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+class Staged:
+    """A file written to its temporary name and not yet renamed into place."""
+
+    def __init__(self, path: str | os.PathLike, data: bytes) -> None:
+        self.path = Path(path)
+        self.tmp: str | None = _make_temp(self.path)
+        try:
+            with open(self.tmp, "wb") as fh:
+                _write_all(fh, data)
+        except OSError as exc:
+            self.abort()
+            raise write_error(exc, self.path) from None
+        except BaseException:
+            self.abort()
+            raise
+
+    def commit(self) -> None:
+        """Rename the file into place (an ``OutputError`` naming it on failure)."""
+        tmp, self.tmp = self.tmp, None
+        if tmp is not None:
+            _place(tmp, self.path)
+
+    def abort(self) -> None:
+        """Remove the temporary file; the destination stays as it was."""
+        tmp, self.tmp = self.tmp, None
+        if tmp is not None:
+            _discard(tmp)
+
+
+def write_together(files: Iterable[tuple[str | os.PathLike, bytes]]) -> None:
+    """Write several files that belong together: all are written to temporary files
+    first (a full disk fails here, replacing none), then renamed in the given order."""
+    staged: list[Staged] = []
+    try:
+        for path, data in files:
+            staged.append(Staged(path, data))
+    except BaseException:
+        for s in staged:
+            s.abort()
+        raise
+    for i, s in enumerate(staged):
+        try:
+            s.commit()
+        except BaseException:
+            for rest in staged[i + 1:]:
+                rest.abort()
+            raise
+
+
+# --------------------------------------------------------------------------- checks before writing
+
+def _existing_ancestor(path: Path) -> Path:
+    p = Path(os.path.abspath(path))
+    while not p.exists() and p.parent != p:
+        p = p.parent
+    return p
+
+
+def name_max(folder: str | os.PathLike) -> int:
+    """The longest file name (bytes) the filesystem of ``folder`` (or of its nearest
+    existing ancestor) allows."""
+    try:
+        return int(os.pathconf(_existing_ancestor(Path(folder)), "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255
+
+
+def check_name_length(path: str | os.PathLike, companions: Iterable[str] = (), where: str | None = None,
+                      limit: int | None = None) -> None:
+    """An ``OutputError`` if a component of ``path``, or a companion file's name
+    (``companions``: format strings of ``{name}``, e.g. ``"{name}.json"``), is longer than
+    the filesystem allows."""
+    path = Path(path)
+    limit = name_max(path.parent) if limit is None else limit
+    folders = path.parts[1:-1] if path.is_absolute() else path.parts[:-1]
+    names = [*folders, path.name, *(c.format(name=path.name) for c in companions)]
+    for n in names:
+        size = len(n.encode("utf-8", "surrogateescape"))
+        if size > limit:
+            raise OutputError(f"file name too long ({size} bytes; the filesystem allows {limit}): {n}",
+                              where or str(path), "shorten the name (templates, labels, mesh file names)")
+
+
+def free_bytes(folder: str | os.PathLike) -> int | None:
+    """Bytes available to this user on the filesystem of ``folder`` (None: unknown)."""
+    try:
+        st = os.statvfs(_existing_ancestor(Path(folder)))
+    except (OSError, AttributeError):
+        return None
+    return int(st.f_bavail) * int(st.f_frsize)
+
+
+def check_writable(folder: str | os.PathLike, need_bytes: int = 0) -> Path:
+    """Make ``folder`` and prove it writable (a probe file, removed) with at least
+    ``need_bytes`` free; an ``OutputError`` naming the folder and the cause otherwise."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise write_error(exc, folder, "create the output folder") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".npr-probe.", suffix=".part", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise write_error(exc, folder, "write in the output folder") from None
+    free = free_bytes(folder)
+    if free is not None and free < need_bytes:
+        raise write_error(OSError(errno.ENOSPC, "no space"), folder, f"write {need_bytes} bytes in")
+    return folder
+
+
+# --------------------------------------------------------------------------- folder locks
+
+LOCK_NAME = ".npr-lock"
+_NO_FLOCK = (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS)
+
+
+def _holder(path: Path) -> str:
+    try:
+        info = json.loads(path.read_text() or "{}")
+        text = f"pid {info['pid']} on {info['host']}"
+        if info.get("purpose"):
+            text += f" ({info['purpose']}"
+            text += f", since {info['since']})" if info.get("since") else ")"
+        return text
+    except (OSError, ValueError, KeyError, TypeError):
+        return "another process"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class FolderLock:
+    """The advisory lock of an output folder: ``folder/.npr-lock`` (``name``), held with
+    ``flock`` while a run writes there, released when it ends or dies.
+
+    ``shared`` locks (the shards of one batch) may be held together; an exclusive lock
+    excludes every other.  ``wait`` seconds are spent retrying before a busy lock is an
+    ``OutputError`` naming the folder and its holder.  A lock file left by a killed run
+    is not held by anyone, so it is taken over.  On a filesystem without ``flock`` an
+    exclusive lock falls back to a pid file (stale when its process is gone).
+    """
+
+    def __init__(self, folder: str | os.PathLike, *, shared: bool = False, name: str = LOCK_NAME,
+                 purpose: str = "npr", wait: float = 0.0) -> None:
+        self.folder = Path(folder)
+        self.path = self.folder / name
+        self.shared = shared
+        self.purpose = purpose
+        self.wait = wait
+        self.fd: int | None = None
+        self._pidfile = False
+
+    def _info(self) -> bytes:
+        return json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "purpose": self.purpose,
+                           "since": time.strftime("%Y-%m-%d %H:%M:%S")}).encode()
+
+    def _busy(self) -> OutputError:
+        return OutputError(f"output folder {self.folder} is in use by {_holder(self.path)}", str(self.path),
+                           "wait for that run to finish or write somewhere else (-o); a lock left by a "
+                           "killed run is taken over by the next run")
+
+    def acquire(self) -> "FolderLock":
+        import fcntl
+
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise write_error(exc, self.folder, "create the output folder") from None
+        deadline = time.monotonic() + self.wait
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, FILE_MODE)
+            except OSError as exc:
+                raise write_error(exc, self.path, "create the lock file") from None
+            try:
+                fcntl.flock(fd, (fcntl.LOCK_SH if self.shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                if time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    continue
+                raise self._busy() from None
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno in _NO_FLOCK:
+                    return self._acquire_pidfile(deadline)
+                raise write_error(exc, self.path, "lock") from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:       # removed by the holder that released it: lock the new one
+                os.close(fd)
+                continue
+            if not self.shared or os.fstat(fd).st_size == 0:
+                try:
+                    os.ftruncate(fd, 0)
+                    os.pwrite(fd, self._info(), 0)
+                except OSError:
+                    pass       # the lock holds; its note is informational
+            self.fd = fd
+            return self
+
+    def _acquire_pidfile(self, deadline: float) -> "FolderLock":
+        if self.shared:
+            return self          # shards on such a filesystem: each shard's own lock still holds
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, FILE_MODE)
+            except FileExistsError:
+                try:
+                    info = json.loads(self.path.read_text() or "{}")
+                    stale = info.get("host") == socket.gethostname() and not _pid_alive(int(info["pid"]))
+                except (OSError, ValueError, KeyError, TypeError):
+                    stale = False
+                if stale:
+                    try:
+                        os.unlink(self.path)
+                    except OSError:
+                        pass
+                    continue
+                if time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    continue
+                raise self._busy() from None
+            except OSError as exc:
+                raise write_error(exc, self.path, "create the lock file") from None
+            os.write(fd, self._info())
+            self.fd, self._pidfile = fd, True
+            return self
+
+    def release(self) -> None:
+        """Release the lock (and remove the lock file when no one else holds it)."""
+        import fcntl
+
+        fd, self.fd = self.fd, None
+        if fd is None:
+            return
+        try:
+            if self._pidfile:
+                os.unlink(self.path)
+            elif not self.shared:
+                os.unlink(self.path)
+            else:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    os.unlink(self.path)
+                except OSError:
+                    pass     # other shards still hold it
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+
+    def __enter__(self) -> "FolderLock":
+        return self.acquire() if self.fd is None else self
+
+    def __exit__(self, *exc) -> None:
+        self.release()

@@ -66,20 +66,33 @@ def encode_image(img, path: Path, compress_level: int = 6) -> bytes:
     elif fmt == "WEBP":
         img.save(buf, "WEBP", lossless=True, method=4)
     else:
+        if fmt == "BMP" and img.mode == "LA":     # BMP has no grey + alpha: RGBA keeps both
+            img = img.convert("RGBA")
         img.save(buf, fmt)
     return buf.getvalue()
+
+
+def image_bytes(rgba: np.ndarray, path: Path, *, compress_level: int = 6, grayscale: str = "auto",
+                transparent: bool = False) -> bytes:
+    """The encoded file of an (H, W, 4) uint8 image, in the format ``path``'s suffix names."""
+    return encode_image(to_pil(rgba, grayscale, transparent), Path(path), compress_level)
 
 
 def write_image(rgba: np.ndarray, path: Path, *, compress_level: int = 6, grayscale: str = "auto",
                 transparent: bool = False) -> Path:
     path = Path(path)
-    img = to_pil(rgba, grayscale, transparent)
-    atomic_write_bytes(path, encode_image(img, path, compress_level))
+    atomic_write_bytes(path, image_bytes(rgba, path, compress_level=compress_level, grayscale=grayscale,
+                                         transparent=transparent))
     return path
 
 
+def json_bytes(data: dict) -> bytes:
+    """``data`` as the JSON npr writes (indented, sorted keys, numpy values as numbers)."""
+    return (json.dumps(data, indent=2, sort_keys=True, default=_json_default) + "\n").encode()
+
+
 def write_json(path: Path, data: dict) -> None:
-    atomic_write_bytes(Path(path), (json.dumps(data, indent=2, sort_keys=True, default=_json_default) + "\n").encode())
+    atomic_write_bytes(Path(path), json_bytes(data))
 
 
 def _json_default(o):
