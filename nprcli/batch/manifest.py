@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import string
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -152,38 +151,17 @@ def _merge_views(base: dict | None, top: dict | None) -> dict:
     return out
 
 
+TEMPLATE_SAMPLES = {"mesh": "m", "style": "s", "frame": 0, "azimuth": 0.0, "elevation": 0.0, "job": "j"}
+
+
 def _check_template(template: Any, where: str, path: str) -> str:
     from ..output import IMAGE_FORMATS
+    from ..templates import check_template
 
-    if not isinstance(template, str) or not template.strip():
-        raise _err(f"{path} must be a file name template string", where,
-                   f"e.g. output = {DEFAULT_TEMPLATE!r}")
-    fields = ", ".join("{" + f + "}" for f in TEMPLATE_FIELDS)
-    try:
-        parsed = list(string.Formatter().parse(template))
-    except ValueError as exc:
-        raise _err(f"bad output template {template!r} ({exc})", where,
-                   f"write fields as {{name}} and literal braces as {{{{ }}}}; fields: {fields}") from None
-    for _, name, _spec, _conv in parsed:
-        if name is None:
-            continue
-        if name not in TEMPLATE_FIELDS:
-            # did_you_mean quotes the name ('mesh'); a template writes a field as {mesh}
-            close = did_you_mean(name, TEMPLATE_FIELDS)
-            for f in TEMPLATE_FIELDS:
-                close = close.replace(repr(f), "{" + f + "}")
-            hint = (close + " " if close else "") + f"fields: {fields}"
-            raise _err(f"unknown field {{{name}}} in output template {template!r}", f"{where} ({path})", hint)
-    try:
-        sample = template.format(mesh="m", style="s", frame=0, azimuth=0.0, elevation=0.0, job="j")
-    except (ValueError, TypeError, KeyError, IndexError) as exc:
-        raise _err(f"bad output template {template!r} ({exc})", f"{where} ({path})",
-                   "frame is an integer ({frame:04d}); azimuth and elevation are numbers ({azimuth:.0f})") from None
-    suffix = Path(sample).suffix.lower()
-    if suffix not in IMAGE_FORMATS:
-        raise _err(f"output template {template!r} does not end in an image format", f"{where} ({path})",
-                   f"end it in one of {', '.join(sorted(IMAGE_FORMATS))}")
-    return template
+    return check_template(template, TEMPLATE_SAMPLES, where=where, key=path, suffixes=IMAGE_FORMATS,
+                          example=DEFAULT_TEMPLATE,
+                          spec_hint="frame is an integer ({frame:04d}); azimuth and elevation are numbers "
+                                    "({azimuth:.0f})")
 
 
 def _resolve_preset_refs(refs: list[str], base: Path) -> list[str]:

@@ -10,6 +10,7 @@ import os
 from pathlib import Path
 
 from ..errors import PresetError
+from ..templates import safe_component
 
 
 def expand_meshes(patterns: list[str], base: Path, where: str) -> list[Path]:
@@ -57,8 +58,9 @@ def display_path(path: Path, base: Path) -> str:
 
 
 def mesh_labels(paths: list[Path], base: Path) -> dict[str, str]:
-    """{mesh}: the file stem, made unique where two files share one."""
-    labels = {str(p): p.stem for p in paths}
+    """{mesh}: the file stem, made unique where two files share one, and safe as a path
+    component (``nprcli.templates.safe_component``: ``..`` or ``~`` never reach a path)."""
+    labels = {str(p): safe_component(p.stem) for p in paths}
 
     def clashes():
         seen: dict[str, list[str]] = {}
@@ -78,5 +80,5 @@ def mesh_labels(paths: list[Path], base: Path) -> dict[str, str]:
                     rel = rel[: -len(suffix)] + "_" + suffix[1:] if suffix else rel
                 elif suffix:
                     rel = rel[: -len(suffix)]
-                labels[k] = rel.replace("/", "_")
+                labels[k] = safe_component(rel.replace("/", "_"))
     return labels

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -49,25 +50,30 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
     from ..output import AsyncWriter, write_json
     from ..renderer import Renderer
 
+    from ..fileio import FolderLock
+
     t0 = time.perf_counter()
     r = Renderer(mesh, **renderer_kwargs(kw))
     out_dir = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-{r.style.name}"
-    pattern = r.config.output["pattern"]
+    paths = _frame_paths(r, frames, out_dir)
     files = []
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
     views = []
-    with AsyncWriter() as writer:
-        for fr in r.turntable(frames):
-            path = out_dir / pattern.format(frame=fr.index, azimuth=fr.camera.azimuth)
-            writer.submit(fr.image, path, after=bar.update, compress_level=r.config.output["compress_level"],
-                          grayscale=r.config.output["grayscale"], transparent=r.transparent)
-            files.append(str(path))
-            views.append({"frame": fr.index, "file": path.name, "azimuth": fr.camera.azimuth})
-    bar.close()
-    meta = r.metadata(r.camera())
-    meta["frames"] = views
-    write_json(out_dir / "manifest.json", meta)
+    with FolderLock(out_dir, purpose="npr turntable", wait=2.0):
+        _unlink(out_dir / "manifest.json")   # it would describe frames that are about to change
+        with AsyncWriter() as writer:
+            for fr in r.turntable(frames):
+                path = paths[fr.index]
+                writer.submit(fr.image, path, after=bar.update, compress_level=r.config.output["compress_level"],
+                              grayscale=r.config.output["grayscale"], transparent=r.transparent)
+                files.append(str(path))
+                views.append({"frame": fr.index, "file": path.relative_to(out_dir).as_posix(),
+                              "azimuth": fr.camera.azimuth})
+        bar.close()
+        meta = r.metadata(r.camera())
+        meta["frames"] = views
+        write_json(out_dir / "manifest.json", meta)
     total = time.perf_counter() - t0
     if kw["as_json"]:
         emit_json({"command": "turntable", "files": files + [str(out_dir / "manifest.json")],
@@ -77,6 +83,47 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                    "frames_per_second": round(frames / max(total, 1e-9), 3)})
     elif not kw["quiet"]:
         click.echo(f"wrote {frames} frames to {out_dir}", err=True)
+
+
+def _frame_paths(r, frames: int, out_dir: Path) -> list[Path]:
+    """Each frame's file from ``output.pattern``, checked before anything renders: known
+    fields only, ``{frame}`` when there are several frames, one file per frame, inside
+    ``out_dir``, names the filesystem allows, a writable folder."""
+    from ..camera import turntable_azimuths
+    from ..fileio import check_name_length, check_writable, name_max
+    from ..output import IMAGE_FORMATS
+    from ..templates import check_distinct, check_template, inside
+
+    where = r.config.origins.get("output.pattern", "output.pattern")
+    where = "the default output.pattern" if where == "default" else where
+    pattern = check_template(r.config.output["pattern"], {"frame": 0, "azimuth": 0.0}, where=where,
+                             key="output.pattern", required=("frame",) if frames > 1 else (),
+                             suffixes=IMAGE_FORMATS, example="frame_{frame:04d}.png",
+                             spec_hint="frame is an integer ({frame:04d}); azimuth a number ({azimuth:05.1f})")
+    azimuths = turntable_azimuths(frames, r.config.camera["azimuth"])
+    names = check_distinct(pattern, [{"frame": k, "azimuth": a} for k, a in enumerate(azimuths)], where=where,
+                           key="output.pattern")
+    limit = name_max(out_dir)
+    paths = []
+    for n in names:
+        inside(out_dir, n, where=f"{where} (output.pattern)", template=pattern)
+        rel = Path(os.path.normpath(n))
+        check_name_length(rel, where=f"{where} (output.pattern)", limit=limit)
+        paths.append(Path(out_dir) / rel)
+    w, h = r.config.render["size"]
+    check_writable(out_dir, need_bytes=w * h * 4)
+    return paths
+
+
+def _unlink(path: Path) -> None:
+    try:
+        path.unlink()
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        from ..fileio import write_error
+
+        raise write_error(exc, path, "remove") from None
 
 
 _NOT_A_FOLDER = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".apng", ".avi", ".mov", ".mkv", ".webm",
