@@ -52,6 +52,19 @@ class OutputError(NprError):
     """An output path cannot be written."""
 
 
+class NprWarning(UserWarning):
+    """A problem that did not stop a render (a texture drawn without, a downscaled image,
+    an unauthenticated connection): the CLI prints it as ``Warning: ...``; a batch lists
+    it in its report."""
+
+
+def warn(message: str) -> None:
+    """Issue ``message`` as an :class:`NprWarning` (Python's ``warnings``)."""
+    import warnings
+
+    warnings.warn(message, NprWarning, stacklevel=3)
+
+
 def did_you_mean(name: str, candidates: Iterable[str], cutoff: float = 0.6, listing: str | None = None) -> str:
     """A hint naming the closest of ``candidates`` to ``name`` ("did you mean 'toon'? "),
     followed by ``listing`` + the candidates when ``listing`` is given (e.g. "valid keys: ")."""

@@ -153,6 +153,60 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     return out
 
 
+def gl_size_limit(ctx=None) -> int:
+    """The largest render target side the OpenGL context allows (the smallest of its
+    texture, renderbuffer and viewport limits; 0 when it says none)."""
+    if ctx is None:
+        from .gl.context import get_context
+
+        ctx = get_context()
+    info = ctx.info
+    values = [info.get("GL_MAX_TEXTURE_SIZE"), info.get("GL_MAX_RENDERBUFFER_SIZE"),
+              *(info.get("GL_MAX_VIEWPORT_DIMS") or ())]
+    values = [int(v) for v in values if v]
+    return min(values) if values else 0
+
+
+def check_size(config: Config, limit: int) -> None:
+    """PresetError naming ``render.size`` / ``render.ssaa`` (and where they were set) when
+    the supersampled frame is larger than ``limit`` pixels a side."""
+    w, h = config.render["size"]
+    ssaa = int(config.render["ssaa"])
+    if limit and max(w, h) * ssaa > limit:
+        origins = {config.origins.get(k, "default") for k in ("render.size", "render.ssaa")} - {"default"}
+        raise PresetError(f"render.size {w}x{h} at render.ssaa {ssaa} needs {max(w, h) * ssaa}-pixel render "
+                          f"targets; this OpenGL allows {limit}", ", ".join(sorted(origins)) or "render.size",
+                          f"lower --size or --ssaa (at most {limit // ssaa} pixels a side at ssaa {ssaa})")
+
+
+def fit_textures(mesh: MeshData, limit: int, texture: str = "") -> tuple[MeshData, list[str]]:
+    """``mesh`` with every material texture larger than ``limit`` pixels a side downscaled
+    to fit (a copy; the geometry is shared), and one warning line per texture."""
+    from PIL import Image
+
+    from .mesh import Material
+
+    big = [i for i, m in enumerate(mesh.materials) if limit and m.texture is not None and max(m.texture.size) > limit]
+    if not big:
+        return mesh, []
+    import copy
+
+    out = copy.copy(mesh)
+    out.materials = list(mesh.materials)
+    out._cache = mesh._cache
+    lines = []
+    for i in big:
+        m = mesh.materials[i]
+        w, h = m.texture.size
+        f = limit / max(w, h)
+        size = (max(1, round(w * f)), max(1, round(h * f)))
+        out.materials[i] = Material(m.name, m.base_color, m.texture.resize(size, Image.Resampling.LANCZOS))
+        src = texture or f"material {m.name!r} of {mesh.source or mesh.name}"
+        lines.append(f"texture {src} is {w}x{h}, larger than this OpenGL allows ({limit}); "
+                     f"downscaled to {size[0]}x{size[1]}")
+    return out, lines
+
+
 @dataclass
 class FrameResult:
     image: np.ndarray                  # (H, W, 4) uint8
@@ -182,13 +236,38 @@ class Renderer:
         self.style_path = tuple(style_path)
         self.timings["config"] = time.perf_counter() - t
         t = time.perf_counter()
-        self.mesh = with_texture(get_mesh(mesh, self.config.render["crease_angle"]), self.config.render["texture"])
+        self._base = get_mesh(mesh, self.config.render["crease_angle"])
         self.mesh_ref = mesh if isinstance(mesh, (str, os.PathLike)) else None
         self.timings["load"] = time.perf_counter() - t
         t = time.perf_counter()
         self.engine = Engine.get(backend, device)
+        self.size_limit = gl_size_limit(self.engine.ctx)
         self.timings["context"] = time.perf_counter() - t
+        check_size(self.config, self.size_limit)       # before anything renders
+        self.warnings: list[str] = []
+        self._warned: dict[str, None] = {}   # (`set` is a parameter here)
+        self._prepared: tuple | None = None
+        t = time.perf_counter()
+        self._prepare_mesh()
+        self.timings["load"] += time.perf_counter() - t
         self._pipeline = None
+
+    def _prepare_mesh(self) -> None:
+        """``self.mesh``: the loaded mesh with ``render.texture`` applied and textures past
+        the GL limit downscaled; ``self.warnings``: what did not stop it (each issued once
+        as an ``NprWarning``)."""
+        from .errors import warn
+
+        tex = self.config.render["texture"]
+        key = (id(self._base), tex, self.size_limit)
+        if key != self._prepared:
+            mesh, fitted = fit_textures(with_texture(self._base, tex), self.size_limit, tex)
+            self.mesh, self._prepared = mesh, key
+            self.warnings = [*getattr(self._base, "warnings", []), *fitted]
+        for w in self.warnings:
+            if w not in self._warned:
+                self._warned[w] = None
+                warn(w)
 
     # -- configuration ------------------------------------------------------------
     def restyle(self, style: str | None = None, *, preset=None, set=None, options: dict | None = None,
@@ -197,9 +276,10 @@ class Renderer:
         opts = dict(options or {})
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
-        if self.config.render["crease_angle"] != self.mesh.crease_angle and self.mesh_ref is not None:
-            self.mesh = get_mesh(self.mesh_ref, self.config.render["crease_angle"])
-        self.mesh = with_texture(self.mesh, self.config.render["texture"])
+        check_size(self.config, self.size_limit)
+        if self.config.render["crease_angle"] != self._base.crease_angle and self.mesh_ref is not None:
+            self._base = get_mesh(self.mesh_ref, self.config.render["crease_angle"])
+        self._prepare_mesh()
         self._pipeline = None
         return self
 

@@ -12,7 +12,7 @@ import traceback
 import click
 
 from .._version import __version__
-from ..errors import NprError
+from ..errors import NprError, NprWarning
 
 
 #: command -> "module:attribute" (modules relative to this package)
@@ -30,7 +30,7 @@ COMMANDS: dict[str, str] = {
 class NprGroup(click.Group):
     """Commands from :data:`COMMANDS`, imported on use (an import error is reported as
     the internal failure it is); library errors become one ``Error: ...`` line and an
-    exit code."""
+    exit code, ``NprWarning``s one ``Warning: ...`` line each."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted({*COMMANDS, *self.commands})
@@ -45,6 +45,22 @@ class NprGroup(click.Group):
         return getattr(importlib.import_module(module, __name__), attr)
 
     def invoke(self, ctx: click.Context):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", NprWarning)
+            shown = warnings.showwarning
+
+            def show(message, category, filename, lineno, file=None, line=None):
+                if issubclass(category, NprWarning):
+                    click.echo(f"Warning: {message}", err=True)
+                else:
+                    shown(message, category, filename, lineno, file, line)
+
+            warnings.showwarning = show
+            return self._invoke(ctx)
+
+    def _invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
         except NprError as exc:
