@@ -25,7 +25,7 @@ END = "<!-- import-graph:end -->"
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("base", ("nprcli._version", "nprcli.errors", "nprcli.paths", "nprcli.fileio")),
     ("data", ("nprcli.config", "nprcli.camera", "nprcli.mesh", "nprcli.sample", "nprcli.svg", "nprcli.output",
-              "nprcli.geometry", "nprcli.resources", "nprcli.gl")),
+              "nprcli.geometry", "nprcli.resources", "nprcli.gl", "nprcli.templates", "nprcli.inputs")),
     ("core", ("nprcli.core",)),
     ("techniques", ("nprcli.lines", "nprcli.painterly", "nprcli.passes")),
     ("styles", ("nprcli.registry",)),

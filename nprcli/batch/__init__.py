@@ -14,7 +14,8 @@ import threading
 import time
 from pathlib import Path
 
-from ..errors import NprError
+from ..errors import NprError, PresetError
+from ..fileio import LOCK_NAME, FolderLock, check_writable, write_error
 from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
@@ -27,22 +28,80 @@ from .worker import DEFAULT_RENDER, RENDER_ENV, RenderState, load_render, render
 
 def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = None, resume: bool = False,
               shard: tuple[int, int] | None = None, scheduler=None, report: Path | str | None = None,
-              progress: bool = False, write: bool = True, render: str | None = None) -> BatchResult:
+              progress: bool = False, write: bool = True, render: str | None = None,
+              scheduler_timeout: float = 60.0) -> BatchResult:
     """Render a plan.  Never raises for a failing item: see ``BatchResult.status``.
 
     ``render`` ("module:function", default ``$NPR_BATCH_RENDER``, else the renderer's
     own ``render_frame``) is the function each worker calls per item, as
     ``fn(renderer, azimuth, elevation, frame) -> FrameResult``: a place to wrap or
     instrument rendering (the test suite injects crashes and delays there).
-    """
-    from tqdm import tqdm
 
+    The output root is locked for the run (``nprcli.fileio.FolderLock``; the shards of
+    one batch share it) and checked writable before anything renders; a report left by
+    an earlier run is removed first, so the one there always describes the last run.
+    A report that cannot be written is ``BatchResult.report_error``.
+    """
     render = render if render is not None else (os.environ.get(RENDER_ENV) or None)
     if render:
         load_render(render)   # a bad name fails here, before anything renders
-    t0 = time.perf_counter()
     devices = list(devices) if devices else [None]
     items = select_shard(plan.items, *shard) if shard else list(plan.items)
+    if report is None:
+        report = plan.default_report if not shard else plan.root / f"batch-report.shard-{shard[0]}-of-{shard[1]}.json"
+    report = Path(report)
+    what = "npr batch" + (f" shard {shard[0]}/{shard[1]}" if shard else "")
+    locks = [FolderLock(plan.root, shared=bool(shard), purpose=what, wait=1.0)]
+    if shard:
+        locks.append(FolderLock(plan.root, name=f"{LOCK_NAME}.shard-{shard[0]}-of-{shard[1]}", purpose=what,
+                                wait=1.0))
+    held = []
+    try:
+        for lock in locks:
+            held.append(lock.acquire())
+        return _run_locked(plan, items, workers, devices, resume, shard, scheduler, report, progress, write,
+                           render, scheduler_timeout)
+    finally:
+        for lock in reversed(held):
+            lock.release()
+
+
+def _frame_bytes(plan: Plan, items: list) -> int:
+    sizes = [plan.specs[s].size for s in {it.spec for it in items}]
+    return max((w * h * 4 for w, h in sizes), default=0)
+
+
+def check_sizes(plan: Plan, items: list, limit: int, where: str) -> None:
+    """PresetError before anything renders when a spec's supersampled frame is larger than
+    ``limit`` (the workers' OpenGL) allows."""
+    for sid in sorted({it.spec for it in items}):
+        spec = plan.specs[sid]
+        side = max(spec.size) * spec.ssaa
+        if limit and side > limit:
+            w, h = spec.size
+            raise PresetError(f"render.size {w}x{h} at render.ssaa {spec.ssaa} (style {spec.label!r}) needs "
+                              f"{side}-pixel render targets; {where} allows {limit}", plan.source,
+                              f"lower --size or --ssaa (at most {limit // spec.ssaa} pixels a side at ssaa "
+                              f"{spec.ssaa})")
+
+
+def _remove_stale(path: Path) -> None:
+    try:
+        path.unlink()
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise write_error(exc, path, "remove the earlier report") from None
+
+
+def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report, progress, write, render,
+                scheduler_timeout) -> BatchResult:
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    check_writable(plan.root, need_bytes=_frame_bytes(plan, items))
+    if write:
+        _remove_stale(report)
     status: dict[int, str] = {it.id: "pending" for it in items}
     errors: dict[int, str] = {}
     clean_partials(plan, items)
@@ -51,14 +110,17 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
             status[i] = "skipped"
     todo = [it for it in items if status[it.id] == "pending"]
     n_workers = default_workers(devices) if workers is None else workers
-    if report is None:
-        report = plan.default_report if not shard else plan.root / f"batch-report.shard-{shard[0]}-of-{shard[1]}.json"
-    report = Path(report)
+    if todo and scheduler is None and n_workers == 0:
+        from ..renderer import gl_size_limit
+
+        check_sizes(plan, todo, gl_size_limit(), "this OpenGL")
     skipped = len(items) - len(todo)
     bar = tqdm(total=len(todo), unit="frame", desc="npr batch" + (f" ({skipped} done before)" if skipped else ""),
                disable=not progress, dynamic_ncols=True, smoothing=0.1)
     lock = threading.Lock()
     failed = [0]
+    timings: dict[int, dict] = {}
+    warnings: dict[int, list] = {}
 
     def on_result(item_id: int, st: str, info) -> None:
         with lock:
@@ -70,11 +132,13 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
                 failed[0] += 1
                 bar.set_postfix_str(f"failed={failed[0]}", refresh=False)
             elif isinstance(info, dict):
-                timings[item_id] = {k: round(float(v), 4) for k, v in info.items()}
+                if info.get("warnings"):
+                    warnings[item_id] = list(info["warnings"])
+                timings[item_id] = {k: round(float(v), 4) for k, v in info.items() if k != "warnings"}
             bar.update(1)
 
-    timings: dict[int, dict] = {}
-    result = BatchResult(plan, items, status, errors, 0.0, report if write else None, timings=timings)
+    result = BatchResult(plan, items, status, errors, 0.0, report if write else None, timings=timings,
+                         warnings=warnings)
     tasks = make_tasks(todo, max(1, n_workers))
     extra = {"shard": f"{shard[0]}/{shard[1]}" if shard else None,
              "workers": n_workers if scheduler is None else None,
@@ -83,11 +147,12 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
     try:
         if tasks:
             if scheduler is not None:
-                run_dask(plan, tasks, scheduler, on_result, render)
+                run_dask(plan, tasks, scheduler, on_result, render, timeout=scheduler_timeout)
             elif n_workers == 0:
                 run_inprocess(plan, tasks, on_result, devices[0], render)
             else:
-                pool = LocalPool(plan, n_workers, devices, on_result, render=render)
+                pool = LocalPool(plan, n_workers, devices, on_result, render=render,
+                                 check_limits=lambda limit: check_sizes(plan, todo, limit, "the workers' OpenGL"))
                 try:
                     pool.run(tasks)
                 finally:
@@ -101,15 +166,14 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
         if write:
             try:
                 write_report(result, report, extra)
-            except NprError:
-                if not result.interrupted:
-                    raise
+            except NprError as exc:
+                result.report_error = exc.line()
     return result
 
 
 __all__ = ["Item", "Spec", "Plan", "Overrides", "Task", "BatchResult", "load_manifest", "shortcut_manifest",
            "make_plan", "parse_shard", "select_shard", "worker_devices", "default_workers", "cpu_count", "item_done",
-           "completed_items", "clean_partials", "make_tasks", "RenderState", "LocalPool", "run_inprocess",
+           "completed_items", "clean_partials", "check_sizes", "make_tasks", "RenderState", "LocalPool", "run_inprocess",
            "run_dask", "run_batch", "write_report", "record_path", "config_hash", "summary_line", "error_line",
            "render_frame", "load_render", "DEFAULT_RENDER", "RENDER_ENV", "DEFAULT_TEMPLATE", "REPORT_NAME",
            "RECORD_KEY"]

@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import NprError, PresetError
+from ..fileio import check_name_length, name_max
+from ..templates import inside, safe_component
 from .manifest import Job, Manifest, Overrides, parse_manifest
 from .meshes import display_path, mesh_labels
 from .report import REPORT_NAME
@@ -55,6 +56,7 @@ class Spec:
     config_hash: str
     size: tuple[int, int]
     sidecar: bool
+    ssaa: int = 1
 
     def renderer_args(self) -> dict:
         return {"style": self.style, "preset": list(self.presets), "set": self.sets,
@@ -101,7 +103,7 @@ def make_plan(data: dict, source: str, base: Path, root: Path | None = None,
     root = Path(root).resolve() if root is not None else base
     manifest = parse_manifest(data, source, base, ov)
     specs, views = _resolve_specs(manifest, ov)
-    items = _expand_items(manifest.jobs, views, base, root)
+    items = _expand_items(manifest.jobs, views, specs, base, root)
     return Plan(source=source, base=base, root=root, items=items, specs=specs,
                 jobs=[job.name for job in manifest.jobs], style_path=tuple(ov.style_path), backend=ov.backend)
 
@@ -132,7 +134,7 @@ def _resolve_specs(manifest: Manifest, ov: Overrides) -> tuple[list[Spec], list[
                 spec_index[key] = len(specs)
                 specs.append(Spec(label=label, style=st2.name, presets=list(presets), sets=sets,
                                   options=dict(ov.options), config_hash=h, size=tuple(cfg.render["size"]),
-                                  sidecar=bool(cfg.output["sidecar"])))
+                                  sidecar=bool(cfg.output["sidecar"]), ssaa=int(cfg.render["ssaa"])))
             az = views.get("azimuths")
             if az is None:
                 if views.get("frames"):
@@ -147,14 +149,17 @@ def _resolve_specs(manifest: Manifest, ov: Overrides) -> tuple[list[Spec], list[
     return specs, job_poses
 
 
-def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], base: Path, root: Path) -> list[Item]:
+def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], specs: list[Spec], base: Path,
+                  root: Path) -> list[Item]:
     """The ordered items: meshes (in the order the jobs name them), then jobs, styles, views;
-    an error if two items would write one file."""
+    an error if two items would write one file, or one outside ``root``, or a name longer
+    than the filesystem allows."""
     all_meshes: dict[str, Path] = {}
     for job in jobs:
         for m in job.meshes:
             all_meshes.setdefault(str(m), m)
     labels = mesh_labels(list(all_meshes.values()), base)
+    limit = name_max(root)
 
     items: list[Item] = []
     outputs: dict[str, Item] = {}
@@ -164,12 +169,14 @@ def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], base: Path, roo
             jname, jwhere, meshes, template = job.name, job.where, job.meshes, job.template
             if mpath not in meshes:
                 continue
+            key = f"{jwhere} (output)"
             for label, sid, poses in resolved:
+                companion = "{name}.json" if specs[sid].sidecar else ".{name}.npr.json"
                 for frame, (el, az) in enumerate(poses):
-                    name = template.format(mesh=labels[mesh], style=label, frame=frame, azimuth=az,
-                                           elevation=el, job=jname)
-                    out = Path(name).expanduser()
-                    out = Path(os.path.abspath(out if out.is_absolute() else root / out))
+                    name = template.format(mesh=labels[mesh], style=safe_component(label), frame=frame,
+                                           azimuth=az, elevation=el, job=safe_component(jname))
+                    out = inside(root, name, where=key, template=template)
+                    check_name_length(out.relative_to(root), [companion], where=key, limit=limit)
                     it = Item(id=len(items), job=jname, mesh=mesh, mesh_label=labels[mesh],
                               mesh_display=display_path(mpath, base), style_label=label, spec=sid, frame=frame,
                               azimuth=float(az), elevation=float(el), output=str(out))
@@ -186,10 +193,16 @@ def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], base: Path, roo
 
 
 def parse_shard(spec: str | None) -> tuple[int, int] | None:
-    """``"2/3"`` -> (2, 3); None -> None.  K is 1-based."""
-    if spec is None or str(spec).strip() == "":
+    """``"2/3"`` -> (2, 3); None (not given) -> None.  K is 1-based.  An empty string is an
+    error, not "no shard": it is what an unset variable in a job-array script gives, and
+    every task would then render the whole batch."""
+    if spec is None:
         return None
     text = str(spec).strip()
+    if not text:
+        raise PresetError("--shard is empty", "--shard",
+                          "give K/N, e.g. --shard \"$SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT\" (is the "
+                          "variable set?); leave --shard out to render everything")
     k, sep, n = text.partition("/")
     try:
         ki, ni = int(k), int(n)

@@ -59,9 +59,13 @@ class _Slot(WorkerHooks):
         self.ready = False
         self.task: Task | None = None
         self.finished: set[int] = set()
+        self.max_size = 0
 
     def started(self, pid: int) -> None:
         self.ready = True
+
+    def limits(self, max_size: int) -> None:
+        self.max_size = max_size
 
     def answered(self, item_id: int) -> None:
         self.finished.add(item_id)
@@ -74,7 +78,8 @@ class LocalPool:
     """N spawned worker processes; a dead worker is replaced and its task retried once."""
 
     def __init__(self, plan: Plan, workers: int, devices: list, on_result: Callable,
-                 encode_threads: int | None = None, render: str | None = None) -> None:
+                 encode_threads: int | None = None, render: str | None = None,
+                 check_limits: Callable[[int], None] | None = None) -> None:
         import multiprocessing as mp
 
         self.ctx = mp.get_context("spawn")
@@ -90,6 +95,8 @@ class LocalPool:
                     "lp_threads": per}
         self.crashes = 0
         self.retried = 0
+        self.check_limits = check_limits     # called with a worker's GL limit before its first task
+        self._checked: set[int] = set()
 
     def _spawn(self, slot: _Slot) -> None:
         parent, child = self.ctx.Pipe(duplex=True)
@@ -115,6 +122,9 @@ class LocalPool:
             while True:
                 for s in slots:
                     if s.proc is not None and s.ready and s.task is None and pending:
+                        if self.check_limits is not None and s.max_size and s.max_size not in self._checked:
+                            self.check_limits(s.max_size)      # a size no worker can render: stop here
+                            self._checked.add(s.max_size)
                         s.task = pending.popleft()
                         s.finished = set()
                         try:

@@ -35,18 +35,22 @@ class Stop:
 
 @dataclass(frozen=True)
 class Ready:
-    """A worker process has its GL context and takes tasks."""
+    """A worker process has its GL context and takes tasks; ``max_size`` is the largest
+    render target side its OpenGL allows (0: unknown)."""
 
     pid: int
+    max_size: int = 0
 
 
 @dataclass(frozen=True)
 class FrameDone:
-    """An item's image and record are written; ``seconds`` = {"render": s, "encode": s}."""
+    """An item's image and record are written; ``seconds`` = {"render": s, "encode": s};
+    ``warnings``: one line per problem that did not stop it (a texture drawn without)."""
 
     task: int
     item: int
     seconds: dict
+    warnings: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -96,6 +100,9 @@ class WorkerHooks:
     def started(self, pid: int) -> None:
         """The worker sent ``Ready``."""
 
+    def limits(self, max_size: int) -> None:
+        """The worker's OpenGL allows render targets up to ``max_size`` pixels a side."""
+
     def answered(self, item_id: int) -> None:
         """The worker answered item ``item_id`` (before it is reported)."""
 
@@ -108,7 +115,7 @@ _NO_HOOKS = WorkerHooks()
 
 class Dispatcher:
     """Routes worker messages: item results to ``on_result(item_id, status, info)`` (status
-    "rendered" with the timings dict, or "failed" with the error line), worker events to
+    "rendered" with the timings dict (and its "warnings"), or "failed" with the error line), worker events to
     the runner's ``WorkerHooks``; a ``WorkerFatal`` is raised as its error.  Thread-safe
     (frames are reported from the encoding threads)."""
 
@@ -121,12 +128,17 @@ class Dispatcher:
         with self._lock:
             if isinstance(msg, FrameDone):
                 hooks.answered(msg.item)
-                self.on_result(msg.item, "rendered", msg.seconds)
+                info = dict(msg.seconds)
+                if msg.warnings:
+                    info["warnings"] = list(msg.warnings)
+                self.on_result(msg.item, "rendered", info)
             elif isinstance(msg, ItemFailed):
                 hooks.answered(msg.item)
                 self.on_result(msg.item, "failed", msg.error)
             elif isinstance(msg, Ready):
                 hooks.started(msg.pid)
+                if msg.max_size:
+                    hooks.limits(msg.max_size)
             elif isinstance(msg, TaskDone):
                 hooks.task_done(msg.task)
             elif isinstance(msg, WorkerFatal):

@@ -28,6 +28,8 @@ class BatchResult:
     interrupted: bool = False
     crashes: int = 0
     timings: dict[int, dict] = field(default_factory=dict)   # id -> {"render": s, "encode": s}
+    warnings: dict[int, list] = field(default_factory=dict)  # id -> lines (rendered items)
+    report_error: str | None = None                          # why the report could not be written
 
     def count(self, status: str) -> int:
         return sum(1 for it in self.items if self.status.get(it.id) == status)
@@ -67,12 +69,15 @@ def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> 
             failures.append(e)
         elif st == "rendered" and it.id in result.timings:
             e["seconds"] = result.timings[it.id]
+        if st == "rendered" and result.warnings.get(it.id):
+            e["warnings"] = list(result.warnings[it.id])
         entries.append(e)
     rendered = result.count("rendered")
     data = {
         "npr_version": __version__, "manifest": plan.source, "root": str(plan.root),
         "items": len(result.items), "rendered": rendered, "skipped": result.count("skipped"),
         "failed": len(failures), "pending": result.count("pending"), "interrupted": result.interrupted,
+        "with_warnings": sum(1 for e in entries if e.get("warnings")),
         "worker_crashes": result.crashes, "seconds": round(result.seconds, 3),
         "frames_per_second": round(rendered / result.seconds, 3) if result.seconds > 0 else None,
         **(extra or {}), "failures": failures, "results": entries,
@@ -99,6 +104,11 @@ def summary_line(result: BatchResult) -> str:
         parts.append(f"{result.count('pending')} not run")
     fps = result.count("rendered") / result.seconds if result.seconds > 0 else 0.0
     line = f"npr batch: {len(result.items)} frames: " + ", ".join(parts) + f" in {result.seconds:.1f} s ({fps:.1f} frames/s)"
-    if result.report_path is not None:
+    warned = sum(1 for it in result.items if result.warnings.get(it.id))
+    if warned:
+        line += f"; {warned} with warnings"
+    if result.report_error is not None:
+        line += f"; no report ({result.report_error})"
+    elif result.report_path is not None:
         line += f"; report: {result.report_path}"
     return line

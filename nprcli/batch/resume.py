@@ -1,7 +1,8 @@
 """Resume records: what ``--resume`` trusts to skip a finished frame.
 
 Every image's record (its sidecar, or a hidden ``.NAME.npr.json``) holds the
-configuration hash, the mesh's sha256 (with size and mtime) and the view; see
+configuration hash, the mesh's sha256 (with size and mtime), the fingerprint of every
+other file the frame read (``nprcli.inputs``), the view and the image's own sha256; see
 docs/batch.md (Resume).
 """
 
@@ -58,22 +59,56 @@ class _MeshHashes:
         return h
 
 
-def _image_ok(path: str, size: tuple[int, int]) -> bool:
-    from PIL import Image
-
+def _image_sha256(path: str) -> str | None:
+    h = hashlib.sha256()
     try:
-        with Image.open(path) as im:
-            if tuple(im.size) != tuple(size):
-                return False
-            im.verify()
-        return True
-    except Exception:
-        return False
+        with open(path, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    except OSError:
+        return None
+    return h.hexdigest()
 
 
-def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None) -> bool:
-    """True when ``item``'s image exists, is a valid image of the right size, and its
-    record matches the configuration, the mesh and the view."""
+class _Inputs:
+    """The inputs fingerprint (``nprcli.inputs``) of each (spec, mesh), as a worker records it."""
+
+    def __init__(self, plan: Plan) -> None:
+        self.plan = plan
+        self._lock = threading.Lock()
+        self._styles: dict[int, tuple] = {}
+        self._cache: dict[tuple[int, str], str | None] = {}
+
+    def get(self, spec_index: int, mesh: str) -> str | None:
+        key = (spec_index, mesh)
+        with self._lock:
+            if key in self._cache:
+                return self._cache[key]
+            resolved = self._styles.get(spec_index)
+        from ..inputs import inputs_fingerprint
+        from ..registry import registry
+        from ..renderer import resolve_config
+
+        try:
+            if resolved is None:
+                spec = self.plan.specs[spec_index]
+                style, config, _ = resolve_config(spec.style, spec.presets, spec.sets, spec.options,
+                                                  self.plan.style_path)
+                resolved = (style, config)
+            value = inputs_fingerprint(resolved[0], resolved[1], mesh, registry(self.plan.style_path).get)
+        except Exception:
+            value = None
+        with self._lock:
+            if resolved is not None:
+                self._styles[spec_index] = resolved
+            self._cache[key] = value
+        return value
+
+
+def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None, inputs: str | None = None) -> bool:
+    """True when ``item``'s record matches the configuration, the mesh, the view and (given
+    ``inputs``) the fingerprint of the other files it reads, and the image is the very file
+    the record describes (its sha256)."""
     try:
         rec = json.loads(record_path(item.output, spec.sidecar).read_text())[RECORD_KEY]
         if rec["config_sha256"] != spec.config_hash or int(rec["frame"]) != item.frame:
@@ -82,21 +117,26 @@ def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None) -> bool
             return False
         if rec.get("file") not in (None, Path(item.output).name):
             return False
+        if inputs is not None and rec.get("inputs_sha256") != inputs:
+            return False
         st = os.stat(item.mesh)
         if not (rec.get("mesh_size") == st.st_size and rec.get("mesh_mtime_ns") == st.st_mtime_ns):
             if (hashes or _MeshHashes()).get(item.mesh) != rec.get("mesh_sha256"):
                 return False
+        want = rec["image_sha256"]
     except (OSError, ValueError, KeyError, TypeError):
         return False
-    return _image_ok(item.output, spec.size)
+    return isinstance(want, str) and _image_sha256(item.output) == want
 
 
 def completed_items(plan: Plan, items: list[Item], threads: int = 8) -> set[int]:
     """Ids of the items that ``--resume`` skips."""
     hashes = _MeshHashes()
+    inputs = _Inputs(plan)
 
     def check(it):
-        return it.id if item_done(it, plan.specs[it.spec], hashes) else None
+        fp = inputs.get(it.spec, it.mesh)
+        return it.id if fp is not None and item_done(it, plan.specs[it.spec], hashes, fp) else None
 
     if not items:
         return set()
@@ -107,12 +147,14 @@ def completed_items(plan: Plan, items: list[Item], threads: int = 8) -> set[int]
 def clean_partials(plan: Plan, items: list[Item]) -> int:
     """Remove temporary ``.NAME.*.part`` files (``nprcli.fileio.atomic_path``'s) left by a
     killed run (only this run's items)."""
+    from ..fileio import cut_name, temp_owner
+
     by_dir: dict[str, set[str]] = {}
     for it in items:
         out = Path(it.output)
         names = by_dir.setdefault(str(out.parent), set())
-        names.add(out.name)
-        names.add(record_path(out, plan.specs[it.spec].sidecar).name)
+        names.add(cut_name(out.name))
+        names.add(cut_name(record_path(out, plan.specs[it.spec].sidecar).name))
     removed = 0
     for folder, names in by_dir.items():
         try:
@@ -121,7 +163,7 @@ def clean_partials(plan: Plan, items: list[Item]) -> int:
             continue
         for e in entries:
             n = e.name
-            if n.startswith(".") and n.endswith(".part") and n[1:-5].rsplit(".", 1)[0] in names:
+            if temp_owner(n) in names:
                 try:
                     os.unlink(e.path)
                     removed += 1

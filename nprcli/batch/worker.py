@@ -6,6 +6,7 @@ docs/batch.md (Workers and devices; Wrapping the render function).
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib
 import json
 import os
@@ -51,6 +52,16 @@ def load_render(name: str | None) -> Callable:
     return fn
 
 
+def max_target_size() -> int:
+    """The largest render target side this process's OpenGL allows (0: unknown)."""
+    try:
+        from ..renderer import gl_size_limit
+
+        return gl_size_limit()
+    except Exception:
+        return 0
+
+
 class _FrameWriter:
     """Encodes and writes frames (then their records) on threads; reports each item."""
 
@@ -61,8 +72,10 @@ class _FrameWriter:
         self.futures: list = []
         self.emit = emit
 
-    def submit(self, task_id: int, item: dict, image, meta: dict, spec_cfg: dict, seconds: float) -> None:
-        from ..output import write_image, write_json
+    def submit(self, task_id: int, item: dict, image, meta: dict, spec_cfg: dict, seconds: float,
+               warnings: tuple = ()) -> None:
+        from ..fileio import write_together
+        from ..output import image_bytes, json_bytes
 
         self.slots.acquire()
 
@@ -70,9 +83,12 @@ class _FrameWriter:
             try:
                 t = time.perf_counter()
                 out = Path(item["output"])
-                write_image(image, out, **spec_cfg["write"])
-                write_json(record_path(out, spec_cfg["sidecar"]), meta)
-                self.emit(FrameDone(task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t}))
+                data = image_bytes(image, out, **spec_cfg["write"])
+                meta[RECORD_KEY]["image_sha256"] = hashlib.sha256(data).hexdigest()
+                # both written before either replaces its file: a full disk keeps the old pair
+                write_together([(out, data), (record_path(out, spec_cfg["sidecar"]), json_bytes(meta))])
+                self.emit(FrameDone(task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t},
+                                    tuple(warnings)))
             except Exception as exc:
                 self.emit(ItemFailed(task_id, item["id"], error_line(exc)))
             finally:
@@ -103,6 +119,8 @@ class RenderState:
         self.writer: _FrameWriter | None = None
         self.encode_threads = encode_threads
         self._emit: Callable = lambda msg: None
+        self._inputs_key: tuple | None = None
+        self._inputs_value = ""
 
     def _emit_proxy(self, msg) -> None:
         self._emit(msg)
@@ -132,9 +150,25 @@ class RenderState:
         }
         self.spec_key = key
 
-    def run(self, task: dict, emit: Callable[[Message], None]) -> None:
+    def _inputs(self, mesh: str, style_path: tuple) -> str:
+        """The fingerprint of the files the current renderer reads (``nprcli.inputs``)."""
+        from ..inputs import inputs_fingerprint
+        from ..registry import registry
+
+        key = (self.spec_key, self.mesh_key)
+        if self._inputs_key != key:
+            r = self.renderer
+            self._inputs_value = inputs_fingerprint(r.style, r.config, mesh, registry(style_path).get)
+            self._inputs_key = key
+        return self._inputs_value
+
+    def run(self, task: dict, emit: Callable[[Message], None], stop: Callable[[], bool] | None = None) -> None:
         """Render ``task`` (a ``Task.payload``), answering each item to ``emit`` as ``FrameDone``
-        (from the encoding threads) or ``ItemFailed``; returns when every item is answered."""
+        (from the encoding threads) or ``ItemFailed``; returns when every item is answered, or
+        when ``stop()`` says so (the items not begun stay unanswered)."""
+        import warnings as _warnings
+
+        from ..errors import NprWarning
         from ..renderer import Renderer
 
         self._emit = emit
@@ -145,51 +179,56 @@ class RenderState:
         mesh = task["mesh"]
         specs = {int(k): v for k, v in task["specs"].items()}
         style_path = tuple(task.get("style_path") or ())
-        try:
-            render = load_render(task.get("render"))
-            st = os.stat(mesh)
-            key = (mesh, st.st_size, st.st_mtime_ns, style_path)
-            if self.renderer is None or self.mesh_key != key:
-                self.renderer = None
-                self.spec_key = None
-                first = specs[int(items[0]["spec"])]
-                self.renderer = Renderer(mesh, **self._spec_args(first), style_path=style_path,
-                                         backend=task.get("backend") or self.backend, device=self.device)
-                self.mesh_key = key
-                self._use_spec(first, fresh=True)
-            r = self.renderer
-        except Exception as exc:
-            line = error_line(exc)
+        with _warnings.catch_warnings():
+            _warnings.simplefilter("ignore", NprWarning)     # they go into the report instead
+            try:
+                render = load_render(task.get("render"))
+                st = os.stat(mesh)
+                key = (mesh, st.st_size, st.st_mtime_ns, style_path)
+                if self.renderer is None or self.mesh_key != key:
+                    self.renderer = None
+                    self.spec_key = None
+                    first = specs[int(items[0]["spec"])]
+                    self.renderer = Renderer(mesh, **self._spec_args(first), style_path=style_path,
+                                             backend=task.get("backend") or self.backend, device=self.device)
+                    self.mesh_key = key
+                    self._use_spec(first, fresh=True)
+                r = self.renderer
+            except Exception as exc:
+                line = error_line(exc)
+                for it in items:
+                    emit(ItemFailed(tid, it["id"], line))
+                return
+            bad_spec: dict[int, str] = {}
             for it in items:
-                emit(ItemFailed(tid, it["id"], line))
-            return
-        bad_spec: dict[int, str] = {}
-        for it in items:
-            sid = int(it["spec"])
-            if sid in bad_spec:
-                emit(ItemFailed(tid, it["id"], bad_spec[sid]))
-                continue
-            try:
-                self._use_spec(specs[sid])
-            except Exception as exc:
-                bad_spec[sid] = error_line(exc)
-                emit(ItemFailed(tid, it["id"], bad_spec[sid]))
-                continue
-            try:
-                fr = render(r, it["azimuth"], it["elevation"], it["frame"])
-                meta = r.metadata(fr.camera)
-                meta["file"] = Path(it["output"]).name
-                meta[RECORD_KEY] = {
-                    "config_sha256": self.spec_cfg["hash"], "mesh_sha256": r.mesh.sha256,
-                    "mesh_size": st.st_size, "mesh_mtime_ns": st.st_mtime_ns, "file": meta["file"],
-                    "job": it["job"], "style": it["style"], "frame": it["frame"],
-                    "azimuth": it["azimuth"], "elevation": it["elevation"], "device": self.device,
-                }
-            except Exception as exc:
-                emit(ItemFailed(tid, it["id"], error_line(exc)))
-                continue
-            self.writer.submit(tid, it, fr.image, meta, self.spec_cfg, fr.seconds)
-        self.writer.flush()
+                if stop is not None and stop():
+                    break
+                sid = int(it["spec"])
+                if sid in bad_spec:
+                    emit(ItemFailed(tid, it["id"], bad_spec[sid]))
+                    continue
+                try:
+                    self._use_spec(specs[sid])
+                except Exception as exc:
+                    bad_spec[sid] = error_line(exc)
+                    emit(ItemFailed(tid, it["id"], bad_spec[sid]))
+                    continue
+                try:
+                    fr = render(r, it["azimuth"], it["elevation"], it["frame"])
+                    meta = r.metadata(fr.camera)
+                    meta["file"] = Path(it["output"]).name
+                    meta[RECORD_KEY] = {
+                        "config_sha256": self.spec_cfg["hash"], "mesh_sha256": r.mesh.sha256,
+                        "mesh_size": st.st_size, "mesh_mtime_ns": st.st_mtime_ns, "file": meta["file"],
+                        "inputs_sha256": self._inputs(mesh, style_path),
+                        "job": it["job"], "style": it["style"], "frame": it["frame"],
+                        "azimuth": it["azimuth"], "elevation": it["elevation"], "device": self.device,
+                    }
+                except Exception as exc:
+                    emit(ItemFailed(tid, it["id"], error_line(exc)))
+                    continue
+                self.writer.submit(tid, it, fr.image, meta, self.spec_cfg, fr.seconds, tuple(r.warnings))
+            self.writer.flush()
 
 
 def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cover - runs in a child
@@ -223,7 +262,7 @@ def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cove
         send(WorkerFatal("BackendError", f"cannot create an OpenGL context ({error_line(exc)})"))
         return
     state = RenderState(cfg.get("backend"), device, cfg.get("encode_threads", 2))
-    send(Ready(os.getpid()))
+    send(Ready(os.getpid(), max_target_size()))
     while True:
         try:
             msg = conn.recv()

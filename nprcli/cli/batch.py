@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from pathlib import Path
@@ -44,10 +45,13 @@ def _on_sigterm(signum, frame):  # pragma: no cover - signal handler
 @click.option("--dry-run", is_flag=True, help="List the items (and with --resume what is done); render nothing.")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT|FILE.json",
               help="Run the items on a Dask distributed cluster (pip install 'npr[dask]').")
+@click.option("--scheduler-timeout", type=click.FloatRange(0.1, 86400.0), default=60.0, show_default=True,
+              metavar="SECONDS", help="How long to wait for the Dask scheduler (and its scheduler file).")
 @click.option("--report", type=click.Path(dir_okay=False), default=None,
               help="Where to write the report (default: OUTPUT/batch-report.json).")
 @click.pass_context
-def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, report, **kw):
+def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
+              report, **kw):
     """Render many meshes x styles x views: a TOML manifest, or MESHES with --style.
 
     Each worker process holds one GL context and renders every style and view of
@@ -72,6 +76,8 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
                           "e.g. npr batch jobs.toml, or npr batch models/*.obj --style toon -o out/")
     tomls = [i for i in inputs if i.lower().endswith(".toml")]
     args = renderer_kwargs(kw)
+    if args["options"].get("texture"):     # workers (on other hosts too) read it from anywhere
+        args["options"]["texture"] = os.path.abspath(os.path.expanduser(args["options"]["texture"]))
     styles = _split_list(kw.get("style"))
     ov = Overrides(presets=tuple(args["preset"]), sets=parse_set(list(kw.get("sets") or [])),
                    options=args["options"], style_path=tuple(args["style_path"]), backend=args["backend"])
@@ -111,7 +117,8 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
         old = None
     try:
         result = run_batch(plan, workers=workers, devices=dev_list, resume=resume, shard=shard_kn,
-                           scheduler=scheduler, report=report, progress=progress_enabled(kw["quiet"]))
+                           scheduler=scheduler, report=report, progress=progress_enabled(kw["quiet"]),
+                           scheduler_timeout=scheduler_timeout)
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
@@ -121,9 +128,11 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
                    "seconds": round(result.seconds, 4), "report": str(result.report_path),
                    "frames_per_second": round(result.count("rendered") / max(result.seconds, 1e-9), 3),
                    "shard": f"{shard_kn[0]}/{shard_kn[1]}" if shard_kn else None})
-    if not kw["quiet"] or result.failed:
+    if not kw["quiet"] or result.failed or result.report_error:
         click.echo(summary_line(result), err=True)
-    if result.failed:
+    if result.report_error:
+        click.echo(f"Error: the report was not written: {result.report_error}", err=True)
+    if result.failed or result.report_error:
         ctx.exit(1)
 
 
