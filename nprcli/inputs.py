@@ -169,7 +169,7 @@ def _obj_files(path: Path) -> list[tuple[Path, str]]:
         for m in _MAP.finditer(text):
             name = m.group(2).split()[-1] if m.group(2).split() else ""
             if name:
-                out.append((mtl.parent / name, f"{m.group(1)} texture (in {mtl.name})"))
+                out.append((mtl.parent / name, f"texture ({m.group(1)} in {mtl.name})"))
     return out
 
 
@@ -198,7 +198,7 @@ def _gltf_files(path: Path) -> list[tuple[Path, str]]:
         for i, entry in enumerate(data.get(key) or []):
             uri = entry.get("uri") if isinstance(entry, dict) else None
             if isinstance(uri, str) and not uri.startswith("data:"):
-                out.append((path.parent / unquote(uri), f"{role} #{i}"))
+                out.append((path.parent / unquote(uri), f"{role} (#{i} in {path.name})"))
     return out
 
 
@@ -242,23 +242,26 @@ def texture_problems(path: str | os.PathLike) -> list[str]:
     from PIL import Image
 
     problems = []
+    mesh = Path(path).name
     for f, role in mesh_files(path):
-        if role.startswith(("material library", "buffer")):
+        kind, paren, rest = role.partition(" (")
+        detail = paren.strip() + rest
+        if kind != "texture":
             if not f.is_file():
-                problems.append(f"{Path(path).name}: {role} {f.name} not found ({f})")
+                problems.append(f"{mesh}: {kind} {f} {detail} not found".replace("  ", " "))
             continue
         if not f.is_file():
-            problems.append(f"{Path(path).name}: {role} {f.name} not found ({f}); drawn without it")
+            problems.append(f"{mesh}: texture {f} {detail} not found; drawn without it")
             continue
         try:
             with Image.open(f) as im:
                 w, h = im.size
         except Exception as exc:
-            problems.append(f"{Path(path).name}: {role} {f} cannot be read ({type(exc).__name__}); drawn without it")
+            problems.append(f"{mesh}: texture {f} {detail} cannot be read ({type(exc).__name__}); drawn without it")
             continue
         limit = Image.MAX_IMAGE_PIXELS
         if limit and w * h > 2 * limit:
-            problems.append(f"{Path(path).name}: {role} {f} is {w}x{h}, more pixels than Pillow opens "
+            problems.append(f"{mesh}: texture {f} {detail} is {w}x{h}, more pixels than Pillow opens "
                             f"({2 * limit}); drawn without it")
     return problems
 

@@ -65,6 +65,7 @@ class MeshData:
     scale: float = 1.0
     crease_angle: float = 30.0
     uv_density: float = 1.0       # model units per UV unit (sqrt of surface area / UV area)
+    warnings: list = field(default_factory=list)   # problems that did not stop loading (textures)
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -125,8 +126,12 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 30.0) -> MeshDat
         msg = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise MeshError(f"cannot read mesh ({msg})", where,
                         "check that the file is a valid " + ext[1:].upper() + " file") from None
-    return from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
-                      crease_angle=crease_angle, where=where)
+    md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
+                    crease_angle=crease_angle, where=where)
+    from .inputs import texture_problems   # trimesh drops these quietly: say which and why
+
+    md.warnings = texture_problems(p)
+    return md
 
 
 def from_trimesh(obj, *, name: str = "mesh", crease_angle: float = 30.0) -> MeshData:
@@ -144,11 +149,13 @@ def _material_of(visual) -> tuple[object | None, tuple, object | None]:
         return None, DEFAULT_COLOR, None
     color, tex = None, None
     factor = getattr(mat, "baseColorFactor", None)
-    if factor is not None:
-        color = np.asarray(factor, dtype=np.float64)
+    pbr_tex = getattr(mat, "baseColorTexture", None)
+    if factor is not None or pbr_tex is not None:
+        # glTF: the factor is optional (default 1) -- a texture alone is the base colour
+        color = np.asarray(factor if factor is not None else (1.0, 1.0, 1.0, 1.0), dtype=np.float64)
         if color.max() > 1.0:
             color = color / 255.0
-        tex = getattr(mat, "baseColorTexture", None)
+        tex = pbr_tex
     else:
         diffuse = getattr(mat, "diffuse", None)
         if diffuse is not None:
@@ -166,7 +173,7 @@ def _material_of(visual) -> tuple[object | None, tuple, object | None]:
 
 
 def _is_placeholder(mat, color, tex) -> bool:
-    if getattr(mat, "baseColorFactor", None) is not None:
+    if getattr(mat, "baseColorFactor", None) is not None or getattr(mat, "baseColorTexture", None) is not None:
         return False
     if not np.allclose(color[:3], 102 / 255.0, atol=1e-3):
         return False
