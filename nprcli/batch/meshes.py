@@ -7,27 +7,105 @@ from __future__ import annotations
 
 import glob as _glob
 import os
+import re
 from pathlib import Path
 
 from ..errors import PresetError
 from ..templates import safe_component
 
 
+def _component_regex(part: str) -> str:
+    out, i = [], 0
+    while i < len(part):
+        c = part[i]
+        if c == "*":
+            out.append("[^/]*")
+        elif c == "?":
+            out.append("[^/]")
+        elif c == "[":
+            j = i + 1
+            j += 1 if part[j:j + 1] == "!" else 0
+            j += 1 if part[j:j + 1] == "]" else 0
+            k = part.find("]", j)
+            if k < 0:
+                out.append(re.escape(c))
+            else:
+                body = part[i + 1:k]
+                body = "^" + body[1:] if body.startswith("!") else body
+                out.append("[" + body.replace("\\", "\\\\") + "]")
+                i = k
+        else:
+            out.append(re.escape(c))
+        i += 1
+    return "".join(out)
+
+
+def _glob_regex(pattern: str) -> re.Pattern:
+    """A glob pattern (``*``, ``?``, ``[...]`` within one folder, ``**`` any depth) as a regex."""
+    parts = pattern.split("/")
+    rx = ""
+    for k, part in enumerate(parts):
+        last = k == len(parts) - 1
+        if part == "**":
+            rx += ".*" if last else "(?:[^/]*/)*"
+        else:
+            rx += _component_regex(part) + ("" if last else "/")
+    return re.compile(rx + r"\Z", re.S)
+
+
+def walk_glob(pattern: str, base: Path) -> list[str]:
+    """The files ``pattern`` (relative to ``base``, or absolute) matches, following
+    symlinked folders but each real folder once: a symlink loop cannot repeat or hang it.
+    Names starting with ``.`` match only a pattern part that starts with ``.``."""
+    pattern = pattern.replace(os.sep, "/")
+    parts = pattern.split("/")
+    fixed = []
+    for part in parts[:-1]:
+        if _glob.has_magic(part):
+            break
+        fixed.append(part)
+    root_rel = "/".join(fixed)
+    start = Path(root_rel) if os.path.isabs(pattern) else base / root_rel
+    rx = _glob_regex(pattern)
+    hidden = any(p.startswith(".") and p not in (".", "..") for p in parts)
+    seen: set[tuple[int, int]] = set()
+    hits = []
+    for folder, dirs, files in os.walk(start, followlinks=True):
+        try:
+            st = os.stat(folder)
+        except OSError:
+            dirs[:] = []
+            continue
+        if (st.st_dev, st.st_ino) in seen:
+            dirs[:] = []
+            continue
+        seen.add((st.st_dev, st.st_ino))
+        if not hidden:
+            dirs[:] = [d for d in dirs if not d.startswith(".")]
+        dirs.sort()
+        rel_folder = Path(folder).relative_to(start).as_posix()
+        for f in sorted(files):
+            if f.startswith(".") and not hidden:
+                continue
+            rel = "/".join(x for x in (root_rel, "" if rel_folder == "." else rel_folder, f) if x)
+            if rx.match(rel):
+                hits.append(os.path.join(folder, f))
+    return hits
+
+
 def expand_meshes(patterns: list[str], base: Path, where: str) -> list[Path]:
     """The mesh files that ``patterns`` (paths or globs, relative to ``base``) name: absolute,
-    each once, in pattern order (a glob's matches sorted).  PresetError for a pattern that
+    each file once (by identity: a symlink or hard link to a file already found is the
+    same file), in pattern order (a glob's matches sorted).  PresetError for a pattern that
     names nothing, a folder, or an unsupported format."""
     from ..mesh import MESH_FORMATS
 
-    found: dict[str, Path] = {}
+    found: dict[tuple[int, int] | str, Path] = {}
     for pat in patterns:
         expanded = os.path.expanduser(pat)
         is_abs = os.path.isabs(expanded)
         if _glob.has_magic(expanded):
-            if is_abs:
-                hits = _glob.glob(expanded, recursive=True)
-            else:
-                hits = [str(base / h) for h in _glob.glob(expanded, root_dir=str(base), recursive=True)]
+            hits = walk_glob(expanded, base)
             files = sorted(h for h in hits if os.path.isfile(h) and Path(h).suffix.lower() in MESH_FORMATS)
             if not files:
                 raise PresetError(f"meshes pattern {pat!r} matches no mesh files", where,
@@ -45,7 +123,12 @@ def expand_meshes(patterns: list[str], base: Path, where: str) -> list[Path]:
             files = [str(p)]
         for f in files:
             rp = Path(os.path.abspath(f))
-            found.setdefault(str(rp), rp)
+            try:
+                st = os.stat(rp)
+                key: tuple[int, int] | str = (st.st_dev, st.st_ino)
+            except OSError:
+                key = os.path.realpath(rp)
+            found.setdefault(key, rp)
     return list(found.values())
 
 
