@@ -22,7 +22,7 @@ import numpy as np
 
 from ._version import __version__
 from .camera import Camera, turntable_azimuths
-from .config import SCHEMA, Config, Layer, merge_layers, parse_set, validate_layer
+from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
 from .errors import PresetError
 from .mesh import MeshData, from_trimesh, load_mesh
 from .registry import find_preset, registry
@@ -76,7 +76,7 @@ def resolve_config(style: str | None = None, presets: Iterable[str] | str | None
         strict = p.style in (None, st.name)
         data = validate_layer({k: v for k, v in p.data.items()}, str(p.path), st.params, st.name,
                               strict_params=strict)
-        layers.append(Layer(str(p.path), data))
+        layers.append(Layer(str(p.path), resolve_paths(data, Path(p.path).resolve().parent, st.params)))
     layers.append(Layer("--set", validate_layer({k: v for k, v in set_layer.items() if k != "style"},
                                                 "--set", st.params, st.name)))
     layers.append(Layer("command line", validate_layer(opt_layer, "command-line options", st.params, st.name)))
@@ -341,6 +341,8 @@ class Renderer:
         }
         if camera is not None:
             meta["camera"] = camera.as_dict()
+        if self.warnings:
+            meta["warnings"] = list(self.warnings)
         return meta
 
 

@@ -190,23 +190,24 @@ def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, backgroun
     """
     from ..config import parse_set
     from ..gallery import gallery_entries, make_gallery
-    from ..output import sidecar_path, write_image, write_json
+    from ..output import sidecar_path
 
     entries = gallery_entries(_split_list(styles), _split_list(presets), tuple(style_path))
     options = {k: v for k, v in {"size": size or (256, 256), "ssaa": ssaa, "background": background,
                                  "azimuth": azimuth, "elevation": elevation, "up": up, "seed": seed}.items()
                if v is not None}
     out = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-gallery.png"
-    from .render import _check_suffix
+    from .render import _check_suffix, check_output, write_image_and_sidecar
 
     _check_suffix(out)
     if out.suffix.lower() == ".svg":
         raise PresetError("a gallery is a raster image", str(out), "use .png, .webp or .jpg")
+    check_output(out, options["size"], True)       # before any tile renders
     sheet = make_gallery(mesh, entries, sets=parse_set(list(sets)), options=options, columns=columns,
                          title=(mesh_label(mesh) if title else None), style_path=tuple(style_path), backend=backend,
                          progress=not quiet and sys.stderr.isatty())
-    write_image(sheet.image, out, compress_level=6, grayscale="never", transparent=sheet.transparent)
-    write_json(sidecar_path(out), sheet.metadata(out.name))
+    write_image_and_sidecar(sheet.image, out, sheet.metadata(out.name), compress_level=6, grayscale="never",
+                            transparent=sheet.transparent)
     failed = [t for t in sheet.tiles if t.error]
     if as_json:
         emit_json({"command": "gallery", "files": [str(out), str(sidecar_path(out))],

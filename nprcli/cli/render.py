@@ -27,7 +27,7 @@ def render_cmd(mesh, output, **kw):
       npr render bunny.obj --style hatching --size 800x800 -o bunny.png
       npr render part.stl --up z --preset technical --background transparent
     """
-    from ..output import sidecar_path, write_image, write_json
+    from ..output import sidecar_path
     from ..renderer import Renderer
 
     t0 = time.perf_counter()
@@ -35,18 +35,22 @@ def render_cmd(mesh, output, **kw):
     r = Renderer(mesh, **args)
     out = Path(output) if output else DEFAULT_DIR / f"{mesh_label(mesh)}-{r.style.name}.png"
     _check_suffix(out)
+    sidecar = bool(r.config.output["sidecar"])
+    check_output(out, r.config.render["size"], sidecar)
     frame = r.render_frame()
     t = time.perf_counter()
-    extra = _write_vector(r, frame, out)
-    if extra is None:
-        write_image(frame.image, out, compress_level=r.config.output["compress_level"],
-                    grayscale=r.config.output["grayscale"], transparent=r.transparent)
-    write_seconds = time.perf_counter() - t
-    files = [str(out)]
-    if r.config.output["sidecar"]:
+    meta = None
+    if sidecar:
         meta = r.metadata(frame.camera)
         meta["file"] = out.name
-        write_json(sidecar_path(out), meta)
+    if out.suffix.lower() == ".svg":
+        _write_vector(r, frame, out, meta)
+    else:
+        write_image_and_sidecar(frame.image, out, meta, compress_level=r.config.output["compress_level"],
+                                grayscale=r.config.output["grayscale"], transparent=r.transparent)
+    write_seconds = time.perf_counter() - t
+    files = [str(out)]
+    if sidecar:
         files.append(str(sidecar_path(out)))
     total = time.perf_counter() - t0
     if kw["as_json"]:
@@ -67,19 +71,51 @@ def _check_suffix(out: Path) -> None:
                           f"use one of {', '.join(sorted([*IMAGE_FORMATS, '.svg']))}")
 
 
-def _write_vector(r, frame, out: Path):
-    """SVG output for styles that produce vector lines; None for raster outputs."""
-    if out.suffix.lower() != ".svg":
-        return None
+def check_output(out: Path, size, sidecar: bool) -> None:
+    """Before rendering: a name the filesystem allows (with its sidecar's) and a writable
+    folder with room for the image."""
+    from ..fileio import check_name_length, check_writable
+
+    check_name_length(out, ["{name}.json"] if sidecar else [])
+    check_writable(out.parent, need_bytes=int(size[0]) * int(size[1]) * 4)
+
+
+def write_image_and_sidecar(image, out: Path, meta: dict | None, **kw) -> None:
+    """The image and (``meta`` not None) its sidecar, which records the image's sha256:
+    both written before either replaces its file, under the folder's lock so that two runs
+    writing one file never pair one's image with the other's sidecar."""
+    import hashlib
+
+    from ..fileio import FolderLock, write_together
+    from ..output import image_bytes, json_bytes, sidecar_path
+
+    data = image_bytes(image, out, **kw)
+    files = [(out, data)]
+    if meta is not None:
+        meta["image_sha256"] = hashlib.sha256(data).hexdigest()
+        files.append((sidecar_path(out), json_bytes(meta)))
+    with FolderLock(out.parent, purpose="npr render", wait=10.0):
+        write_together(files)
+
+
+def _write_vector(r, frame, out: Path, meta: dict | None) -> None:
+    """SVG output for styles that produce vector lines (and its sidecar)."""
     from ..errors import OutputError
+    from ..fileio import FolderLock, Staged
+    from ..output import json_bytes, sidecar_path
 
     writer = getattr(r.pipeline, "write_svg", None)
     if writer is None:
         raise OutputError(f"style {r.style.name!r} has no vector output", str(out),
                           "use a line style (lines, suggestive) for .svg, or a raster format")
-    from ..fileio import ensure_parent
-
-    ensure_parent(out)   # as for images: the folder is made
-    writer(r.mesh, frame.camera, out)
-    return out
+    with FolderLock(out.parent, purpose="npr render", wait=10.0):
+        staged = Staged(sidecar_path(out), json_bytes(meta)) if meta is not None else None
+        try:
+            writer(r.mesh, frame.camera, out)
+        except BaseException:
+            if staged is not None:
+                staged.abort()
+            raise
+        if staged is not None:
+            staged.commit()
 

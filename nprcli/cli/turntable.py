@@ -134,8 +134,7 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
     """Render the turntable into memory and encode one animated file."""
     from tqdm import tqdm
 
-    from ..output import write_animation
-    from ..output import sidecar_path, write_json
+    from ..output import sidecar_path, write_animation
     from ..renderer import Renderer
 
     t0 = time.perf_counter()
@@ -147,7 +146,12 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
 
             raise OutputError("MP4 output needs imageio-ffmpeg", str(out),
                               "pip install 'npr[video]', or write .gif or .webp") from None
+    from ..fileio import FolderLock, Staged
+    from ..output import json_bytes
+    from .render import check_output
+
     r = Renderer(mesh, **renderer_kwargs(kw))
+    check_output(out, r.config.render["size"], bool(r.config.output["sidecar"]))
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
     images, views = [], []
@@ -157,14 +161,23 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
         bar.update(1)
     bar.close()
     t = time.perf_counter()
-    write_animation(images, out, fps=fps, transparent=r.transparent)
-    encode = time.perf_counter() - t
     files = [str(out)]
-    if r.config.output["sidecar"]:
-        meta = r.metadata(r.camera())
-        meta.update({"file": out.name, "fps": fps, "frames": views})
-        write_json(sidecar_path(out), meta)
-        files.append(str(sidecar_path(out)))
+    with FolderLock(out.parent, purpose="npr turntable", wait=10.0):
+        staged = None
+        if r.config.output["sidecar"]:    # staged first: a full disk replaces neither file
+            meta = r.metadata(r.camera())
+            meta.update({"file": out.name, "fps": fps, "frames": views})
+            staged = Staged(sidecar_path(out), json_bytes(meta))
+            files.append(str(sidecar_path(out)))
+        try:
+            write_animation(images, out, fps=fps, transparent=r.transparent)
+        except BaseException:
+            if staged is not None:
+                staged.abort()
+            raise
+        if staged is not None:
+            staged.commit()
+    encode = time.perf_counter() - t
     total = time.perf_counter() - t0
     if kw["as_json"]:
         emit_json({"command": "turntable", "files": files, "frames": frames, "fps": fps, "style": r.style.name,

@@ -196,7 +196,18 @@ class Engine:
         key = (tuple(c.glo for c in colors), depth.glo if depth is not None else None)
         fbo = self.fbos.get(key)
         if fbo is None:
-            fbo = self.ctx.framebuffer(color_attachments=list(colors), depth_attachment=depth)
+            import moderngl
+
+            try:
+                fbo = self.ctx.framebuffer(color_attachments=list(colors), depth_attachment=depth)
+            except moderngl.Error as exc:      # the driver could not allocate targets this large
+                from ..errors import PresetError
+
+                w, h = (colors[0] if colors else depth).size
+                raise PresetError(f"the OpenGL renderer cannot make {w}x{h} render targets ({exc})",
+                                  "render.size / render.ssaa",
+                                  "lower --size or --ssaa: this renderer cannot hold targets as large as its size "
+                                  "limit suggests") from None
             self.fbos[key] = fbo
         return fbo
 
