@@ -4,8 +4,9 @@ Resources are pure functions of their parameters, so they are cached twice:
 in memory for the life of the process, and on disk under the user cache
 directory (``$NPR_CACHE_DIR``, else ``$XDG_CACHE_HOME/npr``, else ``~/.cache/npr``)
 as ``.npz`` files keyed by a hash of the kind, the parameters and a format version.
-Set ``NPR_CACHE_DIR=off`` to disable the disk cache.  Disk writes are atomic, and a
-corrupt cache file is ignored and rebuilt.
+Set ``NPR_CACHE_DIR=off`` to disable the disk cache.  Disk writes are atomic; a file
+holds its key and a sha256 of its arrays, so a corrupt file, or a valid one whose
+contents are not what its name says, is ignored and rebuilt.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ import numpy as np
 
 _MEMORY: dict[str, dict[str, np.ndarray]] = {}
 
-#: Bump when any generator's output changes for the same parameters.
-CACHE_FORMAT = 1
+#: Bump when any generator's output changes for the same parameters (2: files hold their
+#: key and a sha256 of their arrays).
+CACHE_FORMAT = 2
 
 
 def cache_dir() -> Path | None:
@@ -35,9 +37,35 @@ def cache_dir() -> Path | None:
     return root / "npr"
 
 
+def _blob(kind: str, params: Mapping) -> str:
+    return json.dumps({"kind": kind, "v": CACHE_FORMAT, "p": params}, sort_keys=True, default=str)
+
+
 def cache_key(kind: str, params: Mapping) -> str:
-    blob = json.dumps({"kind": kind, "v": CACHE_FORMAT, "p": params}, sort_keys=True, default=str)
-    return f"{kind}-{hashlib.sha256(blob.encode()).hexdigest()[:20]}"
+    return f"{kind}-{hashlib.sha256(_blob(kind, params).encode()).hexdigest()[:20]}"
+
+
+_KEY, _SUM = "__npr_key__", "__npr_sha256__"
+
+
+def _digest(arrays: Mapping[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _read(path: Path, blob: str) -> dict[str, np.ndarray] | None:
+    """The arrays of a cache file, or None unless it is whole and holds exactly what was
+    written for ``blob`` (its key and a sha256 of its arrays are stored in it)."""
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {name: data[name] for name in data.files}
+    key, digest = arrays.pop(_KEY, None), arrays.pop(_SUM, None)
+    if key is None or digest is None or str(key) != blob or str(digest) != _digest(arrays):
+        return None
+    return arrays
 
 
 def cached_arrays(
@@ -56,16 +84,17 @@ def cached_arrays(
         return hit
     folder = cache_dir()
     path = folder / f"{key}.npz" if folder else None
+    blob = _blob(kind, params)
     if path is not None and path.is_file():
         try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {name: data[name] for name in data.files}
+            arrays = _read(path, blob)
+        except Exception:  # corrupt or truncated file: rebuild below
+            arrays = None
+        if arrays is not None:  # else another key's file, or changed contents: rebuild
             for a in arrays.values():
                 a.setflags(write=False)
             _MEMORY[key] = arrays
             return arrays
-        except Exception:  # corrupt or truncated file: rebuild below
-            pass
     arrays = {name: np.asarray(a) for name, a in build().items()}
     for a in arrays.values():
         a.setflags(write=False)
@@ -77,7 +106,7 @@ def cached_arrays(
         from ..fileio import atomic_write_bytes
 
         buf = io.BytesIO()
-        np.savez(buf, **arrays)
+        np.savez(buf, **arrays, **{_KEY: np.array(blob), _SUM: np.array(_digest(arrays))})
         try:
             atomic_write_bytes(path, buf.getvalue())
         except (OSError, OutputError):  # read-only home, full disk: the memory cache still works
