@@ -65,6 +65,7 @@ class Field:
             "background": "a colour or 'transparent'",
             "size": "[width, height] or 'WIDTHxHEIGHT' (1..16384 pixels)",
             "vec3": "three numbers [x, y, z]",
+            "direction": "a direction: three numbers [x, y, z], not all zero",
             "floats": "a list of numbers",
             "str": "a string",
             "path": "a file path (string)",
@@ -169,9 +170,16 @@ def _c_size(f: Field, v):
 
 def _c_vec3(f: Field, v):
     if not (isinstance(v, (list, tuple)) and len(v) == 3 and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
         raise Invalid(f.allowed())
     return tuple(float(x) for x in v)
+
+
+def _c_direction(f: Field, v):
+    out = _c_vec3(f, v)
+    if math.sqrt(sum(x * x for x in out)) < 1e-6:
+        raise Invalid(f.allowed())
+    return out
 
 
 def _c_floats(f: Field, v):
@@ -217,7 +225,8 @@ def _c_screen(f: Field, v):
 
 _CONVERTERS: dict[str, Callable[[Field, Any], Any]] = {
     "float": _c_float, "int": _c_int, "bool": _c_bool, "color": _c_color,
-    "background": _c_background, "size": _c_size, "vec3": _c_vec3, "floats": _c_floats,
+    "background": _c_background, "size": _c_size, "vec3": _c_vec3, "direction": _c_direction,
+    "floats": _c_floats,
     "choice": _c_choice, "choices": _c_choices, "str": _c_str, "path": _c_str, "screen": _c_screen,
 }
 FIELD_TYPES = tuple(_CONVERTERS)
@@ -273,7 +282,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "margin": Field("float", 1.08, "bounding sphere x margin fits the frame", 0.2, 10.0),
     },
     "light": {
-        "direction": Field("vec3", (-0.45, 0.55, 0.70), "direction towards the key light"),
+        "direction": Field("direction", (-0.45, 0.55, 0.70), "direction towards the key light"),
         "space": Field("choice", "camera", "frame of `direction`: camera (turntables keep the lighting) or world",
                        choices=("camera", "world")),
         "intensity": Field("float", 1.0, "key light intensity", 0.0, 10.0),
@@ -405,6 +414,29 @@ def validate_layer(layer: dict, source: str, params_schema: dict[str, Field] | N
             except Invalid as inv:
                 raise PresetError(f"bad value {v!r} for {path!r}", source, f"expected {inv}") from None
         out[key] = sec
+    return out
+
+
+def resolve_paths(layer: dict, base: Path, params_schema: dict[str, Field] | None) -> dict:
+    """A converted layer with its file paths (``render.texture``, image screens) made
+    relative to ``base`` -- the folder of the file the layer was read from -- instead of
+    the current folder.  Returns a new dict; absolute paths and built-in screen names stay."""
+    from .resources.screens import _builtin_name
+
+    def fix(value: str) -> str:
+        p = Path(value).expanduser()
+        return value if not value or p.is_absolute() else str(Path(base) / p)
+
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in layer.items()}
+    render = out.get("render")
+    if isinstance(render, dict) and isinstance(render.get("texture"), str):
+        render["texture"] = fix(render["texture"])
+    params = out.get("params")
+    if isinstance(params, dict):
+        for k, v in params.items():
+            f = (params_schema or {}).get(k)
+            if f is not None and f.type == "screen" and isinstance(v, str) and _builtin_name(v) is None:
+                params[k] = fix(v)
     return out
 
 

@@ -73,6 +73,8 @@ def presets_markdown() -> str:
            "An unknown key, a wrong type or an out-of-range value stops with an error naming the file,",
            "the key path and what is allowed. A preset made for another style lends its camera, light,",
            "render and outline values, and those of its `[params]` that the chosen style also has.",
+           "File paths in a preset (`render.texture`, an image `screen`) are relative to the preset's",
+           "own folder; presets are trusted files (see [security.md](security.md)).",
            "Extra preset folders: `$NPR_PRESET_PATH`.", "",
            "## Shipped presets", "", "| preset | style | description |", "|---|---|---|"]
     for p in list_presets():

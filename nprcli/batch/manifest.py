@@ -201,14 +201,16 @@ def _split_sections(table: dict, where: str, path: str, template_ok: bool) -> tu
 class Layer:
     """One manifest table's preset sections, checked against the styles it applies to."""
 
-    def __init__(self, sections: dict, where: str, strict: bool = False):
+    def __init__(self, sections: dict, where: str, strict: bool = False, base: Path | None = None):
         self.sections = sections
         self.where = where
         self.strict = strict
+        self.base = base          # file paths in it are relative to this folder (the manifest's)
 
     def for_style(self, style) -> dict:
-        """The sections for ``style``: validated, with only the parameters it has."""
-        from ..config import validate_layer
+        """The sections for ``style``: validated, with only the parameters it has, and file
+        paths (textures, image screens) made absolute against ``base``."""
+        from ..config import resolve_paths, validate_layer
 
         validate_layer(self.sections, self.where, style.params, style.name, strict_params=self.strict)
         params = self.sections.get("params")
@@ -217,7 +219,7 @@ class Layer:
             kept = {k: v for k, v in params.items() if k in style.params}
             if kept:
                 out["params"] = kept
-        return out
+        return resolve_paths(out, self.base, style.params) if self.base is not None else out
 
 
 def _check_params_used(layer: Layer, styles: list) -> None:
@@ -290,8 +292,8 @@ def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manife
             raise _err("defaults gives both style and styles", dwhere, "use one")
         key = "styles" if "styles" in defaults else "style"
         d_styles = _str_list(defaults[key], f"defaults.{key}", dwhere, allow_tables=True)
-    d_layer = Layer(d_sections, dwhere)
-    cli_layer = Layer({k: v for k, v in ov.sets.items() if k != "style"}, "--set")
+    d_layer = Layer(d_sections, dwhere, base=base)
+    cli_layer = Layer({k: v for k, v in ov.sets.items() if k != "style"}, "--set", base=Path.cwd())
     if "style" in ov.sets:
         raise _err("--set style= does not apply to a batch", "--set", "give styles in the manifest or with --style")
 
@@ -325,7 +327,7 @@ def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manife
             entries = _str_list(job[key], f"jobs[{j}].{key}", jwhere, allow_tables=True)
         else:
             entries = d_styles or [None]
-        j_layer = Layer(j_sections, jwhere)
+        j_layer = Layer(j_sections, jwhere, base=base)
         variants: list[Variant] = []
         labels: set[str] = set()
         for v, entry in enumerate(entries):
@@ -355,7 +357,7 @@ def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manife
                 raise _err(f"two styles of the job are labelled {label!r}", vwhere,
                            "give the table a distinct name = \"...\"")
             labels.add(label)
-            v_layer = Layer(v_sections, vwhere, strict=True)
+            v_layer = Layer(v_sections, vwhere, strict=True, base=base)
             variants.append(Variant(label, st, presets, v_layer))
             all_styles.append(st)
         parsed_jobs.append(Job(jname, jwhere, meshes, template, views, j_layer, variants))

@@ -19,7 +19,7 @@ def param_uniforms(params_schema: dict, params: dict) -> dict[str, Any]:
             out[key] = v
         elif f.type == "bool":
             out[key] = bool(v)
-        elif f.type in ("color", "vec3"):
+        elif f.type in ("color", "vec3", "direction"):
             out[key] = tuple(v)
         elif f.type == "floats":
             out[key] = tuple(v)
