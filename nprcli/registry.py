@@ -89,6 +89,9 @@ def _parse_pass(i: int, table: Any, folder: Path) -> PassSpec:
     shader = table.get("shader")
     if shader is not None and not (folder / shader).is_file():
         raise ValueError(f"passes[{i}].shader {shader!r} not found in {folder}")
+    if shader is not None and folder.resolve() not in (folder / shader).resolve().parents:
+        raise ValueError(f"passes[{i}].shader {shader!r} is outside the style folder {folder} (a style reads "
+                         "only its own files; see docs/security.md)")
     if kind == "fullscreen" and shader is None:
         raise ValueError(f"passes[{i}] needs a shader")
     fmt = table.get("format", "rgba8")

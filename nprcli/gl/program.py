@@ -6,7 +6,8 @@ with no vertex stage gets the shared full-screen-triangle vertex shader, so an
 image-space pass is only its fragment code.
 
 ``#include "name.glsl"`` is resolved against the including file's folder, then the
-shared include folder (``styles/_include``).  The assembler keeps, for every line of
+shared include folder (``styles/_include``), and must stay inside the style's folder,
+the shared include folder or a folder of ``$NPR_INCLUDE_PATH`` (docs/security.md).  The assembler keeps, for every line of
 the assembled source, the file and line it came from, and puts a single ``#line 1``
 after the injected preamble; a driver message such as ``0:57(12): error: ...`` (Mesa)
 or ``0(57) : error ...`` (NVIDIA) is mapped back through that table and reported as
@@ -70,12 +71,42 @@ def display_path(path: Path) -> str:
     return str(path)
 
 
-def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path, ...] = ()) -> list[tuple[str, int, int]]:
-    """The file with its includes inlined: (text, file id, line number) per line."""
+INCLUDE_PATH_ENV = "NPR_INCLUDE_PATH"
+
+
+def extra_include_dirs() -> list[Path]:
+    """Folders the user allows ``#include`` to read from besides the style's folder and the
+    shared include folder (``$NPR_INCLUDE_PATH``, separated like ``$PATH``)."""
+    import os
+
+    return [Path(p).expanduser() for p in os.environ.get(INCLUDE_PATH_ENV, "").split(os.pathsep) if p.strip()]
+
+
+def _style_root(path: Path) -> Path:
+    """The style folder a shader file belongs to (the nearest folder above it with a
+    ``style.toml``, within three levels), else its own folder."""
+    for folder in list(path.parents)[:3]:
+        if (folder / "style.toml").is_file():
+            return folder
+    return path.parent
+
+
+def include_roots(path: Path) -> list[Path]:
+    """Where the includes of the program file ``path`` may come from: its style folder,
+    the shared include folder and ``$NPR_INCLUDE_PATH`` (docs/security.md)."""
+    return [r.resolve() for r in (_style_root(path.resolve()), include_dir(), *extra_include_dirs())]
+
+
+def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path, ...] = (),
+           roots: list[Path] | None = None) -> list[tuple[str, int, int]]:
+    """The file with its includes inlined: (text, file id, line number) per line.  An
+    include that resolves outside ``roots`` (default: ``include_roots(path)``) is an error:
+    a style reads only its own files and the shared ones unless the user allows more."""
     path = path.resolve()
     if path in stack:
         chain = " -> ".join(display_path(p) for p in stack + (path,))
         raise StyleError(f"circular #include: {chain}", display_path(path), "remove the cycle")
+    roots = include_roots(path) if roots is None else roots
     sid = table.id_of(path)
     out: list[tuple[str, int, int]] = []
     for lineno, line in enumerate(_read(path).splitlines(), start=1):
@@ -84,15 +115,21 @@ def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path
             out.append((line, sid, lineno))
             continue
         name = m.group(1)
-        for folder in [path.parent, *search]:
+        for folder in [path.parent, *search, *extra_include_dirs()]:
             candidate = folder / name
             if candidate.is_file():
                 break
         else:
             raise StyleError(f"#include {name!r} not found", f"{display_path(path)}:{lineno}",
                              f"looked in {path.parent} and {', '.join(map(str, search))}")
+        real = candidate.resolve()
+        if not any(real == r or r in real.parents for r in roots):
+            raise StyleError(f"#include {name!r} reads {real}, outside the style's folder and the shared "
+                             "include folder", f"{display_path(path)}:{lineno}",
+                             f"keep the file in the style's folder or {include_dir()}, or allow its folder "
+                             f"with {INCLUDE_PATH_ENV}")
         out.append((f"// (included: {name})", sid, lineno))
-        out.extend(expand(candidate, table, search, stack + (path,)))
+        out.extend(expand(candidate, table, search, stack + (path,), roots))
     return out
 
 
