@@ -86,7 +86,7 @@ def check_template(template, samples: Mapping[str, object], *, where: str, key: 
         raise PresetError(f"bad output template {template!r} ({exc})", loc, spec_hint or None) from None
     if os.path.isabs(sample) or sample.startswith("~") or template.lstrip().startswith(("/", "~", "\\")):
         raise PresetError(f"output template {template!r} is not relative to the output root", loc,
-                          "write a name below the output folder (choose the folder with -o)")
+                          "write a name below the output folder; choose the folder with -o")
     if suffixes is not None:
         suffixes = sorted(suffixes)
         if Path(sample).suffix.lower() not in suffixes:
