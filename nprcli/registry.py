@@ -246,6 +246,21 @@ def style_search_path(extra: list[str | os.PathLike] | tuple = ()) -> list[tuple
     return entries
 
 
+def _signature(folder: Path | None) -> tuple:
+    """(name, size, mtime) of a style folder's TOML and GLSL files: a parsed style is
+    reused only while they are unchanged."""
+    if folder is None:
+        return ()
+    out = []
+    for f in sorted([folder / STYLE_FILE, *folder.rglob("*.glsl")]):
+        try:
+            st = f.stat()
+            out.append((str(f), st.st_size, st.st_mtime_ns))
+        except OSError:
+            out.append((str(f), None, None))
+    return tuple(out)
+
+
 class _LazyStyles(Mapping):
     """name -> Style, parsing each style the first time it is asked for."""
 
@@ -268,6 +283,7 @@ class StyleRegistry:
     def __init__(self, extra_paths: list | tuple = ()) -> None:
         self._found: dict[str, _Found] = {}
         self._loaded: dict[str, Style] = {}
+        self._sigs: dict[str, tuple] = {}
         entries = style_search_path(extra_paths)
         for name, folder, error in _entry_point_folders():
             if error is None and not folder.is_dir():
@@ -296,14 +312,17 @@ class StyleRegistry:
         self._found[name] = found
 
     def _load(self, name: str) -> Style:
-        style = self._loaded.get(name)
-        if style is None:
-            found = self._found[name]
-            if found.folder is None:
-                style = Style(name=name, path=Path("."), origin=found.origin, error=found.error)
-            else:
-                style = load_style(found.folder, found.origin)
-            self._loaded[name] = style
+        found = self._found[name]
+        sig = _signature(found.folder)
+        cached = self._loaded.get(name)
+        if cached is not None and self._sigs.get(name) == sig:
+            return cached
+        if found.folder is None:
+            style = Style(name=name, path=Path("."), origin=found.origin, error=found.error)
+        else:
+            style = load_style(found.folder, found.origin)     # first use, or its files changed
+        self._loaded[name] = style
+        self._sigs[name] = sig
         return style
 
     def names(self) -> list[str]:
@@ -322,7 +341,8 @@ _REGISTRIES: dict[tuple, StyleRegistry] = {}
 
 def registry(extra_paths: list | tuple = ()) -> StyleRegistry:
     """The registry of this search path (cached per path and ``$NPR_STYLE_PATH``)."""
-    key = (tuple(str(p) for p in extra_paths), os.environ.get("NPR_STYLE_PATH", ""))
+    key = (tuple(str(p) for p in extra_paths), os.environ.get("NPR_STYLE_PATH", ""),
+           os.environ.get("NPR_INCLUDE_PATH", ""))     # which includes a style may read
     reg = _REGISTRIES.get(key)
     if reg is None:
         reg = _REGISTRIES[key] = StyleRegistry(extra_paths)

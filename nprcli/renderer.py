@@ -101,7 +101,7 @@ def get_mesh(mesh, crease_angle: float = 30.0) -> MeshData:
         p = Path(mesh)
         try:
             st = p.stat()
-            key = (str(p.resolve()), st.st_mtime_ns, st.st_size, crease_angle)
+            key = (str(p.resolve()), st.st_mtime_ns, st.st_size, crease_angle, _dependency_state(p))
         except OSError:
             key = None
         if key is not None and key in _MESH_CACHE:
@@ -113,6 +113,21 @@ def get_mesh(mesh, crease_angle: float = 30.0) -> MeshData:
             _MESH_CACHE[key] = md
         return md
     return from_trimesh(mesh, crease_angle=crease_angle)
+
+
+def _dependency_state(path: Path) -> tuple:
+    """(path, size, mtime) of the files a mesh file names (MTL, images, buffers): a cached
+    mesh is reused only while they are unchanged."""
+    from .inputs import mesh_files
+
+    out = []
+    for f, _ in mesh_files(path):
+        try:
+            st = f.stat()
+            out.append((str(f), st.st_size, st.st_mtime_ns))
+        except OSError:
+            out.append((str(f), None, None))
+    return tuple(out)
 
 
 def with_texture(mesh: MeshData, texture: str) -> MeshData:

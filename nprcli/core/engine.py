@@ -16,7 +16,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..gl.context import get_context, gl_info
-from ..gl.program import build_program
+from ..gl.program import ProgramSource, build_program
 from .targets import TARGET_FORMATS, ZBUFFER
 
 #: bytes of render targets kept alive between frames (at least 3x one frame's use)
@@ -106,11 +106,13 @@ class Engine:
 
     # -- programs -----------------------------------------------------------------
     def program(self, path: Path, defines: dict | None = None, varyings=()):
-        """The linked program of one pass file with ``defines`` (compiled once)."""
-        key = (str(path), tuple(sorted((defines or {}).items())), tuple(varyings))
+        """The linked program of one pass file with ``defines`` (compiled once per source text)."""
+        src = ProgramSource(path, defines, [path.parent])   # the files as they are now
+        key = (str(path), tuple(sorted((defines or {}).items())), tuple(varyings),
+               hash(tuple(sorted(src.stages.items()))))
         prog = self.programs.get(key)
         if prog is None:
-            prog = build_program(self.ctx, path, defines, [path.parent], varyings)
+            prog = build_program(self.ctx, path, defines, [path.parent], varyings, source=src)
             self.programs[key] = prog
         return prog
 

@@ -30,18 +30,27 @@ _INCLUDE_RE = re.compile(r'^\s*#\s*include\s+[<"]([^>"]+)[>"]\s*$')
 _STAGES = ("VERTEX_SHADER", "GEOMETRY_SHADER", "FRAGMENT_SHADER")
 FULLSCREEN_VS = "fullscreen_vs.glsl"
 
-_SOURCE_CACHE: dict[Path, str] = {}
+_SOURCE_CACHE: dict[tuple, str] = {}
 
 
 def _read(path: Path) -> str:
-    text = _SOURCE_CACHE.get(path)
+    """A shader file's text, re-read when the file changes (long-lived processes render
+    what is on disk now)."""
+    try:
+        st = path.stat()
+        key = (path, st.st_mtime_ns, st.st_size)
+    except OSError:
+        key = (path, None, None)
+    text = _SOURCE_CACHE.get(key)
     if text is None:
         try:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise StyleError(f"cannot read shader {path}: {exc.strerror}", str(path),
                              "check the style's pass definitions") from None
-        _SOURCE_CACHE[path] = text
+        if len(_SOURCE_CACHE) > 2048:
+            _SOURCE_CACHE.clear()
+        _SOURCE_CACHE[key] = text
     return text
 
 
@@ -124,10 +133,10 @@ def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path
                              f"looked in {path.parent} and {', '.join(map(str, search))}")
         real = candidate.resolve()
         if not any(real == r or r in real.parents for r in roots):
-            raise StyleError(f"#include {name!r} reads {real}, outside the style's folder and the shared "
-                             "include folder", f"{display_path(path)}:{lineno}",
-                             f"keep the file in the style's folder or {include_dir()}, or allow its folder "
-                             f"with {INCLUDE_PATH_ENV}")
+            raise StyleError(f"#include {name!r} in {display_path(path)}:{lineno} reads {real}, outside the "
+                             f"style's folder and the shared include folder (allow its folder with "
+                             f"{INCLUDE_PATH_ENV})", f"{display_path(path)}:{lineno}",
+                             f"keep the file in the style's folder or {include_dir()}")
         out.append((f"// (included: {name})", sid, lineno))
         out.extend(expand(candidate, table, search, stack + (path,), roots))
     return out
@@ -205,11 +214,12 @@ class ProgramSource:
 
 
 def build_program(ctx, path: Path, defines: Mapping[str, object] | None = None,
-                  search: list[Path] | None = None, varyings=()):
-    """Compile and link a pass file; shader errors name the file and line."""
+                  search: list[Path] | None = None, varyings=(), source: ProgramSource | None = None):
+    """Compile and link a pass file (or its already assembled ``source``); shader errors
+    name the file and line."""
     import moderngl
 
-    src = ProgramSource(path, defines, search)
+    src = source if source is not None else ProgramSource(path, defines, search)
     try:
         return ctx.program(
             vertex_shader=src.stages["VERTEX_SHADER"],

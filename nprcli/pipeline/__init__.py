@@ -11,6 +11,7 @@ See docs/architecture.md.
 
 from __future__ import annotations
 
+import os
 from typing import Any, Callable
 
 import numpy as np
@@ -41,6 +42,18 @@ def _default_lookup(name: str) -> Style:
     from ..registry import registry
 
     return registry().get(name)
+
+
+def _file_state(value) -> tuple | None:
+    """(size, mtime) of a texture argument that names a file (an image screen), so an
+    edited file is generated again."""
+    if not isinstance(value, str) or not value or len(value) > 4096:
+        return None
+    try:
+        st = os.stat(os.path.expanduser(value))
+    except (OSError, ValueError):
+        return None
+    return (st.st_size, st.st_mtime_ns)
 
 
 class Pipeline:
@@ -102,7 +115,7 @@ class Pipeline:
                 raise StyleError(f"unknown texture generator {gen_name!r}", self.where,
                                  "use a generator that npr provides") from None
             args = {k: resolve_arg(v, config) for k, v in tspec.get("args", {}).items()}
-            key = (gen_name, tuple(sorted((k, hashable(v)) for k, v in args.items())))
+            key = (gen_name, tuple(sorted((k, hashable(v), _file_state(v)) for k, v in args.items())))
 
             def make(gen=gen, args=args, gen_name=gen_name):
                 try:
