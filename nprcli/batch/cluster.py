@@ -219,6 +219,7 @@ def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable, rend
     stop_name = f"npr-batch-{token}-stop"
     futures: dict = {}
     done: set = set()
+    stopping = [False]
 
     def collect(fut) -> None:
         done.add(fut)
@@ -235,6 +236,8 @@ def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable, rend
         reported = _Answered()
         for msg in msgs:
             dispatch(msg, reported)
+        if stopping[0]:
+            return            # told to stop: what it did not start stays pending
         for it in t.items:
             if it.id not in reported.ids:
                 on_result(it.id, "failed", "no result from the Dask worker")
@@ -247,6 +250,7 @@ def run_dask(plan: Plan, tasks: list[Task], scheduler, on_result: Callable, rend
         for fut in distributed.as_completed(list(futures)):
             collect(fut)
     except KeyboardInterrupt:
+        stopping[0] = True
         _stop(client, stop_name, [f for f in futures if f not in done], grace, collect)
         raise
     finally:

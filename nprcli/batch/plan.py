@@ -165,11 +165,11 @@ def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], specs: list[Spe
     outputs: dict[str, Item] = {}
     for mesh in all_meshes:
         mpath = all_meshes[mesh]
-        for job, resolved in zip(jobs, job_poses):
+        for j, (job, resolved) in enumerate(zip(jobs, job_poses)):
             jname, jwhere, meshes, template = job.name, job.where, job.meshes, job.template
             if mpath not in meshes:
                 continue
-            key = f"{jwhere} (output)"
+            key = f"{jwhere} (jobs[{j}].output)"
             for label, sid, poses in resolved:
                 companion = "{name}.json" if specs[sid].sidecar else ".{name}.npr.json"
                 for frame, (el, az) in enumerate(poses):
