@@ -300,7 +300,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "output": {
         "compress_level": Field("int", 6, "PNG compression level (0 fastest .. 9 smallest)", 0, 9),
         "sidecar": Field("bool", True, "write a JSON metadata sidecar beside each image"),
-        "pattern": Field("str", "frame_{frame:04d}.png", "turntable frame file name pattern"),
+        "pattern": Field("str", "frame_{frame:04d}.png", "turntable frame file name pattern, inside the output "
+                                                            "folder: {frame} (required with several frames), "
+                                                            "{azimuth}"),
         "grayscale": Field("choice", "auto", "write 8-bit grey PNGs when the image has no colour",
                            choices=("auto", "always", "never")),
     },
