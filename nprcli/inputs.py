@@ -266,13 +266,24 @@ def texture_problems(path: str | os.PathLike) -> list[str]:
     return problems
 
 
-def inputs_fingerprint(style, config, mesh: str | None, lookup: Callable | None = None,
-                       extra: Iterable[tuple[str, Path]] = ()) -> str:
+def settings_fingerprint(style, config, lookup: Callable | None = None) -> str:
+    """The fingerprint of the files a style and a configuration read (``style_files``,
+    ``config_files``), whatever the mesh."""
+    return fingerprint({**style_files(style, config.params, lookup), **config_files(config, style.params)})
+
+
+def mesh_fingerprint(mesh: str | os.PathLike | None) -> str:
+    """The fingerprint of the files a mesh file names (``mesh_dependency_files``)."""
+    return fingerprint(mesh_dependency_files(mesh)) if mesh else ""
+
+
+def combine(settings: str, mesh: str) -> str:
+    """``inputs_fingerprint`` from its two parts (each cached by its user)."""
+    return hashlib.sha256(f"{settings}\0{mesh}".encode()).hexdigest()
+
+
+def inputs_fingerprint(style, config, mesh: str | None, lookup: Callable | None = None) -> str:
     """The fingerprint of everything a frame of ``mesh`` in ``style`` with ``config`` reads
-    besides the mesh file and the configuration values (``style_files``, ``config_files``,
-    ``mesh_dependency_files``)."""
-    files = {**style_files(style, config.params, lookup), **config_files(config, style.params)}
-    if mesh:
-        files.update(mesh_dependency_files(mesh))
-    files.update(dict(extra))
-    return fingerprint(files)
+    besides the mesh file and the configuration values: ``combine(settings_fingerprint,
+    mesh_fingerprint)``."""
+    return combine(settings_fingerprint(style, config, lookup), mesh_fingerprint(mesh))

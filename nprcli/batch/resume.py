@@ -71,38 +71,43 @@ def _image_sha256(path: str) -> str | None:
 
 
 class _Inputs:
-    """The inputs fingerprint (``nprcli.inputs``) of each (spec, mesh), as a worker records it."""
+    """The inputs fingerprint (``nprcli.inputs``) of each (spec, mesh), as a worker records
+    it: the settings part once per spec, the mesh part once per mesh."""
 
     def __init__(self, plan: Plan) -> None:
         self.plan = plan
         self._lock = threading.Lock()
-        self._styles: dict[int, tuple] = {}
-        self._cache: dict[tuple[int, str], str | None] = {}
+        self._settings: dict[int, str | None] = {}
+        self._meshes: dict[str, str] = {}
 
-    def get(self, spec_index: int, mesh: str) -> str | None:
-        key = (spec_index, mesh)
-        with self._lock:
-            if key in self._cache:
-                return self._cache[key]
-            resolved = self._styles.get(spec_index)
-        from ..inputs import inputs_fingerprint
+    def _settings_of(self, spec_index: int) -> str | None:
+        from ..inputs import settings_fingerprint
         from ..registry import registry
         from ..renderer import resolve_config
 
+        spec = self.plan.specs[spec_index]
         try:
-            if resolved is None:
-                spec = self.plan.specs[spec_index]
-                style, config, _ = resolve_config(spec.style, spec.presets, spec.sets, spec.options,
-                                                  self.plan.style_path)
-                resolved = (style, config)
-            value = inputs_fingerprint(resolved[0], resolved[1], mesh, registry(self.plan.style_path).get)
+            style, config, _ = resolve_config(spec.style, spec.presets, spec.sets, spec.options, self.plan.style_path)
+            return settings_fingerprint(style, config, registry(self.plan.style_path).get)
         except Exception:
-            value = None
+            return None
+
+    def get(self, spec_index: int, mesh: str) -> str | None:
+        from ..inputs import combine, mesh_fingerprint
+
         with self._lock:
-            if resolved is not None:
-                self._styles[spec_index] = resolved
-            self._cache[key] = value
-        return value
+            if spec_index not in self._settings:
+                self._settings[spec_index] = self._settings_of(spec_index)
+            settings = self._settings[spec_index]
+        if settings is None:
+            return None
+        with self._lock:
+            part = self._meshes.get(mesh)
+        if part is None:
+            part = mesh_fingerprint(mesh)
+            with self._lock:
+                self._meshes[mesh] = part
+        return combine(settings, part)
 
 
 def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None, inputs: str | None = None) -> bool:

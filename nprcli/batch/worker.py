@@ -119,8 +119,9 @@ class RenderState:
         self.writer: _FrameWriter | None = None
         self.encode_threads = encode_threads
         self._emit: Callable = lambda msg: None
-        self._inputs_key: tuple | None = None
+        self._inputs_key: str | None = None
         self._inputs_value = ""
+        self._mesh_inputs: tuple = (None, "")
 
     def _emit_proxy(self, msg) -> None:
         self._emit(msg)
@@ -151,16 +152,18 @@ class RenderState:
         self.spec_key = key
 
     def _inputs(self, mesh: str, style_path: tuple) -> str:
-        """The fingerprint of the files the current renderer reads (``nprcli.inputs``)."""
-        from ..inputs import inputs_fingerprint
+        """The fingerprint of the files the current renderer reads (``nprcli.inputs``; the
+        settings part once per spec, the mesh part once per mesh)."""
+        from ..inputs import combine, mesh_fingerprint, settings_fingerprint
         from ..registry import registry
 
-        key = (self.spec_key, self.mesh_key)
-        if self._inputs_key != key:
+        if self._inputs_key != self.spec_key:
             r = self.renderer
-            self._inputs_value = inputs_fingerprint(r.style, r.config, mesh, registry(style_path).get)
-            self._inputs_key = key
-        return self._inputs_value
+            self._inputs_value = settings_fingerprint(r.style, r.config, registry(style_path).get)
+            self._inputs_key = self.spec_key
+        if self._mesh_inputs[0] != self.mesh_key:
+            self._mesh_inputs = (self.mesh_key, mesh_fingerprint(mesh))
+        return combine(self._inputs_value, self._mesh_inputs[1])
 
     def run(self, task: dict, emit: Callable[[Message], None], stop: Callable[[], bool] | None = None) -> None:
         """Render ``task`` (a ``Task.payload``), answering each item to ``emit`` as ``FrameDone``
@@ -172,6 +175,7 @@ class RenderState:
         from ..renderer import Renderer
 
         self._emit = emit
+        self._inputs_key, self._mesh_inputs = None, (None, "")   # fingerprints as the files are now
         if self.writer is None:
             self.writer = _FrameWriter(self.encode_threads, self._emit_proxy)
         tid = task["id"]
