@@ -182,12 +182,16 @@ def gl_size_limit(ctx=None) -> int:
     return min(values) if values else 0
 
 
-def check_size(config: Config, limit: int) -> None:
+def check_size(config: Config, limit: int, engine=None) -> None:
     """PresetError naming ``render.size`` / ``render.ssaa`` (and where they were set) when
-    the supersampled frame is larger than ``limit`` pixels a side."""
+    the supersampled frame is larger than ``limit`` pixels a side, or (given the
+    ``engine``) larger than its driver can allocate."""
     w, h = config.render["size"]
     ssaa = int(config.render["ssaa"])
-    if limit and max(w, h) * ssaa > limit:
+    fits = not (limit and max(w, h) * ssaa > limit)
+    if engine is not None and fits:
+        engine.check_target_size((w * ssaa, h * ssaa))
+    if not fits:
         origins = {config.origins.get(k, "default") for k in ("render.size", "render.ssaa")} - {"default"}
         raise PresetError(f"render.size {w}x{h} at render.ssaa {ssaa} needs {max(w, h) * ssaa}-pixel render "
                           f"targets; this OpenGL allows {limit}", ", ".join(sorted(origins)) or "render.size",
@@ -258,7 +262,7 @@ class Renderer:
         self.engine = Engine.get(backend, device)
         self.size_limit = gl_size_limit(self.engine.ctx)
         self.timings["context"] = time.perf_counter() - t
-        check_size(self.config, self.size_limit)       # before anything renders
+        check_size(self.config, self.size_limit, self.engine)       # before anything renders
         self.warnings: list[str] = []
         self._warned: dict[str, None] = {}   # (`set` is a parameter here)
         self._prepared: tuple | None = None
@@ -291,7 +295,7 @@ class Renderer:
         opts = dict(options or {})
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
-        check_size(self.config, self.size_limit)
+        check_size(self.config, self.size_limit, self.engine)
         if self.config.render["crease_angle"] != self._base.crease_angle and self.mesh_ref is not None:
             self._base = get_mesh(self.mesh_ref, self.config.render["crease_angle"])
         self._prepare_mesh()

@@ -84,6 +84,7 @@ class Engine:
         self.ctx = get_context(backend, device)
         self.info = gl_info(self.ctx)
         self.programs: dict[tuple, Any] = {}
+        self._sizes_ok: set[tuple[int, int]] = set()
         self.textures: dict[tuple, Any] = {}
         self.targets: dict[tuple, Any] = {}
         self.fbos: dict[tuple, Any] = {}
@@ -177,6 +178,32 @@ class Engine:
             self._target_bytes[key] = size[0] * size[1] * comps * _BYTES_PER_COMPONENT[dtype]
         self._target_used[key] = self._tick
         return tex
+
+    def check_target_size(self, size: tuple[int, int]) -> None:
+        """Allocate, and release, one target of the widest format (rgba32f) at ``size``: a
+        size this driver cannot hold (its memory per target can be less than its size limit
+        says) is a PresetError naming render.size before anything renders.  Once per size."""
+        if size in self._sizes_ok:
+            return
+        import moderngl
+
+        tex = fbo = None
+        try:
+            tex = self.ctx.texture(size, 4, dtype="f4")
+            fbo = self.ctx.framebuffer(color_attachments=[tex])
+        except moderngl.Error as exc:
+            from ..errors import PresetError
+
+            raise PresetError(f"the OpenGL renderer cannot make {size[0]}x{size[1]} render targets ({exc})",
+                              "render.size / render.ssaa",
+                              "lower --size or --ssaa: this renderer cannot hold targets as large as its size "
+                              "limit suggests") from None
+        finally:
+            for obj in (fbo, tex):
+                if obj is not None:
+                    obj.release()
+            _ = self.ctx.error          # reading it clears a failed allocation's GL_OUT_OF_MEMORY
+        self._sizes_ok.add(size)
 
     def depth_target(self, size: tuple[int, int]):
         """A depth texture of ``size``, readable as plain depth values (comparison off)."""
