@@ -364,7 +364,9 @@ def test_sizes_past_the_gl_limits_are_refused_before_rendering(tmp_path, engine)
         assert res.exit_code == 2, res.output
         assert f"render.size {side}x{side} at render.ssaa 2" in one_error_line(res)
         assert not list(root.rglob("*.png"))
-    assert not (tmp_path / "big.png").exists()
+    res = run(["gallery", "--styles", "toon,shaded", "--size", f"{side}x{side}", "-o", str(tmp_path / "g.png")])
+    assert res.exit_code == 2 and f"render.size {side}x{side}" in one_error_line(res) and "tile" not in res.output
+    assert not (tmp_path / "big.png").exists() and not (tmp_path / "g.png").exists()
 
 
 @pytest.mark.parametrize("value", ["[0, 0, 0]", "[nan, 0, 1]", "[0, inf, 1]"])

@@ -210,6 +210,30 @@ def test_render_sidecar_belongs_to_its_image(tmp_path, engine):
     assert sorted(files_under(tmp_path)) == ["same.png", "same.png.json"]   # no lock file, no temporaries
 
 
+def test_concurrent_writers_of_one_image_never_mix_image_and_sidecar(tmp_path):
+    import threading
+
+    from nprcli.cli.render import write_image_and_sidecar
+
+    out = tmp_path / "same.png"
+
+    def writer(k):
+        img = np.full((8, 8, 4), 255, np.uint8)
+        img[..., 0] = k * 20
+        for n in range(6):
+            write_image_and_sidecar(img, out, {"writer": k, "n": n}, compress_level=1)
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    meta = json.loads((tmp_path / "same.png.json").read_text())
+    assert meta["image_sha256"] == sha(out)
+    assert int(np.asarray(Image.open(out).convert("RGB"))[0, 0, 0]) == meta["writer"] * 20
+    assert sorted(files_under(tmp_path)) == ["same.png", "same.png.json"]
+
+
 # --------------------------------------------------------------------------- full disk, read-only roots
 
 

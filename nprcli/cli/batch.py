@@ -125,7 +125,9 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
     if kw["as_json"]:
         emit_json({"command": "batch", "items": len(result.items), "rendered": result.count("rendered"),
                    "skipped": result.count("skipped"), "failed": result.failed,
-                   "seconds": round(result.seconds, 4), "report": str(result.report_path),
+                   "seconds": round(result.seconds, 4),
+                   "report": str(result.report_path) if result.report_error is None else None,
+                   "report_error": result.report_error,
                    "frames_per_second": round(result.count("rendered") / max(result.seconds, 1e-9), 3),
                    "shard": f"{shard_kn[0]}/{shard_kn[1]}" if shard_kn else None})
     if not kw["quiet"] or result.failed or result.report_error:
