@@ -25,7 +25,7 @@ import numpy as np
 
 from ._version import __version__
 from .camera import Camera, framed, resolve_axes, turntable_azimuths
-from .config import SCHEMA, Config, Layer, merge_layers, parse_set, validate_layer
+from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
 from .errors import PresetError
 from .mesh import MeshData, from_trimesh, load_mesh
 from .registry import find_preset, registry
@@ -81,7 +81,7 @@ def resolve_config(style: str | None = None, presets: Iterable[str] | str | None
         strict = p.style in (None, st.name)
         data = validate_layer({k: v for k, v in p.data.items()}, str(p.path), st.params, st.name,
                               strict_params=strict)
-        layers.append(Layer(str(p.path), data))
+        layers.append(Layer(str(p.path), resolve_paths(data, Path(p.path).resolve().parent, st.params)))
     layers.append(Layer("--set", validate_layer({k: v for k, v in set_layer.items() if k != "style"},
                                                 "--set", st.params, st.name)))
     layers.append(Layer("command line", validate_layer(opt_layer, "command-line options", st.params, st.name)))
@@ -108,7 +108,7 @@ def get_mesh(mesh, crease_angle: float = 40.0, crease_length: float = 0.08) -> M
         p = Path(mesh)
         try:
             st = p.stat()
-            key = (str(p.resolve()), st.st_mtime_ns, st.st_size, crease_angle, crease_length)
+            key = (str(p.resolve()), st.st_mtime_ns, st.st_size, crease_angle, crease_length, _dependency_state(p))
         except OSError:
             key = None
         if key is not None and key in _MESH_CACHE:
@@ -120,6 +120,21 @@ def get_mesh(mesh, crease_angle: float = 40.0, crease_length: float = 0.08) -> M
             _MESH_CACHE[key] = md
         return md
     return from_trimesh(mesh, **creases)
+
+
+def _dependency_state(path: Path) -> tuple:
+    """(path, size, mtime) of the files a mesh file names (MTL, images, buffers): a cached
+    mesh is reused only while they are unchanged."""
+    from .inputs import mesh_files
+
+    out = []
+    for f, _ in mesh_files(path):
+        try:
+            st = f.stat()
+            out.append((str(f), st.st_size, st.st_mtime_ns))
+        except OSError:
+            out.append((str(f), None, None))
+    return tuple(out)
 
 
 def with_texture(mesh: MeshData, texture: str) -> MeshData:
@@ -160,6 +175,64 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     return out
 
 
+def gl_size_limit(ctx=None) -> int:
+    """The largest render target side the OpenGL context allows (the smallest of its
+    texture, renderbuffer and viewport limits; 0 when it says none)."""
+    if ctx is None:
+        from .gl.context import get_context
+
+        ctx = get_context()
+    info = ctx.info
+    values = [info.get("GL_MAX_TEXTURE_SIZE"), info.get("GL_MAX_RENDERBUFFER_SIZE"),
+              *(info.get("GL_MAX_VIEWPORT_DIMS") or ())]
+    values = [int(v) for v in values if v]
+    return min(values) if values else 0
+
+
+def check_size(config: Config, limit: int, engine=None) -> None:
+    """PresetError naming ``render.size`` / ``render.ssaa`` (and where they were set) when
+    the supersampled frame is larger than ``limit`` pixels a side, or (given the
+    ``engine``) larger than its driver can allocate."""
+    w, h = config.render["size"]
+    ssaa = int(config.render["ssaa"])
+    fits = not (limit and max(w, h) * ssaa > limit)
+    if engine is not None and fits:
+        engine.check_target_size((w * ssaa, h * ssaa))
+    if not fits:
+        origins = {config.origins.get(k, "default") for k in ("render.size", "render.ssaa")} - {"default"}
+        raise PresetError(f"render.size {w}x{h} at render.ssaa {ssaa} needs {max(w, h) * ssaa}-pixel render "
+                          f"targets; this OpenGL allows {limit}", ", ".join(sorted(origins)) or "render.size",
+                          f"lower --size or --ssaa (at most {limit // ssaa} pixels a side at ssaa {ssaa})")
+
+
+def fit_textures(mesh: MeshData, limit: int, texture: str = "") -> tuple[MeshData, list[str]]:
+    """``mesh`` with every material texture larger than ``limit`` pixels a side downscaled
+    to fit (a copy; the geometry is shared), and one warning line per texture."""
+    from PIL import Image
+
+    from .mesh import Material
+
+    big = [i for i, m in enumerate(mesh.materials) if limit and m.texture is not None and max(m.texture.size) > limit]
+    if not big:
+        return mesh, []
+    import copy
+
+    out = copy.copy(mesh)
+    out.materials = list(mesh.materials)
+    out._cache = mesh._cache
+    lines = []
+    for i in big:
+        m = mesh.materials[i]
+        w, h = m.texture.size
+        f = limit / max(w, h)
+        size = (max(1, round(w * f)), max(1, round(h * f)))
+        out.materials[i] = Material(m.name, m.base_color, m.texture.resize(size, Image.Resampling.LANCZOS))
+        src = texture or f"material {m.name!r} of {mesh.source or mesh.name}"
+        lines.append(f"texture {src} is {w}x{h}, larger than this OpenGL allows ({limit}); "
+                     f"downscaled to {size[0]}x{size[1]}")
+    return out, lines
+
+
 @dataclass
 class FrameResult:
     image: np.ndarray                  # (H, W, 4) uint8
@@ -189,12 +262,20 @@ class Renderer:
         self.style_path = tuple(style_path)
         self.timings["config"] = time.perf_counter() - t
         t = time.perf_counter()
-        self.mesh = with_texture(get_mesh(mesh, *self._creases()), self.config.render["texture"])
+        self._base = get_mesh(mesh, *self._creases())
         self.mesh_ref = mesh if isinstance(mesh, (str, os.PathLike)) else None
         self.timings["load"] = time.perf_counter() - t
         t = time.perf_counter()
         self.engine = Engine.get(backend, device)
+        self.size_limit = gl_size_limit(self.engine.ctx)
         self.timings["context"] = time.perf_counter() - t
+        check_size(self.config, self.size_limit, self.engine)       # before anything renders
+        self.warnings: list[str] = []
+        self._warned: dict[str, None] = {}   # (`set` is a parameter here)
+        self._prepared: tuple | None = None
+        t = time.perf_counter()
+        self._prepare_mesh()
+        self.timings["load"] += time.perf_counter() - t
         self._pipeline = None
         self.axes()     # up parallel to front: an error now, before anything renders
 
@@ -209,7 +290,7 @@ class Renderer:
         if self.mesh is None and self._pipeline is None:
             return
         self._pipeline = None
-        self.mesh = None
+        self.mesh = self._base = None
         self.engine.trim()
 
     def __enter__(self) -> "Renderer":
@@ -217,6 +298,23 @@ class Renderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def _prepare_mesh(self) -> None:
+        """``self.mesh``: the loaded mesh with ``render.texture`` applied and textures past
+        the GL limit downscaled; ``self.warnings``: what did not stop it (each issued once
+        as an ``NprWarning``)."""
+        from .errors import warn
+
+        tex = self.config.render["texture"]
+        key = (id(self._base), tex, self.size_limit)
+        if key != self._prepared:
+            mesh, fitted = fit_textures(with_texture(self._base, tex), self.size_limit, tex)
+            self.mesh, self._prepared = mesh, key
+            self.warnings = [*getattr(self._base, "warnings", []), *fitted]
+        for w in self.warnings:
+            if w not in self._warned:
+                self._warned[w] = None
+                warn(w)
 
     # -- configuration ------------------------------------------------------------
     def restyle(self, style: str | None = None, *, preset=None, set=None, options: dict | None = None,
@@ -226,9 +324,10 @@ class Renderer:
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self._live()
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
-        if self._creases() != (self.mesh.crease_angle, self.mesh.crease_length) and self.mesh_ref is not None:
-            self.mesh = get_mesh(self.mesh_ref, *self._creases())
-        self.mesh = with_texture(self.mesh, self.config.render["texture"])
+        check_size(self.config, self.size_limit, self.engine)
+        if self._creases() != (self._base.crease_angle, self._base.crease_length) and self.mesh_ref is not None:
+            self._base = get_mesh(self.mesh_ref, *self._creases())
+        self._prepare_mesh()
         self._pipeline = None
         self.axes()
         return self
@@ -357,6 +456,8 @@ class Renderer:
             meta["camera"] = camera.as_dict()
             if camera.notes:
                 meta["camera"]["chosen"] = camera.notes
+        if self.warnings:
+            meta["warnings"] = list(self.warnings)
         return meta
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import string
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -151,38 +150,17 @@ def _merge_views(base: dict | None, top: dict | None) -> dict:
     return out
 
 
+TEMPLATE_SAMPLES = {"mesh": "m", "style": "s", "frame": 0, "azimuth": 0.0, "elevation": 0.0, "job": "j"}
+
+
 def _check_template(template: Any, where: str, path: str) -> str:
     from ..output import IMAGE_FORMATS
+    from ..templates import check_template
 
-    if not isinstance(template, str) or not template.strip():
-        raise _err(f"{path} must be a file name template string", where,
-                   f"e.g. output = {DEFAULT_TEMPLATE!r}")
-    fields = ", ".join("{" + f + "}" for f in TEMPLATE_FIELDS)
-    try:
-        parsed = list(string.Formatter().parse(template))
-    except ValueError as exc:
-        raise _err(f"bad output template {template!r} ({exc})", where,
-                   f"write fields as {{name}} and literal braces as {{{{ }}}}; fields: {fields}") from None
-    for _, name, _spec, _conv in parsed:
-        if name is None:
-            continue
-        if name not in TEMPLATE_FIELDS:
-            # did_you_mean quotes the name ('mesh'); a template writes a field as {mesh}
-            close = did_you_mean(name, TEMPLATE_FIELDS)
-            for f in TEMPLATE_FIELDS:
-                close = close.replace(repr(f), "{" + f + "}")
-            hint = (close + " " if close else "") + f"fields: {fields}"
-            raise _err(f"unknown field {{{name}}} in output template {template!r}", f"{where} ({path})", hint)
-    try:
-        sample = template.format(mesh="m", style="s", frame=0, azimuth=0.0, elevation=0.0, job="j")
-    except (ValueError, TypeError, KeyError, IndexError) as exc:
-        raise _err(f"bad output template {template!r} ({exc})", f"{where} ({path})",
-                   "frame is an integer ({frame:04d}); azimuth and elevation are numbers ({azimuth:.0f})") from None
-    suffix = Path(sample).suffix.lower()
-    if suffix not in IMAGE_FORMATS:
-        raise _err(f"output template {template!r} does not end in an image format", f"{where} ({path})",
-                   f"end it in one of {', '.join(sorted(IMAGE_FORMATS))}")
-    return template
+    return check_template(template, TEMPLATE_SAMPLES, where=where, key=path, suffixes=IMAGE_FORMATS,
+                          example=DEFAULT_TEMPLATE,
+                          spec_hint="frame is an integer ({frame:04d}); azimuth and elevation are numbers "
+                                    "({azimuth:.0f})")
 
 
 def _resolve_preset_refs(refs: list[str], base: Path) -> list[str]:
@@ -222,14 +200,16 @@ def _split_sections(table: dict, where: str, path: str, template_ok: bool) -> tu
 class Layer:
     """One manifest table's preset sections, checked against the styles it applies to."""
 
-    def __init__(self, sections: dict, where: str, strict: bool = False):
+    def __init__(self, sections: dict, where: str, strict: bool = False, base: Path | None = None):
         self.sections = sections
         self.where = where
         self.strict = strict
+        self.base = base          # file paths in it are relative to this folder (the manifest's)
 
     def for_style(self, style) -> dict:
-        """The sections for ``style``: validated, with only the parameters it has."""
-        from ..config import validate_layer
+        """The sections for ``style``: validated, with only the parameters it has, and file
+        paths (textures, image screens) made absolute against ``base``."""
+        from ..config import resolve_paths, validate_layer
 
         validate_layer(self.sections, self.where, style.params, style.name, strict_params=self.strict)
         params = self.sections.get("params")
@@ -238,7 +218,7 @@ class Layer:
             kept = {k: v for k, v in params.items() if k in style.params}
             if kept:
                 out["params"] = kept
-        return out
+        return resolve_paths(out, self.base, style.params) if self.base is not None else out
 
 
 def _check_params_used(layer: Layer, styles: list) -> None:
@@ -311,8 +291,8 @@ def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manife
             raise _err("defaults gives both style and styles", dwhere, "use one")
         key = "styles" if "styles" in defaults else "style"
         d_styles = _str_list(defaults[key], f"defaults.{key}", dwhere, allow_tables=True)
-    d_layer = Layer(d_sections, dwhere)
-    cli_layer = Layer({k: v for k, v in ov.sets.items() if k != "style"}, "--set")
+    d_layer = Layer(d_sections, dwhere, base=base)
+    cli_layer = Layer({k: v for k, v in ov.sets.items() if k != "style"}, "--set", base=Path.cwd())
     if "style" in ov.sets:
         raise _err("--set style= does not apply to a batch", "--set", "give styles in the manifest or with --style")
 
@@ -346,7 +326,7 @@ def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manife
             entries = _str_list(job[key], f"jobs[{j}].{key}", jwhere, allow_tables=True)
         else:
             entries = d_styles or [None]
-        j_layer = Layer(j_sections, jwhere)
+        j_layer = Layer(j_sections, jwhere, base=base)
         variants: list[Variant] = []
         labels: set[str] = set()
         for v, entry in enumerate(entries):
@@ -376,7 +356,7 @@ def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manife
                 raise _err(f"two styles of the job are labelled {label!r}", vwhere,
                            "give the table a distinct name = \"...\"")
             labels.add(label)
-            v_layer = Layer(v_sections, vwhere, strict=True)
+            v_layer = Layer(v_sections, vwhere, strict=True, base=base)
             variants.append(Variant(label, st, presets, v_layer))
             all_styles.append(st)
         parsed_jobs.append(Job(jname, jwhere, meshes, template, views, j_layer, variants))

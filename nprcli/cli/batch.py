@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from pathlib import Path
@@ -54,10 +55,13 @@ def _on_sigterm(signum, frame):  # pragma: no cover - signal handler
 @click.option("--dry-run", is_flag=True, help="List the items (and with --resume what is done); render nothing.")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT|FILE.json",
               help="Run the items on a Dask distributed cluster (pip install 'npr[dask]').")
+@click.option("--scheduler-timeout", type=click.FloatRange(0.1, 86400.0), default=60.0, show_default=True,
+              metavar="SECONDS", help="How long to wait for the Dask scheduler (and its scheduler file).")
 @click.option("--report", type=click.Path(dir_okay=False), default=None,
               help="Where to write the report (default: OUTPUT/batch-report.json).")
 @click.pass_context
-def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, report, **kw):
+def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
+              report, **kw):
     """Render many meshes x styles x views: a TOML manifest, or MESHES with --style.
 
     Each worker process holds one GL context and renders every style and view of
@@ -94,6 +98,8 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
     if str(args["options"].get("azimuth", "")).strip().lower() == "auto":
         raise PresetError("--azimuth auto is for single renders", "npr batch",
                           "give degrees, or views = { azimuths = [...] } in a manifest")
+    if args["options"].get("texture"):     # workers (on other hosts too) read it from anywhere
+        args["options"]["texture"] = os.path.abspath(os.path.expanduser(args["options"]["texture"]))
     styles = _split_list(kw.get("style"))
     ov = Overrides(presets=tuple(args["preset"]), sets=parse_set(list(kw.get("sets") or [])),
                    options=args["options"], style_path=tuple(args["style_path"]), backend=args["backend"])
@@ -133,19 +139,24 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
         old = None
     try:
         result = run_batch(plan, workers=workers, devices=dev_list, resume=resume, shard=shard_kn,
-                           scheduler=scheduler, report=report, progress=progress_enabled(kw["quiet"]))
+                           scheduler=scheduler, report=report, progress=progress_enabled(kw["quiet"]),
+                           scheduler_timeout=scheduler_timeout)
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
     if kw["as_json"]:
         emit_json({"command": "batch", "items": len(result.items), "rendered": result.count("rendered"),
                    "skipped": result.count("skipped"), "failed": result.failed,
-                   "seconds": round(result.seconds, 4), "report": str(result.report_path),
+                   "seconds": round(result.seconds, 4),
+                   "report": str(result.report_path) if result.report_error is None else None,
+                   "report_error": result.report_error,
                    "frames_per_second": round(result.count("rendered") / max(result.seconds, 1e-9), 3),
                    "shard": f"{shard_kn[0]}/{shard_kn[1]}" if shard_kn else None})
-    if not kw["quiet"] or result.failed:
+    if not kw["quiet"] or result.failed or result.report_error:
         click.echo(summary_line(result), err=True)
-    if result.failed:
+    if result.report_error:
+        click.echo(f"Error: the report was not written: {result.report_error}", err=True)
+    if result.failed or result.report_error:
         ctx.exit(1)
 
 
@@ -206,7 +217,7 @@ def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, backgroun
     """
     from ..config import parse_set
     from ..gallery import gallery_entries, make_gallery
-    from ..output import sidecar_path, write_image, write_json
+    from ..output import sidecar_path
 
     entries = gallery_entries(_split_list(styles), _split_list(presets), tuple(style_path))
     options = {k: v for k, v in {"size": size or (256, 256), "ssaa": ssaa, "background": background,
@@ -214,16 +225,17 @@ def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, backgroun
                                  "seed": seed}.items()
                if v is not None}
     out = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-gallery.png"
-    from .render import _check_suffix
+    from .render import _check_suffix, check_output, write_image_and_sidecar
 
     _check_suffix(out)
     if out.suffix.lower() == ".svg":
         raise PresetError("a gallery is a raster image", str(out), "use .png, .webp or .jpg")
+    check_output(out, options["size"], True)       # before any tile renders
     sheet = make_gallery(mesh, entries, sets=parse_set(list(sets)), options=options, columns=columns,
                          title=(mesh_label(mesh) if title else None), style_path=tuple(style_path), backend=backend,
                          progress=not quiet and sys.stderr.isatty())
-    write_image(sheet.image, out, compress_level=6, grayscale="never", transparent=sheet.transparent)
-    write_json(sidecar_path(out), sheet.metadata(out.name))
+    write_image_and_sidecar(sheet.image, out, sheet.metadata(out.name), compress_level=6, grayscale="never",
+                            transparent=sheet.transparent)
     failed = [t for t in sheet.tiles if t.error]
     if as_json:
         emit_json({"command": "gallery", "files": [str(out), str(sidecar_path(out))],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -48,6 +49,7 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                           f"give a folder for PNG frames, or an animation: {', '.join(ANIMATION_FORMATS)}")
     from tqdm import tqdm
 
+    from ..fileio import FolderLock
     from ..output import AsyncWriter, write_json
     from ..renderer import Renderer
 
@@ -55,23 +57,26 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
     r = Renderer(mesh, **renderer_kwargs(kw))
     note_up(r, mesh, kw["quiet"])
     out_dir = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-{r.style.name}"
-    pattern = r.config.output["pattern"]
+    paths = _frame_paths(r, frames, out_dir)
     files = []
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
     views, cams = [], []
-    with AsyncWriter() as writer:
-        for fr in r.turntable(frames):
-            cams.append(fr.camera)
-            path = out_dir / pattern.format(frame=fr.index, azimuth=fr.camera.azimuth)
-            writer.submit(fr.image, path, after=bar.update, compress_level=r.config.output["compress_level"],
-                          grayscale=r.config.output["grayscale"], transparent=r.transparent)
-            files.append(str(path))
-            views.append({"frame": fr.index, "file": path.name, "azimuth": fr.camera.azimuth})
-    bar.close()
-    meta = r.metadata(cams[0])
-    meta["frames"] = views
-    write_json(out_dir / "manifest.json", meta)
+    with FolderLock(out_dir, purpose="npr turntable", wait=2.0):
+        _unlink(out_dir / "manifest.json")   # it would describe frames that are about to change
+        with AsyncWriter() as writer:
+            for fr in r.turntable(frames):
+                cams.append(fr.camera)
+                path = paths[fr.index]
+                writer.submit(fr.image, path, after=bar.update, compress_level=r.config.output["compress_level"],
+                              grayscale=r.config.output["grayscale"], transparent=r.transparent)
+                files.append(str(path))
+                views.append({"frame": fr.index, "file": path.relative_to(out_dir).as_posix(),
+                              "azimuth": fr.camera.azimuth})
+        bar.close()
+        meta = r.metadata(cams[0])
+        meta["frames"] = views
+        write_json(out_dir / "manifest.json", meta)
     total = time.perf_counter() - t0
     if kw["as_json"]:
         emit_json({"command": "turntable", "files": files + [str(out_dir / "manifest.json")],
@@ -84,6 +89,46 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
         click.echo(f"wrote {frames} frames to {out_dir}", err=True)
 
 
+def _frame_paths(r, frames: int, out_dir: Path) -> list[Path]:
+    """Each frame's file from ``output.pattern``, checked before anything renders: known
+    fields only, ``{frame}`` when there are several frames, one file per frame, inside
+    ``out_dir``, names the filesystem allows, a writable folder."""
+    from ..fileio import check_name_length, check_writable, name_max
+    from ..output import IMAGE_FORMATS
+    from ..templates import check_distinct, check_template, inside
+
+    where = r.config.origins.get("output.pattern", "output.pattern")
+    where = "the default output.pattern" if where == "default" else where
+    pattern = check_template(r.config.output["pattern"], {"frame": 0, "azimuth": 0.0}, where=where,
+                             key="output.pattern", required=("frame",) if frames > 1 else (),
+                             suffixes=IMAGE_FORMATS, example="frame_{frame:04d}.png",
+                             spec_hint="frame is an integer ({frame:04d}); azimuth a number ({azimuth:05.1f})")
+    azimuths = r.turntable_azimuths(frames)
+    names = check_distinct(pattern, [{"frame": k, "azimuth": a} for k, a in enumerate(azimuths)], where=where,
+                           key="output.pattern")
+    limit = name_max(out_dir)
+    paths = []
+    for n in names:
+        inside(out_dir, n, where=f"{where} (output.pattern)", template=pattern)
+        rel = Path(os.path.normpath(n))
+        check_name_length(rel, where=f"{where} (output.pattern)", limit=limit)
+        paths.append(Path(out_dir) / rel)
+    w, h = r.config.render["size"]
+    check_writable(out_dir, need_bytes=w * h * 4)
+    return paths
+
+
+def _unlink(path: Path) -> None:
+    try:
+        path.unlink()
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        from ..fileio import write_error
+
+        raise write_error(exc, path, "remove") from None
+
+
 _NOT_A_FOLDER = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".apng", ".avi", ".mov", ".mkv", ".webm",
                  ".svg")
 
@@ -92,7 +137,7 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
     """Render the turntable into memory and encode one animated file."""
     from tqdm import tqdm
 
-    from ..output import sidecar_path, write_animation, write_json
+    from ..output import sidecar_path, write_animation
     from ..renderer import Renderer
 
     t0 = time.perf_counter()
@@ -104,8 +149,13 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
 
             raise OutputError("MP4 output needs imageio-ffmpeg", str(out),
                               "pip install 'npr[video]', or write .gif or .webp") from None
+    from ..fileio import FolderLock, Staged
+    from ..output import json_bytes
+    from .render import check_output
+
     r = Renderer(mesh, **renderer_kwargs(kw))
     note_up(r, mesh, kw["quiet"])
+    check_output(out, r.config.render["size"], bool(r.config.output["sidecar"]))
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
     images, views, cams = [], [], []
@@ -116,14 +166,23 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
         bar.update(1)
     bar.close()
     t = time.perf_counter()
-    write_animation(images, out, fps=fps, transparent=r.transparent)
-    encode = time.perf_counter() - t
     files = [str(out)]
-    if r.config.output["sidecar"]:
-        meta = r.metadata(cams[0])
-        meta.update({"file": out.name, "fps": fps, "frames": views})
-        write_json(sidecar_path(out), meta)
-        files.append(str(sidecar_path(out)))
+    with FolderLock(out.parent, purpose="npr turntable", wait=10.0):
+        staged = None
+        if r.config.output["sidecar"]:    # staged first: a full disk replaces neither file
+            meta = r.metadata(cams[0])
+            meta.update({"file": out.name, "fps": fps, "frames": views})
+            staged = Staged(sidecar_path(out), json_bytes(meta))
+            files.append(str(sidecar_path(out)))
+        try:
+            write_animation(images, out, fps=fps, transparent=r.transparent)
+        except BaseException:
+            if staged is not None:
+                staged.abort()
+            raise
+        if staged is not None:
+            staged.commit()
+    encode = time.perf_counter() - t
     total = time.perf_counter() - t0
     if kw["as_json"]:
         emit_json({"command": "turntable", "files": files, "frames": frames, "fps": fps, "style": r.style.name,

@@ -16,7 +16,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..gl.context import get_context, gl_info
-from ..gl.program import build_program
+from ..gl.program import ProgramSource, build_program
 from .targets import TARGET_FORMATS, ZBUFFER
 
 #: bytes of render targets kept alive between frames (at least 3x one frame's use)
@@ -84,6 +84,7 @@ class Engine:
         self.ctx = get_context(backend, device)
         self.info = gl_info(self.ctx)
         self.programs: dict[tuple, Any] = {}
+        self._sizes_ok: set[tuple[int, int]] = set()
         self.textures: dict[tuple, Any] = {}
         self.targets: dict[tuple, Any] = {}
         self.fbos: dict[tuple, Any] = {}
@@ -107,11 +108,13 @@ class Engine:
 
     # -- programs -----------------------------------------------------------------
     def program(self, path: Path, defines: dict | None = None, varyings=()):
-        """The linked program of one pass file with ``defines`` (compiled once)."""
-        key = (str(path), tuple(sorted((defines or {}).items())), tuple(varyings))
+        """The linked program of one pass file with ``defines`` (compiled once per source text)."""
+        src = ProgramSource(path, defines, [path.parent])   # the files as they are now
+        key = (str(path), tuple(sorted((defines or {}).items())), tuple(varyings),
+               hash(tuple(sorted(src.stages.items()))))
         prog = self.programs.get(key)
         if prog is None:
-            prog = build_program(self.ctx, path, defines, [path.parent], varyings)
+            prog = build_program(self.ctx, path, defines, [path.parent], varyings, source=src)
             self.programs[key] = prog
         return prog
 
@@ -177,6 +180,32 @@ class Engine:
         self._target_used[key] = self._tick
         return tex
 
+    def check_target_size(self, size: tuple[int, int]) -> None:
+        """Allocate, and release, one target of the widest format (rgba32f) at ``size``: a
+        size this driver cannot hold (its memory per target can be less than its size limit
+        says) is a PresetError naming render.size before anything renders.  Once per size."""
+        if size in self._sizes_ok:
+            return
+        import moderngl
+
+        tex = fbo = None
+        try:
+            tex = self.ctx.texture(size, 4, dtype="f4")
+            fbo = self.ctx.framebuffer(color_attachments=[tex])
+        except moderngl.Error as exc:
+            from ..errors import PresetError
+
+            raise PresetError(f"the OpenGL renderer cannot make {size[0]}x{size[1]} render targets ({exc})",
+                              "render.size / render.ssaa",
+                              "lower --size or --ssaa: this renderer cannot hold targets as large as its size "
+                              "limit suggests") from None
+        finally:
+            for obj in (fbo, tex):
+                if obj is not None:
+                    obj.release()
+            _ = self.ctx.error          # reading it clears a failed allocation's GL_OUT_OF_MEMORY
+        self._sizes_ok.add(size)
+
     def depth_target(self, size: tuple[int, int]):
         """A depth texture of ``size``, readable as plain depth values (comparison off)."""
         key = (ZBUFFER, size, "depth")
@@ -197,7 +226,18 @@ class Engine:
         key = (tuple(c.glo for c in colors), depth.glo if depth is not None else None)
         fbo = self.fbos.get(key)
         if fbo is None:
-            fbo = self.ctx.framebuffer(color_attachments=list(colors), depth_attachment=depth)
+            import moderngl
+
+            try:
+                fbo = self.ctx.framebuffer(color_attachments=list(colors), depth_attachment=depth)
+            except moderngl.Error as exc:      # the driver could not allocate targets this large
+                from ..errors import PresetError
+
+                w, h = (colors[0] if colors else depth).size
+                raise PresetError(f"the OpenGL renderer cannot make {w}x{h} render targets ({exc})",
+                                  "render.size / render.ssaa",
+                                  "lower --size or --ssaa: this renderer cannot hold targets as large as its size "
+                                  "limit suggests") from None
             self.fbos[key] = fbo
         return fbo
 
