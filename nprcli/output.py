@@ -113,11 +113,19 @@ def sidecar_path(image: Path) -> Path:
     return image.with_name(image.name + ".json")
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover
+        return max(1, os.cpu_count() or 1)
+
+
 class AsyncWriter:
     """Encodes and writes images on worker threads; ``wait()`` re-raises failures."""
 
     def __init__(self, threads: int | None = None) -> None:
-        n = threads or max(1, min(4, os.cpu_count() or 1))
+        n = threads or usable_cores()      # zlib releases the GIL: encoding scales with threads
         self.pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="npr-write")
         self.futures: list[Future] = []
         self.encode_seconds = 0.0

@@ -399,6 +399,16 @@ class Renderer:
         self.timings["render"] = self.timings.get("render", 0.0) + dt
         return FrameResult(img, cam, dt, index)
 
+    def submit_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
+                     index: int = 0, *, over=None) -> "PendingResult":
+        """Start rendering one view without waiting for its pixels: ``.result()`` gives the
+        ``FrameResult``.  Submit the next view before asking for this one's result and the
+        GPU renders it while this one is read back (what turntables and batches do)."""
+        cam = self.camera(azimuth, elevation, over=over)
+        t = time.perf_counter()
+        ticket = self.pipeline.submit(self.mesh, cam, index)
+        return PendingResult(self, ticket, cam, index, time.perf_counter() - t)
+
     def render_array(self, azimuth: float | str | None = None, elevation: float | None = None) -> np.ndarray:
         """Render one view; returns the (H, W, 4) uint8 RGBA array."""
         return self.render_frame(azimuth, elevation).image
@@ -420,22 +430,13 @@ class Renderer:
         is read back (and the caller encodes frame k-2)."""
         from collections import deque
 
-        pipe = self.pipeline
         pending: deque = deque()
         for k, az in enumerate(self.turntable_azimuths(frames, start)):
-            cam = self.camera(az, None, over="turn")
-            t = time.perf_counter()
-            pending.append((pipe.submit(self.mesh, cam, k), cam, k, t))
+            pending.append(self.submit_frame(az, None, k, over="turn"))
             if len(pending) > depth:
-                yield self._collect(*pending.popleft())
+                yield pending.popleft().result()
         while pending:
-            yield self._collect(*pending.popleft())
-
-    def _collect(self, ticket, cam, k, t0) -> FrameResult:
-        img = ticket.result()
-        dt = time.perf_counter() - t0
-        self.timings["render"] = self.timings.get("render", 0.0) + dt
-        return FrameResult(img, cam, dt, k)
+            yield pending.popleft().result()
 
     @property
     def transparent(self) -> bool:
@@ -459,6 +460,29 @@ class Renderer:
         if self.warnings:
             meta["warnings"] = list(self.warnings)
         return meta
+
+
+class PendingResult:
+    """A submitted view (:meth:`Renderer.submit_frame`): ``camera`` now, ``result()`` (the
+    ``FrameResult``) once the pixels are back.  Its ``seconds`` are the time spent in
+    submitting and in waiting for the pixels (what the frame cost its caller; the GPU
+    renders one frame while the caller waits for another)."""
+
+    def __init__(self, renderer: Renderer, ticket, camera: Camera, index: int, submit_s: float) -> None:
+        self._renderer, self._ticket, self.camera, self.index = renderer, ticket, camera, index
+        self._submit_s = submit_s
+        self._result: FrameResult | None = None
+
+    def result(self) -> FrameResult:
+        if self._result is None:
+            t = time.perf_counter()
+            img = self._ticket.result()
+            dt = self._submit_s + time.perf_counter() - t
+            timings = self._renderer.timings
+            timings["render"] = timings.get("render", 0.0) + dt
+            self._result = FrameResult(img, self.camera, dt, self.index)
+            self._renderer = self._ticket = None
+        return self._result
 
 
 def render(mesh=None, style: str = "toon", size: tuple[int, int] | None = None, **options):

@@ -254,6 +254,17 @@ def test_shortcut_form_matches_turntable_frames(tmp_path, engine):
     for k in range(3):
         assert np.array_equal(np.asarray(Image.open(tt / f"frame_{k:04d}.png")),
                               np.asarray(Image.open(out / "ring" / "shaded" / f"frame_{k:04d}.png")))
+    # a worker process renders frames in flight across a change of style, with the next
+    # mesh loading meanwhile: the same pixels, each frame under its own style's record
+    out1 = tmp_path / "o1"
+    res = run(["batch", str(tmp_path / "m" / "ball.obj"), str(tmp_path / "m" / "sub" / "ring.obj"),
+               "--style", "toon,shaded", "--frames", "3", "--size", "32x32", "--ssaa", "1", "-o", str(out1),
+               "-j", "1", "-q"])
+    assert res.exit_code == 0, res.output
+    for name in names:
+        assert np.array_equal(np.asarray(Image.open(out / name)), np.asarray(Image.open(out1 / name))), name
+        rec = json.loads(Path(str(out1 / name) + ".json").read_text())
+        assert rec["style"] == name.split("/")[1] and rec["file"] == name.split("/")[2]
 
 
 def _records_complete(folder: Path) -> dict[Path, int]:

@@ -19,7 +19,7 @@ from ..fileio import LOCK_NAME, FolderLock, check_writable, write_error
 from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
-from .pool import LocalPool, cpu_count, default_workers, run_inprocess, worker_devices
+from .pool import LocalPool, cpu_count, default_workers, hardware_devices, run_inprocess, worker_devices
 from .report import REPORT_NAME, BatchResult, scheduler_name, summary_line, write_report
 from .resume import RECORD_KEY, clean_partials, completed_items, config_hash, item_done, record_path
 from .worker import DEFAULT_RENDER, RENDER_ENV, RenderState, load_render, render_frame
@@ -108,6 +108,8 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
         for i in completed_items(plan, items):
             status[i] = "skipped"
     todo = [it for it in items if status[it.id] == "pending"]
+    if scheduler is None and list(devices) == [None]:
+        devices = hardware_devices(plan.backend) or devices   # one GL context per GPU
     n_workers = default_workers(devices) if workers is None else workers
     if todo and scheduler is None and n_workers == 0:
         from ..renderer import gl_size_limit

@@ -4,7 +4,6 @@ its task retried once; and ``--workers 0`` (render in this process).  See docs/b
 
 from __future__ import annotations
 
-import os
 from collections import deque
 from typing import Callable
 
@@ -21,18 +20,33 @@ def worker_devices(n_workers: int, devices: list) -> list:
 
 
 def default_workers(devices: list | None = None) -> int:
-    """One worker per core; with an explicit device list, one per device."""
+    """One worker per device given (GPUs: one GL context per GPU, its frames encoded on
+    the worker's threads); without devices, one per core (a software rasteriser)."""
     if devices and any(d is not None for d in devices):
         return len(devices)
     return cpu_count()
 
 
+def hardware_devices(backend: str | None = None) -> list[int]:
+    """The EGL hardware devices (GPUs) a batch spreads over when none are named; [] where
+    there are none, or the backend is not EGL."""
+    from ..gl.context import resolve_backend
+
+    try:
+        if resolve_backend(backend) != "egl":
+            return []
+        from ..gl.devices import egl_devices
+
+        return [d.index for d in egl_devices() if not d.software]
+    except Exception:
+        return []
+
+
 def cpu_count() -> int:
     """The cores this process may run on."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):  # pragma: no cover
-        return max(1, os.cpu_count() or 1)
+    from ..output import usable_cores
+
+    return usable_cores()
 
 
 def _exit_description(code: int | None) -> str:
@@ -57,7 +71,7 @@ class _Slot(WorkerHooks):
         self.proc = None
         self.conn = None
         self.ready = False
-        self.task: Task | None = None
+        self.tasks: deque[Task] = deque()     # sent, oldest (the one rendering) first
         self.finished: set[int] = set()
         self.max_size = 0
 
@@ -71,11 +85,18 @@ class _Slot(WorkerHooks):
         self.finished.add(item_id)
 
     def task_done(self, task_id: int) -> None:
-        self.task = None
+        for t in self.tasks:
+            if t.id == task_id:
+                self.tasks.remove(t)
+                break
 
 
 class LocalPool:
-    """N spawned worker processes; a dead worker is replaced and its task retried once."""
+    """N spawned worker processes; a dead worker is replaced and its task retried once.
+    Each worker holds up to ``AHEAD`` tasks: the one it renders and the next, whose mesh
+    it loads meanwhile."""
+
+    AHEAD = 2
 
     def __init__(self, plan: Plan, workers: int, devices: list, on_result: Callable,
                  encode_threads: int | None = None, render: str | None = None,
@@ -91,10 +112,12 @@ class LocalPool:
         self.dispatch = Dispatcher(on_result)
         cores = cpu_count()
         per = max(1, cores // self.workers)
-        self.cfg = {"backend": plan.backend, "encode_threads": encode_threads or max(1, min(4, per)),
-                    "lp_threads": per}
+        # the cores are shared out: on a GPU, encoding is the bound and a worker's threads
+        # encode in parallel (zlib releases the GIL); llvmpipe rasterises on as many threads
+        self.cfg = {"backend": plan.backend, "encode_threads": encode_threads or per, "lp_threads": per}
         self.crashes = 0
         self.retried = 0
+        self.ahead = self.AHEAD
         self.check_limits = check_limits     # called with a worker's GL limit before its first task
         self._checked: set[int] = set()
 
@@ -104,8 +127,8 @@ class LocalPool:
                              name=f"npr-batch-worker-{slot.index}", daemon=True)
         p.start()
         child.close()
-        slot.proc, slot.conn, slot.ready, slot.task = p, parent, False, None
-        slot.finished = set()
+        slot.proc, slot.conn, slot.ready = p, parent, False
+        slot.tasks, slot.finished = deque(), set()
 
     def run(self, tasks: list[Task]) -> None:
         """Render every task; returns when each item is answered (a crash too: ``on_result``
@@ -120,19 +143,22 @@ class LocalPool:
             for s in slots:
                 self._spawn(s)
             while True:
-                for s in slots:
-                    if s.proc is not None and s.ready and s.task is None and pending:
-                        if self.check_limits is not None and s.max_size and s.max_size not in self._checked:
-                            self.check_limits(s.max_size)      # a size no worker can render: stop here
-                            self._checked.add(s.max_size)
-                        s.task = pending.popleft()
-                        s.finished = set()
-                        try:
-                            s.conn.send(RunTask(s.task.payload(self.plan, self.render)))
-                        except (BrokenPipeError, OSError):
-                            pass   # found dead below
+                # every idle worker gets a task; then each gets one more to hold while it
+                # renders (its mesh loads meanwhile), as long as tasks remain
+                for depth in range(self.ahead):
+                    for s in slots:
+                        if s.proc is not None and s.ready and len(s.tasks) == depth and pending:
+                            if self.check_limits is not None and s.max_size and s.max_size not in self._checked:
+                                self.check_limits(s.max_size)      # a size no worker can render: stop here
+                                self._checked.add(s.max_size)
+                            task = pending.popleft()
+                            s.tasks.append(task)
+                            try:
+                                s.conn.send(RunTask(task.payload(self.plan, self.render)))
+                            except (BrokenPipeError, OSError):
+                                pass   # found dead below
                 live = [s for s in slots if s.proc is not None]
-                if not pending and all(s.task is None for s in live):
+                if not pending and all(not s.tasks for s in live):
                     break
                 if not live:
                     raise BackendError("every batch worker died", "npr batch", "rerun with --workers 0 --debug")
@@ -170,28 +196,34 @@ class LocalPool:
 
     def _dead(self, s: _Slot, pending: deque) -> None:
         code = s.proc.exitcode
-        task = s.task
+        tasks = list(s.tasks)
         try:
             s.conn.close()
         except OSError:
             pass
         s.proc = s.conn = None
         s.ready = False
-        s.task = None
-        if task is None:
+        s.tasks = deque()
+        if not tasks:
             return
         self.crashes += 1
-        remaining = [it for it in task.items if it.id not in s.finished]
-        if not remaining:
-            return
-        if task.attempt < 1:
-            self.retried += 1
-            pending.appendleft(Task(id=task.id, mesh=task.mesh, items=remaining, attempt=task.attempt + 1))
-        else:
-            line = (f"worker process crashed ({_exit_description(code)}) while rendering this mesh, "
-                    "also on the retry")
-            for it in remaining:
-                self.on_result(it.id, "failed", line)
+        # the crash may have come from loading the held task's mesh: from now on each worker
+        # holds one task, so that a retry runs alone and a crash is put down to its mesh
+        self.ahead = 1
+        for task in reversed(tasks):       # the one that was rendering goes first again
+            remaining = [it for it in task.items if it.id not in s.finished]
+            if not remaining:
+                continue
+            if task is not tasks[0]:       # never started: not a retry
+                pending.appendleft(Task(id=task.id, mesh=task.mesh, items=remaining, attempt=task.attempt))
+            elif task.attempt < 1:
+                self.retried += 1
+                pending.appendleft(Task(id=task.id, mesh=task.mesh, items=remaining, attempt=task.attempt + 1))
+            else:
+                line = (f"worker process crashed ({_exit_description(code)}) while rendering this mesh, "
+                        "also on the retry")
+                for it in remaining:
+                    self.on_result(it.id, "failed", line)
 
     def _shutdown(self, slots: list[_Slot], graceful: bool) -> None:
         for s in slots:
@@ -223,7 +255,7 @@ class LocalPool:
 def run_inprocess(plan: Plan, tasks: list[Task], on_result: Callable, device=None,
                   render: str | None = None) -> None:
     """Render in this process (``--workers 0``): no isolation, easiest to debug."""
-    state = RenderState(plan.backend, device, encode_threads=max(1, min(4, cpu_count())))
+    state = RenderState(plan.backend, device, encode_threads=cpu_count())
     dispatch = Dispatcher(on_result)
     try:
         for t in tasks:

@@ -12,6 +12,7 @@ import json
 import os
 import threading
 import time
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable
@@ -29,6 +30,25 @@ def render_frame(renderer, azimuth: float, elevation: float, frame: int):
     image (H, W, 4) uint8, camera, seconds).  ``run_batch(render="module:function")`` or
     ``$NPR_BATCH_RENDER`` name another with this signature (to wrap or instrument it)."""
     return renderer.render_frame(azimuth, elevation, frame, over="turn")   # every view framed alike
+
+
+class _Done:
+    """A frame rendered synchronously, shaped like ``Renderer.submit_frame``'s answer."""
+
+    def __init__(self, frame) -> None:
+        self.camera, self._frame = frame.camera, frame
+
+    def result(self):
+        return self._frame
+
+
+def submitter(render: Callable) -> Callable:
+    """``submit(renderer, azimuth, elevation, frame)`` -> an object with ``camera`` and
+    ``result()``: the default render function pipelined (the next frame renders while
+    this one is read back and encoded), any other one called synchronously."""
+    if render is render_frame:
+        return lambda r, az, el, k: r.submit_frame(az, el, k, over="turn")
+    return lambda r, az, el, k: _Done(render(r, az, el, k))
 
 
 @functools.lru_cache(maxsize=16)
@@ -107,8 +127,10 @@ class _FrameWriter:
 class RenderState:
     """What one worker holds: a renderer for its current mesh, reused across tasks."""
 
-    def __init__(self, backend: str | None = None, device: int | None = None, encode_threads: int = 2) -> None:
+    def __init__(self, backend: str | None = None, device: int | None = None, encode_threads: int = 2,
+                 depth: int = 2) -> None:
         self.backend = backend
+        self.depth = depth          # frames in flight: submitted, not yet handed to the writer
         self.device = device
         self.renderer = None
         self.mesh_key: tuple | None = None
@@ -120,14 +142,51 @@ class RenderState:
         self._inputs_key: str | None = None
         self._inputs_value = ""
         self._mesh_inputs: tuple = (None, "")
+        self._loader: ThreadPoolExecutor | None = None
+        self._prefetched: dict[str, object] = {}     # mesh path -> future of its loading
+        self._prefetch_lock = threading.Lock()
 
     def _emit_proxy(self, msg) -> None:
         self._emit(msg)
+
+    def prefetch(self, task: dict) -> None:
+        """Start loading the mesh of a task that will run after the current one, on a
+        background thread, so that the next mesh is ready when its task starts (errors are
+        left for the task itself to report)."""
+        mesh = task["mesh"]
+        if (self.mesh_key is not None and self.mesh_key[0] == mesh) or mesh in self._prefetched:
+            return
+        spec = {int(k): v for k, v in task["specs"].items()}[int(task["items"][0]["spec"])]
+        style_path = tuple(task.get("style_path") or ())
+
+        def load() -> None:
+            from ..renderer import get_mesh, resolve_config
+
+            try:
+                _, cfg, _ = resolve_config(spec["style"], spec["preset"], spec["set"], spec["options"],
+                                           style_path)
+                get_mesh(mesh, float(cfg.render["crease_angle"]), float(cfg.render["crease_length"]))
+            except Exception:
+                pass
+
+        if self._loader is None:
+            self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="npr-prefetch")
+        with self._prefetch_lock:
+            self._prefetched[mesh] = self._loader.submit(load)
+
+    def _wait_prefetch(self, mesh: str) -> None:
+        with self._prefetch_lock:
+            fut = self._prefetched.pop(mesh, None)
+        if fut is not None:
+            fut.result()
 
     def close(self) -> None:
         if self.writer is not None:
             self.writer.close()
             self.writer = None
+        if self._loader is not None:
+            self._loader.shutdown(wait=True, cancel_futures=True)
+            self._loader = None
 
     @staticmethod
     def _spec_args(spec: dict) -> dict:
@@ -190,6 +249,7 @@ class RenderState:
                 if self.renderer is None or self.mesh_key != key:
                     self.renderer = None
                     self.spec_key = None
+                    self._wait_prefetch(mesh)
                     first = specs[int(items[0]["spec"])]
                     self.renderer = Renderer(mesh, **self._spec_args(first), style_path=style_path,
                                              backend=task.get("backend") or self.backend, device=self.device)
@@ -202,6 +262,18 @@ class RenderState:
                     emit(ItemFailed(tid, it["id"], line))
                 return
             bad_spec: dict[int, str] = {}
+            submit = submitter(render)
+            in_flight: deque = deque()      # (item, ticket, meta, spec settings, warnings), oldest first
+
+            def finish(entry) -> None:
+                item, ticket, meta, spec_cfg, warnings = entry
+                try:
+                    fr = ticket.result()
+                except Exception as exc:
+                    emit(ItemFailed(tid, item["id"], error_line(exc)))
+                    return
+                self.writer.submit(tid, item, fr.image, meta, spec_cfg, fr.seconds, warnings)
+
             for it in items:
                 if stop is not None and stop():
                     break
@@ -216,7 +288,7 @@ class RenderState:
                     emit(ItemFailed(tid, it["id"], bad_spec[sid]))
                     continue
                 try:
-                    fr = render(r, it["azimuth"], it["elevation"], it["frame"])
+                    fr = submit(r, it["azimuth"], it["elevation"], it["frame"])
                     meta = r.metadata(fr.camera)
                     meta["file"] = Path(it["output"]).name
                     meta[RECORD_KEY] = {
@@ -229,7 +301,11 @@ class RenderState:
                 except Exception as exc:
                     emit(ItemFailed(tid, it["id"], error_line(exc)))
                     continue
-                self.writer.submit(tid, it, fr.image, meta, self.spec_cfg, fr.seconds, tuple(r.warnings))
+                in_flight.append((it, fr, meta, self.spec_cfg, tuple(r.warnings)))
+                if len(in_flight) > self.depth:
+                    finish(in_flight.popleft())
+            while in_flight:
+                finish(in_flight.popleft())
             self.writer.flush()
 
 
@@ -263,13 +339,28 @@ def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cove
     except Exception as exc:
         send(WorkerFatal("BackendError", f"cannot create an OpenGL context ({error_line(exc)})"))
         return
+    import queue
+
     state = RenderState(cfg.get("backend"), device, cfg.get("encode_threads", 2))
+    inbox: queue.Queue = queue.Queue()
+
+    def read() -> None:
+        # the parent may send the next task while this one renders: its mesh loads meanwhile
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                msg = Stop()
+            if isinstance(msg, RunTask):
+                state.prefetch(msg.payload)
+            inbox.put(msg)
+            if isinstance(msg, Stop):
+                return
+
+    threading.Thread(target=read, name="npr-inbox", daemon=True).start()
     send(Ready(os.getpid(), max_target_size()))
     while True:
-        try:
-            msg = conn.recv()
-        except (EOFError, OSError):
-            break
+        msg = inbox.get()
         if isinstance(msg, Stop):
             break
         if isinstance(msg, RunTask):
