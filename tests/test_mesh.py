@@ -148,3 +148,23 @@ def test_texture_option_applies_image(tmp_path, engine):
     img = np.asarray(r.render().convert("RGB")).astype(int)
     c = img[32, 32]
     assert c[0] > 240 and c[1] < 15 and c[2] < 15
+
+
+def test_connected_components_in_numpy_number_them_as_scipy_does():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components as scipy_cc
+
+    from nprcli.geometry.components import connected_components
+
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        n = int(rng.integers(1, 300))
+        if trial % 3 == 0:                      # long paths in a shuffled order
+            p = rng.permutation(n)
+            a, b = p[:-1], p[1:]
+        else:
+            m = int(rng.integers(0, 400))
+            a, b = rng.integers(0, n, m), rng.integers(0, n, m)
+        k, labels = connected_components(n, a, b)
+        k2, labels2 = scipy_cc(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
+        assert k == k2 and np.array_equal(labels, labels2)

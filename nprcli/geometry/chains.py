@@ -193,11 +193,9 @@ def chain_flat(segments, tol: float = 1e-6) -> Chains:
     # edge, keep the direction lo -> hi of that edge and drop the other direction.
     drop = np.zeros(nh, dtype=bool)
     if (deg == 2).any():
-        from scipy.sparse import csr_matrix
-        from scipy.sparse.csgraph import connected_components
+        from .components import connected_components
 
-        graph = csr_matrix((np.ones(ne, np.int8), (lo, hi)), shape=(nn, nn))
-        ncomp, comp = connected_components(graph, directed=False)
+        ncomp, comp = connected_components(nn, lo, hi)
         has_break = np.zeros(ncomp, dtype=bool)
         has_break[comp[deg != 2]] = True
         ecomp = comp[lo]

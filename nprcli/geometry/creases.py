@@ -62,12 +62,11 @@ def crease_chains(vertices: np.ndarray, edges: np.ndarray, dihedral: np.ndarray,
                 ok = (np.einsum("ij,ij->i", inc_d[s + a], inc_d[s + b]) <= cos_lim) & (sign[ea] == sign[eb])
                 rows.append(ea[ok])
                 cols.append(eb[ok])
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    from .components import connected_components
 
     r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
     c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-    n_chains, chain = connected_components(coo_matrix((np.ones(len(r)), (r, c)), shape=(k, k)), directed=False)
+    n_chains, chain = connected_components(k, r, c)
     total = np.bincount(chain, weights=length, minlength=n_chains)
     mean_angle = np.bincount(chain, weights=np.abs(dihedral) * length, minlength=n_chains) / np.maximum(total, 1e-30)
     return ((total >= min_length) | (mean_angle >= sharp_angle))[chain]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .components import connected_components
 from .creases import MIN_LENGTH, crease_chains
 
 
@@ -86,9 +87,6 @@ def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, c
 def _corner_components(f, flat, h1, h2, use):
     """Connected components of the corners ``use`` (mask over F*3) joined across the
     smooth half-edge pairs (h1, h2); labels 0.. for those corners."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     f1, f2 = h1 // 3, h2 // 3
     # half-edge h = 3f+j runs from corner j to corner (j+1)%3 of face f
     j1, j2 = h1 % 3, h2 % 3
@@ -103,8 +101,7 @@ def _corner_components(f, flat, h1, h2, use):
     sel = use[rows]
     ids = np.cumsum(use) - 1
     n = int(use.sum())
-    graph = coo_matrix((np.ones(int(sel.sum()), dtype=np.int8), (ids[rows[sel]], ids[cols[sel]])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
+    _, labels = connected_components(n, ids[rows[sel]], ids[cols[sel]])
     return labels
 
 
