@@ -248,16 +248,26 @@ def machine() -> dict:
 # --------------------------------------------------------------------------- main
 
 def main() -> int:
+    global SIZE, TT_FRAMES, VIEWS
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--meshes", type=Path, default=REPO.parent / "shared" / "meshes",
                     help="folder of the source meshes")
     ap.add_argument("--pyrender-python", default=None, help="interpreter with pyrender installed (else skipped)")
-    ap.add_argument("--workers", default="1,2", help="worker counts to measure (comma list)")
+    ap.add_argument("--workers", default="1,2", help="worker counts to measure (comma list; auto = no -j)")
+    ap.add_argument("--skip-ssaa1", action="store_true", help="skip the batch row at ssaa 1")
     ap.add_argument("--keep", type=Path, default=None, help="keep the outputs in this folder")
     ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON")
     ap.add_argument("--skip-flat", action="store_true", help="skip pyrender's flat-shading runs")
+    ap.add_argument("--size", type=int, default=512, help="image side in pixels")
+    ap.add_argument("--tt-frames", type=int, default=36, help="frames of the turntable")
+    ap.add_argument("--views", type=int, default=8, help="views per mesh and style in the batch")
+    ap.add_argument("--styles", default="toon", help="styles of the batch (comma list)")
+    ap.add_argument("--mesh-count", type=int, default=20, help="meshes in the batch (at most 20)")
+    ap.add_argument("--skip-turntable", action="store_true")
     opts = ap.parse_args()
-    workers = [int(w) for w in opts.workers.split(",")]
+    SIZE, TT_FRAMES, VIEWS = opts.size, opts.tt_frames, opts.views
+    styles = [s.strip() for s in opts.styles.split(",") if s.strip()]
+    workers = [w.strip() for w in opts.workers.split(",") if w.strip()]   # "auto": npr's default
     tmp = Path(tempfile.mkdtemp(prefix="npr-bench-batch-"))
     work = opts.keep or tmp
     work.mkdir(parents=True, exist_ok=True)
@@ -271,11 +281,19 @@ def main() -> int:
 
     info = machine()
     print(f"machine: {info['cpu']}, {info['cores']} cores, GL: {info['gl_renderer']}", flush=True)
-    meshes = make_meshes(opts.meshes, work / "meshes")
+    meshes = make_meshes(opts.meshes, work / "meshes")[:opts.mesh_count]
     bunny = work / "meshes" / "bunny.obj"
 
     # ---- turntable of the bunny
     tt = work / "tt"
+    if not opts.skip_turntable:
+        _turntable(opts, row, bunny, tt, workers, tmp)
+    _batch(opts, row, meshes, work, workers, styles, tmp)
+    _table(opts, info, rows, tmp)
+    return 0
+
+
+def _turntable(opts, row, bunny, tt, workers, tmp):
     row("turntable", "npr turntable (toon)", 1, TT_FRAMES,
         npr("turntable", str(bunny), "--frames", str(TT_FRAMES), "--size", f"{SIZE}x{SIZE}", "--style", "toon",
             "--elevation", str(ELEVATION), "-o", str(tt / "turntable"), "-q"))
@@ -285,9 +303,9 @@ def main() -> int:
     for w in workers:
         row("turntable", "npr batch (toon)", w, TT_FRAMES,
             npr("batch", str(bunny), "--frames", str(TT_FRAMES), "--size", f"{SIZE}x{SIZE}", "--style", "toon",
-                "--elevation", str(ELEVATION), "-o", str(tt / f"batch{w}"), "-j", str(w), "-q"))
+                "--elevation", str(ELEVATION), "-o", str(tt / f"batch{w}"), *_jobs(w), "-q"))
     tt_frames = tt / "turntable"
-    for th in sorted({1, *workers}):
+    for th in _threads(workers):
         sec, n = encode_bound(tt_frames, th)
         row("turntable", f"encode only ({th} thread{'s' if th > 1 else ''})", th, n, sec)
     views = [(30.0 + k * 360.0 / TT_FRAMES, ELEVATION) for k in range(TT_FRAMES)]
@@ -296,11 +314,15 @@ def main() -> int:
         for flat in ((False,) if opts.skip_flat else (False, True)):
             for w in workers:
                 # one mesh: its views are split over the workers (each loads the mesh)
-                jobs = [[str(bunny), views[i::w], str(tt / "pyrender" / f"p{i}_{{frame:04d}}.png")] for i in range(w)]
+                n = _count(w)
+                jobs = [[str(bunny), views[i::n], str(tt / "pyrender" / f"p{i}_{{frame:04d}}.png")] for i in range(n)]
                 row("turntable", f"pyrender {'flat' if flat else 'plain shading'}", w, TT_FRAMES,
-                    run_pyrender(opts.pyrender_python, jobs, w, flat, tmp))
+                    run_pyrender(opts.pyrender_python, jobs, n, flat, tmp))
 
-    # ---- batch of 20 meshes x 8 views
+
+
+def _batch(opts, row, meshes, work, workers, styles, tmp):
+    # ---- batch of meshes x styles x views
     bt = work / "bt"
     manifest = bt / "jobs.toml"
     bt.mkdir(parents=True, exist_ok=True)
@@ -310,17 +332,19 @@ render = {{ size = [{SIZE}, {SIZE}] }}
 
 [[jobs]]
 meshes = [{mesh_list}]
-styles = ["toon"]
+styles = {json.dumps(styles)}
 views = {{ frames = {VIEWS}, elevation = {ELEVATION} }}
-output = "{{mesh}}/frame_{{frame:04d}}.png"
+output = "{{mesh}}/{{style}}/frame_{{frame:04d}}.png"
 """)
-    n_batch = len(meshes) * VIEWS
+    n_batch = len(meshes) * VIEWS * len(styles)
+    label = "+".join(styles)
     for w in workers:
-        row(f"{len(meshes)}x{VIEWS} batch", "npr batch (toon)", w, n_batch,
-            npr("batch", str(manifest), "-o", str(bt / f"npr{w}"), "-j", str(w), "-q"))
-    row(f"{len(meshes)}x{VIEWS} batch", "npr batch (toon, ssaa 1)", workers[-1], n_batch,
-        npr("batch", str(manifest), "-o", str(bt / "npr-ssaa1"), "-j", str(workers[-1]), "--ssaa", "1", "-q"))
-    for th in sorted({1, *workers}):
+        row(f"{len(meshes)}x{VIEWS} batch", f"npr batch ({label})", w, n_batch,
+            npr("batch", str(manifest), "-o", str(bt / f"npr{w}"), *_jobs(w), "-q"))
+    if not opts.skip_ssaa1:
+        row(f"{len(meshes)}x{VIEWS} batch", f"npr batch ({label}, ssaa 1)", workers[-1], n_batch,
+            npr("batch", str(manifest), "-o", str(bt / "npr-ssaa1"), *_jobs(workers[-1]), "--ssaa", "1", "-q"))
+    for th in _threads(workers):
         sec, n = encode_bound(bt / f"npr{workers[0]}", th)
         row(f"{len(meshes)}x{VIEWS} batch", f"encode only ({th} thread{'s' if th > 1 else ''})", th, n, sec)
     if opts.pyrender_python:
@@ -330,9 +354,25 @@ output = "{{mesh}}/frame_{{frame:04d}}.png"
                 out = bt / f"pyrender{'-flat' if flat else ''}{w}"
                 out.mkdir(parents=True, exist_ok=True)
                 jobs = [[str(p), bviews, str(out / f"{p.stem}_{{frame:04d}}.png")] for p in meshes]
-                row(f"{len(meshes)}x{VIEWS} batch", f"pyrender {'flat' if flat else 'plain shading'}", w, n_batch,
-                    run_pyrender(opts.pyrender_python, jobs, w, flat, tmp))
+                row(f"{len(meshes)}x{VIEWS} batch", f"pyrender {'flat' if flat else 'plain shading'}", w,
+                    len(meshes) * VIEWS, run_pyrender(opts.pyrender_python, jobs, _count(w), flat, tmp))
 
+
+
+def _jobs(w: str) -> list[str]:
+    return [] if w == "auto" else ["-j", w]
+
+
+def _count(w: str) -> int:
+    """Processes for a peer's run of "w" workers (auto: one per core)."""
+    return (os.cpu_count() or 1) if w == "auto" else max(1, int(w))
+
+
+def _threads(workers: list[str]) -> list[int]:
+    return sorted({1, *(_count(w) for w in workers)})
+
+
+def _table(opts, info, rows, tmp):
     print()
     print(f"Machine: {info['cpu']}, {info['cores']} cores; GL renderer: {info['gl_renderer']}; "
           f"Python {info['python']}; {SIZE}x{SIZE}, PNG compress level 6")
@@ -345,7 +385,6 @@ output = "{{mesh}}/frame_{{frame:04d}}.png"
         opts.json.write_text(json.dumps({"machine": info, "rows": rows}, indent=2))
     if opts.keep is None:
         shutil.rmtree(tmp, ignore_errors=True)
-    return 0
 
 
 if __name__ == "__main__":

@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
-"""Per-style throughput: a 36-frame turntable and a cold `npr render`.
+"""Per-style throughput: turntables in steady state and a cold `npr render`.
 
     python bench/bench_styles.py [MESH] [--size 1024] [--frames 36] [--styles a,b] [--ssaa 2]
 
-Prints a table: for each style, turntable frames/s (render + PNG written on the
-writer threads, as `npr turntable` does), the render-only time per frame, and the
-end-to-end seconds of a cold `npr render` subprocess (interpreter start, imports,
-context, mesh load, shader compile, render, write).  Default mesh: the Stanford
-bunny from ../shared/meshes if present, else the built-in sample.
+Prints a table: for each style, after ``--warmup`` frames (compiles, resources, driver
+warm-up), turntable frames/s rendered only (frames in flight, pixels read back and
+dropped) and rendered + written (PNG on the writer threads, as `npr turntable` does),
+the caller's time per frame, and the end-to-end seconds of a cold `npr render`
+subprocess (interpreter start, imports, context, mesh load, shader compile, render,
+write).  Default mesh: the Stanford bunny from ../shared/meshes if present, else the
+built-in sample.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -32,6 +35,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=36)
     ap.add_argument("--ssaa", type=int, default=2)
     ap.add_argument("--styles", default=None, help="comma-separated (default: every built-in style)")
+    ap.add_argument("--warmup", type=int, default=4, help="frames rendered before timing")
     ap.add_argument("--no-cold", action="store_true", help="skip the cold `npr render` subprocess")
     args = ap.parse_args()
 
@@ -51,14 +55,20 @@ def main() -> None:
             info = r.engine.info
         else:
             r.restyle(style, size=size, ssaa=args.ssaa)
-        r.render_frame()  # compile + resources + first-frame driver work, not timed
+        for _ in r.turntable(args.warmup):  # compile + resources + first-frame driver work, not timed
+            pass
+        t0 = time.perf_counter()
+        for _ in r.turntable(args.frames):
+            pass
+        render_only = time.perf_counter() - t0
         render_s = 0.0
         t0 = time.perf_counter()
         with AsyncWriter() as w:
             for fr in r.turntable(args.frames):
                 render_s += fr.seconds
                 w.submit(fr.image, out / style / f"frame_{fr.index:04d}.png",
-                         compress_level=r.config.output["compress_level"], grayscale="auto")
+                         compress_level=r.config.output["compress_level"], grayscale=r.config.output["grayscale"],
+                         transparent=r.transparent)
         total = time.perf_counter() - t0
         cold = float("nan")
         if not args.no_cold:
@@ -69,18 +79,21 @@ def main() -> None:
             t = time.perf_counter()
             subprocess.run(cmd, check=True, env=dict(os.environ, NPR_CACHE_DIR=str(out / "cache")))
             cold = time.perf_counter() - t
-        rows.append((style, args.frames / total, 1000 * render_s / args.frames, total, cold))
-        print(f"  {style}: {args.frames / total:.2f} frames/s", file=sys.stderr, flush=True)
+        rows.append((style, args.frames / render_only, args.frames / total, 1000 * render_s / args.frames, total,
+                     cold))
+        print(f"  {style}: {args.frames / render_only:.2f} / {args.frames / total:.2f} frames/s", file=sys.stderr,
+              flush=True)
+        shutil.rmtree(out / style, ignore_errors=True)
 
     print(f"\nmesh: {args.mesh or 'built-in sample'} ({r.mesh.n_faces} faces); {args.frames}-frame turntable "
           f"at {args.size}x{args.size}, ssaa {args.ssaa}")
     print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; GL: {info.renderer}")
     print("cold render: a fresh `npr render` process with an empty resource cache\n")
-    print(f"| {'style':<12} | {'turntable frames/s':>18} | {'render ms/frame':>15} | {'36 frames s':>11} "
-          f"| {'cold render s':>13} |")
-    print(f"|{'-' * 14}|{'-' * 20}|{'-' * 17}|{'-' * 13}|{'-' * 15}|")
-    for style, fps, ms, total, cold in rows:
-        print(f"| {style:<12} | {fps:>18.2f} | {ms:>15.1f} | {total:>11.2f} | {cold:>13.2f} |")
+    print(f"| {'style':<12} | {'render only frames/s':>20} | {'written frames/s':>16} | {'caller ms/frame':>15} "
+          f"| {'written s':>9} | {'cold render s':>13} |")
+    print(f"|{'-' * 14}|{'-' * 21}:|{'-' * 17}:|{'-' * 16}:|{'-' * 10}:|{'-' * 14}:|")
+    for style, fps_r, fps, ms, total, cold in rows:
+        print(f"| {style:<12} | {fps_r:>20.2f} | {fps:>16.2f} | {ms:>15.1f} | {total:>9.2f} | {cold:>13.2f} |")
 
 
 if __name__ == "__main__":
