@@ -232,6 +232,7 @@ def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
     import trimesh
 
     pos_parts, face_parts, uv_parts, col_parts, obj_parts, mat_parts = [], [], [], [], [], []
+    part_sizes: list[int] = []
     materials: list[Material] = []
     mat_index: dict[int, int] = {}
     objects: list[str] = []
@@ -255,7 +256,8 @@ def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
         if f.min() < 0 or f.max() >= len(v):
             raise MeshError("mesh has faces that index missing vertices", where, "repair the mesh")
         t = np.asarray(transform, dtype=np.float64)
-        v = v @ t[:3, :3].T + t[:3, 3]
+        if not np.array_equal(t, np.eye(4)):     # (no copy of a large mesh placed as it is)
+            v = v @ t[:3, :3].T + t[:3, 3]
         if np.linalg.det(t[:3, :3]) < 0:  # mirrored instance: keep faces outward
             f = f[:, ::-1]
         visual = geom.visual
@@ -284,30 +286,38 @@ def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
         objects.append(str(node))
         oid = len(objects)
         pos_parts.append(v)
-        face_parts.append(f + offset)
+        face_parts.append(f + offset if offset else f)
         if uv is not None:
             any_uv = True
             uv_parts.append(uv)
         else:
             uv_parts.append(None)
-        col_parts.append(vcol if vcol is not None else np.ones((len(v), 4)))
+        col_parts.append(vcol)
         obj_parts.append(np.full(len(f), oid, dtype=np.int32))
         mat_parts.append(np.full(len(f), mid, dtype=np.int32))
+        part_sizes.append(len(v))
         offset += len(v)
     if not pos_parts:
         if saw_points:
             raise MeshError("file holds a point cloud, not a surface (no faces)", where,
                             "give a mesh with triangles; reconstruct a surface from the points first")
         raise MeshError("mesh has no faces", where, "give a file that holds a triangle mesh")
-    verts = np.concatenate(pos_parts)
-    faces = np.concatenate(face_parts)
-    uvs = np.concatenate([u if u is not None else np.zeros((len(p), 2))
-                          for u, p in zip(uv_parts, pos_parts)])
-    has_uv_vertex = np.concatenate([np.full(len(p), u is not None) for u, p in zip(uv_parts, pos_parts)])
-    colors = np.concatenate(col_parts)
-    face_object = np.concatenate(obj_parts)
-    face_material = np.concatenate(mat_parts)
-    return build_mesh_data(verts, faces, uvs if any_uv else None, colors, face_object, face_material,
+    def joined(parts):
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    verts = joined(pos_parts)
+    faces = joined(face_parts)
+    del pos_parts[:], face_parts[:]
+    uvs = has_uv_vertex = None
+    if any_uv:
+        uvs = joined([u if u is not None else np.zeros((n, 2)) for u, n in zip(uv_parts, part_sizes)])
+        has_uv_vertex = np.concatenate([np.full(n, u is not None) for u, n in zip(uv_parts, part_sizes)])
+    colors = None                         # all white unless a part has vertex colours
+    if any(c is not None for c in col_parts):
+        colors = joined([c if c is not None else np.ones((n, 4)) for c, n in zip(col_parts, part_sizes)])
+    face_object = joined(obj_parts)
+    face_material = joined(mat_parts)
+    return build_mesh_data(verts, faces, uvs, colors, face_object, face_material,
                            materials, objects, name=name, source=source, sha256=sha256,
                            crease_angle=crease_angle, crease_length=crease_length, where=where,
                            uv_mask=has_uv_vertex if any_uv else None)
@@ -328,13 +338,29 @@ def _to_rgba(tex):
 
 # --------------------------------------------------------------------------- processing
 
+def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
+    """(F,3) cross products (p1 - p0) x (p2 - p0) of the faces ``f`` (F,3) over ``v`` (V,3),
+    in chunks so that the temporaries stay small on large meshes."""
+    out = np.empty((len(f), 3), dtype=np.float64)
+    for s in range(0, len(f), chunk):
+        ff = f[s:s + chunk]
+        p0 = v[ff[:, 0]]
+        ea, eb = v[ff[:, 1]] - p0, v[ff[:, 2]] - p0
+        o = out[s:s + chunk]
+        o[:, 0] = ea[:, 1] * eb[:, 2] - ea[:, 2] * eb[:, 1]
+        o[:, 1] = ea[:, 2] * eb[:, 0] - ea[:, 0] * eb[:, 2]
+        o[:, 2] = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
+    return out
+
+
 def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, materials, objects, *,
                     name, source, sha256, crease_angle=40.0, crease_length=MIN_LENGTH, where="mesh",
                     uv_mask=None) -> MeshData:
     """Normalise, weld, drop degenerate faces, split normals; see the module docstring.
 
     ``uvs`` (V,2) or None; ``uv_mask`` (V,) marks vertices whose UVs are the mesh's
-    own (parts without UVs in a mixed scene); ``colors`` (V,4) vertex colours.
+    own (parts without UVs in a mixed scene); ``colors`` (V,4) vertex colours, or None
+    (white).
     """
     if uvs is not None and uv_mask is None:
         uv_mask = np.ones(len(verts), bool)
@@ -343,29 +369,27 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     radius = float(np.linalg.norm(verts - center, axis=1).max())
     if not np.isfinite(radius) or radius <= 0:
         raise MeshError("mesh has zero extent (all vertices coincide)", where, "give a real surface")
-    vn = (verts - center) / radius
-
     # welded topology
-    wv, inv = weld(vn, 2.0**-21)   # about 5e-7 of the bounding radius
+    wv, inv = weld((verts - center) / radius, 2.0**-21)   # about 5e-7 of the bounding radius
     wf = inv[faces]
-    p0 = wv[wf[:, 0]]
-    ea, eb = wv[wf[:, 1]] - p0, wv[wf[:, 2]] - p0
-    cross = np.empty_like(ea)
-    cross[:, 0] = ea[:, 1] * eb[:, 2] - ea[:, 2] * eb[:, 1]
-    cross[:, 1] = ea[:, 2] * eb[:, 0] - ea[:, 0] * eb[:, 2]
-    cross[:, 2] = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
-    del p0, ea, eb
+    del inv
+    cross = face_cross(wv, wf)
     area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
     keep = (area2 > 1e-14) & (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 2] != wf[:, 0])
     if not keep.any():
         raise MeshError("mesh has only zero-area faces", where, "give a mesh with real triangles")
-    faces, wf, cross, area2 = faces[keep], wf[keep], cross[keep], area2[keep]
-    face_object, face_material = face_object[keep], face_material[keep]
-    # sort faces by material so each material draws as one range
-    order = np.argsort(face_material, kind="stable")
-    faces, wf, cross, area2 = faces[order], wf[order], cross[order], area2[order]
-    face_object, face_material = face_object[order], face_material[order]
-    fn = cross / area2[:, None]
+    # the faces kept, sorted by material so each material draws as one range (one copy)
+    sel = np.flatnonzero(keep)
+    del keep
+    sel = sel[np.argsort(face_material[sel], kind="stable")]
+    if len(sel) < len(faces) or np.any(sel[1:] < sel[:-1]):
+        faces, wf, area2 = faces[sel], wf[sel], area2[sel]
+        fn = cross[sel]
+        face_object, face_material = face_object[sel], face_material[sel]
+    else:
+        fn = cross
+    del cross, sel
+    fn /= area2[:, None]
     # drop welded vertices no face uses
     used = np.zeros(len(wv), bool)
     used[wf.reshape(-1)] = True
@@ -377,36 +401,45 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     labels, group_normals = smooth_normals_with_creases(wv, wf, fn, angles, face_object, crease_angle,
                                                         crease_length)
 
-    vnorm = np.stack([np.bincount(wf.reshape(-1), weights=np.repeat(cross[:, j], 3), minlength=len(wv))
+    vnorm = np.stack([np.bincount(wf.reshape(-1), weights=np.repeat(fn[:, j] * area2, 3), minlength=len(wv))
                       for j in range(3)], axis=1)
     vnorm /= np.maximum(np.linalg.norm(vnorm, axis=1, keepdims=True), 1e-30)
 
     corner_orig = faces.reshape(-1)
-    corner_uv = uvs[corner_orig] if uvs is not None else np.zeros((len(corner_orig), 2))
-    corner_hasuv = uv_mask[corner_orig] if uv_mask is not None else np.zeros(len(corner_orig), bool)
-    corner_mat = np.repeat(face_material, 3)
-    corner_obj = np.repeat(face_object, 3)
-    # one render vertex per distinct (normal group, uv, colour); groups never span objects
-    cols = [labels.astype(np.int64) * (int(corner_mat.max()) + 1) + corner_mat]
+    # one render vertex per distinct (normal group, material, uv, colour); groups never
+    # span objects.  Per-corner values are gathered only where a key needs them.
+    cols = [labels.astype(np.int64) * (int(face_material.max()) + 1) + np.repeat(face_material, 3)]
     if uvs is not None:
-        cols += list(np.round(corner_uv * 2**20).astype(np.int64).T)
-    vq = np.round(colors * 255).astype(np.int64)
-    if np.any(vq != 255):
-        vq = ((vq[:, 0] * 256 + vq[:, 1]) * 256 + vq[:, 2]) * 256 + vq[:, 3]
-        cols.append(vq[corner_orig])
+        quv = np.round(uvs * 2**20).astype(np.int64)
+        cols += [quv[:, 0][corner_orig], quv[:, 1][corner_orig]]
+        del quv
+    if colors is not None:
+        vq = np.round(colors * 255).astype(np.int64)
+        if np.any(vq != 255):
+            vq = ((vq[:, 0] * 256 + vq[:, 1]) * 256 + vq[:, 2]) * 256 + vq[:, 3]
+            cols.append(vq[corner_orig])
+        del vq
     if len(cols) == 1:
         _, first, rinv = np.unique(cols[0], return_index=True, return_inverse=True)
     else:
         first, rinv = unique_rows(np.column_stack(cols))
+    del cols
     rinv = rinv.reshape(-1)
     c_first = first
+    c_orig = corner_orig[c_first]            # the source vertex and face of each render vertex
+    c_face = c_first // 3
+    c_mat = face_material[c_face]
     r_positions = wv[wf.reshape(-1)[c_first]].astype(np.float32)
     r_normals = group_normals[labels[c_first]].astype(np.float32)
-    r_uvs = corner_uv[c_first].astype(np.float32)
+    del labels, group_normals
+    r_uvs = uvs[c_orig].astype(np.float32) if uvs is not None else np.zeros((len(c_first), 2), np.float32)
     mat_colors = np.array([m.base_color for m in materials], dtype=np.float64)
-    r_colors = (colors[corner_orig[c_first]] * mat_colors[corner_mat[c_first] - 1]).astype(np.float32)
-    r_ids = np.column_stack([corner_obj[c_first], corner_mat[c_first], corner_hasuv[c_first]]).astype(np.float32)
+    r_colors = mat_colors[c_mat - 1] if colors is None else colors[c_orig] * mat_colors[c_mat - 1]
+    r_colors = r_colors.astype(np.float32)
+    c_hasuv = uv_mask[c_orig] if uv_mask is not None else np.zeros(len(c_first), bool)
+    r_ids = np.column_stack([face_object[c_face], c_mat, c_hasuv]).astype(np.float32)
     r_indices = rinv.reshape(-1, 3).astype(np.uint32)
+    del rinv
 
     groups = []
     bounds = np.flatnonzero(np.diff(face_material)) + 1
@@ -430,7 +463,7 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
         ru = r_uvs[r_indices]
         e1, e2 = ru[:, 1] - ru[:, 0], ru[:, 2] - ru[:, 0]
         auv = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-        face_uv = corner_hasuv.reshape(-1, 3).all(axis=1)
+        face_uv = uv_mask[faces].all(axis=1)
         a_uv = float(auv[face_uv].sum())
         a_model = float(0.5 * area2[face_uv].sum())
         if a_uv > 1e-12 and a_model > 0:

@@ -153,26 +153,38 @@ def extract_feature_edges(
         raise ValueError("face indices out of range of the vertex array")
     fn, valid = _face_geometry(v, f, degenerate_tol)
 
-    # Half-edges: face k has (f0,f1), (f1,f2), (f2,f0); half-edge h belongs to face h//3.
+    # Half-edges: face k has (f0,f1), (f1,f2), (f2,f0); half-edge h belongs to face h//3,
+    # its opposite vertex is the face's corner (h+2)%3.  Per-half-edge arrays are few
+    # (large meshes have millions): the rest is gathered where it is needed.
     tail = f.ravel()
     head = f[:, [1, 2, 0]].ravel()
-    opp = f[:, [2, 0, 1]].ravel()
-    hface = np.repeat(np.arange(nf, dtype=np.int64), 3)
-    lo = np.minimum(tail, head)
-    hi = np.maximum(tail, head)
-    key = lo * np.int64(max(nv, 1)) + hi
+    nkey = np.int64(max(nv, 1))
+    key = np.minimum(tail, head)
+    key *= nkey
+    key += np.maximum(tail, head)
     forward = tail < head
+    del head
+
+    def opp(h):
+        return tail[(h // 3) * 3 + (h % 3 + 2) % 3]
 
     hvalid = np.repeat(valid, 3)
-    vh = np.flatnonzero(hvalid)
-    order = vh[np.argsort(key[vh], kind="stable")]  # faces ascending within an edge
+    if valid.all():
+        order = np.argsort(key, kind="stable")       # faces ascending within an edge
+    else:
+        vh = np.flatnonzero(hvalid)
+        order = vh[np.argsort(key[vh], kind="stable")]
+        del vh
     ks = key[order]
+    if valid.all():
+        del key                                      # (needed below for degenerate faces only)
     nh = len(order)
     if nh:
         is_start = np.empty(nh, dtype=bool)
         is_start[0] = True
         np.not_equal(ks[1:], ks[:-1], out=is_start[1:])
         starts = np.flatnonzero(is_start)
+        del is_start
     else:
         starts = np.zeros(0, np.int64)
     ne = len(starts)
@@ -182,11 +194,15 @@ def extract_feature_edges(
     two = counts >= 2
     second = np.minimum(starts + 1, max(nh - 1, 0))
     h1 = np.where(two, order[second] if nh else h0, -1)
+    del second
 
-    edges = np.stack([lo[h0], hi[h0]], axis=1) if ne else np.zeros((0, 2), np.int64)
-    f0 = hface[h0]
-    f1 = np.where(two, hface[np.maximum(h1, 0)] if ne else f0, -1)
+    uk = ks[starts]
+    del ks
+    edges = np.stack([uk // nkey, uk % nkey], axis=1) if ne else np.zeros((0, 2), np.int64)
+    f0 = h0 // 3
+    f1 = np.where(two, np.maximum(h1, 0) // 3 if ne else f0, -1)
     efaces = np.stack([f0, f1], axis=1) if ne else np.zeros((0, 2), np.int64)
+    del f1
 
     # Orientation: consistent neighbours traverse the shared edge in opposite directions.
     consistent = np.ones(ne, dtype=bool)
@@ -195,15 +211,21 @@ def extract_feature_edges(
     consistent[i2] = forward[a2] != forward[b2]
 
     dihedral = np.zeros(ne, np.float64)
-    n0 = fn[f0[i2]]
-    n1 = fn[f1[i2]] * np.where(consistent[i2], 1.0, -1.0)[:, None]
-    cr = np.cross(n0, n1)
-    angle = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", n0, n1)))
-    # Convex when each face's opposite vertex lies behind the other face's plane; both
-    # tests are summed so the sign stays stable on nearly flat edges.
-    pe = v[edges[i2, 0]]
-    side = np.einsum("ij,ij->i", n0, v[opp[b2]] - pe) + np.einsum("ij,ij->i", n1, v[opp[a2]] - pe)
-    dihedral[i2] = np.where(side > 0, -angle, angle)
+    angle = np.empty(len(i2), np.float64)
+    for c0 in range(0, len(i2), 1 << 18):             # in chunks: small temporaries
+        c1 = c0 + (1 << 18)
+        ii, ca, cb = i2[c0:c1], a2[c0:c1], b2[c0:c1]
+        n0 = fn[efaces[ii, 0]]
+        n1 = fn[efaces[ii, 1]] * np.where(consistent[ii], 1.0, -1.0)[:, None]
+        cr = np.cross(n0, n1)
+        ang = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", n0, n1)))
+        # Convex when each face's opposite vertex lies behind the other face's plane; both
+        # tests are summed so the sign stays stable on nearly flat edges.
+        pe = v[edges[ii, 0]]
+        side = np.einsum("ij,ij->i", n0, v[opp(cb)] - pe) + np.einsum("ij,ij->i", n1, v[opp(ca)] - pe)
+        dihedral[ii] = np.where(side > 0, -ang, ang)
+        angle[c0:c1] = ang
+    del a2, b2, h0, h1, f0
 
     kind = np.zeros(ne, np.uint8)
     if crease_angle is not None:
@@ -216,9 +238,9 @@ def extract_feature_edges(
     # half-edges on it is non-zero; a collapsed face (a,a,b) contributes +1 and -1).
     single = counts == 1
     if ne and not valid.all():
-        dh = np.flatnonzero(~hvalid & (tail != head))
+        dh = np.flatnonzero(~hvalid)
+        dh = dh[tail[dh] != tail[(dh // 3) * 3 + (dh % 3 + 1) % 3]]
         if len(dh):
-            uk = ks[starts]
             pos = np.searchsorted(uk, key[dh])
             pos = np.minimum(pos, ne - 1)
             hit = uk[pos] == key[dh]
@@ -235,7 +257,7 @@ def extract_feature_edges(
         ids = np.asarray(ids).reshape(-1)
         if len(ids) != nf:
             raise ValueError(f"{name} has {len(ids)} entries for {nf} faces")
-        fid = ids[hface[order]]
+        fid = ids[order // 3]
         differs = np.minimum.reduceat(fid, starts) != np.maximum.reduceat(fid, starts)
         kind[differs] |= bit
 

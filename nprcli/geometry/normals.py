@@ -8,16 +8,22 @@ from .components import connected_components
 from .creases import MIN_LENGTH, crease_chains
 
 
-def _corner_angles(v: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """(F,3) interior angle of every face corner (radians)."""
-    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    e0, e1, e2 = p1 - p0, p2 - p1, p0 - p2          # edge j leaves corner j
-    l0, l1, l2 = (np.sqrt(np.einsum("ij,ij->i", e, e)) for e in (e0, e1, e2))
+def _corner_angles(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
+    """(F,3) interior angle of every face corner (radians), in chunks of faces so that
+    the temporaries stay small on large meshes."""
+    out = np.empty(f.shape, dtype=np.float64)
 
     def angle(a, b, la, lb):                        # between a and -b
         return np.arccos(np.clip(-np.einsum("ij,ij->i", a, b) / np.maximum(la * lb, 1e-30), -1.0, 1.0))
 
-    return np.stack([angle(e0, e2, l0, l2), angle(e1, e0, l1, l0), angle(e2, e1, l2, l1)], axis=1)
+    for s in range(0, len(f), chunk):
+        ff = f[s:s + chunk]
+        p0, p1, p2 = v[ff[:, 0]], v[ff[:, 1]], v[ff[:, 2]]
+        e0, e1, e2 = p1 - p0, p2 - p1, p0 - p2          # edge j leaves corner j
+        l0, l1, l2 = (np.sqrt(np.einsum("ij,ij->i", e, e)) for e in (e0, e1, e2))
+        o = out[s:s + chunk]
+        o[:, 0], o[:, 1], o[:, 2] = angle(e0, e2, l0, l2), angle(e1, e0, l1, l0), angle(e2, e1, l2, l1)
+    return out
 
 
 def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
