@@ -11,7 +11,7 @@ Jobs (as in docs/performance.md, "Batch rendering"):
   subdivided, vertex-clustered) written to a temporary folder.
 
 npr renders the ``toon`` style with its defaults (2x2 supersampling, outlines),
-PNG compress level 6.  pyrender (installed in a separate environment, run as a
+PNG at npr's default compress level (1).  pyrender (installed in a separate environment, run as a
 subprocess with that interpreter) renders the same meshes and views with its
 offscreen EGL renderer -- plain lit shading, and flat (unlit) shading -- and
 writes the frames with Pillow at the same compress level, looping the way a
@@ -43,6 +43,7 @@ SIZE = 512
 TT_FRAMES = 36
 VIEWS = 8
 ELEVATION = 20.0
+LEVEL = 1          # npr's default output.compress_level; pyrender's frames are written alike
 
 
 # --------------------------------------------------------------------------- meshes
@@ -176,7 +177,7 @@ def run_pyrender(python: str, jobs: list, workers: int, flat: bool, tmp: Path) -
     script = tmp / "pyrender_loop.py"
     script.write_text(PYRENDER_SCRIPT)
     spec = tmp / "pyrender_spec.json"
-    spec.write_text(json.dumps({"jobs": jobs, "workers": workers, "size": SIZE, "flat": flat, "level": 6}))
+    spec.write_text(json.dumps({"jobs": jobs, "workers": workers, "size": SIZE, "flat": flat, "level": LEVEL}))
     env = dict(os.environ, PYOPENGL_PLATFORM="egl")
     t = time.perf_counter()
     res = subprocess.run([python, str(script), str(spec)], capture_output=True, text=True, env=env)
@@ -197,7 +198,7 @@ def npr(*args, cwd: Path | None = None) -> float:
     return dt
 
 
-def encode_bound(folder: Path, threads: int, level: int = 6) -> tuple[float, int]:
+def encode_bound(folder: Path, threads: int, level: int | None = None) -> tuple[float, int]:
     """Seconds to PNG-encode every image under ``folder`` (decoded first), as npr writes them."""
     import io
 
@@ -210,7 +211,7 @@ def encode_bound(folder: Path, threads: int, level: int = 6) -> tuple[float, int
 
     def enc(im):
         buf = io.BytesIO()
-        im.save(buf, "PNG", compress_level=level)
+        im.save(buf, "PNG", compress_level=LEVEL if level is None else level)
         return buf.tell()
 
     t = time.perf_counter()
@@ -375,7 +376,7 @@ def _threads(workers: list[str]) -> list[int]:
 def _table(opts, info, rows, tmp):
     print()
     print(f"Machine: {info['cpu']}, {info['cores']} cores; GL renderer: {info['gl_renderer']}; "
-          f"Python {info['python']}; {SIZE}x{SIZE}, PNG compress level 6")
+          f"Python {info['python']}; {SIZE}x{SIZE}, PNG compress level {LEVEL}")
     print()
     print("| job | tool | workers | frames | seconds | frames/s |")
     print("|---|---|--:|--:|--:|--:|")

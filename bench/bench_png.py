@@ -41,7 +41,7 @@ def encoders():
 
         def fpng_enc(arr):
             a = arr if arr.ndim == 3 else np.repeat(arr[..., None], 3, axis=2)
-            return fpng.encode_image_to_memory(np.ascontiguousarray(a))
+            return fpng.from_ndarray(np.ascontiguousarray(a))
         out["fpng"] = fpng_enc
     except ImportError:
         pass

@@ -341,7 +341,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                      "without mtllib); empty = the mesh's own"),
     },
     "output": {
-        "compress_level": Field("int", 6, "PNG compression level (0 fastest .. 9 smallest)", 0, 9),
+        "compress_level": Field("int", 1, "PNG compression level (0 fastest .. 9 smallest; 1 encodes 2-3x "
+                                          "faster than 6, files 5-35 % larger: docs/performance.md)", 0, 9),
         "sidecar": Field("bool", True, "write a JSON metadata sidecar beside each image"),
         "pattern": Field("str", "frame_{frame:04d}.png", "turntable frame file name pattern, inside the output "
                                                             "folder: {frame} (required with several frames), "
