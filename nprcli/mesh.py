@@ -14,7 +14,11 @@ Two views of the same surface are kept:
   :mod:`nprcli.geometry.creases`) and never shared
   across objects.
 
-Everything is normalised to the unit sphere around the bounding-box centre.
+Everything is normalised to the unit sphere around the bounding-box centre.  A file
+read once is read from the disk cache after (:mod:`nprcli.meshcache`).
+
+Long module: reading a file, building its arrays and storing them in the cache are one
+path, read top to bottom; the cache's own file handling lives in ``meshcache``.
 """
 
 from __future__ import annotations
@@ -138,8 +142,9 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
               crease_length: float = MIN_LENGTH) -> MeshData:
-    """Load a mesh file (OBJ, PLY, STL, OFF, GLB/glTF) into :class:`MeshData`."""
-    import trimesh
+    """Load a mesh file (OBJ, PLY, STL, OFF, GLB/glTF) into :class:`MeshData` (through the
+    disk cache of :mod:`nprcli.meshcache`: a file read before is not parsed again)."""
+    from . import meshcache
 
     p = Path(path)
     where = str(path)
@@ -153,6 +158,17 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
                         f"use one of {', '.join(MESH_FORMATS)}")
     if p.stat().st_size == 0:
         raise MeshError("mesh file is empty", where, "re-export the mesh")
+    from .inputs import texture_problems  # trimesh drops these quietly: say which and why
+
+    sha = file_sha256(p)
+    blob = _cache_key(p, sha, crease_angle, crease_length) if meshcache.folder() else None
+    md = _from_cache(meshcache.load(blob)) if blob else None
+    if md is not None:
+        md.name, md.source, md.sha256 = p.stem, str(p.resolve()), sha
+        md.warnings = texture_problems(p)
+        return md
+    import trimesh
+
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -161,12 +177,68 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         msg = " ".join(str(exc).split())[:160] or type(exc).__name__
         raise MeshError(f"cannot read mesh ({msg})", where,
                         "check that the file is a valid " + ext[1:].upper() + " file") from None
-    md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=file_sha256(p),
+    md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=sha,
                     crease_angle=crease_angle, crease_length=crease_length, where=where)
+    del scene
     md.format = ext[1:]
-    from .inputs import texture_problems  # trimesh drops these quietly: say which and why
-
     md.warnings = texture_problems(p)
+    if blob:
+        _to_cache(blob, md)
+    return md
+
+
+def _cache_key(p: Path, sha: str, crease_angle: float, crease_length: float) -> str:
+    from . import meshcache
+    from .inputs import mesh_files
+
+    deps = []
+    for f, role in mesh_files(p):
+        try:
+            deps.append([f.name, role, file_sha256(f)])
+        except OSError:
+            deps.append([f.name, role, None])     # missing now: another key once it is back
+    return meshcache.mesh_key(p, sha, deps, crease_angle, crease_length)
+
+
+def _to_cache(blob: str, md: MeshData) -> None:
+    from . import meshcache
+
+    arrays = {k: getattr(md, k) for k in meshcache.ARRAYS}
+    arrays["groups"] = np.asarray(md.material_groups(), dtype=np.int64).reshape(-1, 3)
+    arrays["hull"] = md.hull_points()        # framing needs it: no scipy import on a cache hit
+    textures = {i: np.asarray(m.texture.convert("RGBA")) for i, m in enumerate(md.materials)
+                if m.texture is not None}
+    meta = {"materials": [[m.name, [float(c) for c in m.base_color]] for m in md.materials],
+            "objects": list(md.objects), "has_uv": bool(md.has_uv), "scale": float(md.scale),
+            "crease_angle": float(md.crease_angle), "crease_length": float(md.crease_length),
+            "uv_density": float(md.uv_density), "format": md.format}
+    meshcache.store(blob, arrays, textures, meta)
+
+
+def _from_cache(hit: dict | None) -> MeshData | None:
+    from . import meshcache
+
+    if hit is None:
+        return None
+    try:
+        meta = hit["meta"]
+        materials = []
+        for i, (name, color) in enumerate(meta["materials"]):
+            tex = hit["textures"].get(i)
+            if tex is not None:
+                from PIL import Image
+
+                tex = Image.fromarray(np.ascontiguousarray(tex), "RGBA")
+            materials.append(Material(name=name, base_color=tuple(color), texture=tex))
+        md = MeshData(name="", source=None, sha256=None, materials=materials, objects=list(meta["objects"]),
+                      has_uv=bool(meta["has_uv"]), scale=float(meta["scale"]),
+                      crease_angle=float(meta["crease_angle"]), crease_length=float(meta["crease_length"]),
+                      uv_density=float(meta["uv_density"]), format=meta["format"],
+                      **{k: np.array(hit[k]) for k in meshcache.ARRAYS})
+    except (KeyError, ValueError, TypeError):
+        return None
+    md._cache["groups"] = [tuple(int(x) for x in g) for g in hit["groups"]]
+    md._cache[("hull",)] = np.array(hit["hull"])
     return md
 
 

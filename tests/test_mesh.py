@@ -168,3 +168,70 @@ def test_connected_components_in_numpy_number_them_as_scipy_does():
         k, labels = connected_components(n, a, b)
         k2, labels2 = scipy_cc(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
         assert k == k2 and np.array_equal(labels, labels2)
+
+
+def _fields(md):
+    from nprcli import meshcache
+
+    return {k: np.asarray(getattr(md, k)) for k in meshcache.ARRAYS}
+
+
+def test_a_mesh_file_read_once_comes_from_the_disk_cache_after(tmp_path, monkeypatch):
+    from nprcli import meshcache
+    from nprcli.mesh import load_mesh
+
+    monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / "cache"))
+    folder = tmp_path / "m"
+    folder.mkdir()
+    (folder / "skin.png").write_bytes(_png((255, 0, 0)))
+    (folder / "part.mtl").write_text("newmtl skin\nKd 1 1 1\nmap_Kd skin.png\n")
+    part = trimesh.creation.box(extents=(1, 2, 3))
+    body = ["mtllib part.mtl", "usemtl skin"] + [f"v {x} {y} {z}" for x, y, z in part.vertices]
+    body += [f"vt {u} {v}" for u, v in np.random.default_rng(3).random((len(part.vertices), 2))]
+    body += ["f " + " ".join(f"{i + 1}/{i + 1}" for i in f) for f in part.faces]
+    path = folder / "part.obj"
+    path.write_text("\n".join(body) + "\n")
+    first = load_mesh(path)
+    files = list((tmp_path / "cache" / "meshes").glob("*.npz"))
+    assert len(files) == 1
+
+    def no_parse(*a, **k):
+        raise AssertionError("parsed again")
+
+    monkeypatch.setattr(trimesh, "load_scene", no_parse)
+    again = load_mesh(path)
+    for k, v in _fields(first).items():
+        assert np.array_equal(v, _fields(again)[k]), k
+    assert again.name == "part" and again.sha256 == first.sha256 and again.format == "obj"
+    assert again.material_groups() == first.material_groups()
+    assert [m.name for m in again.materials] == [m.name for m in first.materials]
+    assert np.array_equal(np.asarray(again.materials[0].texture), np.asarray(first.materials[0].texture))
+    assert np.array_equal(again.hull_points(), first.hull_points())
+    # another crease angle, an edited texture, a damaged file: each is read from the file again
+    monkeypatch.undo()
+    monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / "cache"))
+    load_mesh(path, crease_angle=20.0)
+    assert len(list((tmp_path / "cache" / "meshes").glob("*.npz"))) == 2
+    (folder / "skin.png").write_bytes(_png((0, 0, 255)))
+    blue = load_mesh(path)
+    assert np.asarray(blue.materials[0].texture)[0, 0, 2] == 255
+    assert len(list((tmp_path / "cache" / "meshes").glob("*.npz"))) == 3
+    for f in (tmp_path / "cache" / "meshes").glob("*.npz"):
+        f.write_bytes(f.read_bytes()[:100])
+    assert np.array_equal(_fields(load_mesh(path))["r_positions"], _fields(first)["r_positions"])
+    # the folder is kept to its budget, least recently used first
+    meshcache.prune(tmp_path / "cache" / "meshes", budget=0)
+    assert not list((tmp_path / "cache" / "meshes").glob("*.npz"))
+    monkeypatch.setenv("NPR_CACHE_DIR", "off")
+    load_mesh(path)
+    assert not list((tmp_path / "cache" / "meshes").glob("*.npz"))
+
+
+def _png(rgb) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (4, 4), rgb).save(buf, "PNG")
+    return buf.getvalue()

@@ -1,0 +1,138 @@
+"""Disk cache of loaded meshes: a mesh file read once is a single ``.npz`` read after.
+
+Reading a file means importing trimesh (0.5-1 s, most of a cold start), parsing and
+splitting normals (seconds on millions of faces); the result depends only on the file's
+bytes, the files it names (MTL, textures, glTF buffers), the crease settings and the
+code that builds it.  The key holds all four: sha256 of the mesh file and of each file it
+names, ``crease_angle``/``crease_length``, and a sha256 of the source of the modules that
+build :class:`~nprcli.mesh.MeshData`, so an edit to any of them misses the cache.
+Files live in ``<resource cache>/meshes`` (docs/performance.md), hold their key and a
+sha256 of their arrays (a damaged or foreign file is ignored), and are pruned oldest
+first past ``$NPR_MESH_CACHE_MB`` (default 2048).  ``NPR_CACHE_DIR=off`` turns it off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+#: bump when the stored layout changes
+FORMAT = 1
+DEFAULT_BUDGET_MB = 2048
+#: the modules whose code shapes a loaded mesh (their source is part of the key)
+_BUILDERS = ("mesh.py", "geometry/normals.py", "geometry/creases.py", "geometry/components.py",
+             "geometry/weld.py")
+ARRAYS = ("vertices", "faces", "face_object", "face_material", "vertex_normals", "face_normals",
+           "r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices", "center")
+_code: str | None = None
+
+
+def _code_digest() -> str:
+    global _code
+    if _code is None:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent
+        for rel in _BUILDERS:
+            try:
+                h.update((root / rel).read_bytes())
+            except OSError:
+                h.update(rel.encode())
+        _code = h.hexdigest()
+    return _code
+
+
+def folder() -> Path | None:
+    from .resources.cache import cache_dir
+
+    base = cache_dir()
+    return None if base is None else base / "meshes"
+
+
+def mesh_key(path: Path, sha256: str, deps: list, crease_angle: float, crease_length: float) -> str:
+    """The key blob of a mesh file whose bytes hash to ``sha256`` and whose named files
+    are ``deps`` ([name, role, sha256 or None] each)."""
+    return json.dumps({"v": FORMAT, "sha256": sha256, "deps": deps, "ext": path.suffix.lower(),
+                       "crease": [float(crease_angle), float(crease_length)], "code": _code_digest()},
+                      sort_keys=True)
+
+
+def _file(blob: str) -> Path | None:
+    base = folder()
+    return None if base is None else base / f"{hashlib.sha256(blob.encode()).hexdigest()[:24]}.npz"
+
+
+def load(blob: str) -> dict | None:
+    """The stored fields for ``blob``: ``ARRAYS`` by name, "groups" (G,3), "hull" (H,3),
+    "textures" {material index: (H,W,4) uint8} and "meta" (the scalar fields, materials'
+    names and colours, objects); None when there is no whole file for it."""
+    from .resources.cache import _read
+
+    path = _file(blob)
+    if path is None or not path.is_file():
+        return None
+    try:
+        a = _read(path, blob)
+        if a is None:
+            return None
+        out = {k: a[k] for k in (*ARRAYS, "groups", "hull")}
+        out["meta"] = json.loads(str(a["meta"]))
+        out["textures"] = {int(k[7:]): a[k] for k in a if k.startswith("texture")}
+    except Exception:       # damaged or foreign: rebuilt and rewritten by the caller
+        return None
+    try:
+        os.utime(path)       # recently used: pruned last
+    except OSError:
+        pass
+    return out
+
+
+def store(blob: str, arrays: dict, textures: dict, meta: dict) -> None:
+    """Write the fields (as :func:`load` returns them) under ``blob``, atomically (a
+    read-only or full disk is not an error), then prune the folder to its budget."""
+    from .errors import OutputError
+    from .fileio import atomic_write_bytes
+    from .resources.cache import _KEY, _SUM, _digest
+
+    path = _file(blob)
+    if path is None:
+        return
+    arrays = {k: np.asarray(v) for k, v in arrays.items()}
+    arrays.update({f"texture{i}": np.asarray(t) for i, t in textures.items()})
+    arrays["meta"] = np.array(json.dumps(meta))
+    buf = io.BytesIO()
+    np.savez(buf, **arrays, **{_KEY: np.array(blob), _SUM: np.array(_digest(arrays))})
+    try:
+        atomic_write_bytes(path, buf.getvalue())
+    except (OSError, OutputError):
+        return
+    prune(path.parent)
+
+
+def budget_bytes() -> int:
+    try:
+        return int(float(os.environ.get("NPR_MESH_CACHE_MB", DEFAULT_BUDGET_MB)) * 2**20)
+    except ValueError:
+        return DEFAULT_BUDGET_MB * 2**20
+
+
+def prune(base: Path, budget: int | None = None) -> None:
+    """Delete the least recently used cache files until the folder fits ``budget`` bytes."""
+    budget = budget_bytes() if budget is None else budget
+    try:
+        files = [(f.stat().st_mtime, f.stat().st_size, f) for f in base.glob("*.npz")]
+    except OSError:
+        return
+    total = sum(s for _, s, _ in files)
+    for _, size, f in sorted(files):
+        if total <= budget:
+            break
+        try:
+            f.unlink()
+            total -= size
+        except OSError:
+            pass
