@@ -78,6 +78,76 @@ def test_object_space_screen_moves_with_the_surface(engine):
     assert results["screen"] < 0.7, results
 
 
+def _slab_ink(size, sets=(), fit="view"):
+    """Ink mask of a front-facing slab at a constant intensity of 0.3 (ssaa 1)."""
+    box = from_trimesh(trimesh.creation.box(extents=(1.6, 1.6, 0.2)), name="slab")
+    r = Renderer(box, "dither", size=(size, size), ssaa=1, projection="orthographic", azimuth=0.0, elevation=0.0,
+                 set=[f'camera.fit="{fit}"', 'params.screen="bayer8"', "light.direction=[0.0, 0.0, 1.0]",
+                      "light.ambient=0.3", "light.intensity=0.0", "outline.enabled=false", *sets])
+    return lum(np.asarray(r.render().convert("RGB")).astype(float)) < 0.5
+
+
+def _period(ink, max_lag=200):
+    """The smallest horizontal shift that maps the central part of ``ink`` onto itself."""
+    h, w = ink.shape
+    c = ink[h // 2 - h // 8: h // 2 + h // 8, w // 2 - w // 8: w // 2 + w // 8 + max_lag]
+    n = c.shape[1] - max_lag
+    for lag in range(1, max_lag):
+        if (c[:, :n] == c[:, lag:lag + n]).mean() > 0.995:
+            return lag
+    return None
+
+
+def test_screen_cell_scales_with_the_image(engine):
+    """One cell is `scale` pixels at a 1024-px height: the period of a Bayer-8 screen is
+    the same fraction of the image at 512 and 2048 px; with absolute sizes it is the same
+    number of pixels."""
+    p512 = _period(_slab_ink(512))
+    p2048 = _period(_slab_ink(2048))
+    assert p512 is not None and p2048 is not None, (p512, p2048)
+    assert p512 == 8                                       # 2 px cells at 1024 -> 1 px at 512
+    assert abs((p2048 / 2048) / (p512 / 512) - 1) <= 0.15, (p512, p2048)
+    a512 = _period(_slab_ink(512, ['render.pixel_sizes="absolute"', "params.scale=3.0"]))
+    a1024 = _period(_slab_ink(1024, ['render.pixel_sizes="absolute"', "params.scale=3.0"]))
+    assert a512 == a1024 == 24, (a512, a1024)
+
+
+def test_space_auto_is_object_in_a_turn_and_screen_in_a_still(engine):
+    for fit, space in (("turn", "object"), ("view", "screen")):
+        auto = _slab_ink(160, ['params.screen="white-noise"'], fit=fit)
+        explicit = _slab_ink(160, ['params.screen="white-noise"', f'params.space="{space}"'], fit=fit)
+        other = _slab_ink(160, ['params.screen="white-noise"',
+                                f'params.space="{"screen" if space == "object" else "object"}"'], fit=fit)
+        assert np.array_equal(auto, explicit), fit
+        assert not np.array_equal(auto, other), fit
+
+
+def _rim_coverage(img, r, band=1.5):
+    """Fraction of 360 directions around the sphere's outline with an ink pixel within
+    ``band`` px of the analytic silhouette."""
+    cam = r.camera()
+    h, w = img.shape[:2]
+    rad = h / 2 / cam.half_height                          # unit sphere radius in pixels
+    cx = (1 + cam.shift[0]) * w / 2                        # the lens shift moves the centre (NDC)
+    cy = (1 - cam.shift[1]) * h / 2
+    ys, xs = np.mgrid[0:h, 0:w]
+    dx, dy = xs + 0.5 - cx, ys + 0.5 - cy
+    d = np.hypot(dx, dy) - rad
+    ang = ((np.degrees(np.arctan2(dy, dx)) + 360) % 360).astype(int)
+    sel = (np.abs(d) <= band) & (lum(img) < 0.5)
+    return len(np.unique(ang[sel])) / 360.0
+
+
+def test_lit_silhouette_has_an_outline(sphere_mesh, engine):
+    """A brightly lit sphere on white: the default outline covers its whole silhouette;
+    without it, the light rim dissolves into the background."""
+    sets = ["light.ambient=0.75", 'render.background="#ffffff"']
+    r, img = sphere_render(sphere_mesh, "dither", size=256, sets=sets)
+    assert _rim_coverage(img, r) >= 0.95
+    r, bare = sphere_render(sphere_mesh, "dither", size=256, sets=[*sets, "outline.enabled=false"])
+    assert _rim_coverage(bare, r) < 0.9
+
+
 def test_user_image_screen(tmp_path, sphere_mesh, engine):
     from PIL import Image
 

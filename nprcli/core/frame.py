@@ -115,6 +115,7 @@ def frame_uniforms(config, camera: Camera, size: tuple[int, int], ssaa: int, fra
         "u_background": bg,
         "u_seed": int(config.render["seed"]),
         "u_frame": int(frame_index),
+        "u_turn": 1 if camera.fit == "turn" else 0,
         "u_ortho": 1.0 if camera.orthographic else 0.0,
         "u_model": matrix_uniform(camera.model_matrix()),
         "u_view": matrix_uniform(view),

@@ -9,6 +9,8 @@ uniform float u_ambient;
 uniform vec4 u_background;       // straight RGBA; alpha 0 when transparent
 uniform int u_seed;
 uniform int u_frame;
+uniform int u_turn;              // 1 when the camera is framed for a whole turn (turntables, batch
+                                 // views, camera.fit = "turn"): a frame of a sequence
 uniform float u_ortho;           // 1.0 for orthographic projection
 uniform mat4 u_model;            // model -> render frame (up-axis fix)
 uniform mat4 u_view;

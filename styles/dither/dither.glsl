@@ -5,7 +5,8 @@
 // a seeded hash, so the screen never visibly repeats.  In object space the cell
 // position comes from a planar projection of the model-space position (the axis
 // facing the normal most), scaled so a cell is `scale` pixels at the model's
-// centre distance: the screen sticks to the surface.
+// centre distance: the screen sticks to the surface.  `auto` is object space for
+// the frames of a turn (u_turn) and screen space otherwise.
 #include "common.glsl"
 #if defined FRAGMENT_SHADER
 uniform sampler2D gbuffer_light;
@@ -47,7 +48,8 @@ void main() {
     I = pow(clamp(I, 0.0, 1.0), u_gamma);
     float cell_px = max(u_scale * u_pixel_scale, u_ssaa);   // internal pixels per screen cell (>= 1 output px)
     vec2 cell;
-    if (u_space == SPACE_OBJECT) {
+    bool object_space = u_space == SPACE_OBJECT || (u_space == SPACE_AUTO && u_turn == 1);
+    if (object_space) {
         vec3 n = abs(fetch(gbuffer_objnormal, p).xyz);
         float dist = length(u_view[3].xyz);             // camera distance to the model centre
         float px_per_unit = u_proj[1][1] * 0.5 * u_resolution.y / (u_ortho > 0.5 ? 1.0 : dist);
