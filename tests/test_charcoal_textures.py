@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from nprcli.resources import cache
-from nprcli.resources.charcoal import contrast_enhanced_texture, paper_grain
+from nprcli.resources.charcoal import charcoal_streaks, contrast_enhanced_texture, paper_grain
 
 
 @pytest.fixture(autouse=True)
@@ -204,3 +204,38 @@ def test_paper_grain_rejects_bad_parameters():
         paper_grain(256, scale=100.0)
     with pytest.raises(ValueError):
         paper_grain(3)
+
+
+def test_uniform_paper_grain_holds_every_height_once():
+    g = paper_grain(128, seed=1, uniform=True)
+    n = g.size
+    np.testing.assert_allclose(np.sort(g.ravel()), (np.arange(n) + 0.5) / n, atol=1e-6)
+    assert 0.6 < seam_ratio(g, axis=1) < 1.5 and 0.6 < seam_ratio(g, axis=0) < 1.5
+    # no mottle: 16x16 patches all hold nearly the whole range (a threshold at t covers
+    # about 1 - t of every patch, so nothing blotchy appears)
+    patches = g.reshape(8, 16, 8, 16).swapaxes(1, 2).reshape(64, 256)
+    assert np.abs((patches > 0.5).mean(axis=1) - 0.5).max() < 0.2
+    assert not np.array_equal(g, paper_grain(128, seed=1))
+
+
+def test_streaks_run_along_x_tile_and_stay_uniform_when_minified():
+    levels = charcoal_streaks(256, seed=0)
+    assert [a.shape[0] for a in levels] == [256, 128, 64, 32, 16, 8]
+    for a in levels:
+        n = a.size
+        np.testing.assert_allclose(np.sort(a.ravel()), (np.arange(n) + 0.5) / n, atol=1e-6)
+        assert not a.flags.writeable
+    s = levels[0]
+    assert 0.6 < seam_ratio(s, axis=1) < 1.5 and 0.6 < seam_ratio(s, axis=0) < 1.5
+    assert correlation_length(s, axis=1) >= 4 * correlation_length(s, axis=0)
+    # no bands across many streaks: the mean of each column (a cut across the streaks)
+    # stays near 1/2
+    assert np.abs(s.mean(axis=0) - 0.5).max() < 0.06
+    np.testing.assert_array_equal(charcoal_streaks(256, seed=0)[0], s)
+    assert not np.array_equal(charcoal_streaks(256, seed=1)[0], s)
+
+
+@pytest.mark.parametrize("kwargs", [{"size": 100}, {"length": 0.0}, {"width": 0.2, "length": 0.1}, {"levels": 0}])
+def test_streaks_reject_bad_parameters(kwargs):
+    with pytest.raises(ValueError):
+        charcoal_streaks(**kwargs)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from scipy import ndimage, stats
 from styles_helpers import binned, sphere_ndotl, sphere_render
 
 from nprcli.mesh import from_trimesh
@@ -195,22 +196,106 @@ def test_gooch_uses_material_colour(engine):
 
 # ----------------------------------------------------------------------------- charcoal
 
+def _michelson(values) -> float:
+    v = np.asarray(values)[np.isfinite(values)]
+    return float((v.max() - v.min()) / (v.max() + v.min()))
+
+
+# black ink on white paper: the luminance is the tone
+_BW = ['params.ink="#000000"', 'params.paper="#ffffff"']
+
+
 def test_charcoal_contrast_and_grain(sphere_mesh, engine):
-    r, img = sphere_render(sphere_mesh, "charcoal", size=256)
+    sets = ["light.ambient=0.2", *_BW]
+    r, img = sphere_render(sphere_mesh, "charcoal", size=256, sets=sets)
     ndl, inside = sphere_ndotl(r, erode=0.9)
-    dark = 1 - lum(img)
+    tone = lum(img)
     edges = np.linspace(0.0, 1.0, 6)
-    d = binned(dark, ndl, inside, edges)
-    assert np.all(np.diff(d) < 0.01), d                      # lighter with N.L
-    _, shaded = sphere_render(sphere_mesh, "shaded", size=256)
-    ds = binned(1 - lum(shaded), ndl, inside, edges)
-    # the contrast operator: darker than linear Lambert in the mid-tones
-    assert np.all(d[1:4] > ds[1:4] + 0.08), (d, ds)
+    t = binned(tone, ndl, inside, edges)
+    assert np.all(np.diff(t) > 0), t                          # lighter with N.L
+    _, shaded = sphere_render(sphere_mesh, "shaded", size=256, sets=["light.ambient=0.2"])
+    ts = binned(lum(shaded), ndl, inside, edges)
+    # the contrast operator t = I^p widens the range of the binned means
+    assert _michelson(t) >= _michelson(ts) + 0.1, (t, ts)
+    # tone follows the light pixel by pixel (a 3-px box evens out the tooth)
+    rho = stats.spearmanr(ndimage.uniform_filter(tone, 3)[inside], ndl[inside]).correlation
+    assert rho >= 0.85, rho
     # grain: high-frequency energy well above the smooth shaded rendering
     def hf(a):
         lap = np.abs(4 * a[1:-1, 1:-1] - a[:-2, 1:-1] - a[2:, 1:-1] - a[1:-1, :-2] - a[1:-1, 2:])
         return lap[inside[1:-1, 1:-1]].mean()
     assert hf(lum(img)) > 5 * hf(lum(shaded))
+
+
+def test_charcoal_paper_has_grain_around_the_object(sphere_mesh, engine):
+    r, img = sphere_render(sphere_mesh, "charcoal", size=256, ssaa=2)
+    _, near = sphere_ndotl(r, erode=1.05)
+    background = lum(img)[~near]
+    assert background.std() > 0.004, background.std()         # not a flat colour
+    assert abs(background.mean() - lum(np.array([[[0xF3, 0xEF, 0xE4]]], float))[0, 0]) < 0.02
+    _, flat = sphere_render(sphere_mesh, "charcoal", size=256, ssaa=2, sets=["params.grain=0.0"])
+    assert lum(flat)[~near].std() < 1e-3
+
+
+def test_charcoal_has_no_rings(sphere_mesh, engine):
+    """Head-on light: the tone falls from the centre to the rim.  Box-blurred at the size
+    of the charcoal's coarsest grain (a streak's length on screen), the tone along a
+    radial path is monotone: no iso-contour rings (a CET looked up over smooth noise
+    put 4-5 sign changes on such paths)."""
+    from nprcli.resources.charcoal import STREAK_LENGTH
+
+    size = 256
+    r = Renderer(sphere_mesh, "charcoal", size=(size, size), ssaa=2, projection="orthographic", azimuth=30.0,
+                 set=["light.direction=[0.0, 0.0, 1.0]", "light.ambient=0.1", *_BW])
+    tone = lum(np.asarray(r.render().convert("RGB")).astype(float))
+    cam = r.camera()
+    rad = size / 2 / cam.half_height                          # the unit sphere's radius in pixels
+    # a streak: 4 standard deviations of the texture's length filter (a fraction of a
+    # tile) at stroke_scale tiles per model unit
+    streak_px = 4 * STREAK_LENGTH / r.config.params["stroke_scale"] * rad
+    box = int(np.ceil(streak_px))
+    assert 6 <= box <= 14, box
+    blurred = ndimage.uniform_filter(tone, box)
+    centre = np.array([(1 + cam.shift[0]) * size / 2, (1 - cam.shift[1]) * size / 2])
+    for angle in (0, 60, 135, 225):
+        d = np.array([np.cos(np.radians(angle)), np.sin(np.radians(angle))])
+        pts = centre + np.arange(0, rad - 2, box)[:, None] * d      # one sample per box
+        profile = ndimage.map_coordinates(blurred, [pts[:, 1] - 0.5, pts[:, 0] - 0.5], order=1)
+        assert profile[0] - profile[-1] > 0.5                       # light centre, dark rim
+        signs = np.sign(np.diff(profile))
+        signs = signs[signs != 0]
+        assert int((signs[1:] != signs[:-1]).sum()) <= 2, (angle, np.round(profile, 3))
+
+
+def test_charcoal_strokes_stick_to_the_surface_paper_to_the_page(engine):
+    """A slab turned by 6 degrees: the streaks move with the surface, the paper's tooth
+    stays where it was on the page."""
+    box = from_trimesh(trimesh.creation.box(extents=(1.6, 1.6, 0.2)), name="slab")
+
+    def frame(azimuth, strokes):
+        r = Renderer(box, "charcoal", size=(200, 200), ssaa=1, projection="orthographic", azimuth=azimuth,
+                     elevation=0.0, set=['camera.fit="turn"', "light.direction=[0.0, 0.0, 1.0]", "light.ambient=0.0",
+                                         "light.intensity=0.5", f"params.strokes={strokes}", "params.smudge=0.0",
+                                         "params.grain_scale=3.0", *_BW])
+        return r, lum(np.asarray(r.render().convert("RGB")).astype(float))
+
+    theta = 6.0
+    agree = {}
+    for strokes in (1.0, 0.0):
+        r1, a = frame(0.0, strokes)
+        _, b = frame(theta, strokes)
+        half = r1.camera().half_height
+        px = 200 / (2 * half)
+        z = 0.1 / np.linalg.norm([0.8, 0.8, 0.1])               # the front face, normalised units
+        ys, xs = np.mgrid[70:130, 70:130]
+        x_model = (xs + 0.5 - 100) / px
+        t = np.radians(theta)
+        x2 = np.round((x_model * np.cos(t) - z * np.sin(t)) * px + 100 - 0.5).astype(int)
+        ca, cb, cw = a[ys, xs] - a[ys, xs].mean(), b[ys, xs] - b[ys, xs].mean(), b[ys, x2] - b[ys, x2].mean()
+        corr = lambda u, v: float((u * v).mean() / np.sqrt((u * u).mean() * (v * v).mean()))  # noqa: E731
+        agree[strokes] = (corr(ca, cw), corr(ca, cb))        # (moved with the surface, same pixel)
+    assert agree[1.0][0] > 0.6 and agree[1.0][0] > agree[1.0][1] + 0.3, agree
+    assert agree[0.0][1] > 0.6 and agree[0.0][1] > agree[0.0][0] + 0.3, agree
 
 
 def test_charcoal_contrast_parameter(sphere_mesh, engine):

@@ -40,6 +40,7 @@ GENERATORS: dict[str, str] = {
     "screen": ".generators:dither_screen",
     "cet": ".generators:cet",
     "paper_grain": ".generators:grain",
+    "charcoal_streaks": ".generators:streaks",
     "tam": ".generators:tam_texture",
 }
 

@@ -1,4 +1,5 @@
-"""Charcoal textures: the contrast-enhanced texture (CET) and a paper grain.
+"""Charcoal textures: the paper grain, the surface streaks, and the contrast-enhanced
+texture (CET).
 
 After Majumder & Gopi, "Hardware accelerated real time charcoal rendering" (NPAR
 2002).  The renderer lights the model, enhances the contrast of the intensity
@@ -10,7 +11,11 @@ The paper does not spell out how its CET is made.  :func:`contrast_enhanced_text
 is our reading of it: a noise texture of broad, grainy, directional strokes, pushed
 through a contrast-enhancement operator so that it is nearly black where the intensity
 is low and nearly white, with sparse grain, where it is high.  See its docstring for
-the exact construction.
+the exact construction.  The ``charcoal`` style reads it the other way round (see
+docs/styles.md): the noise is the paper itself (:func:`paper_grain` with
+``uniform=True``, fixed to the page) dragged along a stroke direction on the surface
+(:func:`charcoal_streaks`), and the contrast operator acts on the tone per pixel, so no
+smooth field is ever thresholded into iso-contours.
 
 Array layout: ``texture[row, col]`` with ``row`` along y and ``col`` along x.  Row 0 is
 ``y = 0`` (``I' = 0``, the first row uploaded to OpenGL, i.e. texture coordinate
@@ -23,17 +28,23 @@ import math
 
 import numpy as np
 
-from .cache import cached_array
+from .cache import cached_array, cached_arrays
 
-__all__ = ["contrast_enhanced_texture", "paper_grain", "STROKE_LENGTH", "STROKE_WIDTH"]
+__all__ = ["contrast_enhanced_texture", "paper_grain", "charcoal_streaks", "STROKE_LENGTH", "STROKE_WIDTH",
+           "STREAK_LENGTH", "STREAK_WIDTH"]
 
 #: Standard deviation of the stroke filter along the strokes, as a fraction of the
 #: texture width (so the look does not depend on the texture size).
 STROKE_LENGTH = 0.10
 #: Standard deviation of the stroke filter across the strokes, fraction of the height.
 STROKE_WIDTH = 0.010
+#: The surface streaks' filter (:func:`charcoal_streaks`): standard deviations along and
+#: across, as fractions of the texture size.
+STREAK_LENGTH = 0.04
+STREAK_WIDTH = 0.004
 
 _VERSION = 1
+_STREAK_VERSION = 1
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -101,28 +112,107 @@ def _grain_field(size: int, rng: np.random.Generator, scale: float) -> np.ndarra
     return field / field.std()
 
 
-def _build_paper_grain(size: int, seed: int, scale: float) -> np.ndarray:
+def _build_paper_grain(size: int, seed: int, scale: float, uniform: bool = False) -> np.ndarray:
     rng = np.random.default_rng([seed, 0x9A9E])
     field = _grain_field(size, rng, scale)
+    if uniform:
+        # the fine tooth alone, band-passed: no mottle or clumps, which a threshold would
+        # turn into blotches; every patch a few teeth wide holds the whole range of heights
+        rng = np.random.default_rng([seed, 0x9A9E])
+        return _uniform_ranks(_band_passed(rng.standard_normal((size, size)), 0.7 * scale, 0.5 * scale, 3.0, 4.0))
     return np.clip(0.5 + field / 6.0, 0.0, 1.0).astype(np.float32)
 
 
-def paper_grain(size: int = 256, seed: int = 0, scale: float = 1.0) -> np.ndarray:
+def _uniform_ranks(field: np.ndarray) -> np.ndarray:
+    """``field`` histogram-equalised as a whole to ``(rank + 0.5) / N`` (float32)."""
+    flat = field.ravel()
+    ranks = np.empty(flat.size, np.float64)
+    ranks[np.argsort(flat, kind="stable")] = np.arange(flat.size)
+    return ((ranks + 0.5) / flat.size).reshape(field.shape).astype(np.float32)
+
+
+def paper_grain(size: int = 256, seed: int = 0, scale: float = 1.0, uniform: bool = False) -> np.ndarray:
     """A tileable paper-tooth texture: float32 ``(size, size)`` in [0, 1], mean 0.5.
 
     Fine noise (a circular Gaussian filter of ``scale`` pixels across and ``1.6 * scale``
     along x, so the tooth is slightly fibrous horizontally) plus a faint mottle four to
     six times coarser, mapped to ``0.5 + field / 6`` (three standard deviations to each
-    end) and clipped.  Tiles in both axes.  Cached; read-only.
+    end) and clipped.  With ``uniform`` the same field is histogram-equalised instead:
+    every value ``(rank + 0.5) / size**2`` occurs once, so a threshold at ``t`` covers
+    exactly the fraction ``1 - t`` (the tooth heights a contrast operator acts on).
+    Tiles in both axes.  Cached; read-only.
     """
     size = _check_size(size)
     seed = int(seed)
     scale = _finite(scale, "paper grain scale")
     if not 0.25 <= scale <= size / 16:
         raise ValueError(f"paper grain scale must be between 0.25 and size/16, got {scale!r}")
+    uniform = bool(uniform)
     params = {"size": size, "seed": seed, "scale": scale, "v": _VERSION}
-    build = lambda: _build_paper_grain(size, seed, scale)  # noqa: E731
+    if uniform:
+        params["uniform"] = True
+    build = lambda: _build_paper_grain(size, seed, scale, uniform)  # noqa: E731
     return _frozen(cached_array("paper-grain", params, build))
+
+
+def _band_passed(noise: np.ndarray, along: float, across: float, wide_along: float,
+                 wide_across: float) -> np.ndarray:
+    """``noise`` through an elongated Gaussian (standard deviations ``along`` x and
+    ``across`` it, pixels) less one ``wide_along`` / ``wide_across`` times wider: the
+    fine structure without the large blotches a plain low-pass leaves.  Circular
+    (tiles); zero mean, unit standard deviation."""
+    h, w = noise.shape
+    fy = np.fft.fftfreq(h)[:, None]
+    fx = np.fft.fftfreq(w)[None, :]
+    two_pi2 = 2.0 * math.pi * math.pi
+    transfer = (np.exp(-two_pi2 * ((fx * along) ** 2 + (fy * across) ** 2))
+                - np.exp(-two_pi2 * ((fx * wide_along * along) ** 2 + (fy * wide_across * across) ** 2)))
+    out = np.real(np.fft.ifft2(np.fft.fft2(noise) * transfer))
+    out -= out.mean()
+    return out / out.std()
+
+
+def _build_streaks(size: int, seed: int, length: float, width: float, levels: int) -> dict:
+    rng = np.random.default_rng([seed, 0x5EA4])
+    field = _band_passed(rng.standard_normal((size, size)), length * size, width * size, 1.0, 5.0)
+    out = {}
+    for lvl in range(levels):
+        out[f"l{lvl}"] = _uniform_ranks(field)
+        if field.shape[0] <= 8:
+            break
+        h = field.shape[0] // 2
+        field = field.reshape(h, 2, h, 2).mean(axis=(1, 3))
+    return out
+
+
+def charcoal_streaks(size: int = 256, seed: int = 0, *, length: float = STREAK_LENGTH, width: float = STREAK_WIDTH,
+                     levels: int = 6) -> list[np.ndarray]:
+    """Surface streaks for charcoal: mip levels (finest first) of a tileable field.
+
+    Seeded white noise through an elongated filter: a Gaussian of standard deviation
+    ``length`` of the size along x, times a band-pass across (a Gaussian of ``width``
+    less one five times wider).  Thin streaks along x that end, the marks a stick
+    leaves where it drags over the tooth; nothing varies across many streaks at once,
+    so there are no blotches or bands larger than a streak.  Every level (each a 2x2 box reduction of the
+    filtered field, down to 8x8 or ``levels`` of them) is histogram-equalised on its own,
+    so the values are uniform in (0, 1) at every distance: a contrast operator over them
+    keeps the mean tone under minification.  ``size`` a power of two; cached; read-only.
+    """
+    size = _check_size(size)
+    if size & (size - 1):
+        raise ValueError(f"streak texture size must be a power of two, got {size}")
+    seed = int(seed)
+    length = _finite(length, "streak length")
+    width = _finite(width, "streak width")
+    if not (0.0 < width <= length <= 0.5):
+        raise ValueError(f"streak width and length must satisfy 0 < width <= length <= 0.5, got {width}, {length}")
+    levels = int(levels)
+    if not 1 <= levels <= 12:
+        raise ValueError(f"streak levels must be between 1 and 12, got {levels}")
+    params = {"size": size, "seed": seed, "length": length, "width": width, "levels": levels,
+              "v": _STREAK_VERSION}
+    arrays = cached_arrays("charcoal-streaks", params, lambda: _build_streaks(size, seed, length, width, levels))
+    return [_frozen(arrays[f"l{i}"]) for i in range(len(arrays))]
 
 
 def _stroke_field(size: int, seed: int, stroke_angle: float, grain: float) -> np.ndarray:

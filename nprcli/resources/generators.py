@@ -56,11 +56,22 @@ def cet(size: int = 256, seed: int = 0, contrast: float = 10.0, grain: float = 0
     return TextureSpec(levels=[np.asarray(arr, dtype=np.float32)], filter="mipmap", wrap="repeat-x", dtype="f32")
 
 
-def grain(size: int = 256, seed: int = 0, scale: float = 1.0) -> TextureSpec:
+def grain(size: int = 256, seed: int = 0, scale: float = 1.0, uniform: bool = False) -> TextureSpec:
+    """Paper tooth (tiled, linear); ``uniform``: histogram-equalised heights."""
     from .charcoal import paper_grain
 
-    arr = paper_grain(int(size), int(seed) + 7919, float(scale))
+    arr = paper_grain(int(size), int(seed) + 7919, float(scale), uniform=bool(uniform))
     return TextureSpec(levels=[np.asarray(arr, dtype=np.float32)], filter="linear", wrap="repeat", dtype="f32")
+
+
+def streaks(size: int = 256, seed: int = 0, length: float | None = None, width: float | None = None) -> TextureSpec:
+    """Charcoal surface streaks along x (tiled), uniform values at every mip level."""
+    from .charcoal import STREAK_LENGTH, STREAK_WIDTH, charcoal_streaks
+
+    levels = charcoal_streaks(int(size), int(seed), length=float(STREAK_LENGTH if length is None else length),
+                              width=float(STREAK_WIDTH if width is None else width))
+    return TextureSpec(levels=[np.asarray(a, dtype=np.float32) for a in levels], filter="mipmap", wrap="repeat",
+                       dtype="f32")
 
 
 def _tam_spec(index: int, **kw) -> TextureSpec:

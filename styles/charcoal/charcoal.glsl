@@ -1,12 +1,14 @@
-// Charcoal after Majumder & Gopi 2002, as the tutorial lays it out:
-//   I' = I^p                     contrast enhancement of the lit intensity
-//   c  = CET(u, I') * I'         the contrast-enhanced texture at (surface u, I')
-//   c  = mix(c, I', smudge)      smudging: blend with the contrast-enhanced model
-// then paper grain, no outline (closure).  The tutorial notes the method breaks
-// on large evenly lit polygons (every pixel reads the same CET row).  Here u is
-// an object-space coordinate that varies inside every polygon, and the intensity
-// coordinate wanders by +-spread with a second object-space coordinate, so a
-// flat face still shows grainy strokes.
+// Charcoal after Majumder & Gopi 2002: the contrast operator acts on the tone, and the
+// noise it acts on is the paper.
+//   t  = I'^p, I' the lit intensity with reflected light on the shadow side
+//   n  = the paper's tooth (page space, uniform heights) dragged along the strokes
+//        on the surface (object-space streaks, uniform at every mip level), kept
+//        uniform by the exact CDF of their weighted sum
+//   c  = clamp(k (n - t) + 1/2): charcoal sits on the tooth higher than the tone;
+//        its mean over the tooth is 1 - t, so the tone is kept, only broken up
+//   v  = mix(1 - c, t, smudge)   smudging with the contrast-enhanced model
+// No smooth field is thresholded (the iso-contour rings of a CET over smooth noise),
+// the tooth shows on the paper around the object too, and no outline (closure).
 #include "common.glsl"
 #include "surface.glsl"
 #if defined FRAGMENT_SHADER
@@ -14,13 +16,16 @@ uniform sampler2D gbuffer_light;
 uniform sampler2D gbuffer_uv;
 uniform sampler2D gbuffer_position;
 uniform sampler2D gbuffer_objnormal;
-uniform sampler2D u_cet;
+uniform sampler2D u_streaks;
 uniform sampler2D u_paper_tex;
 uniform float u_contrast;
 uniform float u_smudge;
 uniform float u_grain;
+uniform float u_strokes;
 uniform float u_stroke_scale;
-uniform float u_spread;
+uniform float u_stroke_angle;
+uniform float u_reflected;
+uniform float u_cet_contrast;
 uniform float u_grain_scale;
 uniform float u_tri_sharp;
 uniform bool u_use_uv;
@@ -28,37 +33,72 @@ uniform vec4 u_ink;
 uniform vec4 u_paper;
 out vec4 o_color;
 
-float tri(float x) { return abs(fract(x * 0.5) * 2.0 - 1.0); }   // continuous 0..1..0 wave
+// The CDF of a*g + b*s for independent g, s uniform in (0, 1), a + b = 1: maps the
+// weighted sum back to a uniform value.
+float uniform_sum(float g, float s, float b) {
+    float a = 1.0 - b;
+    float lo = min(a, b), hi = max(a, b);
+    float x = a * g + b * s;
+    if (lo < 1e-3) return x;
+    if (x < lo) return x * x / (2.0 * a * b);
+    if (x < hi) return (x - 0.5 * lo) / hi;
+    float y = 1.0 - x;
+    return 1.0 - y * y / (2.0 * a * b);
+}
 
-float cet_at(vec2 st, vec2 dx, vec2 dy, float ie) {
-    vec2 c = vec2(st.x, clamp(ie + u_spread * (tri(st.y) - 0.5), 0.002, 0.998));
-    // mip level from the u footprint; the intensity axis is smooth
-    return textureGrad(u_cet, c, vec2(dx.x, 0.0), vec2(dy.x, 0.0)).r;
+float streak_at(vec2 st, vec2 dx, vec2 dy, mat2 rot) {
+    return textureGrad(u_streaks, rot * st, rot * dx, rot * dy).r;
 }
 
 void main() {
     ivec2 p = pixel();
-    if (fetch(gbuffer_position, p).w < 0.5) { o_color = vec4(0.0); return; }
-    float I = clamp(fetch(gbuffer_light, p).y, 0.0, 1.0);
-    float ie = pow(I, u_contrast);
-    float cet;
+    // the paper's tooth: fixed to the page, at least one internal pixel per texel (finer
+    // than an output pixel the resolve averages it, as a smaller image would)
+    vec2 gsize = vec2(textureSize(u_paper_tex, 0));
+    float texel = max(u_grain_scale * u_pixel_scale, 1.0);
+    float g = texture(u_paper_tex, gl_FragCoord.xy / (texel * gsize)).r;
+    // the tooth seen on bare paper: its fine heights and the same heights 3x coarser
+    float g3 = texture(u_paper_tex, gl_FragCoord.xy / (3.0 * max(u_grain_scale * u_pixel_scale, u_ssaa) * gsize)
+                       + 0.37).r;
+    float relief = 1.0 + u_grain * (0.08 * (g - 0.5) + 0.1 * (g3 - 0.5));
+    if (fetch(gbuffer_position, p).w < 0.5) {
+        o_color = u_background.a > 0.0 ? vec4(u_background.rgb * relief, 1.0) : vec4(0.0);
+        return;
+    }
+    vec4 L = fetch(gbuffer_light, p);
+    float I = clamp(L.y, 0.0, 1.0);
+    // reflected light: the shadow side lightens towards its outline, so it keeps its shape
+    float shadow = 1.0 - smoothstep(-0.1, 0.15, L.x);
+    float rim = 1.0 - clamp(L.z, 0.0, 1.0);
+    I += u_reflected * shadow * rim * rim * (1.0 - I);
+    float t = pow(I, u_contrast);
+
+    float c = cos(radians(u_stroke_angle)), sn = sin(radians(u_stroke_angle));
+    mat2 rot = mat2(c, -sn, sn, c);          // texture x (the streaks) turned by stroke_angle
+    float s;
     if (u_use_uv && has_mesh_uv(gbuffer_uv, p)) {
         vec2 uv, dx, dy;
         uv_setup(gbuffer_uv, p, u_stroke_scale * u_uv_density, uv, dx, dy);
-        cet = cet_at(uv, dx * u_pixel_scale, dy * u_pixel_scale, ie);
+        s = streak_at(uv, dx * u_pixel_scale, dy * u_pixel_scale, rot);
     } else {
-        Tri t = triplanar_setup(gbuffer_position, gbuffer_objnormal, p, u_stroke_scale, u_tri_sharp);
-        cet = 0.0;
+        Tri tr = triplanar_setup(gbuffer_position, gbuffer_objnormal, p, u_stroke_scale, u_tri_sharp);
+        // each plane seen from outside, not mirrored: the strokes lean the same way on
+        // every side (the sign flips only where that plane's weight is ~0)
+        vec3 n = fetch(gbuffer_objnormal, p).xyz;
+        vec2 flip[3] = vec2[3](vec2(n.x >= 0.0 ? -1.0 : 1.0, 1.0), vec2(1.0, n.y >= 0.0 ? -1.0 : 1.0),
+                               vec2(n.z >= 0.0 ? 1.0 : -1.0, 1.0));
+        s = 0.0;
+        float wsum = 0.0;
         for (int i = 0; i < 3; ++i)
-            if (t.w[i] > 0.001)
-                cet += t.w[i] * cet_at(t.uv[i], t.dx[i] * u_pixel_scale, t.dy[i] * u_pixel_scale, ie);
+            if (tr.w[i] > 0.001) {
+                s += tr.w[i] * streak_at(tr.uv[i] * flip[i], tr.dx[i] * flip[i], tr.dy[i] * flip[i], rot);
+                wsum += tr.w[i];
+            }
+        s /= max(wsum, 1e-6);
     }
-    float c = cet * ie;
-    c = mix(c, ie, u_smudge);
-    // paper tooth: the raised grain catches less charcoal
-    vec2 gsize = vec2(textureSize(u_paper_tex, 0));
-    float tooth = texture(u_paper_tex, gl_FragCoord.xy / (u_grain_scale * u_pixel_scale * gsize)).r;
-    c = clamp(c + u_grain * (tooth - 0.5) * (1.0 - c) * 1.5, 0.0, 1.0);
-    o_color = vec4(mix(u_ink.rgb, u_paper.rgb, c), 1.0);
+    float n = uniform_sum(g, s, u_strokes);
+    float cov = clamp(u_cet_contrast * (n - t) + 0.5, 0.0, 1.0);
+    float v = mix(1.0 - cov, t, u_smudge);
+    o_color = vec4(mix(u_ink.rgb, u_paper.rgb * relief, v), 1.0);
 }
 #endif
