@@ -292,7 +292,7 @@ def test_paper_styles():
     assert all(find_preset(n).style == "painterly" for n in PAPER_STYLES)
     imp = paper_style("impressionist")
     assert (imp.threshold, tuple(imp.radii), imp.f_curvature, imp.f_sigma, imp.opacity, imp.f_grid,
-            imp.min_length, imp.max_length) == (100, (8, 4, 2), 1, 0.5, 1, 1, 4, 16)
+            imp.min_length, imp.max_length) == (100, (16, 8, 4), 1, 0.5, 1, 1, 4, 16)   # R at 1024 px
     ex = paper_style("expressionist")
     assert (ex.threshold, ex.f_curvature, ex.opacity, ex.min_length, ex.max_length, ex.jitter_value) == \
         (50, 0.25, 0.7, 10, 16, 0.5)
@@ -300,7 +300,7 @@ def test_paper_styles():
     assert (cw.threshold, cw.opacity, cw.jitter_r, cw.jitter_g, cw.jitter_b) == (200, 0.5, 0.3, 0.3, 0.3)
     pt = paper_style("pointillist")
     assert (pt.threshold, tuple(pt.radii), pt.f_grid, pt.min_length, pt.max_length, pt.jitter_value,
-            pt.jitter_hue) == (100, (4, 2), 0.5, 0, 0, 1.0, 0.3)
+            pt.jitter_hue) == (100, (8, 4), 0.5, 0, 0, 0.4, 0.3)    # value jitter 0.4: see the preset
     assert paper_style("pointillist", seed=3).seed == 3
     with pytest.raises(PresetError):
         find_preset("cubist")

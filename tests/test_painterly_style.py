@@ -48,8 +48,11 @@ def test_colours_come_from_the_reference(engine):
 
 
 def test_paper_presets_render_differently(engine):
-    imgs = {p: _render(preset=[p])[0] for p in ("impressionist", "pointillist")}
-    assert np.mean(np.abs(imgs["impressionist"].astype(int) - imgs["pointillist"].astype(int))) > 5
+    runs = {p: _render(preset=[p]) for p in ("impressionist", "pointillist")}
+    imgs = {p: run[0].astype(int) for p, run in runs.items()}
+    r = runs["impressionist"][2]
+    inside = r.pipeline.passes[0].reference.render(r.mesh, r.camera(), 0)[..., 3] > 250
+    assert np.mean(np.abs(imgs["impressionist"] - imgs["pointillist"])[inside][:, :3]) > 10
     _, s_pt, _ = _render(preset=["pointillist"])
     assert np.all(s_pt.counts == 1)   # dabs
 

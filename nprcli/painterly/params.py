@@ -25,10 +25,11 @@ class PainterlyParams:
     ``gradient_epsilon`` (luminance change per pixel below which the gradient counts as
     vanished; the paper tests for exactly 0), ``flat_gradient`` (0: as the paper; k > 0:
     in flat areas steer by the gradient at sigma k*R, see the module docs),
+    ``max_turn`` (the most a stroke turns per step, degrees; 180 = as the paper),
     ``clip_to_mask`` (with a mask, strokes end where they would leave the object).
     """
 
-    radii: tuple = (8, 4, 2)
+    radii: tuple = (16, 8, 4)
     threshold: float = 100.0
     f_sigma: float = 0.5
     f_grid: float = 1.0
@@ -44,9 +45,10 @@ class PainterlyParams:
     jitter_b: float = 0.0
     seed: int = 0
     background: tuple = (1.0, 1.0, 1.0)
-    reference_height: float | None = 512.0
+    reference_height: float | None = 1024.0
     gradient_epsilon: float = 1.0e-4
     flat_gradient: float = 0.0
+    max_turn: float = 180.0
     clip_to_mask: bool = True
 
     @classmethod
@@ -116,6 +118,8 @@ class PainterlyParams:
                 "or none for radii in output pixels")
         if not (math.isfinite(float(self.flat_gradient)) and float(self.flat_gradient) >= 0):
             bad(f"painterly flat_gradient = {self.flat_gradient} must be >= 0", "0 turns it off")
+        if not 0.0 <= float(self.max_turn) <= 180.0:
+            bad(f"painterly max_turn = {self.max_turn} is out of range", "use 0..180 degrees")
         if not float(self.gradient_epsilon) >= 0:
             bad(f"painterly gradient_epsilon = {self.gradient_epsilon} must be >= 0", "e.g. 1e-4")
         return self

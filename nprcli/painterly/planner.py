@@ -21,6 +21,9 @@ _FAR = np.float32(1.0e6)
 _TIE = 1.0e-3
 # Random tie-break target: within +-_TIE_JITTER cell sides of the cell's centre.
 _TIE_JITTER = 0.25
+# Where neither gradient says anything (flat_gradient on): strokes run up and to the
+# right at 37 degrees, as a painter's hand would (x right, y down).
+_FALLBACK = (0.8, -0.6)
 # Rec. 601 luma weights.
 _LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 
@@ -94,20 +97,32 @@ def luminance_gradient(blurred: np.ndarray) -> np.ndarray:
     return g
 
 
-def coarse_gradient(blurred: np.ndarray, sigma: float):
+def coarse_gradient(blurred: np.ndarray, sigma: float, mask: np.ndarray | None = None):
     """Luminance gradient at a large ``sigma``, computed on a reduced grid.
 
     Returns ``(gradient (h, w, 2) float32, factor)``: pixel ``(i, j)`` of the image
-    reads cell ``(i // factor, j // factor)``; values are per image pixel.
+    reads cell ``(i // factor, j // factor)``; values are per image pixel.  With a
+    boolean ``mask`` the blur is a normalised convolution over the object, so the
+    silhouette itself is no edge (strokes in flat areas do not circle the outline).
     """
     lum = np.asarray(blurred, np.float32) @ _LUMA
+    m = None if mask is None else np.asarray(mask, np.float32)
     f = max(1, int(sigma // 4))
-    if f > 1:
-        h, w = lum.shape
+    h, w = lum.shape
+
+    def reduce(a):
+        if f == 1:
+            return a
         hp, wp = -(-h // f) * f, -(-w // f) * f
-        lum = np.pad(lum, ((0, hp - h), (0, wp - w)), mode="edge")
-        lum = lum.reshape(hp // f, f, wp // f, f).mean(axis=(1, 3))
-    lum = ndimage.gaussian_filter(lum, sigma / f, mode="nearest", truncate=3.0)
+        a = np.pad(a, ((0, hp - h), (0, wp - w)), mode="edge")
+        return a.reshape(hp // f, f, wp // f, f).mean(axis=(1, 3))
+
+    if m is None:
+        lum = ndimage.gaussian_filter(reduce(lum), sigma / f, mode="nearest", truncate=3.0)
+    else:
+        num = ndimage.gaussian_filter(reduce(lum * m), sigma / f, mode="nearest", truncate=3.0)
+        den = ndimage.gaussian_filter(reduce(m), sigma / f, mode="nearest", truncate=3.0)
+        lum = num / np.maximum(den, 1e-3)
     g = np.empty(lum.shape + (2,), np.float32)
     g[..., 0] = ndimage.sobel(lum, axis=1, mode="nearest") / (8.0 * f)
     g[..., 1] = ndimage.sobel(lum, axis=0, mode="nearest") / (8.0 * f)
@@ -201,7 +216,7 @@ def jitter_colors(colors: np.ndarray, params: PainterlyParams, rng: np.random.Ge
 
 def make_strokes(starts, radius, blurred, gradient, canvas, colors, *, min_length=4,
                  max_length=16, f_curvature=1.0, gradient_epsilon=1.0e-4, mask=None,
-                 coarse=None):
+                 coarse=None, max_turn=180.0, fallback=None):
     """Trace many strokes at once (the paper's makeSplineStroke, in lock-step).
 
     ``starts`` (S, 2) are (x, y) pixel coordinates; ``blurred`` the layer's blurred
@@ -209,7 +224,9 @@ def make_strokes(starts, radius, blurred, gradient, canvas, colors, *, min_lengt
     before this layer (None: nothing painted yet); ``colors`` (S, 3) the strokes'
     colours; ``mask`` a boolean (H, W) array outside which strokes may not step;
     ``coarse`` an optional :func:`coarse_gradient` result to steer by where
-    ``gradient`` vanishes.
+    ``gradient`` vanishes; ``max_turn`` the most a stroke turns per step (degrees);
+    ``fallback`` a unit (x, y) direction to go on in where even ``coarse`` vanishes
+    (None: the stroke ends there, as in the paper).
     Returns ``points`` (S, max_length + 1, 2) float32, padded with the last point, and
     ``counts`` (S,) int32.
     """
@@ -230,6 +247,8 @@ def make_strokes(starts, radius, blurred, gradient, canvas, colors, *, min_lengt
     colors = np.asarray(colors, np.float32).reshape(-1, 3)
     fc = float(f_curvature)
     eps2 = float(gradient_epsilon) ** 2
+    turn = np.radians(float(max_turn))
+    cos_limit = np.cos(turn)
     r = float(radius)
 
     x = starts[:, 0].copy()
@@ -256,6 +275,11 @@ def make_strokes(starts, radius, blurred, gradient, canvas, colors, *, min_lengt
                 cx = np.floor(xa[weak]).astype(np.intp) // cf
                 g[weak] = cg[cy, cx]
                 mag2[weak] = g[weak, 0] ** 2 + g[weak, 1] ** 2
+        if fallback is not None:
+            none = mag2 <= eps2
+            if none.any():         # the normal of this "gradient" is the fallback direction
+                g[none] = (float(fallback[1]), -float(fallback[0]))
+                mag2[none] = 1.0
         keep &= mag2 > eps2
         mag = np.sqrt(np.where(mag2 > 0, mag2, 1.0))
         dx, dy = -g[:, 1] / mag, g[:, 0] / mag  # normal of the gradient
@@ -269,6 +293,15 @@ def make_strokes(starts, radius, blurred, gradient, canvas, colors, *, min_lengt
         keep &= n > 1.0e-12
         n = np.where(n > 1.0e-12, n, 1.0)
         dx, dy = dx / n, dy / n
+        if max_turn < 180.0 and i > 1:          # limit the turn from the last step
+            cos_t = lx * dx + ly * dy
+            sharp = cos_t < cos_limit
+            if sharp.any():
+                sgn = np.where(lx * dy - ly * dx < 0.0, -1.0, 1.0)
+                a = turn * sgn
+                ca, sa = np.cos(a), np.sin(a)
+                tx, ty = lx * ca - ly * sa, lx * sa + ly * ca
+                dx, dy = np.where(sharp, tx, dx), np.where(sharp, ty, dy)
         nx, ny = xa + r * dx, ya + r * dy
         keep &= (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
         if mask_f is not None:
@@ -324,13 +357,14 @@ def _plan(reference, params, mask, painter, paint_last):
         grad = luminance_gradient(blurred)
         coarse = None
         if float(params.flat_gradient) > 0 and int(params.max_length) > 0:
-            coarse = coarse_gradient(blurred, float(params.flat_gradient) * r)
+            coarse = coarse_gradient(blurred, float(params.flat_gradient) * r, mask)
         starts = np.stack([ix + 0.5, iy + 0.5], axis=1)
         pts, counts = make_strokes(
             starts, r, blurred, grad, canvas, colors,
             min_length=int(params.min_length), max_length=int(params.max_length),
             f_curvature=float(params.f_curvature),
             gradient_epsilon=float(params.gradient_epsilon), mask=clip_mask, coarse=coarse,
+            max_turn=float(params.max_turn), fallback=_FALLBACK if coarse is not None else None,
         )
         n = iy.size
         rgba = np.empty((n, 4), np.float32)

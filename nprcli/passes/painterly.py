@@ -1,24 +1,34 @@
-"""The ``painterly`` pass kind: Hertzmann 1998 over a rendered reference image
-(docs/painterly.md).
+"""The ``painterly`` pass kind: Hertzmann 1998 over a rendered reference image, with
+strokes anchored to the surface for sequences (docs/painterly.md).
 
-Per frame: the reference style (``toon`` by default) is rendered with the same camera
-by a nested pipeline; :func:`nprcli.painterly.plan_strokes` plans the layers on the
-CPU, largest brush first, and between layers the canvas is painted on the GPU at output
-size and read back, so the next layer's error test sees the paint; then every stroke is
-painted again at the supersampled size into ``out``.  Strokes become ribbons of quads
-with mitred joints and round caps, drawn in paint order; a per-stroke depth with a
-GREATER test keeps a stroke from blending twice where its ribbon folds.
+Per frame the reference style (``toon`` by default, its outline off) is rendered with
+the same camera by a nested pipeline.  Two painters:
+
+* *coherent* (:mod:`.painterly_coherent`, the default for the frames of a turn):
+  surface particles projected and traced on the GPU, so consecutive frames differ by
+  the motion only;
+* *planner* (single views): :func:`nprcli.painterly.plan_strokes` plans the layers on
+  the CPU, largest brush first, and between layers the canvas is painted on the GPU at
+  output size and read back, so the next layer's error test sees the paint; then every
+  stroke is painted again at the supersampled size into ``out``.  Strokes become
+  ribbons of quads with mitred joints and round caps, drawn in paint order; a
+  per-stroke depth with a GREATER test keeps a stroke from blending twice where its
+  ribbon folds.
+
+Either way strokes paint only on the object (unless ``bleed``), and the outline is
+the pipeline's, drawn over the painting.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..config import Config, Layer, merge_layers, param
+from ..config import REFERENCE_HEIGHT, Config, Layer, merge_layers, param
 from ..core.frame import Frame, draw_fullscreen, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..errors import StyleError
 from ..painterly import PainterlyParams, default_spacing, plan_strokes, spline_samples
+from .painterly_coherent import CoherentPainter, settings_from
 
 _VERTEX = np.dtype([("pos", "f4", 2), ("off", "f4", 2), ("radius", "f4"), ("color", "f4", 4), ("depth", "f4")])
 
@@ -28,8 +38,8 @@ def _schema() -> dict:
     return {
         "reference": param("str", "toon", "style whose rendering is painted (any non-painterly style: toon, "
                            "shaded, gooch, ...)"),
-        "radii": param("floats", [8.0, 4.0, 2.0], "brush radii R1 > ... > Rn in pixels at 512 px image height "
-                       "(scaled with the image)", (0.5, 128.0)),
+        "radii": param("floats", [16.0, 8.0, 4.0], "brush radii R1 > ... > Rn in pixels (at a 1024-px image "
+                       "height, see render.pixel_sizes); the coherent painter uses the first four", (0.5, 256.0)),
         "threshold": param("float", 100.0, "T: mean colour error (0..255 scale) of a grid cell above which a "
                            "stroke starts", (0.0, 1000.0)),
         "f_sigma": param("float", 0.5, "blur of the reference per layer: sigma = f_sigma * R", (0.0, 8.0)),
@@ -47,7 +57,26 @@ def _schema() -> dict:
         "jitter_b": param("float", 0.0, "random blue offset per stroke", (0.0, 2.0)),
         "flat_gradient": param("float", 4.0, "in flat areas (toon bands) steer by the gradient at sigma = k*R so "
                                "strokes follow nearby forms (0 = as the paper: dabs there)", (0.0, 32.0)),
+        "max_turn": param("float", 30.0, "most a stroke turns per step of one radius, degrees (limits curvature: "
+                          "no spirals)", (0.0, 180.0)),
+        "mode": param("choice", "auto", "coherent: strokes anchored to the surface (particles, Meier 1996), frames "
+                      "of a turn differ by the motion; planner: Hertzmann's per-frame planner; auto: coherent for "
+                      "the frames of a turn (turntables, batch views), planner for single views",
+                      choices=("auto", "coherent", "planner")),
+        "bleed": param("float", 0.0, "pixels (at a 1024-px height) strokes may paint beyond the object's "
+                       "silhouette (0 = none)", (0.0, 64.0)),
+        "edge_angle": param("float", 60.0, "coherent: a stroke paints only on faces turned less than this from "
+                            "its own, degrees (keeps creases; 180 = off)", (0.0, 180.0)),
+        "edge_stop": param("float", 60.0, "coherent: a stroke ends where the reference departs from its colour "
+                           "by more than this (0..255 scale)", (0.0, 1000.0)),
+        "density": param("float", 1.0, "coherent: particles per grid cell of f_grid * R on the surface",
+                         (0.05, 8.0)),
+        "underpaint": param("float", 1.0, "coherent: the canvas under the strokes, from paper (0) to the "
+                            "reference blurred at the largest brush (1)", (0.0, 1.0)),
     }
+
+#: parameters the CPU planner does not read
+_COHERENT_ONLY = ("reference", "mode", "bleed", "edge_angle", "edge_stop", "density", "underpaint")
 
 
 def stroke_geometry(strokes, scale: float = 1.0) -> np.ndarray:
@@ -133,8 +162,11 @@ class StrokePainter:
         self.buffer.orphan(self.capacity)
         self.buffer.write(data)
 
-    def paint(self, fbo, size, verts: np.ndarray, clear=None) -> None:
-        """Paint ``verts`` over what ``fbo`` holds (or over ``clear``, colour and depth)."""
+    def paint(self, fbo, size, verts: np.ndarray, clear=None, clip=None) -> None:
+        """Paint ``verts`` over what ``fbo`` holds (or over ``clear``, colour and depth).
+        ``clip``: ``{"gbuffer_normal": texture, "u_bleed": internal pixels}``, strokes
+        paint only where that G-buffer (of any size: scaled to ``size``) covers the
+        object, or within ``u_bleed`` of it."""
         import moderngl
 
         ctx = self.engine.ctx
@@ -145,7 +177,13 @@ class StrokePainter:
         if len(verts) == 0:
             return
         self._upload(verts)
-        set_uniforms(self.program, {"u_target": (float(size[0]), float(size[1]))})
+        values = {"u_target": (float(size[0]), float(size[1])), "u_clip": 0}
+        if clip is not None:
+            g = clip["gbuffer_normal"]
+            g.use(0)
+            values.update(u_clip=1, gbuffer_normal=0, u_gscale=g.size[1] / float(size[1]),
+                          u_bleed=float(clip["u_bleed"]))
+        set_uniforms(self.program, values)
         ctx.enable(moderngl.BLEND | moderngl.DEPTH_TEST)
         ctx.depth_func = ">"
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA, moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
@@ -163,14 +201,18 @@ def _reference_config(config: Config, style) -> Config:
                                         "render": dict(config.render)})]
     ref = merge_layers(style.name, style.params, layers)
     ref.render["background"] = "transparent"     # the object's colours and its mask
+    ref.render["ssaa"] = 1                       # only sampled through blurs
+    ref.outline["enabled"] = False               # the painting's own outline is drawn over it
     return ref
 
 
 class PainterlyPass(PassKind):
-    """Hertzmann's layered painting over the rendering of a reference style.
+    """Painting over the rendering of a reference style: Hertzmann's planner for single
+    views, surface-anchored strokes for the frames of a turn (the ``mode`` parameter).
 
-    Spec: ``shader`` (the stroke program, default ``strokes.glsl`` of the style) and the
-    style's ``unpremultiply.glsl`` for transparent backgrounds.
+    Spec: ``shader`` (the planner's stroke program, default ``strokes.glsl`` of the
+    style); the style's folder also holds ``unpremultiply.glsl`` and the coherent
+    painter's shaders.
     """
 
     @classmethod
@@ -194,21 +236,47 @@ class PainterlyPass(PassKind):
         self.program = ctx.program(ctx.shader_path(ctx.spec.shader or "strokes.glsl"))
         self.unpremultiply = ctx.program(ctx.shader_path("unpremultiply.glsl"))
         self.painter = StrokePainter(ctx.engine, self.program)
-        self.strokes = None      # the last frame's strokes (tests, metadata)
+        self.coherent = CoherentPainter(ctx)
+        self.strokes = None      # the planner's last strokes (tests, metadata)
+        self.last_mode = None    # the painter of the last frame: "coherent" or "planner"
 
     def needs(self) -> set[str]:
-        return set()
+        return {"gbuffer.normal"}
 
     def _params(self, seed: int, background) -> PainterlyParams:
         p = self.ctx.params
-        kw = {name: p[name] for name in _schema() if name != "reference"}
+        kw = {name: p[name] for name in _schema() if name not in _COHERENT_ONLY}
         kw["radii"] = tuple(kw["radii"])
         kw["min_length"], kw["max_length"] = int(kw["min_length"]), int(kw["max_length"])
         kw["seed"] = seed
         kw["background"] = tuple(float(c) for c in background[:3])
+        # sizes are pixels at a 1024-px height, or output pixels (render.pixel_sizes)
+        absolute = self.ctx.config.render.get("pixel_sizes") == "absolute"
+        kw["reference_height"] = None if absolute else float(REFERENCE_HEIGHT)
         return PainterlyParams(**kw).validated(f"style {self.ctx.style_name!r}")
 
+    def _mode(self, frame: Frame) -> str:
+        mode = self.ctx.params["mode"]
+        if mode == "auto":
+            mode = "coherent" if frame.camera.fit == "turn" else "planner"
+        return mode
+
     def run(self, frame: Frame) -> None:
+        ctx = self.ctx
+        bg = ctx.config.render["background"]
+        transparent = bg == "transparent"
+        paper = (1.0, 1.0, 1.0, 1.0) if transparent else tuple(bg)
+        seed = int(ctx.config.render["seed"])
+        self.last_mode = self._mode(frame)
+        if self.last_mode == "coherent":
+            ref = self.reference.render_targets(frame.mesh, frame.camera, frame.index).targets["out"]
+            out = ctx.output_target(frame.size)
+            frame.targets[self.output] = self.coherent.paint(frame, ref, settings_from(ctx.params), out, paper,
+                                                             transparent, seed)
+            return
+        self._run_planner(frame, paper, transparent, seed)
+
+    def _run_planner(self, frame: Frame, paper, transparent: bool, seed: int) -> None:
         ctx = self.ctx
         eng = ctx.engine
         cam = frame.camera
@@ -216,10 +284,9 @@ class PainterlyPass(PassKind):
         ref = self.reference.render(frame.mesh, cam, 0)      # (h, w, 4) uint8, top row first
         rgb = ref[..., :3].astype(np.float32) / 255.0
         mask = ref[..., 3].astype(np.float32) / 255.0
-        bg = ctx.config.render["background"]
-        transparent = bg == "transparent"
-        paper = (1.0, 1.0, 1.0, 1.0) if transparent else tuple(bg)
-        params = self._params(int(ctx.config.render["seed"]), paper)
+        params = self._params(seed, paper)
+        clip = {"gbuffer_normal": frame.targets["gbuffer.normal"],
+                "u_bleed": float(ctx.params["bleed"]) * frame.px}
 
         # planning canvas at output size, painted on the GPU between layers
         canvas_tex = eng.target(f"{ctx.prefix}:painterly.canvas", (w, h), "rgba8")
@@ -230,7 +297,7 @@ class PainterlyPass(PassKind):
         buf = bytearray(w * h * 4)
 
         def gpu_painter(canvas, batch):
-            self.painter.paint(canvas_fbo, (w, h), stroke_geometry(batch, 1.0))
+            self.painter.paint(canvas_fbo, (w, h), stroke_geometry(batch, 1.0), clip=clip)
             canvas_fbo.read_into(buf, components=4, alignment=1)
             img = np.frombuffer(buf, np.uint8).reshape(h, w, 4)[::-1]
             return img.astype(np.float32) / 255.0
@@ -244,7 +311,7 @@ class PainterlyPass(PassKind):
         ss_z = eng.depth_target(size)
         fbo = eng.fbo((out,), ss_z)
         self.painter.paint(fbo, size, stroke_geometry(strokes, float(frame.ssaa)),
-                           clear=(*paper[:3], 0.0 if transparent else 1.0))
+                           clear=(*paper[:3], 0.0 if transparent else 1.0), clip=clip)
         if transparent:
             straight = eng.target(f"{ctx.prefix}:painterly.straight", size, "rgba8")
             draw_fullscreen(eng, self.unpremultiply, eng.fbo((straight,)), size, {}, {"canvas": out})

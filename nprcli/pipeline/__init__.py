@@ -120,6 +120,16 @@ class Pipeline:
 
     def render(self, mesh, camera: Camera, frame_index: int = 0) -> np.ndarray:
         """Render one frame; returns an (H, W, 4) uint8 RGBA array, top row first."""
+        frame = self.render_targets(mesh, camera, frame_index)
+        image = self._final(frame, (camera.width, camera.height), frame.ssaa)
+        self.engine.end_frame()
+        return image
+
+    def render_targets(self, mesh, camera: Camera, frame_index: int = 0) -> Frame:
+        """Run the geometry pass, the style's passes and the outline, and return the
+        frame: ``frame.targets['out']`` is the supersampled straight-alpha result, not
+        resolved or read back (a pass that renders another style as its input reads it
+        there, on the GPU)."""
         eng = self.engine
         ssaa = int(self.config.render["ssaa"])
         w, h = camera.width, camera.height
@@ -138,15 +148,13 @@ class Pipeline:
             p.run(frame)
         for p in self.outline_passes:
             p.run(frame)
-        image = self._final(frame, (w, h), ssaa)
-        eng.end_frame()
-        return image
+        if frame.targets.get(OUT) is None:
+            raise StyleError("no pass wrote the target 'out'", str(self.style.path), "write 'out' last")
+        return frame
 
     def _final(self, frame: Frame, out_size: tuple[int, int], ssaa: int) -> np.ndarray:
         eng = self.engine
-        src = frame.targets.get(OUT)
-        if src is None:
-            raise StyleError("no pass wrote the target 'out'", str(self.style.path), "write 'out' last")
+        src = frame.targets[OUT]
         fbo = eng.fbo((eng.target("final", out_size, "rgba8"),))
         draw_fullscreen(eng, self.final_program, fbo, out_size,
                         {"u_factor": ssaa, "u_background": frame.uniforms["u_background"]}, {"u_src": src})

@@ -31,10 +31,32 @@ void main() {
 in vec2 v_off;
 flat in float v_radius;
 flat in vec4 v_color;
+uniform int u_clip;
+uniform sampler2D gbuffer_normal;  // w = linear depth, 0 on the background
+uniform float u_gscale;            // G-buffer pixels per target pixel
+uniform float u_bleed;             // G-buffer pixels
 out vec4 o_color;
+
+bool on_object(vec2 gp) {
+    return texelFetch(gbuffer_normal, clamp(ivec2(gp), ivec2(0), textureSize(gbuffer_normal, 0) - 1), 0).w > 0.0;
+}
+
 void main() {
     float cov = clamp(v_radius + 0.5 - length(v_off), 0.0, 1.0) * v_color.a;
     if (cov <= 0.0) discard;
+    if (u_clip == 1) {
+        vec2 gp = gl_FragCoord.xy * u_gscale;
+        if (!on_object(gp)) {
+            // bleeding: allowed near the object (eight directions at the bleed distance and half of it)
+            bool near = false;
+            if (u_bleed > 0.0)
+                for (int i = 0; i < 8 && !near; ++i) {
+                    vec2 d = vec2(cos(float(i) * 0.7853982), sin(float(i) * 0.7853982));
+                    near = on_object(gp + d * u_bleed) || on_object(gp + d * 0.5 * u_bleed);
+                }
+            if (!near) discard;
+        }
+    }
     o_color = vec4(v_color.rgb, cov);
 }
 #endif

@@ -1,0 +1,112 @@
+"""Surface particles for coherent painterly animation (after Meier 1996, "Painterly
+rendering for animation"): seeded points on the mesh surface, one set per brush layer,
+that the GPU painter projects every frame (docs/painterly.md, "Coherent mode").
+
+Particles are sampled once per mesh, brush set and density, area-weighted and seeded,
+so the same surface point carries the same stroke in every frame of a turn.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Most particles of one set (bounds memory for tiny brushes on huge framings).
+MAX_PARTICLES = 600_000
+#: Density steps per octave: framings within 2**(1/8) of each other share a set.
+_DENSITY_STEPS = 8
+
+
+@dataclass(frozen=True)
+class ParticleSet:
+    """Particles in paint order (layer by layer, largest brush first, then a seeded
+    permutation).  ``data`` (P, 8) float32: model-space position (3), smooth normal (3),
+    layer index, a uniform random number in [0, 1) (colour jitter, fading)."""
+
+    data: np.ndarray
+    layer_counts: tuple
+
+    def __len__(self) -> int:
+        return int(self.data.shape[0])
+
+
+def quantised_density(px_per_unit: float) -> float:
+    """``px_per_unit`` rounded to a step of 2**(1/8), so nearby framings share particles."""
+    if not (px_per_unit > 0 and math.isfinite(px_per_unit)):
+        raise ValueError(f"particle density needs a positive scale, got {px_per_unit!r}")
+    return float(2.0 ** (round(math.log2(px_per_unit) * _DENSITY_STEPS) / _DENSITY_STEPS))
+
+
+def layer_counts(area: float, px_per_unit: float, radii, f_grid: float, density: float = 1.0,
+                 min_length: int = 4, max_length: int = 16) -> list[int]:
+    """Particles per layer: ``density`` per square cell of side ``f_grid * R`` (pixels)
+    of the surface's ``area`` (model units squared) at ``px_per_unit`` pixels per model
+    unit, fewer for long strokes -- a stroke a tenth of its mean length
+    (``(min_length + max_length) / 2`` radii) covers as many cells more, so the
+    overdraw stays near Hertzmann's first layer where strokes stop early; the total is
+    capped at :data:`MAX_PARTICLES`."""
+    counts = []
+    per_stroke = 1.0 + 0.1 * 0.5 * (int(min_length) + int(max_length)) / max(float(f_grid), 1e-3)
+    for r in radii:
+        side = max(float(f_grid) * float(r), 0.5) / px_per_unit          # model units
+        counts.append(max(1, int(round(float(density) * area / (side * side * per_stroke)))))
+    total = sum(counts)
+    if total > MAX_PARTICLES:
+        counts = [max(1, int(c * MAX_PARTICLES / total)) for c in counts]
+    return counts
+
+
+def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.ndarray, counts,
+                   seed: int) -> ParticleSet:
+    """Area-weighted random points on the triangles (positions (N, 3), per-vertex normals
+    (N, 3), triangles (F, 3) indices), ``counts[i]`` for layer ``i``, deterministic for
+    ``seed``."""
+    pos = np.asarray(positions, np.float64)
+    nrm = np.asarray(normals, np.float64)
+    tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+    a, b, c = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    cdf = np.cumsum(area)
+    parts = []
+    for layer, n in enumerate(counts):
+        rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 0x9A27, layer])
+        n = int(n)
+        face = np.minimum(np.searchsorted(cdf, rng.random(n) * cdf[-1], side="right"), len(tri) - 1)
+        u, v = rng.random(n), rng.random(n)
+        flip = u + v > 1.0
+        u, v = np.where(flip, 1.0 - u, u), np.where(flip, 1.0 - v, v)
+        w = 1.0 - u - v
+        t = tri[face]
+        p = w[:, None] * pos[t[:, 0]] + u[:, None] * pos[t[:, 1]] + v[:, None] * pos[t[:, 2]]
+        nn = w[:, None] * nrm[t[:, 0]] + u[:, None] * nrm[t[:, 1]] + v[:, None] * nrm[t[:, 2]]
+        nn /= np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-12)
+        d = np.empty((n, 8), np.float32)
+        d[:, 0:3], d[:, 3:6] = p, nn
+        d[:, 6] = layer
+        d[:, 7] = rng.random(n)
+        parts.append(d[rng.permutation(n)])           # the layer's paint order
+    data = np.concatenate(parts) if parts else np.zeros((0, 8), np.float32)
+    return ParticleSet(np.ascontiguousarray(data), tuple(int(n) for n in counts))
+
+
+def mesh_particles(mesh, px_per_unit: float, radii, f_grid: float, density: float, seed: int,
+                   min_length: int = 4, max_length: int = 16) -> ParticleSet:
+    """The particle set of ``mesh`` (a MeshData) for brush ``radii`` (pixels) at about
+    ``px_per_unit`` pixels per model unit (see :func:`layer_counts`); cached on the
+    mesh (``MeshData.derived``)."""
+    q = quantised_density(px_per_unit)
+    radii = tuple(float(r) for r in radii)
+    key = ("painterly-particles", q, radii, float(f_grid), float(density), int(seed), int(min_length),
+           int(max_length))
+
+    def build() -> ParticleSet:
+        pos, nrm, tri = mesh.r_positions, mesh.r_normals, mesh.r_indices
+        p = np.asarray(pos, np.float64)
+        t = np.asarray(tri, np.int64).reshape(-1, 3)
+        area = float(0.5 * np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]), axis=1).sum())
+        return sample_surface(pos, nrm, tri, layer_counts(area, q, radii, f_grid, density, min_length, max_length),
+                              seed)
+
+    return mesh.derived(key, build)

@@ -1,0 +1,216 @@
+"""Painterly strokes that respect edges and hold still: paint stays on the object, the
+outline is drawn over the painting, dark stays dark, strokes are anchored to the
+surface in a turn (Meier 1996), sizes follow the 1024-px convention."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from scipy import ndimage
+
+from nprcli.mesh import from_trimesh
+from nprcli.painterly.particles import layer_counts, quantised_density, sample_surface
+from nprcli.renderer import Renderer
+
+SIZE = 160
+
+
+def _renderer(mesh, sets=(), preset=None, size=SIZE, seed=0):
+    return Renderer(mesh, "painterly", preset=preset, size=(size, size), ssaa=1, seed=seed,
+                    projection="orthographic", elevation=10.0,
+                    set=['render.background="#ffffff"', *sets])
+
+
+def _gbuffer(r, size=SIZE):
+    """The last frame's view normals and linear depth (H, W, 4), top row first."""
+    tex = r.engine.targets[("gbuffer.normal", (size, size), "rgba16f")]
+    return np.frombuffer(tex.read(), np.float16).astype(np.float64).reshape(size, size, 4)[::-1]
+
+
+def _frame(r, azimuth, turn=True):
+    fr = r.render_frame(azimuth, None, 0, over="turn" if turn else None)
+    return fr.image[..., :3].astype(np.float64), fr.camera, _gbuffer(r)
+
+
+def _ink_outside(img, depth, dilate=2):
+    """Fraction of the background (outside the object dilated by ``dilate`` px) that is
+    not paper white."""
+    outside = ~ndimage.binary_dilation(depth > 0, iterations=dilate)
+    ink = (img < 250).any(axis=-1)
+    return float((ink & outside).sum()) / max(int(outside.sum()), 1)
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    return from_trimesh(trimesh.creation.icosphere(subdivisions=4), name="sphere")
+
+
+@pytest.mark.parametrize("turn", [True, False], ids=["coherent", "planner"])
+@pytest.mark.parametrize("preset", [None, "expressionist", "pointillist"])
+def test_paint_stays_on_the_object_and_the_outline_is_drawn(sphere, turn, preset, engine):
+    # a 2-px line at this size (12 px at a 1024-px height), so it is solid black
+    r = _renderer(sphere, ["outline.width=12.0"], preset=[preset] if preset else None)
+    img, cam, g = _frame(r, 30.0, turn)
+    assert r.pipeline.passes[0].last_mode == ("coherent" if turn else "planner")
+    assert _ink_outside(img, g[..., 3]) <= 0.002
+    # the outline: dark pixels all around the silhouette
+    edge = (g[..., 3] > 0) & ~ndimage.binary_erosion(g[..., 3] > 0, iterations=1)
+    ys, xs = np.nonzero(edge)
+    cy, cx = ys.mean(), xs.mean()
+    ang = ((np.degrees(np.arctan2(ys - cy, xs - cx)) + 360) % 360).astype(int)
+    dark = ndimage.minimum_filter(img.mean(axis=-1), size=3)[ys, xs] < 40
+    assert len(np.unique(ang[dark])) / 360 >= 0.95
+
+
+def test_bleed_lets_paint_past_the_silhouette(sphere, engine):
+    r = _renderer(sphere, ["params.bleed=24.0", "outline.enabled=false", "params.jitter_value=0.6"])
+    img, _, g = _frame(r, 30.0)
+    assert _ink_outside(img, g[..., 3]) > 0.002
+
+
+def _two_tone_box():
+    """A cube whose faces have very different tones under the default light."""
+    return from_trimesh(trimesh.creation.box(extents=(1.0, 1.0, 1.0)), name="box")
+
+
+@pytest.mark.parametrize("turn", [True, False], ids=["coherent", "planner"])
+def test_dark_faces_stay_dark(turn, engine):
+    box = _two_tone_box()
+    r = _renderer(box, ['params.reference="shaded"', "outline.enabled=false"])
+    img, cam, g = _frame(r, 35.0, turn)
+    ref = r.pipeline.passes[0].reference.render(r.mesh, cam, 0)[..., :3].astype(np.float64)
+    lum, ref_lum = img.mean(axis=-1), ref.mean(axis=-1)
+    inside = ndimage.binary_erosion(g[..., 3] > 0, iterations=3)
+    # faces by their view normal
+    n = np.round(g[..., :3] * 4).astype(int)
+    keys, inv = np.unique(n[inside], axis=0, return_inverse=True)
+    means = []
+    for k in range(len(keys)):
+        sel = inv.ravel() == k
+        if sel.sum() > 200:
+            means.append((ref_lum[inside][sel].mean(), lum[inside][sel].mean()))
+    means = np.array(means)
+    assert len(means) >= 2 and np.ptp(means[:, 0]) > 40       # a light face and a dark one
+    assert np.abs(means[:, 1] - means[:, 0]).max() < 20, means  # every face keeps its tone
+
+
+def _reproject(cam_a, cam_b, depth_a, size=SIZE):
+    """Pixels of frame A's surface (rows, cols) and where they land in frame B, from A's
+    depth buffer and the two cameras (orthographic)."""
+    ys, xs = np.nonzero(depth_a > 0)
+    d = depth_a[ys, xs]
+    xn = (xs + 0.5) / size * 2 - 1
+    yn = 1 - (ys + 0.5) / size * 2
+    pa = cam_a.projection_matrix()
+    xv = (xn - pa[0, 3] - pa[0, 2] * -d) / pa[0, 0]
+    yv = (yn - pa[1, 3] - pa[1, 2] * -d) / pa[1, 1]
+    view = np.stack([xv, yv, -d, np.ones_like(d)])
+    model = np.linalg.inv(cam_a.view_matrix() @ cam_a.model_matrix()) @ view
+    clip = cam_b.projection_matrix() @ cam_b.view_matrix() @ cam_b.model_matrix() @ model
+    xb = ((clip[0] / clip[3]) + 1) / 2 * size - 0.5
+    yb = (1 - clip[1] / clip[3]) / 2 * size - 0.5
+    depth_b = -(cam_b.view_matrix() @ cam_b.model_matrix() @ model)[2]
+    return ys, xs, xb, yb, depth_b
+
+
+def _warped_difference(a, b):
+    """Mean |B - A warped to B| over the surface both frames see (A: image, camera,
+    G-buffer of the first frame)."""
+    img_a, cam_a, g_a = a
+    img_b, cam_b, g_b = b
+    ys, xs, xb, yb, db = _reproject(cam_a, cam_b, g_a[..., 3])
+    ib, jb = np.round(yb).astype(int), np.round(xb).astype(int)
+    ok = (ib >= 0) & (ib < SIZE) & (jb >= 0) & (jb < SIZE)
+    ys, xs, ib, jb, db = ys[ok], xs[ok], ib[ok], jb[ok], db[ok]
+    seen = np.abs(g_b[ib, jb, 3] - db) < 0.02                   # not hidden in B
+    inner = ndimage.binary_erosion(g_a[..., 3] > 0, iterations=3)[ys, xs]
+    keep = seen & inner
+    return float(np.abs(img_b[ib[keep], jb[keep]] - img_a[ys[keep], xs[keep]]).mean())
+
+
+@pytest.mark.parametrize("preset", [None, "expressionist"])
+def test_turntable_strokes_move_with_the_surface(sphere, preset, engine):
+    """Frames 2 degrees apart: warped by the surface's motion, frame A matches frame B
+    three times better than two independently seeded paintings do."""
+    sets = ['params.reference="shaded"', "params.jitter_value=0.5", "outline.enabled=false"]
+    pr = [preset] if preset else None
+    same = _renderer(sphere, sets, preset=pr, seed=0)
+    a = _frame(same, 30.0)
+    b = _frame(same, 32.0)
+    other = _renderer(sphere, sets, preset=pr, seed=1)
+    b_other = _frame(other, 32.0)
+    coherent = _warped_difference(a, b)
+    independent = _warped_difference(a, b_other)
+    assert independent > 4.0                                     # the strokes are there to see
+    assert coherent <= independent / 3.0, (coherent, independent)
+
+
+def test_coherent_painting_is_deterministic(sphere, engine):
+    sets = ["params.jitter_value=0.5"]
+    a = _renderer(sphere, sets, seed=5).render_frame(30.0, None, 0, over="turn").image
+    b = _renderer(sphere, sets, seed=5).render_frame(30.0, None, 0, over="turn").image
+    c = _renderer(sphere, sets, seed=6).render_frame(30.0, None, 0, over="turn").image
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def _coherent_records(r):
+    """The strokes the coherent painter drew in the last frame: (points (S, 17, 2), counts, radius)."""
+    c = r.pipeline.passes[0].coherent
+    n = c.strokes_drawn
+    rec = np.frombuffer(c._records.read(n * 13 * 16), np.float32).reshape(n, 13, 4)
+    return rec[:, :9].reshape(n, 18, 2)[:, :17], rec[:, 10, 1].astype(int), rec[:, 10, 0]
+
+
+def _turns(points, counts):
+    """Turning angle (degrees) between consecutive steps of every stroke."""
+    out = []
+    for p, n in zip(points, counts):
+        if n >= 3:
+            d = np.diff(p[:n], axis=0)
+            a = np.arctan2(d[:, 1], d[:, 0])
+            out.append(np.degrees(np.abs((np.diff(a) + np.pi) % (2 * np.pi) - np.pi)))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+@pytest.mark.parametrize("preset", ["expressionist", "colorist-wash"])
+def test_long_fairly_straight_strokes(sphere, preset, engine):
+    r = _renderer(sphere, preset=[preset], size=256)
+    r.render_frame(30.0, None, 0, over="turn")
+    pts, counts, _ = _coherent_records(r)
+    assert np.median(counts) >= 5                                # long strokes
+    turns = _turns(pts, counts)
+    assert turns.max() <= r.config.params["max_turn"] + 0.5     # curvature limited per step
+    planner = r.pipeline.passes[0]
+    r.render_frame(30.0, None, 0)                                # a single view: the planner
+    s = planner.strokes
+    ptsp, cnt = s.points.astype(np.float64), s.counts
+    assert _turns(ptsp, cnt).max() <= r.config.params["max_turn"] + 0.5
+
+
+def test_radii_are_pixels_at_1024(sphere, engine):
+    for size, absolute, expect in ((256, False, 4.0), (512, False, 8.0), (256, True, 16.0)):
+        sets = ['render.pixel_sizes="absolute"'] if absolute else []
+        r = _renderer(sphere, sets, size=size)
+        r.render_frame(30.0, None, 0, over="turn")
+        _, _, radius = _coherent_records(r)
+        assert radius.max() == pytest.approx(expect), (size, absolute)
+        r.render_frame(30.0, None, 0)
+        assert r.pipeline.passes[0].strokes.radius.max() == pytest.approx(expect), (size, absolute)
+
+
+def test_particles_are_seeded_area_weighted_and_shared_by_nearby_framings():
+    box = trimesh.creation.box(extents=(2.0, 1.0, 1.0))
+    counts = layer_counts(float(box.area), 100.0, (16.0, 8.0), 1.0, 1.0, 0, 0)
+    assert counts[1] == pytest.approx(4 * counts[0], rel=0.01)   # a quarter of the cell area
+    a = sample_surface(box.vertices, box.vertex_normals, box.faces, counts, seed=3)
+    b = sample_surface(box.vertices, box.vertex_normals, box.faces, counts, seed=3)
+    np.testing.assert_array_equal(a.data, b.data)
+    assert a.layer_counts == tuple(counts)
+    # on the surface, spread by area: the two end faces (1 x 1) hold 2 of the 10 units
+    p = a.data[:, :3]
+    np.testing.assert_allclose(np.abs(p / [1.0, 0.5, 0.5]).max(axis=1), 1.0, atol=1e-5)
+    ends = np.isclose(np.abs(p[:, 0]), 1.0)
+    assert abs(ends.mean() - 2.0 / box.area) < 0.03
+    assert quantised_density(100.0) == quantised_density(102.0) != quantised_density(115.0)
