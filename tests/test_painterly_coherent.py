@@ -203,7 +203,11 @@ def test_radii_are_pixels_at_1024(sphere, engine):
 def test_particles_are_seeded_area_weighted_and_shared_by_nearby_framings():
     box = trimesh.creation.box(extents=(2.0, 1.0, 1.0))
     counts = layer_counts(float(box.area), 100.0, (16.0, 8.0), 1.0, 1.0, 0, 0)
-    assert counts[1] == pytest.approx(4 * counts[0], rel=0.01)   # a quarter of the cell area
+    assert counts[1] == pytest.approx(0.625 * 4 * counts[0], rel=0.01)   # dabs a quarter of the area
+    # dabs of radius 16 px at 100 px per unit cover the surface 4 times
+    assert counts[0] * np.pi * 0.16 ** 2 == pytest.approx(4 * box.area, rel=0.01)
+    longer = layer_counts(float(box.area), 100.0, (16.0,), 1.0, 1.0, 4, 16)
+    assert longer[0] < counts[0] / 3                             # long strokes: fewer
     a = sample_surface(box.vertices, box.vertex_normals, box.faces, counts, seed=3)
     b = sample_surface(box.vertices, box.vertex_normals, box.faces, counts, seed=3)
     np.testing.assert_array_equal(a.data, b.data)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Most particles of one set (bounds memory for tiny brushes on huge framings).
-MAX_PARTICLES = 600_000
+MAX_PARTICLES = 400_000
 #: Density steps per octave: framings within 2**(1/8) of each other share a set.
 _DENSITY_STEPS = 8
 
@@ -41,17 +41,23 @@ def quantised_density(px_per_unit: float) -> float:
 
 def layer_counts(area: float, px_per_unit: float, radii, f_grid: float, density: float = 1.0,
                  min_length: int = 4, max_length: int = 16) -> list[int]:
-    """Particles per layer: ``density`` per square cell of side ``f_grid * R`` (pixels)
-    of the surface's ``area`` (model units squared) at ``px_per_unit`` pixels per model
-    unit, fewer for long strokes -- a stroke a tenth of its mean length
-    (``(min_length + max_length) / 2`` radii) covers as many cells more, so the
-    overdraw stays near Hertzmann's first layer where strokes stop early; the total is
-    capped at :data:`MAX_PARTICLES`."""
+    """Particles per layer, so that the first layer's strokes cover the surface about
+    ``4 / f_grid`` times over and each finer layer's (drawn only where the reference
+    has detail at its scale) ``2.5 / f_grid`` times, times ``density``: ``area``
+    (model units squared) at
+    ``px_per_unit`` pixels per model unit, over the area of one stroke of radius ``R``
+    pixels -- a disc for dabs, plus ``2 R`` times half the mean length
+    ``(min_length + max_length) / 2`` radii for strokes (they often stop early).
+    Hertzmann's grid (one start per ``f_grid R`` cell) covers a first layer of long
+    strokes ten to thirty times over; the coherent painter has an underpainting, so
+    fewer strokes leave no holes.  The total is capped at :data:`MAX_PARTICLES`."""
     counts = []
-    per_stroke = 1.0 + 0.1 * 0.5 * (int(min_length) + int(max_length)) / max(float(f_grid), 1e-3)
-    for r in radii:
-        side = max(float(f_grid) * float(r), 0.5) / px_per_unit          # model units
-        counts.append(max(1, int(round(float(density) * area / (side * side * per_stroke)))))
+    coverage = 4.0 * float(density) / max(float(f_grid), 0.05)
+    mean_len = 0.5 * 0.5 * (int(min_length) + int(max_length))           # radii
+    for i, r in enumerate(radii):
+        rr = max(float(r), 0.5) / px_per_unit                               # model units
+        stroke = math.pi * rr * rr + 2.0 * rr * mean_len * rr
+        counts.append(max(1, int(round((coverage if i == 0 else 0.625 * coverage) * area / stroke))))
     total = sum(counts)
     if total > MAX_PARTICLES:
         counts = [max(1, int(c * MAX_PARTICLES / total)) for c in counts]

@@ -74,6 +74,7 @@ class CoherentPainter:
         self.premultiply = ctx.program(ctx.shader_path("premultiply.glsl"))
         self.underpaint = ctx.program(ctx.shader_path("underpaint.glsl"))
         self.upsample = ctx.program(ctx.shader_path("upsample.glsl"))
+        self.clipmap = ctx.program(ctx.shader_path("clipmap.glsl"))
         self._particles: ParticleSet | None = None
         self._particle_vbo = None
         self._setup_vao = None
@@ -154,12 +155,18 @@ class CoherentPainter:
 
         # the canvas: the output size (strokes antialias themselves), premultiplied
         size = frame.out_size
-        gscale = frame.size[1] / size[1]                     # G-buffer pixels per canvas pixel
+        factor = int(round(frame.size[1] / size[1]))         # internal pixels per canvas pixel
+        gscale = float(factor)                               # G-buffer pixels per canvas pixel
         ref_px = size[1] / ref_size[1]                       # canvas pixels per reference texel
         r_px = [max(r * out_px, 0.5) for r in radii]
         lods = [math.log2(max(settings.f_sigma * r / ref_px / 0.4, 1.0)) for r in r_px]
         pad = MAX_LAYERS - len(radii)
         gnormal = frame.targets["gbuffer.normal"]
+        if factor != 1:              # the surface at the canvas size, for the clip tests
+            clip = self.ctx.target("painterly.clip", size, "rgba16f")
+            draw_fullscreen(eng, self.clipmap, eng.fbo((clip,)), size, {"u_factor": factor},
+                            {"gbuffer_normal": gnormal})
+            gnormal, gscale = clip, 1.0
         cos_edge = math.cos(math.radians(min(max(settings.edge_angle, 0.0), 180.0)))
         half_max = min(8, math.ceil(settings.max_length / 2))
         fsize = (float(size[0]), float(size[1]))
@@ -173,6 +180,8 @@ class CoherentPainter:
             "u_min_half": min(half_max, math.ceil(settings.min_length / 2)), "u_max_half": half_max,
             "u_opacity": float(settings.opacity), "u_jitter_hsv": tuple(settings.jitter_hsv),
             "u_jitter_rgb": tuple(settings.jitter_rgb), "u_cos_edge": cos_edge,
+            # a stroke the underpainting already shows changes no pixel: not drawn
+            "u_skip_flat": 1 if settings.underpaint >= 1.0 else 0,
         }
         ref_tex.use(0)
         gnormal.use(1)
@@ -211,7 +220,7 @@ class CoherentPainter:
                 ctx.blend_func = moderngl.DEFAULT_BLENDING
                 ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
         # to the supersampled output, straight alpha
-        draw_fullscreen(eng, self.upsample, eng.fbo((out,)), frame.size, {"u_factor": int(round(gscale))},
+        draw_fullscreen(eng, self.upsample, eng.fbo((out,)), frame.size, {"u_factor": factor},
                         {"canvas": canvas})
         return out
 

@@ -39,6 +39,7 @@ uniform float u_opacity;
 uniform vec3 u_jitter_hsv;
 uniform vec3 u_jitter_rgb;
 uniform float u_cos_edge;          // strokes stay on faces turned less than this from theirs
+uniform int u_skip_flat;           // drop largest-brush strokes the underpainting already shows
 
 out vec4 v_p0; out vec4 v_p1; out vec4 v_p2; out vec4 v_p3; out vec4 v_p4;
 out vec4 v_p5; out vec4 v_p6; out vec4 v_p7; out vec4 v_p8;
@@ -74,7 +75,8 @@ vec2 field_dir(vec2 px, float lod, vec2 fallback) {
     return m > u_eps ? vec2(-gr.y, gr.x) / m : fallback;
 }
 
-float h1(float x, float k) { return fract(sin(x * 12.9898 + k * 78.233) * 43758.5453); }
+// the particle's own random numbers (integer hash: the same on every GPU)
+float h1(float x, float k) { return hash12(uvec2(floatBitsToUint(x), uint(k)), 40503u); }
 
 vec3 rgb2hsv(vec3 c) {
     float mx = max(c.r, max(c.g, c.b)), mn = min(c.r, min(c.g, c.b)), d = mx - mn;
@@ -142,14 +144,14 @@ void main() {
     int nb = 0, nf = 0;
     vec2 back[MAX_HALF];
     vec2 fwd[MAX_HALF];
-    // fall-back direction where the reference is flat: the particle's own tangent
-    // (its normal crossed with the model's up), on the screen
-    vec3 tan_m = cross(in_nrm, abs(in_nrm.y) < 0.95 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0));
-    vec4 ct = u_proj * (mv * vec4(in_pos + 0.01 * normalize(tan_m), 1.0));
-    vec2 fallback = (ct.xy / ct.w * 0.5 + 0.5) * u_size - c;
-    fallback = length(fallback) > 1e-6 ? normalize(fallback) : vec2(1.0, 0.0);
+    // where the reference is flat at both scales: up and to the right at 37 degrees,
+    // as the planner does (a fixed direction keeps each stroke's turn coherent)
+    vec2 fallback = vec2(0.8, 0.6);
     float cos_turn = cos(u_max_turn);
     vec2 d0 = field_dir(c, lod, fallback);
+    // how far the underpainting (the reference at the largest brush's blur) departs
+    // from the stroke's colour along it: under one 8-bit step, the stroke adds nothing
+    float departs = 255.0 * length(ref_at(c, u_lod[0]) - col);
     for (int side = 0; side < 2; ++side) {
         vec2 p = c;
         vec2 prev = side == 0 ? d0 : -d0;
@@ -173,7 +175,9 @@ void main() {
             vec4 gq = texelFetch(gbuffer_normal, ivec2(q * u_gscale), 0);
             if (gq.w <= 0.0 || abs(gq.w - (depth + dot(slope, q - c))) > dtol) break;
             if (dot(gq.xyz, nv) < u_cos_edge) break;
-            if (k >= u_min_half && 255.0 * length(ref_at(q, lod) - col) > u_stop) break;
+            vec3 rq = ref_at(q, lod);
+            if (k >= u_min_half && 255.0 * length(rq - col) > u_stop) break;
+            departs = max(departs, 255.0 * length((layer == 0 ? rq : ref_at(q, u_lod[0])) - col));
             if (side == 0) fwd[k] = q; else back[k] = q;
             n = k + 1;
             prev = d;
@@ -181,6 +185,7 @@ void main() {
         }
         if (side == 0) nf = n; else nb = n;
     }
+    if (u_skip_flat == 1 && layer == 0 && departs < 1.0) return;
     int count = nb + nf + 1;
     for (int i = 0; i < 2 * MAX_HALF + 1; ++i) pts[i] = c;
     for (int i = 0; i < MAX_HALF; ++i) if (i < nb) pts[nb - 1 - i] = back[i];
