@@ -5,9 +5,11 @@
 
 Prints a table: mesh loading, feature-edge extraction, curvature and its derivatives
 (once per mesh), silhouettes and suggestive contours (per view) on MESH Loop-subdivided
-(default: the Stanford bunny twice, about 1.1M faces); TAM generation, blue noise and
-the CET (once per parameter set, cache disabled); painterly planning at 1024^2 on the
-`toon` rendering of the sample (per frame).
+(default: the Stanford bunny twice, about 1.1M faces) and the coherent painterly
+mode's surface particles for it (once per mesh and brush set); TAM generation, blue
+noise, the CET and the charcoal streaks and paper (once per parameter set, cache
+disabled); painterly planning at 1024^2 on the `toon` rendering of the sample (per
+frame).
 """
 
 from __future__ import annotations
@@ -68,7 +70,16 @@ def main() -> None:
     t, _ = timed(lambda: suggestive_segments(md.vertices, md.faces, curv, vp), repeat=3)
     rows.append(("suggestive contours (per view)", t))
 
-    from nprcli.resources.charcoal import contrast_enhanced_texture
+    from nprcli.camera import framed
+    from nprcli.painterly.particles import mesh_particles
+    from nprcli.passes.painterly_coherent import px_per_unit
+
+    turn = framed(Camera(azimuth=0, elevation=0, width=1024, height=1024), md, "turn")
+    ppu = px_per_unit(turn)             # size pixels per model unit at 1024 px
+    t, ps = timed(lambda: mesh_particles(md, ppu, (16.0, 8.0, 4.0), 1.0, 1.0, 0, 4, 16))
+    rows.append((f"painterly surface particles, default brushes ({len(ps)}; once per mesh)", t))
+
+    from nprcli.resources.charcoal import charcoal_streaks, contrast_enhanced_texture, paper_grain
     from nprcli.resources.screens import blue_noise
     from nprcli.resources.tam import generate_tam
 
@@ -80,6 +91,10 @@ def main() -> None:
     rows.append(("void-and-cluster blue noise 128^2 (once per seed)", t))
     t, _ = timed(lambda: contrast_enhanced_texture(256, 1))
     rows.append(("charcoal CET 256^2 (once per parameter set)", t))
+    t, _ = timed(lambda: charcoal_streaks(256, 1))
+    rows.append(("charcoal streaks 256^2, 6 levels (once per seed)", t))
+    t, _ = timed(lambda: paper_grain(256, 1, uniform=True))
+    rows.append(("charcoal paper tooth 256^2, uniform (once per seed)", t))
 
     from nprcli.painterly import PainterlyParams, plan_strokes
     from nprcli.registry import find_preset

@@ -164,7 +164,7 @@ class StrokePainter:
 
     def paint(self, fbo, size, verts: np.ndarray, clear=None, clip=None) -> None:
         """Paint ``verts`` over what ``fbo`` holds (or over ``clear``, colour and depth).
-        ``clip``: ``{"gbuffer_normal": texture, "u_bleed": internal pixels}``, strokes
+        ``clip``: ``{"gbuffer_normal": texture, "u_bleed": pixels of that texture}``, strokes
         paint only where that G-buffer (of any size: scaled to ``size``) covers the
         object, or within ``u_bleed`` of it."""
         import moderngl
@@ -285,8 +285,17 @@ class PainterlyPass(PassKind):
         rgb = ref[..., :3].astype(np.float32) / 255.0
         mask = ref[..., 3].astype(np.float32) / 255.0
         params = self._params(seed, paper)
-        clip = {"gbuffer_normal": frame.targets["gbuffer.normal"],
-                "u_bleed": float(ctx.params["bleed"]) * frame.px}
+        # strokes paint only on the object: the G-buffer's coverage, at the canvas size
+        # for the layers (a copy, read in order) and at its own for the final painting
+        bleed = float(ctx.params["bleed"]) * frame.px
+        gnormal = frame.targets["gbuffer.normal"]
+        clip = {"gbuffer_normal": gnormal, "u_bleed": bleed}
+        clip_small = clip
+        if frame.ssaa > 1:
+            small = ctx.target("painterly.clip", (w, h), "rgba16f")
+            draw_fullscreen(eng, self.coherent.clipmap, eng.fbo((small,)), (w, h), {"u_factor": frame.ssaa},
+                            {"gbuffer_normal": gnormal})
+            clip_small = {"gbuffer_normal": small, "u_bleed": bleed / frame.ssaa}
 
         # planning canvas at output size, painted on the GPU between layers
         canvas_tex = eng.target(f"{ctx.prefix}:painterly.canvas", (w, h), "rgba8")
@@ -297,7 +306,7 @@ class PainterlyPass(PassKind):
         buf = bytearray(w * h * 4)
 
         def gpu_painter(canvas, batch):
-            self.painter.paint(canvas_fbo, (w, h), stroke_geometry(batch, 1.0), clip=clip)
+            self.painter.paint(canvas_fbo, (w, h), stroke_geometry(batch, 1.0), clip=clip_small)
             canvas_fbo.read_into(buf, components=4, alignment=1)
             img = np.frombuffer(buf, np.uint8).reshape(h, w, 4)[::-1]
             return img.astype(np.float32) / 255.0
