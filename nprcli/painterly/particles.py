@@ -42,8 +42,9 @@ def quantised_density(px_per_unit: float) -> float:
 def layer_counts(area: float, px_per_unit: float, radii, f_grid: float, density: float = 1.0,
                  min_length: int = 4, max_length: int = 16) -> list[int]:
     """Particles per layer, so that the first layer's strokes cover the surface about
-    ``4 / f_grid`` times over and each finer layer's (drawn only where the reference
-    has detail at its scale) ``2.5 / f_grid`` times, times ``density``: ``area``
+    ``4 / sqrt(f_grid)`` times over and each finer layer's (drawn only where the
+    reference has detail at its scale) ``2.5 / sqrt(f_grid)`` times, times ``density``:
+    ``area``
     (model units squared) at
     ``px_per_unit`` pixels per model unit, over the area of one stroke of radius ``R``
     pixels -- a disc for dabs, plus ``2 R`` times half the mean length
@@ -52,7 +53,7 @@ def layer_counts(area: float, px_per_unit: float, radii, f_grid: float, density:
     strokes ten to thirty times over; the coherent painter has an underpainting, so
     fewer strokes leave no holes.  The total is capped at :data:`MAX_PARTICLES`."""
     counts = []
-    coverage = 4.0 * float(density) / max(float(f_grid), 0.05)
+    coverage = 4.0 * float(density) / math.sqrt(max(float(f_grid), 0.05))
     mean_len = 0.5 * 0.5 * (int(min_length) + int(max_length))           # radii
     for i, r in enumerate(radii):
         rr = max(float(r), 0.5) / px_per_unit                               # model units

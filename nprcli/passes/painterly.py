@@ -70,7 +70,7 @@ def _schema() -> dict:
         "edge_stop": param("float", 60.0, "coherent: a stroke ends where the reference departs from its colour "
                            "by more than this (0..255 scale)", (0.0, 1000.0)),
         "density": param("float", 1.0, "coherent: how many surface particles (strokes) per layer: 1 covers "
-                         "the surface about 4 / f_grid times", (0.05, 8.0)),
+                         "the surface about 4 / sqrt(f_grid) times", (0.05, 8.0)),
         "underpaint": param("float", 1.0, "coherent: the canvas under the strokes, from paper (0) to the "
                             "reference blurred at the largest brush (1)", (0.0, 1.0)),
     }
