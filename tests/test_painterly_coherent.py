@@ -159,7 +159,7 @@ def _coherent_records(r):
     """The strokes the coherent painter drew in the last frame: (points (S, 17, 2), counts, radius)."""
     c = r.pipeline.passes[0].coherent
     n = c.strokes_drawn
-    rec = np.frombuffer(c._records.read(n * 13 * 16), np.float32).reshape(n, 13, 4)
+    rec = np.frombuffer(c.records.read(n * 13 * 16), np.float32).reshape(n, 13, 4)
     return rec[:, :9].reshape(n, 18, 2)[:, :17], rec[:, 10, 1].astype(int), rec[:, 10, 0]
 
 

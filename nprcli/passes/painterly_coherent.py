@@ -63,6 +63,82 @@ def px_per_unit(camera) -> float:
     return camera.height / (2.0 * d * math.tan(math.radians(camera.fov) / 2.0))
 
 
+class _GPU:
+    """The coherent painter's GL objects, one set per engine (``Engine.shared``), so
+    pipelines made and dropped in a batch do not each hold their own: the particles of
+    the last set bound, the stroke records (grown, never shrunk), the reference's mip
+    texture, the primitives query, and vertex arrays by (program, buffer)."""
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        self.particles: ParticleSet | None = None
+        self.particle_vbo = None
+        self.records = None
+        self.records_bytes = 0
+        self.ref_tex = None
+        self.ref_fbo = None
+        self.query = None
+        self.vaos: dict = {}
+
+    def bind(self, particles: ParticleSet) -> None:
+        """Upload ``particles`` (if not the last set) and make room for their records."""
+        if particles is self.particles:
+            return
+        ctx = self.ctx
+        need = max(1, len(particles)) * _RECORD_BYTES
+        if self.records is None or need > self.records_bytes:
+            self._drop_vaos(self.records)
+            if self.records is not None:
+                self.records.release()
+            self.records_bytes = need
+            self.records = ctx.buffer(reserve=need)
+        self._drop_vaos(self.particle_vbo)
+        if self.particle_vbo is not None:
+            self.particle_vbo.release()
+        self.particle_vbo = ctx.buffer(particles.data.astype("f4").tobytes())
+        self.particles = particles
+
+    def _drop_vaos(self, buffer) -> None:
+        if buffer is None:
+            return
+        for key in [k for k in self.vaos if k[1] == buffer.glo]:
+            self.vaos.pop(key).release()
+
+    def setup_vao(self, program):
+        key = (program.glo, self.particle_vbo.glo)
+        if key not in self.vaos:
+            self.vaos[key] = self.ctx.vertex_array(program, [(self.particle_vbo, "3f 3f 1f 1f", "in_pos", "in_nrm",
+                                                              "in_layer", "in_rand")])
+        return self.vaos[key]
+
+    def stroke_vao(self, program):
+        key = (program.glo, self.records.glo)
+        if key not in self.vaos:
+            fmt = " ".join(["4f"] * len(_VARYINGS)) + "/i"
+            self.vaos[key] = self.ctx.vertex_array(program, [(self.records, fmt, *_VARYINGS)])
+        return self.vaos[key]
+
+    def reference_texture(self, size):
+        """A half-float RGBA texture of ``size`` with a mip chain, and its framebuffer."""
+        import moderngl
+
+        if self.ref_tex is None or self.ref_tex.size != tuple(size):
+            if self.ref_tex is not None:
+                self.ref_fbo.release()
+                self.ref_tex.release()
+            self.ref_tex = self.ctx.texture(tuple(size), 4, dtype="f2")
+            self.ref_tex.build_mipmaps()
+            self.ref_tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            self.ref_tex.repeat_x = self.ref_tex.repeat_y = False
+            self.ref_fbo = self.ctx.framebuffer(color_attachments=[self.ref_tex])
+        return self.ref_tex, self.ref_fbo
+
+    def primitives_query(self):
+        if self.query is None:
+            self.query = self.ctx.query(primitives=True)
+        return self.query
+
+
 class CoherentPainter:
     """Paints a frame from surface particles (see the module docs)."""
 
@@ -75,58 +151,13 @@ class CoherentPainter:
         self.underpaint = ctx.program(ctx.shader_path("underpaint.glsl"))
         self.upsample = ctx.program(ctx.shader_path("upsample.glsl"))
         self.clipmap = ctx.program(ctx.shader_path("clipmap.glsl"))
-        self._particles: ParticleSet | None = None
-        self._particle_vbo = None
-        self._setup_vao = None
-        self._records = None
-        self._records_bytes = 0
-        self._stroke_vao = None
-        self._ref_tex = None
-        self._ref_fbo = None
-        self._depth = None
-        self._query = None
+        self.gpu = eng.shared("painterly.coherent", lambda: _GPU(eng.ctx))
         self.strokes_drawn = 0      # the last frame's stroke count (tests, benchmarks)
 
-    # -- GPU resources ------------------------------------------------------------
-    def _bind_particles(self, particles: ParticleSet) -> None:
-        if particles is self._particles:
-            return
-        ctx = self.ctx.engine.ctx
-        self._release(("_setup_vao", "_particle_vbo", "_stroke_vao", "_records"))
-        self._particles = particles
-        self._particle_vbo = ctx.buffer(particles.data.astype("f4").tobytes())
-        self._setup_vao = ctx.vertex_array(self.setup, [(self._particle_vbo, "3f 3f 1f 1f", "in_pos", "in_nrm",
-                                                          "in_layer", "in_rand")])
-        self._records_bytes = max(1, len(particles)) * _RECORD_BYTES
-        self._records = ctx.buffer(reserve=self._records_bytes)
-        fmt = " ".join(["4f"] * len(_VARYINGS)) + "/i"
-        self._stroke_vao = ctx.vertex_array(self.stroke_prog, [(self._records, fmt, *_VARYINGS)])
-
-    def _release(self, names) -> None:
-        for name in names:
-            obj = getattr(self, name)
-            if obj is not None:
-                obj.release()
-                setattr(self, name, None)
-
-    def _reference_texture(self, size):
-        import moderngl
-
-        if self._ref_tex is None or self._ref_tex.size != tuple(size):
-            self._release(("_ref_fbo", "_ref_tex"))
-            ctx = self.ctx.engine.ctx
-            self._ref_tex = ctx.texture(tuple(size), 4, dtype="f2")
-            self._ref_tex.build_mipmaps()
-            self._ref_tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-            self._ref_tex.repeat_x = self._ref_tex.repeat_y = False
-            self._ref_fbo = ctx.framebuffer(color_attachments=[self._ref_tex])
-        return self._ref_tex, self._ref_fbo
-
-    def _depth_buffer(self, size):
-        if self._depth is None or self._depth.size != tuple(size):
-            self._release(("_depth",))
-            self._depth = self.ctx.engine.ctx.depth_renderbuffer(tuple(size))
-        return self._depth
+    @property
+    def records(self):
+        """The buffer holding the last frame's strokes (13 vec4 each, in paint order)."""
+        return self.gpu.records
 
     # -- a frame --------------------------------------------------------------------
     def paint(self, frame: Frame, reference, settings: CoherentSettings, out, paper, transparent: bool,
@@ -145,11 +176,12 @@ class CoherentPainter:
         ppu = px_per_unit(frame.camera) / scale              # size pixels per model unit
         particles = mesh_particles(frame.mesh, ppu, radii, settings.f_grid, settings.density, seed,
                                    settings.min_length, settings.max_length)
-        self._bind_particles(particles)
+        gpu = self.gpu
+        gpu.bind(particles)
 
         # the reference, premultiplied, with mip levels
         ref_size = reference.size
-        ref_tex, ref_fbo = self._reference_texture(ref_size)
+        ref_tex, ref_fbo = gpu.reference_texture(ref_size)
         draw_fullscreen(eng, self.premultiply, ref_fbo, ref_size, {}, {"u_src": reference})
         ref_tex.build_mipmaps()
 
@@ -186,11 +218,10 @@ class CoherentPainter:
         ref_tex.use(0)
         gnormal.use(1)
         set_uniforms(self.setup, {**values, "u_ref": 0, "gbuffer_normal": 1})
-        if self._query is None:
-            self._query = ctx.query(primitives=True)
-        with self._query:
-            self._setup_vao.transform(self._records, mode=moderngl.POINTS, vertices=len(particles))
-        count = int(self._query.primitives)
+        query = gpu.primitives_query()
+        with query:
+            gpu.setup_vao(self.setup).transform(gpu.records, mode=moderngl.POINTS, vertices=len(particles))
+        count = int(query.primitives)
         self.strokes_drawn = count
 
         # underpainting, then the strokes in paint order
@@ -201,7 +232,8 @@ class CoherentPainter:
                          "u_underpaint": float(settings.underpaint), "u_paper": paper_rgba},
                         {"gbuffer_normal": gnormal, "u_ref": ref_tex})
         if count:
-            fbo = eng.fbo((canvas,), self._depth_buffer(size))
+            # the depth buffer of this size (the reference's, done with) holds the strokes' order
+            fbo = eng.fbo((canvas,), eng.depth_target(size))
             self._clear_depth(fbo)
             fbo.viewport = (0, 0, *size)
             gnormal.use(0)
@@ -214,7 +246,7 @@ class CoherentPainter:
             ctx.blend_func = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
             try:
                 verts = 2 * ((MAX_POINTS + 1) * _SAMPLES + 1 + 2) if settings.max_length > 0 else 6
-                self._stroke_vao.render(moderngl.TRIANGLE_STRIP, vertices=verts, instances=count)
+                gpu.stroke_vao(self.stroke_prog).render(moderngl.TRIANGLE_STRIP, vertices=verts, instances=count)
             finally:
                 ctx.depth_func = "<"
                 ctx.blend_func = moderngl.DEFAULT_BLENDING
