@@ -138,6 +138,17 @@ class Pipeline:
     def submit(self, mesh, camera: Camera, frame_index: int = 0) -> "PendingFrame":
         """Render one frame and start reading it back without waiting for the GPU: the
         next frame can be submitted before :meth:`PendingFrame.result` is asked for."""
+        frame = self.render_targets(mesh, camera, frame_index)
+        pending = self._final(frame, (camera.width, camera.height), frame.ssaa)
+        self.engine.end_frame()
+        return pending
+
+    def render_targets(self, mesh, camera: Camera, frame_index: int = 0) -> Frame:
+        """Run the geometry pass, the style's passes and the outline, and return the
+        frame: ``frame.targets['out']`` is the supersampled straight-alpha result, not
+        resolved or read back (a pass that renders another style as its input reads it
+        there, on the GPU).  With the outline at the output resolution, the outline is
+        composited when the frame is resolved, not in ``out``."""
         eng = self.engine
         ssaa = int(self.config.render["ssaa"])
         w, h = camera.width, camera.height
@@ -156,15 +167,13 @@ class Pipeline:
             p.run(frame)
         for p in self.outline_passes:
             p.run(frame)
-        pending = self._final(frame, (w, h), ssaa)
-        eng.end_frame()
-        return pending
+        if frame.targets.get(OUT) is None:
+            raise StyleError("no pass wrote the target 'out'", str(self.style.path), "write 'out' last")
+        return frame
 
     def _final(self, frame: Frame, out_size: tuple[int, int], ssaa: int) -> "PendingFrame":
         eng = self.engine
-        src = frame.targets.get(OUT)
-        if src is None:
-            raise StyleError("no pass wrote the target 'out'", str(self.style.path), "write 'out' last")
+        src = frame.targets[OUT]
         fbo = eng.fbo((eng.target("final", out_size, "rgba8"),))
         uniforms = {"u_factor": ssaa, "u_background": frame.uniforms["u_background"]}
         textures = {"u_src": src}
