@@ -48,8 +48,8 @@ def _components(img, inside, ndl, lo, hi):
     return n, sizes, np.array(aspect)
 
 
-def test_stipple_is_separate_dots(sphere_mesh, engine):
-    r, img = sphere_render(sphere_mesh, "stipple", size=320, sets=["outline.enabled=false"])
+def test_tam_stipple_is_separate_dots(sphere_mesh, engine):
+    r, img = sphere_render(sphere_mesh, "stipple", size=320, sets=["outline.enabled=false", "params.method=tam"])
     ndl, inside = sphere_ndotl(r)
     n, sizes, aspect = _components(img, inside, ndl, 0.35, 0.8)
     assert n > 150                       # many dots

@@ -54,8 +54,18 @@ class MeshGPU:
                 tex.anisotropy = 8.0
                 self.textures[i] = tex
         self.vaos: dict[int, Any] = {}
+        self.extras: dict[Any, Any] = {}
         self.mesh_ref = weakref.ref(mesh)
         self.n_faces = mesh.n_faces
+
+    def extra(self, key, make: Callable[[], Any]) -> Any:
+        """A GPU object derived from this mesh for a pass kind (a point buffer, an extra
+        vertex stream): ``make()`` once per ``key``, released with the mesh buffers (its
+        ``release()``)."""
+        obj = self.extras.get(key)
+        if obj is None:
+            obj = self.extras[key] = make()
+        return obj
 
     def vao(self, ctx, program):
         key = program.glo
@@ -67,6 +77,8 @@ class MeshGPU:
         return vao
 
     def release(self) -> None:
+        for obj in self.extras.values():
+            obj.release()
         for v in self.vaos.values():
             v.release()
         for t in self.textures.values():

@@ -19,6 +19,7 @@ PASS_KINDS: dict[str, str] = {
     "lines": ".lines:LinesPass",
     "suggestive": ".lines:SuggestivePass",
     "painterly": ".painterly:PainterlyPass",
+    "points": ".points:PointsPass",
 }
 
 ENTRY_POINT_GROUP = "npr.pass_kinds"

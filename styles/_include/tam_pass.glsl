@@ -15,11 +15,10 @@ uniform float u_tones;
 uniform bool u_use_uv;
 uniform vec4 u_ink;
 uniform vec4 u_paper;
-out vec4 o_color;
-void main() {
-    ivec2 p = pixel();
+// The TAM's colour at pixel p (transparent off the object).
+vec4 tam_shade(ivec2 p) {
     vec4 g = fetch(gbuffer_light, p);
-    if (fetch(gbuffer_position, p).w < 0.5) { o_color = vec4(0.0); return; }
+    if (fetch(gbuffer_position, p).w < 0.5) return vec4(0.0);
     float intensity = clamp(g.y * u_exposure, 0.0, 1.0);
     vec3 w02, w35;
     tam_weights(intensity, u_tones, w02, w35);
@@ -39,6 +38,10 @@ void main() {
         v = tam_value_tri(t, w02, w35);
     }
     if (v > u_gray_threshold) v = 1.0;
-    o_color = vec4(mix(u_ink.rgb, u_paper.rgb, clamp(v, 0.0, 1.0)), 1.0);
+    return vec4(mix(u_ink.rgb, u_paper.rgb, clamp(v, 0.0, 1.0)), 1.0);
 }
+#if !defined TAM_OWN_MAIN
+out vec4 o_color;
+void main() { o_color = tam_shade(pixel()); }
+#endif
 #endif

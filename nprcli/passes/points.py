@@ -1,0 +1,200 @@
+"""The ``points`` pass kind: stippling with dots on the surface, drawn in screen space.
+
+A blue-noise point hierarchy (:mod:`nprcli.geometry.samples`) is made once per mesh
+(cached on the mesh and on disk) and uploaded once; every frame each point is drawn as
+an antialiased round dot of constant screen size where its rank is below the density
+the local tone asks for, and where it is visible (its depth against the geometry
+pass's depth buffer).  ``styles/_include/points.glsl`` does the per-point work;
+docs/styles.md (``stipple``) tells what the parameters do.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from typing import Any
+
+import numpy as np
+
+from ..config import Field, param
+from ..core.frame import Frame, draw_fullscreen, set_uniforms
+from ..core.passkind import PassContext, PassKind, PassSpec
+from ..core.targets import ZBUFFER
+from ..geometry.samples import point_hierarchy
+from ..resources.cache import cached_arrays
+
+#: bump when the point sets change for the same mesh and parameters (disk cache key)
+POINTS_VERSION = 1
+#: points of a hierarchy asked for per point it holds (a maximal Poisson set from
+#: 2.5x candidates keeps about 0.66 of the count asked for)
+_YIELD = 0.66
+MIN_POINTS, MAX_POINTS = 4096, 1 << 22
+#: the densest screen scale planned for, as a factor on the one at the model centre's
+#: depth (the near side of the model, perspective)
+NEAR_FACTOR = 1.4
+
+
+def mesh_key(mesh) -> str:
+    """A hash of the mesh's normalised geometry (vertices and faces), once per mesh."""
+    def build():
+        h = hashlib.sha256()
+        h.update(np.ascontiguousarray(mesh.vertices, np.float64).tobytes())
+        h.update(np.ascontiguousarray(mesh.faces, np.int64).tobytes())
+        return h.hexdigest()[:24]
+    return mesh.derived(("geometry-hash",), build)
+
+
+def stipple_points(mesh, count: int, seed: int) -> dict[str, np.ndarray]:
+    """The mesh's point hierarchy of about ``count`` points: {"points": (N, 3) float32,
+    "area": (1,)}, ranked by row (row i has rank i / N).  Made once per mesh, count and
+    seed (kept on the mesh, and on disk by the resource cache)."""
+    def build():
+        def make():
+            h = point_hierarchy(mesh.vertices, mesh.faces, int(count / _YIELD), seed=seed)
+            return {"points": h.points, "area": np.array([h.area])}
+        key = {"mesh": mesh_key(mesh), "count": int(count), "seed": int(seed), "v": POINTS_VERSION}
+        return cached_arrays("stipple-points", key, make)
+    return mesh.derived(("stipple-points", int(count), int(seed)), build)
+
+
+class _PointBuffer:
+    """A mesh's points on the GPU (position + rank per point), with vertex arrays."""
+
+    def __init__(self, ctx, points: np.ndarray) -> None:
+        n = len(points)
+        data = np.empty((n, 4), np.float32)
+        data[:, :3] = points
+        data[:, 3] = np.arange(n, dtype=np.float64) / max(n, 1)
+        self.count = n
+        self.buffer = ctx.buffer(data.tobytes())
+        self.ctx = ctx
+        self.vaos: dict[int, Any] = {}
+
+    def vao(self, program):
+        v = self.vaos.get(program.glo)
+        if v is None:
+            v = self.vaos[program.glo] = self.ctx.vertex_array(
+                program, [(self.buffer, "3f 1f", "in_position", "in_rank")])
+        return v
+
+    def release(self) -> None:
+        for v in self.vaos.values():
+            v.release()
+        self.buffer.release()
+
+
+def _tone_peak(dot_ink: float, shadow: float) -> float:
+    """max over darkness t of coverage(t) / dot area(t), with the dot area 1 at t = 0."""
+    t = np.linspace(0.0, 1.0, 65)
+    return float(np.max(dot_ink * t / (1.0 + (shadow - 1.0) * t) ** 2))
+
+
+class PointsPass(PassKind):
+    """Dots over the target written before (its first input, default ``out``)."""
+
+    @classmethod
+    def param_schema(cls, spec: PassSpec) -> dict[str, Field]:
+        return {
+            "method": param("choice", "dots", "`dots`: round dots on the surface, drawn in screen space; `tam`: "
+                            "the dot tonal art map (texture-space dots)", choices=("dots", "tam")),
+            "dot_size": param("float", 4.0, "dot diameter in pixels (at a 1024-px image height)", (0.5, 32.0)),
+            "dot_size_shadow": param("float", 1.0, "dot diameter in the darkest tone, as a factor on dot_size "
+                                     "(1 = one size; above 1, bigger dots in shadow)", (1.0, 4.0)),
+            "dot_ink": param("float", 0.6, "share of the surface the dots cover in the darkest tone (above about "
+                             "0.55 neighbouring dots start to touch)", (0.02, 0.95)),
+            "ink": param("color", "#101010", "ink colour"),
+            "exposure": param("float", 1.0, "scales the lit intensity before it picks the tones", (0.1, 4.0)),
+            "gray_threshold": param("float", 0.95, "values lighter than this become paper white", (0.0, 1.0)),
+        }
+
+    @classmethod
+    def check_spec(cls, spec: PassSpec) -> None:
+        if len([t for t in spec.inputs.values() if not t.startswith("gbuffer.")]) > 1:
+            raise ValueError(f"pass {spec.name!r} (kind points) draws over one input")
+
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx)
+        under = [t for t in ctx.spec.inputs.values() if not t.startswith("gbuffer.")]
+        self.under = under[0] if under else "out"
+        self.program = ctx.program(ctx.shader_path(None, "points.glsl"))
+        self.composite = ctx.program(ctx.shader_path(None, "lines.glsl"), {"LINES_COMPOSITE": 1})
+
+    def needs(self) -> set[str]:
+        return set() if self.ctx.params["method"] == "tam" else {"gbuffer.light"}
+
+    def plan(self, frame: Frame, area: float | None = None) -> tuple[int, float, float]:
+        """(points the mesh's hierarchy should hold, dot radius in internal pixels, the
+        peak of coverage / dot area over the tones) for this frame's camera."""
+        p = self.ctx.params
+        cam = frame.camera
+        radius = 0.5 * frame.width_px(p["dot_size"])
+        peak = _tone_peak(p["dot_ink"], p["dot_size_shadow"])
+        scale = self.screen_scale(frame) * (1.0 if cam.orthographic else NEAR_FACTOR)
+        if area is None:
+            area = float(stipple_area(frame.mesh))
+        need = peak * scale * scale * area / (math.pi * radius * radius)
+        count = 2.0 ** (math.ceil(2.0 * math.log2(max(need, 1.0))) / 2.0)
+        return int(min(max(count, MIN_POINTS), MAX_POINTS)), radius, peak
+
+    @staticmethod
+    def screen_scale(frame: Frame) -> float:
+        """Internal pixels per model unit at the model centre's depth."""
+        cam = frame.camera
+        p11 = float(cam.projection_matrix()[1, 1])
+        h = frame.size[1]
+        if cam.orthographic:
+            return 0.5 * h * p11
+        return 0.5 * h * p11 / float(np.linalg.norm(cam.eye()))
+
+    def run(self, frame: Frame) -> None:
+        import moderngl
+
+        under = self.input(frame, self.under)
+        if self.ctx.params["method"] == "tam":
+            frame.targets[self.output] = under
+            return
+        eng = self.ctx.engine
+        ctx = eng.ctx
+        p = self.ctx.params
+        count, radius, peak = self.plan(frame)
+        seed = int(self.ctx.config.render["seed"])
+        pts = stipple_points(frame.mesh, count, seed)
+        buf = frame.mesh_gpu.extra(("stipple-points", count, seed), lambda: _PointBuffer(ctx, pts["points"]))
+        density = buf.count / float(pts["area"][0])
+        # the densest rank any point can need: the peak tone, face-on, on the near side
+        near = self.screen_scale(frame) * (1.0 if frame.camera.orthographic else NEAR_FACTOR)
+        draw = min(buf.count, int(math.ceil(buf.count * peak * near * near / (density * math.pi * radius ** 2))) + 1)
+        layer = self.ctx.target("layer", frame.size, "rgba8")
+        fbo = eng.fbo((layer,))
+        fbo.use()
+        fbo.viewport = (0, 0, *frame.size)
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        prog = self.program
+        values = dict(frame.uniforms)
+        values.update({
+            "gbuffer_light": 0, "u_zbuffer": 1, "u_density": density, "u_radius": radius,
+            "u_dot_size_shadow": p["dot_size_shadow"], "u_dot_ink": p["dot_ink"], "u_ink": tuple(p["ink"]),
+            "u_exposure": p["exposure"], "u_gray_threshold": p["gray_threshold"],
+        })
+        frame.targets["gbuffer.light"].use(0)
+        frame.targets[ZBUFFER].use(1)
+        set_uniforms(prog, values)
+        ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        try:
+            buf.vao(prog).render(moderngl.POINTS, vertices=draw)
+        finally:
+            ctx.blend_func = moderngl.DEFAULT_BLENDING
+            ctx.disable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
+        out = self.ctx.target("out", frame.size, self.format)
+        draw_fullscreen(eng, self.composite, eng.fbo((out,)), frame.size, {},
+                        {"u_under": under, "u_layer": layer})
+        frame.targets[self.output] = out
+
+
+def stipple_area(mesh) -> float:
+    """The mesh's surface area (normalised units), once per mesh."""
+    def build():
+        v, f = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+        return float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
+    return mesh.derived(("surface-area",), build)
