@@ -25,12 +25,15 @@ def test_tone_reproduction_on_sphere(sphere_mesh, style, engine):
     assert np.all(np.isfinite(d))
     # monotonically lighter as N.L grows (small tolerance for stroke noise)
     assert np.all(np.diff(d) < 0.02), d
-    assert d[0] - d[-1] > 0.3, d
+    # stipple dots stay separate, so its darkest tone is lighter (dot_ink = 0.4), and
+    # lighter still towards the limb, where the dots would otherwise crowd together
+    span, shadow = (0.3, 0.45) if style == "hatching" else (0.2, 0.12)
+    assert d[0] - d[-1] > span, d
     # fully lit side: paper, above the grey threshold
     lit = inside & (ndl > 0.93)
     assert darkness(img)[lit].mean() < 0.05
     # shadow side (N.L < 0) is dark
-    assert darkness(img)[inside & (ndl < -0.3)].mean() > 0.45
+    assert darkness(img)[inside & (ndl < -0.3)].mean() > shadow
 
 
 def _components(img, inside, ndl, lo, hi):

@@ -63,7 +63,7 @@ def _conflicts(points: np.ndarray, normals: np.ndarray, radius: float) -> np.nda
 
     pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
     if len(pairs):
-        same = np.einsum("ij,ij->i", normals[pairs[:, 0]], normals[pairs[:, 1]]) > 0.0
+        same = np.einsum("ij,ij->i", normals[pairs[:, 0]], normals[pairs[:, 1]]) > -0.5
         pairs = pairs[same]
     return pairs
 
@@ -128,18 +128,28 @@ def point_hierarchy(vertices: np.ndarray, faces: np.ndarray, count: int, seed: i
     radius = float(np.sqrt(POISSON_PACKING * area / count))
     sel = poisson_subset(pts, nrm, radius, rng)
     pts, nrm = pts[sel], nrm[sel]
-    # level of each point: 0 = finest only; coarser subsets nest inside finer ones
+    # level of each point: 0 = finest only; coarser subsets nest inside finer ones, a
+    # quarter octave of radius apart (each holds about 0.7 of the one below)
     level = np.zeros(len(pts), np.int64)
     idx = np.arange(len(pts))
     k = 0
     while len(idx) > 256:
         k += 1
-        sub = poisson_subset(pts[idx], nrm[idx], radius * 2.0 ** (k / 2.0), rng)
+        sub = poisson_subset(pts[idx], nrm[idx], radius * 2.0 ** (k / 4.0), rng)
         if len(sub) == len(idx):
             break
         idx = idx[sub]
         level[idx] = k
-    order = np.lexsort((rng.random(len(pts)), -level))
+    # within a level, the points farthest from the coarser ones come first (largest holes
+    # filled first), with a little jitter
+    from scipy.spatial import cKDTree
+
+    gap = np.zeros(len(pts))
+    for j in range(k):
+        new, old = np.flatnonzero(level == j), np.flatnonzero(level > j)
+        if len(new) and len(old):
+            gap[new] = cKDTree(pts[old]).query(pts[new])[0]
+    order = np.lexsort((-gap * (1.0 + 0.1 * rng.random(len(pts))), -level))
     n = len(order)
     return PointHierarchy(points=pts[order].astype(np.float32), normals=nrm[order].astype(np.float32),
                           rank=(np.arange(n, dtype=np.float64) / n).astype(np.float32), area=area)

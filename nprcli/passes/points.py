@@ -97,10 +97,10 @@ class PointsPass(PassKind):
         return {
             "method": param("choice", "dots", "`dots`: round dots on the surface, drawn in screen space; `tam`: "
                             "the dot tonal art map (texture-space dots)", choices=("dots", "tam")),
-            "dot_size": param("float", 4.0, "dot diameter in pixels (at a 1024-px image height)", (0.5, 32.0)),
+            "dot_size": param("float", 5.0, "dot diameter in pixels (at a 1024-px image height)", (0.5, 32.0)),
             "dot_size_shadow": param("float", 1.0, "dot diameter in the darkest tone, as a factor on dot_size "
                                      "(1 = one size; above 1, bigger dots in shadow)", (1.0, 4.0)),
-            "dot_ink": param("float", 0.6, "share of the surface the dots cover in the darkest tone (above about "
+            "dot_ink": param("float", 0.4, "share of the surface the dots cover in the darkest tone (above about "
                              "0.55 neighbouring dots start to touch)", (0.02, 0.95)),
             "ink": param("color", "#101010", "ink colour"),
             "exposure": param("float", 1.0, "scales the lit intensity before it picks the tones", (0.1, 4.0)),

@@ -25,6 +25,7 @@ uniform float u_exposure;
 uniform float u_gray_threshold;
 flat out vec2 v_center;
 flat out float v_radius;
+const float TOUCH = 0.45;    // coverage at which blue-noise dots start to touch
 
 void cull() { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0; }
 
@@ -53,7 +54,11 @@ void main() {
     float dark = (u_gray_threshold - lit) / max(u_gray_threshold, 1e-3);
     float r = u_radius * (1.0 + (u_dot_size_shadow - 1.0) * dark);
     float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
-    float q = u_dot_ink * dark * s * s * max(abs(g.z), 0.02) / (u_density * 3.14159265 * r * r);
+    // on a slanted surface the dots come closer across the slant: cap the coverage there
+    // so that they keep the spacing they have face-on at the touching limit
+    float cosv = max(abs(g.z), 0.02);
+    float cov = min(u_dot_ink * dark, max(u_dot_ink, TOUCH) * cosv);
+    float q = cov * s * s * cosv / (u_density * 3.14159265 * r * r);
     if (in_rank >= q) { cull(); return; }
     v_radius = r;
     gl_Position = vec4(ndc.xy, 0.0, 1.0);
