@@ -94,10 +94,12 @@ def test_mesh_with_and_without_uvs_render(engine):
         img = np.asarray(r.render().convert("L")).astype(float)
         assert (img < 100).sum() > 300, name   # strokes are drawn
         imgs[name] = img
-    # the UV path really is used: switching it off changes the strokes
-    r2 = Renderer(with_uv, "hatching", size=(160, 160), ssaa=1, set=["params.use_uv=false"])
-    off = np.asarray(r2.render().convert("L")).astype(float)
-    assert np.mean(np.abs(off - imgs["uv"]) > 100) > 0.02
+    # the UV path really is used: object axes instead of the UVs change the strokes
+    uv, axes = (np.asarray(Renderer(with_uv, "hatching", size=(160, 160), ssaa=1,
+                                    set=[f"params.direction={d}"]).render().convert("L")).astype(float)
+                for d in ("uv", "axes"))
+    assert (uv < 100).sum() > 300
+    assert np.mean(np.abs(axes - uv) > 100) > 0.02
 
 
 def test_strokes_stick_to_the_surface(sphere_mesh, engine):

@@ -20,6 +20,7 @@ PASS_KINDS: dict[str, str] = {
     "suggestive": ".lines:SuggestivePass",
     "painterly": ".painterly:PainterlyPass",
     "points": ".points:PointsPass",
+    "hatch": ".hatch:HatchPass",
 }
 
 ENTRY_POINT_GROUP = "npr.pass_kinds"

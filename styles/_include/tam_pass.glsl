@@ -12,7 +12,10 @@ uniform float u_gray_threshold;
 uniform float u_exposure;
 uniform float u_tri_sharp;
 uniform float u_tones;
+#if !defined TAM_USE_UV
 uniform bool u_use_uv;
+#define TAM_USE_UV u_use_uv
+#endif
 uniform vec4 u_ink;
 uniform vec4 u_paper;
 // The TAM's colour at pixel p (transparent off the object).
@@ -23,7 +26,7 @@ vec4 tam_shade(ivec2 p) {
     vec3 w02, w35;
     tam_weights(intensity, u_tones, w02, w35);
     float v;
-    if (u_use_uv && has_mesh_uv(gbuffer_uv, p)) {
+    if (TAM_USE_UV && has_mesh_uv(gbuffer_uv, p)) {
         vec2 uv, dx, dy;
         // the same tiles per model unit as the triplanar case, whatever the UV atlas' scale
         uv_setup(gbuffer_uv, p, u_density * u_uv_density * u_uv_scale, uv, dx, dy);

@@ -1,0 +1,184 @@
+"""The ``hatch`` pass kind: ink strokes that follow the form.
+
+Per mesh (once; kept on the mesh and in the disk cache): a line field of principal
+curvature directions, smoothed, with a fallback where the surface is umbilic or flat
+(:func:`nprcli.geometry.stripes.hatch_field`), and two stripe phase fields along it and
+across it (:func:`~nprcli.geometry.stripes.stripe_phases`), as per-corner phases in an
+extra vertex stream.  Every frame the pass rasterises the mesh with that stream against
+the geometry pass's depth buffer; ``styles/_include/hatch.glsl`` draws ink strokes of
+constant screen width along the level sets, as many as the tone asks for on screen.
+With ``direction`` ``uv`` or ``axes`` it draws nothing: the style's tonal-art-map pass
+does the hatching.  docs/styles.md (``hatching``) tells what the parameters do.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ..config import Field, param
+from ..core.frame import Frame, set_uniforms
+from ..core.passkind import PassContext, PassKind, PassSpec
+from ..core.targets import ZBUFFER
+from ..geometry.stripes import corner_phases, hatch_field, stripe_phases
+from ..geometry.weld import unique_rows
+from ..resources.cache import cached_arrays
+from .points import mesh_key
+
+#: bump when the phases change for the same mesh and parameters (disk cache key)
+PHASES_VERSION = 1
+CURVATURE_SMOOTH = 2
+#: curvature anisotropy (1 / model units; the model spans 2) at which a direction is trusted
+CONFIDENT = 1.0
+#: stroke lines one base period apart are at least this many mean edge lengths apart
+EDGES_PER_PERIOD = 6.0
+
+
+def hatch_stream(mesh, smooth: int, seed: int) -> dict[str, np.ndarray]:
+    """Per render corner (3 F rows): position and the two phases (along the strokes'
+    normal and across it) -- {"corners": (3F, 5) float32, "period": (1,) model units}."""
+    def build():
+        key = {"mesh": mesh_key(mesh), "smooth": int(smooth), "seed": int(seed), "v": PHASES_VERSION}
+        return cached_arrays("hatch-phases", key, lambda: _build_stream(mesh, smooth, seed))
+    return mesh.derived(("hatch-phases", int(smooth), int(seed)), build)
+
+
+def _build_stream(mesh, smooth: int, seed: int) -> dict[str, np.ndarray]:
+    from ..lines.sources import mesh_curvature
+
+    rf = np.asarray(mesh.r_indices, np.int64)
+    topo = np.empty(len(mesh.r_positions), np.int64)
+    topo[rf.ravel()] = np.asarray(mesh.faces, np.int64).ravel()
+    rn = np.asarray(mesh.r_normals, np.float64)
+    # hatch vertices: render vertices merged across UV, colour and material splits, kept
+    # apart across creases (one per topology vertex and normal)
+    qn = np.round(rn * 4096).astype(np.int64)
+    _, hv = unique_rows(np.column_stack([topo, qn]))
+    hv = np.asarray(hv).reshape(-1)
+    nh = int(hv.max()) + 1
+    first = np.zeros(nh, np.int64)
+    first[hv] = np.arange(len(hv))
+    hpos = np.asarray(mesh.r_positions, np.float64)[first]
+    hnrm = rn[first]
+    htopo = topo[first]
+    hfaces = hv[rf]
+    curv = mesh_curvature(mesh, CURVATURE_SMOOTH)
+    k1, k2 = curv.k1[htopo], curv.k2[htopo]
+    d = np.where((np.abs(k1) >= np.abs(k2))[:, None], curv.d1[htopo], curv.d2[htopo])
+    aniso = np.abs(np.abs(k1) - np.abs(k2))
+    conf = aniso / (aniso + CONFIDENT)
+    # at creases the welded mesh's curvature is not this side's: no confidence there
+    agree = np.einsum("ij,ij->i", hnrm, np.asarray(mesh.vertex_normals, np.float64)[htopo])
+    conf = np.where(agree > math.cos(math.radians(20.0)), conf, 0.0)
+    field = hatch_field(hpos, hnrm, hfaces, d, conf, smooth=smooth)
+    e = np.linalg.norm(hpos[hfaces[:, 1]] - hpos[hfaces[:, 0]], axis=1)
+    period = float(max(0.08, EDGES_PER_PERIOD * float(np.mean(e))))
+    freq = 2.0 * math.pi / period
+    across = np.cross(field.normals, field.direction)
+    out = np.empty((len(rf) * 3, 5), np.float32)
+    out[:, :3] = np.asarray(mesh.r_positions, np.float32)[rf.ravel()]
+    for col, grad in ((3, across), (4, field.direction)):
+        psi = stripe_phases(hpos, hfaces, grad, freq, seed=seed + col)
+        out[:, col] = corner_phases(hpos, hfaces, grad, psi, freq).ravel()
+    return {"corners": out, "period": np.array([period])}
+
+
+class _CornerBuffer:
+    def __init__(self, ctx, corners: np.ndarray) -> None:
+        self.ctx = ctx
+        self.count = len(corners)
+        self.buffer = ctx.buffer(np.ascontiguousarray(corners, np.float32).tobytes())
+        self.vaos: dict[int, Any] = {}
+
+    def vao(self, program):
+        v = self.vaos.get(program.glo)
+        if v is None:
+            v = self.vaos[program.glo] = self.ctx.vertex_array(
+                program, [(self.buffer, "3f 2f", "in_position", "in_phase")])
+        return v
+
+    def release(self) -> None:
+        for v in self.vaos.values():
+            v.release()
+        self.buffer.release()
+
+
+class HatchPass(PassKind):
+    """Strokes over the target written before (its one non-G-buffer input)."""
+
+    @classmethod
+    def param_schema(cls, spec: PassSpec) -> dict[str, Field]:
+        return {
+            "direction": param("choice", "curvature", "stroke direction: `curvature` follows the principal "
+                               "curvature directions (smoothed); `uv` the mesh's UVs (tonal art map; object "
+                               "axes where it has none); `axes` object-space axes (tonal art map, triplanar)",
+                               choices=("curvature", "uv", "axes")),
+            "direction_smooth": param("int", 30, "smoothing rounds of the curvature directions over the mesh "
+                                      "(more = straighter, calmer strokes)", (0, 400)),
+            "stroke_width": param("float", 1.6, "stroke width: pixels at a 1024-px image height (curvature), "
+                                  "texels (tonal art map)", (0.5, 6.0)),
+            "max_darkness": param("float", 0.9, "ink coverage of the darkest tone", (0.1, 0.98)),
+            "cross_from": param("float", 0.5, "ink coverage from which a second, crossing stroke direction is "
+                                "added (1 = never)", (0.0, 1.0)),
+            "ink": param("color", "#141414", "ink colour"),
+            "exposure": param("float", 1.0, "scales the lit intensity before it picks the tones", (0.1, 4.0)),
+            "gray_threshold": param("float", 0.9, "values lighter than this become paper white", (0.0, 1.0)),
+        }
+
+    @classmethod
+    def check_spec(cls, spec: PassSpec) -> None:
+        if len([t for t in spec.inputs.values() if not t.startswith("gbuffer.")]) > 1:
+            raise ValueError(f"pass {spec.name!r} (kind hatch) draws over one input")
+
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx)
+        under = [t for t in ctx.spec.inputs.values() if not t.startswith("gbuffer.")]
+        self.under = under[0] if under else "out"
+        self.program = ctx.program(ctx.shader_path(None, "hatch.glsl"))
+
+    def needs(self) -> set[str]:
+        return {"gbuffer.light"} if self.ctx.params["direction"] == "curvature" else set()
+
+    def run(self, frame: Frame) -> None:
+        import moderngl
+
+        under = self.input(frame, self.under)
+        p = self.ctx.params
+        if p["direction"] != "curvature":
+            frame.targets[self.output] = under
+            return
+        eng = self.ctx.engine
+        ctx = eng.ctx
+        seed = int(self.ctx.config.render["seed"])
+        smooth = int(p["direction_smooth"])
+        data = hatch_stream(frame.mesh, smooth, seed)
+        buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed), lambda: _CornerBuffer(ctx, data["corners"]))
+        # strokes are drawn into the target under them: it is not read while drawn
+        fbo = eng.fbo((under,), frame.targets[ZBUFFER])
+        fbo.use()
+        fbo.viewport = (0, 0, *frame.size)
+        prog = self.program
+        values = dict(frame.uniforms)
+        values.update({
+            "gbuffer_light": 0, "u_width": frame.width_px(p["stroke_width"]), "u_period": float(data["period"][0]),
+            "u_max_darkness": p["max_darkness"], "u_cross_from": p["cross_from"], "u_ink": tuple(p["ink"]),
+            "u_exposure": p["exposure"], "u_gray_threshold": p["gray_threshold"],
+        })
+        frame.targets["gbuffer.light"].use(0)
+        set_uniforms(prog, values)
+        ctx.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        ctx.depth_func = "<="
+        ctx.polygon_offset = (-1.0, -4.0)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        fbo.depth_mask = False
+        try:
+            buf.vao(prog).render(moderngl.TRIANGLES, vertices=buf.count)
+        finally:
+            fbo.depth_mask = True
+            ctx.polygon_offset = (0.0, 0.0)
+            ctx.depth_func = "<"
+            ctx.blend_func = moderngl.DEFAULT_BLENDING
+            ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        frame.targets[self.output] = under

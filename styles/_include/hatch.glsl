@@ -1,0 +1,102 @@
+// The `hatch` pass kind (nprcli/passes/hatch.py): ink strokes along the level sets of
+// two stripe phases per corner (strokes along the smoothed principal direction, and
+// crossing strokes along the other), drawn over the surface it rasterises again.
+//
+// A family's lines: phase = 0 mod 2 pi / 2^j, nested (the lines of j are among those
+// of j + 1).  Per fragment the tone gives the ink coverage c; lines of constant width
+// w (internal pixels) cover c when there are n = c x period / w of them per phase
+// period on screen (period = 2 pi / |screen gradient of the phase|): all the lines of
+// level J = floor(log2 n) are drawn, and of the next level's new lines (half-way
+// between) the share n / 2^J - 1, where an object-space noise is below it -- so tone
+// comes from how many strokes there are, every stroke is ink, and the set changes
+// continuously with tone, distance and slant.  The second family starts where c
+// passes u_cross_from.
+#include "common.glsl"
+
+#if defined VERTEX_SHADER
+in vec3 in_position;
+in vec2 in_phase;
+out vec2 v_phase;
+out vec3 v_obj;
+void main() {
+    v_phase = in_phase;
+    v_obj = in_position;
+    gl_Position = u_proj * (u_view * (u_model * vec4(in_position, 1.0)));
+}
+#endif
+
+#if defined FRAGMENT_SHADER
+in vec2 v_phase;
+in vec3 v_obj;
+uniform sampler2D gbuffer_light;   // y = lit intensity
+uniform float u_width;             // stroke width, internal pixels
+uniform float u_period;            // model units between the lines of level 0
+uniform float u_max_darkness;
+uniform float u_cross_from;
+uniform float u_exposure;
+uniform float u_gray_threshold;
+uniform vec4 u_ink;
+out vec4 o_color;
+
+const float TAU = 6.28318531;
+
+float vnoise(vec3 x) {
+    vec3 i = floor(x), f = fract(x);
+    f = f * f * (3.0 - 2.0 * f);
+    uvec3 c = uvec3(ivec3(i) + 4096);
+    float n000 = hash12(c.xy, c.z), n100 = hash12(c.xy + uvec2(1, 0), c.z);
+    float n010 = hash12(c.xy + uvec2(0, 1), c.z), n110 = hash12(c.xy + uvec2(1, 1), c.z);
+    float n001 = hash12(c.xy, c.z + 1u), n101 = hash12(c.xy + uvec2(1, 0), c.z + 1u);
+    float n011 = hash12(c.xy + uvec2(0, 1), c.z + 1u), n111 = hash12(c.xy + uvec2(1, 1), c.z + 1u);
+    return mix(mix(mix(n000, n100, f.x), mix(n010, n110, f.x), f.y),
+               mix(mix(n001, n101, f.x), mix(n011, n111, f.x), f.y), f.z);
+}
+
+float dist_to(float phi, float per) { return abs(phi - per * floor(phi / per + 0.5)); }
+
+float line(float d_px) { return clamp(0.5 * u_width + 0.5 - d_px, 0.0, 1.0); }
+
+// Ink of one family of lines for coverage c; g = the phase's screen gradient
+// (radians per pixel), t = the strokes' direction in object space.
+float family(float phi, float g, vec3 t, float c, float salt) {
+    if (c <= 0.0) return 0.0;
+    float n = c * (TAU / g) / u_width;
+    float per = TAU, frac_new = n, ink = 0.0, off = 0.0;
+    if (n >= 1.0) {
+        float J = floor(log2(n));
+        per = TAU / exp2(J);
+        frac_new = n / exp2(J) - 1.0;
+        ink = line(dist_to(phi, per) / g);
+        off = 0.5 * per;
+    }
+    // the partial level: lines half-way between, where the noise lets them through
+    float spacing = u_period * per / TAU;                        // their spacing, model units
+    // pieces of about 1.5 spacings across and 9 along the strokes (the stretch along t
+    // is sign-free, so it is continuous wherever the strokes are)
+    vec3 q = v_obj / (1.5 * spacing);
+    q -= t * dot(q, t) * (1.0 - 1.0 / 6.0);
+    float k = vnoise(q + salt);
+    float vis = step(k, frac_new);
+    return max(ink, vis * line(dist_to(phi - off, per) / g));
+}
+
+void main() {
+    // derivatives first, in uniform control flow
+    vec2 d1 = vec2(dFdx(v_phase.x), dFdy(v_phase.x)), d2 = vec2(dFdx(v_phase.y), dFdy(v_phase.y));
+    vec3 px = dFdx(v_obj), py = dFdy(v_obj);
+    float g1 = max(length(d1), 1e-6), g2 = max(length(d2), 1e-6);
+    // a family's strokes run across its phase gradient: along (-dy, dx) on screen
+    vec3 t1 = normalize(-px * d1.y + py * d1.x + 1e-12), t2 = normalize(-px * d2.y + py * d2.x + 1e-12);
+    float lit = clamp(fetch(gbuffer_light, pixel()).y * u_exposure, 0.0, 1.0);
+    if (lit >= u_gray_threshold) discard;
+    float c = u_max_darkness * (u_gray_threshold - lit) / max(u_gray_threshold, 1e-3);
+    float c1 = min(c, u_cross_from);
+    float c2 = c > u_cross_from ? (c - u_cross_from) / max(1.0 - u_cross_from, 1e-3) : 0.0;
+    float a = family(v_phase.x, g1, t1, c1, 0.0);
+    float b = family(v_phase.y, g2, t2, c2, 17.0);
+    float ink = 1.0 - (1.0 - a) * (1.0 - b);
+    if (ink <= 0.0) discard;
+    float al = ink * u_ink.a;
+    o_color = vec4(u_ink.rgb * al, al);
+}
+#endif
