@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["HatchField", "hatch_field", "stripe_phases", "corner_phases", "tangent_frames"]
+__all__ = ["HatchField", "hatch_field", "stripe_phases", "corner_phases", "tangent_frames", "taubin_smooth"]
 
 
 @dataclass
@@ -59,68 +59,91 @@ def _adjacency(faces: np.ndarray, n: int):
     return m
 
 
-def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0),
-                smooth: int = 30, fallback: float = 0.02) -> HatchField:
-    """Smooth the line field ``directions`` (V, 3; any sign) with confidences
-    ``weights`` (V,) over the mesh (vertices (V, 3), normals (V, 3), faces (F, 3)).
+def _cotan_edges(v, f):
+    """Unique edges (i, j) (E, 2) with i < j and their cotangent weights (E,), clipped
+    positive."""
+    nv = len(v)
+    he, opp = _edges(f)
+    u1, u2 = v[he[:, 0]] - v[opp], v[he[:, 1]] - v[opp]
+    cot = np.einsum("ij,ij->i", u1, u2) / np.maximum(np.linalg.norm(np.cross(u1, u2), axis=1), 1e-300)
+    key = np.minimum(he[:, 0], he[:, 1]) * nv + np.maximum(he[:, 0], he[:, 1])
+    uk, inv = np.unique(key, return_inverse=True)
+    w = np.maximum(np.bincount(inv, 0.5 * cot, len(uk)), 1e-3)
+    return np.stack([uk // nv, uk % nv], -1), w
 
-    Each vertex holds the traceless tangent tensor ``w (d d^T - e e^T)`` (``e = n x d``);
-    ``smooth`` rounds replace it by its data plus the mean of its neighbours' (the
-    data term weighted by the confidence, so umbilic and flat parts take their
-    neighbours' directions), projected to the tangent plane; the fallback tensor, of
-    weight ``fallback``, is that of horizontal rings ``up x n`` (about the x axis where
-    the normal is along ``up``).  The result is the tensor's major direction.
+
+def _lumped_mass(v, f):
+    fa = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    return np.maximum(np.bincount(f.ravel(), np.repeat(fa / 3.0, 3), len(v)), 1e-12)
+
+
+def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0),
+                smooth: float = 0.1, fallback: float = 0.02) -> HatchField:
+    """Smooth the line field ``directions`` (V, 3; any sign) with confidences
+    ``weights`` (V,) in [0, 1] over the mesh (vertices (V, 3), normals (V, 3), faces
+    (F, 3)).
+
+    The field is ``z = exp(2i angle)`` in per-vertex tangent frames (sign-free); it
+    minimises the connection Dirichlet energy (cotangent weights, frames carried along
+    each edge by the rotation between the normals) plus ``1 / smooth^2`` x the
+    confidence-weighted distance to the data (``smooth``: the smoothing length, model
+    units) plus ``fallback`` x that weight x the distance to horizontal rings ``up x n``
+    (about the x axis where the normal is along ``up``): umbilic and flat parts take
+    their surroundings' directions, or the rings where nothing says otherwise.  One
+    sparse solve.
     """
+    from scipy import sparse
+    from scipy.sparse.linalg import splu
+
     v = np.asarray(vertices, np.float64)
     n = _unit(np.asarray(normals, np.float64))
     f = np.asarray(faces, np.int64)
+    nv = len(v)
     t1, t2 = tangent_frames(n)
 
-    def to2(d):          # tangent vectors (V, 3) -> tensor (cos 2a, sin 2a)
-        a = np.arctan2(np.einsum("ij,ij->i", d, t2), np.einsum("ij,ij->i", d, t1))
-        return np.stack([np.cos(2 * a), np.sin(2 * a)], -1)
+    def doubled(d):          # tangent vectors (V, 3) -> exp(2i angle) in the vertex frames
+        return np.exp(2j * np.arctan2(np.einsum("ij,ij->i", d, t2), np.einsum("ij,ij->i", d, t1)))
 
     w = np.clip(np.asarray(weights, np.float64), 0.0, 1.0)
-    data = to2(np.asarray(directions, np.float64)) * w[:, None]
     upv = np.asarray(up, np.float64)
     ring = np.cross(upv[None, :], n)
     side = np.linalg.norm(ring, axis=1)
-    alt = np.cross(np.array([[1.0, 0.0, 0.0]]), n)
-    ring = np.where(side[:, None] > 0.2, ring, alt)
-    data = data + fallback * to2(_unit(ring))
-    adj = _adjacency(f, len(v))
-    deg = np.asarray(adj.sum(axis=1)).ravel()
-    # neighbours' tensors in this vertex's frame: carry each as a 3-D tensor
-    m3 = _to3(data, t1, t2)
-    cur = m3
-    for _ in range(int(smooth)):
-        mean = np.stack([adj @ cur[:, k] for k in range(6)], -1) / np.maximum(deg, 1)[:, None]
-        cur = _to3(_from3(m3 + mean * (1.0 - 0.5 * w[:, None]), t1, t2), t1, t2)
-    z = _from3(cur, t1, t2)
-    ang = 0.5 * np.arctan2(z[:, 1], z[:, 0])
+    ring = np.where(side[:, None] > 0.2, ring, np.cross(np.array([[1.0, 0.0, 0.0]]), n))
+    edges, cw = _cotan_edges(v, f)
+    i, j = edges[:, 0], edges[:, 1]
+    # the angle of j's frame seen in i's: rotate t1_j by the rotation taking n_j to n_i
+    axis = np.cross(n[j], n[i])
+    s = np.linalg.norm(axis, axis=1)
+    c = np.einsum("ij,ij->i", n[j], n[i])
+    k = axis / np.maximum(s, 1e-300)[:, None]
+    tj = t1[j]
+    rot = tj * c[:, None] + np.cross(k, tj) * s[:, None] + k * np.einsum("ij,ij->i", k, tj)[:, None] * (1 - c)[:, None]
+    rho = np.arctan2(np.einsum("ij,ij->i", rot, t2[i]), np.einsum("ij,ij->i", rot, t1[i]))
+    r = np.exp(2j * rho)                       # z_j seen at i: r z_j
+    mass = _lumped_mass(v, f)
+    alpha = 1.0 / max(float(smooth), 1e-6) ** 2
+    data = alpha * mass * (w + fallback)
+    rhs = alpha * mass * (w * doubled(_unit(np.asarray(directions, np.float64))) + fallback * doubled(_unit(ring)))
+    diag = np.bincount(i, cw, nv) + np.bincount(j, cw, nv) + data
+    L = sparse.coo_matrix((np.concatenate([-cw * r, -cw * np.conj(r), diag]),
+                           (np.concatenate([i, j, np.arange(nv)]), np.concatenate([j, i, np.arange(nv)]))),
+                          shape=(nv, nv)).tocsc()
+    z = splu(L).solve(rhs.astype(np.complex128))
+    ang = 0.5 * np.angle(z)
     d = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
     return HatchField(vertices=v, normals=n, faces=f, direction=d, confidence=w)
 
 
-def _to3(z, t1, t2):
-    """2-D tensors (cos 2a, sin 2a) * r in frames (t1, t2) -> 3-D symmetric (V, 6)."""
-    # r (u u^T - v v^T) with u at angle a: = z0 (t1 t1 - t2 t2) + z1 (t1 t2 + t2 t1)
-    a = t1[:, :, None] * t1[:, None, :] - t2[:, :, None] * t2[:, None, :]
-    b = t1[:, :, None] * t2[:, None, :] + t2[:, :, None] * t1[:, None, :]
-    m = z[:, 0, None, None] * a + z[:, 1, None, None] * b
-    return m[:, [0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]
-
-
-def _from3(m6, t1, t2):
-    """3-D symmetric (V, 6) -> 2-D tensor (V, 2) in frames (t1, t2) (its tangent part)."""
-    m = np.empty((len(m6), 3, 3))
-    for k, (i, j) in enumerate([(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]):
-        m[:, i, j] = m6[:, k]
-        m[:, j, i] = m6[:, k]
-    m11 = np.einsum("ni,nij,nj->n", t1, m, t1)
-    m22 = np.einsum("ni,nij,nj->n", t2, m, t2)
-    m12 = np.einsum("ni,nij,nj->n", t1, m, t2)
-    return np.stack([0.5 * (m11 - m22), m12], -1)
+def taubin_smooth(vertices, faces, rounds: int, lam: float = 0.5, mu: float = -0.53) -> np.ndarray:
+    """Vertices (V, 3) after ``rounds`` of Taubin's lambda|mu smoothing (uniform weights):
+    noise goes, the shape does not shrink."""
+    v = np.array(vertices, np.float64)
+    adj = _adjacency(np.asarray(faces, np.int64), len(v))
+    deg = np.maximum(np.asarray(adj.sum(axis=1)).ravel(), 1.0)[:, None]
+    for _ in range(int(rounds)):
+        for k in (lam, mu):
+            v = v + k * (adj @ v / deg - v)
+    return v
 
 
 def _edges(faces):
@@ -141,15 +164,8 @@ def stripe_phases(vertices, faces, grad_dir, frequency: float, iterations: int =
     f = np.asarray(faces, np.int64)
     x = _unit(np.asarray(grad_dir, np.float64))
     nv = len(v)
-    he, opp = _edges(f)
-    # cotangent weight of each half-edge's opposite corner, clipped positive
-    a, b, c = v[he[:, 0]], v[he[:, 1]], v[opp]
-    u1, u2 = a - c, b - c
-    cot = np.einsum("ij,ij->i", u1, u2) / np.maximum(np.linalg.norm(np.cross(u1, u2), axis=1), 1e-300)
-    key = np.minimum(he[:, 0], he[:, 1]) * nv + np.maximum(he[:, 0], he[:, 1])
-    uk, inv = np.unique(key, return_inverse=True)
-    w = np.maximum(np.bincount(inv, 0.5 * cot, len(uk)), 1e-3)
-    i, j = uk // nv, uk % nv
+    edges, w = _cotan_edges(v, f)
+    i, j = edges[:, 0], edges[:, 1]
     e = v[j] - v[i]
     s = np.sign(np.einsum("ij,ij->i", x[i], x[j]))
     s[s == 0] = 1.0
@@ -170,9 +186,7 @@ def stripe_phases(vertices, faces, grad_dir, frequency: float, iterations: int =
     vals.append(np.repeat(diag, 2))
     A = sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(2 * nv, 2 * nv)).tocsc()
-    fa = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    mass = np.bincount(f.ravel(), np.repeat(fa / 3.0, 3), nv)
-    mass = np.repeat(np.maximum(mass, 1e-12), 2)
+    mass = np.repeat(_lumped_mass(v, f), 2)
     shift = float(frequency) ** 2 * 1e-3
     solve = splu((A + sparse.diags(shift * mass)).tocsc()).solve
     rng = np.random.default_rng([int(seed), 0x57A1])

@@ -30,24 +30,37 @@ from .points import mesh_key
 #: bump when the phases change for the same mesh and parameters (disk cache key)
 PHASES_VERSION = 1
 CURVATURE_SMOOTH = 2
+#: Taubin smoothing rounds before the curvature is taken (the form, not the scan noise)
+FORM_ROUNDS = 20
 #: curvature anisotropy (1 / model units; the model spans 2) at which a direction is trusted
 CONFIDENT = 1.0
 #: stroke lines one base period apart are at least this many mean edge lengths apart
 EDGES_PER_PERIOD = 6.0
 
 
-def hatch_stream(mesh, smooth: int, seed: int) -> dict[str, np.ndarray]:
+def hatch_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     """Per render corner (3 F rows): position and the two phases (along the strokes'
     normal and across it) -- {"corners": (3F, 5) float32, "period": (1,) model units}."""
     def build():
-        key = {"mesh": mesh_key(mesh), "smooth": int(smooth), "seed": int(seed), "v": PHASES_VERSION}
+        key = {"mesh": mesh_key(mesh), "smooth": float(smooth), "seed": int(seed), "v": PHASES_VERSION}
         return cached_arrays("hatch-phases", key, lambda: _build_stream(mesh, smooth, seed))
-    return mesh.derived(("hatch-phases", int(smooth), int(seed)), build)
+    return mesh.derived(("hatch-phases", float(smooth), int(seed)), build)
 
 
-def _build_stream(mesh, smooth: int, seed: int) -> dict[str, np.ndarray]:
-    from ..lines.sources import mesh_curvature
+def form_curvature(mesh, rounds: int = FORM_ROUNDS):
+    """Curvature of the mesh's form: of its surface after ``rounds`` of Taubin smoothing
+    (scan noise and small bumps gone, shape kept), once per mesh."""
+    def build():
+        from ..geometry.curvature import compute_curvature, vertex_normals
+        from ..geometry.stripes import taubin_smooth
 
+        v = taubin_smooth(mesh.vertices, mesh.faces, rounds)
+        return compute_curvature(v, np.asarray(mesh.faces, np.int64), vertex_normals(v, mesh.faces),
+                                 smooth=CURVATURE_SMOOTH)
+    return mesh.derived(("form-curvature", int(rounds)), build)
+
+
+def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     rf = np.asarray(mesh.r_indices, np.int64)
     topo = np.empty(len(mesh.r_positions), np.int64)
     topo[rf.ravel()] = np.asarray(mesh.faces, np.int64).ravel()
@@ -64,7 +77,7 @@ def _build_stream(mesh, smooth: int, seed: int) -> dict[str, np.ndarray]:
     hnrm = rn[first]
     htopo = topo[first]
     hfaces = hv[rf]
-    curv = mesh_curvature(mesh, CURVATURE_SMOOTH)
+    curv = form_curvature(mesh)
     k1, k2 = curv.k1[htopo], curv.k2[htopo]
     d = np.where((np.abs(k1) >= np.abs(k2))[:, None], curv.d1[htopo], curv.d2[htopo])
     aniso = np.abs(np.abs(k1) - np.abs(k2))
@@ -115,8 +128,8 @@ class HatchPass(PassKind):
                                "curvature directions (smoothed); `uv` the mesh's UVs (tonal art map; object "
                                "axes where it has none); `axes` object-space axes (tonal art map, triplanar)",
                                choices=("curvature", "uv", "axes")),
-            "direction_smooth": param("int", 30, "smoothing rounds of the curvature directions over the mesh "
-                                      "(more = straighter, calmer strokes)", (0, 400)),
+            "direction_smooth": param("float", 0.15, "smoothing length of the curvature directions, in model "
+                                      "units (the model spans 2; more = calmer strokes)", (0.005, 2.0)),
             "stroke_width": param("float", 1.6, "stroke width: pixels at a 1024-px image height (curvature), "
                                   "texels (tonal art map)", (0.5, 6.0)),
             "max_darkness": param("float", 0.9, "ink coverage of the darkest tone", (0.1, 0.98)),
@@ -152,7 +165,7 @@ class HatchPass(PassKind):
         eng = self.ctx.engine
         ctx = eng.ctx
         seed = int(self.ctx.config.render["seed"])
-        smooth = int(p["direction_smooth"])
+        smooth = float(p["direction_smooth"])
         data = hatch_stream(frame.mesh, smooth, seed)
         buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed), lambda: _CornerBuffer(ctx, data["corners"]))
         # strokes are drawn into the target under them: it is not read while drawn
