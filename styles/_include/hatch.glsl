@@ -12,6 +12,7 @@
 // continuously with tone, distance and slant.  The second family starts where c
 // passes u_cross_from.
 #include "common.glsl"
+#include "surface.glsl"
 
 #if defined VERTEX_SHADER
 in vec3 in_position;
@@ -39,18 +40,6 @@ uniform vec4 u_ink;
 out vec4 o_color;
 
 const float TAU = 6.28318531;
-
-float vnoise(vec3 x) {
-    vec3 i = floor(x), f = fract(x);
-    f = f * f * (3.0 - 2.0 * f);
-    uvec3 c = uvec3(ivec3(i) + 4096);
-    float n000 = hash12(c.xy, c.z), n100 = hash12(c.xy + uvec2(1, 0), c.z);
-    float n010 = hash12(c.xy + uvec2(0, 1), c.z), n110 = hash12(c.xy + uvec2(1, 1), c.z);
-    float n001 = hash12(c.xy, c.z + 1u), n101 = hash12(c.xy + uvec2(1, 0), c.z + 1u);
-    float n011 = hash12(c.xy + uvec2(0, 1), c.z + 1u), n111 = hash12(c.xy + uvec2(1, 1), c.z + 1u);
-    return mix(mix(mix(n000, n100, f.x), mix(n010, n110, f.x), f.y),
-               mix(mix(n001, n101, f.x), mix(n011, n111, f.x), f.y), f.z);
-}
 
 float dist_to(float phi, float per) { return abs(phi - per * floor(phi / per + 0.5)); }
 

@@ -58,3 +58,17 @@ void uv_setup(sampler2D uv_tex, ivec2 p, float scale, out vec2 uv, out vec2 dx, 
 }
 
 bool has_mesh_uv(sampler2D uv_tex, ivec2 p) { return fetch(uv_tex, p).z > 0.5; }
+
+// Smooth value noise in [0, 1] (trilinear over a seeded integer lattice, smoothstep
+// weights); object-space coordinates, so it sticks to the surface.
+float vnoise(vec3 x) {
+    vec3 i = floor(x), f = fract(x);
+    f = f * f * (3.0 - 2.0 * f);
+    uvec3 c = uvec3(ivec3(i) + 4096);
+    float n000 = hash12(c.xy, c.z), n100 = hash12(c.xy + uvec2(1, 0), c.z);
+    float n010 = hash12(c.xy + uvec2(0, 1), c.z), n110 = hash12(c.xy + uvec2(1, 1), c.z);
+    float n001 = hash12(c.xy, c.z + 1u), n101 = hash12(c.xy + uvec2(1, 0), c.z + 1u);
+    float n011 = hash12(c.xy + uvec2(0, 1), c.z + 1u), n111 = hash12(c.xy + uvec2(1, 1), c.z + 1u);
+    return mix(mix(mix(n000, n100, f.x), mix(n010, n110, f.x), f.y),
+               mix(mix(n001, n101, f.x), mix(n011, n111, f.x), f.y), f.z);
+}

@@ -18,10 +18,13 @@ uniform bool u_use_uv;
 #endif
 uniform vec4 u_ink;
 uniform vec4 u_paper;
-// The TAM's colour at pixel p (transparent off the object).
+// The TAM's colour at pixel p (transparent off the object).  With TAM_INK, ink or paper: the blended
+// TAM value (grey where a tone, a mip level or a projection fades in) is thresholded at
+// about one half, the threshold varied over the surface so that strokes fading in
+// appear piece by piece; edges keep one internal pixel of antialiasing.
 vec4 tam_shade(ivec2 p) {
     vec4 g = fetch(gbuffer_light, p);
-    if (fetch(gbuffer_position, p).w < 0.5) return vec4(0.0);
+    vec4 pos = fetch(gbuffer_position, p);
     float intensity = clamp(g.y * u_exposure, 0.0, 1.0);
     vec3 w02, w35;
     tam_weights(intensity, u_tones, w02, w35);
@@ -41,7 +44,13 @@ vec4 tam_shade(ivec2 p) {
         v = tam_value_tri(t, w02, w35);
     }
     if (v > u_gray_threshold) v = 1.0;
-    return vec4(mix(u_ink.rgb, u_paper.rgb, clamp(v, 0.0, 1.0)), 1.0);
+    float ink = 1.0 - clamp(v, 0.0, 1.0);
+#if defined TAM_INK
+    float theta = 0.5 + 0.4 * (vnoise(pos.xyz * u_density * 8.0) - 0.5);
+    ink = clamp((ink - theta) / max(0.7 * fwidth(ink), 0.02) + 0.5, 0.0, 1.0);
+#endif
+    if (pos.w < 0.5) return vec4(0.0);
+    return vec4(mix(u_paper.rgb, u_ink.rgb, ink), 1.0);
 }
 #if !defined TAM_OWN_MAIN
 out vec4 o_color;

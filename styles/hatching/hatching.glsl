@@ -3,6 +3,7 @@
 // (styles/_include/tam_pass.glsl), through the mesh's UVs or object-space axes.
 uniform int u_direction;
 #define TAM_OWN_MAIN 1
+#define TAM_INK 1
 #define TAM_USE_UV (u_direction == DIRECTION_UV)
 #include "tam_pass.glsl"
 #if defined FRAGMENT_SHADER

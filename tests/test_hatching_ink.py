@@ -1,0 +1,155 @@
+"""Hatching in ink: strokes are ink or paper (not grey) along curvature directions and
+through the tonal art map, a flat face gets one direction, strokes on a torus follow
+its principal direction; the direction field and stripe phases themselves."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from scipy import ndimage
+
+from nprcli.geometry.stripes import corner_phases, hatch_field, stripe_phases
+from nprcli.mesh import from_trimesh
+from nprcli.renderer import Renderer
+
+LIGHT = "light.direction=[-0.5, 0.6, 0.7]"
+
+
+def _render(mesh, size, *sets, **kw):
+    kw.setdefault("azimuth", 30.0)
+    r = Renderer(mesh, "hatching", size=(size, size), ssaa=kw.pop("ssaa", 2), projection="orthographic",
+                 background="transparent", set=[LIGHT, "outline.enabled=false", *sets], **kw)
+    img = np.asarray(r.render().convert("RGBA")).astype(np.float64) / 255.0
+    return r, img
+
+
+@pytest.fixture(scope="module")
+def box_mesh():
+    return from_trimesh(trimesh.creation.box((1.6, 1.0, 1.2)), name="box")
+
+
+@pytest.fixture(scope="module")
+def torus_mesh():
+    return from_trimesh(trimesh.creation.torus(1.0, 0.4, major_sections=96, minor_sections=48), name="torus")
+
+
+@pytest.mark.parametrize("direction", ["curvature", "axes"])
+@pytest.mark.parametrize("shape", ["sphere", "box"])
+def test_strokes_are_ink_or_paper(engine, sphere_mesh, box_mesh, shape, direction):
+    mesh = sphere_mesh if shape == "sphere" else box_mesh
+    # strokes of 3 output pixels: narrower ones are all antialiased edge at this size
+    r, img = _render(mesh, 512, f"params.direction={direction}", "params.stroke_width=6")
+    inside = ndimage.binary_erosion(img[..., 3] > 0.99, iterations=2)
+    v = img[..., :3].mean(axis=-1)[inside]
+    ink = np.mean(v < 0.3)
+    assert 0.1 < ink < 0.8, ink                        # there are strokes, and paper
+    assert np.mean((v >= 0.3) & (v <= 0.7)) <= 0.15, np.histogram(v, bins=10, range=(0, 1))[0]
+
+
+def _orientation(d, sigma=2.0):
+    """Stroke orientation (radians, along the strokes) and coherence per pixel, from
+    the structure tensor of the darkness image ``d``."""
+    gy, gx = np.gradient(ndimage.gaussian_filter(d, 0.7))
+    jxx, jyy, jxy = (ndimage.gaussian_filter(a, sigma) for a in (gx * gx, gy * gy, gx * gy))
+    grad_angle = 0.5 * np.arctan2(2 * jxy, jxx - jyy)        # dominant gradient direction
+    coh = np.hypot(jxx - jyy, 2 * jxy) / np.maximum(jxx + jyy, 1e-12)
+    return grad_angle + np.pi / 2, coh
+
+
+@pytest.mark.parametrize("direction", ["curvature", "axes"])
+def test_a_lit_box_face_has_one_stroke_direction(engine, box_mesh, direction):
+    r, img = _render(box_mesh, 384, f"params.direction={direction}", "light.direction=[-0.9, 0.3, 0.6]",
+                     azimuth=20.0, elevation=25.0)
+    d = 1.0 - img[..., :3].mean(axis=-1)
+    s = 1.0 / np.linalg.norm([0.8, 0.5, 0.6])                  # the mesh is normalised
+    front = np.array([[-0.8, -0.5, 0.6], [0.8, -0.5, 0.6], [0.8, 0.5, 0.6], [-0.8, 0.5, 0.6]]) * s
+    face = _face_mask(r.camera(20.0, 25.0), front, d.shape)
+    ang, coh = _orientation(d)
+    inked = face & (d > 0.5)
+    assert inked.sum() > 0.05 * face.sum(), (inked.sum(), face.sum())
+    # one direction: the doubled orientation angles agree over the whole face
+    agree = np.abs(np.mean(np.exp(2j * ang[inked])))
+    assert agree > 0.9, agree
+
+
+def test_strokes_on_a_torus_follow_its_principal_direction(engine, torus_mesh):
+    # one stroke family (no cross-hatching), so that the image has one orientation
+    r, img = _render(torus_mesh, 384, "params.cross_from=1", "params.stroke_width=4", ssaa=1,
+                     azimuth=30.0, elevation=35.0)
+    d = 1.0 - img[..., :3].mean(axis=-1)
+    cam = r.camera(30.0, 35.0)
+    size = (cam.width, cam.height)
+    pos = np.frombuffer(r.engine.target("gbuffer.position", size, "rgba32f").read(), np.float32)
+    pos = pos.reshape(size[1], size[0], 4)[::-1]                  # GL rows run upwards
+    cover = pos[..., 3] > 0.5
+    p = pos[..., :3].reshape(-1, 3).astype(np.float64)
+    # trimesh's torus turns about z: the strokes go around the tube, across the ring
+    ring = np.stack([-p[:, 1], p[:, 0], np.zeros(len(p))], -1)
+    centre = np.stack([p[:, 0], p[:, 1], np.zeros(len(p))], -1)
+    centre *= (1.0 / 1.4) / np.maximum(np.linalg.norm(centre, axis=1, keepdims=True), 1e-9)
+    normal = p - centre
+    tube = np.cross(normal, ring)
+    tube /= np.maximum(np.linalg.norm(tube, axis=1, keepdims=True), 1e-12)
+    m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+
+    def px(q):
+        c = np.c_[q, np.ones(len(q))] @ m.T
+        return c[:, :2] / c[:, 3:]
+    sd = px(p + 1e-3 * tube) - px(p)
+    want = np.arctan2(-sd[:, 1], sd[:, 0]).reshape(d.shape)       # image rows run down
+    ang, coh = _orientation(d)
+    inked = cover & ndimage.binary_erosion(cover, iterations=4) & (d > 0.5)
+    diff = np.abs(np.angle(np.exp(2j * (ang - want)))) / 2
+    assert inked.sum() > 2000
+    assert np.mean(diff[inked] < np.radians(20)) >= 0.7, np.percentile(np.degrees(diff[inked]), [50, 70, 90])
+
+
+def _face_mask(cam, corners, shape):
+    m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+    c = np.c_[corners, np.ones(len(corners))] @ m.T
+    ndc = c[:, :2] / c[:, 3:]
+    h, w = shape
+    px = np.stack([(ndc[:, 0] + 1) / 2 * w, (1 - ndc[:, 1]) / 2 * h], -1)
+    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+    inside = np.ones(shape, bool)
+    n = len(px)
+    area = sum(px[k, 0] * px[(k + 1) % n, 1] - px[(k + 1) % n, 0] * px[k, 1] for k in range(n))
+    for k in range(n):
+        a, b = px[k], px[(k + 1) % n]
+        cross = (b[0] - a[0]) * (ys - a[1]) - (b[1] - a[1]) * (xs - a[0])
+        inside &= cross * np.sign(area) > 0
+    return ndimage.binary_erosion(inside, iterations=6)
+
+
+# --------------------------------------------------------------------------- field and phases
+
+
+def test_stripe_phases_on_a_plane_grow_along_the_field():
+    xs, ys = np.meshgrid(np.linspace(-1, 1, 21), np.linspace(-1, 1, 21), indexing="ij")
+    v = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], -1)
+    idx = np.arange(xs.size).reshape(xs.shape)
+    a0, a1, a2, a3 = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    f = np.concatenate([np.stack([a0, a1, a2], -1), np.stack([a0, a2, a3], -1)])
+    grad = np.tile([1.0, 0.0, 0.0], (len(v), 1))
+    freq = 2 * np.pi / 0.25
+    ph = corner_phases(v, f, grad, stripe_phases(v, f, grad, freq), freq)
+    # per face: the phase's gradient from its three corners
+    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
+    a = np.stack([e1[:, :2], e2[:, :2]], 1)
+    b = np.stack([ph[:, 1] - ph[:, 0], ph[:, 2] - ph[:, 0]], -1)
+    g = np.linalg.solve(a, b[..., None])[..., 0]
+    assert np.allclose(g[:, 0], freq, rtol=1e-3) and np.allclose(g[:, 1], 0.0, atol=1e-3 * freq)
+
+
+def test_the_field_goes_around_a_cylinder_and_fills_flat_caps():
+    m = trimesh.creation.cylinder(radius=0.5, height=2.0, sections=64)
+    v, f = trimesh.remesh.subdivide_to_size(m.vertices, m.faces, 0.08)
+    mesh = trimesh.Trimesh(v, f)
+    n = mesh.vertex_normals
+    side = np.abs(n[:, 2]) < 0.1
+    # data: the true principal direction (around) on the side, nothing on the caps
+    around = np.cross([0.0, 0.0, 1.0], n)
+    field = hatch_field(v, n, f, np.where(side[:, None], around, [1.0, 0.0, 0.0]), side.astype(float))
+    assert np.all(np.abs(field.direction[side, 2]) < 0.05)
+    assert np.allclose(np.einsum("ij,ij->i", field.direction, n), 0.0, atol=1e-6)
