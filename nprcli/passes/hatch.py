@@ -36,6 +36,8 @@ FORM_ROUNDS = 20
 CONFIDENT = 1.0
 #: stroke lines one base period apart are at least this many mean edge lengths apart
 EDGES_PER_PERIOD = 6.0
+#: meshes with more vertices are solved on a clustered copy of about CLUSTERED vertices
+MAX_SOLVE, CLUSTERED = 80_000, 40_000
 
 
 def hatch_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
@@ -85,17 +87,59 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     # at creases the welded mesh's curvature is not this side's: no confidence there
     agree = np.einsum("ij,ij->i", hnrm, np.asarray(mesh.vertex_normals, np.float64)[htopo])
     conf = np.where(agree > math.cos(math.radians(20.0)), conf, 0.0)
-    field = hatch_field(hpos, hnrm, hfaces, d, conf, smooth=smooth)
-    e = np.linalg.norm(hpos[hfaces[:, 1]] - hpos[hfaces[:, 0]], axis=1)
+    # the solves run on a clustered copy of large meshes (the fields are smooth on the
+    # scale of the smoothing length and the stripe period), then carried to every vertex
+    lab = None
+    spos, snrm, sfaces, sd, sconf = hpos, hnrm, hfaces, d, conf
+    if nh > MAX_SOLVE:
+        lab, spos, snrm, sfaces = cluster_mesh(hpos, hnrm, hfaces, CLUSTERED)
+        best = np.full(len(spos), -1.0)
+        pick = np.zeros(len(spos), np.int64)
+        order = np.argsort(conf, kind="stable")           # the most confident member wins
+        best[lab[order]] = conf[order]
+        pick[lab[order]] = order
+        sd, sconf = d[pick], np.bincount(lab, conf, len(spos)) / np.maximum(np.bincount(lab, None, len(spos)), 1)
+    field = hatch_field(spos, snrm, sfaces, sd, sconf, smooth=smooth)
+    e = np.linalg.norm(spos[sfaces[:, 1]] - spos[sfaces[:, 0]], axis=1)
     period = float(max(0.08, EDGES_PER_PERIOD * float(np.mean(e))))
     freq = 2.0 * math.pi / period
     across = np.cross(field.normals, field.direction)
     out = np.empty((len(rf) * 3, 5), np.float32)
     out[:, :3] = np.asarray(mesh.r_positions, np.float32)[rf.ravel()]
     for col, grad in ((3, across), (4, field.direction)):
-        psi = stripe_phases(hpos, hfaces, grad, freq, seed=seed + col)
+        psi = stripe_phases(spos, sfaces, grad, freq, seed=seed + col)
+        if lab is not None:
+            # each vertex: its cluster's phase, carried along the field to where it is
+            g = grad[lab] - hnrm * np.einsum("ij,ij->i", grad[lab], hnrm)[:, None]
+            g /= np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-12)
+            psi = psi[lab] * np.exp(1j * freq * np.einsum("ij,ij->i", grad[lab], hpos - spos[lab]))
+            grad = g
         out[:, col] = corner_phases(hpos, hfaces, grad, psi, freq).ravel()
     return {"corners": out, "period": np.array([period])}
+
+
+def cluster_mesh(vertices, normals, faces, target: int):
+    """Vertex clustering to about ``target`` vertices on a grid, apart by normal octant
+    (so the sides of a crease or a thin sheet stay apart): (label per vertex (V,),
+    vertices (C, 3), normals (C, 3), faces (G, 3))."""
+    v = np.asarray(vertices, np.float64)
+    n = np.asarray(normals, np.float64)
+    f = np.asarray(faces, np.int64)
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum()
+    cell = math.sqrt(area / max(target, 1))
+    key = np.column_stack([np.floor(v / cell).astype(np.int64), (n > 0).astype(np.int64) @ np.array([1, 2, 4])])
+    _, lab = unique_rows(key)
+    lab = np.asarray(lab).reshape(-1)
+    c = int(lab.max()) + 1
+    cnt = np.bincount(lab, None, c)[:, None]
+    cv = np.stack([np.bincount(lab, v[:, k], c) for k in range(3)], -1) / cnt
+    cn = np.stack([np.bincount(lab, n[:, k], c) for k in range(3)], -1)
+    cn /= np.maximum(np.linalg.norm(cn, axis=1, keepdims=True), 1e-12)
+    cf = lab[f]
+    keep = (cf[:, 0] != cf[:, 1]) & (cf[:, 1] != cf[:, 2]) & (cf[:, 2] != cf[:, 0])
+    cf = cf[keep]
+    _, first = np.unique(np.sort(cf, axis=1), axis=0, return_index=True)
+    return lab, cv, cn, cf[np.sort(first)]
 
 
 class _CornerBuffer:
