@@ -5,7 +5,9 @@
 
 Prints a table: mesh loading, feature-edge extraction, curvature and its derivatives
 (once per mesh), silhouettes and suggestive contours (per view) on MESH Loop-subdivided
-(default: the Stanford bunny twice, about 1.1M faces); TAM generation, blue noise and
+(default: the Stanford bunny twice, about 1.1M faces); the stipple point hierarchy and
+the hatching direction field and stripe phases (once per mesh) on MESH itself and on
+the subdivided one; TAM generation, blue noise and
 the CET (once per parameter set, cache disabled); painterly planning at 1024^2 on the
 `toon` rendering of the sample (per frame).
 """
@@ -67,6 +69,22 @@ def main() -> None:
     vp = ViewPoint(position=eye)
     t, _ = timed(lambda: suggestive_segments(md.vertices, md.faces, curv, vp), repeat=3)
     rows.append(("suggestive contours (per view)", t))
+
+    from nprcli.passes import hatch as H
+    from nprcli.passes.points import stipple_points
+
+    small = load_mesh(args.mesh)
+    # what the stipple pass plans for the bunny's default view at any size (5-px dots at a
+    # 1024-px height, 40 % ink), and for 2048^2 with render.pixel_sizes = "absolute"
+    counts = (65536, 262144)
+    for label, mesh in (("the mesh as given", small), ("subdivided", md)):
+        for count in counts:
+            t, pts = timed(lambda mesh=mesh, count=count: stipple_points(mesh, count, 0))
+            rows.append((f"stipple points, {len(pts['points'])} ({label}, {mesh.n_faces} faces; once per mesh)", t))
+        t, _ = timed(lambda mesh=mesh: H.form_curvature(mesh))
+        rows.append((f"hatching: curvature of the smoothed form ({label}; once per mesh)", t))
+        t, _ = timed(lambda mesh=mesh: H._build_stream(mesh, 0.15, 0))
+        rows.append((f"hatching: direction field + 2 stripe phases ({label}; once per mesh)", t))
 
     from nprcli.resources.charcoal import contrast_enhanced_texture
     from nprcli.resources.screens import blue_noise

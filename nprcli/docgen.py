@@ -17,6 +17,10 @@ from .registry import StyleRegistry, list_presets
 IMAGE_SIZE = (360, 360)
 
 
+#: README pictures of a style with other values: name -> (style, --set values)
+EXTRA_IMAGES = {"hatching-axes": ("hatching", ("params.direction=axes",))}
+
+
 def _fmt(v) -> str:
     return format_value(v)
 
@@ -108,5 +112,10 @@ def write_docs(docs: Path, images: bool = False) -> list[Path]:
                 r.restyle(n, size=IMAGE_SIZE)
             path = docs / "images" / f"{n}.png"
             write_image(r.render_array(), path, compress_level=9)
+            written.append(path)
+        for name, (style, sets) in EXTRA_IMAGES.items():
+            er = Renderer(None, style, size=IMAGE_SIZE, set=list(sets))
+            path = docs / "images" / f"{name}.png"
+            write_image(er.render_array(), path, compress_level=9)
             written.append(path)
     return written

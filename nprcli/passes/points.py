@@ -29,6 +29,8 @@ POINTS_VERSION = 1
 #: 2.5x candidates keeps about 0.66 of the count asked for)
 _YIELD = 0.66
 MIN_POINTS, MAX_POINTS = 4096, 1 << 22
+#: the tone curve of styles/_include/points.glsl (coverage = dot_ink x darkness^gamma)
+TONE_GAMMA = 0.7
 #: the densest screen scale planned for, as a factor on the one at the model centre's
 #: depth (the near side of the model, perspective)
 NEAR_FACTOR = 1.4
@@ -86,7 +88,7 @@ class _PointBuffer:
 def _tone_peak(dot_ink: float, shadow: float) -> float:
     """max over darkness t of coverage(t) / dot area(t), with the dot area 1 at t = 0."""
     t = np.linspace(0.0, 1.0, 65)
-    return float(np.max(dot_ink * t / (1.0 + (shadow - 1.0) * t) ** 2))
+    return float(np.max(dot_ink * t ** TONE_GAMMA / (1.0 + (shadow - 1.0) * t ** TONE_GAMMA) ** 2))
 
 
 class PointsPass(PassKind):

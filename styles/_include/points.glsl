@@ -26,6 +26,7 @@ uniform float u_gray_threshold;
 flat out vec2 v_center;
 flat out float v_radius;
 const float TOUCH = 0.45;    // coverage at which blue-noise dots start to touch
+const float TONE_GAMMA = 0.7;
 
 void cull() { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0; }
 
@@ -51,7 +52,8 @@ void main() {
     vec4 g = texelFetch(gbuffer_light, p, 0);
     float lit = clamp(g.y * u_exposure, 0.0, 1.0);
     if (lit >= u_gray_threshold) { cull(); return; }
-    float dark = (u_gray_threshold - lit) / max(u_gray_threshold, 1e-3);
+    // the tone curve: separate dots on white read lighter than their coverage
+    float dark = pow((u_gray_threshold - lit) / max(u_gray_threshold, 1e-3), TONE_GAMMA);
     float r = u_radius * (1.0 + (u_dot_size_shadow - 1.0) * dark);
     float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
     // on a slanted surface the dots come closer across the slant: cap the coverage there
