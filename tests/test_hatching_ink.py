@@ -34,6 +34,7 @@ def torus_mesh():
     return from_trimesh(trimesh.creation.torus(1.0, 0.4, major_sections=96, minor_sections=48), name="torus")
 
 
+@pytest.mark.filterwarnings("ignore:TAM tone")      # 6-texel strokes miss the coarsest level's tone
 @pytest.mark.parametrize("direction", ["curvature", "axes"])
 @pytest.mark.parametrize("shape", ["sphere", "box"])
 def test_strokes_are_ink_or_paper(engine, sphere_mesh, box_mesh, shape, direction):

@@ -172,3 +172,16 @@ def test_every_prefix_of_the_hierarchy_is_blue_noise_and_area_uniform():
         assert abs(big.mean() - 4.0 / m.area) < 0.05, q
     again = point_hierarchy(m.vertices, m.faces, 6000, seed=3)
     assert np.array_equal(again.points, h.points)
+
+
+def test_density_does_not_run_out_for_small_dots(sphere_mesh, engine):
+    """Dots 1.7x smaller need 2.8x the points for the same tone: the hierarchy grows with
+    what the view needs, so the shadow's ink stays what the tone asks for."""
+    ink = {}
+    for size in (5.0, 3.0):
+        r = _renderer(sphere_mesh, params={"dot_size": size})
+        img = np.asarray(r.render(azimuth=30).convert("RGBA")).astype(np.float64)
+        ndl, inside = sphere_ndotl(r, erode=0.97)
+        ink[size] = darkness(img)[inside & (ndl < 0.0)].mean()
+    assert ink[5.0] > 0.15, ink
+    assert abs(ink[3.0] - ink[5.0]) < 0.2 * ink[5.0], ink

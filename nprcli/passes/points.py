@@ -103,7 +103,7 @@ class PointsPass(PassKind):
             "dot_size_shadow": param("float", 1.0, "dot diameter in the darkest tone, as a factor on dot_size "
                                      "(1 = one size; above 1, bigger dots in shadow)", (1.0, 4.0)),
             "dot_ink": param("float", 0.4, "share of the surface the dots cover in the darkest tone (above about "
-                             "0.55 neighbouring dots start to touch)", (0.02, 0.95)),
+                             "0.45 neighbouring dots start to touch)", (0.02, 0.95)),
             "ink": param("color", "#101010", "ink colour"),
             "exposure": param("float", 1.0, "scales the lit intensity before it picks the tones", (0.1, 4.0)),
             "gray_threshold": param("float", 0.95, "values lighter than this become paper white", (0.0, 1.0)),
@@ -124,7 +124,7 @@ class PointsPass(PassKind):
     def needs(self) -> set[str]:
         return set() if self.ctx.params["method"] == "tam" else {"gbuffer.light"}
 
-    def plan(self, frame: Frame, area: float | None = None) -> tuple[int, float, float]:
+    def plan(self, frame: Frame) -> tuple[int, float, float]:
         """(points the mesh's hierarchy should hold, dot radius in internal pixels, the
         peak of coverage / dot area over the tones) for this frame's camera."""
         p = self.ctx.params
@@ -132,8 +132,7 @@ class PointsPass(PassKind):
         radius = 0.5 * frame.width_px(p["dot_size"])
         peak = _tone_peak(p["dot_ink"], p["dot_size_shadow"])
         scale = self.screen_scale(frame) * (1.0 if cam.orthographic else NEAR_FACTOR)
-        if area is None:
-            area = float(stipple_area(frame.mesh))
+        area = float(stipple_area(frame.mesh))
         need = peak * scale * scale * area / (math.pi * radius * radius)
         count = 2.0 ** (math.ceil(2.0 * math.log2(max(need, 1.0))) / 2.0)
         return int(min(max(count, MIN_POINTS), MAX_POINTS)), radius, peak
