@@ -154,3 +154,20 @@ def test_the_field_goes_around_a_cylinder_and_fills_flat_caps():
     field = hatch_field(v, n, f, np.where(side[:, None], around, [1.0, 0.0, 0.0]), side.astype(float))
     assert np.all(np.abs(field.direction[side, 2]) < 0.05)
     assert np.allclose(np.einsum("ij,ij->i", field.direction, n), 0.0, atol=1e-6)
+
+
+def test_uv_seams_do_not_show(engine):
+    """The default strokes ignore the UV atlas: a mesh with UV seams hatches exactly like
+    the same surface without UVs."""
+    from test_hatching import _uv_tube
+
+    tube = _uv_tube()
+    plain = trimesh.Trimesh(tube.vertices, tube.faces, process=False)
+    imgs = []
+    for m in (tube, plain):
+        md = from_trimesh(m, name="tube")
+        r = Renderer(md, "hatching", size=(192, 192), ssaa=1, set=[LIGHT, "outline.enabled=false"], azimuth=20.0)
+        imgs.append(np.asarray(r.render().convert("L")).astype(float))
+    assert from_trimesh(tube).has_uv and not from_trimesh(plain).has_uv
+    assert (imgs[0] < 100).sum() > 500
+    assert np.mean(np.abs(imgs[0] - imgs[1]) > 60) < 0.002
