@@ -6,10 +6,11 @@
 Prints a table: mesh loading, feature-edge extraction, curvature and its derivatives
 (once per mesh), silhouettes and suggestive contours (per view) on MESH Loop-subdivided
 (default: the Stanford bunny twice, about 1.1M faces) and the coherent painterly
-mode's surface particles for it (once per mesh and brush set); TAM generation, blue
-noise, the CET and the charcoal streaks and paper (once per parameter set, cache
-disabled); painterly planning at 1024^2 on the `toon` rendering of the sample (per
-frame).
+mode's surface particles for it (once per mesh and brush set); the stipple point
+hierarchy and the hatching direction field and stripe phases (once per mesh) on MESH
+itself and on the subdivided one; TAM generation, blue noise, the CET and the charcoal
+streaks and paper (once per parameter set, cache disabled); painterly planning at
+1024^2 on the `toon` rendering of the sample (per frame).
 """
 
 from __future__ import annotations
@@ -78,6 +79,22 @@ def main() -> None:
     ppu = px_per_unit(turn)             # size pixels per model unit at 1024 px
     t, ps = timed(lambda: mesh_particles(md, ppu, (16.0, 8.0, 4.0), 1.0, 1.0, 0, 4, 16))
     rows.append((f"painterly surface particles, default brushes ({len(ps)}; once per mesh)", t))
+
+    from nprcli.passes import hatch as H
+    from nprcli.passes.points import stipple_points
+
+    small = load_mesh(args.mesh)
+    # what the stipple pass plans for the bunny's default view at any size (5-px dots at a
+    # 1024-px height, 40 % ink), and for 2048^2 with render.pixel_sizes = "absolute"
+    counts = (65536, 262144)
+    for label, mesh in (("the mesh as given", small), ("subdivided", md)):
+        for count in counts:
+            t, pts = timed(lambda mesh=mesh, count=count: stipple_points(mesh, count, 0))
+            rows.append((f"stipple points, {len(pts['points'])} ({label}, {mesh.n_faces} faces; once per mesh)", t))
+        t, _ = timed(lambda mesh=mesh: H.form_curvature(mesh))
+        rows.append((f"hatching: curvature of the smoothed form ({label}; once per mesh)", t))
+        t, _ = timed(lambda mesh=mesh: H._build_stream(mesh, 0.15, 0))
+        rows.append((f"hatching: direction field + 2 stripe phases ({label}; once per mesh)", t))
 
     from nprcli.resources.charcoal import charcoal_streaks, contrast_enhanced_texture, paper_grain
     from nprcli.resources.screens import blue_noise

@@ -25,12 +25,15 @@ def test_tone_reproduction_on_sphere(sphere_mesh, style, engine):
     assert np.all(np.isfinite(d))
     # monotonically lighter as N.L grows (small tolerance for stroke noise)
     assert np.all(np.diff(d) < 0.02), d
-    assert d[0] - d[-1] > 0.3, d
+    # stipple dots stay separate, so its darkest tone is lighter (dot_ink = 0.4), and
+    # lighter still towards the limb, where the dots would otherwise crowd together
+    span, shadow = (0.3, 0.45) if style == "hatching" else (0.2, 0.12)
+    assert d[0] - d[-1] > span, d
     # fully lit side: paper, above the grey threshold
     lit = inside & (ndl > 0.93)
     assert darkness(img)[lit].mean() < 0.05
     # shadow side (N.L < 0) is dark
-    assert darkness(img)[inside & (ndl < -0.3)].mean() > 0.45
+    assert darkness(img)[inside & (ndl < -0.3)].mean() > shadow
 
 
 def _components(img, inside, ndl, lo, hi):
@@ -48,8 +51,8 @@ def _components(img, inside, ndl, lo, hi):
     return n, sizes, np.array(aspect)
 
 
-def test_stipple_is_separate_dots(sphere_mesh, engine):
-    r, img = sphere_render(sphere_mesh, "stipple", size=320, sets=["outline.enabled=false"])
+def test_tam_stipple_is_separate_dots(sphere_mesh, engine):
+    r, img = sphere_render(sphere_mesh, "stipple", size=320, sets=["outline.enabled=false", "params.method=tam"])
     ndl, inside = sphere_ndotl(r)
     n, sizes, aspect = _components(img, inside, ndl, 0.35, 0.8)
     assert n > 150                       # many dots
@@ -91,10 +94,12 @@ def test_mesh_with_and_without_uvs_render(engine):
         img = np.asarray(r.render().convert("L")).astype(float)
         assert (img < 100).sum() > 300, name   # strokes are drawn
         imgs[name] = img
-    # the UV path really is used: switching it off changes the strokes
-    r2 = Renderer(with_uv, "hatching", size=(160, 160), ssaa=1, set=["params.use_uv=false"])
-    off = np.asarray(r2.render().convert("L")).astype(float)
-    assert np.mean(np.abs(off - imgs["uv"]) > 100) > 0.02
+    # the UV path really is used: object axes instead of the UVs change the strokes
+    uv, axes = (np.asarray(Renderer(with_uv, "hatching", size=(160, 160), ssaa=1,
+                                    set=[f"params.direction={d}"]).render().convert("L")).astype(float)
+                for d in ("uv", "axes"))
+    assert (uv < 100).sum() > 300
+    assert np.mean(np.abs(axes - uv) > 100) > 0.02
 
 
 def test_strokes_stick_to_the_surface(sphere_mesh, engine):

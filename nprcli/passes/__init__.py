@@ -19,6 +19,8 @@ PASS_KINDS: dict[str, str] = {
     "lines": ".lines:LinesPass",
     "suggestive": ".lines:SuggestivePass",
     "painterly": ".painterly:PainterlyPass",
+    "points": ".points:PointsPass",
+    "hatch": ".hatch:HatchPass",
 }
 
 ENTRY_POINT_GROUP = "npr.pass_kinds"

@@ -1,0 +1,220 @@
+"""Hatching directions that follow the form, and stripe phases along them.
+
+1. :func:`hatch_field`: a smooth line field per vertex -- the principal curvature
+   direction of larger |curvature| (strokes around the form, as in Hertzmann & Zorin
+   2000), weighted by how anisotropic the curvature is, smoothed as a symmetric tensor
+   field (sign-free) over the mesh, with a fixed fallback (horizontal rings about the
+   up axis) where the surface is umbilic or flat and nothing nearby says otherwise.
+2. :func:`stripe_phases`: Knöppel, Crane, Pinkall & Schröder 2015, "Stripe patterns on
+   surfaces": a complex phase per vertex whose gradient follows a line field with a
+   given frequency (the smallest eigenvector of the connection energy, by inverse
+   iteration), turned into per-corner phases that are linear in each triangle and agree
+   across edges up to whole periods.  Stripes (level sets) run along the strokes.
+
+docs/styles.md (``hatching``) tells how the renderer draws strokes from the phases.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["HatchField", "hatch_field", "stripe_phases", "corner_phases", "tangent_frames", "taubin_smooth"]
+
+
+@dataclass
+class HatchField:
+    """A crease-split mesh with a line field: ``vertices`` (V, 3), ``normals`` (V, 3),
+    ``faces`` (F, 3) into them, ``direction`` (V, 3) unit tangent stroke directions
+    (defined up to sign), ``confidence`` (V,) in [0, 1] (0 = from the fallback)."""
+
+    vertices: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    direction: np.ndarray
+    confidence: np.ndarray
+
+
+def _unit(v):
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+
+
+def tangent_frames(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents (V, 3) each, orthogonal to ``normals`` (V, 3) and each other."""
+    n = _unit(normals)
+    a = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    t = _unit(np.cross(n, a))
+    return t, np.cross(n, t)
+
+
+def _adjacency(faces: np.ndarray, n: int):
+    """Symmetric vertex adjacency (CSR, ones) of a triangle mesh."""
+    from scipy import sparse
+
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    m = sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    m = m + m.T
+    m.data[:] = 1.0
+    return m
+
+
+def _cotan_edges(v, f):
+    """Unique edges (i, j) (E, 2) with i < j and their cotangent weights (E,), clipped
+    positive."""
+    nv = len(v)
+    he, opp = _edges(f)
+    u1, u2 = v[he[:, 0]] - v[opp], v[he[:, 1]] - v[opp]
+    cot = np.einsum("ij,ij->i", u1, u2) / np.maximum(np.linalg.norm(np.cross(u1, u2), axis=1), 1e-300)
+    key = np.minimum(he[:, 0], he[:, 1]) * nv + np.maximum(he[:, 0], he[:, 1])
+    uk, inv = np.unique(key, return_inverse=True)
+    w = np.maximum(np.bincount(inv, 0.5 * cot, len(uk)), 1e-3)
+    return np.stack([uk // nv, uk % nv], -1), w
+
+
+def _lumped_mass(v, f):
+    fa = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    return np.maximum(np.bincount(f.ravel(), np.repeat(fa / 3.0, 3), len(v)), 1e-12)
+
+
+def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0),
+                smooth: float = 0.1, fallback: float = 0.02) -> HatchField:
+    """Smooth the line field ``directions`` (V, 3; any sign) with confidences
+    ``weights`` (V,) in [0, 1] over the mesh (vertices (V, 3), normals (V, 3), faces
+    (F, 3)).
+
+    The field is ``z = exp(2i angle)`` in per-vertex tangent frames (sign-free); it
+    minimises the connection Dirichlet energy (cotangent weights, frames carried along
+    each edge by the rotation between the normals) plus ``1 / smooth^2`` x the
+    confidence-weighted distance to the data (``smooth``: the smoothing length, model
+    units) plus ``fallback`` x that weight x the distance to horizontal rings ``up x n``
+    (about the x axis where the normal is along ``up``): umbilic and flat parts take
+    their surroundings' directions, or the rings where nothing says otherwise.  One
+    sparse solve.
+    """
+    from scipy import sparse
+    from scipy.sparse.linalg import splu
+
+    v = np.asarray(vertices, np.float64)
+    n = _unit(np.asarray(normals, np.float64))
+    f = np.asarray(faces, np.int64)
+    nv = len(v)
+    t1, t2 = tangent_frames(n)
+
+    def doubled(d):          # tangent vectors (V, 3) -> exp(2i angle) in the vertex frames
+        return np.exp(2j * np.arctan2(np.einsum("ij,ij->i", d, t2), np.einsum("ij,ij->i", d, t1)))
+
+    w = np.clip(np.asarray(weights, np.float64), 0.0, 1.0)
+    upv = np.asarray(up, np.float64)
+    ring = np.cross(upv[None, :], n)
+    side = np.linalg.norm(ring, axis=1)
+    ring = np.where(side[:, None] > 0.2, ring, np.cross(np.array([[1.0, 0.0, 0.0]]), n))
+    edges, cw = _cotan_edges(v, f)
+    i, j = edges[:, 0], edges[:, 1]
+    # the angle of j's frame seen in i's: rotate t1_j by the rotation taking n_j to n_i
+    axis = np.cross(n[j], n[i])
+    s = np.linalg.norm(axis, axis=1)
+    c = np.einsum("ij,ij->i", n[j], n[i])
+    k = axis / np.maximum(s, 1e-300)[:, None]
+    tj = t1[j]
+    rot = tj * c[:, None] + np.cross(k, tj) * s[:, None] + k * np.einsum("ij,ij->i", k, tj)[:, None] * (1 - c)[:, None]
+    rho = np.arctan2(np.einsum("ij,ij->i", rot, t2[i]), np.einsum("ij,ij->i", rot, t1[i]))
+    r = np.exp(2j * rho)                       # z_j seen at i: r z_j
+    mass = _lumped_mass(v, f)
+    alpha = 1.0 / max(float(smooth), 1e-6) ** 2
+    data = alpha * mass * (w + fallback)
+    rhs = alpha * mass * (w * doubled(_unit(np.asarray(directions, np.float64))) + fallback * doubled(_unit(ring)))
+    diag = np.bincount(i, cw, nv) + np.bincount(j, cw, nv) + data
+    L = sparse.coo_matrix((np.concatenate([-cw * r, -cw * np.conj(r), diag]),
+                           (np.concatenate([i, j, np.arange(nv)]), np.concatenate([j, i, np.arange(nv)]))),
+                          shape=(nv, nv)).tocsc()
+    z = splu(L).solve(rhs.astype(np.complex128))
+    ang = 0.5 * np.angle(z)
+    d = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
+    return HatchField(vertices=v, normals=n, faces=f, direction=d, confidence=w)
+
+
+def taubin_smooth(vertices, faces, rounds: int, lam: float = 0.5, mu: float = -0.53) -> np.ndarray:
+    """Vertices (V, 3) after ``rounds`` of Taubin's lambda|mu smoothing (uniform weights):
+    noise goes, the shape does not shrink."""
+    v = np.array(vertices, np.float64)
+    adj = _adjacency(np.asarray(faces, np.int64), len(v))
+    deg = np.maximum(np.asarray(adj.sum(axis=1)).ravel(), 1.0)[:, None]
+    for _ in range(int(rounds)):
+        for k in (lam, mu):
+            v = v + k * (adj @ v / deg - v)
+    return v
+
+
+def _edges(faces):
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    opp = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
+    return e, opp
+
+
+def stripe_phases(vertices, faces, grad_dir, frequency: float, iterations: int = 20,
+                  seed: int = 0) -> np.ndarray:
+    """Complex phases psi (V,) whose argument grows at ``frequency`` radians per model
+    unit along the line field ``grad_dir`` (V, 3; any sign): its level sets run across
+    ``grad_dir``.  Every connected part gets its own lowest-energy solution."""
+    from scipy import sparse
+    from scipy.sparse.linalg import splu
+
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    x = _unit(np.asarray(grad_dir, np.float64))
+    nv = len(v)
+    edges, w = _cotan_edges(v, f)
+    i, j = edges[:, 0], edges[:, 1]
+    e = v[j] - v[i]
+    s = np.sign(np.einsum("ij,ij->i", x[i], x[j]))
+    s[s == 0] = 1.0
+    om = 0.5 * frequency * (np.einsum("ij,ij->i", x[i], e) + s * np.einsum("ij,ij->i", x[j], e))
+    co, si = np.cos(om), np.sin(om)
+    # |S psi_j - R psi_i|^2 with R the rotation by om, S = I or conj (s < 0)
+    # -S R = -[[c, -s], [s*sg, c*sg]] (rows of S R), entries at (j, i)
+    sr = np.stack([np.stack([co, -si], -1), np.stack([s * si, s * co], -1)], 1)  # (E, 2, 2)
+    rows, cols, vals = [], [], []
+    for p in range(2):
+        for q in range(2):
+            rows += [2 * j + p, 2 * i + q]
+            cols += [2 * i + q, 2 * j + p]
+            vals += [-w * sr[:, p, q], -w * sr[:, p, q]]
+    diag = np.bincount(i, w, nv) + np.bincount(j, w, nv)
+    rows.append(np.arange(2 * nv))
+    cols.append(np.arange(2 * nv))
+    vals.append(np.repeat(diag, 2))
+    A = sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(2 * nv, 2 * nv)).tocsc()
+    mass = np.repeat(_lumped_mass(v, f), 2)
+    shift = float(frequency) ** 2 * 1e-3
+    solve = splu((A + sparse.diags(shift * mass)).tocsc()).solve
+    rng = np.random.default_rng([int(seed), 0x57A1])
+    z = rng.normal(size=2 * nv)
+    for _ in range(int(iterations)):
+        z = solve(mass * z)
+        z /= np.sqrt(np.sum(mass * z * z))
+    return z[0::2] + 1j * z[1::2]
+
+
+def corner_phases(vertices, faces, grad_dir, psi, frequency: float) -> np.ndarray:
+    """Per-corner phases (F, 3): linear in each triangle, equal to arg psi at its first
+    corner, stepping along each edge by the field's phase change corrected to reach the
+    neighbour's arg psi; two triangles agree along their shared edge up to whole periods
+    (except the few around a singularity of the pattern)."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    x = _unit(np.asarray(grad_dir, np.float64))
+    out = np.empty((len(f), 3))
+    pa = psi[f[:, 0]]
+    xa = x[f[:, 0]]
+    out[:, 0] = np.angle(pa)
+    for k in (1, 2):
+        vb = f[:, k]
+        sb = np.sign(np.einsum("ij,ij->i", xa, x[vb]))
+        sb[sb == 0] = 1.0
+        pb = np.where(sb > 0, psi[vb], np.conj(psi[vb]))
+        e = v[vb] - v[f[:, 0]]
+        om = 0.5 * frequency * (np.einsum("ij,ij->i", xa, e) + sb * np.einsum("ij,ij->i", x[vb], e))
+        out[:, k] = out[:, 0] + om + np.angle(pb * np.conj(pa) * np.exp(-1j * om))
+    return out
