@@ -93,7 +93,6 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     sparse solve.
     """
     from scipy import sparse
-    from scipy.sparse.linalg import splu
 
     v = np.asarray(vertices, np.float64)
     n = _unit(np.asarray(normals, np.float64))
@@ -125,13 +124,29 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     data = alpha * mass * (w + fallback)
     rhs = alpha * mass * (w * doubled(_unit(np.asarray(directions, np.float64))) + fallback * doubled(_unit(ring)))
     diag = np.bincount(i, cw, nv) + np.bincount(j, cw, nv) + data
-    L = sparse.coo_matrix((np.concatenate([-cw * r, -cw * np.conj(r), diag]),
-                           (np.concatenate([i, j, np.arange(nv)]), np.concatenate([j, i, np.arange(nv)]))),
-                          shape=(nv, nv)).tocsc()
-    z = splu(L).solve(rhs.astype(np.complex128))
+    vals = np.concatenate([-cw * r, -cw * np.conj(r), diag.astype(np.complex128)])
+    rows = np.concatenate([i, j, np.arange(nv)])
+    cols = np.concatenate([j, i, np.arange(nv)])
+    # the Hermitian system as a real symmetric one of twice the size, [[A, -B], [B, A]]:
+    # SuperLU factors that in a fraction of a second where the complex one takes many
+    a, b = vals.real, vals.imag
+    L = sparse.coo_matrix((np.concatenate([a, -b, b, a]),
+                           (np.concatenate([rows, rows, rows + nv, rows + nv]),
+                            np.concatenate([cols, cols + nv, cols, cols + nv]))), shape=(2 * nv, 2 * nv)).tocsc()
+    xy = _factor(L).solve(np.concatenate([rhs.real, rhs.imag]))
+    z = xy[:nv] + 1j * xy[nv:]
     ang = 0.5 * np.angle(z)
     d = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
     return HatchField(vertices=v, normals=n, faces=f, direction=d, confidence=w)
+
+
+def _factor(A):
+    """LU factors of the sparse symmetric positive definite ``A`` (CSC): an ordering made
+    for symmetric patterns and no pivoting search (the diagonal dominates), several times
+    less fill than SuperLU's default column ordering."""
+    from scipy.sparse.linalg import splu
+
+    return splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
 
 def taubin_smooth(vertices, faces, rounds: int, lam: float = 0.5, mu: float = -0.53) -> np.ndarray:
@@ -158,7 +173,6 @@ def stripe_phases(vertices, faces, grad_dir, frequency: float, iterations: int =
     unit along the line field ``grad_dir`` (V, 3; any sign): its level sets run across
     ``grad_dir``.  Every connected part gets its own lowest-energy solution."""
     from scipy import sparse
-    from scipy.sparse.linalg import splu
 
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
@@ -188,7 +202,7 @@ def stripe_phases(vertices, faces, grad_dir, frequency: float, iterations: int =
                           shape=(2 * nv, 2 * nv)).tocsc()
     mass = np.repeat(_lumped_mass(v, f), 2)
     shift = float(frequency) ** 2 * 1e-3
-    solve = splu((A + sparse.diags(shift * mass)).tocsc()).solve
+    solve = _factor((A + sparse.diags(shift * mass)).tocsc()).solve
     rng = np.random.default_rng([int(seed), 0x57A1])
     z = rng.normal(size=2 * nv)
     for _ in range(int(iterations)):
