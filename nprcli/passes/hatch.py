@@ -45,7 +45,7 @@ def hatch_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     normal and across it) -- {"corners": (3F, 5) float32, "period": (1,) model units}."""
     def build():
         key = {"mesh": mesh_key(mesh), "smooth": float(smooth), "seed": int(seed), "v": PHASES_VERSION}
-        return cached_arrays("hatch-phases", key, lambda: _build_stream(mesh, smooth, seed))
+        return cached_arrays("hatch-phases", key, lambda: _build_stream(mesh, smooth, seed), memory=False)
     return mesh.derived(("hatch-phases", float(smooth), int(seed)), build)
 
 

@@ -55,7 +55,7 @@ def stipple_points(mesh, count: int, seed: int) -> dict[str, np.ndarray]:
             h = point_hierarchy(mesh.vertices, mesh.faces, int(count / _YIELD), seed=seed)
             return {"points": h.points, "area": np.array([h.area])}
         key = {"mesh": mesh_key(mesh), "count": int(count), "seed": int(seed), "v": POINTS_VERSION}
-        return cached_arrays("stipple-points", key, make)
+        return cached_arrays("stipple-points", key, make, memory=False)
     return mesh.derived(("stipple-points", int(count), int(seed)), build)
 
 

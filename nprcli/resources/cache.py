@@ -72,16 +72,20 @@ def cached_arrays(
     kind: str,
     params: Mapping,
     build: Callable[[], Mapping[str, np.ndarray]],
+    memory: bool = True,
 ) -> dict[str, np.ndarray]:
     """Return ``build()`` (a dict of named arrays), cached by ``(kind, params)``.
 
     ``params`` must be JSON-serialisable and must include every input that changes
-    the result (seed included).  The returned arrays must not be modified.
+    the result (seed included).  The returned arrays must not be modified.  ``memory``
+    False keeps them out of the process-wide memory cache (per-mesh data, which the
+    mesh itself keeps: a batch over many meshes must not hold every mesh's).
     """
     key = cache_key(kind, params)
     hit = _MEMORY.get(key)
     if hit is not None:
         return hit
+    remember = _MEMORY.__setitem__ if memory else (lambda k, v: None)
     folder = cache_dir()
     path = folder / f"{key}.npz" if folder else None
     blob = _blob(kind, params)
@@ -93,12 +97,12 @@ def cached_arrays(
         if arrays is not None:  # else another key's file, or changed contents: rebuild
             for a in arrays.values():
                 a.setflags(write=False)
-            _MEMORY[key] = arrays
+            remember(key, arrays)
             return arrays
     arrays = {name: np.asarray(a) for name, a in build().items()}
     for a in arrays.values():
         a.setflags(write=False)
-    _MEMORY[key] = arrays
+    remember(key, arrays)
     if path is not None:
         import io
 
