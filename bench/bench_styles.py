@@ -70,17 +70,21 @@ def main() -> None:
                          compress_level=r.config.output["compress_level"], grayscale=r.config.output["grayscale"],
                          transparent=r.transparent)
         total = time.perf_counter() - t0
-        cold = float("nan")
+        cold = warm = float("nan")
         if not args.no_cold:
             cmd = [sys.executable, "-m", "nprcli", "render", "--style", style, "--size", f"{args.size}x{args.size}",
                    "--ssaa", str(args.ssaa), "-o", str(out / f"{style}-cold.png"), "--quiet"]
             if args.mesh:
                 cmd.insert(4, args.mesh)
+            env = dict(os.environ, NPR_CACHE_DIR=str(out / f"cache-{style}"))
             t = time.perf_counter()
-            subprocess.run(cmd, check=True, env=dict(os.environ, NPR_CACHE_DIR=str(out / "cache")))
+            subprocess.run(cmd, check=True, env=env)
             cold = time.perf_counter() - t
+            t = time.perf_counter()
+            subprocess.run(cmd, check=True, env=env)        # the same again: meshes and resources cached
+            warm = time.perf_counter() - t
         rows.append((style, args.frames / render_only, args.frames / total, 1000 * render_s / args.frames, total,
-                     cold))
+                     cold, warm))
         print(f"  {style}: {args.frames / render_only:.2f} / {args.frames / total:.2f} frames/s", file=sys.stderr,
               flush=True)
         shutil.rmtree(out / style, ignore_errors=True)
@@ -88,12 +92,14 @@ def main() -> None:
     print(f"\nmesh: {args.mesh or 'built-in sample'} ({r.mesh.n_faces} faces); {args.frames}-frame turntable "
           f"at {args.size}x{args.size}, ssaa {args.ssaa}")
     print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; GL: {info.renderer}")
-    print("cold render: a fresh `npr render` process with an empty resource cache\n")
+    print("cold render: a fresh `npr render` process with an empty cache (meshes, resources); "
+          "again: the same command once more, everything cached\n")
     print(f"| {'style':<12} | {'render only frames/s':>20} | {'written frames/s':>16} | {'caller ms/frame':>15} "
-          f"| {'written s':>9} | {'cold render s':>13} |")
-    print(f"|{'-' * 14}|{'-' * 21}:|{'-' * 17}:|{'-' * 16}:|{'-' * 10}:|{'-' * 14}:|")
-    for style, fps_r, fps, ms, total, cold in rows:
-        print(f"| {style:<12} | {fps_r:>20.2f} | {fps:>16.2f} | {ms:>15.1f} | {total:>9.2f} | {cold:>13.2f} |")
+          f"| {'written s':>9} | {'cold render s':>13} | {'again s':>7} |")
+    print(f"|{'-' * 14}|{'-' * 21}:|{'-' * 17}:|{'-' * 16}:|{'-' * 10}:|{'-' * 14}:|{'-' * 8}:|")
+    for style, fps_r, fps, ms, total, cold, warm in rows:
+        print(f"| {style:<12} | {fps_r:>20.2f} | {fps:>16.2f} | {ms:>15.1f} | {total:>9.2f} | {cold:>13.2f} "
+              f"| {warm:>7.2f} |")
 
 
 if __name__ == "__main__":
