@@ -17,6 +17,7 @@ import hashlib
 import io
 import json
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -91,9 +92,33 @@ def load(blob: str) -> dict | None:
     return out
 
 
-def store(blob: str, arrays: dict, textures: dict, meta: dict) -> None:
+_pending: list = []
+_pending_lock = threading.Lock()
+
+
+def store(blob: str, arrays: dict, textures: dict, meta: dict, background: bool = True) -> None:
     """Write the fields (as :func:`load` returns them) under ``blob``, atomically (a
-    read-only or full disk is not an error), then prune the folder to its budget."""
+    read-only or full disk is not an error), then prune the folder to its budget.  In
+    the background by default: the render goes on while a large mesh is written (the
+    interpreter waits for the write at exit; :func:`flush` waits for it now)."""
+    if not background:
+        _store(blob, arrays, textures, meta)
+        return
+    t = threading.Thread(target=_store, args=(blob, arrays, textures, meta), name="npr-mesh-cache")
+    with _pending_lock:
+        _pending[:] = [p for p in _pending if p.is_alive()] + [t]
+    t.start()
+
+
+def flush() -> None:
+    """Wait for the cache writes still running (before ``os._exit``, or to read them)."""
+    with _pending_lock:
+        pending, _pending[:] = list(_pending), []
+    for t in pending:
+        t.join()
+
+
+def _store(blob: str, arrays: dict, textures: dict, meta: dict) -> None:
     from .errors import OutputError
     from .fileio import atomic_write_bytes
     from .resources.cache import _KEY, _SUM, _digest

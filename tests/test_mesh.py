@@ -192,6 +192,7 @@ def test_a_mesh_file_read_once_comes_from_the_disk_cache_after(tmp_path, monkeyp
     path = folder / "part.obj"
     path.write_text("\n".join(body) + "\n")
     first = load_mesh(path)
+    meshcache.flush()
     files = list((tmp_path / "cache" / "meshes").glob("*.npz"))
     assert len(files) == 1
 
@@ -211,19 +212,23 @@ def test_a_mesh_file_read_once_comes_from_the_disk_cache_after(tmp_path, monkeyp
     monkeypatch.undo()
     monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / "cache"))
     load_mesh(path, crease_angle=20.0)
+    meshcache.flush()
     assert len(list((tmp_path / "cache" / "meshes").glob("*.npz"))) == 2
     (folder / "skin.png").write_bytes(_png((0, 0, 255)))
     blue = load_mesh(path)
+    meshcache.flush()
     assert np.asarray(blue.materials[0].texture)[0, 0, 2] == 255
     assert len(list((tmp_path / "cache" / "meshes").glob("*.npz"))) == 3
     for f in (tmp_path / "cache" / "meshes").glob("*.npz"):
         f.write_bytes(f.read_bytes()[:100])
     assert np.array_equal(_fields(load_mesh(path))["r_positions"], _fields(first)["r_positions"])
+    meshcache.flush()
     # the folder is kept to its budget, least recently used first
     meshcache.prune(tmp_path / "cache" / "meshes", budget=0)
     assert not list((tmp_path / "cache" / "meshes").glob("*.npz"))
     monkeypatch.setenv("NPR_CACHE_DIR", "off")
     load_mesh(path)
+    meshcache.flush()
     assert not list((tmp_path / "cache" / "meshes").glob("*.npz"))
 
 

@@ -372,4 +372,7 @@ def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cove
                     send(ItemFailed(task["id"], it["id"], error_line(exc)))
             send(TaskDone(task["id"]))
     state.close()
+    from .. import meshcache
+
+    meshcache.flush()
     os._exit(0)   # skip interpreter teardown (GL driver atexit handlers)
