@@ -52,7 +52,8 @@ def test_workers_are_spread_round_robin():
     assert batch.worker_devices(2, [3]) == [3, 3]
     assert batch.worker_devices(3, []) == [None, None, None]
     assert batch.default_workers([0, 1]) == 2                    # one worker per device by default
-    assert batch.default_workers([None]) == batch.cpu_count()     # else one per core
+    # a software rasteriser renders on every core from one process: one worker per 8 cores
+    assert batch.default_workers([None]) == max(1, batch.cpu_count() // 8)
     assert batch.default_workers(parse_devices("all", FAKE)) == 2
 
 

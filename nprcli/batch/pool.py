@@ -19,12 +19,18 @@ def worker_devices(n_workers: int, devices: list) -> list:
     return [devices[i % len(devices)] for i in range(n_workers)]
 
 
+#: cores one software-rasterising worker keeps busy (llvmpipe renders on a thread per core)
+CORES_PER_SOFTWARE_WORKER = 8
+
+
 def default_workers(devices: list | None = None) -> int:
     """One worker per device given (GPUs: one GL context per GPU, its frames encoded on
-    the worker's threads); without devices, one per core (a software rasteriser)."""
+    the worker's threads); without devices (a software rasteriser, which already renders
+    on every core from one process), one per ``CORES_PER_SOFTWARE_WORKER`` cores: on 2
+    cores one worker with its frames in flight beat two (docs/performance.md)."""
     if devices and any(d is not None for d in devices):
         return len(devices)
-    return cpu_count()
+    return max(1, cpu_count() // CORES_PER_SOFTWARE_WORKER)
 
 
 def hardware_devices(backend: str | None = None) -> list[int]:

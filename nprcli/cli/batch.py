@@ -44,8 +44,9 @@ def _on_sigterm(signum, frame):  # pragma: no cover - signal handler
               help="Folder that relative output templates are written under "
                    "(default: the manifest's folder; npr-out/ for the MESHES form).")
 @click.option("--workers", "-j", type=click.IntRange(0, 4096), default=None,
-              help="Worker processes (default: one per core, or one per device with --devices; "
-                   "0 renders in this process).")
+              help="Worker processes, each with one GL context (default: one per GPU found, or per "
+                   "device with --devices; on a software rasteriser one per 8 cores; 0 renders in "
+                   "this process).")
 @click.option("--devices", default=None, metavar="all|I,J,...",
               help="EGL devices (GPUs) to spread the workers over, round-robin; see `npr doctor`.")
 @click.option("--resume", is_flag=True,
