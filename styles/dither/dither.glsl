@@ -18,7 +18,6 @@ uniform int u_space;
 uniform int u_tone;
 uniform float u_scale;
 uniform float u_gamma;
-uniform float u_tri_sharp;
 uniform vec4 u_ink;
 uniform vec4 u_paper;
 uniform int u_screen_kind;    // 0 ordered matrix, 1 noise (decorrelate tiles), 2 image
