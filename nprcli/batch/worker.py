@@ -150,9 +150,10 @@ class RenderState:
         self._emit(msg)
 
     def prefetch(self, task: dict) -> None:
-        """Start loading the mesh of a task that will run after the current one, on a
-        background thread, so that the next mesh is ready when its task starts (errors are
-        left for the task itself to report)."""
+        """Start loading the mesh of a task that will run after the current one, and the
+        per-mesh analysis its first style needs (``pipeline.prepare_mesh``), on a
+        background thread, so that both are ready when its task starts (errors are left
+        for the task itself to report)."""
         mesh = task["mesh"]
         if (self.mesh_key is not None and self.mesh_key[0] == mesh) or mesh in self._prefetched:
             return
@@ -160,12 +161,14 @@ class RenderState:
         style_path = tuple(task.get("style_path") or ())
 
         def load() -> None:
+            from ..pipeline import prepare_mesh
             from ..renderer import get_mesh, resolve_config
 
             try:
-                _, cfg, _ = resolve_config(spec["style"], spec["preset"], spec["set"], spec["options"],
-                                           style_path)
-                get_mesh(mesh, float(cfg.render["crease_angle"]), float(cfg.render["crease_length"]))
+                style, cfg, _ = resolve_config(spec["style"], spec["preset"], spec["set"], spec["options"],
+                                               style_path)
+                data = get_mesh(mesh, float(cfg.render["crease_angle"]), float(cfg.render["crease_length"]))
+                prepare_mesh(style, cfg, data)
             except Exception:
                 pass
 

@@ -120,6 +120,10 @@ class PassKind:
       written (``frame.size``, the spec's format).  A pass binds its own framebuffer and
       leaves the GL state as it found it: depth test, blending and face culling off,
       blend equation ``FUNC_ADD``, default blend function.
+    * ``prepare(spec, config, mesh)`` (classmethod, optional) -- compute the per-mesh
+      data ``run()`` will read (through ``mesh.derived``) without GL, so that a batch can
+      do it on a thread while the previous mesh renders; the default does nothing.  It
+      must not touch GL or anything but ``mesh``.
     * ``receives_param_uniforms`` -- whether its shader gets the style's parameters as
       ``u_NAME`` uniforms; a style parameter that no such shader reads, no texture
       argument names and no kind declares is an error when the style loads.
@@ -143,6 +147,10 @@ class PassKind:
 
     @classmethod
     def check_spec(cls, spec: PassSpec) -> None:
+        return None
+
+    @classmethod
+    def prepare(cls, spec: PassSpec, config: "Config", mesh) -> None:
         return None
 
     def needs(self) -> set[str]:

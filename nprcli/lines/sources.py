@@ -162,6 +162,11 @@ class LineSource:
     def select(cls, mesh, view: ViewPoint, p, types_on: tuple[bool, ...]) -> LineSet:  # pragma: no cover
         raise NotImplementedError
 
+    @classmethod
+    def prepare(cls, mesh, p) -> None:
+        """Build the per-mesh data ``select`` reads (no GL; see ``PassKind.prepare``)."""
+        feature_edges(mesh, _crease_angle(p))
+
 
 def _crease_angle(p) -> float:
     return float(p.get("crease_angle", DEFAULT_CREASE_ANGLE))
@@ -297,6 +302,10 @@ class Contours(LineSource):
             return LineSet.empty()
         return LineSet.of(seg, np.full(len(seg), CONTOUR, np.int64), edges=edges)
 
+    @classmethod
+    def prepare(cls, mesh, p) -> None:
+        mesh_corner_normals(mesh, _crease_angle(p))
+
 
 def _curvature_params() -> dict[str, Field]:
     return {
@@ -323,6 +332,10 @@ class Suggestive(LineSource):
     @classmethod
     def own_params(cls):
         return _curvature_params()
+
+    @classmethod
+    def prepare(cls, mesh, p) -> None:
+        mesh_curvature(mesh, p.get("smooth", 3))
 
     @classmethod
     def select(cls, mesh, view, p, types_on):

@@ -189,6 +189,12 @@ class HatchPass(PassKind):
         if len([t for t in spec.inputs.values() if not t.startswith("gbuffer.")]) > 1:
             raise ValueError(f"pass {spec.name!r} (kind hatch) draws over one input")
 
+    @classmethod
+    def prepare(cls, spec: PassSpec, config, mesh) -> None:
+        p = config.params
+        if p["direction"] == "curvature":
+            hatch_stream(mesh, float(p["direction_smooth"]), int(config.render["seed"]))
+
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
         under = [t for t in ctx.spec.inputs.values() if not t.startswith("gbuffer.")]

@@ -130,6 +130,13 @@ class LinesPass(PassKind):
                 out.setdefault(k, f)
         return out
 
+    @classmethod
+    def prepare(cls, spec: PassSpec, config, mesh) -> None:
+        p = config.params
+        for n in cls.source_names(spec):
+            if SOURCES[n].enabled(p):
+                SOURCES[n].prepare(mesh, p)
+
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
         self.sources = [SOURCES[n] for n in self.source_names(ctx.spec)]

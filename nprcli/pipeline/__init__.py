@@ -31,7 +31,18 @@ from .gbuffer import GeometryPass
 from .outline import final_defines, outline_geometry, outline_passes
 from .uniforms import choice_defines, hashable, param_uniforms, resolve_arg
 
-__all__ = ["Pipeline", "Engine"]
+__all__ = ["Pipeline", "Engine", "prepare_mesh"]
+
+
+def prepare_mesh(style: Style, config: Config, mesh) -> None:
+    """Compute, without GL, the per-mesh data a frame of ``style`` will read: the points
+    that frame the mesh and what each pass kind's ``prepare`` builds (feature edges,
+    curvature, hatch fields).  A batch worker runs it on a thread for the next mesh while
+    the current one renders; it only fills ``mesh.derived``, so skipping it changes
+    nothing but when the work is done."""
+    mesh.hull_points()
+    for spec in style.passes:
+        pass_kind(spec.kind).prepare(spec, config, mesh)
 
 
 def passes_dir():
