@@ -1,0 +1,342 @@
+#!/usr/bin/env python3
+"""Cost against face count, 10k to 2.2M faces, in one run on one machine.  Prints tables.
+
+    python bench/bench_scaling.py [MESH] [--sizes 10k,35k,...,2.2M] [--max-faces 1.2M]
+                                  [--frames 3] [--repeat 2] [--skip-cold] [--keep DIR]
+
+MESH (default ../shared/meshes/stanford-bunny.obj) is made into a series of meshes
+near each target face count: the mesh itself, vertex-clustered (``_cluster`` of
+bench_batch.py) to fewer faces, and Loop-subdivided (``trimesh.remesh.subdivide_loop``)
+to more (a clustered base subdivided where that lands nearer the target), each
+written as binary PLY to a temporary folder.  For each:
+
+* once per mesh: ``nprcli.mesh.load_mesh`` (read, normalise, weld, normals); what the
+  first ``toon`` frame costs over a steady one (convex hull for the framing, vertex
+  upload); for ``lines`` the per-mesh analysis its first frame triggers (the builds of
+  ``MeshData.derived``, timed one by one) and its first frame over a steady one;
+* per frame, steady state: ``Renderer.render_frame`` at 1024x1024 for ``toon`` and
+  ``lines`` after a warm-up frame (best of ``--frames``, and the spread);
+* the cold whole command ``npr render MESH --style toon --size 1024x1024`` (a fresh
+  process: start-up, imports, load, auto side, compile, render, write) and its peak
+  host memory (max RSS, from ``os.wait4`` in a small launcher process);
+* the GPU vertex buffers (``r_positions``, ``r_normals``, ``r_uvs``, ``r_colors``,
+  ``r_ids``, ``r_indices``), peak RSS / buffers, and the growth of peak RSS over the
+  smallest mesh's / the growth of the buffers (host bytes per vertex-buffer byte).
+
+A second table divides each cost's growth from the previous size by the growth in
+faces: 1.0 is linear, above it worse than linear.  Nothing is written outside the
+temporary folder unless ``--keep`` (which keeps the meshes and a frame of each).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from bench_batch import _cluster, machine
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+DEFAULT_MESH = REPO.parent / "shared" / "meshes" / "stanford-bunny.obj"
+DEFAULT_SIZES = "10k,35k,70k,140k,280k,560k,1.1M,2.2M"
+SIZE = 1024
+BUFFERS = ("r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices")
+
+
+def parse_count(text: str) -> int:
+    """'35k' -> 35000, '1.1M' -> 1100000, '5000' -> 5000."""
+    t = text.strip().lower()
+    mult = {"k": 1_000, "m": 1_000_000}.get(t[-1:], 1)
+    return int(round(float(t[:-1] if mult > 1 else t) * mult))
+
+
+# --------------------------------------------------------------------------- meshes
+
+def cluster_to(mesh, target: int):
+    """Vertex-cluster ``mesh`` to about ``target`` faces (bisection on the grid size)."""
+    lo, hi = 4, 4096
+    best = None
+    for _ in range(14):
+        cells = (lo + hi) // 2
+        m = _cluster(mesh, cells)
+        if best is None or abs(len(m.faces) - target) < abs(len(best.faces) - target):
+            best = m
+        if abs(len(m.faces) - target) < 0.03 * target or hi - lo <= 1:
+            break
+        if len(m.faces) < target:
+            lo = cells
+        else:
+            hi = cells
+    return best
+
+
+def make_series(src: Path, targets: list[int], out: Path) -> list[dict]:
+    """One binary PLY per target face count: [{"path", "faces", "how"}]."""
+    import trimesh
+    from trimesh.remesh import subdivide_loop
+
+    base = trimesh.load(str(src), force="mesh", process=False)
+    f0 = len(base.faces)
+    bases: dict[int, object] = {}
+    series = []
+    for target in targets:
+        k = 0
+        while target / 4**k > 1.15 * f0:
+            k += 1
+        want = target / 4**k
+        if abs(want - f0) <= 0.15 * f0:
+            m, how = base, src.stem
+        else:
+            key = int(round(want))
+            if key not in bases:
+                bases[key] = cluster_to(base, key)
+            m = bases[key]
+            how = f"{src.stem} clustered to {len(m.faces):,}"
+        if k:
+            v, f = subdivide_loop(np.asarray(m.vertices), np.asarray(m.faces), iterations=k)
+            m = trimesh.Trimesh(v, f, process=False)
+            how += f", Loop x{k}"
+        path = out / f"mesh-{len(m.faces)}.ply"
+        m.export(str(path))
+        series.append({"path": path, "faces": int(len(m.faces)), "how": how, "target": target})
+        print(f"  {target:>9,} -> {len(m.faces):>9,} faces ({how})", flush=True)
+    return series
+
+
+# --------------------------------------------------------------------------- measurements
+
+def instrument(md) -> dict:
+    """Time every build of ``md.derived`` (the per-mesh cache): {key name: seconds}, each
+    build's own time (the builds it calls counted under their own names)."""
+    spent: dict[str, float] = {}
+    orig = md.derived
+    stack: list[float] = []        # per open build: seconds spent in the builds it called
+
+    def derived(key, build):
+        if key in md._cache:
+            return orig(key, build)
+        stack.append(0.0)
+        t = time.perf_counter()
+        try:
+            return orig(key, build)
+        finally:
+            total = time.perf_counter() - t
+            inner = stack.pop()
+            spent[str(key[0])] = spent.get(str(key[0]), 0.0) + total - inner
+            if stack:
+                stack[-1] += total
+
+    md.derived = derived
+    return spent
+
+
+def frame_costs(md, style: str, frames: int, keep: Path | None, tag: str = "") -> dict:
+    """First-frame and steady per-frame seconds of ``style`` at SIZE² (over the turn's framing)."""
+    from nprcli.renderer import Renderer
+
+    r = Renderer(md, style, size=(SIZE, SIZE))
+    _ = r.pipeline    # compile outside the timings (cached per engine after the first mesh anyway)
+    t = time.perf_counter()
+    first = r.render_frame(0.0, over="turn")
+    first_s = time.perf_counter() - t
+    r.render_frame(15.0, over="turn")      # warm-up
+    steady = []
+    for k in range(frames):
+        t = time.perf_counter()
+        fr = r.render_frame(30.0 + 40.0 * k, over="turn")
+        steady.append(time.perf_counter() - t)
+    if keep is not None:
+        fr.pil().save(keep / f"{tag or md.n_faces}-{style}.png")
+    del first
+    r.close()
+    return {"first_s": first_s, "steady": steady}
+
+
+# Runs a command in a child forked from this small process and prints its wall time and
+# peak RSS.  A child forked (or vforked) straight from the big benchmark process would
+# inherit that process's resident-set high-water mark into its own max RSS (Linux keeps
+# the pre-exec mark), so the peak is measured one process away, as /usr/bin/time does.
+LAUNCHER = r"""
+import os, sys, time
+t = time.perf_counter()
+pid = os.fork()
+if pid == 0:
+    os.execv(sys.argv[2], sys.argv[2:])
+_, status, usage = os.wait4(pid, 0)
+with open(sys.argv[1], "w") as fh:
+    fh.write("%d %.6f %d" % (os.waitstatus_to_exitcode(status), time.perf_counter() - t, usage.ru_maxrss))
+"""
+
+
+def cold_render(path: Path, out: Path) -> tuple[float, int]:
+    """(wall seconds, peak RSS bytes) of a fresh ``npr render PATH --style toon --size 1024x1024``."""
+    cmd = [sys.executable, "-m", "nprcli", "render", str(path), "--style", "toon", "--size", f"{SIZE}x{SIZE}",
+           "-o", str(out), "-q"]
+    log, report = out.with_suffix(".log"), out.with_suffix(".rusage")
+    with open(log, "wb") as fh:
+        res = subprocess.run([sys.executable, "-c", LAUNCHER, str(report), *cmd], stdout=fh,
+                             stderr=subprocess.STDOUT, cwd=REPO)
+    if res.returncode != 0 or not report.is_file():
+        raise SystemExit(f"could not run npr render on {path.name}: {log.read_text()[-800:]}")
+    code, wall, maxrss_kb = report.read_text().split()
+    if int(code) != 0:
+        raise SystemExit(f"npr render {path.name} failed ({code}): {log.read_text()[-800:]}")
+    return float(wall), int(maxrss_kb) * 1024     # ru_maxrss is in kilobytes on Linux
+
+
+# --------------------------------------------------------------------------- tables
+
+def cell(values: list[float], fmt: str = "{:.3f}") -> str:
+    """Best value, with the spread ((max - min) / min) where there are several."""
+    if not values:
+        return "-"
+    lo, hi = min(values), max(values)
+    spread = f" ±{100.0 * (hi - lo) / lo:.0f}%" if len(values) > 1 and lo > 0 else ""
+    return fmt.format(lo) + spread
+
+
+def growth(rows: list[dict], key: str) -> list[str]:
+    out = ["-"]
+    for prev, cur in zip(rows, rows[1:]):
+        a, b = prev.get(key), cur.get(key)
+        if not a or not b or min(a) <= 0:
+            out.append("-")
+            continue
+        out.append(f"{(min(b) / min(a)) / (cur['faces'] / prev['faces']):.2f}")
+    return out
+
+
+def print_tables(rows: list[dict], skip_cold: bool) -> None:
+    head = ["faces", "made from", "render vertices", "vertex buffers MB", "load_mesh s",
+            "first toon frame extra s", "lines analysis s", "first lines frame extra s", "toon s/frame",
+            "lines s/frame", "cold `npr render` s", "peak RSS MB", "RSS ÷ buffers", "extra RSS ÷ extra buffers"]
+    print("| " + " | ".join(head) + " |")
+    print("|--:|---|" + "--:|" * (len(head) - 2))
+    rss0 = min(rows[0]["rss"]) if rows[0].get("rss") else None
+    for i, r in enumerate(rows):
+        rss = min(r["rss"]) if r.get("rss") else None
+        marginal = "-"
+        if rss is not None and rss0 is not None and i > 0:
+            marginal = f"{(rss - rss0) / max(r['buffers'] - rows[0]['buffers'], 1):.1f}"
+        cells = [f"{r['faces']:,}", r["how"], f"{r['rverts']:,}", f"{r['buffers'] / 2**20:.1f}",
+                 cell(r["load"], "{:.2f}"), cell(r["framing"], "{:.2f}"), cell(r["analysis"], "{:.2f}"),
+                 cell(r["lines_extra"], "{:.2f}"), cell(r["toon"]), cell(r["lines"]),
+                 cell(r.get("cold", []), "{:.2f}"),
+                 "-" if rss is None else f"{rss / 2**20:.0f}", "-" if rss is None else f"{rss / r['buffers']:.1f}",
+                 marginal]
+        print("| " + " | ".join(cells) + " |")
+    print("\nGrowth against faces: (cost / previous size's cost) / (faces / previous faces); 1.0 = linear, "
+          "above = worse than linear, below = better (a fixed part, e.g. fill-bound frames)\n")
+    keys = [("load", "load_mesh"), ("analysis", "lines analysis"), ("toon", "toon frame"), ("lines", "lines frame")]
+    if not skip_cold:
+        keys += [("cold", "cold render"), ("rss", "peak RSS")]
+    print("| faces | faces ÷ previous | " + " | ".join(k[1] for k in keys) + " |")
+    print("|--:|--:|" + "--:|" * len(keys))
+    cols = [growth(rows, k[0]) for k in keys]
+    for i, r in enumerate(rows):
+        fr = "-" if i == 0 else f"{r['faces'] / rows[i - 1]['faces']:.2f}"
+        print(f"| {r['faces']:,} | {fr} | " + " | ".join(c[i] for c in cols) + " |")
+    print("\n\"lines analysis\": the per-mesh builds the first `lines` frame triggered (``MeshData.derived``), "
+          "each build's own seconds, first run:\n")
+    for r in rows:
+        parts = ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["builds"].items(), key=lambda kv: -kv[1]))
+        print(f"- {r['faces']:,} faces: {parts or 'none'}")
+
+
+# --------------------------------------------------------------------------- main
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("mesh", nargs="?", type=Path, default=DEFAULT_MESH, help="the source mesh")
+    ap.add_argument("--sizes", default=DEFAULT_SIZES, help="target face counts, comma-separated (k, M suffixes)")
+    ap.add_argument("--max-faces", default=None, help="leave out targets above this (e.g. 1.2M)")
+    ap.add_argument("--frames", type=int, default=3, help="steady frames per style, after a warm-up frame")
+    ap.add_argument("--repeat", type=int, default=2, help="runs of load_mesh, the frame costs and the cold render")
+    ap.add_argument("--skip-cold", action="store_true", help="leave out the cold `npr render` and its peak RSS")
+    ap.add_argument("--keep", type=Path, default=None, help="keep the meshes and a frame of each here")
+    args = ap.parse_args()
+
+    if not args.mesh.is_file():
+        ap.error(f"mesh {args.mesh} not found (give the mesh path as the first argument)")
+    try:
+        targets = sorted(parse_count(s) for s in args.sizes.split(",") if s.strip())
+        cap = parse_count(args.max_faces) if args.max_faces else None
+    except ValueError as e:
+        ap.error(f"--sizes / --max-faces: {e}")
+    if cap is not None:
+        targets = [t for t in targets if t <= cap]
+    if not targets:
+        ap.error("no sizes left (check --sizes and --max-faces)")
+
+    info = machine()
+    print(f"Machine: {info['cpu']}, {info['cores']} cores; GL renderer: {info['gl_renderer']}; "
+          f"Python {info['python']}", flush=True)
+    print(f"Source: {args.mesh.name}; frames {SIZE}x{SIZE}; best of {args.repeat} (spread = (max - min) / min)\n",
+          flush=True)
+
+    from nprcli.mesh import load_mesh
+    from nprcli.renderer import Renderer
+
+    tmp = Path(tempfile.mkdtemp(prefix="npr-bench-scaling-"))
+    keep = args.keep
+    if keep is not None:
+        keep.mkdir(parents=True, exist_ok=True)
+    try:
+        print("meshes:", flush=True)
+        series = make_series(args.mesh, targets, keep or tmp)
+        gc.collect()
+        for style in ("toon", "lines"):      # compile once, outside every timing
+            Renderer(None, style, size=(SIZE, SIZE)).render_array()    # and allocate the SIZE² targets
+        rows = []
+        print("\nruns:", flush=True)
+        for s in series:
+            row = {"faces": s["faces"], "how": s["how"], "load": [], "framing": [], "analysis": [], "lines_extra": [],
+                   "toon": [], "lines": [], "cold": [], "rss": [], "builds": {}}
+            for rep in range(args.repeat):
+                t = time.perf_counter()
+                md = load_mesh(s["path"])
+                row["load"].append(time.perf_counter() - t)
+                row["rverts"] = int(len(md.r_positions))
+                row["buffers"] = int(sum(getattr(md, b).nbytes for b in BUFFERS))
+                spent = instrument(md)
+                toon = frame_costs(md, "toon", args.frames, keep if rep == 0 else None, str(s["faces"]))
+                row["framing"].append(max(toon["first_s"] - min(toon["steady"]), 0.0))
+                row["toon"] += toon["steady"]
+                before = dict(spent)
+                lines = frame_costs(md, "lines", args.frames, keep if rep == 0 else None, str(s["faces"]))
+                builds = {k: v - before.get(k, 0.0) for k, v in spent.items() if v - before.get(k, 0.0) > 0}
+                row["analysis"].append(sum(builds.values()))
+                row["lines_extra"].append(max(lines["first_s"] - min(lines["steady"]), 0.0))
+                row["lines"] += lines["steady"]
+                if rep == 0:
+                    row["builds"] = builds
+                del md
+                gc.collect()
+                if not args.skip_cold:
+                    wall, rss = cold_render(s["path"], tmp / f"cold-{s['faces']}-{rep}.png")
+                    row["cold"].append(wall)
+                    row["rss"].append(rss)
+                print(f"  {s['faces']:,} faces, run {rep + 1}: load {row['load'][-1]:.2f} s, "
+                      f"toon {min(toon['steady']):.3f} s/frame, lines {min(lines['steady']):.3f} s/frame, "
+                      f"lines analysis {row['analysis'][-1]:.2f} s"
+                      + ("" if args.skip_cold else f", cold {row['cold'][-1]:.2f} s, {row['rss'][-1] / 2**20:.0f} MB"),
+                      flush=True)
+            rows.append(row)
+        print()
+        print_tables(rows, args.skip_cold)
+        if keep is not None:
+            print(f"\nmeshes and frames: {keep}")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
