@@ -10,28 +10,38 @@ bench_batch.py) to fewer faces, and Loop-subdivided (``trimesh.remesh.subdivide_
 to more (a clustered base subdivided where that lands nearer the target), each
 written as binary PLY to a temporary folder.  For each:
 
-* once per mesh: ``nprcli.mesh.load_mesh`` (read, normalise, weld, normals); what the
-  first ``toon`` frame costs over a steady one (convex hull for the framing, vertex
-  upload); for ``lines`` the per-mesh analysis its first frame triggers (the builds of
-  ``MeshData.derived``, timed one by one) and its first frame over a steady one;
+* once per mesh: ``nprcli.mesh.load_mesh`` with an empty mesh cache (read, normalise,
+  weld, normals, the convex hull the framing and the cache entry need), the background
+  write of its cache entry (waited for, timed apart; the entry's size), and
+  ``load_mesh`` again from that entry (cache warm); what the first ``toon`` frame costs
+  over a steady one (vertex upload); for ``lines`` the per-mesh analysis its first frame
+  triggers (the builds of ``MeshData.derived``, timed one by one) and its first frame
+  over a steady one;
 * per frame, steady state: ``Renderer.render_frame`` at 1024x1024 for ``toon`` and
   ``lines`` after a warm-up frame (best of ``--frames``, and the spread);
-* the cold whole command ``npr render MESH --style toon --size 1024x1024`` (a fresh
-  process: start-up, imports, load, auto side, compile, render, write) and its peak
-  host memory (max RSS, from ``os.wait4`` in a small launcher process);
+* the whole command ``npr render MESH --style toon --size 1024x1024`` in a fresh process
+  (start-up, imports, load, auto side, compile, render, write), first with an empty
+  cache folder (``NPR_CACHE_DIR``: the mesh parsed and its entry written, resources
+  built) and then the same command again (cache warm), each with its peak host memory
+  (max RSS, from ``os.wait4`` in a small launcher process);
 * the GPU vertex buffers (``r_positions``, ``r_normals``, ``r_uvs``, ``r_colors``,
   ``r_ids``, ``r_indices``), peak RSS / buffers, and the growth of peak RSS over the
   smallest mesh's / the growth of the buffers (host bytes per vertex-buffer byte).
 
 A second table divides each cost's growth from the previous size by the growth in
 faces: 1.0 is linear, above it worse than linear.  Nothing is written outside the
-temporary folder unless ``--keep`` (which keeps the meshes and a frame of each).
+temporary folder unless ``--keep`` (which keeps the meshes and a frame of each); every
+cache folder, this process's included, is a new one in the temporary folder, so the
+user's cache is neither read nor written.  The default sizes take about 3 minutes and
+2.3 GB peak on 2 cores with llvmpipe, half of it the 2.2M-face mesh (``--max-faces 1.2M``
+leaves it out); ``--repeat 1`` halves it.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import os
 import shutil
 import subprocess
 import sys
@@ -175,14 +185,29 @@ with open(sys.argv[1], "w") as fh:
 """
 
 
-def cold_render(path: Path, out: Path) -> tuple[float, int]:
-    """(wall seconds, peak RSS bytes) of a fresh ``npr render PATH --style toon --size 1024x1024``."""
+def fresh_cache(base: Path, name: str) -> Path:
+    """A new, empty cache folder under ``base``, made this process's ``NPR_CACHE_DIR``."""
+    d = base / name
+    shutil.rmtree(d, ignore_errors=True)
+    d.mkdir(parents=True)
+    os.environ["NPR_CACHE_DIR"] = str(d)
+    return d
+
+
+def folder_bytes(d: Path) -> int:
+    return sum(f.stat().st_size for f in d.rglob("*") if f.is_file())
+
+
+def cold_render(path: Path, out: Path, cache: Path) -> tuple[float, int]:
+    """(wall seconds, peak RSS bytes) of a fresh ``npr render PATH --style toon --size 1024x1024``
+    whose cache folder is ``cache`` (empty for a first run)."""
     cmd = [sys.executable, "-m", "nprcli", "render", str(path), "--style", "toon", "--size", f"{SIZE}x{SIZE}",
            "-o", str(out), "-q"]
     log, report = out.with_suffix(".log"), out.with_suffix(".rusage")
     with open(log, "wb") as fh:
         res = subprocess.run([sys.executable, "-c", LAUNCHER, str(report), *cmd], stdout=fh,
-                             stderr=subprocess.STDOUT, cwd=REPO)
+                             stderr=subprocess.STDOUT, cwd=REPO,
+                             env=dict(os.environ, NPR_CACHE_DIR=str(cache)))
     if res.returncode != 0 or not report.is_file():
         raise SystemExit(f"could not run npr render on {path.name}: {log.read_text()[-800:]}")
     code, wall, maxrss_kb = report.read_text().split()
@@ -214,29 +239,41 @@ def growth(rows: list[dict], key: str) -> list[str]:
 
 
 def print_tables(rows: list[dict], skip_cold: bool) -> None:
-    head = ["faces", "made from", "render vertices", "vertex buffers MB", "load_mesh s",
-            "first toon frame extra s", "lines analysis s", "first lines frame extra s", "toon s/frame",
-            "lines s/frame", "cold `npr render` s", "peak RSS MB", "RSS ÷ buffers", "extra RSS ÷ extra buffers"]
+    print("Once per mesh and per frame (in this process; load_mesh's first run with an empty cache folder):\n")
+    head = ["faces", "made from", "render vertices", "vertex buffers MB", "load_mesh s, empty cache",
+            "cache write s", "cache entry MB", "load_mesh s, cache warm", "first toon frame extra s",
+            "lines analysis s", "first lines frame extra s", "toon s/frame", "lines s/frame"]
     print("| " + " | ".join(head) + " |")
     print("|--:|---|" + "--:|" * (len(head) - 2))
-    rss0 = min(rows[0]["rss"]) if rows[0].get("rss") else None
-    for i, r in enumerate(rows):
-        rss = min(r["rss"]) if r.get("rss") else None
-        marginal = "-"
-        if rss is not None and rss0 is not None and i > 0:
-            marginal = f"{(rss - rss0) / max(r['buffers'] - rows[0]['buffers'], 1):.1f}"
+    for r in rows:
         cells = [f"{r['faces']:,}", r["how"], f"{r['rverts']:,}", f"{r['buffers'] / 2**20:.1f}",
-                 cell(r["load"], "{:.2f}"), cell(r["framing"], "{:.2f}"), cell(r["analysis"], "{:.2f}"),
-                 cell(r["lines_extra"], "{:.2f}"), cell(r["toon"]), cell(r["lines"]),
-                 cell(r.get("cold", []), "{:.2f}"),
-                 "-" if rss is None else f"{rss / 2**20:.0f}", "-" if rss is None else f"{rss / r['buffers']:.1f}",
-                 marginal]
+                 cell(r["load"], "{:.2f}"), cell(r["write"], "{:.2f}"), f"{r['entry'] / 2**20:.1f}",
+                 cell(r["load_warm"], "{:.2f}"), cell(r["framing"], "{:.2f}"), cell(r["analysis"], "{:.2f}"),
+                 cell(r["lines_extra"], "{:.2f}"), cell(r["toon"]), cell(r["lines"])]
         print("| " + " | ".join(cells) + " |")
+    if not skip_cold:
+        print(f"\nThe whole command `npr render MESH --style toon --size {SIZE}x{SIZE}` in a fresh process: first "
+              "with an empty cache folder, then the same command again (cache warm); peak RSS of each\n")
+        head = ["faces", "vertex buffers MB", "`npr render` s, empty cache", "`npr render` s, cache warm",
+                "peak RSS MB, empty cache", "peak RSS MB, cache warm", "RSS ÷ buffers, empty cache",
+                "extra RSS ÷ extra buffers, empty cache"]
+        print("| " + " | ".join(head) + " |")
+        print("|" + "--:|" * len(head))
+        rss0 = min(rows[0]["rss"])
+        for i, r in enumerate(rows):
+            rss = min(r["rss"])
+            marginal = "-" if i == 0 else f"{(rss - rss0) / max(r['buffers'] - rows[0]['buffers'], 1):.1f}"
+            cells = [f"{r['faces']:,}", f"{r['buffers'] / 2**20:.1f}", cell(r["cold"], "{:.2f}"),
+                     cell(r["warm"], "{:.2f}"), f"{rss / 2**20:.0f}", f"{min(r['rss_warm']) / 2**20:.0f}",
+                     f"{rss / r['buffers']:.1f}", marginal]
+            print("| " + " | ".join(cells) + " |")
     print("\nGrowth against faces: (cost / previous size's cost) / (faces / previous faces); 1.0 = linear, "
           "above = worse than linear, below = better (a fixed part, e.g. fill-bound frames)\n")
-    keys = [("load", "load_mesh"), ("analysis", "lines analysis"), ("toon", "toon frame"), ("lines", "lines frame")]
+    keys = [("load", "load_mesh, empty cache"), ("load_warm", "load_mesh, cache warm"),
+            ("analysis", "lines analysis"), ("toon", "toon frame"), ("lines", "lines frame")]
     if not skip_cold:
-        keys += [("cold", "cold render"), ("rss", "peak RSS")]
+        keys += [("cold", "`npr render`, empty cache"), ("warm", "`npr render`, cache warm"),
+                 ("rss", "peak RSS, empty cache"), ("rss_warm", "peak RSS, cache warm")]
     print("| faces | faces ÷ previous | " + " | ".join(k[1] for k in keys) + " |")
     print("|--:|--:|" + "--:|" * len(keys))
     cols = [growth(rows, k[0]) for k in keys]
@@ -281,10 +318,13 @@ def main() -> int:
     print(f"Source: {args.mesh.name}; frames {SIZE}x{SIZE}; best of {args.repeat} (spread = (max - min) / min)\n",
           flush=True)
 
+    tmp = Path(tempfile.mkdtemp(prefix="npr-bench-scaling-"))
+    fresh_cache(tmp, "cache")       # this process's: never the user's cache
+
+    from nprcli import meshcache
     from nprcli.mesh import load_mesh
     from nprcli.renderer import Renderer
 
-    tmp = Path(tempfile.mkdtemp(prefix="npr-bench-scaling-"))
     keep = args.keep
     if keep is not None:
         keep.mkdir(parents=True, exist_ok=True)
@@ -297,12 +337,18 @@ def main() -> int:
         rows = []
         print("\nruns:", flush=True)
         for s in series:
-            row = {"faces": s["faces"], "how": s["how"], "load": [], "framing": [], "analysis": [], "lines_extra": [],
-                   "toon": [], "lines": [], "cold": [], "rss": [], "builds": {}}
+            row = {"faces": s["faces"], "how": s["how"], "load": [], "write": [], "load_warm": [], "framing": [],
+                   "analysis": [], "lines_extra": [], "toon": [], "lines": [], "cold": [], "warm": [], "rss": [],
+                   "rss_warm": [], "builds": {}}
             for rep in range(args.repeat):
+                cache = fresh_cache(tmp, f"cache-{s['faces']}-{rep}")
                 t = time.perf_counter()
                 md = load_mesh(s["path"])
                 row["load"].append(time.perf_counter() - t)
+                t = time.perf_counter()
+                meshcache.flush()          # the entry's write, on a thread: waited for here, not in a timing
+                row["write"].append(time.perf_counter() - t)
+                row["entry"] = folder_bytes(cache)
                 row["rverts"] = int(len(md.r_positions))
                 row["buffers"] = int(sum(getattr(md, b).nbytes for b in BUFFERS))
                 spent = instrument(md)
@@ -319,14 +365,25 @@ def main() -> int:
                     row["builds"] = builds
                 del md
                 gc.collect()
+                t = time.perf_counter()
+                md = load_mesh(s["path"])  # from the entry just written
+                row["load_warm"].append(time.perf_counter() - t)
+                del md
+                gc.collect()
+                shutil.rmtree(cache, ignore_errors=True)
                 if not args.skip_cold:
-                    wall, rss = cold_render(s["path"], tmp / f"cold-{s['faces']}-{rep}.png")
-                    row["cold"].append(wall)
-                    row["rss"].append(rss)
-                print(f"  {s['faces']:,} faces, run {rep + 1}: load {row['load'][-1]:.2f} s, "
-                      f"toon {min(toon['steady']):.3f} s/frame, lines {min(lines['steady']):.3f} s/frame, "
-                      f"lines analysis {row['analysis'][-1]:.2f} s"
-                      + ("" if args.skip_cold else f", cold {row['cold'][-1]:.2f} s, {row['rss'][-1] / 2**20:.0f} MB"),
+                    cache = tmp / f"cold-cache-{s['faces']}-{rep}"      # new, so empty: made by the command
+                    for first in (True, False):
+                        wall, rss = cold_render(s["path"], tmp / f"cold-{s['faces']}-{rep}-{int(first)}.png", cache)
+                        row["cold" if first else "warm"].append(wall)
+                        row["rss" if first else "rss_warm"].append(rss)
+                    shutil.rmtree(cache, ignore_errors=True)
+                print(f"  {s['faces']:,} faces, run {rep + 1}: load {row['load'][-1]:.2f} s "
+                      f"(cache warm {row['load_warm'][-1]:.2f} s), toon {min(toon['steady']):.3f} s/frame, "
+                      f"lines {min(lines['steady']):.3f} s/frame, lines analysis {row['analysis'][-1]:.2f} s"
+                      + ("" if args.skip_cold else f", `npr render` {row['cold'][-1]:.2f} s / again "
+                         f"{row['warm'][-1]:.2f} s, peak RSS {row['rss'][-1] / 2**20:.0f} / "
+                         f"{row['rss_warm'][-1] / 2**20:.0f} MB"),
                       flush=True)
             rows.append(row)
         print()
