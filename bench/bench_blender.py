@@ -1,15 +1,16 @@
 #!/usr/bin/env python3
 """npr against Blender on the same turntable, in one run on one machine.  Prints tables.
 
-    python bench/bench_blender.py [--meshes a.obj b.obj] [--sizes 512,1024] [--frames 36]
-                                  [--repeat 2] [--blender /usr/bin/blender] [--keep DIR]
+    python bench/bench_blender.py [--meshes a.obj b.obj] [--sizes 512,1024] [--frames 12]
+                                  [--repeat 2] [--rows npr-lines,fs-cycles,...]
+                                  [--blender /usr/bin/blender] [--keep DIR]
 
-For each mesh (default: the Stanford bunny, a scan, and fandisk, a CAD part, from
-../shared/meshes) and square size, a turntable of ``--frames`` views at 20 degrees
-elevation and a 35-degree field of view, the mesh normalised to the unit sphere around
-its bounding-box centre.  Blender gets npr's own camera: the distance and lens shift
-npr fits to the whole turn, so both frame the mesh alike (the ink bounding boxes of
-frame 0 are printed to show it).
+For each mesh (default: the Stanford bunny, a scan, from ../shared/meshes; fandisk, a
+CAD part, is another there) and square size (default 1024), a turntable of ``--frames``
+(default 12) views at 20 degrees elevation and a 35-degree field of view, the mesh
+normalised to the unit sphere around its bounding-box centre.  Blender gets npr's own
+camera: the distance and lens shift npr fits to the whole turn, so both frame the mesh
+alike (the ink bounding boxes of frame 0 are printed to show it).
 
 Rows: npr ``lines`` against Freestyle (silhouette + crease + border edges, visible
 lines, npr's crease angle and line width) on Cycles (CPU, 1 sample, no denoising, no
@@ -23,8 +24,13 @@ PNG (npr: in-process, a Renderer's turntable written on the writer threads as
 ``npr turntable`` does; Blender: the mean of the timed ``bpy.ops.render.render(
 write_still=True)`` calls inside ``blender -b``).  "Whole" is the wall time of the
 whole command: ``python -m nprcli turntable ...`` and ``blender -b --factory-startup
---python ...`` (start-up, import, set-up, every frame).  Each is run ``--repeat``
-times, interleaved; the best and the spread ((max - min) / min) are printed.
+--python ...`` (start-up, import, set-up, every frame).  npr's whole command runs with
+an empty cache folder (``NPR_CACHE_DIR``), so it parses the mesh as Blender does on
+every run, and then once more with the cache it wrote ("again", cache warm); the
+in-process runs load the mesh with an empty cache folder too.  Each is run
+``--repeat`` times, interleaved; the best and the spread ((max - min) / min) are
+printed.  The defaults take about 4 minutes on 2 cores with llvmpipe, most of it
+Blender's Eevee and Workbench Freestyle rows.
 Everything is written to a temporary folder, removed afterwards unless ``--keep``
 (which keeps frame 0 of every row and a contact sheet of them).
 """
@@ -33,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -220,14 +227,17 @@ def npr_steady(mesh: Path, key: str, size: int, frames: int, warmup: int, out: P
     """A Renderer's turntable written as ``npr turntable`` writes it: first-frame and steady
     seconds.  The mesh is loaded afresh (no per-mesh data cached from an earlier run), so
     the first frame pays for the framing and the per-mesh analysis as in a new process."""
+    from nprcli import meshcache
     from nprcli.mesh import load_mesh
     from nprcli.output import AsyncWriter
     from nprcli.renderer import Renderer
 
     style, opts = npr_options(key, size)
     out.mkdir(parents=True, exist_ok=True)
+    os.environ["NPR_CACHE_DIR"] = str(empty_dir(out / "cache"))
     t0 = time.perf_counter()
     r = Renderer(load_mesh(mesh), style, options=opts)
+    meshcache.flush()      # its cache entry's write (on a thread in the CLI too), before the timed frames
     t_ready = time.perf_counter()
     stamps = []
     o = r.config.output
@@ -243,7 +253,14 @@ def npr_steady(mesh: Path, key: str, size: int, frames: int, warmup: int, out: P
             "open_s": t_ready - t0}
 
 
-def npr_whole(mesh: Path, key: str, size: int, frames: int, out: Path) -> float:
+def empty_dir(d: Path) -> Path:
+    shutil.rmtree(d, ignore_errors=True)
+    d.mkdir(parents=True)
+    return d
+
+
+def npr_whole(mesh: Path, key: str, size: int, frames: int, out: Path, cache: Path) -> float:
+    """Wall seconds of ``python -m nprcli turntable ...`` with ``cache`` as its cache folder."""
     style, _ = npr_options(key, size)
     cmd = [sys.executable, "-m", "nprcli", "turntable", str(mesh), "--style", style, "--frames", str(frames),
            "--size", f"{size}x{size}", "--elevation", str(ELEVATION), "--fov", str(FOV),
@@ -251,7 +268,7 @@ def npr_whole(mesh: Path, key: str, size: int, frames: int, out: Path) -> float:
     if key == "npr-toon-ss1":
         cmd += ["--ssaa", "1"]
     t = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, env=dict(os.environ, NPR_CACHE_DIR=str(cache)))
     dt = time.perf_counter() - t
     if res.returncode != 0:
         raise SystemExit(f"npr turntable failed ({res.returncode}): {res.stderr.strip()[-800:]}")
@@ -317,9 +334,10 @@ def best_spread(values: list[float]) -> tuple[float, str]:
 
 
 def print_table(results: dict, rows: list, faces: dict, meshes: list[Path], sizes: list[int]) -> None:
-    print("| mesh | faces | size | tool | first frame s | s/frame steady | spread | whole command s | spread "
-          "| Blender ÷ npr steady | Blender ÷ npr whole |")
-    print("|---|--:|--:|---|--:|--:|--:|--:|--:|--:|--:|")
+    print("| mesh | faces | size | tool | first frame s | s/frame steady | spread | whole command s (npr: empty cache) "
+          "| spread "
+          "| npr whole again s (cache warm) | Blender ÷ npr steady | Blender ÷ npr whole |")
+    print("|---|--:|--:|---|--:|--:|--:|--:|--:|--:|--:|--:|")
     for m in meshes:
         for size in sizes:
             for key, label, _tool, _mode, _eng in rows:
@@ -329,13 +347,15 @@ def print_table(results: dict, rows: list, faces: dict, meshes: list[Path], size
                 st, st_sp = best_spread([x["steady_s"] for x in runs])
                 wh, wh_sp = best_spread([x["whole_s"] for x in runs])
                 first = min(x["first_s"] for x in runs)
+                again = [x["again_s"] for x in runs if "again_s" in x]
+                again_s = f"{min(again):.2f}" if again else "-"
                 ratio_s = ratio_w = ""
                 ref = results.get((m.name, size, PAIR.get(key, "")))
                 if ref:
                     ratio_s = f"{st / min(x['steady_s'] for x in ref):.1f}"
                     ratio_w = f"{wh / min(x['whole_s'] for x in ref):.1f}"
                 print(f"| {m.stem} | {faces.get(m.name, 0):,} | {size}² | {label} | {first:.2f} | {st:.3f} | {st_sp} "
-                      f"| {wh:.2f} | {wh_sp} | {ratio_s} | {ratio_w} |")
+                      f"| {wh:.2f} | {wh_sp} | {again_s} | {ratio_s} | {ratio_w} |")
 
 
 def contact_sheet(paths: list[tuple[str, Path]], dst: Path, cell: int = 384) -> None:
@@ -359,10 +379,10 @@ def contact_sheet(paths: list[tuple[str, Path]], dst: Path, cell: int = 384) -> 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--meshes", type=Path, nargs="+",
-                    default=[MESHES / "stanford-bunny.obj", MESHES / "fandisk.obj"],
+                    default=[MESHES / "stanford-bunny.obj"],
                     help="mesh files (.obj, .ply, .stl: what both tools read)")
-    ap.add_argument("--sizes", default="512,1024", help="square image sizes, comma-separated")
-    ap.add_argument("--frames", type=int, default=36)
+    ap.add_argument("--sizes", default="1024", help="square image sizes, comma-separated")
+    ap.add_argument("--frames", type=int, default=12)
     ap.add_argument("--warmup", type=int, default=2, help="frames left out of the steady state")
     ap.add_argument("--repeat", type=int, default=2)
     keys = ", ".join(r[0] for r in ROWS)
@@ -398,6 +418,7 @@ def main() -> int:
     results: dict = {}
     framing: dict = {}
     tmp = Path(tempfile.mkdtemp(prefix="npr-bench-blender-"))
+    os.environ["NPR_CACHE_DIR"] = str(empty_dir(tmp / "cache"))     # this process's: never the user's cache
     try:
         script = tmp / "blender_turntable.py"
         script.write_text(BLENDER_SCRIPT)
@@ -410,8 +431,11 @@ def main() -> int:
                         out = tmp / f"{m.stem}-{size}-{key}-{rep}"
                         if tool == "npr":
                             st = npr_steady(m, key, size, args.frames, args.warmup, out / "api")
-                            whole = npr_whole(m, key, size, args.frames, out / "cli")
-                            rec = {"first_s": st["first_s"], "steady_s": st["steady_s"], "whole_s": whole}
+                            cache = empty_dir(out / "cli-cache")
+                            whole = npr_whole(m, key, size, args.frames, out / "cli", cache)
+                            again = npr_whole(m, key, size, args.frames, out / "cli-again", cache)
+                            rec = {"first_s": st["first_s"], "steady_s": st["steady_s"], "whole_s": whole,
+                                   "again_s": again}
                             frames_dir = out / "cli"
                         else:
                             b = blender_run(args.blender, script, m, key, engine, mode, size, cam, out)
@@ -421,7 +445,9 @@ def main() -> int:
                             frames_dir = out
                         results.setdefault((m.name, size, key), []).append(rec)
                         print(f"  [{rep + 1}/{args.repeat}] {m.stem} {size}² {label}: first {rec['first_s']:.2f} s, "
-                              f"steady {rec['steady_s']:.3f} s/frame, whole {rec['whole_s']:.2f} s", flush=True)
+                              f"steady {rec['steady_s']:.3f} s/frame, whole {rec['whole_s']:.2f} s"
+                              + (f" (again, cache warm {rec['again_s']:.2f} s)" if "again_s" in rec else ""),
+                              flush=True)
                         if rep == 0:
                             frame0 = frames_dir / "frame_0000.png"
                             boxes = [ink_box(frames_dir / f"frame_{k:04d}.png") for k in (0, args.frames // 4)]
