@@ -144,7 +144,6 @@ class LinesPass(PassKind):
         line_defines = T.glsl_defines()
         self.program = ctx.program(ctx.shader_path(ctx.spec.shader, "lines.glsl"), line_defines)
         lines_glsl = ctx.shader_path(None, "lines.glsl")
-        self.visdepth = ctx.program(lines_glsl, {**line_defines, "LINES_VISDEPTH": 1})
         self.composite = ctx.program(lines_glsl, {**line_defines, "LINES_COMPOSITE": 1})
         self.last: FrameLines | None = None
 
@@ -205,11 +204,6 @@ class LinesPass(PassKind):
         buf.upload(data)
 
         ssaa = frame.ssaa
-        visdepth = self.ctx.target("visdepth", frame.size, "r32f")
-        if n:
-            # per pixel, the farthest visible line depth (once per frame, not per fragment)
-            draw_fullscreen(eng, self.visdepth, eng.fbo((visdepth,)), frame.size, frame.uniforms,
-                            {"u_zbuffer": zbuf})   # comparison is off on the pipeline's depth textures
         layer = self.ctx.target("layer", frame.size, "rgba8")
         fbo = eng.fbo((layer,))
         fbo.use()
@@ -220,14 +214,14 @@ class LinesPass(PassKind):
             values = dict(frame.uniforms)
             values.update({
                 "u_color": list(s.colors),
-                "u_visdepth": 0,
+                "u_zbuffer": 0,     # comparison is off on the pipeline's depth textures
                 "u_hidden": s.hidden,
                 "u_hidden_alpha": s.hidden_alpha,
                 "u_hidden_width": s.hidden_width,
                 "u_dash": max(s.dash_length * ssaa, 1.0),
                 "u_depth_bias": s.depth_bias,
             })
-            visdepth.use(0)
+            zbuf.use(0)
             set_uniforms(prog, values)
             ctx.enable(moderngl.BLEND)
             ctx.blend_equation = moderngl.MAX

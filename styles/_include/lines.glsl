@@ -12,50 +12,13 @@
 // on, and its whole cross-section shares one verdict.  Output is premultiplied,
 // blended with MAX so overlapping capsules at joints do not darken.
 //
-// Three programs in this file, chosen by a define:
-//   LINES_VISDEPTH   full screen, once per frame: per pixel, the farthest depth a
-//                    line point there may have and still be visible
+// Two programs in this file, chosen by a define:
 //   (none)           the capsules
 //   LINES_COMPOSITE  full screen: the premultiplied line layer over the
 //                    straight-alpha image under it
 #include "common.glsl"
 
-#if defined LINES_VISDEPTH
-#include "fullscreen_vs.glsl"
-#if defined FRAGMENT_SHADER
-uniform sampler2D u_zbuffer;     // the geometry pass's depth attachment (window depth)
-out vec4 o_depth;
-
-// Window depth (0..1) -> linear view depth, from the projection matrix.
-float linear_depth(float w) {
-    float ndc = 2.0 * w - 1.0;
-    float A = u_proj[2][2], B = u_proj[3][2];
-    return u_ortho > 0.5 ? (B - ndc) / A : B / (ndc + A);
-}
-
-// A line point in pixel q is visible when its linear depth is no farther than
-// the farthest surface of the 3x3 pixels around q plus that neighbourhood's depth
-// range (the surface's own slope: a line lies on its surface, which the buffer
-// samples up to a pixel away; at valleys and on grazing faces those samples are
-// nearer than the line).  Background counts as infinitely far (1e30).  The
-// capsules add u_depth_bias x depth.  nprcli/lines/vector.py repeats this test on
-// the CPU for the SVG output.
-void main() {
-    ivec2 q = pixel();
-    ivec2 size = textureSize(u_zbuffer, 0);
-    float zmin = 1e30, zmax = -1e30;
-    for (int j = -1; j <= 1; ++j)
-        for (int i = -1; i <= 1; ++i) {
-            float w = texelFetch(u_zbuffer, clamp(q + ivec2(i, j), ivec2(0), size - 1), 0).x;
-            float zl = w >= 1.0 ? 1e30 : linear_depth(w);
-            zmin = min(zmin, zl);
-            zmax = max(zmax, zl);
-        }
-    o_depth = vec4(zmax + (zmax - zmin), 0.0, 0.0, 1.0);
-}
-#endif
-
-#elif defined LINES_COMPOSITE
+#if defined LINES_COMPOSITE
 #include "fullscreen_vs.glsl"
 #if defined FRAGMENT_SHADER
 uniform sampler2D u_under;   // straight alpha
@@ -120,13 +83,41 @@ flat in vec2 v_s;
 flat in int v_type;
 flat in float v_strength;
 
-uniform sampler2D u_visdepth;    // LINES_VISDEPTH's image (linear depth)
+uniform sampler2D u_zbuffer;     // the geometry pass's depth attachment (window depth)
 uniform int u_hidden;            // 0 off, 1 faint, 2 dashed
 uniform float u_hidden_alpha;
 uniform float u_hidden_width;    // factor on the width of hidden lines
 uniform float u_dash;            // dash period, internal pixels
 uniform float u_depth_bias;      // relative depth tolerance
 out vec4 o_color;
+
+// Window depth (0..1) -> linear view depth, from the projection matrix.
+float linear_depth(float w) {
+    float ndc = 2.0 * w - 1.0;
+    float A = u_proj[2][2], B = u_proj[3][2];
+    return u_ortho > 0.5 ? (B - ndc) / A : B / (ndc + A);
+}
+
+// A line point in pixel q is visible when its linear depth is no farther than
+// the farthest surface of the 3x3 pixels around q plus that neighbourhood's depth
+// range (the surface's own slope: a line lies on its surface, which the buffer
+// samples up to a pixel away; at valleys and on grazing faces those samples are
+// nearer than the line).  Background counts as infinitely far (1e30).  The
+// capsules add u_depth_bias x depth.  Only fragments inside a capsule ask, so this
+// costs a few percent of a full-screen pass.  nprcli/lines/vector.py repeats the
+// test on the CPU for the SVG output.
+float visible_depth(ivec2 q) {
+    ivec2 size = textureSize(u_zbuffer, 0);
+    float zmin = 1e30, zmax = -1e30;
+    for (int j = -1; j <= 1; ++j)
+        for (int i = -1; i <= 1; ++i) {
+            float w = texelFetch(u_zbuffer, clamp(q + ivec2(i, j), ivec2(0), size - 1), 0).x;
+            float zl = w >= 1.0 ? 1e30 : linear_depth(w);
+            zmin = min(zmin, zl);
+            zmax = max(zmax, zl);
+        }
+    return zmax + (zmax - zmin);
+}
 
 void main() {
     vec2 p = gl_FragCoord.xy;
@@ -141,7 +132,7 @@ void main() {
     float z = u_ortho > 0.5 ? mix(v_depth.x, v_depth.y, t)
                             : 1.0 / mix(1.0 / v_depth.x, 1.0 / v_depth.y, t);
     float alpha = u_color[v_type].a * v_strength;
-    if (z > fetch(u_visdepth, ivec2(floor(c))).x + u_depth_bias * z) {   // hidden
+    if (z > visible_depth(ivec2(floor(c))) + u_depth_bias * z) {   // hidden
         if (u_hidden == 0) discard;
         hw *= u_hidden_width;
         alpha *= u_hidden_alpha;
