@@ -186,6 +186,23 @@ class Staged:
             _discard(tmp)
 
 
+@contextmanager
+def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[None]:
+    """Stage ``data`` for ``path`` (``None``: nothing), run the block (which writes the
+    file it belongs with), then rename it into place; if the block fails, the staged file
+    is removed and ``path`` stays as it was.  Staging first means a full disk replaces
+    neither file."""
+    staged = Staged(path, data) if data is not None else None
+    try:
+        yield
+    except BaseException:
+        if staged is not None:
+            staged.abort()
+        raise
+    if staged is not None:
+        staged.commit()
+
+
 def write_together(files: Iterable[tuple[str | os.PathLike, bytes]]) -> None:
     """Write several files that belong together: all are written to temporary files
     first (a full disk fails here, replacing none), then renamed in the given order."""

@@ -108,7 +108,7 @@ def write_image_and_sidecar(image, out: Path, meta: dict | None, **kw) -> None:
 def _write_vector(r, frame, out: Path, meta: dict | None) -> None:
     """SVG output for styles that produce vector lines (and its sidecar)."""
     from ..errors import OutputError
-    from ..fileio import FolderLock, Staged
+    from ..fileio import FolderLock, staged_alongside
     from ..output import json_bytes, sidecar_path
 
     writer = getattr(r.pipeline, "write_svg", None)
@@ -116,13 +116,6 @@ def _write_vector(r, frame, out: Path, meta: dict | None) -> None:
         raise OutputError(f"style {r.style.name!r} has no vector output", str(out),
                           "use a line style (lines, suggestive) for .svg, or a raster format")
     with FolderLock(out.parent, purpose="npr render", wait=10.0):
-        staged = Staged(sidecar_path(out), json_bytes(meta)) if meta is not None else None
-        try:
+        with staged_alongside(sidecar_path(out), json_bytes(meta) if meta is not None else None):
             writer(r.mesh, frame.camera, out)
-        except BaseException:
-            if staged is not None:
-                staged.abort()
-            raise
-        if staged is not None:
-            staged.commit()
 

@@ -149,7 +149,7 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
 
             raise OutputError("MP4 output needs imageio-ffmpeg", str(out),
                               "pip install 'npr[video]', or write .gif or .webp") from None
-    from ..fileio import FolderLock, Staged
+    from ..fileio import FolderLock, staged_alongside
     from ..output import json_bytes
     from .render import check_output
 
@@ -168,20 +168,14 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
     t = time.perf_counter()
     files = [str(out)]
     with FolderLock(out.parent, purpose="npr turntable", wait=10.0):
-        staged = None
-        if r.config.output["sidecar"]:    # staged first: a full disk replaces neither file
+        sidecar = None
+        if r.config.output["sidecar"]:
             meta = r.metadata(cams[0])
             meta.update({"file": out.name, "fps": fps, "frames": views})
-            staged = Staged(sidecar_path(out), json_bytes(meta))
+            sidecar = json_bytes(meta)
             files.append(str(sidecar_path(out)))
-        try:
+        with staged_alongside(sidecar_path(out), sidecar):
             write_animation(images, out, fps=fps, transparent=r.transparent)
-        except BaseException:
-            if staged is not None:
-                staged.abort()
-            raise
-        if staged is not None:
-            staged.commit()
     encode = time.perf_counter() - t
     total = time.perf_counter() - t0
     if kw["as_json"]:
