@@ -18,24 +18,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from cliutil import run
 from PIL import Image
 
 from nprcli import batch
-from nprcli.cli import cli
 
 HERE = Path(__file__).resolve().parent     # batch_faults.py: render functions workers import
 SMALL = '[defaults]\nrender = { size = [32, 32], ssaa = 1 }\n'
-
-
-def run(args, cwd=None, env=None):
-    old = os.getcwd()
-    if cwd is not None:
-        os.chdir(cwd)
-    try:
-        return CliRunner().invoke(cli, args, catch_exceptions=False, env=env)
-    finally:
-        os.chdir(old)
 
 
 def make_meshes(folder: Path, bad: bool = True) -> Path:

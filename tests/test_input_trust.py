@@ -18,30 +18,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from cliutil import one_error_line, run
 from PIL import Image
-
-from nprcli.cli import cli
 
 HERE = Path(__file__).resolve().parent
 TINY = ["--size", "16x16", "--ssaa", "1"]
 FRONT = ["--azimuth", "0", "--elevation", "0", "--set", "light.direction=[0, 0, 1]", "--set", "light.ambient=1.0"]
-
-
-def run(args, cwd=None, env=None):
-    old = os.getcwd()
-    if cwd is not None:
-        os.chdir(cwd)
-    try:
-        return CliRunner().invoke(cli, args, catch_exceptions=False, env=env)
-    finally:
-        os.chdir(old)
-
-
-def one_error_line(res) -> str:
-    lines = [ln for ln in res.output.strip().splitlines() if ln.startswith("Error: ")]
-    assert len(lines) == 1, res.output
-    return lines[0]
 
 
 def quad_obj(folder: Path, name: str = "quad", texture: str | None = None) -> Path:
