@@ -186,6 +186,29 @@ class Staged:
             _discard(tmp)
 
 
+def remove_file(path: str | os.PathLike, action: str = "remove") -> None:
+    """Remove ``path`` if it exists; any other failure is the ``OutputError`` naming it."""
+    try:
+        Path(path).unlink()
+    except FileNotFoundError:
+        pass
+    except OSError as exc:
+        raise write_error(exc, path, action) from None
+
+
+def file_states(files: Iterable[str | os.PathLike]) -> tuple:
+    """``(path, size, mtime_ns)`` of each file (``None``s where it cannot be read): what
+    a cache compares to see whether its sources changed."""
+    out = []
+    for f in files:
+        try:
+            st = os.stat(f)
+            out.append((str(f), st.st_size, st.st_mtime_ns))
+        except OSError:
+            out.append((str(f), None, None))
+    return tuple(out)
+
+
 @contextmanager
 def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[None]:
     """Stage ``data`` for ``path`` (``None``: nothing), run the block (which writes the

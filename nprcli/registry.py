@@ -21,6 +21,7 @@ from .config import SCHEMA, Field, param, read_toml, validate_layer
 from .core.passkind import COMMON_SPEC_KEYS, PassSpec
 from .core.targets import OUT, TARGET_FORMATS, uniform_name
 from .errors import NprError, PresetError, StyleError, did_you_mean
+from .fileio import file_states
 from .paths import include_dir, presets_dir, styles_dir
 
 ENTRY_POINT_GROUP = "npr.styles"
@@ -251,14 +252,7 @@ def _signature(folder: Path | None) -> tuple:
     reused only while they are unchanged."""
     if folder is None:
         return ()
-    out = []
-    for f in sorted([folder / STYLE_FILE, *folder.rglob("*.glsl")]):
-        try:
-            st = f.stat()
-            out.append((str(f), st.st_size, st.st_mtime_ns))
-        except OSError:
-            out.append((str(f), None, None))
-    return tuple(out)
+    return file_states(sorted([folder / STYLE_FILE, *folder.rglob("*.glsl")]))
 
 
 class _LazyStyles(Mapping):

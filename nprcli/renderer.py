@@ -27,6 +27,7 @@ from ._version import __version__
 from .camera import Camera, framed, resolve_axes, turntable_azimuths
 from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
 from .errors import PresetError
+from .fileio import file_states
 from .mesh import MeshData, from_trimesh, load_mesh
 from .registry import find_preset, registry
 
@@ -127,14 +128,7 @@ def _dependency_state(path: Path) -> tuple:
     mesh is reused only while they are unchanged."""
     from .inputs import mesh_files
 
-    out = []
-    for f, _ in mesh_files(path):
-        try:
-            st = f.stat()
-            out.append((str(f), st.st_size, st.st_mtime_ns))
-        except OSError:
-            out.append((str(f), None, None))
-    return tuple(out)
+    return file_states(f for f, _ in mesh_files(path))
 
 
 def with_texture(mesh: MeshData, texture: str) -> MeshData:

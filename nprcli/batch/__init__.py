@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from ..errors import NprError, PresetError, error_line
-from ..fileio import LOCK_NAME, FolderLock, check_writable, write_error
+from ..fileio import LOCK_NAME, FolderLock, check_writable, remove_file
 from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
@@ -84,15 +84,6 @@ def check_sizes(plan: Plan, items: list, limit: int, where: str) -> None:
                               f"{spec.ssaa})")
 
 
-def _remove_stale(path: Path) -> None:
-    try:
-        path.unlink()
-    except FileNotFoundError:
-        pass
-    except OSError as exc:
-        raise write_error(exc, path, "remove the earlier report") from None
-
-
 def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report, progress, write, render,
                 scheduler_timeout) -> BatchResult:
     from tqdm import tqdm
@@ -100,7 +91,7 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
     t0 = time.perf_counter()
     check_writable(plan.root, need_bytes=_frame_bytes(plan, items))
     if write:
-        _remove_stale(report)
+        remove_file(report, "remove the earlier report")
     status: dict[int, str] = {it.id: "pending" for it in items}
     errors: dict[int, str] = {}
     clean_partials(plan, items)

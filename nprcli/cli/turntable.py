@@ -49,7 +49,7 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                           f"give a folder for PNG frames, or an animation: {', '.join(ANIMATION_FORMATS)}")
     from tqdm import tqdm
 
-    from ..fileio import FolderLock
+    from ..fileio import FolderLock, remove_file
     from ..output import AsyncWriter, write_json
     from ..renderer import Renderer
 
@@ -63,7 +63,7 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                dynamic_ncols=True)
     views, cams = [], []
     with FolderLock(out_dir, purpose="npr turntable", wait=2.0):
-        _unlink(out_dir / "manifest.json")   # it would describe frames that are about to change
+        remove_file(out_dir / "manifest.json")   # it would describe frames that are about to change
         with AsyncWriter() as writer:
             for fr in r.turntable(frames):
                 cams.append(fr.camera)
@@ -116,17 +116,6 @@ def _frame_paths(r, frames: int, out_dir: Path) -> list[Path]:
     w, h = r.config.render["size"]
     check_writable(out_dir, need_bytes=w * h * 4)
     return paths
-
-
-def _unlink(path: Path) -> None:
-    try:
-        path.unlink()
-    except FileNotFoundError:
-        pass
-    except OSError as exc:
-        from ..fileio import write_error
-
-        raise write_error(exc, path, "remove") from None
 
 
 _NOT_A_FOLDER = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".apng", ".avi", ".mov", ".mkv", ".webm",
