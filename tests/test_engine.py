@@ -9,8 +9,9 @@ from nprcli.renderer import Renderer
 
 
 def test_targets_stay_within_the_budget_over_many_sizes(engine, sphere_mesh, monkeypatch):
-    monkeypatch.setattr(engine, "target_budget", 2 * 2**20)
     r = Renderer(sphere_mesh, "toon", size=(64, 64))
+    engine = r.engine    # the renderer's own (another test may have made a context of its own device)
+    monkeypatch.setattr(engine, "target_budget", 2 * 2**20)
     held, made = [], 0
     for k in range(16):
         w, h = 96 + 7 * k, 80 + 5 * k            # a new size every frame
@@ -27,6 +28,7 @@ def test_targets_stay_within_the_budget_over_many_sizes(engine, sphere_mesh, mon
 
 def test_close_releases_the_targets_and_rendering_goes_on(engine, sphere_mesh):
     with Renderer(sphere_mesh, "toon", size=(64, 64)) as r:
+        engine = r.engine
         first = r.render_array()
         assert engine.target_bytes() > 0
     assert engine.target_bytes() == 0
