@@ -99,6 +99,14 @@ class MeshData:
             hit = self._cache[key] = build()
         return hit
 
+    def one_id(self) -> bool:
+        """Whether every face has the same object and the same material id (then no
+        G-buffer id edge can exist inside the mesh)."""
+        def build():
+            fo, fm = self.face_object, self.face_material
+            return bool(len(fo) == 0 or ((fo == fo[0]).all() and (fm == fm[0]).all()))
+        return self.derived(("one-id",), build)
+
     def material_groups(self) -> list[tuple[int, int, int]]:
         """(first face, face count, material index) runs, faces sorted by material."""
         return self._cache["groups"]

@@ -332,7 +332,8 @@ class Renderer:
             from .pipeline import Pipeline
 
             t = time.perf_counter()
-            self._pipeline = Pipeline(self.engine, self.style, self.config, registry(self.style_path).get)
+            self._pipeline = Pipeline(self.engine, self.style, self.config, registry(self.style_path).get,
+                                      one_id=self.mesh is not None and self.mesh.one_id())
             self.timings["compile"] = self.timings.get("compile", 0.0) + time.perf_counter() - t
         return self._pipeline
 

@@ -183,3 +183,19 @@ def test_outline_attribute_weights(engine):
         ink[w] = (255 - img).sum()
     assert ink[1.0] - ink[0.0] > 100 * 150       # an outline over the flat grey faces
     assert ink[0.4] == ink[0.0]
+
+
+def test_one_id_mesh_skips_the_id_target_with_the_same_outline(overlapping, touching_boxes, engine):
+    """A mesh of one object and one material cannot have id edges: its toon pipeline does
+    not write the ids target, and the picture is the one the id edges would give."""
+    from nprcli.pipeline import Pipeline
+
+    assert overlapping.one_id() and not touching_boxes.one_id()
+    r = Renderer(overlapping, "toon", size=(96, 96))
+    assert "gbuffer.ids" not in r.pipeline.gbuffer_targets
+    fast = r.render_array(azimuth=20)
+    r._pipeline = Pipeline(r.engine, r.style, r.config, one_id=False)
+    assert "gbuffer.ids" in r.pipeline.gbuffer_targets
+    assert np.array_equal(fast, r.render_array(azimuth=20))
+    two = Renderer(touching_boxes, "toon", size=(96, 96))
+    assert "gbuffer.ids" in two.pipeline.gbuffer_targets

@@ -71,12 +71,15 @@ class Pipeline:
     """A style + configuration compiled for one engine: programs, textures, passes.
 
     ``lookup_style`` finds styles by name for passes that render another style (the
-    renderer passes its registry's lookup, so ``--style-path`` applies).
+    renderer passes its registry's lookup, so ``--style-path`` applies).  ``one_id``: the
+    meshes it will draw have one object and one material id (``MeshData.one_id``), so the
+    outline skips its id edges, which could find nothing.
     """
 
     def __init__(self, engine: Engine, style: Style, config: Config,
-                 lookup_style: Callable[[str], Style] | None = None) -> None:
+                 lookup_style: Callable[[str], Style] | None = None, one_id: bool = False) -> None:
         self.engine = engine
+        self.one_id = one_id
         self.style = style
         self.config = config
         self.lookup_style = lookup_style or _default_lookup
@@ -90,7 +93,7 @@ class Pipeline:
         px = ssaa * size_scale(config.render, int(config.render["size"][1]))
         self.outline_passes: list[PassKind] = []
         if config.outline["enabled"]:
-            self.outline_passes = outline_passes(self._internal_context, config.outline, px, ssaa)
+            self.outline_passes = outline_passes(self._internal_context, config.outline, px, ssaa, one_id)
             self.outline_half_width = outline_geometry(config.outline, px, ssaa)[1]
         self.final_program = engine.program(passes_dir() / "final.glsl", final_defines(config.outline, px, ssaa))
         needs = {"gbuffer.normal"}  # coverage
@@ -114,7 +117,7 @@ class Pipeline:
                            prefix=self.key, lookup_style=self.lookup_style, nested=self._nested)
 
     def _nested(self, style: Style, config: Config) -> "Pipeline":
-        return Pipeline(self.engine, style, config, self.lookup_style)
+        return Pipeline(self.engine, style, config, self.lookup_style, self.one_id)
 
     def _textures(self) -> dict[str, Any]:
         style, config, engine = self.style, self.config, self.engine

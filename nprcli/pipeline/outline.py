@@ -45,10 +45,14 @@ def final_defines(outline: dict, px: float, ssaa: int) -> dict:
     return {"OUTLINE": 1, "RADIUS": outline_geometry(outline, px, ssaa)[0]}
 
 
-def outline_passes(make_ctx, outline: dict, px: float, ssaa: int) -> list[FullscreenPass]:
-    """The passes of the outline; ``make_ctx(spec)`` gives each its context."""
+def outline_passes(make_ctx, outline: dict, px: float, ssaa: int, one_id: bool = False) -> list[FullscreenPass]:
+    """The passes of the outline; ``make_ctx(spec)`` gives each its context.  With
+    ``one_id`` (the mesh has one object and one material) the id attributes are left out:
+    they cannot find an edge, and the G-buffer's ids target need not be written."""
     o = outline
     attrs = set(o["attributes"])
+    if one_id:
+        attrs -= {"object", "material"}
     defines = {f"EDGE_{a.upper()}": 1 for a in attrs}
     if o["silhouette"]:
         defines["EDGE_SILHOUETTE"] = 1
