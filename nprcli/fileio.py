@@ -16,6 +16,7 @@ docs/security.md.
 from __future__ import annotations
 
 import errno
+import hashlib
 import json
 import os
 import socket
@@ -184,6 +185,15 @@ class Staged:
         tmp, self.tmp = self.tmp, None
         if tmp is not None:
             _discard(tmp)
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """sha256 of a file's contents, read in 1 MiB chunks (``OSError`` when it cannot be read)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def remove_file(path: str | os.PathLike, action: str = "remove") -> None:

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable
 from urllib.parse import unquote
 
+from .fileio import file_sha256
 from .paths import include_dir, styles_dir
 
 #: pass kind -> the parameter naming another style its pipeline renders
@@ -44,18 +45,15 @@ def file_digest(path: str | os.PathLike) -> str:
         hit = _DIGESTS.get(key)
     if hit is not None:
         return hit
-    h = hashlib.sha256()
     try:
-        with open(p, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
+        digest = file_sha256(p)
     except OSError:
         return "unreadable"
     with _LOCK:
         if len(_DIGESTS) > 4096:
             _DIGESTS.clear()
-        _DIGESTS[key] = h.hexdigest()
-    return h.hexdigest()
+        _DIGESTS[key] = digest
+    return digest
 
 
 def fingerprint(files: dict[str, Path]) -> str:

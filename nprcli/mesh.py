@@ -23,7 +23,6 @@ path, read top to bottom; the cache's own file handling lives in ``meshcache``.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MeshError
+from .fileio import file_sha256
 from .geometry.creases import MIN_LENGTH
 from .geometry.normals import _corner_angles, smooth_normals_with_creases
 from .geometry.weld import unique_rows, weld
@@ -136,14 +136,6 @@ class MeshData:
             "render_vertices": int(len(self.r_positions)), "objects": len(self.objects),
             "materials": len(self.materials), "has_uv": self.has_uv, "format": self.format,
         }
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 # --------------------------------------------------------------------------- loading

@@ -16,6 +16,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..fileio import file_sha256
+
 if TYPE_CHECKING:
     from .plan import Item, Plan, Spec
 
@@ -48,8 +50,6 @@ class _MeshHashes:
         with self._lock:
             if path in self._cache:
                 return self._cache[path]
-        from ..mesh import file_sha256
-
         try:
             h = file_sha256(path)
         except OSError:
@@ -60,14 +60,10 @@ class _MeshHashes:
 
 
 def _image_sha256(path: str) -> str | None:
-    h = hashlib.sha256()
     try:
-        with open(path, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
+        return file_sha256(path)
     except OSError:
         return None
-    return h.hexdigest()
 
 
 class _Inputs:
