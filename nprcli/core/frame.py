@@ -122,3 +122,28 @@ def frame_uniforms(config, camera: Camera, size: tuple[int, int], ssaa: int, fra
         "u_proj": matrix_uniform(proj),
         "u_inv_proj": matrix_uniform(np.linalg.inv(proj)),
     }
+
+
+class VertexStream:
+    """A static float32 vertex buffer of per-vertex records and its vertex arrays, one per
+    program: an extra stream a pass kind draws (kept by ``MeshGPU.extra``).  ``layout`` is
+    moderngl's buffer format followed by the attribute names, e.g. ``("3f 2f",
+    "in_position", "in_phase")``."""
+
+    def __init__(self, ctx, data: np.ndarray, layout: tuple[str, ...]) -> None:
+        self.ctx = ctx
+        self.count = len(data)
+        self.layout = layout
+        self.buffer = ctx.buffer(np.ascontiguousarray(data, np.float32).tobytes())
+        self.vaos: dict[int, Any] = {}
+
+    def vao(self, program):
+        v = self.vaos.get(program.glo)
+        if v is None:
+            v = self.vaos[program.glo] = self.ctx.vertex_array(program, [(self.buffer, *self.layout)])
+        return v
+
+    def release(self) -> None:
+        for v in self.vaos.values():
+            v.release()
+        self.buffer.release()

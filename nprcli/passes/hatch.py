@@ -14,12 +14,11 @@ does the hatching.  docs/styles.md (``hatching``) tells what the parameters do.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
 from ..config import Field, param
-from ..core.frame import Frame, set_uniforms
+from ..core.frame import Frame, VertexStream, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
 from ..geometry.stripes import corner_phases, hatch_field, stripe_phases
@@ -142,26 +141,6 @@ def cluster_mesh(vertices, normals, faces, target: int):
     return lab, cv, cn, cf[np.sort(first)]
 
 
-class _CornerBuffer:
-    def __init__(self, ctx, corners: np.ndarray) -> None:
-        self.ctx = ctx
-        self.count = len(corners)
-        self.buffer = ctx.buffer(np.ascontiguousarray(corners, np.float32).tobytes())
-        self.vaos: dict[int, Any] = {}
-
-    def vao(self, program):
-        v = self.vaos.get(program.glo)
-        if v is None:
-            v = self.vaos[program.glo] = self.ctx.vertex_array(
-                program, [(self.buffer, "3f 2f", "in_position", "in_phase")])
-        return v
-
-    def release(self) -> None:
-        for v in self.vaos.values():
-            v.release()
-        self.buffer.release()
-
-
 class HatchPass(PassKind):
     """Strokes over the target written before (its one non-G-buffer input)."""
 
@@ -217,7 +196,8 @@ class HatchPass(PassKind):
         seed = int(self.ctx.config.render["seed"])
         smooth = float(p["direction_smooth"])
         data = hatch_stream(frame.mesh, smooth, seed)
-        buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed), lambda: _CornerBuffer(ctx, data["corners"]))
+        buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed),
+                                   lambda: VertexStream(ctx, data["corners"], ("3f 2f", "in_position", "in_phase")))
         # strokes are drawn into the target under them: it is not read while drawn
         fbo = eng.fbo((under,), frame.targets[ZBUFFER])
         fbo.use()

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import hashlib
 import math
-from typing import Any
 
 import numpy as np
 
 from ..config import Field, param
-from ..core.frame import Frame, draw_fullscreen, set_uniforms
+from ..core.frame import Frame, VertexStream, draw_fullscreen, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
 from ..geometry.samples import point_hierarchy
@@ -59,30 +58,13 @@ def stipple_points(mesh, count: int, seed: int) -> dict[str, np.ndarray]:
     return mesh.derived(("stipple-points", int(count), int(seed)), build)
 
 
-class _PointBuffer:
-    """A mesh's points on the GPU (position + rank per point), with vertex arrays."""
-
-    def __init__(self, ctx, points: np.ndarray) -> None:
-        n = len(points)
-        data = np.empty((n, 4), np.float32)
-        data[:, :3] = points
-        data[:, 3] = np.arange(n, dtype=np.float64) / max(n, 1)
-        self.count = n
-        self.buffer = ctx.buffer(data.tobytes())
-        self.ctx = ctx
-        self.vaos: dict[int, Any] = {}
-
-    def vao(self, program):
-        v = self.vaos.get(program.glo)
-        if v is None:
-            v = self.vaos[program.glo] = self.ctx.vertex_array(
-                program, [(self.buffer, "3f 1f", "in_position", "in_rank")])
-        return v
-
-    def release(self) -> None:
-        for v in self.vaos.values():
-            v.release()
-        self.buffer.release()
+def _point_stream(ctx, points: np.ndarray) -> VertexStream:
+    """A mesh's points on the GPU: position + rank (its index / count) per point."""
+    n = len(points)
+    data = np.empty((n, 4), np.float32)
+    data[:, :3] = points
+    data[:, 3] = np.arange(n, dtype=np.float64) / max(n, 1)
+    return VertexStream(ctx, data, ("3f 1f", "in_position", "in_rank"))
 
 
 def _tone_peak(dot_ink: float, shadow: float) -> float:
@@ -160,7 +142,7 @@ class PointsPass(PassKind):
         count, radius, peak = self.plan(frame)
         seed = int(self.ctx.config.render["seed"])
         pts = stipple_points(frame.mesh, count, seed)
-        buf = frame.mesh_gpu.extra(("stipple-points", count, seed), lambda: _PointBuffer(ctx, pts["points"]))
+        buf = frame.mesh_gpu.extra(("stipple-points", count, seed), lambda: _point_stream(ctx, pts["points"]))
         density = buf.count / float(pts["area"][0])
         # the densest rank any point can need: the peak tone, face-on, on the near side
         near = self.screen_scale(frame) * (1.0 if frame.camera.orthographic else NEAR_FACTOR)
