@@ -334,9 +334,12 @@ def test_sizes_past_the_gl_limits_are_refused_before_rendering(tmp_path, engine)
     from nprcli.renderer import gl_size_limit
 
     limit = gl_size_limit()
-    side = limit // 2 + 8                          # passes the schema; twice that (ssaa 2) does not fit
-    res = run(["render", "--size", f"{side}x{side}", "-o", str(tmp_path / "big.png")])
-    assert res.exit_code == 2 and f"render.size {side}x{side} at render.ssaa 2" in one_error_line(res)
+    # a side the schema allows (<= 16384) that does not fit at some ssaa (the limit is
+    # 16384 on Mesa, 32768 on NVIDIA)
+    ssaa = next(s for s in (2, 3, 4) if limit // s + 8 <= 16384)
+    side = limit // ssaa + 8
+    res = run(["render", "--size", f"{side}x{side}", "--ssaa", str(ssaa), "-o", str(tmp_path / "big.png")])
+    assert res.exit_code == 2 and f"render.size {side}x{side} at render.ssaa {ssaa}" in one_error_line(res)
     assert f"allows {limit}" in res.output and "command line" in res.output
     quad = quad_obj(tmp_path / "m")
     for workers in ("0", "1"):

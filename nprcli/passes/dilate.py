@@ -41,6 +41,9 @@ class DilatePass(PassKind):
                                                       "are)", (0.01, 5.0)),
             "radius": param("float", 0.0, "round dilation after the 5-tap runs: a one-pixel line becomes "
                                           "2 x radius pixels wide (0 = off)", (0.0, 16.0)),
+            "seed_width": param("int", 2, "width in internal pixels of the lines the round dilation widens: 2 "
+                                          "for two-sided edge operators (a step marks a pixel on each side), 1 "
+                                          "for seeds marked on one side only", (1, 2)),
         }
 
     @classmethod
@@ -59,6 +62,7 @@ class DilatePass(PassKind):
         self.dilation = int(p["dilation"])
         self.threshold = float(p["dilation_threshold"])
         self.radius = float(p["radius"])
+        self.seed = int(p["seed_width"])
 
     def _draw(self, frame: Frame, prog, out, uniforms: dict, textures: dict) -> None:
         eng = self.ctx.engine
@@ -79,7 +83,10 @@ class DilatePass(PassKind):
             cur = nxt
         if self.radius > 0:
             # a line 2 x radius wide around one-pixel edges (at least one output pixel)
-            half = max(self.radius * frame.px, 0.5 * ssaa) - 0.5
+            # pixels within `half` of a seed pixel's centre are covered, antialiased over
+            # one pixel: the line is 2 x half wide around a one-pixel seed, 2 x half + 1
+            # around a two-pixel one
+            half = max(self.radius * frame.px, 0.5 * ssaa) - 0.5 * (self.seed - 1)
             window = int(np.ceil(half)) + 1
             dist = self.ctx.target("dist", frame.size, "r16f")
             self._draw(frame, self.prog_h, dist, {"u_window": window}, {"u_src": cur})

@@ -1,6 +1,6 @@
 // The `silhouette` style, step 1.  width mode: the silhouette one pixel thin -- the
 // object's border against the background, depth discontinuities (inner silhouettes
-// over farther surface; edges.glsl), and pixels within a pixel of the N.V = 0 curve,
+// over farther surface), each marked on its covered, nearer side, and pixels within a pixel of the N.V = 0 curve,
 // by the isophote distance N.V / |grad N.V| (gradient from neighbours on the same
 // surface).  threshold mode: the tutorial's |N.V| < threshold, soft over `smooth`.
 #include "common.glsl"
@@ -39,13 +39,21 @@ void main() {
     float dep[9];
     edge_coords(p, textureSize(gbuffer_normal, 0), q);
     edge_gather(gbuffer_normal, q, cov, nrm, dep);
-    float e = edge_silhouette(cov, EDGE_ROBERTS);
+    float e = 0.0;
     if (cov[4] > 0.5) {
-        // the jump seen from the occluding side, whose own N.V is near 0 at its contour:
-        // compensate with the neighbourhood's largest N.V
+        // Seeds on one side of every discontinuity only -- the covered, nearer one --
+        // so the widened line has the same width whichever way the border runs.
+        // The border against the background: a 4-neighbour is uncovered.
+        if (min(min(cov[1], cov[3]), min(cov[5], cov[7])) < 0.5) e = 1.0;
+        // A depth jump to a farther 4-neighbour, relative to the centre's depth, seen
+        // from the occluding side, whose own N.V is near 0 at its contour: compensated
+        // with the neighbourhood's largest N.V (edge_depth's argument, one-sided).
         float ndv = 0.0;
         for (int k = 0; k < 9; ++k) ndv = max(ndv, abs(nrm[k].z));
-        e = max(e, edge_step(edge_depth(dep, ndv, EDGE_ROBERTS), u_depth_threshold));
+        float dc = max(dep[4], 1e-6);
+        float jump = 0.0;
+        for (int k = 1; k < 9; k += 2) jump = max(jump, (dep[k] - dc) / dc);
+        e = max(e, edge_step(jump * max(ndv, 0.05), u_depth_threshold));
         float zc = dep[4];
         float gc = abs(fetch(gbuffer_light, p).z);
         float gx = 0.5 * (abs(ndv_near(p, ivec2(1, 0), zc, gc)) - abs(ndv_near(p, ivec2(-1, 0), zc, gc)));
