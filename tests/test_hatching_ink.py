@@ -156,6 +156,29 @@ def test_the_field_goes_around_a_cylinder_and_fills_flat_caps():
     assert np.allclose(np.einsum("ij,ij->i", field.direction, n), 0.0, atol=1e-6)
 
 
+def test_zero_area_slivers_do_not_make_the_solves_singular():
+    """CAD exports carry zero-area faces (an edge split by a collinear vertex): their
+    cotangents were 1e298 and the factorisation 'exactly singular' (a glTF assembly
+    failed every hatching frame)."""
+    m = trimesh.creation.icosphere(subdivisions=2)
+    v, f = np.asarray(m.vertices).copy(), np.asarray(m.faces).copy()
+    extra, new = [], []
+    for k in range(0, len(f), 7):
+        a, b, c = f[k]
+        mid = len(v) + len(extra)
+        extra.append(0.5 * (v[a] + v[b]))
+        new += [[a, mid, c], [mid, b, c], [a, b, mid]]        # the last: zero area
+    v, f = np.vstack([v, extra]), np.vstack([np.delete(f, range(0, len(f), 7), 0), new])
+    n = trimesh.Trimesh(v, f, process=False).vertex_normals
+    around = np.cross([0.0, 1.0, 0.0], n)
+    field = hatch_field(v, n, f, around, np.ones(len(v)))
+    psi = stripe_phases(v, f, field.direction, 20.0)
+    assert np.isfinite(field.direction).all() and np.isfinite(psi).all()
+    ring = np.abs(n[:, 1]) < 0.5                           # away from the poles: the data's rings
+    assert np.abs(np.einsum("ij,ij->i", field.direction[ring], around[ring] / np.linalg.norm(
+        around[ring], axis=1, keepdims=True))).min() > 0.9
+
+
 def test_uv_seams_do_not_show(engine):
     """The default strokes ignore the UV atlas: a mesh with UV seams hatches exactly like
     the same surface without UVs."""

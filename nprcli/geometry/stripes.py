@@ -59,16 +59,22 @@ def _adjacency(faces: np.ndarray, n: int):
     return m
 
 
+#: cotangent weights are clipped to [COT_MIN, COT_MAX]: positive, and finite on the
+#: slivers and zero-area faces of CAD exports (their cotangents reach 1e298, and the
+#: sums with them cancel to exactly singular factors)
+COT_MIN, COT_MAX = 1e-3, 1e3
+
+
 def _cotan_edges(v, f):
     """Unique edges (i, j) (E, 2) with i < j and their cotangent weights (E,), clipped
-    positive."""
+    to [COT_MIN, COT_MAX]."""
     nv = len(v)
     he, opp = _edges(f)
     u1, u2 = v[he[:, 0]] - v[opp], v[he[:, 1]] - v[opp]
     cot = np.einsum("ij,ij->i", u1, u2) / np.maximum(np.linalg.norm(np.cross(u1, u2), axis=1), 1e-300)
     key = np.minimum(he[:, 0], he[:, 1]) * nv + np.maximum(he[:, 0], he[:, 1])
     uk, inv = np.unique(key, return_inverse=True)
-    w = np.maximum(np.bincount(inv, 0.5 * cot, len(uk)), 1e-3)
+    w = np.clip(np.bincount(inv, 0.5 * np.clip(cot, -COT_MAX, COT_MAX), len(uk)), COT_MIN, COT_MAX)
     return np.stack([uk // nv, uk % nv], -1), w
 
 
@@ -146,7 +152,10 @@ def _factor(A):
     less fill than SuperLU's default column ordering."""
     from scipy.sparse.linalg import splu
 
-    return splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    try:
+        return splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    except RuntimeError:        # a zero pivot without pivoting: SuperLU's default, with it
+        return splu(A)
 
 
 def taubin_smooth(vertices, faces, rounds: int, lam: float = 0.5, mu: float = -0.53) -> np.ndarray:
