@@ -56,6 +56,14 @@ class Material:
     texture: object | None = None  # PIL.Image (RGBA), origin top-left as stored in the file
 
 
+class _Failed:
+    """A :meth:`MeshData.derived` build that raised, kept with its error."""
+    __slots__ = ("error",)
+
+    def __init__(self, error: Exception) -> None:
+        self.error = error
+
+
 @dataclass
 class MeshData:
     name: str
@@ -93,10 +101,19 @@ class MeshData:
 
     def derived(self, key: tuple, build):
         """Data derived from this mesh (feature edges, curvature, ...): ``build()`` once
-        per ``key``, kept as long as the mesh.  The one per-mesh cache of npr."""
+        per ``key``, kept as long as the mesh.  The one per-mesh cache of npr.  A build
+        that raises is not run again for this mesh: every later call raises the same
+        error (a batch's frames of a mesh fail at once instead of each repeating the
+        analysis)."""
         hit = self._cache.get(key)
         if hit is None:
-            hit = self._cache[key] = build()
+            try:
+                hit = self._cache[key] = build()
+            except Exception as exc:
+                self._cache[key] = _Failed(exc)
+                raise
+        if isinstance(hit, _Failed):
+            raise hit.error
         return hit
 
     def one_id(self) -> bool:

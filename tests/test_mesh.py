@@ -240,3 +240,16 @@ def _png(rgb) -> bytes:
     buf = io.BytesIO()
     Image.new("RGB", (4, 4), rgb).save(buf, "PNG")
     return buf.getvalue()
+
+
+def test_a_derived_build_that_fails_is_not_run_again():
+    mesh = from_trimesh(trimesh.creation.box())
+    calls = []
+
+    def build():
+        calls.append(1)
+        raise RuntimeError("singular")
+    for _ in range(3):
+        with pytest.raises(RuntimeError, match="singular"):
+            mesh.derived(("test-failing",), build)
+    assert len(calls) == 1 and mesh.derived(("other",), lambda: 7) == 7
