@@ -76,17 +76,18 @@ def _glsl_closure(path: Path) -> list[Path]:
         expand(path, table, [path.parent, include_dir()])
     except NprError:
         pass              # a broken include fails the render; the files read so far count
-    return list(table.paths) or [path]
+    return list(table.paths) or [path.resolve()]
 
 
 def _label(path: Path, roots: list[tuple[str, Path]]) -> str:
-    rp = path.resolve()
+    """``path`` (resolved, as ``_glsl_closure`` gives it) named relative to the first of
+    ``roots`` (resolved) that holds it."""
     for name, root in roots:
         try:
-            return f"{name}/{rp.relative_to(root.resolve()).as_posix()}"
+            return f"{name}/{path.relative_to(root).as_posix()}"
         except ValueError:
             continue
-    return str(rp)
+    return str(path)
 
 
 def style_files(style, params: dict | None = None, lookup: Callable | None = None) -> dict[str, Path]:
@@ -97,14 +98,14 @@ def style_files(style, params: dict | None = None, lookup: Callable | None = Non
     npr is installed."""
     out: dict[str, Path] = {}
     seen: set[str] = set()
-    shared = [("shared", styles_dir())]
+    shared = [("shared", styles_dir().resolve())]
 
     def add_style(st) -> None:
         if st.name in seen:
             return
         seen.add(st.name)
         folder = Path(st.path)
-        roots = [(f"style:{st.name}", folder), *shared]
+        roots = [(f"style:{st.name}", folder.resolve()), *shared]
         out[f"style:{st.name}/style.toml"] = folder / "style.toml"
         for glsl in sorted(folder.rglob("*.glsl")):
             for f in _glsl_closure(glsl):

@@ -18,6 +18,7 @@ line numbers past a limit.)
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import Mapping
@@ -86,8 +87,6 @@ INCLUDE_PATH_ENV = "NPR_INCLUDE_PATH"
 def extra_include_dirs() -> list[Path]:
     """Folders the user allows ``#include`` to read from besides the style's folder and the
     shared include folder (``$NPR_INCLUDE_PATH``, separated like ``$PATH``)."""
-    import os
-
     return [Path(p).expanduser() for p in os.environ.get(INCLUDE_PATH_ENV, "").split(os.pathsep) if p.strip()]
 
 
@@ -106,11 +105,46 @@ def include_roots(path: Path) -> list[Path]:
     return [r.resolve() for r in (_style_root(path.resolve()), include_dir(), *extra_include_dirs())]
 
 
+_EXPANDED: dict[tuple, tuple[tuple, list[Path], list[tuple[str, int, int]]]] = {}
+
+
+def _states(paths: list[Path]) -> tuple:
+    out = []
+    for p in paths:
+        try:
+            st = os.stat(p)
+            out.append((st.st_mtime_ns, st.st_size, st.st_ino))
+        except OSError:
+            out.append(None)
+    return tuple(out)
+
+
 def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path, ...] = (),
            roots: list[Path] | None = None) -> list[tuple[str, int, int]]:
     """The file with its includes inlined: (text, file id, line number) per line.  An
     include that resolves outside ``roots`` (default: ``include_roots(path)``) is an error:
-    a style reads only its own files and the shared ones unless the user allows more."""
+    a style reads only its own files and the shared ones unless the user allows more.
+
+    Remembered per process while none of the files read changes (size, modification
+    time, inode): a batch builds a pipeline per task, and resolving every include again
+    cost ~0.1 s per pipeline on slow file systems."""
+    if stack:
+        return _expand(path, table, search, stack, roots)
+    key = (os.path.abspath(path), tuple(search), None if roots is None else tuple(roots),
+           os.environ.get(INCLUDE_PATH_ENV, ""))
+    hit = _EXPANDED.get(key)
+    if hit is None or _states(hit[1]) != hit[0]:
+        local = SourceTable()
+        lines = _expand(path, local, search, (), roots)
+        if len(_EXPANDED) > 1024:
+            _EXPANDED.clear()
+        hit = _EXPANDED[key] = (_states(local.paths), list(local.paths), lines)
+    ids = [table.id_of(p) for p in hit[1]]
+    return [(text, ids[fid], line) for text, fid, line in hit[2]]
+
+
+def _expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path, ...] = (),
+            roots: list[Path] | None = None) -> list[tuple[str, int, int]]:
     path = path.resolve()
     if path in stack:
         chain = " -> ".join(display_path(p) for p in stack + (path,))
@@ -138,7 +172,7 @@ def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path
                              f"{INCLUDE_PATH_ENV})", f"{display_path(path)}:{lineno}",
                              f"keep the file in the style's folder or {include_dir()}")
         out.append((f"// (included: {name})", sid, lineno))
-        out.extend(expand(candidate, table, search, stack + (path,), roots))
+        out.extend(_expand(candidate, table, search, stack + (path,), roots))
     return out
 
 
