@@ -57,6 +57,18 @@ def test_workers_are_spread_round_robin():
     assert batch.default_workers(parse_devices("all", FAKE)) == 2
 
 
+def test_workers_on_gpus_are_capped_so_that_more_is_never_slower():
+    from nprcli.batch.pool import gpu_workers
+
+    # at most 4 GL contexts per GPU; one worker per 64 frames beyond one per GPU
+    assert gpu_workers(16, [0], 528) == 4 and gpu_workers(16, [0, 1], 528) == 8
+    assert gpu_workers(16, [0], 120) == 2 and gpu_workers(4, [0], 40) == 1
+    assert gpu_workers(2, [0, 1], 10) == 2                       # one per GPU stays
+    assert gpu_workers(3, [0], 10_000) == 3                      # fewer than the cap: as asked
+    # software rasterisers and the in-process mode: as asked
+    assert gpu_workers(16, [None], 120) == 16 and gpu_workers(0, [0], 528) == 0
+
+
 def test_missing_device_is_a_clear_error_before_rendering(tmp_path):
     import trimesh
 

@@ -10,6 +10,7 @@ manifest (``manifest.py``) -> plan, shards and tasks (``plan.py``) -> resume
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
 from pathlib import Path
@@ -19,7 +20,17 @@ from ..fileio import LOCK_NAME, FolderLock, check_writable, remove_file
 from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
-from .pool import LocalPool, cpu_count, default_workers, hardware_devices, run_inprocess, worker_devices
+from .pool import (
+    CONTEXTS_PER_GPU,
+    FRAMES_PER_GPU_WORKER,
+    LocalPool,
+    cpu_count,
+    default_workers,
+    gpu_workers,
+    hardware_devices,
+    run_inprocess,
+    worker_devices,
+)
 from .report import REPORT_NAME, BatchResult, scheduler_name, summary_line, write_report
 from .resume import RECORD_KEY, clean_partials, completed_items, config_hash, item_done, record_path
 from .worker import DEFAULT_RENDER, RENDER_ENV, RenderState, load_render, render_frame
@@ -102,6 +113,14 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
     if scheduler is None and list(devices) == [None]:
         devices = hardware_devices(plan.backend) or devices   # one GL context per GPU
     n_workers = default_workers(devices) if workers is None else workers
+    asked = n_workers
+    if scheduler is None:
+        n_workers = gpu_workers(n_workers, devices, len(todo))
+        if n_workers != asked and progress:
+            gpus = sum(d is not None for d in devices)
+            print(f"npr batch: {n_workers} of {asked} workers for {len(todo)} frames on {gpus} GPU"
+                  f"{'s' if gpus != 1 else ''} (at most {CONTEXTS_PER_GPU} GL contexts per GPU, one per "
+                  f"{FRAMES_PER_GPU_WORKER} frames)", file=sys.stderr)
     if todo and scheduler is None and n_workers == 0:
         from ..renderer import gl_size_limit
 
@@ -134,6 +153,7 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
     tasks = make_tasks(todo, max(1, n_workers))
     extra = {"shard": f"{shard[0]}/{shard[1]}" if shard else None,
              "workers": n_workers if scheduler is None else None,
+             "workers_asked": asked if scheduler is None else None,
              "devices": list(devices) if scheduler is None else None,
              "scheduler": scheduler_name(scheduler), "resume": resume}
     try:

@@ -33,6 +33,25 @@ def default_workers(devices: list | None = None) -> int:
     return max(1, cpu_count() // CORES_PER_SOFTWARE_WORKER)
 
 
+#: GL contexts (worker processes) one GPU runs well at once: more time-slice it
+CONTEXTS_PER_GPU = 4
+#: frames that pay for one more worker on a GPU host (its start-up, about a second, is
+#: this many frames of one context's rate)
+FRAMES_PER_GPU_WORKER = 64
+
+
+def gpu_workers(asked: int, devices: list, frames: int) -> int:
+    """The workers to start for ``asked`` on the GPUs ``devices`` (ints; software or
+    default devices: ``asked`` unchanged) for a batch of ``frames``: at most
+    ``CONTEXTS_PER_GPU`` per GPU, and one per ``FRAMES_PER_GPU_WORKER`` frames beyond one
+    per GPU, so that asking for more workers is never slower (docs/batch.md)."""
+    gpus = [d for d in devices if d is not None]
+    if asked <= 0 or not gpus:
+        return asked
+    by_frames = max(len(gpus), -(-int(frames) // FRAMES_PER_GPU_WORKER))
+    return max(1, min(asked, CONTEXTS_PER_GPU * len(gpus), by_frames))
+
+
 def hardware_devices(backend: str | None = None) -> list[int]:
     """The EGL hardware devices (GPUs) a batch spreads over when none are named; [] where
     there are none, or the backend is not EGL."""
