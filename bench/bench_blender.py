@@ -242,7 +242,7 @@ def npr_steady(mesh: Path, key: str, size: int, frames: int, warmup: int, out: P
     stamps = []
     o = r.config.output
     with AsyncWriter() as writer:
-        for fr in r.turntable(frames):
+        for fr in r.turntable(frames, look_ahead=True):
             writer.submit(fr.image, out / f"frame_{fr.index:04d}.png", compress_level=o["compress_level"],
                           grayscale=o["grayscale"], transparent=r.transparent)
             stamps.append(time.perf_counter())

@@ -58,13 +58,13 @@ def main() -> None:
         for _ in r.turntable(args.warmup):  # compile + resources + first-frame driver work, not timed
             pass
         t0 = time.perf_counter()
-        for _ in r.turntable(args.frames):
+        for _ in r.turntable(args.frames, look_ahead=True):
             pass
         render_only = time.perf_counter() - t0
         render_s = 0.0
         t0 = time.perf_counter()
         with AsyncWriter() as w:
-            for fr in r.turntable(args.frames):
+            for fr in r.turntable(args.frames, look_ahead=True):
                 render_s += fr.seconds
                 w.submit(fr.image, out / style / f"frame_{fr.index:04d}.png",
                          compress_level=r.config.output["compress_level"], grayscale=r.config.output["grayscale"],

@@ -11,6 +11,9 @@
         r.render().save("bunny.png")
 
 The CLI is a thin layer over this module.
+
+Long module: the API's one class with what it resolves before a frame (configuration,
+mesh, texture and size limits); each helper is a few lines that only ``Renderer`` calls.
 """
 
 from __future__ import annotations
@@ -399,7 +402,9 @@ class Renderer:
         """Start rendering one view without waiting for its pixels: ``.result()`` gives the
         ``FrameResult``.  Submit the next view before asking for this one's result and the
         GPU renders it while this one is read back (what turntables and batches do)."""
-        cam = self.camera(azimuth, elevation, over=over)
+        return self._submit(self.camera(azimuth, elevation, over=over), index)
+
+    def _submit(self, cam: Camera, index: int) -> "PendingResult":
         t = time.perf_counter()
         ticket = self.pipeline.submit(self.mesh, cam, index)
         return PendingResult(self, ticket, cam, index, time.perf_counter() - t)
@@ -419,19 +424,29 @@ class Renderer:
             start = self.auto_azimuth()[0]
         return turntable_azimuths(frames, float(start))
 
-    def turntable(self, frames: int, start: float | str | None = None, depth: int = 2) -> Iterator[FrameResult]:
+    def turntable(self, frames: int, start: float | str | None = None, depth: int = 2, *,
+                  look_ahead: bool = False) -> Iterator[FrameResult]:
         """Render ``frames`` views around the up axis, all framed alike (the union over the
         turn).  Up to ``depth`` frames are in flight: frame k renders while frame k-1
-        is read back (and the caller encodes frame k-2)."""
+        is read back (and the caller encodes frame k-2).  ``look_ahead``: the same frames,
+        line strokes computed in spawned processes on GPU hosts (:mod:`nprcli.lines.ahead`;
+        a script then needs the ``if __name__ == "__main__":`` guard)."""
         from collections import deque
 
+        cams = [self.camera(az, None, over="turn") for az in self.turntable_azimuths(frames, start)]
+        pipe = self.pipeline
+        if look_ahead:
+            pipe.ahead(self.mesh, cams)
         pending: deque = deque()
-        for k, az in enumerate(self.turntable_azimuths(frames, start)):
-            pending.append(self.submit_frame(az, None, k, over="turn"))
-            if len(pending) > depth:
+        try:
+            for k, cam in enumerate(cams):
+                pending.append(self._submit(cam, k))
+                if len(pending) > depth:
+                    yield pending.popleft().result()
+            while pending:
                 yield pending.popleft().result()
-        while pending:
-            yield pending.popleft().result()
+        finally:
+            pipe.end_ahead()
 
     @property
     def transparent(self) -> bool:

@@ -289,3 +289,34 @@ def test_svg_from_the_cli_and_no_vector_output_for_raster_styles(tmp_path, engin
     res = CliRunner().invoke(cli, ["render", "--style", "shaded", "--size", "64x64", "-o",
                                     str(tmp_path / "x.svg"), "-q"])
     assert res.exit_code == 2 and "no vector output" in res.output
+
+
+# ------------------------------------------------------------------ look-ahead
+
+
+def test_turntable_strokes_computed_ahead_in_processes_draw_the_same_frames(monkeypatch):
+    """``look_ahead``: the strokes of every view come from worker processes (forced here
+    with NPR_LINE_WORKERS; on a 2-core software rasteriser it is off by default) and the
+    frames are the very same as computed in the rendering process."""
+    import nprcli.lines.ahead as A
+
+    mesh = from_trimesh(trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=48,
+                                               minor_sections=24))
+    r = Renderer(mesh, "suggestive", size=(96, 96))
+    plain = [fr.image for fr in r.turntable(6)]
+    hits = []
+    take = A.StrokeAhead.take
+
+    def counted(self, *args):
+        got = take(self, *args)
+        hits.append(got is not None)
+        return got
+    monkeypatch.setattr(A.StrokeAhead, "take", counted)
+    monkeypatch.setenv(A.AHEAD_ENV, "2")
+    ahead = [fr.image for fr in r.turntable(6, look_ahead=True)]
+    assert hits == [True] * 6
+    assert all(np.array_equal(a, b) for a, b in zip(plain, ahead))
+    assert plain[0].min() < 128                      # lines were drawn at all
+    # off on software rasterisers, few cores or short turntables unless the variable says
+    monkeypatch.delenv(A.AHEAD_ENV)
+    assert A.ahead_workers(360, software=True) == 0 and A.ahead_workers(10, software=False) == 0

@@ -65,7 +65,7 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
     with FolderLock(out_dir, purpose="npr turntable", wait=2.0):
         remove_file(out_dir / "manifest.json")   # it would describe frames that are about to change
         with AsyncWriter() as writer:
-            for fr in r.turntable(frames):
+            for fr in r.turntable(frames, look_ahead=True):
                 cams.append(fr.camera)
                 path = paths[fr.index]
                 writer.submit(fr.image, path, after=bar.update, compress_level=r.config.output["compress_level"],
@@ -148,7 +148,7 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
     images, views, cams = [], [], []
-    for fr in r.turntable(frames):
+    for fr in r.turntable(frames, look_ahead=True):
         cams.append(fr.camera)
         images.append(fr.image)
         views.append({"frame": fr.index, "azimuth": fr.camera.azimuth})

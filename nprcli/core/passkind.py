@@ -104,6 +104,18 @@ class PassContext:
         return StyleError(what, self.where, hint)
 
 
+@dataclass(frozen=True)
+class AheadView:
+    """One view of a turntable, as its frame will be: the camera, the internal size,
+    internal pixels per size unit, the supersampling and the frame's common uniforms."""
+
+    camera: Any
+    size: tuple[int, int]
+    px: float
+    ssaa: int
+    uniforms: Mapping[str, Any]
+
+
 class PassKind:
     """A kind of pass.  The contract, in the order the pipeline uses it:
 
@@ -124,6 +136,11 @@ class PassKind:
       data ``run()`` will read (through ``mesh.derived``) without GL, so that a batch can
       do it on a thread while the previous mesh renders; the default does nothing.  It
       must not touch GL or anything but ``mesh``.
+    * ``ahead(mesh, views)`` / ``end_ahead()`` (optional) -- the views a turntable is
+      about to render, before the first (``views``: :class:`AheadView` per frame, in
+      order), and the end of that turntable: a kind whose per-view CPU work is large may
+      start it for every view now (the lines pass does, in worker processes); ``run()``
+      must give the same image whether or not it was started.  The defaults do nothing.
     * ``receives_param_uniforms`` -- whether its shader gets the style's parameters as
       ``u_NAME`` uniforms; a style parameter that no such shader reads, no texture
       argument names and no kind declares is an error when the style loads.
@@ -151,6 +168,12 @@ class PassKind:
 
     @classmethod
     def prepare(cls, spec: PassSpec, config: "Config", mesh) -> None:
+        return None
+
+    def ahead(self, mesh, views: list["AheadView"]) -> None:
+        return None
+
+    def end_ahead(self) -> None:
         return None
 
     def needs(self) -> set[str]:

@@ -20,15 +20,16 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Field, size_scale
+from ..config import Field
 from ..core.frame import Frame, draw_fullscreen, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
 from ..errors import OutputError
 from ..lines import types as T
+from ..lines.ahead import StrokeAhead, ahead_workers, view_strokes
 from ..lines.settings import LineSettings, common_params
-from ..lines.sources import DEFAULT_SOURCES, SOURCES, LineSet, merge, view_of
-from ..lines.strokes import Strokes, build_strokes, stroke_params
+from ..lines.sources import DEFAULT_SOURCES, SOURCES, LineSet
+from ..lines.strokes import Strokes, stroke_params
 
 # end points (window px), their depths, widths and arc lengths, the line type, the strength
 FLOATS_PER_SEGMENT = 12
@@ -139,27 +140,43 @@ class LinesPass(PassKind):
 
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
-        self.sources = [SOURCES[n] for n in self.source_names(ctx.spec)]
         self.under = next(iter(ctx.spec.inputs.values()), "out")
         line_defines = T.glsl_defines()
         self.program = ctx.program(ctx.shader_path(ctx.spec.shader, "lines.glsl"), line_defines)
         lines_glsl = ctx.shader_path(None, "lines.glsl")
         self.composite = ctx.program(lines_glsl, {**line_defines, "LINES_COMPOSITE": 1})
         self.last: FrameLines | None = None
+        self._ahead = None
 
     def needs(self) -> set[str]:
         return set()
 
-    def settings(self, camera) -> LineSettings:
-        return LineSettings.from_params(self.ctx.params, self.sources,
-                                        size_scale(self.ctx.config.render, camera.height))
+    # -- the views of a turntable, ahead ---------------------------------------------
+    def ahead(self, mesh, views) -> None:
+        """Start the strokes of every view in worker processes where that pays
+        (:mod:`nprcli.lines.ahead`: a GPU host with many cores, a long turntable)."""
+        self.end_ahead()
+        n = ahead_workers(len(views), bool(self.ctx.engine.info.software))
+        if n <= 0:
+            return
+        todo = [(v.camera, v.size, v.px, v.ssaa, v.uniforms["u_light_dir"]) for v in views]
+        self._ahead = StrokeAhead(mesh, self.source_names(self.ctx.spec), dict(self.ctx.params),
+                                  dict(self.ctx.config.render), todo, n)
 
-    def select(self, mesh, camera, settings: LineSettings) -> LineSet:
-        """The frame's lines: every enabled source's selection, merged."""
-        view = view_of(camera)
-        p = self.ctx.params
-        sets = [src.select(mesh, view, p, settings.enabled) for src in self.sources if src.enabled(p)]
-        return merge(sets)
+    def end_ahead(self) -> None:
+        ahead, self._ahead = self._ahead, None
+        if ahead is not None:
+            ahead.close()
+
+    def view_strokes(self, frame: Frame) -> tuple[LineSettings, LineSet, Strokes]:
+        """The frame's settings, lines and strokes: from the look-ahead when it computed
+        this view, else here."""
+        got = self._ahead.take(frame.mesh, frame.camera, frame.size, frame.ssaa) if self._ahead else None
+        if got is not None:
+            return got
+        return view_strokes(self.source_names(self.ctx.spec), self.ctx.params, self.ctx.config.render,
+                            frame.mesh, frame.camera, frame.size, frame.px, frame.ssaa,
+                            frame.uniforms["u_light_dir"])
 
     # -- drawing ------------------------------------------------------------------
     def run(self, frame: Frame) -> None:
@@ -172,11 +189,7 @@ class LinesPass(PassKind):
         if under is None:
             raise self.ctx.error(f"pass {self.name!r} draws over target {self.under!r}, which nothing writes",
                                  "put a pass that writes it (e.g. a fill) before the lines")
-        s = self.settings(frame.camera)
-        lines = self.select(mesh, frame.camera, s)
-        light = np.asarray(frame.uniforms["u_light_dir"], np.float64)
-        strokes = build_strokes(lines, mesh, frame.camera, frame.size, frame.px, frame.ssaa, s.widths,
-                                self.ctx.params, light)
+        s, lines, strokes = self.view_strokes(frame)
         i = strokes.segment_index()
         zbuf = frame.targets[ZBUFFER]
         if s.hidden and len(i):

@@ -20,7 +20,7 @@ from ..camera import Camera
 from ..config import Config, size_scale
 from ..core.engine import Engine
 from ..core.frame import Frame, draw_fullscreen, frame_px, frame_uniforms
-from ..core.passkind import PassContext, PassKind, PassSpec
+from ..core.passkind import AheadView, PassContext, PassKind, PassSpec
 from ..core.targets import OUT
 from ..errors import OutputError, PresetError, StyleError
 from ..passes import pass_kind
@@ -144,6 +144,26 @@ class Pipeline:
     # -- frames ---------------------------------------------------------------------
     def frame_uniforms(self, camera: Camera, size: tuple[int, int], ssaa: int, frame_index: int) -> dict:
         return frame_uniforms(self.config, camera, size, ssaa, frame_index)
+
+    def ahead(self, mesh, cameras: list[Camera]) -> None:
+        """The views a turntable is about to render (frames 0, 1, ...), for the passes
+        that start their per-view work early (``PassKind.ahead``)."""
+        takers = [p for p in self.passes if type(p).ahead is not PassKind.ahead]
+        if not takers:
+            return
+        ssaa = int(self.config.render["ssaa"])
+        views = []
+        for k, cam in enumerate(cameras):
+            size = (cam.width * ssaa, cam.height * ssaa)
+            views.append(AheadView(cam, size, frame_px(self.config, cam, ssaa), ssaa,
+                                   self.frame_uniforms(cam, size, ssaa, k)))
+        for p in takers:
+            p.ahead(mesh, views)
+
+    def end_ahead(self) -> None:
+        """The turntable given to :meth:`ahead` is over (or abandoned)."""
+        for p in self.passes:
+            p.end_ahead()
 
     def render(self, mesh, camera: Camera, frame_index: int = 0) -> np.ndarray:
         """Render one frame; returns an (H, W, 4) uint8 RGBA array, top row first."""
