@@ -32,6 +32,9 @@ MIN_CORES = 8
 MIN_VIEWS = 24
 #: at most this many processes (the rendering process and its encoders keep the rest)
 MAX_WORKERS = 12
+#: host memory the workers' copies of the mesh may take together (each holds about three
+#: times the mesh's arrays once its analysis is built)
+MEMORY_BUDGET = 4 << 30
 
 
 def view_strokes(source_names, params: dict, render: dict, mesh, camera, size: tuple[int, int], px: float,
@@ -48,10 +51,16 @@ def view_strokes(source_names, params: dict, render: dict, mesh, camera, size: t
     return s, lines, strokes
 
 
-def ahead_workers(views: int, software: bool) -> int:
-    """Processes for a look-ahead over ``views`` views: ``$NPR_LINE_WORKERS`` if set,
-    else none on a software rasteriser, below ``MIN_CORES`` cores or ``MIN_VIEWS`` views,
-    else the cores less two, at most ``MAX_WORKERS``."""
+def mesh_bytes(mesh) -> int:
+    """The bytes of a mesh's arrays."""
+    return sum(int(getattr(v, "nbytes", 0)) for v in vars(mesh).values())
+
+
+def ahead_workers(views: int, software: bool, mesh_nbytes: int = 0) -> int:
+    """Processes for a look-ahead over ``views`` views of a mesh of ``mesh_nbytes``:
+    ``$NPR_LINE_WORKERS`` if set, else none on a software rasteriser, below ``MIN_CORES``
+    cores or ``MIN_VIEWS`` views, else the cores less two, at most ``MAX_WORKERS`` and
+    within ``MEMORY_BUDGET``."""
     env = os.environ.get(AHEAD_ENV, "").strip()
     if env:
         try:
@@ -63,7 +72,8 @@ def ahead_workers(views: int, software: bool) -> int:
     cores = usable_cores()
     if software or cores < MIN_CORES or views < MIN_VIEWS:
         return 0
-    return min(MAX_WORKERS, cores - 2)
+    by_memory = MEMORY_BUDGET // max(1, 3 * int(mesh_nbytes))
+    return max(0, min(MAX_WORKERS, cores - 2, by_memory))
 
 
 def view_key(camera, size: tuple[int, int], ssaa: int) -> tuple:

@@ -26,7 +26,7 @@ from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
 from ..errors import OutputError
 from ..lines import types as T
-from ..lines.ahead import StrokeAhead, ahead_workers, view_strokes
+from ..lines.ahead import StrokeAhead, ahead_workers, mesh_bytes, view_strokes
 from ..lines.settings import LineSettings, common_params
 from ..lines.sources import DEFAULT_SOURCES, SOURCES, LineSet
 from ..lines.strokes import Strokes, stroke_params
@@ -156,12 +156,15 @@ class LinesPass(PassKind):
         """Start the strokes of every view in worker processes where that pays
         (:mod:`nprcli.lines.ahead`: a GPU host with many cores, a long turntable)."""
         self.end_ahead()
-        n = ahead_workers(len(views), bool(self.ctx.engine.info.software))
+        n = ahead_workers(len(views), bool(self.ctx.engine.info.software), mesh_bytes(mesh))
         if n <= 0:
             return
         todo = [(v.camera, v.size, v.px, v.ssaa, v.uniforms["u_light_dir"]) for v in views]
-        self._ahead = StrokeAhead(mesh, self.source_names(self.ctx.spec), dict(self.ctx.params),
-                                  dict(self.ctx.config.render), todo, n)
+        try:
+            self._ahead = StrokeAhead(mesh, self.source_names(self.ctx.spec), dict(self.ctx.params),
+                                      dict(self.ctx.config.render), todo, n)
+        except (OSError, RuntimeError):    # no processes here: every view is computed in run()
+            self._ahead = None
 
     def end_ahead(self) -> None:
         ahead, self._ahead = self._ahead, None
