@@ -81,6 +81,9 @@ def test_strokes_on_a_torus_follow_its_principal_direction(engine, torus_mesh):
     d = 1.0 - img[..., :3].mean(axis=-1)
     cam = r.camera(30.0, 35.0)
     size = (cam.width, cam.height)
+    # the curvature strokes' G-buffer has no positions: the same view through a tonal art
+    # map (which reads them) renders that target
+    _render(torus_mesh, 384, "params.direction=axes", ssaa=1, azimuth=30.0, elevation=35.0)
     pos = np.frombuffer(r.engine.target("gbuffer.position", size, "rgba32f").read(), np.float32)
     pos = pos.reshape(size[1], size[0], 4)[::-1]                  # GL rows run upwards
     cover = pos[..., 3] > 0.5
@@ -194,3 +197,17 @@ def test_uv_seams_do_not_show(engine):
     assert from_trimesh(tube).has_uv and not from_trimesh(plain).has_uv
     assert (imgs[0] < 100).sum() > 500
     assert np.mean(np.abs(imgs[0] - imgs[1]) > 60) < 0.002
+
+
+@pytest.mark.parametrize("style, tam", [("hatching", "params.direction=uv"), ("stipple", "params.method=tam")])
+def test_the_ink_paths_render_no_tonal_art_map_targets(engine, box_mesh, style, tam):
+    """Choice parameters are compile-time constants (PARAM_NAME): the ink paths compile
+    without the tonal art map, so the G-buffer drops the UV, position and object-normal
+    targets only it reads (about half of a 512^2 hatching frame on llvmpipe)."""
+    tam_only = {"gbuffer.uv", "gbuffer.position", "gbuffer.objnormal"}
+    ink = Renderer(box_mesh, style, size=(64, 64))
+    ink.render()
+    assert not tam_only & set(ink.pipeline.gbuffer_targets)
+    tonal = Renderer(box_mesh, style, size=(64, 64), set=[tam])
+    tonal.render()
+    assert tam_only <= set(tonal.pipeline.gbuffer_targets)

@@ -44,6 +44,14 @@ def choice_defines(params_schema: dict) -> dict[str, int]:
     return out
 
 
+def choice_value_defines(params_schema: dict, params: dict) -> dict[str, int]:
+    """Each choice parameter's value as a constant, ``PARAM_METHOD`` = the index of
+    ``params.method``: a shader that branches on it with ``#if`` compiles only the path
+    taken, and the G-buffer targets only the other paths read are not rendered."""
+    return {"PARAM_" + re.sub(r"\W", "_", name).upper(): list(f.choices).index(params[name])
+            for name, f in params_schema.items() if f.type == "choice"}
+
+
 def define_name(param_name: str, choice: str) -> str:
     return re.sub(r"\W", "_", f"{param_name}_{choice}").upper()
 
