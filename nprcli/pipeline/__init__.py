@@ -29,7 +29,7 @@ from ..registry import Style
 from ..resources import get_generator
 from .gbuffer import GeometryPass
 from .outline import final_defines, outline_geometry, outline_passes
-from .uniforms import choice_defines, choice_value_defines, hashable, param_uniforms, resolve_arg
+from .uniforms import choice_defines, hashable, param_uniforms, resolve_arg, value_defines
 
 __all__ = ["Pipeline", "Engine", "prepare_mesh"]
 
@@ -85,7 +85,7 @@ class Pipeline:
         self.lookup_style = lookup_style or _default_lookup
         self.key = f"{style.name}"
         self.where = str(style.path / "style.toml")
-        self.defines = {**choice_defines(style.params), **choice_value_defines(style.params, config.params)}
+        self.defines = {**choice_defines(style.params), **value_defines(style.params, config.params)}
         self.param_values = param_uniforms(style.params, config.params)
         self.style_textures = self._textures()
         self.passes: list[PassKind] = [pass_kind(spec.kind)(self._context(spec)) for spec in style.passes]

@@ -44,12 +44,19 @@ def choice_defines(params_schema: dict) -> dict[str, int]:
     return out
 
 
-def choice_value_defines(params_schema: dict, params: dict) -> dict[str, int]:
-    """Each choice parameter's value as a constant, ``PARAM_METHOD`` = the index of
-    ``params.method``: a shader that branches on it with ``#if`` compiles only the path
-    taken, and the G-buffer targets only the other paths read are not rendered."""
-    return {"PARAM_" + re.sub(r"\W", "_", name).upper(): list(f.choices).index(params[name])
-            for name, f in params_schema.items() if f.type == "choice"}
+def value_defines(params_schema: dict, params: dict) -> dict[str, int]:
+    """Each choice and bool parameter's value as a constant: ``PARAM_METHOD`` = the index
+    of ``params.method``, ``PARAM_USE_UV`` = 0 or 1.  A shader that branches on it with
+    ``#if`` compiles only the path taken, and the G-buffer targets only the other paths
+    read are not rendered."""
+    out = {}
+    for name, f in params_schema.items():
+        key = "PARAM_" + re.sub(r"\W", "_", name).upper()
+        if f.type == "choice":
+            out[key] = list(f.choices).index(params[name])
+        elif f.type == "bool":
+            out[key] = int(bool(params[name]))
+    return out
 
 
 def define_name(param_name: str, choice: str) -> str:

@@ -75,12 +75,17 @@ void main() {
 
     float c = cos(radians(u_stroke_angle)), sn = sin(radians(u_stroke_angle));
     mat2 rot = mat2(c, -sn, sn, c);          // texture x (the streaks) turned by stroke_angle
-    float s;
-    if (u_use_uv && has_mesh_uv(gbuffer_uv, p)) {
+    float s = 0.0;
+    bool by_uv = false;
+#if PARAM_USE_UV    // a compile-time constant: without it the UV target is not rendered
+    by_uv = has_mesh_uv(gbuffer_uv, p);
+    if (by_uv) {
         vec2 uv, dx, dy;
         uv_setup(gbuffer_uv, p, u_stroke_scale * u_uv_density, uv, dx, dy);
         s = streak_at(uv, dx * u_pixel_scale, dy * u_pixel_scale, rot);
-    } else {
+    }
+#endif
+    if (!by_uv) {
         Tri tr = triplanar_setup(gbuffer_position, gbuffer_objnormal, p, u_stroke_scale, u_tri_sharp);
         // each plane seen from outside, not mirrored: the strokes lean the same way on
         // every side (the sign flips only where that plane's weight is ~0)

@@ -15,7 +15,6 @@ uniform sampler2D gbuffer_position;
 uniform sampler2D gbuffer_objnormal;
 uniform sampler2D u_screen_tex;
 uniform int u_space;
-uniform int u_tone;
 uniform float u_scale;
 uniform float u_gamma;
 uniform vec4 u_ink;
@@ -43,7 +42,11 @@ void main() {
     ivec2 p = pixel();
     vec4 pos = fetch(gbuffer_position, p);
     if (pos.w < 0.5) { o_color = vec4(0.0); return; }
-    float I = u_tone == TONE_COLOR ? luminance(fetch(gbuffer_color, p).rgb) : fetch(gbuffer_light, p).y;
+#if PARAM_TONE == TONE_COLOR    // a compile-time constant: only the target it reads is rendered
+    float I = luminance(fetch(gbuffer_color, p).rgb);
+#else
+    float I = fetch(gbuffer_light, p).y;
+#endif
     I = pow(clamp(I, 0.0, 1.0), u_gamma);
     float cell_px = max(u_scale * u_pixel_scale, u_ssaa);   // internal pixels per screen cell (>= 1 output px)
     vec2 cell;
