@@ -320,3 +320,15 @@ def test_turntable_strokes_computed_ahead_in_processes_draw_the_same_frames(monk
     # off on software rasterisers, few cores or short turntables unless the variable says
     monkeypatch.delenv(A.AHEAD_ENV)
     assert A.ahead_workers(360, software=True) == 0 and A.ahead_workers(10, software=False) == 0
+
+
+def test_a_flat_fill_renders_no_light_target(cube):
+    """Numbers that are 0 are compile-time constants too (PARAM_FILL_SHADING_ZERO): the
+    default flat fill compiles without the light, so the geometry pass writes one target
+    (a third of a 1024^2 line frame of a scan on llvmpipe)."""
+    flat = Renderer(cube, "lines", size=(64, 64))
+    img = np.asarray(flat.render().convert("L"))
+    assert flat.pipeline.gbuffer_targets == ["gbuffer.normal"]
+    shaded = Renderer(cube, "lines", size=(64, 64), set=["params.fill_shading=1"])
+    img2 = np.asarray(shaded.render().convert("L"))
+    assert "gbuffer.light" in shaded.pipeline.gbuffer_targets and img2.mean() < img.mean()

@@ -45,17 +45,21 @@ def choice_defines(params_schema: dict) -> dict[str, int]:
 
 
 def value_defines(params_schema: dict, params: dict) -> dict[str, int]:
-    """Each choice and bool parameter's value as a constant: ``PARAM_METHOD`` = the index
-    of ``params.method``, ``PARAM_USE_UV`` = 0 or 1.  A shader that branches on it with
-    ``#if`` compiles only the path taken, and the G-buffer targets only the other paths
-    read are not rendered."""
+    """Parameter values as compile-time constants: ``PARAM_METHOD`` = the index of a choice
+    ``params.method``, ``PARAM_USE_UV`` = 0 or 1 for a bool, and for a number
+    ``PARAM_FILL_SHADING_ZERO`` = 1 where it is 0 (a strength that is off).  A shader that
+    branches on one with ``#if`` compiles only the path taken, and the G-buffer targets
+    only the other paths read are not rendered."""
     out = {}
     for name, f in params_schema.items():
         key = "PARAM_" + re.sub(r"\W", "_", name).upper()
+        v = params[name]
         if f.type == "choice":
-            out[key] = list(f.choices).index(params[name])
+            out[key] = list(f.choices).index(v)
         elif f.type == "bool":
-            out[key] = int(bool(params[name]))
+            out[key] = int(bool(v))
+        elif f.type in ("float", "int"):
+            out[f"{key}_ZERO"] = int(v == 0)
     return out
 
 
