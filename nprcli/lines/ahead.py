@@ -87,6 +87,9 @@ _STATE: dict = {}
 
 
 def _init(mesh, source_names, params, render) -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the rendering process's to handle
     _STATE.update(mesh=mesh, names=tuple(source_names), params=params, render=render)
 
 
