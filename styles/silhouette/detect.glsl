@@ -1,8 +1,9 @@
 // The `silhouette` style, step 1.  width mode: the silhouette one pixel thin -- the
-// object's border against the background, depth discontinuities (inner silhouettes
-// over farther surface), each marked on its covered, nearer side, and pixels within a pixel of the N.V = 0 curve,
-// by the isophote distance N.V / |grad N.V| (gradient from neighbours on the same
-// surface).  threshold mode: the tutorial's |N.V| < threshold, soft over `smooth`.
+// object's border against the background and depth discontinuities (inner silhouettes
+// over farther surface), each marked on its covered, nearer side, and pixels within a
+// pixel of the N.V = 0 curve, by the isophote distance N.V / |grad N.V| (gradient from
+// neighbours on the same surface).  threshold mode: the tutorial's |N.V| < threshold,
+// soft over `smooth`.
 #include "common.glsl"
 #include "edges.glsl"
 #if defined FRAGMENT_SHADER
