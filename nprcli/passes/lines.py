@@ -160,6 +160,9 @@ class LinesPass(PassKind):
         if n <= 0:
             return
         todo = [(v.camera, v.size, v.px, v.ssaa, v.uniforms["u_light_dir"]) for v in views]
+        # the per-mesh analysis once here (the first frame would build it anyway), so the
+        # workers receive it instead of each building it again
+        type(self).prepare(self.spec, self.ctx.config, mesh)
         try:
             self._ahead = StrokeAhead(mesh, self.source_names(self.ctx.spec), dict(self.ctx.params),
                                       dict(self.ctx.config.render), todo, n)
