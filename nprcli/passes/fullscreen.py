@@ -22,14 +22,12 @@ class FullscreenPass(PassKind):
         self.inputs = dict(ctx.spec.inputs)
         self.program = ctx.program(ctx.shader_path(ctx.spec.shader))
         self.extra_uniforms = dict(uniforms or {})
-
-    def active_inputs(self) -> dict[str, str]:
-        """The inputs whose sampler the linked program reads (a path a define compiles
-        out, e.g. a tonal art map's, drops its samplers)."""
-        return {u: t for u, t in self.inputs.items() if self.program.get(u, None) is not None}
+        # the inputs whose sampler the linked program reads (a path a define compiles
+        # out, e.g. a tonal art map's, drops its samplers)
+        self.active_inputs = {u: t for u, t in self.inputs.items() if self.program.get(u, None) is not None}
 
     def needs(self) -> set[str]:
-        return {t for t in self.active_inputs().values() if is_gbuffer(t)}
+        return {t for t in self.active_inputs.values() if is_gbuffer(t)}
 
     def target_size(self, frame: Frame) -> tuple[int, int]:
         """The size of the target this pass writes (the frame's internal size)."""
@@ -41,7 +39,7 @@ class FullscreenPass(PassKind):
         values = dict(frame.uniforms)
         values.update(ctx.param_uniforms)
         values.update(self.extra_uniforms)
-        textures = {uname: self.input(frame, target) for uname, target in self.active_inputs().items()}
+        textures = {uname: self.input(frame, target) for uname, target in self.active_inputs.items()}
         for uname, tex in ctx.textures.items():
             if self.program.get(uname, None) is not None:
                 textures[uname] = tex
