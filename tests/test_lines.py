@@ -332,3 +332,29 @@ def test_a_flat_fill_renders_no_light_target(cube):
     shaded = Renderer(cube, "lines", size=(64, 64), set=["params.fill_shading=1"])
     img2 = np.asarray(shaded.render().convert("L"))
     assert "gbuffer.light" in shaded.pipeline.gbuffer_targets and img2.mean() < img.mean()
+
+
+@pytest.mark.parametrize("ssaa", [1, 2])
+@pytest.mark.parametrize("fill", ["#ffffff", "#ffffff00"])
+def test_the_resolve_composites_the_line_layer_and_strokes_are_computed_once(part, monkeypatch, ssaa, fill):
+    """The last lines pass of a frame leaves its layer to the final resolve instead of
+    compositing it in a full-screen pass of its own: the same image (at ssaa 1 the very
+    same; supersampled within 1/255, the composite no longer rounds to 8 bits before the
+    box filter), over a fill and over a transparent background; and the view's strokes
+    are computed once a frame, in ``begin`` while the geometry rasterises."""
+    import nprcli.passes.lines as PL
+
+    strokes, composites = [], []
+    view_strokes, draw = PL.view_strokes, PL.draw_fullscreen
+    monkeypatch.setattr(PL, "view_strokes", lambda *a, **k: strokes.append(1) or view_strokes(*a, **k))
+    monkeypatch.setattr(PL, "draw_fullscreen", lambda *a, **k: composites.append(1) or draw(*a, **k))
+    r = Renderer(part, "lines", size=(128, 128), ssaa=ssaa, background="transparent",
+                 set=[f'params.fill="{fill}"', 'params.hidden="faint"'], **CAM)
+    fused = r.render_array().astype(int)
+    assert composites == [] and strokes == [1]
+    r.pipeline.overlay_allowed = False
+    plain = r.render_array().astype(int)
+    assert composites == [1] and strokes == [1, 1]
+    assert np.abs(fused - plain).max() <= ssaa - 1
+    ink = (plain[..., 3] > 128) & (plain[..., :3].max(axis=-1) < 64)
+    assert ink.sum() > 300                                   # lines were drawn

@@ -109,6 +109,7 @@ class Engine:
         self._target_used: dict[tuple, int] = {}    # key -> tick of last use
         self._target_bytes: dict[tuple, int] = {}
         self._tick = 0
+        self._gl_flush = None
 
     @classmethod
     def get(cls, backend: str | None = None, device: int | None = None) -> "Engine":
@@ -274,6 +275,16 @@ class Engine:
             buf.release()
 
     # -- lifetime -------------------------------------------------------------------
+    def flush(self) -> None:
+        """glFlush: hand the commands issued so far to the GPU (or the software
+        rasteriser's threads) without waiting for them."""
+        fn = self._gl_flush
+        if fn is None:
+            from ..gl.context import gl_function
+
+            fn = self._gl_flush = gl_function("glFlush") or (lambda: None)
+        fn()
+
     def end_frame(self) -> None:
         """Called after every frame: evicts the least recently used targets (never the
         current frame's) while their memory exceeds the budget."""

@@ -22,7 +22,7 @@ class Frame:
     ``uniforms`` the common uniforms of ``styles/_include/common.glsl``,
     ``targets`` the named textures written so far (``gbuffer.*`` after the geometry pass,
     then each pass's output), ``mesh`` the :class:`~nprcli.mesh.MeshData` and
-    ``mesh_gpu`` its buffers.
+    ``mesh_gpu`` its buffers.  ``overlay_ok`` / ``overlay``: see the fields.
     """
 
     camera: Camera
@@ -34,6 +34,12 @@ class Frame:
     index: int = 0
     px: float = 1.0
     targets: dict[str, Any] = field(default_factory=dict)
+    #: set by the pipeline while the pass runs whose ``out`` goes straight to this
+    #: pipeline's final resolve: it may then leave a premultiplied ``overlay`` (internal
+    #: size) for the resolve to composite over ``out`` instead of compositing it in a
+    #: full-screen pass of its own
+    overlay_ok: bool = False
+    overlay: Any = None
 
     def width_px(self, size: float, minimum: float = 1.0) -> float:
         """A size setting in internal pixels, at least ``minimum`` output pixels (so small

@@ -141,6 +141,10 @@ class PassKind:
       order), and the end of that turntable: a kind whose per-view CPU work is large may
       start it for every view now (the lines pass does, in worker processes); ``run()``
       must give the same image whether or not it was started.  The defaults do nothing.
+    * ``begin(frame)`` (optional) -- called for every pass of a frame once the geometry
+      pass is submitted and flushed, before any pass runs: per-view CPU work that needs
+      no GPU result (the lines pass computes the view's strokes) then overlaps the
+      rasterisation of the geometry instead of following it.  The default does nothing.
     * ``receives_param_uniforms`` -- whether its shader gets the style's parameters as
       ``u_NAME`` uniforms; a style parameter that no such shader reads, no texture
       argument names and no kind declares is an error when the style loads.
@@ -174,6 +178,9 @@ class PassKind:
         return None
 
     def end_ahead(self) -> None:
+        return None
+
+    def begin(self, frame: "Frame") -> None:
         return None
 
     def needs(self) -> set[str]:

@@ -134,3 +134,28 @@ def gl_info(ctx=None) -> GLInfo:
         max_draw_buffers=int(info.get("GL_MAX_DRAW_BUFFERS", 0)),
         software=any(m in renderer.lower() for m in _SOFTWARE_MARKERS),
     )
+
+
+def gl_function(name: str):
+    """A GL entry point moderngl does not wrap (``glFlush``), as a ctypes function of no
+    arguments, or None: looked up through ``eglGetProcAddress``, else in libGL."""
+    import ctypes
+
+    addr = None
+    for lib in ("libEGL.so.1", "libEGL.so"):
+        try:
+            egl = ctypes.CDLL(lib)
+        except OSError:
+            continue
+        egl.eglGetProcAddress.restype = ctypes.c_void_p
+        egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+        addr = egl.eglGetProcAddress(name.encode())
+        break
+    if not addr:
+        for lib in ("libOpenGL.so.0", "libGL.so.1"):
+            try:
+                addr = ctypes.cast(getattr(ctypes.CDLL(lib), name), ctypes.c_void_p).value
+                break
+            except (OSError, AttributeError):
+                continue
+    return ctypes.CFUNCTYPE(None)(addr) if addr else None

@@ -23,7 +23,7 @@ import numpy as np
 from ..config import Field
 from ..core.frame import Frame, draw_fullscreen, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
-from ..core.targets import ZBUFFER
+from ..core.targets import OUT, ZBUFFER
 from ..errors import OutputError
 from ..lines import types as T
 from ..lines.ahead import StrokeAhead, ahead_workers, mesh_bytes, view_strokes
@@ -147,6 +147,7 @@ class LinesPass(PassKind):
         self.composite = ctx.program(lines_glsl, {**line_defines, "LINES_COMPOSITE": 1})
         self.last: FrameLines | None = None
         self._ahead = None
+        self._begun = None
 
     def needs(self) -> set[str]:
         return set()
@@ -174,9 +175,16 @@ class LinesPass(PassKind):
         if ahead is not None:
             ahead.close()
 
+    def begin(self, frame: Frame) -> None:
+        """The view's strokes, computed while the geometry pass rasterises."""
+        self._begun = (frame, self.view_strokes(frame))
+
     def view_strokes(self, frame: Frame) -> tuple[LineSettings, LineSet, Strokes]:
-        """The frame's settings, lines and strokes: from the look-ahead when it computed
-        this view, else here."""
+        """The frame's settings, lines and strokes: from :meth:`begin` or the look-ahead
+        when they computed this view, else here."""
+        begun, self._begun = self._begun, None
+        if begun is not None and begun[0] is frame:
+            return begun[1]
         got = self._ahead.take(frame.mesh, frame.camera, frame.size, frame.ssaa) if self._ahead else None
         if got is not None:
             return got
@@ -250,10 +258,15 @@ class LinesPass(PassKind):
                 ctx.blend_equation = moderngl.FUNC_ADD
                 ctx.blend_func = moderngl.DEFAULT_BLENDING
                 ctx.disable(moderngl.BLEND)
-        out = self.ctx.target("out", frame.size, self.format)
-        draw_fullscreen(eng, self.composite, eng.fbo((out,)), frame.size, {},
-                        {"u_under": under, "u_layer": layer})
-        frame.targets[self.output] = out
+        if frame.overlay_ok and self.output == OUT:
+            # the frame's resolve composites the layer over `under`: no full-screen pass here
+            frame.overlay = layer
+            frame.targets[self.output] = under
+        else:
+            out = self.ctx.target("out", frame.size, self.format)
+            draw_fullscreen(eng, self.composite, eng.fbo((out,)), frame.size, {},
+                            {"u_under": under, "u_layer": layer})
+            frame.targets[self.output] = out
         self.last = FrameLines(mesh=mesh, camera=frame.camera.as_dict(), size=frame.size, ssaa=ssaa,
                                zbuffer=zbuf, lines=lines, strokes=strokes, settings=s)
 

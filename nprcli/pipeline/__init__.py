@@ -95,7 +95,13 @@ class Pipeline:
         if config.outline["enabled"]:
             self.outline_passes = outline_passes(self._internal_context, config.outline, px, ssaa, one_id)
             self.outline_half_width = outline_geometry(config.outline, px, ssaa)[1]
-        self.final_program = engine.program(passes_dir() / "final.glsl", final_defines(config.outline, px, ssaa))
+        self.final_defines = final_defines(config.outline, px, ssaa)
+        self.final_program = engine.program(passes_dir() / "final.glsl", self.final_defines)
+        self.final_overlay_program = None
+        # an overlay left by the last pass is composited under the outline, so an outline
+        # that composites over ``out`` at the internal size rules it out
+        self.overlay_allowed = not (config.outline["enabled"] and len(self.outline_passes) == 3)
+        self.beginners = [p for p in self.passes if type(p).begin is not PassKind.begin]
         needs = {"gbuffer.normal"}  # coverage
         for p in self.passes + self.outline_passes:
             needs |= p.needs()
@@ -172,17 +178,19 @@ class Pipeline:
     def submit(self, mesh, camera: Camera, frame_index: int = 0) -> "PendingFrame":
         """Render one frame and start reading it back without waiting for the GPU: the
         next frame can be submitted before :meth:`PendingFrame.result` is asked for."""
-        frame = self.render_targets(mesh, camera, frame_index)
+        frame = self.render_targets(mesh, camera, frame_index, resolve=True)
         pending = self._final(frame, (camera.width, camera.height), frame.ssaa)
         self.engine.end_frame()
         return pending
 
-    def render_targets(self, mesh, camera: Camera, frame_index: int = 0) -> Frame:
+    def render_targets(self, mesh, camera: Camera, frame_index: int = 0, resolve: bool = False) -> Frame:
         """Run the geometry pass, the style's passes and the outline, and return the
         frame: ``frame.targets['out']`` is the supersampled straight-alpha result, not
         resolved or read back (a pass that renders another style as its input reads it
         there, on the GPU).  With the outline at the output resolution, the outline is
-        composited when the frame is resolved, not in ``out``."""
+        composited when the frame is resolved, not in ``out``; so is the last pass's
+        ``frame.overlay`` where ``resolve`` says this pipeline's :meth:`_final` resolves
+        the frame (:meth:`submit`)."""
         eng = self.engine
         ssaa = int(self.config.render["ssaa"])
         w, h = camera.width, camera.height
@@ -197,8 +205,15 @@ class Pipeline:
         frame = Frame(camera=camera, size=size, ssaa=ssaa, uniforms=uniforms, mesh=mesh,
                       mesh_gpu=eng.mesh(mesh), index=frame_index, px=frame_px(self.config, camera, ssaa))
         self.geometry.run(frame)
+        if self.beginners:
+            eng.flush()             # the rasteriser starts on the geometry while the CPU works
+            for p in self.beginners:
+                p.begin(frame)
+        last = self.passes[-1] if self.passes else None
         for p in self.passes:
+            frame.overlay_ok = resolve and p is last and self.overlay_allowed
             p.run(frame)
+        frame.overlay_ok = False
         for p in self.outline_passes:
             p.run(frame)
         if frame.targets.get(OUT) is None:
@@ -209,13 +224,20 @@ class Pipeline:
         eng = self.engine
         src = frame.targets[OUT]
         fbo = eng.fbo((eng.target("final", out_size, "rgba8"),))
-        uniforms = {"u_factor": ssaa, "u_background": frame.uniforms["u_background"]}
+        uniforms = {"u_background": frame.uniforms["u_background"]}
         textures = {"u_src": src}
+        program = self.final_program
+        if frame.overlay is not None:
+            if self.final_overlay_program is None:
+                self.final_overlay_program = eng.program(passes_dir() / "final.glsl",
+                                                         {**self.final_defines, "OVERLAY": 1})
+            program = self.final_overlay_program
+            textures["u_overlay"] = frame.overlay
         if "outline.dist" in frame.targets and self.outline_passes and len(self.outline_passes) == 2:
             o = self.config.outline
             uniforms.update({"u_half_width": self.outline_half_width, "u_color": tuple(o["color"])})
             textures["u_outline_dist"] = frame.targets["outline.dist"]
-        draw_fullscreen(eng, self.final_program, fbo, out_size, uniforms, textures)
+        draw_fullscreen(eng, program, fbo, out_size, uniforms, textures)
         pbo = eng.pack_buffer(out_size[0] * out_size[1] * 4)
         fbo.read_into(pbo, components=4, alignment=1)      # queued: the GPU copies when it gets there
         return PendingFrame(eng, pbo, out_size)

@@ -39,10 +39,11 @@ def outline_geometry(outline: dict, px: float, ssaa: int) -> tuple[int, float]:
 
 
 def final_defines(outline: dict, px: float, ssaa: int) -> dict:
-    """Defines of the final resolve: the outline's last pass when it runs at output size."""
+    """Defines of the final resolve: its supersampling factor, and the outline's last pass
+    when it runs at output size."""
     if not (outline["enabled"] and at_output(outline, ssaa)):
-        return {}
-    return {"OUTLINE": 1, "RADIUS": outline_geometry(outline, px, ssaa)[0]}
+        return {"FACTOR": ssaa}
+    return {"FACTOR": ssaa, "OUTLINE": 1, "RADIUS": outline_geometry(outline, px, ssaa)[0]}
 
 
 def outline_passes(make_ctx, outline: dict, px: float, ssaa: int, one_id: bool = False) -> list[FullscreenPass]:
