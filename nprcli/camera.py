@@ -211,6 +211,59 @@ def _extents(cam: Camera, suw: np.ndarray, d: float) -> tuple[float, float, floa
     return float(x.min()), float(x.max()), float(y.min()), float(y.max())
 
 
+def _outermost_candidates(suw: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """The (view, point) columns of ``suw`` (3, ...) that can be outermost in x or y at
+    some eye distance in [lo, hi] (perspective, d > w): each projection s / (d - w) moves
+    monotonically with d, so one whose range over the interval lies inside another's
+    value at both ends can never be the extreme.  Exact; a turn fit over 72 views of a
+    mesh's vertices keeps a few hundred of hundreds of thousands."""
+    flat = suw.reshape(3, -1)
+    w = flat[2]
+    keep = np.zeros(flat.shape[1], bool)
+    for c in flat[:2]:
+        a = c / np.maximum(lo - w, 1e-9)
+        b = c / np.maximum(hi - w, 1e-9)
+        top, bot = np.maximum(a, b), np.minimum(a, b)
+        keep |= top >= bot.max()
+        keep |= bot <= top.min()
+    return flat[:, keep]
+
+
+def _smallest_fitting(g, lo: float, g_lo: float, hi: float, g_hi: float, narrowed=None) -> float:
+    """The smallest d in [lo, hi] with g(d) <= 0, for g decreasing, g(lo) > 0 >= g(hi), to
+    ~1e-12 of d: regula falsi with the Illinois step (the projection's width is smooth
+    between the points that change which vertex is outermost: fewer evaluations than
+    bisection's 40).  ``narrowed(lo, hi)`` is called each time the bracket has shrunk
+    100-fold (the caller may drop what cannot matter inside it).  Returns a d where
+    g(d) <= 0."""
+    if g_lo <= 0.0:
+        return lo
+    side = 0
+    width = hi - lo
+    for _ in range(100):
+        if hi - lo <= 1e-12 * hi:
+            break
+        if narrowed is not None and hi - lo < 0.01 * width:
+            width = hi - lo
+            narrowed(lo, hi)
+        t = g_lo / (g_lo - g_hi)
+        mid = lo + (hi - lo) * min(max(t, 1e-3), 1.0 - 1e-3)
+        g_mid = g(mid)
+        if g_mid > 0.0:
+            lo, g_lo = mid, g_mid
+            if side == -1:
+                g_hi *= 0.5
+            side = -1
+        else:
+            hi, g_hi = mid, g_mid
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+            if g_mid == 0.0:
+                break
+    return hi
+
+
 def fit_camera(cam: Camera, points: np.ndarray, azimuths=None) -> Camera:
     """``cam`` with distance, half-height and lens shift fitted to ``points`` (N, 3).
 
@@ -231,17 +284,26 @@ def fit_camera(cam: Camera, points: np.ndarray, azimuths=None) -> Camera:
     else:
         nearest = float(suw[2].max())
 
-        def fits(d: float) -> bool:
+        def excess(d: float) -> float:
+            """> 0 where the projection is wider than the free frame at distance d, <= 0
+            where it fits; decreasing in d, and nearly linear (the width goes as about
+            1 / (d - depth), so one minus its inverse is close to a line)."""
             x0, x1, y0, y1 = _extents(cam, suw, d)
-            return max(x1 - x0, y1 - y0) <= 2.0 * fill
+            return 1.0 - 2.0 * fill / max(x1 - x0, y1 - y0, 1e-300)
 
-        lo, hi = nearest + 1e-3, max(nearest, 0.0) + 1.0
-        while not fits(hi):
+        def narrowed(lo: float, hi: float) -> None:
+            nonlocal suw
+            suw = _outermost_candidates(suw, lo, hi)        # exact within [lo, hi]
+
+        # the unit sphere (which holds the points) spans `fill` of the frame at the
+        # distance Camera._fit gives it: every point fits there
+        sphere = replace(cam, distance=None)._fit()[0]
+        lo, hi = nearest + 1e-3, max(sphere, nearest + 2e-3)
+        g_hi = excess(hi)
+        while g_hi > 0.0:
             lo, hi = hi, hi * 2.0
-        for _ in range(40):     # bisection to ~1e-12 of the distance
-            mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if fits(mid) else (mid, hi)
-        d, hh = hi, None
+            g_hi = excess(hi)
+        d, hh = _smallest_fitting(excess, lo, excess(lo), hi, g_hi, narrowed), None
         x0, x1, y0, y1 = _extents(cam, suw, d)
         shift = (-(x0 + x1) / 2.0, -(y0 + y1) / 2.0)
     return replace(cam, distance=float(d), half_height=None if hh is None else float(hh),
