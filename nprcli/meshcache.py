@@ -14,7 +14,6 @@ first past ``$NPR_MESH_CACHE_MB`` (default 2048).  ``NPR_CACHE_DIR=off`` turns i
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import os
 import threading
@@ -120,8 +119,7 @@ def flush() -> None:
 
 def _store(blob: str, arrays: dict, textures: dict, meta: dict) -> None:
     from .errors import OutputError
-    from .fileio import atomic_write_bytes
-    from .resources.cache import _KEY, _SUM, _digest
+    from .resources.cache import write_npz
 
     path = _file(blob)
     if path is None:
@@ -129,10 +127,8 @@ def _store(blob: str, arrays: dict, textures: dict, meta: dict) -> None:
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     arrays.update({f"texture{i}": np.asarray(t) for i, t in textures.items()})
     arrays["meta"] = np.array(json.dumps(meta))
-    buf = io.BytesIO()
-    np.savez(buf, **arrays, **{_KEY: np.array(blob), _SUM: np.array(_digest(arrays))})
     try:
-        atomic_write_bytes(path, buf.getvalue())
+        write_npz(path, blob, arrays)
     except (OSError, OutputError):
         return
     prune(path.parent)

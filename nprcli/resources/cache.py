@@ -53,8 +53,20 @@ def _digest(arrays: Mapping[str, np.ndarray]) -> str:
     for name in sorted(arrays):
         a = np.ascontiguousarray(arrays[name])
         h.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
-        h.update(a.tobytes())
+        h.update(a.reshape(-1).view(np.uint8) if a.size else b"")     # the bytes, not a copy of them
     return h.hexdigest()
+
+
+def write_npz(path: Path, blob: str, arrays: Mapping[str, np.ndarray]) -> None:
+    """Write ``arrays`` with ``blob`` and their digest to ``path`` (an .npz), atomically,
+    streamed into the file: no in-memory copy of the archive (for a mesh of a million
+    faces that copy, and the bytes taken of it, were two transients of ~130 MB each)."""
+    from ..fileio import atomic_path
+
+    extra = {_KEY: np.array(blob), _SUM: np.array(_digest(arrays))}
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays, **extra)
 
 
 def _read(path: Path, blob: str) -> dict[str, np.ndarray] | None:
@@ -104,15 +116,11 @@ def cached_arrays(
         a.setflags(write=False)
     remember(key, arrays)
     if path is not None:
-        import io
 
         from ..errors import OutputError
-        from ..fileio import atomic_write_bytes
 
-        buf = io.BytesIO()
-        np.savez(buf, **arrays, **{_KEY: np.array(blob), _SUM: np.array(_digest(arrays))})
         try:
-            atomic_write_bytes(path, buf.getvalue())
+            write_npz(path, blob, arrays)
         except (OSError, OutputError):  # read-only home, full disk: the memory cache still works
             pass
     return arrays
