@@ -199,3 +199,22 @@ def test_one_id_mesh_skips_the_id_target_with_the_same_outline(overlapping, touc
     assert np.array_equal(fast, r.render_array(azimuth=20))
     two = Renderer(touching_boxes, "toon", size=(96, 96))
     assert "gbuffer.ids" in two.pipeline.gbuffer_targets
+
+
+def test_edges_render_only_the_targets_their_parameters_read(overlapping, touching_boxes, engine):
+    """The edges style's weights are compile-time constants (PARAM_*_ZERO): at its
+    defaults (no colour edges, plain paper) it renders no colour target, and on a mesh of
+    one object and material (ONE_ID) no ids target -- the same picture as with them."""
+    from nprcli.pipeline import Pipeline
+
+    r = Renderer(overlapping, "edges", size=(96, 96))
+    assert r.pipeline.gbuffer_targets == ["gbuffer.normal"]
+    lean = r.render_array(azimuth=20)
+    r._pipeline = Pipeline(r.engine, r.style, r.config, one_id=False)
+    assert r.pipeline.gbuffer_targets == ["gbuffer.normal", "gbuffer.ids"]
+    assert np.array_equal(lean, r.render_array(azimuth=20))
+    assert "gbuffer.ids" in Renderer(touching_boxes, "edges", size=(96, 96)).pipeline.gbuffer_targets
+    shaded = Renderer(overlapping, "edges", size=(96, 96), set=["params.shading=0.5"])
+    assert "gbuffer.color" in shaded.pipeline.gbuffer_targets
+    coloured = Renderer(overlapping, "edges", size=(96, 96), set=["params.color_weight=1"])
+    assert "gbuffer.color" in coloured.pipeline.gbuffer_targets

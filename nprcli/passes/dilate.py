@@ -54,15 +54,24 @@ class DilatePass(PassKind):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
         self.source = next(iter(ctx.spec.inputs.values()))
-        path = ctx.shader_path(ctx.spec.shader, "dilate.glsl")
+        self.path = path = ctx.shader_path(ctx.spec.shader, "dilate.glsl")
         self.prog_tap = ctx.program(path, {"DILATE_5TAP": 1})
-        self.prog_h = ctx.program(path, {"DILATE_DIST_H": 1})
-        self.prog_v = ctx.program(path, {"DILATE_DIST_V": 1})
+        self._distance: dict[int, tuple] = {}
         p = ctx.params
         self.dilation = int(p["dilation"])
         self.threshold = float(p["dilation_threshold"])
         self.radius = float(p["radius"])
         self.seed = int(p["seed_width"])
+
+    def _distance_programs(self, window: int):
+        """The two distance stages for a window of ``window`` pixels: ``WINDOW`` is a
+        define, so their loops unroll (one pair per window the frames need)."""
+        progs = self._distance.get(window)
+        if progs is None:
+            progs = self._distance[window] = (
+                self.ctx.program(self.path, {"DILATE_DIST_H": 1, "WINDOW": window}),
+                self.ctx.program(self.path, {"DILATE_DIST_V": 1, "WINDOW": window}))
+        return progs
 
     def _draw(self, frame: Frame, prog, out, uniforms: dict, textures: dict) -> None:
         eng = self.ctx.engine
@@ -89,9 +98,10 @@ class DilatePass(PassKind):
             half = max(self.radius * frame.px, 0.5 * ssaa) - 0.5 * (self.seed - 1)
             window = int(np.ceil(half)) + 1
             dist = self.ctx.target("dist", frame.size, "r16f")
-            self._draw(frame, self.prog_h, dist, {"u_window": window}, {"u_src": cur})
+            prog_h, prog_v = self._distance_programs(window)
+            self._draw(frame, prog_h, dist, {"u_window": window}, {"u_src": cur})
             out = ping[runs % 2] if cur is not src else ping[0]
-            self._draw(frame, self.prog_v, out, {"u_window": window, "u_half": half},
+            self._draw(frame, prog_v, out, {"u_window": window, "u_half": half},
                        {"u_src": cur, "u_dist_h": dist})
             cur = out
         frame.targets[self.output] = cur

@@ -85,7 +85,8 @@ class Pipeline:
         self.lookup_style = lookup_style or _default_lookup
         self.key = f"{style.name}"
         self.where = str(style.path / "style.toml")
-        self.defines = {**choice_defines(style.params), **value_defines(style.params, config.params)}
+        self.defines = {**choice_defines(style.params), **value_defines(style.params, config.params),
+                        "ONE_ID": int(bool(one_id))}
         self.param_values = param_uniforms(style.params, config.params)
         self.style_textures = self._textures()
         self.passes: list[PassKind] = [pass_kind(spec.kind)(self._context(spec)) for spec in style.passes]

@@ -4,7 +4,8 @@
 //                  against a threshold; where the sum reaches it the pixel takes
 //                  the strongest tap, elsewhere it keeps its value
 //   DILATE_DIST_H  horizontal distance to the nearest ink pixel (> 0.5) of the
-//                  row, within u_window
+//                  row, within WINDOW pixels (a define, so the loops unroll; the
+//                  pass also sets it as u_window)
 //   DILATE_DIST_V  with the vertical pass that is the exact Euclidean distance
 //                  inside the window; antialiased coverage of a disc of radius
 //                  u_half around every ink pixel
@@ -29,18 +30,16 @@ void main() {
 }
 
 #elif defined DILATE_DIST_H
-uniform int u_window;
 void main() {
-    o_value = vec4(row_distance(u_src, pixel(), u_window), 0.0, 0.0, 1.0);
+    o_value = vec4(row_distance(u_src, pixel(), WINDOW), 0.0, 0.0, 1.0);
 }
 
 #else  // DILATE_DIST_V
 uniform sampler2D u_dist_h;
-uniform int u_window;
 uniform float u_half;
 void main() {
     ivec2 p = pixel();
-    float cov = clamp(u_half + 0.5 - window_distance(u_dist_h, p, u_window), 0.0, 1.0);
+    float cov = clamp(u_half + 0.5 - window_distance(u_dist_h, p, WINDOW), 0.0, 1.0);
     o_value = vec4(max(cov, fetch(u_src, p).x), 0.0, 0.0, 1.0);
 }
 #endif

@@ -14,8 +14,12 @@ void main() {
     ivec2 p = pixel();
     float e = clamp(fetch(edges_wide, p).x, 0.0, 1.0) * u_ink.a;
     float cov = fetch(gbuffer_normal, p).w;
+#if PARAM_SHADING_ZERO   // a compile-time constant: plain paper renders no colour target
+    vec4 base = cov > 0.0 ? u_paper : vec4(0.0);
+#else
     vec3 shaded = fetch(gbuffer_color, p).rgb;
     vec4 base = cov > 0.0 ? vec4(mix(u_paper.rgb, shaded, u_shading), u_paper.a) : vec4(0.0);
+#endif
     float a = e + base.a * (1.0 - e);
     vec3 premul = u_ink.rgb * e + base.rgb * base.a * (1.0 - e);
     o_color = a > 0.0 ? vec4(premul / a, a) : vec4(0.0);

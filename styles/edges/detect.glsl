@@ -24,7 +24,14 @@ out vec4 o_edge;
 
 void main() {
     ivec2 p = pixel();
-    int op = u_operator == OPERATOR_ROBERTS ? EDGE_ROBERTS : EDGE_SOBEL;
+    // the parameters are compile-time constants too (PARAM_OPERATOR, PARAM_*_ZERO): an
+    // attribute of weight 0 compiles away, and the G-buffer target only it reads is not
+    // rendered (the colour, by default; the ids for a mesh of one object and material)
+#if PARAM_OPERATOR == OPERATOR_ROBERTS
+    const int op = EDGE_ROBERTS;
+#else
+    const int op = EDGE_SOBEL;
+#endif
     float cov[9];
     vec3 nrm[9];
     float dep[9];
@@ -33,14 +40,22 @@ void main() {
     edge_gather(gbuffer_normal, q, cov, nrm, dep);
     float e = u_silhouette_weight * edge_silhouette(cov, op);
     if (cov[4] > 0.5) {
+#if !PARAM_COLOR_WEIGHT_ZERO
         if (u_color_weight > 0.0)
             e += u_color_weight * edge_step(edge_intensity(gbuffer_color, q, cov, op), u_color_threshold);
+#endif
+#if !(PARAM_OBJECT_WEIGHT_ZERO && PARAM_MATERIAL_WEIGHT_ZERO) && !ONE_ID   // one id: no id edge
         if (u_object_weight > 0.0 || u_material_weight > 0.0)
             e += dot(vec2(u_object_weight, u_material_weight), edge_ids(gbuffer_ids, q, cov, op));
+#endif
+#if !PARAM_NORMAL_WEIGHT_ZERO
         if (u_normal_weight > 0.0)
             e += u_normal_weight * edge_step(edge_normal(nrm, op), u_normal_threshold);
+#endif
+#if !PARAM_DEPTH_WEIGHT_ZERO
         if (u_depth_weight > 0.0)
             e += u_depth_weight * edge_step(edge_depth(dep, nrm[4].z, op), u_depth_threshold);
+#endif
     }
     o_edge = vec4(clamp(e, 0.0, 1.0), 0.0, 0.0, 1.0);
 }

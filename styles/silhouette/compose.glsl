@@ -12,7 +12,11 @@ uniform vec4 u_paper;
 out vec4 o_color;
 void main() {
     ivec2 p = pixel();
-    float e = clamp(u_mode == MODE_THRESHOLD ? fetch(sil, p).x : fetch(sil_wide, p).x, 0.0, 1.0) * u_ink.a;
+#if PARAM_MODE == MODE_THRESHOLD   // a compile-time constant (u_mode)
+    float e = clamp(fetch(sil, p).x, 0.0, 1.0) * u_ink.a;
+#else
+    float e = clamp(fetch(sil_wide, p).x, 0.0, 1.0) * u_ink.a;
+#endif
     float cov = fetch(gbuffer_normal, p).w;
     vec4 base = cov > 0.0 ? u_paper : vec4(0.0);
     float a = e + base.a * (1.0 - e);

@@ -15,17 +15,17 @@ uniform float u_smooth;
 uniform float u_depth_threshold;
 out vec4 o_edge;
 
-// N.V at p + d if that pixel is on the same surface as the centre, else the centre's
-float ndv_near(ivec2 p, ivec2 d, float zc, float gc) {
-    ivec2 q = clamp(p + d, ivec2(0), textureSize(gbuffer_light, 0) - 1);
-    float z = texelFetch(gbuffer_normal, q, 0).w;
-    if (z <= 0.0 || abs(z - zc) > 0.02 * zc) return gc;
-    return texelFetch(gbuffer_light, q, 0).z;
+// N.V at neighbour k if that pixel is on the same surface as the centre, else the
+// centre's (its coverage and depth are already gathered)
+float ndv_near(ivec2 q[9], float cov[9], float dep[9], int k, float zc, float gc) {
+    if (cov[k] < 0.5 || abs(dep[k] - zc) > 0.02 * zc) return gc;
+    return texelFetch(gbuffer_light, q[k], 0).z;
 }
 
 void main() {
     ivec2 p = pixel();
-    if (u_mode == MODE_THRESHOLD) {
+#if PARAM_MODE == MODE_THRESHOLD   // a compile-time constant (u_mode): one branch compiled
+    {
         vec4 g = fetch(gbuffer_light, p);
         bool inside = g != vec4(0.0);
         float ndv = abs(g.z);
@@ -34,6 +34,7 @@ void main() {
         o_edge = vec4(inside ? ink : 0.0, 0.0, 0.0, 1.0);
         return;
     }
+#else
     ivec2 q[9];
     float cov[9];
     vec3 nrm[9];
@@ -57,11 +58,13 @@ void main() {
         e = max(e, edge_step(jump * max(ndv, 0.05), u_depth_threshold));
         float zc = dep[4];
         float gc = abs(fetch(gbuffer_light, p).z);
-        float gx = 0.5 * (abs(ndv_near(p, ivec2(1, 0), zc, gc)) - abs(ndv_near(p, ivec2(-1, 0), zc, gc)));
-        float gy = 0.5 * (abs(ndv_near(p, ivec2(0, 1), zc, gc)) - abs(ndv_near(p, ivec2(0, -1), zc, gc)));
+        // neighbours 5, 3, 1, 7: right, left, up, down (edges.glsl's layout)
+        float gx = 0.5 * (abs(ndv_near(q, cov, dep, 5, zc, gc)) - abs(ndv_near(q, cov, dep, 3, zc, gc)));
+        float gy = 0.5 * (abs(ndv_near(q, cov, dep, 1, zc, gc)) - abs(ndv_near(q, cov, dep, 7, zc, gc)));
         float dist = gc / max(length(vec2(gx, gy)), 1e-6);      // internal pixels to N.V = 0
         e = max(e, dist < 0.5 ? 1.0 : 0.0);      // one pixel thin; the widening antialiases
     }
     o_edge = vec4(clamp(e, 0.0, 1.0), 0.0, 0.0, 1.0);
+#endif
 }
 #endif
