@@ -344,12 +344,13 @@ def test_sizes_past_the_gl_limits_are_refused_before_rendering(tmp_path, engine)
     quad = quad_obj(tmp_path / "m")
     for workers in ("0", "1"):
         root = tmp_path / f"out{workers}"
-        res = run(["batch", str(quad), "--style", "toon", "--size", f"{side}x{side}", "-o", str(root), "-j", workers,
-                   "-q"])
+        res = run(["batch", str(quad), "--style", "toon", "--size", f"{side}x{side}", "--ssaa", str(ssaa),
+                   "-o", str(root), "-j", workers, "-q"])
         assert res.exit_code == 2, res.output
-        assert f"render.size {side}x{side} at render.ssaa 2" in one_error_line(res)
+        assert f"render.size {side}x{side} at render.ssaa {ssaa}" in one_error_line(res)
         assert not list(root.rglob("*.png"))
-    res = run(["gallery", "--styles", "toon,shaded", "--size", f"{side}x{side}", "-o", str(tmp_path / "g.png")])
+    res = run(["gallery", "--styles", "toon,shaded", "--size", f"{side}x{side}", "--ssaa", str(ssaa),
+               "-o", str(tmp_path / "g.png")])
     assert res.exit_code == 2 and f"render.size {side}x{side}" in one_error_line(res) and "tile" not in res.output
     assert not (tmp_path / "big.png").exists() and not (tmp_path / "g.png").exists()
 

@@ -320,6 +320,7 @@ def test_turntable_strokes_computed_ahead_in_processes_draw_the_same_frames(monk
     # off on software rasterisers, few cores or short turntables unless the variable says
     monkeypatch.delenv(A.AHEAD_ENV)
     assert A.ahead_workers(360, software=True) == 0 and A.ahead_workers(10, software=False) == 0
+    assert A.ahead_workers(360, software=False) == 0      # not by itself (AUTO is off)
 
 
 def test_a_flat_fill_renders_no_light_target(cube):

@@ -8,8 +8,10 @@ a few milliseconds, so this work sets the rate; the views of a turntable are kno
 before the first is drawn, so :class:`StrokeAhead` hands them to a pool of processes,
 each with its own copy of the mesh and its per-mesh analysis, and the lines pass takes
 each view's strokes when it draws it (identical to computing them there: the function
-is deterministic).  On a software rasteriser (which renders on every core already) and
-on hosts with few cores nothing is started.
+is deterministic).  It starts only when ``NPR_LINE_WORKERS`` asks (:data:`AUTO` is off:
+measured on a 16-core GPU host, the rendering process computing each view's strokes while
+the GPU rasterises its geometry was twice as fast for 120-frame turntables); the rules
+for when it would start by itself are kept for that switch.
 """
 
 from __future__ import annotations
@@ -26,6 +28,13 @@ from .strokes import Strokes, build_strokes
 
 #: environment override of the look-ahead's process count (0 = off)
 AHEAD_ENV = "NPR_LINE_WORKERS"
+#: whether the look-ahead starts by itself where the rules below allow it.  Off: on an
+#: H200 host (16 cores) a 120-frame 1024^2 lines turntable took 3.78 s with the pool and
+#: 1.79 s without it (the strokes computed in the rendering process while the geometry
+#: rasterises, ``PassKind.begin``: 101 frames/s), suggestive 28 against 60 frames/s --
+#: the pool's start-up outweighs what it saves at these lengths.  NPR_LINE_WORKERS=N
+#: still asks for it.
+AUTO = False
 #: hosts with fewer usable cores keep the work in the rendering process
 MIN_CORES = 8
 #: turntables with fewer views are not worth the pool's start-up (~0.5 s)
@@ -67,6 +76,8 @@ def ahead_workers(views: int, software: bool, mesh_nbytes: int = 0) -> int:
             return max(0, int(env))
         except ValueError:
             return 0
+    if not AUTO:
+        return 0
     from ..output import usable_cores
 
     cores = usable_cores()

@@ -154,8 +154,8 @@ class LinesPass(PassKind):
 
     # -- the views of a turntable, ahead ---------------------------------------------
     def ahead(self, mesh, views) -> None:
-        """Start the strokes of every view in worker processes where that pays
-        (:mod:`nprcli.lines.ahead`: a GPU host with many cores, a long turntable)."""
+        """Start the strokes of every view in worker processes when asked
+        (:mod:`nprcli.lines.ahead`: ``NPR_LINE_WORKERS``)."""
         self.end_ahead()
         n = ahead_workers(len(views), bool(self.ctx.engine.info.software), mesh_bytes(mesh))
         if n <= 0:
