@@ -91,7 +91,8 @@ def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, f
     f = np.asarray(faces, np.int64)
     g = _corner_ndotv(v, field, eye, orthographic, direction)     # (F,3)
     pos = g > 0
-    mixed = np.flatnonzero(pos.any(axis=1) & ~pos.all(axis=1))
+    # faces whose corners disagree (column compares: axis reductions over 3 are slow)
+    mixed = np.flatnonzero((pos[:, 0] != pos[:, 1]) | (pos[:, 0] != pos[:, 2]))
     parts, ids = [], []
     if len(mixed):
         fm, gm, sm = f[mixed], g[mixed], pos[mixed]

@@ -218,7 +218,8 @@ def _zero_crossings(vertices, faces, values, face_mask, fields):
     """
     pos = values > 0
     fp = pos[faces]  # (F, 3)
-    cnt = fp.sum(axis=1, dtype=np.int8)
+    # corners on the positive side (column sums: a reduction over an axis of 3 is slow)
+    cnt = fp[:, 0].astype(np.int8) + fp[:, 1] + fp[:, 2]
     sel = (cnt == 1) | (cnt == 2)
     if face_mask is not None:
         sel &= face_mask
@@ -313,7 +314,7 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
     if highlights:
         num = -num
     front = ndotv > min_ndotv
-    face_mask = front[f].all(axis=1)
+    face_mask = front[f[:, 0]] & front[f[:, 1]] & front[f[:, 2]]   # (column ops: all(axis=1) is slow)
     # test t = num - thr * den: positive where the derivative test passes
     test = num - thr * ndotv
     fields = np.stack([test, ndotv], axis=1)
@@ -323,7 +324,7 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
     t_end = ends[..., 0]
     den_end = ends[..., 1]
     ok = t_end > 0
-    keep = ok.any(axis=1)
+    keep = ok[:, 0] | ok[:, 1]
     pts, t_end, den_end, ok = pts[keep], t_end[keep], den_end[keep], ok[keep]
     # Clip segments that pass the test at one end only, at the test's zero.
     idx = np.flatnonzero(ok[:, 0] != ok[:, 1])
