@@ -359,3 +359,25 @@ def test_the_resolve_composites_the_line_layer_and_strokes_are_computed_once(par
     assert np.abs(fused - plain).max() <= ssaa - 1
     ink = (plain[..., 3] > 128) & (plain[..., :3].max(axis=-1) < 64)
     assert ink.sum() > 300                                   # lines were drawn
+
+
+def test_view_independent_lines_are_chained_once_per_mesh(monkeypatch):
+    """Creases, boundaries and borders are the same segments in every view: over a
+    turntable they are chained once (remembered on the mesh by the segments' bytes), the
+    contours of each view every time, and the frames are those of chaining afresh."""
+    import nprcli.lines.strokes as S
+
+    calls = []
+    chain = S.chain_flat
+    monkeypatch.setattr(S, "chain_flat", lambda seg, tol: calls.append(len(seg)) or chain(seg, tol))
+    r = Renderer(from_trimesh(box_and_cylinder(), name="part-a"), "lines", size=(96, 96))
+    remembered = [fr.image for fr in r.turntable(4)]
+    per_view = len(calls)
+    monkeypatch.setattr(S, "CHAIN_MEMORY", 0)            # nothing remembered: chained every view
+    calls.clear()
+    r = Renderer(from_trimesh(box_and_cylinder(), name="part-b"), "lines", size=(96, 96))
+    fresh = [fr.image for fr in r.turntable(4)]
+    assert all(np.array_equal(a, b) for a, b in zip(remembered, fresh))
+    types = len(np.unique(r.pipeline.passes[-1].last.lines.types))
+    assert len(calls) == 4 * types and per_view < len(calls)  # the static types chained once
+    assert min(img.min() for img in fresh) < 64

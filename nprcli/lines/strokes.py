@@ -13,6 +13,8 @@ pass and the SVG writer draw the same strokes.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +26,9 @@ from ..geometry.chains import chain_flat
 CORNER = 60.0
 #: thinnest taper, as a fraction of the stroke's width
 TAPER_MIN = 0.08
+#: chained segment sets remembered per mesh (most recently used): the view-independent
+#: lines (creases, boundaries, borders) chain to the same strokes in every view
+CHAIN_MEMORY = 8
 
 
 def stroke_params() -> dict[str, Field]:
@@ -79,13 +84,32 @@ class Strokes:
 
 # --------------------------------------------------------------------------- building
 
-def _chain(lines, tol: float = 1e-9):
+def _chained(mesh, segments: np.ndarray, tol: float):
+    """``chain_flat(segments, tol)``, remembered on ``mesh`` by the segments' bytes (the
+    last :data:`CHAIN_MEMORY` sets): a turntable's creases, boundaries and borders are
+    the same segments in every view and chain once (a third of a CAD part's strokes)."""
+    seg = np.ascontiguousarray(segments, np.float64)
+    if mesh is None or not hasattr(mesh, "derived"):
+        return chain_flat(seg, tol)
+    memory = mesh.derived(("chained-segments",), OrderedDict)
+    key = (hashlib.blake2b(seg.reshape(-1).view(np.uint8), digest_size=16).digest(), seg.shape, tol)
+    hit = memory.get(key)
+    if hit is None:
+        hit = memory[key] = chain_flat(seg, tol)
+        while len(memory) > CHAIN_MEMORY:
+            memory.popitem(last=False)
+    else:
+        memory.move_to_end(key)
+    return hit
+
+
+def _chain(lines, tol: float = 1e-9, mesh=None):
     """Chain per type: model points (M,3), strengths (M,), offsets, types, point normals'
     source positions."""
     pts, strength, offsets, types = [], [], [0], []
     for t in np.unique(lines.types):
         sel = lines.types == t
-        c = chain_flat(lines.segments[sel], tol)
+        c = _chained(mesh, lines.segments[sel], tol)
         if not len(c):
             continue
         nodes = c.endpoint_node.ravel()
@@ -172,7 +196,7 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     ``widths``: full width per type code in output pixels; ``px``: internal pixels per
     size pixel; ``params``: the pass's parameters (:func:`stroke_params`);
     ``light_view``: unit vector towards the light in view space."""
-    chained = _chain(lines)
+    chained = _chain(lines, mesh=mesh)
     if chained is None:
         return Strokes.empty()
     pts, strength, offsets, types = chained
