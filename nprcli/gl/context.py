@@ -141,16 +141,12 @@ def gl_function(name: str):
     arguments, or None: looked up through ``eglGetProcAddress``, else in libGL."""
     import ctypes
 
-    addr = None
-    for lib in ("libEGL.so.1", "libEGL.so"):
-        try:
-            egl = ctypes.CDLL(lib)
-        except OSError:
-            continue
-        egl.eglGetProcAddress.restype = ctypes.c_void_p
-        egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
-        addr = egl.eglGetProcAddress(name.encode())
-        break
+    from .devices import proc_address
+
+    try:
+        addr = proc_address(name)
+    except BackendError:
+        addr = None
     if not addr:
         for lib in ("libOpenGL.so.0", "libGL.so.1"):
             try:

@@ -39,11 +39,18 @@ def _lib():
                        "install libegl1 (and the Mesa or NVIDIA EGL driver)")
 
 
-def egl_devices() -> list[EGLDevice]:
-    lib = _lib()
+def proc_address(name: str, lib=None) -> int | None:
+    """``eglGetProcAddress(name)``: the address of an EGL or GL entry point, or None
+    (raises ``BackendError`` when there is no libEGL)."""
+    lib = lib or _lib()
     lib.eglGetProcAddress.restype = ctypes.c_void_p
     lib.eglGetProcAddress.argtypes = [ctypes.c_char_p]
-    addr = lib.eglGetProcAddress(b"eglQueryDevicesEXT")
+    return lib.eglGetProcAddress(name.encode()) or None
+
+
+def egl_devices() -> list[EGLDevice]:
+    lib = _lib()
+    addr = proc_address("eglQueryDevicesEXT", lib)
     if not addr:
         return []
     query = ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p),
@@ -53,7 +60,7 @@ def egl_devices() -> list[EGLDevice]:
         return []
     arr = (ctypes.c_void_p * n.value)()
     query(n.value, arr, ctypes.byref(n))
-    qaddr = lib.eglGetProcAddress(b"eglQueryDeviceStringEXT")
+    qaddr = proc_address("eglQueryDeviceStringEXT", lib)
     qstr = ctypes.CFUNCTYPE(ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int)(qaddr) if qaddr else None
     out = []
     for i in range(n.value):
