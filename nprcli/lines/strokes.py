@@ -89,8 +89,6 @@ def _chained(mesh, segments: np.ndarray, tol: float):
     last :data:`CHAIN_MEMORY` sets): a turntable's creases, boundaries and borders are
     the same segments in every view and chain once (a third of a CAD part's strokes)."""
     seg = np.ascontiguousarray(segments, np.float64)
-    if mesh is None or not hasattr(mesh, "derived"):
-        return chain_flat(seg, tol)
     memory = mesh.derived(("chained-segments",), OrderedDict)
     key = (hashlib.blake2b(seg.reshape(-1).view(np.uint8), digest_size=16).digest(), seg.shape, tol)
     hit = memory.get(key)
@@ -103,7 +101,7 @@ def _chained(mesh, segments: np.ndarray, tol: float):
     return hit
 
 
-def _chain(lines, tol: float = 1e-9, mesh=None):
+def _chain(lines, mesh, tol: float = 1e-9):
     """Chain per type: model points (M,3), strengths (M,), offsets, types, point normals'
     source positions."""
     pts, strength, offsets, types = [], [], [0], []
@@ -196,7 +194,7 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     ``widths``: full width per type code in output pixels; ``px``: internal pixels per
     size pixel; ``params``: the pass's parameters (:func:`stroke_params`);
     ``light_view``: unit vector towards the light in view space."""
-    chained = _chain(lines, mesh=mesh)
+    chained = _chain(lines, mesh)
     if chained is None:
         return Strokes.empty()
     pts, strength, offsets, types = chained

@@ -28,7 +28,7 @@ from ..paths import styles_dir
 from ..registry import Style
 from ..resources import get_generator
 from .gbuffer import GeometryPass
-from .outline import final_defines, outline_geometry, outline_passes
+from .outline import at_output, final_defines, outline_geometry, outline_passes
 from .uniforms import choice_defines, hashable, param_uniforms, resolve_arg, value_defines
 
 __all__ = ["Pipeline", "Engine", "prepare_mesh"]
@@ -99,9 +99,11 @@ class Pipeline:
         self.final_defines = final_defines(config.outline, px, ssaa)
         self.final_program = engine.program(passes_dir() / "final.glsl", self.final_defines)
         self.final_overlay_program = None
-        # an overlay left by the last pass is composited under the outline, so an outline
-        # that composites over ``out`` at the internal size rules it out
-        self.overlay_allowed = not (config.outline["enabled"] and len(self.outline_passes) == 3)
+        # the outline composited by the final resolve (at the output size), or by a pass of
+        # its own over ``out`` (supersampled) -- which rules out an overlay left by the last
+        # style pass, as the resolve composites that under the outline
+        self.outline_in_final = bool(self.outline_passes) and at_output(config.outline, ssaa)
+        self.overlay_allowed = not (self.outline_passes and not self.outline_in_final)
         self.beginners = [p for p in self.passes if type(p).begin is not PassKind.begin]
         needs = {"gbuffer.normal"}  # coverage
         for p in self.passes + self.outline_passes:
@@ -234,7 +236,7 @@ class Pipeline:
                                                          {**self.final_defines, "OVERLAY": 1})
             program = self.final_overlay_program
             textures["u_overlay"] = frame.overlay
-        if "outline.dist" in frame.targets and self.outline_passes and len(self.outline_passes) == 2:
+        if self.outline_in_final and "outline.dist" in frame.targets:
             o = self.config.outline
             uniforms.update({"u_half_width": self.outline_half_width, "u_color": tuple(o["color"])})
             textures["u_outline_dist"] = frame.targets["outline.dist"]
