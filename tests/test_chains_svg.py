@@ -117,6 +117,35 @@ def test_many_segments():
     assert np.array_equal(q, p) or np.array_equal(q, p[::-1])
 
 
+def test_both_rankings_chain_alike(monkeypatch):
+    """Short inputs are ranked by pointer jumping, which also roots each pure cycle at
+    its lowest half-edge; long ones by random splitters after labelling components.
+    Open paths, closed loops and T-junctions of 30 random drawings chain the same both
+    ways, point for point."""
+    import nprcli.geometry.chains as C
+
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        parts = []
+        for _ in range(int(rng.integers(1, 30))):
+            n = int(rng.integers(3, 300))
+            t = np.linspace(0, 2 * np.pi, n, endpoint=bool(rng.integers(0, 2)))
+            p = np.c_[np.cos(t), np.sin(t)] * rng.uniform(0.5, 2.0) + rng.random(2) * 10
+            if rng.random() < 0.5:
+                p = np.r_[p, p[:1]]
+            parts.append(np.stack([p[:-1], p[1:]], axis=1))
+        seg = np.concatenate(parts)
+        ends = seg.reshape(-1, 2)
+        seg = np.concatenate([seg, ends[rng.integers(0, len(ends), (int(rng.integers(0, 8)), 2))]])
+        seg = scramble(seg, seed)
+        monkeypatch.setattr(C, "JUMP_BELOW", 1 << 16)
+        jumped = C.chain_flat(seg, 1e-9)
+        monkeypatch.setattr(C, "JUMP_BELOW", 0)
+        split = C.chain_flat(seg, 1e-9)
+        for f in ("points", "offsets", "point_node", "endpoint_node"):
+            assert np.array_equal(getattr(jumped, f), getattr(split, f)), (seed, f)
+
+
 def test_clip_polylines_by_mask():
     line = np.arange(10.0)[:, None] * (1, 0)
     mask = np.array([1, 1, 0, 1, 1, 1, 0, 0, 1, 0], bool)

@@ -6,9 +6,9 @@ degree 2 are passed through, every other node (a free end, a T-junction, a cross
 ends the polylines that meet there.  Closed loops repeat their first point at the end.
 
 The work is vectorised and O(N) apart from two sorts: end points are merged by a hash
-of their quantised positions, and linked-list ranking (random splitters plus pointer
-jumping) orders all segments at once.  The only Python loop is the final split into
-one array per polyline.
+of their quantised positions, and linked-list ranking (pointer jumping, which also finds
+the pure cycles; random splitters first for long inputs) orders all segments at once.
+Python loops only run over the rounds of those.
 """
 
 from __future__ import annotations
@@ -75,24 +75,83 @@ def _node_ids(points: np.ndarray, tol: float):
     return node, points[order[new]]
 
 
+#: below this many elements lists are ranked by plain pointer jumping (a few rounds over
+#: short arrays); above it random splitters first cut them into short pieces
+JUMP_BELOW = 1 << 16
+
+
+def _splitters(n: int) -> np.ndarray:
+    """The first ``n`` draws of ``default_rng(0).random`` (the same numbers every call;
+    kept, since making a generator costs more than ranking a short list)."""
+    global _DRAWS
+    if len(_DRAWS) < n:
+        _DRAWS = np.random.default_rng(0).random(max(n, 2 * len(_DRAWS)))
+    return _DRAWS[:n]
+
+
+_DRAWS = np.zeros(0)
+
+
+def _jump(prev: np.ndarray, cycles: bool = False):
+    """:func:`_rank` by pointer jumping: each round every element not yet at its root
+    adds its pointer's distance and skips to its pointer's pointer.
+
+    With ``cycles`` the pointers may also form cycles.  Each element then also keeps the
+    lowest element of the stretch it has looked back over (2^k elements after k rounds)
+    and how far back that is; a round in which no element reaches a root and no lowest
+    element changes leaves only elements of cycles, each knowing its cycle's lowest
+    element.  Those are rooted there, as if the cycle were cut before it.  Returns
+    (root, distance, the elements on cycles)."""
+    n = len(prev)
+    has_prev = prev >= 0
+    up = np.where(has_prev, prev, np.arange(n))
+    dist = has_prev.astype(np.int64)
+    active = np.flatnonzero(has_prev)
+    if cycles:
+        low = np.arange(n)
+        back = np.zeros(n, np.int64)
+    for _ in range(2 * 64):
+        if len(active) == 0:
+            return up, dist, active
+        ua = up[active]
+        changed = False
+        if cycles:
+            lu = low[ua]
+            take = np.flatnonzero(lu < low[active])
+            if len(take):
+                changed = True
+                at = active[take]
+                low[at] = lu[take]
+                back[at] = dist[at] + back[ua[take]]
+        dist[active] += dist[ua]
+        nu = up[ua]
+        up[active] = nu
+        went = len(active)
+        active = active[has_prev[nu]]
+        if cycles and len(active) == went and not changed:
+            up[active], dist[active] = low[active], back[active]
+            return up, dist, active
+    raise RuntimeError("linked lists contain a cycle")  # pragma: no cover - prev must describe lists
+
+
 def _rank(prev: np.ndarray, spacing: int = 16):
     """Root and distance to the root of every element of a forest of linked lists
     given by predecessor pointers (-1 at the roots; no cycles).
 
-    Random splitters (about one in ``spacing``, plus the roots) walk forward in
-    lockstep until the next splitter, which cuts the lists into short pieces; the list
-    of splitters is then ranked by pointer jumping.  O(n) work, deterministic result.
+    Short forests are ranked by pointer jumping (:func:`_jump`).  In long ones random
+    splitters (about one in ``spacing``, plus the roots) walk forward in lockstep until
+    the next splitter, which cuts the lists into short pieces; the list of splitters is
+    then ranked by pointer jumping.  O(n) work; the result does not depend on the
+    splitters.
     """
     n = len(prev)
+    if n < JUMP_BELOW:
+        return _jump(prev)[:2]
     idx = np.arange(n)
     has_prev = prev >= 0
     nxt = np.full(n, -1, np.int64)
     nxt[prev[has_prev]] = idx[has_prev]
-    split = ~has_prev
-    if n > 4 * spacing:
-        split |= np.random.default_rng(0).random(n) < 1.0 / spacing
-    else:
-        split[:] = True
+    split = ~has_prev | (_splitters(n) < 1.0 / spacing)
     sp = np.flatnonzero(split)
     owner = np.empty(n, np.int64)
     offset = np.zeros(n, np.int64)
@@ -192,7 +251,13 @@ def chain_flat(segments, tol: float = 1e-6) -> Chains:
     # Pure cycles (every node of degree 2) have no free end: cut each one at its lowest
     # edge, keep the direction lo -> hi of that edge and drop the other direction.
     drop = np.zeros(nh, dtype=bool)
-    if (deg == 2).any():
+    if not (deg == 2).any():
+        root, dist = _rank(prev)
+    elif nh < JUMP_BELOW:
+        # one pointer jumping ranks the lists and roots each cycle at its lowest half-edge
+        root, dist, cyc = _jump(prev, cycles=True)
+        drop[root[cyc] | 1] = True
+    else:
         from .components import connected_components
 
         ncomp, comp = connected_components(nn, lo, hi)
@@ -205,8 +270,8 @@ def chain_flat(segments, tol: float = 1e-6) -> Chains:
         prev[2 * cut] = -1
         prev[2 * cut + 1] = -1
         drop[2 * cut + 1] = True
+        root, dist = _rank(prev)
 
-    root, dist = _rank(prev)
     size = np.bincount(root, minlength=nh)
     roots = np.flatnonzero(size)  # ascending: the canonical order of the output
     at_end = dist == size[root] - 1
