@@ -31,6 +31,7 @@ class CornerField:
     normals: np.ndarray   # (N,3) unit render normals
     index: np.ndarray     # (F,3) render vertex of each face corner
     vertex: np.ndarray    # (N,) topology vertex of each render vertex
+    identity: bool = False  # vertex is 0..N-1: render and topology vertices are the same
 
     @classmethod
     def of(cls, faces: np.ndarray, render_normals: np.ndarray, render_index: np.ndarray) -> "CornerField":
@@ -39,7 +40,7 @@ class CornerField:
         index = np.asarray(render_index, np.int64).reshape(-1, 3)
         vertex = np.zeros(len(n), np.int64)
         vertex[index.ravel()] = np.asarray(faces, np.int64).ravel()
-        return cls(n, index, vertex)
+        return cls(n, index, vertex, bool(np.array_equal(vertex, np.arange(len(n)))))
 
 
 @dataclass
@@ -52,6 +53,8 @@ class SplitEdges:
     f2: np.ndarray
     c1: np.ndarray       # (S, 2) corner (0..2) of each end vertex in f1
     c2: np.ndarray       # (S, 2) the same in f2
+    r1: np.ndarray       # (S, 2) the render vertex of each end in f1
+    r2: np.ndarray       # (S, 2) the same in f2
 
 
 def split_edges(fe: FeatureEdges, faces: np.ndarray, field: CornerField) -> SplitEdges:
@@ -66,21 +69,22 @@ def split_edges(fe: FeatureEdges, faces: np.ndarray, field: CornerField) -> Spli
     r1 = np.take_along_axis(field.index[f1], c1, axis=1)
     r2 = np.take_along_axis(field.index[f2], c2, axis=1)
     jump = np.any(r1 != r2, axis=1)
-    return SplitEdges(inner[jump], f1[jump], f2[jump], c1[jump], c2[jump])
+    return SplitEdges(inner[jump], f1[jump], f2[jump], c1[jump], c2[jump], r1[jump], r2[jump])
 
 
-def _corner_ndotv(vertices, field: CornerField, eye, orthographic, direction) -> np.ndarray:
-    """(F,3) n.v at every face corner (unit vectors)."""
+def _vertex_ndotv(vertices, field: CornerField, eye, orthographic, direction) -> np.ndarray:
+    """(N,) n.v at every render vertex (unit vectors); corner j of face f has
+    ``[field.index[f, j]]``."""
     e, d = _view(eye, orthographic, direction)
     if d is not None:
-        g = field.normals @ (-d)
-    else:
-        w = e - vertices                                   # per topology vertex, towards the eye
-        wl = np.sqrt(np.einsum("ij,ij->i", w, w))
-        wl[wl == 0] = 1.0
-        wu = w / wl[:, None]
-        g = np.einsum("ij,ij->i", field.normals, wu[field.vertex])
-    return g[field.index]
+        return field.normals @ (-d)
+    w = e - vertices                                   # per topology vertex, towards the eye
+    wl = np.sqrt(np.einsum("ij,ij->i", w, w))
+    wl[wl == 0] = 1.0
+    wu = w / wl[:, None]
+    if len(field.vertex) != len(wu) or not field.identity:
+        wu = wu[field.vertex]
+    return np.einsum("ij,ij->i", field.normals, wu)
 
 
 def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, fe: FeatureEdges, eye,
@@ -89,13 +93,13 @@ def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, f
     a split edge, -1 for the smooth pieces inside faces)."""
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
-    g = _corner_ndotv(v, field, eye, orthographic, direction)     # (F,3)
-    pos = g > 0
+    gv = _vertex_ndotv(v, field, eye, orthographic, direction)     # (N,) per render vertex
+    pos = (gv > 0)[field.index]                                     # (F,3) per corner
     # faces whose corners disagree (column compares: axis reductions over 3 are slow)
     mixed = np.flatnonzero((pos[:, 0] != pos[:, 1]) | (pos[:, 0] != pos[:, 2]))
     parts, ids = [], []
     if len(mixed):
-        fm, gm, sm = f[mixed], g[mixed], pos[mixed]
+        fm, gm, sm = f[mixed], gv[field.index[mixed]], pos[mixed]
         lone = np.where(sm[:, 0] == sm[:, 1], 2, np.where(sm[:, 0] == sm[:, 2], 1, 0))
         rows = np.arange(len(fm))
         others = ((lone + 1) % 3, (lone + 2) % 3)
@@ -114,8 +118,8 @@ def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, f
         ids.append(np.full(int(keep.sum()), -1, np.int64))
     if len(split.edges):
         s = split
-        ga = np.stack([g[s.f1, s.c1[:, 0]], g[s.f1, s.c1[:, 1]]], axis=1)       # (S,2): face 1 at a, b
-        gb = np.stack([g[s.f2, s.c2[:, 0]], g[s.f2, s.c2[:, 1]]], axis=1)
+        ga = gv[s.r1]                                                    # (S,2): face 1 at a, b
+        gb = gv[s.r2]
         with np.errstate(divide="ignore", invalid="ignore"):
             ta = np.where((ga[:, 0] > 0) != (ga[:, 1] > 0), ga[:, 0] / (ga[:, 0] - ga[:, 1]), np.nan)
             tb = np.where((gb[:, 0] > 0) != (gb[:, 1] > 0), gb[:, 0] / (gb[:, 0] - gb[:, 1]), np.nan)

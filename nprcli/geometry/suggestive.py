@@ -148,7 +148,8 @@ def _view(vertices: np.ndarray, cam: ViewPoint) -> np.ndarray:
             raise ValueError("orthographic camera needs a non-zero view direction")
         return -d / norm
     vv = cam.position - vertices
-    norm = np.sqrt((vv * vv).sum(axis=1))
+    x, y, z = vv[:, 0], vv[:, 1], vv[:, 2]
+    norm = np.sqrt(x * x + y * y + z * z)      # = (vv * vv).sum(axis=1), without its slow reduction over 3
     return vv / np.where(norm > 0, norm, 1.0)[:, None]
 
 
@@ -208,13 +209,14 @@ def _make_lines(pts: np.ndarray, alpha: np.ndarray) -> Lines:
     return Lines(p32[solid], alpha[solid].astype(np.float32))
 
 
-def _zero_crossings(vertices, faces, values, face_mask, fields):
+def _zero_crossings(faces, values, face_mask):
     """Marching triangles on the zero set of per-vertex ``values``.
 
-    Returns ``(points (M, 2, 3), fields_at_ends (M, 2, k))``.  Crossings
-    are computed per edge from the edge's vertices ordered by index, so they are
-    identical in the two faces sharing the edge.  Segments are oriented with the
-    positive side on their left (seen from the side the face normals point to).
+    Returns ``(lo, hi, t)``, each (M, 2): segment end k lies on the mesh edge from
+    vertex ``lo[:, k]`` to ``hi[:, k]`` (ordered by index) at parameter ``t[:, k]``, so
+    it is computed identically in the two faces sharing the edge (:func:`_lerp` gives
+    it or any per-vertex field there).  Segments are oriented with the positive side
+    on their left (seen from the side the face normals point to).
     """
     pos = values > 0
     fp = pos[faces]  # (F, 3)
@@ -224,38 +226,36 @@ def _zero_crossings(vertices, faces, values, face_mask, fields):
     if face_mask is not None:
         sel &= face_mask
     fid = np.flatnonzero(sel)
-    k = fields.shape[1] if fields is not None else 0
     if fid.size == 0:
-        return np.zeros((0, 2, 3)), np.zeros((0, 2, k))
+        z = np.zeros((0, 2), np.int64)
+        return z, z, np.zeros((0, 2))
     tri = faces[fid]
     a = tri  # edge j runs from corner j to corner j+1
     b = tri[:, [1, 2, 0]]
-    crosses = fp[fid] != fp[fid][:, [1, 2, 0]]
+    fpi = fp[fid]
+    crosses = fpi != fpi[:, [1, 2, 0]]
     rows, cols = np.nonzero(crosses)  # exactly two per face, in edge order
     ea = a[rows, cols].reshape(-1, 2)
     eb = b[rows, cols].reshape(-1, 2)
-    lo = np.minimum(ea, eb)
-    hi = np.maximum(ea, eb)
-    f_lo = values[lo]
-    f_hi = values[hi]
-    t = f_lo / (f_lo - f_hi)  # signs differ, so the denominator is never zero
-    p_lo = vertices[lo]
-    pts = p_lo + t[..., None] * (vertices[hi] - p_lo)
-    if k:
-        g_lo = fields[lo]
-        out_fields = g_lo + t[..., None] * (fields[hi] - g_lo)
-    else:
-        out_fields = np.zeros(pts.shape[:2] + (0,))
     # Orientation: the isolated corner i (sign unlike the other two) lies between
     # edges i-1 and i.  Emitted in edge order, the segment has the positive side on
     # its left when the isolated corner is 0 and positive, or non-zero and negative.
-    fpi = fp[fid]
     c1 = cnt[fid] == 1
     iso = np.where(c1, np.argmax(fpi, axis=1), np.argmin(fpi, axis=1))
     flip = (iso != 0) == c1
-    pts[flip] = pts[flip][:, ::-1]
-    out_fields[flip] = out_fields[flip][:, ::-1]
-    return pts, out_fields
+    ea[flip] = ea[flip][:, ::-1]
+    eb[flip] = eb[flip][:, ::-1]
+    lo = np.minimum(ea, eb)
+    hi = np.maximum(ea, eb)
+    f_lo = values[lo]
+    t = f_lo / (f_lo - values[hi])  # signs differ, so the denominator is never zero
+    return lo, hi, t
+
+
+def _lerp(field: np.ndarray, lo: np.ndarray, hi: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """A per-vertex ``field`` (V,) or (V, k) at the crossings of :func:`_zero_crossings`."""
+    g_lo = field[lo]
+    return g_lo + (t if field.ndim == 1 else t[..., None]) * (field[hi] - g_lo)
 
 
 def contour_segments(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,
@@ -317,15 +317,16 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
     face_mask = front[f[:, 0]] & front[f[:, 1]] & front[f[:, 2]]   # (column ops: all(axis=1) is slow)
     # test t = num - thr * den: positive where the derivative test passes
     test = num - thr * ndotv
-    fields = np.stack([test, ndotv], axis=1)
-    pts, ends = _zero_crossings(v, f, kr, face_mask, fields)
-    if len(pts) == 0:
-        return Lines.empty()
-    t_end = ends[..., 0]
-    den_end = ends[..., 1]
+    lo, hi, t = _zero_crossings(f, kr, face_mask)
+    t_end = _lerp(test, lo, hi, t)
     ok = t_end > 0
-    keep = ok[:, 0] | ok[:, 1]
-    pts, t_end, den_end, ok = pts[keep], t_end[keep], den_end[keep], ok[keep]
+    keep = np.flatnonzero(ok[:, 0] | ok[:, 1])
+    if len(keep) == 0:
+        return Lines.empty()
+    # only the segments that pass somewhere get their points
+    lo, hi, t, t_end, ok = lo[keep], hi[keep], t[keep], t_end[keep], ok[keep]
+    pts = _lerp(v, lo, hi, t)
+    den_end = _lerp(ndotv, lo, hi, t)
     # Clip segments that pass the test at one end only, at the test's zero.
     idx = np.flatnonzero(ok[:, 0] != ok[:, 1])
     if idx.size:

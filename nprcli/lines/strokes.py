@@ -21,6 +21,7 @@ import numpy as np
 
 from ..config import Field, param
 from ..geometry.chains import chain_flat
+from .types import LINE_TYPES
 
 #: corners sharper than this (degrees of turn) are kept by the smoothing
 CORNER = 60.0
@@ -103,11 +104,13 @@ def _chained(mesh, segments: np.ndarray, tol: float):
 
 def _chain(lines, mesh, tol: float = 1e-9):
     """Chain per type: model points (M,3), strengths (M,), offsets, types, point normals'
-    source positions."""
+    source positions.  Types whose lines are new every view (contours) are not looked up
+    in the mesh's memory of chained sets."""
     pts, strength, offsets, types = [], [], [0], []
     for t in np.unique(lines.types):
         sel = lines.types == t
-        c = _chained(mesh, lines.segments[sel], tol)
+        seg = lines.segments[sel]
+        c = chain_flat(seg, tol) if LINE_TYPES[t].per_view else _chained(mesh, seg, tol)
         if not len(c):
             continue
         nodes = c.endpoint_node.ravel()
@@ -148,14 +151,15 @@ def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int) -> t
     l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
     cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
     fixed |= cos < np.cos(np.radians(CORNER))                   # corners stay where they are
-    move = ~fixed
-    last = offsets[1:] - 1
+    move = np.flatnonzero(~fixed)
+    pm, nm = prev[move], nxt[move]
+    last, first = offsets[1:][closed] - 1, offsets[:-1][closed]
     for _ in range(iterations):
         p_new, z_new = p.copy(), z.copy()
-        p_new[move] = 0.5 * p[move] + 0.25 * (p[prev[move]] + p[nxt[move]])
-        z_new[move] = 0.5 * z[move] + 0.25 * (z[prev[move]] + z[nxt[move]])
-        p_new[last[closed]] = p_new[offsets[:-1][closed]]      # closed strokes stay closed
-        z_new[last[closed]] = z_new[offsets[:-1][closed]]
+        p_new[move] = 0.5 * p[move] + 0.25 * (p[pm] + p[nm])
+        z_new[move] = 0.5 * z[move] + 0.25 * (z[pm] + z[nm])
+        p_new[last] = p_new[first]                              # closed strokes stay closed
+        z_new[last] = z_new[first]
         p, z = p_new, z_new
     return p, z
 

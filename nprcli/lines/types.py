@@ -23,11 +23,13 @@ class LineType:
     color: str = "#000000"
     width: float = 1.0
     priority: int = 9    # a mesh edge selected as several types is drawn once, as the lowest
+    per_view: bool = False  # new lines every view (contours), not the same mesh edges in each
 
 
 LINE_TYPES: tuple[LineType, ...] = (
     LineType(0, "silhouette", "silhouette", "silhouette_color", "silhouette_width",
-             "colour of silhouette lines", "width factor of silhouette lines (0 = off)", priority=0),
+             "colour of silhouette lines", "width factor of silhouette lines (0 = off)", priority=0,
+             per_view=True),
     LineType(1, "ridge", "crease-ridge", "ridge_color", "crease_width",
              "colour of convex creases (ridges)", "width factor of crease lines (0 = off)", priority=4),
     LineType(2, "valley", "crease-valley", "valley_color", "crease_width",
@@ -39,11 +41,12 @@ LINE_TYPES: tuple[LineType, ...] = (
     LineType(5, "object", "border-object", "border_color", "border_width",
              "colour of material/object border lines", "width factor of border lines (0 = off)", priority=2),
     LineType(6, "contour", "contour", "contour_color", "contour_width",
-             "colour of smooth contour lines", "width factor of smooth contour lines (0 = off)", priority=5),
+             "colour of smooth contour lines", "width factor of smooth contour lines (0 = off)", priority=5,
+             per_view=True),
     LineType(7, "suggestive", "suggestive-contour", "suggestive_color", "suggestive_width",
-             "colour of suggestive contours", "width factor of suggestive contours (0 = off)"),
+             "colour of suggestive contours", "width factor of suggestive contours (0 = off)", per_view=True),
     LineType(8, "highlight", "suggestive-highlight", "highlight_color", "highlight_width",
-             "colour of suggestive highlights", "width factor of suggestive highlights (0 = off)"),
+             "colour of suggestive highlights", "width factor of suggestive highlights (0 = off)", per_view=True),
 )
 
 #: size of the shaders' per-type uniform arrays (room to grow)
