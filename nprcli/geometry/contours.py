@@ -72,28 +72,33 @@ def split_edges(fe: FeatureEdges, faces: np.ndarray, field: CornerField) -> Spli
     return SplitEdges(inner[jump], f1[jump], f2[jump], c1[jump], c2[jump], r1[jump], r2[jump])
 
 
-def _vertex_ndotv(vertices, field: CornerField, eye, orthographic, direction) -> np.ndarray:
+def _vertex_ndotv(vertices, field: CornerField, eye, orthographic, direction, towards=None) -> np.ndarray:
     """(N,) n.v at every render vertex (unit vectors); corner j of face f has
-    ``[field.index[f, j]]``."""
+    ``[field.index[f, j]]``.  ``towards``: the unit vectors from each vertex to the eye
+    when the caller has them."""
     e, d = _view(eye, orthographic, direction)
     if d is not None:
         return field.normals @ (-d)
-    w = e - vertices                                   # per topology vertex, towards the eye
-    wl = np.sqrt(np.einsum("ij,ij->i", w, w))
-    wl[wl == 0] = 1.0
-    wu = w / wl[:, None]
+    if towards is not None:
+        wu = towards
+    else:
+        w = e - vertices                                   # per topology vertex, towards the eye
+        wl = np.sqrt(np.einsum("ij,ij->i", w, w))
+        wl[wl == 0] = 1.0
+        wu = w / wl[:, None]
     if len(field.vertex) != len(wu) or not field.identity:
         wu = wu[field.vertex]
     return np.einsum("ij,ij->i", field.normals, wu)
 
 
 def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, fe: FeatureEdges, eye,
-                       orthographic: bool = False, direction=None) -> tuple[np.ndarray, np.ndarray]:
+                       orthographic: bool = False, direction=None, towards=None) -> tuple[np.ndarray, np.ndarray]:
     """The contour of this view: (segments (N,2,3), mesh edge (N,) of the pieces that run on
-    a split edge, -1 for the smooth pieces inside faces)."""
+    a split edge, -1 for the smooth pieces inside faces).  ``towards``: (V,3) unit vectors
+    from the vertices to the eye, when already computed for this view."""
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
-    gv = _vertex_ndotv(v, field, eye, orthographic, direction)     # (N,) per render vertex
+    gv = _vertex_ndotv(v, field, eye, orthographic, direction, towards)     # (N,) per render vertex
     pos = (gv > 0)[field.index]                                     # (F,3) per corner
     # faces whose corners disagree (column compares: axis reductions over 3 are slow)
     mixed = np.flatnonzero((pos[:, 0] != pos[:, 1]) | (pos[:, 0] != pos[:, 2]))

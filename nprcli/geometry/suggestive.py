@@ -70,6 +70,18 @@ class ViewPoint:
         self.position = np.asarray(self.position, dtype=np.float64).reshape(3)
         if self.direction is not None:
             self.direction = np.asarray(self.direction, dtype=np.float64).reshape(3)
+        self._towards: tuple | None = None
+
+    def towards(self, vertices: np.ndarray) -> np.ndarray:
+        """Unit view vectors of ``vertices`` (float64 (V,3)): (3,) for an orthographic
+        camera, else (V,3); kept for the last array asked about, so the sources of one
+        view compute them once."""
+        held = self._towards
+        if held is not None and held[0] is vertices:
+            return held[1]
+        out = _view(vertices, self)
+        self._towards = (vertices, out)
+        return out
 
 
 @dataclass
@@ -310,7 +322,7 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
     thr = (DEFAULT_THRESHOLD if threshold is None else float(threshold)) / (fs * fs)
     fade_w = (DEFAULT_FADE if fade is None else float(fade)) / (fs * fs)
 
-    ndotv, kr, num, _ = _per_vertex(curv, _view(v, as_viewpoint(camera)))
+    ndotv, kr, num, _ = _per_vertex(curv, as_viewpoint(camera).towards(v))
     if highlights:
         num = -num
     front = ndotv > min_ndotv

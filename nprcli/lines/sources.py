@@ -296,8 +296,9 @@ class Contours(LineSource):
 
         fe = feature_edges(mesh, _crease_angle(p))
         field, split = mesh_corner_normals(mesh, _crease_angle(p))
-        seg, edges = piecewise_contours(mesh.vertices, mesh.faces, field, split, fe, view.position,
-                                        view.orthographic, view.direction)
+        v = np.asarray(mesh.vertices, np.float64)
+        seg, edges = piecewise_contours(v, mesh.faces, field, split, fe, view.position, view.orthographic,
+                                        view.direction, None if view.orthographic else view.towards(v))
         if not len(seg):
             return LineSet.empty()
         return LineSet.of(seg, np.full(len(seg), CONTOUR, np.int64), edges=edges)
