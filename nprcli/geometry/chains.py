@@ -57,7 +57,7 @@ def _node_ids(points: np.ndarray, tol: float):
         for i in range(q.shape[1]):
             h ^= qu[:, i] * np.uint64(_MIX[i % 4])
             h = (h ^ (h >> np.uint64(29))) * np.uint64(_MIX[(i + 1) % 4])
-    order = np.argsort(h, kind="stable")
+    order = np.argsort(h)  # unstable (twice as fast): a node's first point is found below
     hs = h[order]
     new = np.empty(len(q), dtype=bool)
     new[0] = True
@@ -70,9 +70,10 @@ def _node_ids(points: np.ndarray, tol: float):
         qs = q[order]
         np.any(qs[1:] != qs[:-1], axis=1, out=new[1:])
         gid = np.cumsum(new) - 1
+        firsts = np.flatnonzero(new)
     node = np.empty(len(q), np.int64)
     node[order] = gid
-    return node, points[order[new]]
+    return node, points[np.minimum.reduceat(order, firsts)]
 
 
 #: below this many elements lists are ranked by plain pointer jumping (a few rounds over
