@@ -151,13 +151,14 @@ def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int) -> t
     l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
     cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
     fixed |= cos < np.cos(np.radians(CORNER))                   # corners stay where they are
-    move = np.flatnonzero(~fixed)
-    pm, nm = prev[move], nxt[move]
+    keep = np.flatnonzero(fixed)
     last, first = offsets[1:][closed] - 1, offsets[:-1][closed]
     for _ in range(iterations):
-        p_new, z_new = p.copy(), z.copy()
-        p_new[move] = 0.5 * p[move] + 0.25 * (p[pm] + p[nm])
-        z_new[move] = 0.5 * z[move] + 0.25 * (z[pm] + z[nm])
+        # every point averaged, then the fixed ones put back (fewer gathers than averaging
+        # only the moving ones)
+        p_new = 0.5 * p + 0.25 * (p[prev] + p[nxt])
+        z_new = 0.5 * z + 0.25 * (z[prev] + z[nxt])
+        p_new[keep], z_new[keep] = p[keep], z[keep]
         p_new[last] = p_new[first]                              # closed strokes stay closed
         z_new[last] = z_new[first]
         p, z = p_new, z_new
