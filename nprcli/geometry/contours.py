@@ -104,21 +104,24 @@ def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, f
     mixed = np.flatnonzero((pos[:, 0] != pos[:, 1]) | (pos[:, 0] != pos[:, 2]))
     parts, ids = [], []
     if len(mixed):
-        fm, gm, sm = f[mixed], gv[field.index[mixed]], pos[mixed]
+        # flat (corner) indices into the (F,3) tables: faster than indexing rows and columns
+        sm = pos[mixed]
         lone = np.where(sm[:, 0] == sm[:, 1], 2, np.where(sm[:, 0] == sm[:, 2], 1, 0))
-        rows = np.arange(len(fm))
+        base = 3 * mixed
         others = ((lone + 1) % 3, (lone + 2) % 3)
+        f_flat, r_flat = f.reshape(-1), field.index.reshape(-1)
 
         def crossing(ci, cj):                          # per edge, from its lower-index end
-            vi, vj = fm[rows, ci], fm[rows, cj]
+            ki, kj = base + ci, base + cj
+            vi, vj = f_flat[ki], f_flat[kj]
             swap = vi > vj
-            lo_c, hi_c = np.where(swap, cj, ci), np.where(swap, ci, cj)
-            glo, ghi = gm[rows, lo_c], gm[rows, hi_c]
+            lo_k, hi_k = np.where(swap, kj, ki), np.where(swap, ki, kj)
+            glo, ghi = gv[r_flat[lo_k]], gv[r_flat[hi_k]]
             t = glo / (glo - ghi)
-            return (1.0 - t)[:, None] * v[fm[rows, lo_c]] + t[:, None] * v[fm[rows, hi_c]]
+            return (1.0 - t)[:, None] * v[f_flat[lo_k]] + t[:, None] * v[f_flat[hi_k]]
 
         seg = np.stack([crossing(lone, others[0]), crossing(others[1], lone)], axis=1)
-        keep = np.any(seg[:, 0] != seg[:, 1], axis=1)
+        keep = (seg[:, 0, 0] != seg[:, 1, 0]) | (seg[:, 0, 1] != seg[:, 1, 1]) | (seg[:, 0, 2] != seg[:, 1, 2])
         parts.append(seg[keep])
         ids.append(np.full(int(keep.sum()), -1, np.int64))
     if len(split.edges):

@@ -241,20 +241,19 @@ def _zero_crossings(faces, values, face_mask):
     if fid.size == 0:
         z = np.zeros((0, 2), np.int64)
         return z, z, np.zeros((0, 2))
-    tri = faces[fid]
-    a = tri  # edge j runs from corner j to corner j+1
-    b = tri[:, [1, 2, 0]]
     fpi = fp[fid]
     crosses = fpi != fpi[:, [1, 2, 0]]
     rows, cols = np.nonzero(crosses)  # exactly two per face, in edge order
-    ea = a[rows, cols].reshape(-1, 2)
-    eb = b[rows, cols].reshape(-1, 2)
+    # edge j runs from corner j to corner j+1 (flat corner indices: faster than rows and columns)
+    k = 3 * fid[rows]
+    flat = faces.reshape(-1)
+    ea = flat[k + cols].reshape(-1, 2)
+    eb = flat[k + (cols + 1) % 3].reshape(-1, 2)
     # Orientation: the isolated corner i (sign unlike the other two) lies between
     # edges i-1 and i.  Emitted in edge order, the segment has the positive side on
-    # its left when the isolated corner is 0 and positive, or non-zero and negative.
-    c1 = cnt[fid] == 1
-    iso = np.where(c1, np.argmax(fpi, axis=1), np.argmin(fpi, axis=1))
-    flip = (iso != 0) == c1
+    # its left when the isolated corner is 0 and positive, or non-zero and negative:
+    # both are "corner 0 positive", so the others are flipped.
+    flip = ~fpi[:, 0]
     ea[flip] = ea[flip][:, ::-1]
     eb[flip] = eb[flip][:, ::-1]
     lo = np.minimum(ea, eb)
