@@ -435,3 +435,47 @@ def test_dask_cluster_renders_the_same_images_as_local_workers(tmp_path, engine)
     for p in local:
         assert np.array_equal(np.asarray(Image.open(tmp_path / "local" / p)),
                               np.asarray(Image.open(tmp_path / "dask" / p))), p
+
+
+def test_a_task_is_answered_after_its_last_frame_is_written_while_the_next_renders(tmp_path, engine, monkeypatch):
+    """A worker starts rendering its next task as soon as the frames of this one are
+    submitted; the task's ``TaskDone`` follows its last written frame."""
+    import threading
+
+    import tomllib
+
+    from nprcli import output
+    from nprcli.batch.plan import make_plan, make_tasks
+    from nprcli.batch.protocol import FrameDone, TaskDone
+    from nprcli.batch.worker import RenderState
+
+    make_meshes(tmp_path / "m", bad=False)
+    m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/ball.obj", "m/brick.obj"]\nstyles = ["toon"]\n'
+                 'views = { frames = 3 }\n')
+    plan = make_plan(tomllib.loads(m.read_text()), str(m), tmp_path)
+    tasks = make_tasks(plan.items, 1)
+    assert len(tasks) == 2 and tasks[0].mesh != tasks[1].mesh
+    gate = threading.Event()
+    real = output.image_bytes
+    monkeypatch.setattr(output, "image_bytes", lambda *a, **k: gate.wait(30) and real(*a, **k))
+    events, lock = [], threading.Lock()
+
+    def emit(msg):
+        with lock:
+            events.append(msg)
+
+    state = RenderState(encode_threads=4)          # room for all six frames in the writer
+    try:
+        state.run(tasks[0].payload(plan), emit, done=lambda: emit(TaskDone(tasks[0].id)))
+        assert events == []                    # every frame of task 0 waits to be encoded ...
+        state.run(tasks[1].payload(plan), emit, done=lambda: emit(TaskDone(tasks[1].id)))  # ... and task 1 ran
+        gate.set()
+    finally:
+        gate.set()
+        state.close()
+    for t in tasks:
+        mine = [i for i, e in enumerate(events) if getattr(e, "task", None) == t.id]
+        done = [i for i in mine if isinstance(events[i], TaskDone)]
+        frames = [i for i in mine if isinstance(events[i], FrameDone)]
+        assert len(done) == 1 and len(frames) == len(t.items) and max(frames) < done[0]
+    assert all(drawn(Path(it.output)) > 40 for it in plan.items)

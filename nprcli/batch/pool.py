@@ -282,8 +282,11 @@ def run_inprocess(plan: Plan, tasks: list[Task], on_result: Callable, device=Non
     """Render in this process (``--workers 0``): no isolation, easiest to debug."""
     state = RenderState(plan.backend, device, encode_threads=cpu_count())
     dispatch = Dispatcher(on_result)
+    payloads = [t.payload(plan, render) for t in tasks]
     try:
-        for t in tasks:
-            state.run(t.payload(plan, render), dispatch)
+        for k, payload in enumerate(payloads):
+            if k + 1 < len(payloads):
+                state.prefetch(payloads[k + 1])     # the next mesh loads while this one renders
+            state.run(payload, dispatch, done=lambda: None)   # written meanwhile; close() waits
     finally:
         state.close()

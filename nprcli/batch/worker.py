@@ -89,6 +89,9 @@ class _FrameWriter:
         self.slots = threading.BoundedSemaphore(2 * self.threads + 1)
         self.futures: list = []
         self.emit = emit
+        self._lock = threading.Lock()
+        self._pending: dict[int, int] = {}          # task id -> frames not yet written
+        self._when_done: dict[int, Callable[[], None]] = {}
 
     def submit(self, task_id: int, item: dict, image, meta: dict, spec_cfg: dict, seconds: float,
                warnings: tuple = ()) -> None:
@@ -96,6 +99,8 @@ class _FrameWriter:
         from ..output import image_bytes, json_bytes
 
         self.slots.acquire()
+        with self._lock:
+            self._pending[task_id] = self._pending.get(task_id, 0) + 1
 
         def job():
             try:
@@ -111,8 +116,31 @@ class _FrameWriter:
                 self.emit(ItemFailed(task_id, item["id"], error_line(exc)))
             finally:
                 self.slots.release()
+                self._written(task_id)
 
         self.futures.append(self.pool.submit(job))
+        if len(self.futures) > 4 * self.threads:
+            self.futures = [f for f in self.futures if not f.done()]
+
+    def _written(self, task_id: int) -> None:
+        with self._lock:
+            left = self._pending[task_id] - 1
+            if left:
+                self._pending[task_id] = left
+                return
+            del self._pending[task_id]
+            then = self._when_done.pop(task_id, None)
+        if then is not None:
+            then()
+
+    def when_written(self, task_id: int, then: Callable[[], None]) -> None:
+        """Call ``then()`` once every frame of ``task_id`` submitted so far is written (or
+        failed) -- now, if none is left -- from the thread that writes the last one."""
+        with self._lock:
+            if self._pending.get(task_id):
+                self._when_done[task_id] = then
+                return
+        then()
 
     def flush(self) -> None:
         for f in self.futures:
@@ -169,6 +197,7 @@ class RenderState:
                                                style_path)
                 data = get_mesh(mesh, float(cfg.render["crease_angle"]), float(cfg.render["crease_length"]))
                 prepare_mesh(style, cfg, data)
+                data.hull_points()                  # what the camera fit projects
             except Exception:
                 pass
 
@@ -225,10 +254,26 @@ class RenderState:
             self._mesh_inputs = (self.mesh_key, mesh_fingerprint(mesh))
         return combine(self._inputs_value, self._mesh_inputs[1])
 
-    def run(self, task: dict, emit: Callable[[Message], None], stop: Callable[[], bool] | None = None) -> None:
+    def run(self, task: dict, emit: Callable[[Message], None], stop: Callable[[], bool] | None = None,
+            done: Callable[[], None] | None = None) -> None:
         """Render ``task`` (a ``Task.payload``), answering each item to ``emit`` as ``FrameDone``
         (from the encoding threads) or ``ItemFailed``; returns when every item is answered, or
-        when ``stop()`` says so (the items not begun stay unanswered)."""
+        when ``stop()`` says so (the items not begun stay unanswered).
+
+        With ``done``, returns once every item is rendered or failed, and ``done()`` is
+        called when the last frame is written: the next task's frames render while this
+        one's are still being encoded (a batch's GPU does not wait at each mesh)."""
+        finished = False
+        try:
+            self._run(task, emit, stop)
+            finished = True
+        finally:
+            if finished and done is not None:
+                self.writer.when_written(task["id"], done)
+            elif self.writer is not None:
+                self.writer.flush()
+
+    def _run(self, task: dict, emit: Callable[[Message], None], stop: Callable[[], bool] | None) -> None:
         import warnings as _warnings
 
         from ..errors import NprWarning
@@ -309,7 +354,6 @@ class RenderState:
                     finish(in_flight.popleft())
             while in_flight:
                 finish(in_flight.popleft())
-            self.writer.flush()
 
 
 def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cover - runs in a child
@@ -369,11 +413,12 @@ def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cove
         if isinstance(msg, RunTask):
             task = msg.payload
             try:
-                state.run(task, send)
+                # answered once its last frame is written, while the next task renders
+                state.run(task, send, done=functools.partial(send, TaskDone(task["id"])))
             except Exception as exc:  # never leave a task without an answer
                 for it in task["items"]:
                     send(ItemFailed(task["id"], it["id"], error_line(exc)))
-            send(TaskDone(task["id"]))
+                send(TaskDone(task["id"]))
     state.close()
     from .. import meshcache
 
