@@ -81,18 +81,6 @@ def _node_ids(points: np.ndarray, tol: float):
 JUMP_BELOW = 1 << 16
 
 
-def _splitters(n: int) -> np.ndarray:
-    """The first ``n`` draws of ``default_rng(0).random`` (the same numbers every call;
-    kept, since making a generator costs more than ranking a short list)."""
-    global _DRAWS
-    if len(_DRAWS) < n:
-        _DRAWS = np.random.default_rng(0).random(max(n, 2 * len(_DRAWS)))
-    return _DRAWS[:n]
-
-
-_DRAWS = np.zeros(0)
-
-
 def _jump(prev: np.ndarray, cycles: bool = False):
     """:func:`_rank` by pointer jumping: each round every element not yet at its root
     adds its pointer's distance and skips to its pointer's pointer.
@@ -152,7 +140,7 @@ def _rank(prev: np.ndarray, spacing: int = 16):
     has_prev = prev >= 0
     nxt = np.full(n, -1, np.int64)
     nxt[prev[has_prev]] = idx[has_prev]
-    split = ~has_prev | (_splitters(n) < 1.0 / spacing)
+    split = ~has_prev | (np.random.default_rng(0).random(n) < 1.0 / spacing)
     sp = np.flatnonzero(split)
     owner = np.empty(n, np.int64)
     offset = np.zeros(n, np.int64)
