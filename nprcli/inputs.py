@@ -148,6 +148,22 @@ _MTLLIB = re.compile(rb"^[ \t]*mtllib[ \t]+([^\r\n]+?)[ \t]*\r?$", re.M)
 _MAP = re.compile(r"^\s*(map_\w+|bump|disp|decal|norm|refl)\s+(.+?)\s*$", re.M)
 
 
+def _mtllibs(data) -> list[str]:
+    """The ``mtllib`` names of an OBJ's bytes, in order.  The word is found by a plain
+    search and only its lines are matched (the line-anchored pattern over a whole scan of
+    a million faces took half a second; a search for the word takes milliseconds)."""
+    libs, at = [], data.find(b"mtllib")
+    while at >= 0:
+        start = data.rfind(b"\n", 0, at) + 1
+        end = data.find(b"\n", at)
+        end = len(data) if end < 0 else end
+        m = _MTLLIB.match(data[start:end])
+        if m:
+            libs.append(m.group(1).decode("utf-8", "replace"))
+        at = data.find(b"mtllib", end)
+    return libs
+
+
 def _obj_files(path: Path) -> list[tuple[Path, str]]:
     out: list[tuple[Path, str]] = []
     try:
@@ -155,7 +171,7 @@ def _obj_files(path: Path) -> list[tuple[Path, str]]:
             if os.fstat(fh.fileno()).st_size == 0:
                 return out
             with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-                libs = [m.group(1).decode("utf-8", "replace") for m in _MTLLIB.finditer(mm)]
+                libs = _mtllibs(mm)
     except (OSError, ValueError):
         return out
     for lib in libs:
