@@ -184,19 +184,29 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         md.name, md.source, md.sha256 = p.stem, str(p.resolve()), sha
         md.warnings = texture_problems(p)
         return md
-    import trimesh
+    plain = None
+    if ext == ".obj":       # the plainest OBJs (scans) without trimesh's per-line reader
+        from .objplain import PLAIN_FROM, read_plain_obj
 
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            scene = trimesh.load_scene(str(p), process=False)
-    except Exception as exc:
-        msg = " ".join(str(exc).split())[:160] or type(exc).__name__
-        raise MeshError(f"cannot read mesh ({msg})", where,
-                        "check that the file is a valid " + ext[1:].upper() + " file") from None
-    md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=sha,
-                    crease_angle=crease_angle, crease_length=crease_length, where=where)
-    del scene
+        if p.stat().st_size >= PLAIN_FROM:
+            plain = read_plain_obj(p.read_bytes())
+    if plain is not None:
+        md = _from_plain(plain[0], plain[1], object_name=p.name, name=p.stem, source=str(p.resolve()),
+                         sha256=sha, crease_angle=crease_angle, crease_length=crease_length, where=where)
+    else:
+        import trimesh
+
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                scene = trimesh.load_scene(str(p), process=False)
+        except Exception as exc:
+            msg = " ".join(str(exc).split())[:160] or type(exc).__name__
+            raise MeshError(f"cannot read mesh ({msg})", where,
+                            "check that the file is a valid " + ext[1:].upper() + " file") from None
+        md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=sha,
+                        crease_angle=crease_angle, crease_length=crease_length, where=where)
+        del scene
     md.format = ext[1:]
     md.warnings = texture_problems(p)
     if blob:
@@ -316,6 +326,24 @@ def _is_placeholder(mat, color, tex) -> bool:
         return False
 
 
+def _check_part(v: np.ndarray, f: np.ndarray, where: str) -> None:
+    if not np.all(np.isfinite(v)):
+        raise MeshError("mesh has NaN or infinite vertex coordinates", where,
+                        "repair the mesh (e.g. remove the broken vertices) and export it again")
+    if f.min() < 0 or f.max() >= len(v):
+        raise MeshError("mesh has faces that index missing vertices", where, "repair the mesh")
+
+
+def _from_plain(v: np.ndarray, f: np.ndarray, *, object_name: str, **kw) -> MeshData:
+    """MeshData of one part without materials, UVs or colours (:mod:`nprcli.objplain`):
+    what :func:`from_scene` makes of trimesh's scene of the same file."""
+    _check_part(v, f, kw["where"])
+    ones = np.ones(len(f), np.int32)
+    return build_mesh_data(v, f, None, None, ones, ones.copy(),
+                           [Material(name="material0", base_color=DEFAULT_COLOR, texture=None)], [object_name],
+                           **kw)
+
+
 def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
                crease_angle: float, where: str, crease_length: float = MIN_LENGTH) -> MeshData:
     import trimesh
@@ -339,11 +367,7 @@ def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
         f = np.asarray(geom.faces, dtype=np.int64)
         if len(f) == 0 or len(v) == 0:
             continue
-        if not np.all(np.isfinite(v)):
-            raise MeshError("mesh has NaN or infinite vertex coordinates", where,
-                            "repair the mesh (e.g. remove the broken vertices) and export it again")
-        if f.min() < 0 or f.max() >= len(v):
-            raise MeshError("mesh has faces that index missing vertices", where, "repair the mesh")
+        _check_part(v, f, where)
         t = np.asarray(transform, dtype=np.float64)
         if not np.array_equal(t, np.eye(4)):     # (no copy of a large mesh placed as it is)
             v = v @ t[:3, :3].T + t[:3, 3]

@@ -26,7 +26,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("base", ("nprcli._version", "nprcli.errors", "nprcli.paths", "nprcli.fileio")),
     ("data", ("nprcli.config", "nprcli.camera", "nprcli.mesh", "nprcli.sample", "nprcli.svg", "nprcli.output",
               "nprcli.views", "nprcli.geometry", "nprcli.resources", "nprcli.gl", "nprcli.templates",
-              "nprcli.inputs", "nprcli.meshcache")),
+              "nprcli.inputs", "nprcli.meshcache", "nprcli.objplain")),
     ("core", ("nprcli.core",)),
     ("techniques", ("nprcli.lines", "nprcli.painterly", "nprcli.passes")),
     ("styles", ("nprcli.registry",)),
