@@ -185,11 +185,10 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         md.warnings = texture_problems(p)
         return md
     plain = None
-    if ext == ".obj":       # the plainest OBJs (scans) without trimesh's per-line reader
-        from .objplain import PLAIN_FROM, read_plain_obj
+    if ext == ".obj":       # the plainest OBJs (scans) without trimesh or its per-line reader
+        from .objplain import read_plain_obj
 
-        if p.stat().st_size >= PLAIN_FROM:
-            plain = read_plain_obj(p.read_bytes())
+        plain = read_plain_obj(p.read_bytes())
     if plain is not None:
         md = _from_plain(plain[0], plain[1], object_name=p.name, name=p.stem, source=str(p.resolve()),
                          sha256=sha, crease_angle=crease_angle, crease_length=crease_length, where=where)

@@ -16,9 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-#: OBJ files from this many bytes are tried here first (all: the small ones then skip
-#: importing trimesh, ~0.4 s)
-PLAIN_FROM = 0
 #: more comment lines than this between the data: not plain enough
 MAX_COMMENTS = 1000
 
