@@ -295,9 +295,10 @@ def test_svg_from_the_cli_and_no_vector_output_for_raster_styles(tmp_path, engin
 
 
 def test_turntable_strokes_computed_ahead_in_processes_draw_the_same_frames(monkeypatch):
-    """``look_ahead``: the strokes of every view come from worker processes (forced here
-    with NPR_LINE_WORKERS; on a 2-core software rasteriser it is off by default) and the
-    frames are the very same as computed in the rendering process."""
+    """``look_ahead``: the strokes of every view come from worker processes (forked from
+    this one; forced here with NPR_LINE_WORKERS: a 2-core software rasteriser keeps them
+    in the rendering process by default) and the frames are the very same as computed in
+    the rendering process."""
     import nprcli.lines.ahead as A
 
     mesh = from_trimesh(trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=48,
@@ -317,10 +318,17 @@ def test_turntable_strokes_computed_ahead_in_processes_draw_the_same_frames(monk
     assert hits == [True] * 6
     assert all(np.array_equal(a, b) for a, b in zip(plain, ahead))
     assert plain[0].min() < 128                      # lines were drawn at all
-    # off on software rasterisers, few cores or short turntables unless the variable says
+    # by itself: on hardware rasterisers with 8 cores or more, for 24 views or more,
+    # the cores less two (at most 12), within the memory budget
+    import nprcli.output as O
+
     monkeypatch.delenv(A.AHEAD_ENV)
-    assert A.ahead_workers(360, software=True) == 0 and A.ahead_workers(10, software=False) == 0
-    assert A.ahead_workers(360, software=False) == 0      # not by itself (AUTO is off)
+    monkeypatch.setattr(O, "usable_cores", lambda: 16)
+    assert A.ahead_workers(360, software=False) == 12 and A.ahead_workers(24, software=False) == 12
+    assert A.ahead_workers(360, software=True) == 0 and A.ahead_workers(23, software=False) == 0
+    assert A.ahead_workers(360, software=False, mesh_nbytes=400 << 20) == 3
+    monkeypatch.setattr(O, "usable_cores", lambda: 6)
+    assert A.ahead_workers(360, software=False) == 0
 
 
 def test_a_flat_fill_renders_no_light_target(cube):

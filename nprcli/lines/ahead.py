@@ -2,21 +2,23 @@
 computes them for the views a turntable will render in worker processes.
 
 The per-view work of a line drawing -- contours, suggestive contours, chaining, smoothing,
-widths -- is numpy on the CPU, about 10-35 ms a view on a 70 k-face scan, and holds the
-GIL (threads gain nothing: 1.07x on two).  On a GPU host the GPU renders such a frame in
+widths -- is numpy on the CPU, about 7-20 ms a view on a 70 k-face scan, and holds the
+GIL (threads gain little: 1.1-1.4x on two).  On a GPU host the GPU renders such a frame in
 a few milliseconds, so this work sets the rate; the views of a turntable are known
-before the first is drawn, so :class:`StrokeAhead` hands them to a pool of processes,
-each with its own copy of the mesh and its per-mesh analysis, and the lines pass takes
-each view's strokes when it draws it (identical to computing them there: the function
-is deterministic).  It starts only when ``NPR_LINE_WORKERS`` asks (:data:`AUTO` is off:
-measured on a 16-core GPU host, the rendering process computing each view's strokes while
-the GPU rasterises its geometry was twice as fast for 120-frame turntables); the rules
-for when it would start by itself are kept for that switch.
+before the first is drawn, so :class:`StrokeAhead` hands them to a pool of processes
+forked from the rendering process (sharing its mesh and per-mesh analysis), and the
+lines pass takes each view's strokes when it draws it (identical to computing them
+there: the function is deterministic).  On a 16-core H100 host it took the bunny's
+``lines`` from 64-72 to 197-280 frames/s and ``suggestive`` from 45-46 to 156-213
+(render only, 1024^2); the spawned pool it replaced was slower than none (docs/performance.md).
+It starts on hardware rasterisers with ``MIN_CORES`` cores for turntables of ``MIN_VIEWS``
+views or more; ``NPR_LINE_WORKERS`` overrides the count (0 = off).
 """
 
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -28,21 +30,15 @@ from .strokes import Strokes, build_strokes
 
 #: environment override of the look-ahead's process count (0 = off)
 AHEAD_ENV = "NPR_LINE_WORKERS"
-#: whether the look-ahead starts by itself where the rules below allow it.  Off: on an
-#: H200 host (16 cores) a 120-frame 1024^2 lines turntable took 3.78 s with the pool and
-#: 1.79 s without it (the strokes computed in the rendering process while the geometry
-#: rasterises, ``PassKind.begin``: 101 frames/s), suggestive 28 against 60 frames/s --
-#: the pool's start-up outweighs what it saves at these lengths.  NPR_LINE_WORKERS=N
-#: still asks for it.
-AUTO = False
 #: hosts with fewer usable cores keep the work in the rendering process
 MIN_CORES = 8
-#: turntables with fewer views are not worth the pool's start-up (~0.5 s)
+#: turntables with fewer views keep the work in the rendering process
 MIN_VIEWS = 24
 #: at most this many processes (the rendering process and its encoders keep the rest)
 MAX_WORKERS = 12
-#: host memory the workers' copies of the mesh may take together (each holds about three
-#: times the mesh's arrays once its analysis is built)
+#: host memory the workers may take together, each counted at three times the mesh's
+#: arrays (what a spawned copy holds once its analysis is built; forked ones share the
+#: mesh and hold their views' temporaries)
 MEMORY_BUDGET = 4 << 30
 
 
@@ -76,8 +72,6 @@ def ahead_workers(views: int, software: bool, mesh_nbytes: int = 0) -> int:
             return max(0, int(env))
         except ValueError:
             return 0
-    if not AUTO:
-        return 0
     from ..output import usable_cores
 
     cores = usable_cores()
@@ -116,7 +110,13 @@ def _shippable(mesh):
 
 
 class StrokeAhead:
-    """Strokes of the given views computed in ``workers`` spawned processes.
+    """Strokes of the given views computed in ``workers`` processes.
+
+    Where the platform forks (Linux), the workers are forked from the rendering process:
+    they start in milliseconds and share its mesh and per-mesh analysis (copy-on-write)
+    instead of importing npr and receiving a pickled copy each -- the start-up that made
+    the spawned pool slower than no pool for 120-frame turntables.  They run numpy only,
+    never GL.  Elsewhere they are spawned with a copy of the mesh.
 
     ``views``: (camera, size, px, ssaa, light) per view, in drawing order.  ``take``
     gives a view's (settings, lines, strokes), waiting for it, or None for a view not
@@ -124,18 +124,24 @@ class StrokeAhead:
 
     def __init__(self, mesh, source_names, params: dict, render: dict, views: list, workers: int) -> None:
         import multiprocessing as mp
+        import warnings
         from concurrent.futures import ProcessPoolExecutor
 
         self.mesh = mesh
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                        initializer=_init,
-                                        initargs=(_shippable(mesh), tuple(source_names), dict(params), dict(render)))
+        forks = sys.platform.startswith("linux")
+        ctx = mp.get_context("fork" if forks else "spawn")
+        state = (mesh if forks else _shippable(mesh), tuple(source_names), dict(params), dict(render))
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init, initargs=state)
         self.futures = {}
-        for camera, size, px, ssaa, light in views:
-            key = view_key(camera, size, ssaa)
-            if key not in self.futures:
-                self.futures[key] = self.pool.submit(_view, camera, tuple(size), float(px), int(ssaa),
-                                                     tuple(float(x) for x in light))
+        with warnings.catch_warnings():
+            # Python 3.12 warns of fork() beside threads (the encoders, the GL driver's):
+            # the workers touch neither, only numpy on arrays they inherited
+            warnings.filterwarnings("ignore", message=r".*fork\(\) may lead to deadlocks", category=DeprecationWarning)
+            for camera, size, px, ssaa, light in views:
+                key = view_key(camera, size, ssaa)
+                if key not in self.futures:
+                    self.futures[key] = self.pool.submit(_view, camera, tuple(size), float(px), int(ssaa),
+                                                         tuple(float(x) for x in light))
 
     def take(self, mesh, camera, size, ssaa):
         if mesh is not self.mesh:
