@@ -23,6 +23,7 @@ path, read top to bottom; the cache's own file handling lives in ``meshcache``.
 
 from __future__ import annotations
 
+import functools
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -62,6 +63,46 @@ class _Failed:
 
     def __init__(self, error: Exception) -> None:
         self.error = error
+
+
+class _Building:
+    """A :meth:`MeshData.derived` value built on a thread, started where its input is
+    ready (the convex hull, while the rest of the mesh is built) and taken by the first
+    caller that needs it.  A forked process, which has no such thread, builds it itself;
+    pickling takes the value."""
+    __slots__ = ("_build", "_thread", "_box", "_pid")
+
+    def __init__(self, build) -> None:
+        import threading
+
+        self._build, self._box, self._pid = build, [], os.getpid()
+        self._thread = threading.Thread(target=self._run, name="npr-derive", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self._box.append((True, self._build()))
+        except Exception as exc:
+            self._box.append((False, exc))
+
+    def value(self):
+        if os.getpid() != self._pid:
+            return self._build()
+        self._thread.join()
+        ok, value = self._box[0]
+        if not ok:
+            raise value
+        return value
+
+    def __reduce__(self):
+        try:
+            return (_same, (self.value(),))
+        except Exception as exc:
+            return (_Failed, (exc,))
+
+
+def _same(value):
+    return value
 
 
 @dataclass
@@ -106,6 +147,12 @@ class MeshData:
         error (a batch's frames of a mesh fail at once instead of each repeating the
         analysis)."""
         hit = self._cache.get(key)
+        if isinstance(hit, _Building):
+            try:
+                hit = self._cache[key] = hit.value()
+            except Exception as exc:
+                self._cache[key] = _Failed(exc)
+                raise
         if hit is None:
             try:
                 hit = self._cache[key] = build()
@@ -135,17 +182,7 @@ class MeshData:
     def hull_points(self) -> np.ndarray:
         """Points whose projection frames the mesh (H, 3), normalised frame: the convex
         hull's vertices, or all vertices for a small or flat mesh (as cheap to project)."""
-        def build():
-            pts = self.vertices
-            if len(pts) > HULL_FROM:
-                from scipy.spatial import ConvexHull, QhullError
-
-                try:
-                    pts = self.vertices[ConvexHull(self.vertices).vertices]
-                except (QhullError, ValueError):
-                    pass
-            return np.ascontiguousarray(pts, dtype=np.float64)
-        return self.derived(("hull",), build)
+        return self.derived(("hull",), lambda: hull_points_of(self.vertices))
 
     def summary(self) -> dict:
         return {
@@ -450,6 +487,19 @@ def _to_rgba(tex):
 
 # --------------------------------------------------------------------------- processing
 
+def hull_points_of(vertices: np.ndarray) -> np.ndarray:
+    """:meth:`MeshData.hull_points` of these vertices."""
+    pts = vertices
+    if len(pts) > HULL_FROM:
+        from scipy.spatial import ConvexHull, QhullError
+
+        try:
+            pts = vertices[ConvexHull(vertices).vertices]
+        except (QhullError, ValueError):
+            pass
+    return np.ascontiguousarray(pts, dtype=np.float64)
+
+
 def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
     """(F,3) cross products (p1 - p0) x (p2 - p0) of the faces ``f`` (F,3) over ``v`` (V,3),
     in chunks so that the temporaries stay small on large meshes."""
@@ -508,6 +558,9 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     remap = np.cumsum(used) - 1
     wv = wv[used]
     wf = remap[wf]
+    # the framing's convex hull (scipy's import and qhull, ~0.7 s at 1 M faces) on a thread
+    # while the normals and render vertices are built: both mostly outside the GIL
+    hull = _Building(functools.partial(hull_points_of, wv)) if len(wv) > HULL_FROM else None
 
     angles = _corner_angles(wv, wf)
     labels, group_normals = smooth_normals_with_creases(wv, wf, fn, angles, face_object, crease_angle,
@@ -569,6 +622,8 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
         center=center, scale=radius, crease_angle=float(crease_angle), crease_length=float(crease_length),
     )
     md._cache["groups"] = groups
+    if hull is not None:
+        md._cache[("hull",)] = hull
     if uvs is not None:
         # how large one UV unit is on the surface, so textures applied through the mesh's
         # UVs get the same density in model units whatever the atlas' scale

@@ -253,3 +253,32 @@ def test_a_derived_build_that_fails_is_not_run_again():
         with pytest.raises(RuntimeError, match="singular"):
             mesh.derived(("test-failing",), build)
     assert len(calls) == 1 and mesh.derived(("other",), lambda: 7) == 7
+
+
+def test_a_large_mesh_builds_its_hull_on_a_thread_with_the_same_points(monkeypatch):
+    """Above HULL_FROM vertices the framing's convex hull is built on a thread while the
+    rest of the mesh is built (scipy's import and qhull overlap the normals); what
+    ``hull_points`` gives is what building it in place gives, in this process, after a
+    pickle, and a failing build raises on every call."""
+    import pickle
+
+    import nprcli.mesh as M
+
+    monkeypatch.setattr(M, "HULL_FROM", 100)
+    mesh = from_trimesh(trimesh.creation.icosphere(subdivisions=3))      # 642 vertices
+    pending = mesh._cache[("hull",)]
+    assert isinstance(pending, M._Building)
+    again = pickle.loads(pickle.dumps(mesh))
+    got = mesh.hull_points()
+    assert isinstance(mesh._cache[("hull",)], np.ndarray)
+    assert np.array_equal(got, M.hull_points_of(mesh.vertices)) and 100 < len(got) <= len(mesh.vertices)
+    assert np.array_equal(again.hull_points(), got)
+    small = from_trimesh(trimesh.creation.box())
+    assert ("hull",) not in small._cache and np.array_equal(small.hull_points(), small.vertices)
+
+    def broken():
+        raise ValueError("no hull")
+    mesh._cache[("hull",)] = M._Building(broken)
+    for _ in range(2):
+        with pytest.raises(ValueError, match="no hull"):
+            mesh.hull_points()
