@@ -126,6 +126,16 @@ def get_mesh(mesh, crease_angle: float = 40.0, crease_length: float = 0.08) -> M
     return from_trimesh(mesh, **creases)
 
 
+def view_camera(config, mesh: MeshData, azimuth: float, elevation: float, notes: dict | None = None) -> Camera:
+    """The camera of one view of ``mesh`` under ``config`` (its camera section and render
+    size), before :func:`nprcli.camera.framed` fits it."""
+    c = config.camera
+    w, h = config.render["size"]
+    up, front, _ = resolve_axes(c["up"], c["front"], mesh.up_convention())
+    return Camera(azimuth=float(azimuth), elevation=float(elevation), fov=c["fov"], projection=c["projection"],
+                  up=up, front=front, margin=c["margin"], width=w, height=h, notes={} if notes is None else notes)
+
+
 def _dependency_state(path: Path) -> tuple:
     """(path, size, mtime) of the files a mesh file names (MTL, images, buffers): a cached
     mesh is reused only while they are unchanged."""
@@ -367,8 +377,7 @@ class Renderer:
         batches), a list of azimuths frames their union.
         """
         c = self._live().config.camera
-        w, h = self.config.render["size"]
-        up, front, why = self.axes()
+        _, _, why = self.axes()
         el = c["elevation"] if elevation is None else float(elevation)
         notes = {"up": why} if why != "set" else {}
         if azimuth is None:
@@ -376,8 +385,7 @@ class Renderer:
         if azimuth == "auto":
             azimuth, info = self.auto_azimuth(el)
             notes["azimuth"] = {"auto": True, **info}
-        cam = Camera(azimuth=float(azimuth), elevation=el, fov=c["fov"], projection=c["projection"], up=up,
-                     front=front, margin=c["margin"], width=w, height=h, notes=notes)
+        cam = view_camera(self.config, self.mesh, float(azimuth), el, notes)
         return framed(cam, self.mesh, "turn" if over is None and c["fit"] == "turn" else over)
 
     def _live(self) -> "Renderer":

@@ -479,3 +479,41 @@ def test_a_task_is_answered_after_its_last_frame_is_written_while_the_next_rende
         frames = [i for i in mine if isinstance(events[i], FrameDone)]
         assert len(done) == 1 and len(frames) == len(t.items) and max(frames) < done[0]
     assert all(drawn(Path(it.output)) > 40 for it in plan.items)
+
+
+def test_the_next_tasks_mesh_and_its_turn_framing_are_prepared_beforehand(tmp_path, engine, monkeypatch):
+    """``prefetch`` loads the next task's mesh, its analysis and the framing of the whole
+    turn at each of its elevations on a thread: its task then fits no camera, and draws
+    what a worker without the prefetch draws."""
+    import tomllib
+
+    from nprcli import camera, renderer
+    from nprcli.batch.plan import make_plan, make_tasks
+    from nprcli.batch.worker import RenderState
+
+    make_meshes(tmp_path / "m", bad=False)
+    m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/ball.obj", "m/brick.obj"]\nstyles = ["toon"]\n'
+                 'views = { azimuths = [0, 120], elevation = [0, 35] }\n')
+    plan = make_plan(tomllib.loads(m.read_text()), str(m), tmp_path)
+    task = make_tasks(plan.items, 1)[1]
+    assert len({it.elevation for it in task.items}) == 2
+
+    def render(state):
+        state.run(task.payload(plan), lambda msg: None)
+        return [np.asarray(Image.open(it.output)) for it in task.items]
+
+    plain = RenderState()
+    try:
+        want = render(plain)
+    finally:
+        plain.close()
+    renderer._MESH_CACHE.clear()                 # the mesh (and its framings) afresh
+    state = RenderState()
+    try:
+        state.prefetch(task.payload(plan))
+        state._wait_prefetch(task.mesh)
+        monkeypatch.setattr(camera, "fit_camera", lambda *a, **k: pytest.fail("fitted during the task"))
+        got = render(state)
+    finally:
+        state.close()
+    assert all(np.array_equal(a, b) for a, b in zip(want, got)) and len(got) == 4
