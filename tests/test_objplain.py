@@ -39,12 +39,13 @@ def trimesh_arrays(path):
     return np.asarray(g.vertices), np.asarray(g.faces)
 
 
+@pytest.mark.parametrize("chunk", [objplain.CHUNK, 700, 1])     # the text at once, in pieces, a line at a time
 @pytest.mark.parametrize("kw", [{}, {"unused": 7}, {"comments": True}, {"crlf": True}, {"blank": True},
                                 {"unused": 3, "comments": True, "crlf": True, "blank": True}])
-def test_plain_files_read_as_trimesh_reads_them(tmp_path, kw):
+def test_plain_files_read_as_trimesh_reads_them(tmp_path, kw, chunk):
     p = tmp_path / "s.obj"
     p.write_bytes(sphere_text(**kw))
-    got = read_plain_obj(p.read_bytes())
+    got = read_plain_obj(p.read_bytes(), chunk=chunk)
     assert got is not None
     v, f = trimesh_arrays(p)
     assert np.array_equal(got[0], v) and np.array_equal(got[1], f)
@@ -78,9 +79,19 @@ NOT_PLAIN = [
 ]
 
 
+@pytest.mark.parametrize("chunk", [objplain.CHUNK, 9, 1])
 @pytest.mark.parametrize("text", NOT_PLAIN)
-def test_anything_else_is_left_to_trimesh(text):
-    assert read_plain_obj(text) is None
+def test_anything_else_is_left_to_trimesh(text, chunk):
+    assert read_plain_obj(text, chunk=chunk) is None
+
+
+def test_too_many_comments_or_blank_lines_in_all_the_pieces_are_not_plain():
+    body = sphere_text().split(b"\n")
+    many = b"\n".join(body[:5] + [b"# note"] * (objplain.MAX_COMMENTS + 1) + body[5:])
+    blank = b"\n".join(body[:5] + [b" "] * (objplain.MAX_COMMENTS + 1) + body[5:])     # each looked at in Python
+    for chunk in (objplain.CHUNK, 64):
+        assert read_plain_obj(many, chunk=chunk) is None and read_plain_obj(blank, chunk=chunk) is None
+        assert read_plain_obj(b"\n".join(body[:5] + [b"# note"] * 10 + body[5:]), chunk=chunk) is not None
 
 
 def test_load_mesh_gives_the_same_mesh_either_way(tmp_path, monkeypatch):
