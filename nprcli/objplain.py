@@ -3,13 +3,14 @@
 Scans and remeshed surfaces are usually written so (MeshLab, trimesh, Open3D without
 normals), and they are the files with millions of faces, where trimesh's OBJ reader
 spends seconds in per-line Python.  Here the text is checked and parsed a few megabytes
-of whole lines at a time (numpy, and a ``split`` for the coordinates: the temporaries stay
-small).  Anything else -- texture coordinates, normals, groups, objects, materials, vertex colours, polygons, slashes, relative, zero
-or out-of-range indices, vertices after faces, tabs, other line kinds, a comment after
-data on a line, more than ``MAX_COMMENTS`` comment lines -- returns None and trimesh
-reads the file, as it reads every other format.  What this returns is what trimesh
-returns for the same file (``process=False``): the vertices the faces use, in file
-order, and the faces re-indexed to them (the tests compare the two).
+of whole lines at a time (numpy, and a ``split`` for the coordinates: the temporaries
+stay small).  Anything else -- texture coordinates, normals, groups, objects, materials,
+vertex colours, polygons, slashes, relative, zero or out-of-range indices, vertices
+after faces, tabs, other line kinds, a comment after data on a line, more than
+``MAX_COMMENTS`` comment lines -- returns None and trimesh reads the file, as it reads
+every other format.  What this returns is what trimesh returns for the same file
+(``process=False``): the vertices the faces use, in file order, and the faces
+re-indexed to them (the tests compare the two).
 """
 
 from __future__ import annotations
