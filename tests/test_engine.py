@@ -34,3 +34,72 @@ def test_close_releases_the_targets_and_rendering_goes_on(engine, sphere_mesh):
     assert engine.target_bytes() == 0
     again = Renderer(sphere_mesh, "toon", size=(64, 64)).render_array()
     assert np.array_equal(first, again)
+
+
+# ------------------------------------------------------- image-space passes as compute
+
+
+STYLES = ["shaded", "toon", "gooch", "hatching", "stipple", "charcoal", "dither", "edges", "silhouette",
+          "painterly", "lines", "suggestive"]
+
+
+def test_every_style_draws_the_same_with_its_passes_as_compute_shaders(engine, monkeypatch):
+    """Forced on here (a software rasteriser runs fragments faster, so compute is off by
+    default on it): each image-space pass that can runs as its compute twin, and every
+    style's frame, a scan-like blob and a creased part, is the very same."""
+    import trimesh
+
+    from nprcli.mesh import from_trimesh
+
+    blob = trimesh.creation.icosphere(subdivisions=3)
+    blob.vertices *= 1.0 + 0.15 * np.sin(3.0 * blob.vertices[:, :1]) * np.cos(2.0 * blob.vertices[:, 1:2])
+    cyl = trimesh.creation.cylinder(radius=0.3, height=0.6, sections=32)
+    cyl.apply_translation((0.3, 0.0, 0.55))
+    part = trimesh.util.concatenate([trimesh.creation.box(extents=(1.6, 1.0, 0.5)), cyl])
+    meshes = [from_trimesh(blob, name="blob"), from_trimesh(part, name="part")]
+    for mesh in meshes:
+        for style in STYLES:
+            r = Renderer(mesh, style, size=(80, 72))
+            eng = r.engine
+            monkeypatch.setattr(eng, "compute_passes", False)
+            plain = r.render_array(azimuth=35)
+            monkeypatch.setattr(eng, "compute_passes", True)
+            computed = r.render_array(azimuth=35)
+            assert np.array_equal(plain, computed), (mesh.name, style)
+    used = [k for k, t in eng.twins.items() if t is not None]
+    assert len(used) >= 15 and len(used) >= 0.7 * len(eng.twins)   # most image-space programs have one
+
+
+def test_compute_twins_only_of_passes_that_can_run_so(tmp_path):
+    """A fragment stage with derivatives, discard, several outputs or a vertex stage of
+    its own keeps running as fragments; a plain one becomes a compute shader."""
+    from nprcli.gl.program import ProgramSource, compute_twin_source
+
+    def twin(body: str, vertex: str = "") -> str | None:
+        p = tmp_path / "p.glsl"
+        p.write_text(vertex + "#if defined FRAGMENT_SHADER\nuniform sampler2D u_src;\n" + body + "\n#endif\n")
+        return compute_twin_source(ProgramSource(p), "rgba16f")
+
+    plain = twin("out vec4 o;\nvoid main() { o = texelFetch(u_src, ivec2(gl_FragCoord.xy), 0); }")
+    assert plain is not None and "layout(rgba16f, binding = 0)" in plain and "imageStore(npr_target, p, o)" in plain
+    assert "gl_FragCoord" not in plain.split("#line 1", 1)[1]
+    for body in ["out vec4 o;\nvoid main() { if (gl_FragCoord.x < 2.0) discard; o = vec4(1.0); }",
+                 "out vec4 o;\nvoid main() { o = vec4(fwidth(gl_FragCoord.x)); }",
+                 "out vec4 a;\nout vec4 b;\nvoid main() { a = b = vec4(1.0); }",
+                 "in vec2 v_pos;\nout vec4 o;\nvoid main() { o = vec4(v_pos, 0.0, 1.0); }"]:
+        assert twin(body) is None, body
+    vertex = "#if defined VERTEX_SHADER\nvoid main() { gl_Position = vec4(0.0); }\n#endif\n"
+    assert twin("out vec4 o;\nvoid main() { o = vec4(1.0); }", vertex) is None
+
+
+def test_compute_passes_are_on_for_hardware_opengl_4_3_unless_the_environment_says(engine, monkeypatch):
+    from nprcli.core.engine import COMPUTE_ENV, compute_passes_wanted
+
+    monkeypatch.delenv(COMPUTE_ENV, raising=False)
+    assert engine.compute_passes == compute_passes_wanted(engine.info.software, engine.ctx.version_code)
+    assert compute_passes_wanted(False, 460) and not compute_passes_wanted(True, 450)
+    assert not compute_passes_wanted(False, 330)
+    monkeypatch.setenv(COMPUTE_ENV, "1")
+    assert compute_passes_wanted(True, 450) and not compute_passes_wanted(True, 330)
+    monkeypatch.setenv(COMPUTE_ENV, "0")
+    assert not compute_passes_wanted(False, 460)

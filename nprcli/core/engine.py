@@ -16,13 +16,29 @@ from typing import Any, Callable
 import numpy as np
 
 from ..gl.context import get_context, gl_info
-from ..gl.program import ProgramSource, build_program
+from ..gl.program import ProgramSource, build_program, compute_twin_source
 from .targets import TARGET_FORMATS, ZBUFFER
 
 #: bytes of render targets kept alive between frames (at least 3x one frame's use)
 TARGET_BUDGET = 512 * 1024 * 1024
 
 _BYTES_PER_COMPONENT = {"f1": 1, "f2": 2, "f4": 4}
+#: environment switch of image-space passes as compute shaders ("1" on, "0" off; unset:
+#: on for hardware OpenGL 4.3+, off on software rasterisers, where fragments are faster)
+COMPUTE_ENV = "NPR_COMPUTE_PASSES"
+
+
+def compute_passes_wanted(software: bool, version_code: int) -> bool:
+    """Whether image-space passes run as compute shaders: ``$NPR_COMPUTE_PASSES`` if set,
+    else on hardware with OpenGL 4.3 or later.  On an H100 or H200 (graphics units on a
+    small part of the chip) a 9-tap pass at 2048^2 took 1.03 ms as fragments and 0.06 ms
+    as compute; on Mesa llvmpipe compute was about 2x slower (bench/bench_gpu_passes.py)."""
+    import os
+
+    env = os.environ.get(COMPUTE_ENV, "").strip()
+    if env in ("0", "1"):
+        return env == "1" and version_code >= 430
+    return not software and version_code >= 430
 
 
 class MeshGPU:
@@ -110,6 +126,9 @@ class Engine:
         self._target_bytes: dict[tuple, int] = {}
         self._tick = 0
         self._gl_flush = None
+        self.program_sources: dict[int, Any] = {}
+        self.twins: dict[tuple, Any] = {}
+        self.compute_passes = compute_passes_wanted(self.info.software, self.ctx.version_code)
 
     @classmethod
     def get(cls, backend: str | None = None, device: int | None = None) -> "Engine":
@@ -129,7 +148,28 @@ class Engine:
         if prog is None:
             prog = build_program(self.ctx, path, defines, [path.parent], varyings, source=src)
             self.programs[key] = prog
+            self.program_sources[prog.glo] = src
         return prog
+
+    def compute_twin(self, program, image_format: str):
+        """The compute shader that does what the image-space ``program`` does, writing a
+        target of ``image_format`` (:func:`nprcli.gl.program.compute_twin_source`), or None
+        where it has none or this context runs image-space passes as fragments
+        (:attr:`compute_passes`)."""
+        if not self.compute_passes:
+            return None
+        key = (program.glo, image_format)
+        if key not in self.twins:
+            twin = None
+            src = self.program_sources.get(program.glo)
+            text = compute_twin_source(src, image_format) if src is not None else None
+            if text is not None:
+                try:
+                    twin = self.ctx.compute_shader(text)
+                except Exception:        # a stage this compiler will not take as compute: fragments
+                    twin = None
+            self.twins[key] = twin
+        return self.twins[key]
 
     def fullscreen_vao(self, program):
         vao = self.fullscreen_vaos.get(program.glo)

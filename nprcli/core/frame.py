@@ -10,6 +10,10 @@ import numpy as np
 from ..camera import Camera
 from ..config import size_scale
 from ..errors import StyleError
+from .targets import TARGET_FORMATS
+
+#: (components, dtype) of a render target -> its GLSL image format (the same names)
+IMAGE_FORMATS = {spec: name for name, spec in TARGET_FORMATS.items()}
 
 
 @dataclass
@@ -81,14 +85,45 @@ def draw_fullscreen(engine, program, fbo, size: tuple[int, int], uniforms: Mappi
     import moderngl
 
     values = dict(uniforms)
-    for unit, (uname, tex) in enumerate(dict(textures).items()):
+    textures = dict(textures)
+    for unit, (uname, tex) in enumerate(textures.items()):
         tex.use(unit)
         values[uname] = unit
-    set_uniforms(program, values)
+    twin = _compute_twin(engine, program, fbo, textures)
     fbo.use()
+    if twin is not None:       # the same pass as a compute shader: see Engine.compute_twin
+        from ..gl.program import COMPUTE_GROUP
+
+        values["npr_size"] = tuple(int(v) for v in size)
+        set_uniforms(twin, values)
+        fbo.color_attachments[0].bind_to_image(0, read=False, write=True)
+        gx, gy = COMPUTE_GROUP
+        twin.run(-(-int(size[0]) // gx), -(-int(size[1]) // gy))
+        engine.ctx.memory_barrier()
+        return
+    set_uniforms(program, values)
     fbo.viewport = (0, 0, *size)
     engine.ctx.disable(moderngl.DEPTH_TEST)
     engine.fullscreen_vao(program).render(vertices=3)
+
+
+#: GL minification filters that read mipmaps
+_MIPMAP_FILTERS = (0x2700, 0x2701, 0x2702, 0x2703)
+
+
+def _compute_twin(engine, program, fbo, textures: Mapping[str, Any]):
+    """The compute twin of ``program`` for drawing into ``fbo`` (one colour target, no
+    depth), or None: also where a texture it samples has mipmaps or distinct minifying and
+    magnifying filters (a fragment's implicit level of detail could pick another filter)."""
+    if not engine.compute_passes or len(fbo.color_attachments) != 1 or fbo.depth_attachment is not None:
+        return None
+    for tex in textures.values():
+        lo, hi = getattr(tex, "filter", (0, 0))
+        if lo in _MIPMAP_FILTERS or lo != hi:
+            return None
+    target = fbo.color_attachments[0]
+    fmt = IMAGE_FORMATS.get((getattr(target, "components", 0), getattr(target, "dtype", "")))
+    return engine.compute_twin(program, fmt) if fmt else None
 
 
 def matrix_uniform(m: np.ndarray) -> tuple:

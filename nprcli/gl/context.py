@@ -18,6 +18,8 @@ from ..errors import BackendError
 
 BACKENDS = ("egl", "auto", "default")
 MIN_GL = 330
+#: the version asked for first (compute shaders); MIN_GL where the driver has less
+COMPUTE_GL = 430
 
 _CONTEXT = None
 _CONTEXT_KEY: tuple | None = None
@@ -61,7 +63,10 @@ def _create(backend: str, device: int | None):
         kwargs["backend"] = "egl"
         if device is not None:
             kwargs["device_index"] = device
-    return moderngl.create_context(standalone=True, require=MIN_GL, **kwargs)
+    try:       # 4.3 where the driver has it: image-space passes can then run as compute shaders
+        return moderngl.create_context(standalone=True, require=COMPUTE_GL, **kwargs)
+    except Exception:
+        return moderngl.create_context(standalone=True, require=MIN_GL, **kwargs)
 
 
 def get_context(backend: str | None = None, device: int | None = None):

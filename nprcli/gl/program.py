@@ -237,6 +237,7 @@ class ProgramSource:
                              "fence the fragment code with `#if defined FRAGMENT_SHADER`")
         for stage in present:
             self._assemble(stage, body)
+        self.vertex_custom = "VERTEX_SHADER" in present
         if "VERTEX_SHADER" not in present:
             vs_path = (include_dir() / FULLSCREEN_VS).resolve()
             self._assemble("VERTEX_SHADER", expand(vs_path, self.table, search))
@@ -245,6 +246,49 @@ class ProgramSource:
         pre = [GLSL_VERSION, f"#define {stage} 1", *_define_lines(self.defines), "#line 1"]
         self.stages[stage] = "\n".join(pre + [t for t, _, _ in body]) + "\n"
         self.origins[stage] = [(fid, line) for _, fid, line in body]
+
+
+#: what a fragment stage may not hold to run as a compute shader (no derivatives, no
+#: discarded fragments, no varyings: image-space passes read targets by pixel)
+_FRAGMENT_ONLY = re.compile(r"\b(discard|dFdx|dFdy|fwidth|gl_FragDepth|gl_SamplePosition|gl_FrontFacing"
+                            r"|interpolateAt\w*)\b|^\s*(?:flat\s+|smooth\s+|noperspective\s+)?in\s+\w+\s+\w+",
+                            re.M)
+_OUT_RE = re.compile(r"^\s*out\s+vec4\s+(\w+)\s*;", re.M)
+_MAIN_RE = re.compile(r"\bvoid\s+main\s*\(\s*(?:void)?\s*\)")
+#: invocations of a compute twin's work group (x, y)
+COMPUTE_GROUP = (8, 8)
+
+
+def compute_twin_source(source: ProgramSource, image_format: str) -> str | None:
+    """The fragment stage of an image-space pass as a compute shader writing its one
+    ``out vec4`` to an ``image_format`` image (``npr_target``, unit 0) at each pixel of
+    ``npr_size``, with ``gl_FragCoord`` the pixel's centre as the full-screen triangle
+    gives it; None for a stage that cannot run so (derivatives, ``discard``, varyings,
+    several outputs).  The same arithmetic on the same inputs: on GPUs whose graphics
+    units are a small part of the chip (data-centre parts) it runs many times faster."""
+    fs = source.stages.get("FRAGMENT_SHADER")
+    if fs is None or "GEOMETRY_SHADER" in source.stages or source.vertex_custom:
+        return None
+    head, sep, body = fs.partition("\n#line 1\n")
+    outs = _OUT_RE.findall(body)
+    if not sep or len(outs) != 1 or _FRAGMENT_ONLY.search(body) or len(_MAIN_RE.findall(body)) != 1:
+        return None
+    out = outs[0]
+    body = _OUT_RE.sub(lambda m: f"vec4 {m.group(1)};", body)
+    body = re.sub(r"\bgl_FragCoord\b", "npr_FragCoord", _MAIN_RE.sub("void npr_main()", body))
+    head = head.replace(GLSL_VERSION, "#version 430 core", 1)
+    gx, gy = COMPUTE_GROUP
+    return (f"{head}\n#define NPR_COMPUTE 1\nvec4 npr_FragCoord;\n#line 1\n{body}\n"
+            f"layout(local_size_x = {gx}, local_size_y = {gy}) in;\n"
+            f"layout({image_format}, binding = 0) writeonly uniform image2D npr_target;\n"
+            "uniform ivec2 npr_size;\n"
+            "void main() {\n"
+            "    ivec2 p = ivec2(gl_GlobalInvocationID.xy);\n"
+            "    if (p.x >= npr_size.x || p.y >= npr_size.y) return;\n"
+            "    npr_FragCoord = vec4(vec2(p) + 0.5, 0.5, 1.0);\n"
+            "    npr_main();\n"
+            f"    imageStore(npr_target, p, {out});\n"
+            "}\n")
 
 
 def build_program(ctx, path: Path, defines: Mapping[str, object] | None = None,
