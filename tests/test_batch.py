@@ -517,3 +517,27 @@ def test_the_next_tasks_mesh_and_its_turn_framing_are_prepared_beforehand(tmp_pa
     finally:
         state.close()
     assert all(np.array_equal(a, b) for a, b in zip(want, got)) and len(got) == 4
+
+
+def test_workers_start_before_the_plan_and_none_outlive_the_command(tmp_path, engine, monkeypatch):
+    """``npr batch`` starts its worker processes before it plans the batch (they wait for
+    their slot); the pool takes those and starts no others, and a batch that fails to plan
+    (or needs fewer) ends them with the command."""
+    import multiprocessing
+
+    from nprcli.batch import pool
+
+    started = []
+    real = pool._start_process
+    monkeypatch.setattr(pool, "_start_process", lambda: started.append(1) or real())
+    make_meshes(tmp_path / "m", bad=False)
+    m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/ball.obj", "m/brick.obj"]\nstyles = ["toon"]\n'
+                                   'views = { frames = 2 }\noutput = "out/{mesh}/f{frame}.png"\n')
+    res = run(["batch", str(m), "--workers", "2", "-q"])
+    assert res.exit_code == 0, res.output
+    assert len(started) == 2 and pool._WARM == []
+    assert len(images(tmp_path / "out")) == 4 and all(drawn(f) > 40 for f in images(tmp_path / "out"))
+    bad = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/none.obj"]\nstyles = ["toon"]\n', "bad.toml")
+    res = run(["batch", str(bad), "--workers", "3", "-q"])
+    assert res.exit_code == 2 and len(started) == 5
+    assert pool._WARM == [] and not [p for p in multiprocessing.active_children() if p.name == "npr-batch-worker"]

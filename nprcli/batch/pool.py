@@ -10,7 +10,7 @@ from typing import Callable
 from ..errors import BackendError
 from .plan import Plan, Task
 from .protocol import Dispatcher, RunTask, Stop, WorkerHooks
-from .worker import RenderState, worker_main
+from .worker import RenderState, worker_entry
 
 
 def worker_devices(n_workers: int, devices: list) -> list:
@@ -87,6 +87,48 @@ def _exit_description(code: int | None) -> str:
     return f"exit code {code}"
 
 
+#: worker processes started before the batch was planned (:func:`prewarm`), not yet given a slot
+_WARM: list = []
+
+
+def _start_process():
+    """(process, connection) of a spawned worker: its interpreter and imports start now,
+    its GL context once it is told its slot (``worker_entry``)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=True)
+    p = ctx.Process(target=worker_entry, args=(child,), name="npr-batch-worker", daemon=True)
+    p.start()
+    child.close()
+    return p, parent
+
+
+def prewarm(n: int) -> None:
+    """Start ``n`` worker processes now, while the caller plans the batch: a worker's
+    start (interpreter, numpy, npr: 0.2-0.4 s) then overlaps the planning, and the pool
+    takes them for its first slots.  :func:`release_warm` ends those left unused."""
+    for _ in range(max(0, n) - len(_WARM)):
+        try:
+            _WARM.append(_start_process())
+        except OSError:         # no processes here: the pool will say so when it starts its own
+            break
+
+
+def release_warm() -> None:
+    """End the prewarmed workers no pool took (the batch failed before, or needed fewer)."""
+    while _WARM:
+        p, conn = _WARM.pop()
+        try:
+            conn.close()        # a worker waiting for its slot sees the end of its pipe and exits
+        except OSError:
+            pass
+        p.join(timeout=0.5)
+        if p.is_alive():
+            p.terminate()
+            p.join(timeout=5)
+
+
 class _Slot(WorkerHooks):
     """One worker process of the pool, and what its messages said."""
 
@@ -126,9 +168,6 @@ class LocalPool:
     def __init__(self, plan: Plan, workers: int, devices: list, on_result: Callable,
                  encode_threads: int | None = None, render: str | None = None,
                  check_limits: Callable[[int], None] | None = None) -> None:
-        import multiprocessing as mp
-
-        self.ctx = mp.get_context("spawn")
         self.plan = plan
         self.workers = max(1, workers)
         self.devices = worker_devices(self.workers, devices)
@@ -147,11 +186,11 @@ class LocalPool:
         self._checked: set[int] = set()
 
     def _spawn(self, slot: _Slot) -> None:
-        parent, child = self.ctx.Pipe(duplex=True)
-        p = self.ctx.Process(target=worker_main, args=(child, slot.index, slot.device, self.cfg),
-                             name=f"npr-batch-worker-{slot.index}", daemon=True)
-        p.start()
-        child.close()
+        p, parent = _WARM.pop(0) if _WARM else _start_process()
+        try:
+            parent.send((slot.index, slot.device, self.cfg))
+        except (BrokenPipeError, OSError):
+            pass    # it died: found dead (and replaced) by run()
         slot.proc, slot.conn, slot.ready = p, parent, False
         slot.tasks, slot.finished = deque(), set()
 

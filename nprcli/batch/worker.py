@@ -362,6 +362,21 @@ class RenderState:
                 finish(in_flight.popleft())
 
 
+def worker_entry(conn) -> None:  # pragma: no cover - runs in a child
+    """Entry point of a spawned worker process: waits for its (index, device, config) --
+    the process may start before the batch is planned (``pool.prewarm``) -- then runs
+    :func:`worker_main`; exits when the pipe closes first."""
+    import moderngl  # noqa: F401  -- what rendering imports, while the parent plans
+
+    from .. import renderer  # noqa: F401
+
+    try:
+        index, device, cfg = conn.recv()
+    except (EOFError, OSError):
+        return
+    worker_main(conn, index, device, cfg)
+
+
 def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cover - runs in a child
     """Entry point of a local worker process (started with the "spawn" method): creates its GL
     context (``WorkerFatal`` if it cannot), says ``Ready``, then renders each ``RunTask``

@@ -77,6 +77,20 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
       npr batch models/*.obj --style toon,hatching --frames 8 -o out/
       npr batch jobs.toml --scheduler tcp://10.0.0.5:8786
     """
+    from ..batch.pool import CONTEXTS_PER_GPU, prewarm, release_warm
+
+    # local worker processes start now, while the batch is planned (they wait for their slot)
+    if inputs and not dry_run and not scheduler and workers != 0:
+        prewarm(min(workers or 1, CONTEXTS_PER_GPU))
+    try:
+        _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
+               report, **kw)
+    finally:
+        release_warm()
+
+
+def _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
+           report, **kw):
     from ..batch import (
         Overrides,
         completed_items,
