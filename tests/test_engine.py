@@ -70,9 +70,11 @@ def test_every_style_draws_the_same_with_its_passes_as_compute_shaders(engine, m
     assert len(used) >= 15 and len(used) >= 0.7 * len(eng.twins)   # most image-space programs have one
 
 
-def test_compute_twins_only_of_passes_that_can_run_so(tmp_path):
-    """A fragment stage with derivatives, discard, several outputs or a vertex stage of
-    its own keeps running as fragments; a plain one becomes a compute shader."""
+def test_compute_twins_only_of_passes_that_can_run_so(tmp_path, monkeypatch):
+    """A fragment stage with discard, varyings, several outputs or a vertex stage of its
+    own keeps running as fragments; a plain one becomes a compute shader; one whose
+    derivatives a define leaves in fails to compile as one and keeps its fragments."""
+    from nprcli.core.engine import Engine
     from nprcli.gl.program import ProgramSource, compute_twin_source
 
     def twin(body: str, vertex: str = "") -> str | None:
@@ -84,12 +86,21 @@ def test_compute_twins_only_of_passes_that_can_run_so(tmp_path):
     assert plain is not None and "layout(rgba16f, binding = 0)" in plain and "imageStore(npr_target, p, o)" in plain
     assert "gl_FragCoord" not in plain.split("#line 1", 1)[1]
     for body in ["out vec4 o;\nvoid main() { if (gl_FragCoord.x < 2.0) discard; o = vec4(1.0); }",
-                 "out vec4 o;\nvoid main() { o = vec4(fwidth(gl_FragCoord.x)); }",
                  "out vec4 a;\nout vec4 b;\nvoid main() { a = b = vec4(1.0); }",
                  "in vec2 v_pos;\nout vec4 o;\nvoid main() { o = vec4(v_pos, 0.0, 1.0); }"]:
         assert twin(body) is None, body
     vertex = "#if defined VERTEX_SHADER\nvoid main() { gl_Position = vec4(0.0); }\n#endif\n"
     assert twin("out vec4 o;\nvoid main() { o = vec4(1.0); }", vertex) is None
+    engine = Engine.get()
+    if engine.ctx.version_code >= 430:
+        body = ("out vec4 o;\nvoid main() {\n#if defined SOFT\n o = vec4(fwidth(gl_FragCoord.x));\n#else\n"
+                " o = vec4(1.0);\n#endif\n}")
+        for defines, compiles in (({}, True), ({"SOFT": 1}, False)):
+            p = tmp_path / "d.glsl"
+            p.write_text("#if defined FRAGMENT_SHADER\n" + body + "\n#endif\n")
+            prog = engine.program(p, defines)
+            monkeypatch.setattr(engine, "compute_passes", True)
+            assert (engine.compute_twin(prog, "rgba8") is not None) == compiles
 
 
 def test_compute_passes_are_on_for_hardware_opengl_4_3_unless_the_environment_says(engine, monkeypatch):

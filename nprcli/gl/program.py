@@ -248,9 +248,11 @@ class ProgramSource:
         self.origins[stage] = [(fid, line) for _, fid, line in body]
 
 
-#: what a fragment stage may not hold to run as a compute shader (no derivatives, no
-#: discarded fragments, no varyings: image-space passes read targets by pixel)
-_FRAGMENT_ONLY = re.compile(r"\b(discard|dFdx|dFdy|fwidth|gl_FragDepth|gl_SamplePosition|gl_FrontFacing"
+#: what a fragment stage may not hold to run as a compute shader (no discarded fragments,
+#: no varyings: image-space passes read targets by pixel).  Derivatives (dFdx, fwidth) a
+#: compute stage does not have: where a define leaves them in, the twin fails to compile
+#: and the pass keeps its fragments.
+_FRAGMENT_ONLY = re.compile(r"\b(discard|gl_FragDepth|gl_SamplePosition|gl_FrontFacing|gl_SampleID"
                             r"|interpolateAt\w*)\b|^\s*(?:flat\s+|smooth\s+|noperspective\s+)?in\s+\w+\s+\w+",
                             re.M)
 _OUT_RE = re.compile(r"^\s*out\s+vec4\s+(\w+)\s*;", re.M)
@@ -263,17 +265,20 @@ def compute_twin_source(source: ProgramSource, image_format: str) -> str | None:
     """The fragment stage of an image-space pass as a compute shader writing its one
     ``out vec4`` to an ``image_format`` image (``npr_target``, unit 0) at each pixel of
     ``npr_size``, with ``gl_FragCoord`` the pixel's centre as the full-screen triangle
-    gives it; None for a stage that cannot run so (derivatives, ``discard``, varyings,
-    several outputs).  The same arithmetic on the same inputs: on GPUs whose graphics
-    units are a small part of the chip (data-centre parts) it runs many times faster."""
+    gives it; None for a stage that cannot run so (``discard``, varyings, several
+    outputs; one that keeps derivatives fails to compile).  The same arithmetic on the
+    same inputs: on GPUs whose graphics units are a small part of the chip (data-centre
+    parts) it runs many times faster."""
     fs = source.stages.get("FRAGMENT_SHADER")
     if fs is None or "GEOMETRY_SHADER" in source.stages or source.vertex_custom:
         return None
     head, sep, body = fs.partition("\n#line 1\n")
-    outs = _OUT_RE.findall(body)
-    if not sep or len(outs) != 1 or _FRAGMENT_ONLY.search(body) or len(_MAIN_RE.findall(body)) != 1:
+    # one output; defines may choose between declarations of it (and between mains): a
+    # stage where more than one is left fails to compile and keeps its fragments
+    outs = set(_OUT_RE.findall(body))
+    if not sep or len(outs) != 1 or _FRAGMENT_ONLY.search(body) or not _MAIN_RE.search(body):
         return None
-    out = outs[0]
+    out = outs.pop()
     body = _OUT_RE.sub(lambda m: f"vec4 {m.group(1)};", body)
     body = re.sub(r"\bgl_FragCoord\b", "npr_FragCoord", _MAIN_RE.sub("void npr_main()", body))
     head = head.replace(GLSL_VERSION, "#version 430 core", 1)

@@ -21,7 +21,10 @@ uniform vec4 u_paper;
 // The TAM's colour at pixel p (transparent off the object).  With TAM_INK, ink or paper: the blended
 // TAM value (grey where a tone, a mip level or a projection fades in) is thresholded at
 // about one half, the threshold varied over the surface so that strokes fading in
-// appear piece by piece; edges keep one internal pixel of antialiasing.
+// appear piece by piece; edges keep one internal pixel of antialiasing.  It takes
+// derivatives (fwidth): a pass's compute twin (NPR_COMPUTE) goes without it, so one that
+// calls it keeps its fragments and one that does not (hatching's paper) runs as compute.
+#if !defined NPR_COMPUTE
 vec4 tam_shade(ivec2 p) {
     vec4 g = fetch(gbuffer_light, p);
     vec4 pos = fetch(gbuffer_position, p);
@@ -52,6 +55,7 @@ vec4 tam_shade(ivec2 p) {
     if (pos.w < 0.5) return vec4(0.0);
     return vec4(mix(u_paper.rgb, u_ink.rgb, ink), 1.0);
 }
+#endif
 #if !defined TAM_OWN_MAIN
 out vec4 o_color;
 void main() { o_color = tam_shade(pixel()); }
