@@ -51,10 +51,10 @@ def test_workers_are_spread_round_robin():
     assert batch.worker_devices(5, [0, 1]) == [0, 1, 0, 1, 0]
     assert batch.worker_devices(2, [3]) == [3, 3]
     assert batch.worker_devices(3, []) == [None, None, None]
-    assert batch.default_workers([0, 1]) == 2                    # one worker per device by default
+    assert batch.default_workers([0, 1]) == 8                    # four contexts per GPU (then capped by frames)
     # a software rasteriser renders on every core from one process: one worker per 8 cores
     assert batch.default_workers([None]) == max(1, batch.cpu_count() // 8)
-    assert batch.default_workers(parse_devices("all", FAKE)) == 2
+    assert batch.default_workers(parse_devices("all", FAKE)) == 8
 
 
 def test_workers_on_gpus_are_capped_so_that_more_is_never_slower():

@@ -116,7 +116,7 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
     asked = n_workers
     if scheduler is None:
         n_workers = gpu_workers(n_workers, devices, len(todo))
-        if n_workers != asked and progress:
+        if n_workers != asked and progress and workers is not None:     # the user's count was capped
             gpus = sum(d is not None for d in devices)
             print(f"npr batch: {n_workers} of {asked} workers for {len(todo)} frames on {gpus} GPU"
                   f"{'s' if gpus != 1 else ''} (at most {CONTEXTS_PER_GPU} GL contexts per GPU, one per "

@@ -24,12 +24,14 @@ CORES_PER_SOFTWARE_WORKER = 8
 
 
 def default_workers(devices: list | None = None) -> int:
-    """One worker per device given (GPUs: one GL context per GPU, its frames encoded on
-    the worker's threads); without devices (a software rasteriser, which already renders
-    on every core from one process), one per ``CORES_PER_SOFTWARE_WORKER`` cores: on 2
-    cores one worker with its frames in flight beat two (docs/performance.md)."""
+    """``CONTEXTS_PER_GPU`` workers per device given (GPUs; :func:`gpu_workers` then keeps
+    one per ``FRAMES_PER_GPU_WORKER`` frames beyond one per GPU: on an H100 the 528-frame
+    batch took 5.05 s with one context and 3.18-3.25 s with four); without devices (a
+    software rasteriser, which already renders on every core from one process), one per
+    ``CORES_PER_SOFTWARE_WORKER`` cores: on 2 cores one worker with its frames in flight
+    beat two (docs/performance.md)."""
     if devices and any(d is not None for d in devices):
-        return len(devices)
+        return CONTEXTS_PER_GPU * len(devices)
     return max(1, cpu_count() // CORES_PER_SOFTWARE_WORKER)
 
 

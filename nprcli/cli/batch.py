@@ -44,9 +44,9 @@ def _on_sigterm(signum, frame):  # pragma: no cover - signal handler
               help="Folder that relative output templates are written under "
                    "(default: the manifest's folder; npr-out/ for the MESHES form).")
 @click.option("--workers", "-j", type=click.IntRange(0, 4096), default=None,
-              help="Worker processes, each with one GL context (default: one per GPU found, or per "
-                   "device with --devices; on a software rasteriser one per 8 cores; 0 renders in "
-                   "this process).")
+              help="Worker processes, each with one GL context (default: up to 4 per GPU found, or "
+                   "per device with --devices, one per 64 frames; on a software rasteriser one per 8 "
+                   "cores; 0 renders in this process).")
 @click.option("--devices", default=None, metavar="all|I,J,...",
               help="EGL devices (GPUs) to spread the workers over, round-robin; see `npr doctor`.")
 @click.option("--resume", is_flag=True,
@@ -77,11 +77,15 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
       npr batch models/*.obj --style toon,hatching --frames 8 -o out/
       npr batch jobs.toml --scheduler tcp://10.0.0.5:8786
     """
-    from ..batch.pool import CONTEXTS_PER_GPU, prewarm, release_warm
+    from ..batch.pool import CONTEXTS_PER_GPU, default_workers, hardware_devices, prewarm, release_warm
 
     # local worker processes start now, while the batch is planned (they wait for their slot)
     if inputs and not dry_run and not scheduler and workers != 0:
-        prewarm(min(workers or 1, CONTEXTS_PER_GPU))
+        if workers is None:
+            workers_now = default_workers(hardware_devices(kw.get("backend")) or [None]) if devices is None else 1
+        else:
+            workers_now = workers
+        prewarm(min(workers_now, CONTEXTS_PER_GPU))
     try:
         _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
                report, **kw)
