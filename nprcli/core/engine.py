@@ -126,7 +126,7 @@ class Engine:
         self._target_bytes: dict[tuple, int] = {}
         self._tick = 0
         self._gl_flush = None
-        self.program_sources: dict[int, Any] = {}
+        self.program_sources: dict[int, tuple] = {}     # program glo -> (program, its ProgramSource)
         self.twins: dict[tuple, Any] = {}
         self.compute_passes = compute_passes_wanted(self.info.software, self.ctx.version_code)
 
@@ -148,7 +148,9 @@ class Engine:
         if prog is None:
             prog = build_program(self.ctx, path, defines, [path.parent], varyings, source=src)
             self.programs[key] = prog
-            self.program_sources[prog.glo] = src
+            self.program_sources[prog.glo] = (prog, src)
+            for k in [k for k in self.twins if k[0] == prog.glo]:     # a name the driver gave again
+                del self.twins[k]
         return prog
 
     def compute_twin(self, program, image_format: str):
@@ -158,11 +160,13 @@ class Engine:
         (:attr:`compute_passes`)."""
         if not self.compute_passes:
             return None
+        entry = self.program_sources.get(program.glo)
+        if entry is None or entry[0] is not program:
+            return None
         key = (program.glo, image_format)
         if key not in self.twins:
             twin = None
-            src = self.program_sources.get(program.glo)
-            text = compute_twin_source(src, image_format) if src is not None else None
+            text = compute_twin_source(entry[1], image_format)
             if text is not None:
                 try:
                     twin = self.ctx.compute_shader(text)
