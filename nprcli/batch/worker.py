@@ -366,6 +366,9 @@ def worker_entry(conn) -> None:  # pragma: no cover - runs in a child
     """Entry point of a spawned worker process: waits for its (index, device, config) --
     the process may start before the batch is planned (``pool.prewarm``) -- then runs
     :func:`worker_main`; exits when the pipe closes first."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
     import moderngl  # noqa: F401  -- what rendering imports, while the parent plans
 
     from .. import renderer  # noqa: F401
