@@ -506,8 +506,8 @@ def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray
     out = np.empty((len(f), 3), dtype=np.float64)
     for s in range(0, len(f), chunk):
         ff = f[s:s + chunk]
-        p0 = v[ff[:, 0]]
-        ea, eb = v[ff[:, 1]] - p0, v[ff[:, 2]] - p0
+        p0 = np.take(v, ff[:, 0], axis=0)        # row gathers: np.take is several times faster
+        ea, eb = np.take(v, ff[:, 1], axis=0) - p0, np.take(v, ff[:, 2], axis=0) - p0
         o = out[s:s + chunk]
         o[:, 0] = ea[:, 1] * eb[:, 2] - ea[:, 2] * eb[:, 1]
         o[:, 1] = ea[:, 2] * eb[:, 0] - ea[:, 0] * eb[:, 2]
@@ -594,12 +594,15 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     c_orig = corner_orig[c_first]            # the source vertex and face of each render vertex
     c_face = c_first // 3
     c_mat = face_material[c_face]
-    r_positions = wv[wf.reshape(-1)[c_first]].astype(np.float32)
-    r_normals = group_normals[labels[c_first]].astype(np.float32)
+    r_positions = np.take(wv, wf.reshape(-1)[c_first], axis=0).astype(np.float32)
+    r_normals = np.take(group_normals, labels[c_first], axis=0).astype(np.float32)
     del labels, group_normals
-    r_uvs = uvs[c_orig].astype(np.float32) if uvs is not None else np.zeros((len(c_first), 2), np.float32)
+    r_uvs = np.take(uvs, c_orig, axis=0).astype(np.float32) if uvs is not None else np.zeros((len(c_first), 2),
+                                                                                               np.float32)
     mat_colors = np.array([m.base_color for m in materials], dtype=np.float64)
-    r_colors = mat_colors[c_mat - 1] if colors is None else colors[c_orig] * mat_colors[c_mat - 1]
+    r_colors = np.take(mat_colors, c_mat - 1, axis=0)
+    if colors is not None:
+        r_colors = np.take(colors, c_orig, axis=0) * r_colors
     r_colors = r_colors.astype(np.float32)
     c_hasuv = uv_mask[c_orig] if uv_mask is not None else np.zeros(len(c_first), bool)
     r_ids = np.column_stack([face_object[c_face], c_mat, c_hasuv]).astype(np.float32)

@@ -18,7 +18,7 @@ def _corner_angles(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.nda
 
     for s in range(0, len(f), chunk):
         ff = f[s:s + chunk]
-        p0, p1, p2 = v[ff[:, 0]], v[ff[:, 1]], v[ff[:, 2]]
+        p0, p1, p2 = (np.take(v, ff[:, k], axis=0) for k in range(3))   # np.take: fast row gathers
         e0, e1, e2 = p1 - p0, p2 - p1, p0 - p2          # edge j leaves corner j
         l0, l1, l2 = (np.sqrt(np.einsum("ij,ij->i", e, e)) for e in (e0, e1, e2))
         o = out[s:s + chunk]
@@ -55,7 +55,7 @@ def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, c
     h1, h2 = half_edge_pairs(f)
     f1, f2 = h1 // 3, h2 // 3
     cos_lim = np.cos(np.radians(crease_angle))
-    cosines = np.einsum("ij,ij->i", face_normals[f1], face_normals[f2])
+    cosines = np.einsum("ij,ij->i", np.take(face_normals, f1, axis=0), np.take(face_normals, f2, axis=0))
     sharp = np.flatnonzero(cosines < cos_lim)
     if len(sharp):
         keep = crease_chains(v, *_signed_edges(v, f, face_normals, h1[sharp], h2[sharp], cosines[sharp]),

@@ -35,4 +35,4 @@ def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
         _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
     else:
         first, inverse = unique_rows(q)
-    return vertices[first], inverse.reshape(-1)
+    return np.take(vertices, first, axis=0), inverse.reshape(-1)
