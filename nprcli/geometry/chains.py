@@ -62,10 +62,10 @@ def _node_ids(points: np.ndarray, tol: float):
     new = np.empty(len(q), dtype=bool)
     new[0] = True
     np.not_equal(hs[1:], hs[:-1], out=new[1:])
-    qs = q[order]
+    qs = np.take(q, order, axis=0)   # row gathers: np.take is the fast one
     firsts = np.flatnonzero(new)
     gid = np.cumsum(new) - 1
-    if np.any(qs != qs[firsts[gid]]):  # collision: two positions share a hash
+    if np.any(qs != np.take(qs, firsts[gid], axis=0)):  # collision: two positions share a hash
         order = np.lexsort(q.T[::-1])
         qs = q[order]
         np.any(qs[1:] != qs[:-1], axis=1, out=new[1:])
@@ -73,7 +73,7 @@ def _node_ids(points: np.ndarray, tol: float):
         firsts = np.flatnonzero(new)
     node = np.empty(len(q), np.int64)
     node[order] = gid
-    return node, points[np.minimum.reduceat(order, firsts)]
+    return node, np.take(points, np.minimum.reduceat(order, firsts), axis=0)
 
 
 #: below this many elements lists are ranked by plain pointer jumping (a few rounds over

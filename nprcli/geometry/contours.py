@@ -87,7 +87,7 @@ def _vertex_ndotv(vertices, field: CornerField, eye, orthographic, direction, to
         wl[wl == 0] = 1.0
         wu = w / wl[:, None]
     if len(field.vertex) != len(wu) or not field.identity:
-        wu = wu[field.vertex]
+        wu = np.take(wu, field.vertex, axis=0)         # row gathers: np.take is the fast one
     return np.einsum("ij,ij->i", field.normals, wu)
 
 
@@ -118,7 +118,7 @@ def piecewise_contours(vertices, faces, field: CornerField, split: SplitEdges, f
             lo_k, hi_k = np.where(swap, kj, ki), np.where(swap, ki, kj)
             glo, ghi = gv[r_flat[lo_k]], gv[r_flat[hi_k]]
             t = glo / (glo - ghi)
-            return (1.0 - t)[:, None] * v[f_flat[lo_k]] + t[:, None] * v[f_flat[hi_k]]
+            return (1.0 - t)[:, None] * np.take(v, f_flat[lo_k], axis=0) + t[:, None] * np.take(v, f_flat[hi_k], axis=0)
 
         seg = np.stack([crossing(lone, others[0]), crossing(others[1], lone)], axis=1)
         keep = (seg[:, 0, 0] != seg[:, 1, 0]) | (seg[:, 0, 1] != seg[:, 1, 1]) | (seg[:, 0, 2] != seg[:, 1, 2])

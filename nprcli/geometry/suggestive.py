@@ -265,8 +265,8 @@ def _zero_crossings(faces, values, face_mask):
 
 def _lerp(field: np.ndarray, lo: np.ndarray, hi: np.ndarray, t: np.ndarray) -> np.ndarray:
     """A per-vertex ``field`` (V,) or (V, k) at the crossings of :func:`_zero_crossings`."""
-    g_lo = field[lo]
-    return g_lo + (t if field.ndim == 1 else t[..., None]) * (field[hi] - g_lo)
+    g_lo = np.take(field, lo, axis=0)
+    return g_lo + (t if field.ndim == 1 else t[..., None]) * (np.take(field, hi, axis=0) - g_lo)
 
 
 def contour_segments(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray,

@@ -147,7 +147,7 @@ def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int) -> t
     fixed = np.zeros(len(p), bool)
     ends = np.concatenate([offsets[:-1][~closed], offsets[1:][~closed] - 1])
     fixed[ends] = True
-    d0, d1 = p - p[prev], p[nxt] - p
+    d0, d1 = p - np.take(p, prev, axis=0), np.take(p, nxt, axis=0) - p
     l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
     cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
     fixed |= cos < np.cos(np.radians(CORNER))                   # corners stay where they are
@@ -156,7 +156,7 @@ def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int) -> t
     for _ in range(iterations):
         # every point averaged, then the fixed ones put back (fewer gathers than averaging
         # only the moving ones)
-        p_new = 0.5 * p + 0.25 * (p[prev] + p[nxt])
+        p_new = 0.5 * p + 0.25 * (np.take(p, prev, axis=0) + np.take(p, nxt, axis=0))
         z_new = 0.5 * z + 0.25 * (z[prev] + z[nxt])
         p_new[keep], z_new[keep] = p[keep], z[keep]
         p_new[last] = p_new[first]                              # closed strokes stay closed
