@@ -282,3 +282,19 @@ def test_a_large_mesh_builds_its_hull_on_a_thread_with_the_same_points(monkeypat
     for _ in range(2):
         with pytest.raises(ValueError, match="no hull"):
             mesh.hull_points()
+
+
+@pytest.mark.parametrize("tol", [0.5, 2.0**-21, 2.0**-40])      # one key, two keys, three columns
+def test_weld_merges_by_quantised_position_whatever_the_key(tol):
+    """The weld gives what np.unique over the quantised rows gives (first occurrence,
+    inverse), whether the rows fit one int64 key, two, or need the three columns."""
+    from nprcli.geometry.weld import weld
+
+    rng = np.random.default_rng(7)
+    v = rng.uniform(-1, 1, (4000, 3))
+    v = np.concatenate([v, v[:500] + tol * 0.1, v[::7]])          # near and exact duplicates
+    got, inv = weld(v, tol)
+    q = np.round(v / tol).astype(np.int64)
+    _, first, want_inv = np.unique(q, axis=0, return_index=True, return_inverse=True)
+    assert np.array_equal(got, v[first]) and np.array_equal(inv, want_inv.reshape(-1))
+    assert len(got) < len(v)

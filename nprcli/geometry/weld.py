@@ -33,6 +33,8 @@ def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     if np.prod(span.astype(np.float64)) < 2.0**62:   # one int64 key per vertex: a 1-D unique
         key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
         _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    elif float(span[0]) * float(span[1]) < 2.0**62:    # two keys: the same order as three, a third less sorting
+        first, inverse = unique_rows(np.column_stack([q[:, 0] * span[1] + q[:, 1], q[:, 2]]))
     else:
         first, inverse = unique_rows(q)
     return np.take(vertices, first, axis=0), inverse.reshape(-1)
