@@ -9,6 +9,7 @@ where the driver reports one, and whether it is a software device (Mesa's
 from __future__ import annotations
 
 import ctypes
+import functools
 from dataclasses import dataclass
 
 from ..errors import BackendError
@@ -48,16 +49,19 @@ def proc_address(name: str, lib=None) -> int | None:
     return lib.eglGetProcAddress(name.encode()) or None
 
 
-def egl_devices() -> list[EGLDevice]:
+@functools.lru_cache(maxsize=1)
+def egl_devices() -> tuple[EGLDevice, ...]:
+    """The EGL devices, enumerated once per process (a batch asks before it plans, to
+    start its workers, and again when it runs them)."""
     lib = _lib()
     addr = proc_address("eglQueryDevicesEXT", lib)
     if not addr:
-        return []
+        return ()
     query = ctypes.CFUNCTYPE(ctypes.c_uint, ctypes.c_int, ctypes.POINTER(ctypes.c_void_p),
                              ctypes.POINTER(ctypes.c_int))(addr)
     n = ctypes.c_int(0)
     if not query(0, None, ctypes.byref(n)) or n.value <= 0:
-        return []
+        return ()
     arr = (ctypes.c_void_p * n.value)()
     query(n.value, arr, ctypes.byref(n))
     qaddr = proc_address("eglQueryDeviceStringEXT", lib)
@@ -76,10 +80,11 @@ def egl_devices() -> list[EGLDevice]:
         if not name:
             name = "software rasteriser (Mesa)" if software else f"EGL device {i}"
         out.append(EGLDevice(i, name, software, ext))
-    return out
+    return tuple(out)
 
 
-def parse_devices(spec: str | None, available: list[EGLDevice] | None = None) -> list[int | None]:
+def parse_devices(spec: str | None,
+                  available: tuple[EGLDevice, ...] | list[EGLDevice] | None = None) -> list[int | None]:
     """``--devices`` value -> device indices.
 
     ``None``/``""`` -> [None] (the default device); ``all`` -> every hardware
