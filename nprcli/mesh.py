@@ -597,8 +597,8 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     r_positions = np.take(wv, wf.reshape(-1)[c_first], axis=0).astype(np.float32)
     r_normals = np.take(group_normals, labels[c_first], axis=0).astype(np.float32)
     del labels, group_normals
-    r_uvs = np.take(uvs, c_orig, axis=0).astype(np.float32) if uvs is not None else np.zeros((len(c_first), 2),
-                                                                                               np.float32)
+    r_uvs = (np.take(uvs, c_orig, axis=0).astype(np.float32) if uvs is not None
+             else np.zeros((len(c_first), 2), np.float32))
     mat_colors = np.array([m.base_color for m in materials], dtype=np.float64)
     r_colors = np.take(mat_colors, c_mat - 1, axis=0)
     if colors is not None:

@@ -154,8 +154,9 @@ class LinesPass(PassKind):
 
     # -- the views of a turntable, ahead ---------------------------------------------
     def ahead(self, mesh, views) -> None:
-        """Start the strokes of every view in worker processes when asked
-        (:mod:`nprcli.lines.ahead`: ``NPR_LINE_WORKERS``)."""
+        """Start the strokes of every view in processes forked from this one where that
+        pays (:mod:`nprcli.lines.ahead`: a hardware rasteriser with many cores, a long
+        turntable; ``NPR_LINE_WORKERS`` sets the count)."""
         self.end_ahead()
         n = ahead_workers(len(views), bool(self.ctx.engine.info.software), mesh_bytes(mesh))
         if n <= 0:
