@@ -107,19 +107,19 @@ def draw_fullscreen(engine, program, fbo, size: tuple[int, int], uniforms: Mappi
     engine.fullscreen_vao(program).render(vertices=3)
 
 
-#: GL minification filters that read mipmaps
-_MIPMAP_FILTERS = (0x2700, 0x2701, 0x2702, 0x2703)
-
-
 def _compute_twin(engine, program, fbo, textures: Mapping[str, Any]):
     """The compute twin of ``program`` for drawing into ``fbo`` (one colour target, no
     depth), or None: also where a texture it samples has mipmaps or distinct minifying and
     magnifying filters (a fragment's implicit level of detail could pick another filter)."""
+    import moderngl
+
     if not engine.compute_passes or len(fbo.color_attachments) != 1 or fbo.depth_attachment is not None:
         return None
+    mipmapped = (moderngl.NEAREST_MIPMAP_NEAREST, moderngl.LINEAR_MIPMAP_NEAREST, moderngl.NEAREST_MIPMAP_LINEAR,
+                 moderngl.LINEAR_MIPMAP_LINEAR)
     for tex in textures.values():
         lo, hi = getattr(tex, "filter", (0, 0))
-        if lo in _MIPMAP_FILTERS or lo != hi:
+        if lo in mipmapped or lo != hi:
             return None
     target = fbo.color_attachments[0]
     fmt = IMAGE_FORMATS.get((getattr(target, "components", 0), getattr(target, "dtype", "")))
