@@ -34,8 +34,8 @@ import numpy as np
 from .errors import MeshError
 from .fileio import file_sha256
 from .geometry.creases import MIN_LENGTH
-from .geometry.normals import _corner_angles, smooth_normals_with_creases
-from .geometry.weld import unique_rows, weld
+from .geometry.normals import smooth_normals_with_creases
+from .geometry.weld import unique_ints, unique_rows, weld
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 # formats whose up axis is a strong convention: (axis, why) -- camera.up = "auto" follows it.
@@ -226,9 +226,11 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         from .objplain import read_plain_obj
 
         plain = read_plain_obj(p.read_bytes())
+    meta = dict(name=p.stem, source=str(p.resolve()), sha256=sha, crease_angle=crease_angle,
+                crease_length=crease_length, where=where)
     if plain is not None:
-        md = _from_plain(plain[0], plain[1], object_name=p.name, name=p.stem, source=str(p.resolve()),
-                         sha256=sha, crease_angle=crease_angle, crease_length=crease_length, where=where)
+        inputs = _plain_inputs(*plain, object_name=p.name, where=where)
+        del plain
     else:
         import trimesh
 
@@ -240,9 +242,10 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
             msg = " ".join(str(exc).split())[:160] or type(exc).__name__
             raise MeshError(f"cannot read mesh ({msg})", where,
                             "check that the file is a valid " + ext[1:].upper() + " file") from None
-        md = from_scene(scene, name=p.stem, source=str(p.resolve()), sha256=sha,
-                        crease_angle=crease_angle, crease_length=crease_length, where=where)
-        del scene
+        inputs = _scene_inputs(scene, where)
+        del scene                 # the reader's own copies (PLY's raw elements) go before the build
+    # the build is handed the only references to its inputs, so it drops each when done
+    md = _build(inputs, **meta)
     md.format = ext[1:]
     md.warnings = texture_problems(p)
     if blob:
@@ -370,18 +373,27 @@ def _check_part(v: np.ndarray, f: np.ndarray, where: str) -> None:
         raise MeshError("mesh has faces that index missing vertices", where, "repair the mesh")
 
 
-def _from_plain(v: np.ndarray, f: np.ndarray, *, object_name: str, **kw) -> MeshData:
-    """MeshData of one part without materials, UVs or colours (:mod:`nprcli.objplain`):
-    what :func:`from_scene` makes of trimesh's scene of the same file."""
-    _check_part(v, f, kw["where"])
+def _plain_inputs(v: np.ndarray, f: np.ndarray, *, object_name: str, where: str) -> dict:
+    """The build's inputs for one part without materials, UVs or colours
+    (:mod:`nprcli.objplain`): what :func:`_scene_inputs` makes of trimesh's scene of the
+    same file."""
+    _check_part(v, f, where)
     ones = np.ones(len(f), np.int32)
-    return build_mesh_data(v, f, None, None, ones, ones.copy(),
-                           [Material(name="material0", base_color=DEFAULT_COLOR, texture=None)], [object_name],
-                           **kw)
+    return dict(verts=v, faces=f, uvs=None, colors=None, face_object=ones, face_material=ones.copy(),
+                materials=[Material(name="material0", base_color=DEFAULT_COLOR, texture=None)],
+                objects=[object_name], uv_mask=None)
 
 
 def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
                crease_angle: float, where: str, crease_length: float = MIN_LENGTH) -> MeshData:
+    """MeshData of a trimesh.Scene (every triangle mesh of its graph, placed)."""
+    return _build(_scene_inputs(scene, where), name=name, source=source, sha256=sha256,
+                  crease_angle=crease_angle, crease_length=crease_length, where=where)
+
+
+def _scene_inputs(scene, where: str) -> dict:
+    """The build's inputs of a trimesh.Scene: its parts' vertices and faces joined, with
+    per-face object and material ids, UVs, vertex colours and the materials."""
     import trimesh
 
     pos_parts, face_parts, uv_parts, col_parts, obj_parts, mat_parts = [], [], [], [], [], []
@@ -464,12 +476,9 @@ def from_scene(scene, *, name: str, source: str | None, sha256: str | None,
     colors = None                         # all white unless a part has vertex colours
     if any(c is not None for c in col_parts):
         colors = joined([c if c is not None else np.ones((n, 4)) for c, n in zip(col_parts, part_sizes)])
-    face_object = joined(obj_parts)
-    face_material = joined(mat_parts)
-    return build_mesh_data(verts, faces, uvs, colors, face_object, face_material,
-                           materials, objects, name=name, source=source, sha256=sha256,
-                           crease_angle=crease_angle, crease_length=crease_length, where=where,
-                           uv_mask=has_uv_vertex if any_uv else None)
+    return dict(verts=verts, faces=faces, uvs=uvs, colors=colors, face_object=joined(obj_parts),
+                face_material=joined(mat_parts), materials=materials, objects=objects,
+                uv_mask=has_uv_vertex if any_uv else None)
 
 
 def _to_rgba(tex):
@@ -524,6 +533,21 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     own (parts without UVs in a mixed scene); ``colors`` (V,4) vertex colours, or None
     (white).
     """
+    return _build(dict(verts=verts, faces=faces, uvs=uvs, colors=colors, face_object=face_object,
+                       face_material=face_material, materials=materials, objects=objects, uv_mask=uv_mask),
+                  name=name, source=source, sha256=sha256, crease_angle=crease_angle,
+                  crease_length=crease_length, where=where)
+
+
+def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_length=MIN_LENGTH,
+           where="mesh") -> MeshData:
+    """:func:`build_mesh_data` of ``inputs`` (its arguments by name), which it empties: a
+    caller that holds no other reference to the arrays lets the build free the source
+    vertices after the weld, and the source faces too where no UVs or colours need them
+    (80 MB at two million faces)."""
+    verts, faces, uvs, colors, face_object, face_material, materials, objects, uv_mask = (
+        inputs.pop(k) for k in ("verts", "faces", "uvs", "colors", "face_object", "face_material",
+                                "materials", "objects", "uv_mask"))
     if uvs is not None and uv_mask is None:
         uv_mask = np.ones(len(verts), bool)
     lo, hi = verts.min(axis=0), verts.max(axis=0)
@@ -533,8 +557,13 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
         raise MeshError("mesh has zero extent (all vertices coincide)", where, "give a real surface")
     # welded topology
     wv, inv = weld((verts - center) / radius, 2.0**-21)   # about 5e-7 of the bounding radius
+    del verts
     wf = inv[faces]
     del inv
+    # the corners' source vertices are needed later only for UVs and colours
+    per_source = uvs is not None or colors is not None or uv_mask is not None
+    if not per_source:
+        faces = None
     cross = face_cross(wv, wf)
     area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
     keep = (area2 > 1e-14) & (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 2] != wf[:, 0])
@@ -544,8 +573,10 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     sel = np.flatnonzero(keep)
     del keep
     sel = sel[np.argsort(face_material[sel], kind="stable")]
-    if len(sel) < len(faces) or np.any(sel[1:] < sel[:-1]):
-        faces, wf, area2 = faces[sel], wf[sel], area2[sel]
+    if len(sel) < len(wf) or np.any(sel[1:] < sel[:-1]):
+        wf, area2 = wf[sel], area2[sel]
+        if faces is not None:
+            faces = faces[sel]
         fn = cross[sel]
         face_object, face_material = face_object[sel], face_material[sel]
     else:
@@ -562,18 +593,19 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
     # while the normals and render vertices are built: both mostly outside the GIL
     hull = _Building(functools.partial(hull_points_of, wv)) if len(wv) > HULL_FROM else None
 
-    angles = _corner_angles(wv, wf)
-    labels, group_normals = smooth_normals_with_creases(wv, wf, fn, angles, face_object, crease_angle,
-                                                        crease_length)
+    labels, group_normals = smooth_normals_with_creases(wv, wf, fn, face_object, crease_angle, crease_length)
 
     vnorm = np.stack([np.bincount(wf.reshape(-1), weights=np.repeat(fn[:, j] * area2, 3), minlength=len(wv))
                       for j in range(3)], axis=1)
     vnorm /= np.maximum(np.linalg.norm(vnorm, axis=1, keepdims=True), 1e-30)
 
-    corner_orig = faces.reshape(-1)
+    corner_orig = faces.reshape(-1) if faces is not None else None
     # one render vertex per distinct (normal group, material, uv, colour); groups never
     # span objects.  Per-corner values are gathered only where a key needs them.
-    cols = [labels.astype(np.int64) * (int(face_material.max()) + 1) + np.repeat(face_material, 3)]
+    key = labels * (int(face_material.max()) + 1)
+    key += np.repeat(face_material, 3)
+    cols = [key]
+    del key
     if uvs is not None:
         quv = np.round(uvs * 2**20).astype(np.int64)
         cols += [quv[:, 0][corner_orig], quv[:, 1][corner_orig]]
@@ -585,13 +617,14 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
             cols.append(vq[corner_orig])
         del vq
     if len(cols) == 1:
-        _, first, rinv = np.unique(cols[0], return_index=True, return_inverse=True)
+        first, rinv = unique_ints(cols[0])
     else:
         first, rinv = unique_rows(np.column_stack(cols))
     del cols
     rinv = rinv.reshape(-1)
     c_first = first
-    c_orig = corner_orig[c_first]            # the source vertex and face of each render vertex
+    # the source vertex and face of each render vertex
+    c_orig = corner_orig[c_first] if corner_orig is not None else None
     c_face = c_first // 3
     c_mat = face_material[c_face]
     r_positions = np.take(wv, wf.reshape(-1)[c_first], axis=0).astype(np.float32)

@@ -298,3 +298,19 @@ def test_weld_merges_by_quantised_position_whatever_the_key(tol):
     _, first, want_inv = np.unique(q, axis=0, return_index=True, return_inverse=True)
     assert np.array_equal(got, v[first]) and np.array_equal(inv, want_inv.reshape(-1))
     assert len(got) < len(v)
+
+
+@pytest.mark.parametrize("case", ["dense", "sparse", "one", "empty", "negative"])
+def test_unique_ints_is_numpy_unique_whether_it_counts_or_sorts(case):
+    """Counting over the range (dense keys) and the sort it falls back to (sparse or
+    negative keys) both give np.unique's first indices and inverse."""
+    from nprcli.geometry.weld import unique_ints
+
+    rng = np.random.default_rng(3)
+    key = {"dense": rng.integers(0, 5000, 20000), "sparse": rng.integers(0, 2**40, 3000),
+           "one": np.full(50, 7), "empty": np.zeros(0, np.int64),
+           "negative": rng.integers(-100, 100, 500)}[case].astype(np.int64)
+    first, inv = unique_ints(key)
+    _, want_first, want_inv = np.unique(key, return_index=True, return_inverse=True)
+    assert np.array_equal(first, want_first) and np.array_equal(inv, want_inv.reshape(-1))
+    assert first.dtype == np.int64 and inv.dtype.kind == "i"

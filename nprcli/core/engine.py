@@ -41,6 +41,18 @@ def compute_passes_wanted(software: bool, version_code: int) -> bool:
     return not software and version_code >= 430
 
 
+def _interleaved_buffer(ctx, columns: list[np.ndarray], rows: int = 1 << 16):
+    """A float32 vertex buffer of ``columns`` (each (N, k)) interleaved row by row,
+    written ``rows`` vertices at a time: the interleaved copy of a large mesh (36 MB at a
+    million faces) never exists whole on the host beside the driver's own."""
+    n = len(columns[0])
+    width = sum(c.shape[1] for c in columns)
+    vbo = ctx.buffer(reserve=max(1, n * width * 4))
+    for s in range(0, n, rows):
+        vbo.write(np.hstack([c[s:s + rows] for c in columns]).astype("f4", copy=False), offset=s * width * 4)
+    return vbo
+
+
 class MeshGPU:
     """A mesh's vertex/index buffers and material textures on the GPU.
 
@@ -53,9 +65,9 @@ class MeshGPU:
 
     def __init__(self, engine: "Engine", mesh) -> None:
         ctx = engine.ctx
-        data = np.hstack([mesh.r_positions, mesh.r_normals, mesh.r_uvs, mesh.r_colors, mesh.r_ids])
-        self.vbo = ctx.buffer(np.ascontiguousarray(data, dtype="f4").tobytes())
-        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.r_indices, dtype="u4").tobytes())
+        self.vbo = _interleaved_buffer(ctx, [mesh.r_positions, mesh.r_normals, mesh.r_uvs, mesh.r_colors,
+                                             mesh.r_ids])
+        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.r_indices, dtype="u4"))
         self.groups = mesh.material_groups()
         self.has_uv = mesh.has_uv
         self.textures = {}

@@ -34,23 +34,31 @@ def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     a = faces.reshape(-1)
     b = faces[:, [1, 2, 0]].reshape(-1)
-    key = np.minimum(a, b) * (int(faces.max()) + 1) + np.maximum(a, b)
+    key = np.minimum(a, b).astype(np.int64, copy=False)    # in place from here: one key, one buffer
+    key *= int(faces.max()) + 1
+    key += np.maximum(a, b, out=b)
+    del b
     order = np.argsort(key, kind="stable")
-    ks = key[order]
-    same = np.nonzero(ks[1:] == ks[:-1])[0]
-    return order[same], order[same + 1]
+    ks = np.take(key, order)
+    del key
+    same = np.flatnonzero(ks[1:] == ks[:-1])
+    del ks
+    h1 = np.take(order, same)
+    same += 1
+    return h1, np.take(order, same)
 
 
-def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, crease_angle,
-                                crease_length=MIN_LENGTH):
+def smooth_normals_with_creases(v, f, face_normals, face_object, crease_angle, crease_length=MIN_LENGTH):
     """Per-corner normals: corners around a vertex join across every edge that is not a
     crease (:mod:`nprcli.geometry.creases`: sharper than ``crease_angle`` and in a chain
     at least ``crease_length`` long or sharp) within one object; each group gets the
-    angle-weighted mean of its faces' normals.  Returns (corner group labels (F*3,),
-    group normals).
+    mean of its faces' normals weighted by the corners' angles.  Returns (corner group
+    labels (F*3,), group normals).
 
     Only the corners of vertices on a split edge need the connected-components pass; the
-    corners of every other vertex form one group, the vertex itself."""
+    corners of every other vertex form one group, the vertex itself.  The topology's
+    temporaries (half-edge pairs, masks) are dropped before the corner angles are
+    computed, so the two never take memory at once on a large mesh."""
     flat = f.reshape(-1)
     h1, h2 = half_edge_pairs(f)
     f1, f2 = h1 // 3, h2 // 3
@@ -60,26 +68,32 @@ def smooth_normals_with_creases(v, f, face_normals, face_angle_w, face_object, c
     if len(sharp):
         keep = crease_chains(v, *_signed_edges(v, f, face_normals, h1[sharp], h2[sharp], cosines[sharp]),
                              min_length=crease_length)
-        cosines = cosines.copy()
         cosines[sharp[~keep]] = 1.0          # not a crease: smooth across it
-    smooth = (cosines >= cos_lim) & (face_object[f1] == face_object[f2])
+    smooth = (cosines >= cos_lim) & (np.take(face_object, f1) == np.take(face_object, f2))
+    del cosines, sharp, f2
+    h1, h2, f1 = h1[smooth], h2[smooth], f1[smooth]     # only the smooth pairs from here
+    del smooth
+    across = f1 * 3 + (h1 % 3 + 1) % 3       # the corner at the other end of each h1
+    del f1
     # every vertex on a split edge (and on a boundary or non-manifold edge: its fan may
     # be open or several) is resolved by components; the others are one group each
     deg = np.bincount(flat, minlength=len(v))
-    paired = np.bincount(np.concatenate([flat[h1[smooth]], flat[f1[smooth] * 3 + (h1[smooth] % 3 + 1) % 3]]),
-                         minlength=len(v))
+    paired = np.bincount(np.concatenate([flat[h1], flat[across]]), minlength=len(v))
     # a closed fan of k corners has k smooth edges around the vertex
     simple = paired == deg
+    del deg, paired
     labels = flat.astype(np.int64)            # group ids: the vertex, or V + a component
     complex_corner = ~simple[flat]
+    del simple
     if complex_corner.any():
-        h1s, h2s = h1[smooth], h2[smooth]
-        near = complex_corner[h1s] | complex_corner[f1[smooth] * 3 + (h1s % 3 + 1) % 3]
-        labels = labels.copy()
-        labels[complex_corner] = len(v) + _corner_components(f, flat, h1s[near], h2s[near], complex_corner)
+        near = complex_corner[h1] | complex_corner[across]
+        labels[complex_corner] = len(v) + _corner_components(f, flat, h1[near], h2[near], complex_corner)
+    del h1, h2, across, complex_corner
+    face_angle_w = _corner_angles(v, f)
     n_groups = int(labels.max()) + 1
     acc = np.stack([np.bincount(labels, weights=(face_angle_w * face_normals[:, j, None]).reshape(-1),
                                 minlength=n_groups) for j in range(3)], axis=1)
+    del face_angle_w
     norm = np.sqrt(np.einsum("ij,ij->i", acc, acc))
     acc /= np.maximum(norm, 1e-30)[:, None]
     # a group whose faces cancel out (degenerate): fall back to one of its face normals
@@ -105,7 +119,8 @@ def _corner_components(f, flat, h1, h2, use):
     rows = np.concatenate([a1, b1])
     cols = np.concatenate([ca, cb])
     sel = use[rows]
-    ids = np.cumsum(use) - 1
+    ids = np.cumsum(use)
+    ids -= 1
     n = int(use.sum())
     _, labels = connected_components(n, ids[rows[sel]], ids[cols[sel]])
     return labels

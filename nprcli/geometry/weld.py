@@ -5,6 +5,33 @@ from __future__ import annotations
 import numpy as np
 
 
+def unique_ints(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(key, return_index=True, return_inverse=True)[1:]`` for a 1-D array of
+    non-negative integers: (index of the first of each distinct value, inverse), values
+    numbered in sorted order.
+
+    Where the values' range is at most a few times their count (group labels, vertex
+    ids) they are counted over that range instead of sorted: 5-10x faster on millions of
+    keys, and the temporaries are the range's, not a sort's (permutation, sorted copy,
+    flags, cumulative sums).  Other keys fall back to ``np.unique``.
+    """
+    key = np.asarray(key).reshape(-1)
+    n = len(key)
+    if n == 0 or int(key.min()) < 0 or int(key.max()) >= 4 * n + 1024:
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        return first, inverse.reshape(-1)
+    span = int(key.max()) + 1
+    present = np.zeros(span, bool)
+    present[key] = True
+    rank = np.cumsum(present, dtype=np.int64)
+    rank -= 1
+    inverse = np.take(rank, key)
+    del rank
+    first = np.full(span, n, np.int64)
+    np.minimum.at(first, key, np.arange(n, dtype=np.int64))
+    return first[present], inverse
+
+
 def unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(index of the first of each distinct row, inverse) for an integer array (N, k).
 
