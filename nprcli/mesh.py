@@ -300,7 +300,7 @@ def _from_cache(hit: dict | None) -> MeshData | None:
                       has_uv=bool(meta["has_uv"]), scale=float(meta["scale"]),
                       crease_angle=float(meta["crease_angle"]), crease_length=float(meta["crease_length"]),
                       uv_density=float(meta["uv_density"]), format=meta["format"],
-                      **{k: np.array(hit[k]) for k in meshcache.ARRAYS})
+                      **{k: hit[k] for k in meshcache.ARRAYS})   # read fresh: no copy
     except (KeyError, ValueError, TypeError):
         return None
     md._cache["groups"] = [tuple(int(x) for x in g) for g in hit["groups"]]
