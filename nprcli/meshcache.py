@@ -135,10 +135,13 @@ def _store(blob: str, arrays: dict, textures: dict, meta: dict) -> None:
 
 
 def budget_bytes() -> int:
+    from .environment import SettingError, size
+
     try:
-        return int(float(os.environ.get("NPR_MESH_CACHE_MB", DEFAULT_BUDGET_MB)) * 2**20)
-    except ValueError:
-        return DEFAULT_BUDGET_MB * 2**20
+        mb = size("NPR_MESH_CACHE_MB")
+    except SettingError:     # pruned on a background thread: the CLI has said so at its start
+        mb = None
+    return int((DEFAULT_BUDGET_MB if mb is None else mb) * 2**20)
 
 
 def prune(base: Path, budget: int | None = None) -> None:

@@ -408,3 +408,33 @@ def test_includes_stay_inside_the_style_and_shared_folders_unless_allowed(tmp_pa
     from nprcli.registry import load_style
 
     assert "outside the style folder" in load_style(style).error
+
+
+@pytest.mark.parametrize("name,value", [("NPR_LINE_WORKERS", "four"), ("NPR_LINE_WORKERS", "-1"),
+                                        ("NPR_COMPUTE_PASSES", "yes"), ("NPR_MESH_CACHE_MB", "lots"),
+                                        ("NPR_MESH_CACHE_MB", "inf")])
+def test_a_setting_npr_cannot_use_stops_the_command_with_one_line(tmp_path, name, value):
+    """A numeric or on/off NPR_* variable set to something else is an error naming it
+    and what it takes (it used to mean a silent default), before anything is written."""
+    out = tmp_path / "x.png"
+    res = run(["render", "--style", "toon", "--size", "32x32", "-o", str(out)], env={name: value})
+    assert res.exit_code == 2, res.output
+    line = one_error_line(res)
+    assert name in line and repr(value) in line and "unset it" in line
+    assert "Traceback" not in res.output and not out.exists()
+
+
+def test_settings_read_as_numbers_and_switches(monkeypatch):
+    from nprcli import environment as E
+
+    for value, want in [("", None), (" 3 ", 3), ("0", 0)]:
+        monkeypatch.setenv("NPR_LINE_WORKERS", value)
+        assert E.count("NPR_LINE_WORKERS") == want
+    monkeypatch.setenv("NPR_COMPUTE_PASSES", "0")
+    assert E.switch("NPR_COMPUTE_PASSES") is False
+    monkeypatch.setenv("NPR_MESH_CACHE_MB", "12.5")
+    assert E.size("NPR_MESH_CACHE_MB") == 12.5
+    monkeypatch.setenv("NPR_MESH_CACHE_MB", "nope")        # pruning on a thread keeps its default
+    from nprcli import meshcache
+
+    assert meshcache.budget_bytes() == meshcache.DEFAULT_BUDGET_MB * 2**20

@@ -105,6 +105,9 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
+    from ..environment import check
+
+    check()          # a bad NPR_* value stops every command here, with one line
 
 
 def main(argv=None) -> None:

@@ -33,11 +33,11 @@ def compute_passes_wanted(software: bool, version_code: int) -> bool:
     else on hardware with OpenGL 4.3 or later.  On an H100 or H200 (graphics units on a
     small part of the chip) a 9-tap pass at 2048^2 took 1.03 ms as fragments and 0.06 ms
     as compute; on Mesa llvmpipe compute was about 2x slower (bench/bench_gpu_passes.py)."""
-    import os
+    from ..environment import switch
 
-    env = os.environ.get(COMPUTE_ENV, "").strip()
-    if env in ("0", "1"):
-        return env == "1" and version_code >= 430
+    asked = switch(COMPUTE_ENV)
+    if asked is not None:
+        return asked and version_code >= 430
     return not software and version_code >= 430
 
 

@@ -17,7 +17,6 @@ views or more; ``NPR_LINE_WORKERS`` overrides the count (0 = off).
 
 from __future__ import annotations
 
-import os
 import sys
 from dataclasses import replace
 
@@ -66,12 +65,11 @@ def ahead_workers(views: int, software: bool, mesh_nbytes: int = 0) -> int:
     ``$NPR_LINE_WORKERS`` if set, else none on a software rasteriser, below ``MIN_CORES``
     cores or ``MIN_VIEWS`` views, else the cores less two, at most ``MAX_WORKERS`` and
     within ``MEMORY_BUDGET``."""
-    env = os.environ.get(AHEAD_ENV, "").strip()
-    if env:
-        try:
-            return max(0, int(env))
-        except ValueError:
-            return 0
+    from ..environment import count
+
+    asked = count(AHEAD_ENV)
+    if asked is not None:
+        return asked
     from ..output import usable_cores
 
     cores = usable_cores()
