@@ -35,18 +35,23 @@ def _bad(name: str, value: str) -> SettingError:
                         f"set it to {SETTINGS[name][1]}, or unset it")
 
 
-def count(name: str) -> int | None:
-    """A whole number >= 0, or None when unset or blank."""
+def _number(name: str, convert, ok):
+    """``convert(value)`` of the setting if ``ok`` of it, None when unset or blank."""
     value = _raw(name)
     if value is None:
         return None
     try:
-        n = int(value)
+        x = convert(value)
     except ValueError:
         raise _bad(name, value) from None
-    if n < 0:
+    if not ok(x):
         raise _bad(name, value)
-    return n
+    return x
+
+
+def count(name: str) -> int | None:
+    """A whole number >= 0, or None when unset or blank."""
+    return _number(name, int, lambda n: n >= 0)
 
 
 def switch(name: str) -> bool | None:
@@ -61,16 +66,7 @@ def switch(name: str) -> bool | None:
 
 def size(name: str) -> float | None:
     """A finite number >= 0, or None when unset or blank."""
-    value = _raw(name)
-    if value is None:
-        return None
-    try:
-        x = float(value)
-    except ValueError:
-        raise _bad(name, value) from None
-    if not (0.0 <= x < float("inf")):
-        raise _bad(name, value)
-    return x
+    return _number(name, float, lambda x: 0.0 <= x < float("inf"))
 
 
 def check() -> None:
