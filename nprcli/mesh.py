@@ -115,8 +115,7 @@ class MeshData:
     faces: np.ndarray             # (F,3) int64
     face_object: np.ndarray       # (F,) int32, 1-based
     face_material: np.ndarray     # (F,) int32, 1-based
-    vertex_normals: np.ndarray    # (V,3) area-weighted smooth normals (no crease split)
-    face_normals: np.ndarray      # (F,3)
+    # face_normals (F,3) and vertex_normals (V,3): properties, computed when first asked for
     # render arrays (same face order as `faces`)
     r_positions: np.ndarray       # (N,3) float32
     r_normals: np.ndarray         # (N,3) float32
@@ -162,6 +161,22 @@ class MeshData:
         if isinstance(hit, _Failed):
             raise hit.error
         return hit
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        """(F,3) float64 unit face normals of the topology mesh.  Computed when first
+        asked for: line work, curvature and the view search use them, a raster frame does
+        not (58 MB with the vertex normals at two million faces, not kept or cached unused)."""
+        return self._normals()[0]
+
+    @property
+    def vertex_normals(self) -> np.ndarray:
+        """(V,3) float64 area-weighted smooth normals of the topology mesh (no crease
+        split); see :attr:`face_normals`."""
+        return self._normals()[1]
+
+    def _normals(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.derived(("normals",), lambda: topology_normals(self.vertices, self.faces))
 
     def one_id(self) -> bool:
         """Whether every face has the same object and the same material id (then no
@@ -524,6 +539,18 @@ def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray
     return out
 
 
+def topology_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit face normals (F,3), area-weighted unit vertex normals (V,3)) of the faces ``f``
+    over ``v``, float64; every face has a nonzero area (the build drops the others)."""
+    fn = face_cross(v, f)
+    area2 = np.sqrt(np.einsum("ij,ij->i", fn, fn))
+    fn /= area2[:, None]
+    vnorm = np.stack([np.bincount(f.reshape(-1), weights=np.repeat(fn[:, j] * area2, 3), minlength=len(v))
+                      for j in range(3)], axis=1)
+    vnorm /= np.maximum(np.linalg.norm(vnorm, axis=1, keepdims=True), 1e-30)
+    return fn, vnorm
+
+
 def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, materials, objects, *,
                     name, source, sha256, crease_angle=40.0, crease_length=MIN_LENGTH, where="mesh",
                     uv_mask=None) -> MeshData:
@@ -595,9 +622,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
 
     labels, group_normals = smooth_normals_with_creases(wv, wf, fn, face_object, crease_angle, crease_length)
 
-    vnorm = np.stack([np.bincount(wf.reshape(-1), weights=np.repeat(fn[:, j] * area2, 3), minlength=len(wv))
-                      for j in range(3)], axis=1)
-    vnorm /= np.maximum(np.linalg.norm(vnorm, axis=1, keepdims=True), 1e-30)
+    del fn
 
     corner_orig = faces.reshape(-1) if faces is not None else None
     # one render vertex per distinct (normal group, material, uv, colour); groups never
@@ -651,8 +676,8 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
 
     md = MeshData(
         name=name, source=source, sha256=sha256,
-        vertices=wv, faces=wf.astype(np.int64), face_object=face_object.astype(np.int32),
-        face_material=face_material.astype(np.int32), vertex_normals=vnorm, face_normals=fn,
+        vertices=wv, faces=wf.astype(np.int64, copy=False), face_object=face_object.astype(np.int32),
+        face_material=face_material.astype(np.int32),
         r_positions=r_positions, r_normals=r_normals, r_uvs=r_uvs, r_colors=r_colors, r_ids=r_ids,
         r_indices=r_indices, materials=materials, objects=objects, has_uv=uvs is not None,
         center=center, scale=radius, crease_angle=float(crease_angle), crease_length=float(crease_length),

@@ -203,6 +203,12 @@ def test_a_mesh_file_read_once_comes_from_the_disk_cache_after(tmp_path, monkeyp
     again = load_mesh(path)
     for k, v in _fields(first).items():
         assert np.array_equal(v, _fields(again)[k]), k
+    # the topology's normals are neither stored nor computed until asked for, then the same
+    assert ("normals",) not in again._cache
+    with np.load(files[0]) as stored:
+        assert not {"face_normals", "vertex_normals"} & set(stored.files)
+    for k in ("face_normals", "vertex_normals"):
+        assert np.array_equal(getattr(again, k), getattr(first, k)), k
     assert again.name == "part" and again.sha256 == first.sha256 and again.format == "obj"
     assert again.material_groups() == first.material_groups()
     assert [m.name for m in again.materials] == [m.name for m in first.materials]
