@@ -88,7 +88,12 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product along the last axis (faster than ``np.cross`` for large batches)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    for k, (p, q, r, t) in enumerate(((a1, b2, a2, b1), (a2, b0, a0, b2), (a0, b1, a1, b0))):
+        o = out[..., k]
+        np.multiply(p, q, out=o)
+        o -= r * t
+    return out
 
 
 def _normalize(v: np.ndarray) -> np.ndarray:
@@ -104,6 +109,21 @@ def _accumulate(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     for j in range(values.shape[1]):  # loop over a handful of components only
         out[:, j] = np.bincount(index, weights=values[:, j], minlength=n)
     return out
+
+
+#: faces (or vertex pairs) per step of the chunked passes: their (C, 3, 3) temporaries
+#: stay a few MB, in cache, whatever the mesh's size
+CHUNK = 1 << 15
+
+
+def _chunks(n: int, size: int = CHUNK):
+    """Slices covering ``range(n)`` in steps of ``size``."""
+    return [slice(s, min(s + size, n)) for s in range(0, n, size)]
+
+
+def _gather(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``a[idx]`` for rows of ``a`` (np.take: several times faster for row gathers)."""
+    return np.take(a, idx, axis=0)
 
 
 def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
@@ -126,13 +146,16 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     the normal ``(0, 0, 1)``.
     """
     v, f = _check_mesh(vertices, faces)
-    p = v[f]  # (F, 3, 3)
-    a = np.roll(p, -1, axis=1) - p  # edge to the next corner
-    b = np.roll(p, 1, axis=1) - p  # edge to the previous corner
-    c = _cross(a, b)
-    w = _dot(a, a) * _dot(b, b)
-    c = c / np.where(w > 0, w, np.inf)[..., None]
+    c = np.empty((len(f), 3, 3))
+    for sl in _chunks(len(f)):
+        p = _gather(v, f[sl])  # (C, 3, 3)
+        a = np.roll(p, -1, axis=1) - p  # edge to the next corner
+        b = np.roll(p, 1, axis=1) - p  # edge to the previous corner
+        cc = _cross(a, b)
+        w = _dot(a, a) * _dot(b, b)
+        c[sl] = cc / np.where(w > 0, w, np.inf)[..., None]
     n = _accumulate(f.ravel(), c.reshape(-1, 3), len(v))
+    del c
     n = _normalize(n)
     bad = _dot(n, n) == 0
     n[bad] = (0.0, 0.0, 1.0)
@@ -147,7 +170,14 @@ def corner_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     (zero-area) faces get zeros.  The corner areas of a face sum to its area.
     """
     v, f = _check_mesh(vertices, faces)
-    p = v[f]
+    out = np.empty(f.shape)
+    for sl in _chunks(len(f)):
+        out[sl] = _corner_areas(_gather(v, f[sl]))
+    return out
+
+
+def _corner_areas(p: np.ndarray) -> np.ndarray:
+    """:func:`corner_areas` of faces given by their corner positions ``p`` (C, 3, 3)."""
     e = np.stack([p[:, 2] - p[:, 1], p[:, 0] - p[:, 2], p[:, 1] - p[:, 0]], axis=1)
     fn = _cross(e[:, 0], e[:, 1])
     area = 0.5 * np.sqrt(_dot(fn, fn))
@@ -212,7 +242,9 @@ def _rotate_into(x: np.ndarray, n_from: np.ndarray, n_to: np.ndarray) -> np.ndar
     s = _cross(n_from, n_to)
     flipped = c <= -0.9999
     inv = 1.0 / np.where(flipped, 1.0, 1.0 + c)
-    r = c[..., None] * x + _cross(s, x) + (_dot(s, x) * inv)[..., None] * s
+    r = _cross(s, x)          # c x + s × x + (s·x / (1 + c)) s, summed in that order
+    r += c[..., None] * x
+    r += (_dot(s, x) * inv)[..., None] * s
     if flipped.any():
         r[flipped] = -np.broadcast_to(x, r.shape)[flipped]
     return r
@@ -300,6 +332,13 @@ class _Smoother:
     carried into the vertex's tangent plane by the rotation that takes the
     neighbour's normal to the vertex's (as in the face-to-vertex step of the
     estimator), so a constant field on a sphere stays exactly constant.
+
+    A step is linear, and a tensor turned by an angle φ turns its harmonics by
+    multiples of φ: a symmetric 2-tensor is a mean (unchanged) and one complex number
+    turning by 2φ, a symmetric 3-tensor two complex numbers turning by φ and 3φ (see
+    :func:`_sym3_in_frame`).  So every step is one sparse product per harmonic, with
+    the per-pair factors computed once; the same arithmetic as rotating every pair's
+    tensor each step, up to rounding.
     """
 
     def __init__(self, faces, ca, point_area, normals):
@@ -313,45 +352,114 @@ class _Smoother:
         w = ca / np.where(point_area > 0, point_area, np.inf)[faces]
         vertex_from_face = sp.csr_matrix(
             (w.ravel(), (faces.ravel(), np.repeat(np.arange(nf), 3))), shape=(nv, nf))
-        op = (vertex_from_face @ face_from_vertex).tocoo()
+        del w
         lonely = np.flatnonzero(point_area <= 0)  # keep their own value
-        self.i = np.concatenate([op.row, lonely])
-        self.j = np.concatenate([op.col, lonely])
-        self.w = np.concatenate([op.data, np.ones(lonely.size)])
+        op = vertex_from_face @ face_from_vertex
+        del vertex_from_face, face_from_vertex
+        if lonely.size:
+            op = op + sp.csr_matrix((np.ones(lonely.size), (lonely, lonely)), shape=(nv, nv))
+        op = op.tocsr()
+        op.sum_duplicates()
+        self.indptr, self.j, self.w = op.indptr, op.indices, op.data
+        self.i = np.repeat(np.arange(nv, dtype=self.j.dtype), np.diff(op.indptr))
         self.n = normals
         self.nv = nv
 
+    def _operator(self, factor):
+        """The (V, V) step whose pair (i, j) weighs j's value by ``w_ij * factor``."""
+        import scipy.sparse as sp
+
+        return sp.csr_matrix((self.w * factor, self.j, self.indptr), shape=(self.nv, self.nv))
+
     def _coords(self, frame_u):
-        """Per pair (i, j): vertex i's first frame vector in j's frame carried to i."""
+        """Per pair (i, j): vertex i's first frame vector in j's frame carried to i, (M, 2)."""
         i, j, n = self.i, self.j, self.n
-        uj = _rotate_into(frame_u[j], n[j], n[i])
-        vj = _cross(n[i], uj)
-        ui = frame_u[i]
-        return np.stack([_dot(ui, uj), _dot(ui, vj)], -1)
+        out = np.empty((len(j), 2))
+        for sl in _chunks(len(j), 4 * CHUNK):
+            ii, jj = i[sl], j[sl]
+            ni = _gather(n, ii)
+            uj = _rotate_into(_gather(frame_u, jj), _gather(n, jj), ni)
+            vj = _cross(ni, uj)
+            ui = _gather(frame_u, ii)
+            out[sl, 0] = _dot(ui, uj)
+            out[sl, 1] = _dot(ui, vj)
+        return out
 
     def second_order(self, tens, frame_u, iterations):
         """Smooth (V, 3) tensors ``(xx, xy, yy)`` given in frames ``(u, n × u)``."""
+        if iterations <= 0:
+            return tens
         p = self._coords(frame_u)
-        q = np.stack([-p[:, 1], p[:, 0]], -1)
+        co, si = p[:, 0], p[:, 1]
+        mean_step = self._operator(co * co + si * si)
+        turn_step = self._operator((co - 1j * si) ** 2)
+        del p, co, si
+        mean = 0.5 * (tens[:, 0] + tens[:, 2])
+        dev = 0.5 * (tens[:, 0] - tens[:, 2]) + 1j * tens[:, 1]
         for _ in range(iterations):
-            tj = tens[self.j]
-
-            def quad(x, y, tj=tj):
-                return (tj[:, 0] * x[:, 0] * y[:, 0]
-                        + tj[:, 1] * (x[:, 0] * y[:, 1] + x[:, 1] * y[:, 0])
-                        + tj[:, 2] * x[:, 1] * y[:, 1])
-
-            comps = np.stack([quad(p, p), quad(p, q), quad(q, q)], -1)
-            tens = _accumulate(self.i, comps * self.w[:, None], self.nv)
-        return tens
+            mean = mean_step @ mean
+            dev = turn_step @ dev
+        return np.stack([mean + dev.real, dev.imag, mean - dev.real], -1)
 
     def third_order(self, tens, frame_u, iterations):
         """Smooth (V, 4) symmetric 3-tensors given in frames ``(u, n × u)``."""
+        if iterations <= 0:
+            return tens
         p = self._coords(frame_u)
+        co, si = p[:, 0], p[:, 1]
+        co3 = co * (4.0 * co * co - 3.0)
+        si3 = si * (3.0 - 4.0 * si * si)
+        first_step = self._operator(co - 1j * si)
+        third_step = self._operator(co3 - 1j * si3)
+        del p, co, si, co3, si3
+        a, b, c, d = (tens[:, k] for k in range(4))
+        first = 0.75 * (a + c) + 0.75j * (b + d)      # (α, β) of _sym3_in_frame
+        third = 0.25 * (a - 3.0 * c) + 0.25j * (3.0 * b - d)   # (γ, δ)
         for _ in range(iterations):
-            comps = _sym3_in_frame(tens[self.j], p)
-            tens = _accumulate(self.i, comps * self.w[:, None], self.nv)
-        return tens
+            first = first_step @ first
+            third = third_step @ third
+        al, be, ga, de = first.real, first.imag, third.real, third.imag
+        return np.stack([al + ga, (be + 3.0 * de) / 3.0, (al - 3.0 * ga) / 3.0, be - de], -1)
+
+
+class _FaceFrames:
+    """The per-face quantities of the estimator for the faces ``fc`` (C, 3): the face
+    frame ``(t, b)``, the edges in it, the least-squares sums, which faces are usable,
+    the corners' weights, and the face frame seen from each corner (``tc``, ``bc``).
+    Edge j is opposite corner j and runs from corner j+1 to corner j+2."""
+
+    NXT = [1, 2, 0]
+    PRV = [2, 0, 1]
+
+    def __init__(self, v, fc, n, ca, area_safe):
+        p = _gather(v, fc)  # (C, 3, 3) corner positions
+        self.nc = nc = _gather(n, fc)  # (C, 3, 3) corner normals
+        e = p[:, self.PRV] - p[:, self.NXT]  # (C, 3, 3)
+        fn = _cross(e[:, 0], e[:, 1])
+        fn_len = np.sqrt(_dot(fn, fn))
+        face_area = ca.sum(axis=1)
+        # A face is usable if it has area relative to its edges (not a sliver of zero area).
+        edge_scale = _dot(e, e).max(axis=1)
+        self.ok = ok = (fn_len > 1e-12 * edge_scale) & (face_area > 0)
+        nf_ = _normalize(fn)  # face normal
+        self.t = t = _normalize(e[:, 2])  # face frame: t along edge 2, b = n_f × t
+        self.b = b = _cross(nf_, t)
+        self.eu = eu = _dot(e, t[:, None])  # (C, 3) edge coordinates in the face frame
+        self.ev = ev = _dot(e, b[:, None])
+        self.suu = (eu * eu).sum(1)
+        self.suv = (eu * ev).sum(1)
+        self.svv = (ev * ev).sum(1)
+        wt = ca / area_safe[fc]  # (C, 3)
+        self.wt = np.where(ok[:, None], wt, 0.0)
+        # the face frame as seen from each corner: (t, b) rotated about n_f × n_v into
+        # the vertex's tangent plane.  A vertex tangent vector x, rotated into the face
+        # plane, has face coordinates (x·tc, x·bc).
+        nfc = np.broadcast_to(nf_[:, None], nc.shape)
+        self.tc = tc = _rotate_into(np.broadcast_to(t[:, None], nc.shape), nfc, nc)
+        self.bc = _cross(nc, tc)  # the rotation of b = n_f × t
+
+    def coords(self, x):  # x: (C, 3, 3) per-corner tangent vectors -> (C, 3, 2)
+        return np.stack([_dot(x, self.tc), _dot(x, self.bc)], -1)
 
 
 # --------------------------------------------------------------------------- main entry
@@ -415,62 +523,38 @@ def compute_curvature(vertices: np.ndarray, faces: np.ndarray,
 
     ca = corner_areas(v, f)
     point_area = np.bincount(f.ravel(), weights=ca.ravel(), minlength=nv)
-    p = v[f]  # (F, 3, 3) corner positions
-    nc = n[f]  # (F, 3, 3) corner normals
-    # Edge j is opposite corner j and runs from corner j+1 to corner j+2.
-    nxt = [1, 2, 0]
-    prv = [2, 0, 1]
-    e = p[:, prv] - p[:, nxt]  # (F, 3, 3)
-    fn = _cross(e[:, 0], e[:, 1])
-    fn_len = np.sqrt(_dot(fn, fn))
-    face_area = ca.sum(axis=1)
-    # A face is usable if it has area relative to its edges (not a sliver of zero area).
-    edge_scale = _dot(e, e).max(axis=1)
-    ok = (fn_len > 1e-12 * edge_scale) & (face_area > 0)
+    area_safe = np.where(point_area > 0, point_area, np.inf)
+    prv, nxt = _FaceFrames.PRV, _FaceFrames.NXT
+    nf = len(f)
+    up, vp = _tangent_frames(n)
 
-    nf_ = _normalize(fn)  # face normal
-    t = _normalize(e[:, 2])  # face frame: t along edge 2, b = n_f × t
-    b = _cross(nf_, t)
-
-    eu = _dot(e, t[:, None])  # (F, 3) edge coordinates in the face frame
-    ev = _dot(e, b[:, None])
-    suu = (eu * eu).sum(1)
-    suv = (eu * ev).sum(1)
-    svv = (ev * ev).sum(1)
-
-    # ---- second fundamental form per face from normal differences:
-    # unknowns (xx, xy, yy); per edge  xx*u + xy*v = Δn·t  and  xy*u + yy*v = Δn·b.
-    dn = nc[:, prv] - nc[:, nxt]
-    dnt = _dot(dn, t[:, None])
-    dnb = _dot(dn, b[:, None])
-    ii = _solve_tridiagonal(
-        [suu, suu + svv, svv], [suv, suv],
-        [(eu * dnt).sum(1), (ev * dnt + eu * dnb).sum(1), (ev * dnb).sum(1)], ok)
-
-    wt = ca / np.where(point_area > 0, point_area, np.inf)[f]  # (F, 3)
-    wt = np.where(ok[:, None], wt, 0.0)
-
-    # ---- the face frame as seen from each corner: (t, b) rotated about n_f × n_v into
-    # the vertex's tangent plane.  A vertex tangent vector x, rotated into the face
-    # plane, has face coordinates (x·tc, x·bc).
-    nfc = np.broadcast_to(nf_[:, None], nc.shape)
-    tc = _rotate_into(np.broadcast_to(t[:, None], nc.shape), nfc, nc)
-    bc = _cross(nc, tc)  # the rotation of b = n_f × t
-
-    def face_coords(x):  # x: (F, 3, 3) per-corner tangent vectors -> (F, 3, 2)
-        return np.stack([_dot(x, tc), _dot(x, bc)], -1)
-
-    def quad(tensor, x, y):  # tensor (F, 3) face II; x, y (F, 3, 2)
+    def quad(tensor, x, y):  # tensor (C, 3) face II; x, y (C, 3, 2)
         return (tensor[:, None, 0] * x[..., 0] * y[..., 0]
                 + tensor[:, None, 1] * (x[..., 0] * y[..., 1] + x[..., 1] * y[..., 0])
                 + tensor[:, None, 2] * x[..., 1] * y[..., 1])
 
-    # ---- rotate into vertex frames and accumulate
-    up, vp = _tangent_frames(n)
-    uf = face_coords(up[f])
-    vf = face_coords(vp[f])
-    comps = np.stack([quad(ii, uf, uf), quad(ii, uf, vf), quad(ii, vf, vf)], -1)
-    tens = _accumulate(f.ravel(), (comps * wt[..., None]).reshape(-1, 3), nv)
+    # ---- per face (in chunks): the second fundamental form from normal differences,
+    # unknowns (xx, xy, yy); per edge  xx*u + xy*v = Δn·t  and  xy*u + yy*v = Δn·b;
+    # rotated into the vertex frames, weighted, accumulated once over all corners
+    ok = np.empty(nf, bool)
+    contrib = np.empty((nf, 3, 3))
+    for sl in _chunks(nf):
+        fc = f[sl]
+        fr = _FaceFrames(v, fc, n, ca[sl], area_safe)
+        dn = fr.nc[:, prv] - fr.nc[:, nxt]
+        dnt = _dot(dn, fr.t[:, None])
+        dnb = _dot(dn, fr.b[:, None])
+        eu, ev = fr.eu, fr.ev
+        ii = _solve_tridiagonal(
+            [fr.suu, fr.suu + fr.svv, fr.svv], [fr.suv, fr.suv],
+            [(eu * dnt).sum(1), (ev * dnt + eu * dnb).sum(1), (ev * dnb).sum(1)], fr.ok)
+        uf = fr.coords(_gather(up, fc))
+        vf = fr.coords(_gather(vp, fc))
+        comps = np.stack([quad(ii, uf, uf), quad(ii, uf, vf), quad(ii, vf, vf)], -1)
+        contrib[sl] = comps * fr.wt[..., None]
+        ok[sl] = fr.ok
+    tens = _accumulate(f.ravel(), contrib.reshape(-1, 3), nv)
+    del contrib
 
     smoother = None
     if smooth > 0:
@@ -478,29 +562,36 @@ def compute_curvature(vertices: np.ndarray, faces: np.ndarray,
         tens = smoother.second_order(tens, up, int(smooth))
 
     k1, k2, d1, d2 = _diagonalize(tens[:, 0], tens[:, 1], tens[:, 2], up, vp, n)
+    del tens, up, vp
 
     # ---- derivative tensor per face from differences of the vertex tensors
-    pf = face_coords(d1[f])  # vertex d1 in face coordinates, (F, 3, 2)
-    # d2 = n × d1 and the rotation keeps orientation, so in the right-handed face
-    # frame (t, b, n_f) the rotated d2 is d1 turned by +90°.
-    qf = np.stack([-pf[..., 1], pf[..., 0]], -1)
-    k1c, k2c = k1[f], k2[f]
-    iiv = np.stack([
-        k1c * pf[..., 0] ** 2 + k2c * qf[..., 0] ** 2,
-        k1c * pf[..., 0] * pf[..., 1] + k2c * qf[..., 0] * qf[..., 1],
-        k1c * pf[..., 1] ** 2 + k2c * qf[..., 1] ** 2,
-    ], -1)  # (F, 3 corners, 3 comps) vertex II in the face frame
-    dii = iiv[:, prv] - iiv[:, nxt]  # (F, 3 edges, 3 comps)
-    d00, d01, d11 = dii[..., 0], dii[..., 1], dii[..., 2]
-    # Unknowns (a, b, c, d) of C; per edge  ΔII_xx = a u + b v,  ΔII_xy = b u + c v,
-    # ΔII_yy = c u + d v.  Least squares of the Frobenius norm of the residual (the
-    # off-diagonal equation counted twice), which again gives a tridiagonal system.
-    cf = _solve_tridiagonal(
-        [suu, svv + 2 * suu, 2 * svv + suu, svv], [suv, 2 * suv, suv],
-        [(eu * d00).sum(1), (ev * d00 + 2 * eu * d01).sum(1),
-         (2 * ev * d01 + eu * d11).sum(1), (ev * d11).sum(1)], ok)[:, None, :]
-    ccomps = _sym3_in_frame(cf, pf)
-    dcurv = _accumulate(f.ravel(), (ccomps * wt[..., None]).reshape(-1, 4), nv)
+    contrib = np.empty((nf, 3, 4))
+    for sl in _chunks(nf):
+        fc = f[sl]
+        fr = _FaceFrames(v, fc, n, ca[sl], area_safe)
+        pf = fr.coords(_gather(d1, fc))  # vertex d1 in face coordinates, (C, 3, 2)
+        # d2 = n × d1 and the rotation keeps orientation, so in the right-handed face
+        # frame (t, b, n_f) the rotated d2 is d1 turned by +90°.
+        qf = np.stack([-pf[..., 1], pf[..., 0]], -1)
+        k1c, k2c = k1[fc], k2[fc]
+        iiv = np.stack([
+            k1c * pf[..., 0] ** 2 + k2c * qf[..., 0] ** 2,
+            k1c * pf[..., 0] * pf[..., 1] + k2c * qf[..., 0] * qf[..., 1],
+            k1c * pf[..., 1] ** 2 + k2c * qf[..., 1] ** 2,
+        ], -1)  # (C, 3 corners, 3 comps) vertex II in the face frame
+        dii = iiv[:, prv] - iiv[:, nxt]  # (C, 3 edges, 3 comps)
+        d00, d01, d11 = dii[..., 0], dii[..., 1], dii[..., 2]
+        # Unknowns (a, b, c, d) of C; per edge  ΔII_xx = a u + b v,  ΔII_xy = b u + c v,
+        # ΔII_yy = c u + d v.  Least squares of the Frobenius norm of the residual (the
+        # off-diagonal equation counted twice), which again gives a tridiagonal system.
+        eu, ev, suu, suv, svv = fr.eu, fr.ev, fr.suu, fr.suv, fr.svv
+        cf = _solve_tridiagonal(
+            [suu, svv + 2 * suu, 2 * svv + suu, svv], [suv, 2 * suv, suv],
+            [(eu * d00).sum(1), (ev * d00 + 2 * eu * d01).sum(1),
+             (2 * ev * d01 + eu * d11).sum(1), (ev * d11).sum(1)], fr.ok)[:, None, :]
+        contrib[sl] = _sym3_in_frame(cf, pf) * fr.wt[..., None]
+    dcurv = _accumulate(f.ravel(), contrib.reshape(-1, 4), nv)
+    del contrib
 
     if smoother is not None:
         dcurv = smoother.third_order(dcurv, d1, int(smooth))
