@@ -34,7 +34,7 @@ import numpy as np
 from .errors import MeshError
 from .fileio import file_sha256
 from .geometry.creases import MIN_LENGTH
-from .geometry.normals import smooth_normals_with_creases
+from .geometry.normals import face_cross, smooth_normals_with_creases, unit_face_normals
 from .geometry.weld import unique_ints, unique_rows, weld
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -524,27 +524,10 @@ def hull_points_of(vertices: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(pts, dtype=np.float64)
 
 
-def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
-    """(F,3) cross products (p1 - p0) x (p2 - p0) of the faces ``f`` (F,3) over ``v`` (V,3),
-    in chunks so that the temporaries stay small on large meshes."""
-    out = np.empty((len(f), 3), dtype=np.float64)
-    for s in range(0, len(f), chunk):
-        ff = f[s:s + chunk]
-        p0 = np.take(v, ff[:, 0], axis=0)        # row gathers: np.take is several times faster
-        ea, eb = np.take(v, ff[:, 1], axis=0) - p0, np.take(v, ff[:, 2], axis=0) - p0
-        o = out[s:s + chunk]
-        o[:, 0] = ea[:, 1] * eb[:, 2] - ea[:, 2] * eb[:, 1]
-        o[:, 1] = ea[:, 2] * eb[:, 0] - ea[:, 0] * eb[:, 2]
-        o[:, 2] = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
-    return out
-
-
 def topology_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(unit face normals (F,3), area-weighted unit vertex normals (V,3)) of the faces ``f``
     over ``v``, float64; every face has a nonzero area (the build drops the others)."""
-    fn = face_cross(v, f)
-    area2 = np.sqrt(np.einsum("ij,ij->i", fn, fn))
-    fn /= area2[:, None]
+    fn, area2 = unit_face_normals(v, f)
     vnorm = np.stack([np.bincount(f.reshape(-1), weights=np.repeat(fn[:, j] * area2, 3), minlength=len(v))
                       for j in range(3)], axis=1)
     vnorm /= np.maximum(np.linalg.norm(vnorm, axis=1, keepdims=True), 1e-30)

@@ -78,14 +78,16 @@ def face_buffer(xy: np.ndarray, depth: np.ndarray, faces: np.ndarray, res: int) 
     return ids
 
 
-def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarray, up: str,
+def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarray | None, up: str,
                 front: str | None, elevation: float, azimuths=CANDIDATES,
                 res: int = RESOLUTION) -> np.ndarray:
     """(A, 2): silhouette area and visible surface area (normalised units squared) per azimuth.
 
     ``vertices`` (V, 3) in the normalised model frame (inside the unit sphere), ``faces``
-    (F, 3), ``face_normals`` (F, 3); the views are orthographic at ``elevation``.
+    (F, 3), ``face_normals`` (F, 3), or None to compute them for the faces the clustering
+    keeps (a few percent of a scan's); the views are orthographic at ``elevation``.
     """
+    from .geometry.normals import unit_face_normals
     from .geometry.weld import weld
 
     rot = model_rotation(up, front)[:3, :3]
@@ -93,7 +95,11 @@ def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarra
     v, inv = weld(np.asarray(vertices, np.float64) @ rot.T, 2.0 / res)
     f = inv[np.asarray(faces)]
     keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
-    faces, normals = f[keep], np.asarray(face_normals, np.float64)[keep] @ rot.T
+    if face_normals is None:
+        normals = unit_face_normals(np.asarray(vertices, np.float64), np.asarray(faces)[keep])[0]
+    else:
+        normals = np.asarray(face_normals, np.float64)[keep]
+    faces, normals = f[keep], normals @ rot.T
     cell = (2.0 / res) ** 2
     out = []
     for az in azimuths:
@@ -111,7 +117,8 @@ def auto_azimuth(mesh, up: str, front: str | None, elevation: float) -> tuple[fl
     cache = mesh._cache.setdefault("views", {})
     key = ("azimuth", up, front, float(elevation))
     if key not in cache:
-        cache[key] = best_azimuth(mesh.vertices, mesh.faces, mesh.face_normals, up, front, elevation)
+        # the normals of the faces the clustering keeps only, not the topology's
+        cache[key] = best_azimuth(mesh.vertices, mesh.faces, None, up, front, elevation)
     return cache[key]
 
 

@@ -8,6 +8,31 @@ from .components import connected_components
 from .creases import MIN_LENGTH, crease_chains
 
 
+def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
+    """(F,3) cross products (p1 - p0) x (p2 - p0) of the faces ``f`` (F,3) over ``v`` (V,3),
+    in chunks so that the temporaries stay small on large meshes."""
+    out = np.empty((len(f), 3), dtype=np.float64)
+    for s in range(0, len(f), chunk):
+        ff = f[s:s + chunk]
+        p0 = np.take(v, ff[:, 0], axis=0)        # row gathers: np.take is several times faster
+        ea, eb = np.take(v, ff[:, 1], axis=0) - p0, np.take(v, ff[:, 2], axis=0) - p0
+        o = out[s:s + chunk]
+        o[:, 0] = ea[:, 1] * eb[:, 2] - ea[:, 2] * eb[:, 1]
+        o[:, 1] = ea[:, 2] * eb[:, 0] - ea[:, 0] * eb[:, 2]
+        o[:, 2] = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
+    return out
+
+
+def unit_face_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit normals (F,3), twice the areas (F,)) of the faces ``f`` over ``v``, float64;
+    the faces must have a nonzero area.  Row by row the same numbers whatever the faces
+    given, so the normals of a subset are those rows of the whole's."""
+    fn = face_cross(v, f)
+    area2 = np.sqrt(np.einsum("ij,ij->i", fn, fn))
+    fn /= area2[:, None]
+    return fn, area2
+
+
 def _corner_angles(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
     """(F,3) interior angle of every face corner (radians), in chunks of faces so that
     the temporaries stay small on large meshes."""
