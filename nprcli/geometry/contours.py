@@ -57,19 +57,27 @@ class SplitEdges:
     r2: np.ndarray       # (S, 2) the same in f2
 
 
-def split_edges(fe: FeatureEdges, faces: np.ndarray, field: CornerField) -> SplitEdges:
-    """The interior edges across which the corner field is split."""
+def split_edges(fe: FeatureEdges, faces: np.ndarray, field: CornerField, chunk: int = 1 << 17) -> SplitEdges:
+    """The interior edges across which the corner field is split (in chunks of edges:
+    a scan has millions, nearly all of them smooth)."""
     faces = np.asarray(faces, np.int64)
     inner = np.flatnonzero((fe.faces[:, 1] >= 0) & fe.consistent)
-    e = fe.edges[inner]
-    f1, f2 = fe.faces[inner, 0], fe.faces[inner, 1]
-    fa, fb = faces[f1], faces[f2]
-    c1 = np.stack([np.argmax(fa == e[:, :1], axis=1), np.argmax(fa == e[:, 1:], axis=1)], axis=1)
-    c2 = np.stack([np.argmax(fb == e[:, :1], axis=1), np.argmax(fb == e[:, 1:], axis=1)], axis=1)
-    r1 = np.take_along_axis(field.index[f1], c1, axis=1)
-    r2 = np.take_along_axis(field.index[f2], c2, axis=1)
-    jump = np.any(r1 != r2, axis=1)
-    return SplitEdges(inner[jump], f1[jump], f2[jump], c1[jump], c2[jump], r1[jump], r2[jump])
+    parts = []
+    for s in range(0, len(inner), chunk):
+        ic = inner[s:s + chunk]
+        e = fe.edges[ic]
+        f1, f2 = fe.faces[ic, 0], fe.faces[ic, 1]
+        fa, fb = faces[f1], faces[f2]
+        c1 = np.stack([np.argmax(fa == e[:, :1], axis=1), np.argmax(fa == e[:, 1:], axis=1)], axis=1)
+        c2 = np.stack([np.argmax(fb == e[:, :1], axis=1), np.argmax(fb == e[:, 1:], axis=1)], axis=1)
+        r1 = np.take_along_axis(field.index[f1], c1, axis=1)
+        r2 = np.take_along_axis(field.index[f2], c2, axis=1)
+        jump = np.any(r1 != r2, axis=1)
+        parts.append((ic[jump], f1[jump], f2[jump], c1[jump], c2[jump], r1[jump], r2[jump]))
+    if not parts:
+        z, z2 = np.zeros(0, np.int64), np.zeros((0, 2), np.int64)
+        return SplitEdges(z, z, z, z2, z2, z2, z2)
+    return SplitEdges(*(np.concatenate(col) for col in zip(*parts)))
 
 
 def _vertex_ndotv(vertices, field: CornerField, eye, orthographic, direction, towards=None) -> np.ndarray:

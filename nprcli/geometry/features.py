@@ -95,25 +95,31 @@ class FeatureEdges:
 # --------------------------------------------------------------------------- normals
 
 
-def _face_geometry(v, f, degenerate_tol):
-    p0 = v[f[:, 0]]
-    e1 = v[f[:, 1]] - p0
-    e2 = v[f[:, 2]] - p0
-    e3 = e2 - e1
-    c = np.cross(e1, e2)
-    twice_area = np.sqrt(np.einsum("ij,ij->i", c, c))
-    longest = np.sqrt(
-        np.maximum(
-            np.maximum(np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e2, e2)),
-            np.einsum("ij,ij->i", e3, e3),
-        )
-    )
+def _face_geometry(v, f, degenerate_tol, chunk: int = 1 << 17):
+    """(unit face normals (F,3), zero rows for degenerate faces; valid mask (F,)), in
+    chunks of faces so that the temporaries stay small on large meshes."""
     diag = float(np.linalg.norm(np.ptp(v, axis=0))) if len(v) else 0.0
-    # height of the triangle over its longest edge = twice_area / longest
-    valid = np.isfinite(twice_area) & (twice_area > 0)
-    valid &= twice_area > degenerate_tol * diag * longest
-    n = np.zeros_like(c)
-    n[valid] = c[valid] / twice_area[valid, None]
+    n = np.zeros((len(f), 3))
+    valid = np.empty(len(f), bool)
+    for s in range(0, len(f), chunk):
+        ff = f[s:s + chunk]
+        p0 = np.take(v, ff[:, 0], axis=0)             # row gathers: np.take is the fast one
+        e1 = np.take(v, ff[:, 1], axis=0) - p0
+        e2 = np.take(v, ff[:, 2], axis=0) - p0
+        e3 = e2 - e1
+        c = np.cross(e1, e2)
+        twice_area = np.sqrt(np.einsum("ij,ij->i", c, c))
+        longest = np.sqrt(
+            np.maximum(
+                np.maximum(np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e2, e2)),
+                np.einsum("ij,ij->i", e3, e3),
+            )
+        )
+        # height of the triangle over its longest edge = twice_area / longest
+        ok = np.isfinite(twice_area) & (twice_area > 0)
+        ok &= twice_area > degenerate_tol * diag * longest
+        n[s:s + chunk][ok] = c[ok] / twice_area[ok, None]
+        valid[s:s + chunk] = ok
     return n, valid
 
 
