@@ -599,6 +599,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     remap = np.cumsum(used) - 1
     wv = wv[used]
     wf = remap[wf]
+    del used, remap
     # the framing's convex hull (scipy's import and qhull, ~0.7 s at 1 M faces) on a thread
     # while the normals and render vertices are built: both mostly outside the GIL
     hull = _Building(functools.partial(hull_points_of, wv)) if len(wv) > HULL_FROM else None

@@ -33,7 +33,7 @@ def unit_face_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndar
     return fn, area2
 
 
-def _corner_angles(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
+def _corner_angles(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 16) -> np.ndarray:
     """(F,3) interior angle of every face corner (radians), in chunks of faces so that
     the temporaries stay small on large meshes."""
     out = np.empty(f.shape, dtype=np.float64)
@@ -88,7 +88,10 @@ def smooth_normals_with_creases(v, f, face_normals, face_object, crease_angle, c
     h1, h2 = half_edge_pairs(f)
     f1, f2 = h1 // 3, h2 // 3
     cos_lim = np.cos(np.radians(crease_angle))
-    cosines = np.einsum("ij,ij->i", np.take(face_normals, f1, axis=0), np.take(face_normals, f2, axis=0))
+    cosines = np.empty(len(h1))
+    for s in range(0, len(h1), 1 << 16):            # in chunks: two (P,3) gathers otherwise
+        np.einsum("ij,ij->i", np.take(face_normals, f1[s:s + (1 << 16)], axis=0),
+                  np.take(face_normals, f2[s:s + (1 << 16)], axis=0), out=cosines[s:s + (1 << 16)])
     sharp = np.flatnonzero(cosines < cos_lim)
     if len(sharp):
         keep = crease_chains(v, *_signed_edges(v, f, face_normals, h1[sharp], h2[sharp], cosines[sharp]),
@@ -144,7 +147,7 @@ def _corner_components(f, flat, h1, h2, use):
     rows = np.concatenate([a1, b1])
     cols = np.concatenate([ca, cb])
     sel = use[rows]
-    ids = np.cumsum(use)
+    ids = np.cumsum(use, dtype=np.int32 if len(use) < 2**31 else np.int64)
     ids -= 1
     n = int(use.sum())
     _, labels = connected_components(n, ids[rows[sel]], ids[cols[sel]])
