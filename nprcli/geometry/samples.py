@@ -61,9 +61,16 @@ def _conflicts(points: np.ndarray, normals: np.ndarray, radius: float) -> np.nda
     (two sides of a thin sheet do not push each other's points away)."""
     from scipy.spatial import cKDTree
 
-    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+    # an unbalanced tree builds in half the time and finds the same pairs
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    del tree
     if len(pairs):
-        same = np.einsum("ij,ij->i", normals[pairs[:, 0]], normals[pairs[:, 1]]) > -0.5
+        same = np.empty(len(pairs), bool)
+        for s in range(0, len(pairs), 1 << 18):      # in chunks: two (P, 3) gathers otherwise
+            pc = pairs[s:s + (1 << 18)]
+            same[s:s + (1 << 18)] = np.einsum("ij,ij->i", np.take(normals, pc[:, 0], axis=0),
+                                              np.take(normals, pc[:, 1], axis=0)) > -0.5
         pairs = pairs[same]
     return pairs
 
@@ -73,11 +80,17 @@ def _greedy_mis(n: int, pairs: np.ndarray, priority: np.ndarray) -> np.ndarray:
     in that order would keep), in parallel rounds: a point whose priority is below that
     of every undecided neighbour is taken, and its neighbours are dropped.  Returns a
     bool mask (n,)."""
+    import scipy.sparse as sp
+
     state = np.zeros(n, np.int8)          # 0 undecided, 1 taken, -1 dropped
-    src = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    dst = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    order = np.argsort(src, kind="stable")
-    src, dst = src[order], dst[order]     # kept sorted by source: filtering keeps the order
+    # both directions of every pair, grouped by source (a sparse matrix's rows: a
+    # counting sort, several times faster than an argsort of millions of pairs)
+    adj = sp.coo_matrix((np.ones(2 * len(pairs), np.int8),
+                         (np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]]))),
+                        shape=(n, n)).tocsr()
+    dst = adj.indices
+    src = np.repeat(np.arange(n, dtype=dst.dtype), np.diff(adj.indptr))
+    del adj                               # kept grouped by source: filtering keeps the order
     while True:
         und = state == 0
         if not und.any():
