@@ -202,18 +202,32 @@ def extract_feature_edges(
     h1 = np.where(two, order[second] if nh else h0, -1)
     del second
 
+    # material and object borders: the ids of an edge's faces differ (the half-edge order
+    # is not needed after this)
+    kind = np.zeros(ne, np.uint8)
+    for ids, bit, name in ((face_material, MATERIAL, "face_material"), (face_object, OBJECT, "face_object")):
+        if ids is None or ne == 0:
+            continue
+        ids = np.asarray(ids).reshape(-1)
+        if len(ids) != nf:
+            raise ValueError(f"{name} has {len(ids)} entries for {nf} faces")
+        fid = ids[order // 3]
+        differs = np.minimum.reduceat(fid, starts) != np.maximum.reduceat(fid, starts)
+        kind[differs] |= bit
+        del fid, differs
     uk = ks[starts]
-    del ks
+    del order, starts, ks
     edges = np.stack([uk // nkey, uk % nkey], axis=1) if ne else np.zeros((0, 2), np.int64)
     f0 = h0 // 3
     f1 = np.where(two, np.maximum(h1, 0) // 3 if ne else f0, -1)
     efaces = np.stack([f0, f1], axis=1) if ne else np.zeros((0, 2), np.int64)
-    del f1
+    del f1, f0
 
     # Orientation: consistent neighbours traverse the shared edge in opposite directions.
     consistent = np.ones(ne, dtype=bool)
     i2 = np.flatnonzero(two)
     a2, b2 = h0[i2], h1[i2]
+    del h0, h1
     consistent[i2] = forward[a2] != forward[b2]
 
     dihedral = np.zeros(ne, np.float64)
@@ -231,9 +245,8 @@ def extract_feature_edges(
         side = np.einsum("ij,ij->i", n0, v[opp(cb)] - pe) + np.einsum("ij,ij->i", n1, v[opp(ca)] - pe)
         dihedral[ii] = np.where(side > 0, -ang, ang)
         angle[c0:c1] = ang
-    del a2, b2, h0, h1, f0
+    del a2, b2
 
-    kind = np.zeros(ne, np.uint8)
     if crease_angle is not None:
         crease = np.zeros(ne, dtype=bool)
         crease[i2] = angle >= float(crease_angle)
@@ -257,15 +270,6 @@ def extract_feature_edges(
     kind[single] |= BOUNDARY
     kind[counts > 2] |= NONMANIFOLD
 
-    for ids, bit, name in ((face_material, MATERIAL, "face_material"), (face_object, OBJECT, "face_object")):
-        if ids is None or ne == 0:
-            continue
-        ids = np.asarray(ids).reshape(-1)
-        if len(ids) != nf:
-            raise ValueError(f"{name} has {len(ids)} entries for {nf} faces")
-        fid = ids[order // 3]
-        differs = np.minimum.reduceat(fid, starts) != np.maximum.reduceat(fid, starts)
-        kind[differs] |= bit
 
     return FeatureEdges(
         edges=edges,
@@ -274,7 +278,7 @@ def extract_feature_edges(
         kind=kind,
         face_normals=fn,
         consistent=consistent,
-        face_count=counts.astype(np.int64),
+        face_count=counts.astype(np.int64, copy=False),
         triangles=f,
         face_offsets=np.einsum("ij,ij->i", fn, v[f[:, 0]]) if nf else np.zeros(0),
         source_vertices=vertices,
