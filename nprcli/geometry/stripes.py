@@ -52,9 +52,12 @@ def _adjacency(faces: np.ndarray, n: int):
     """Symmetric vertex adjacency (CSR, ones) of a triangle mesh."""
     from scipy import sparse
 
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    m = sparse.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
-    m = m + m.T
+    a = faces.ravel()
+    b = faces[:, [1, 2, 0]].ravel()
+    # both directions at once: the matrix of one direction plus its transpose, without
+    # the addition (the same canonical CSR)
+    m = sparse.coo_matrix((np.ones(2 * len(a)), (np.concatenate([a, b]), np.concatenate([b, a]))),
+                          shape=(n, n)).tocsr()
     m.data[:] = 1.0
     return m
 
@@ -166,7 +169,11 @@ def taubin_smooth(vertices, faces, rounds: int, lam: float = 0.5, mu: float = -0
     deg = np.maximum(np.asarray(adj.sum(axis=1)).ravel(), 1.0)[:, None]
     for _ in range(int(rounds)):
         for k in (lam, mu):
-            v = v + k * (adj @ v / deg - v)
+            step = adj @ v           # v + k (adj v / deg - v), with one temporary
+            step /= deg
+            step -= v
+            step *= k
+            v += step
     return v
 
 
