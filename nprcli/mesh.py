@@ -241,6 +241,10 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         from .objplain import read_plain_obj
 
         plain = read_plain_obj(p.read_bytes())
+    elif ext == ".ply":     # binary PLY scans: positions and triangles as numpy records
+        from .plyplain import read_plain_ply
+
+        plain = read_plain_ply(p.read_bytes())
     meta = dict(name=p.stem, source=str(p.resolve()), sha256=sha, crease_angle=crease_angle,
                 crease_length=crease_length, where=where)
     if plain is not None:
@@ -390,7 +394,7 @@ def _check_part(v: np.ndarray, f: np.ndarray, where: str) -> None:
 
 def _plain_inputs(v: np.ndarray, f: np.ndarray, *, object_name: str, where: str) -> dict:
     """The build's inputs for one part without materials, UVs or colours
-    (:mod:`nprcli.objplain`): what :func:`_scene_inputs` makes of trimesh's scene of the
+    (:mod:`nprcli.objplain`, :mod:`nprcli.plyplain`): what :func:`_scene_inputs` makes of trimesh's scene of the
     same file."""
     _check_part(v, f, where)
     ones = np.ones(len(f), np.int32)

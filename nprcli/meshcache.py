@@ -26,7 +26,7 @@ FORMAT = 2
 DEFAULT_BUDGET_MB = 2048
 #: the modules whose code shapes a loaded mesh (their source is part of the key)
 _BUILDERS = ("mesh.py", "geometry/normals.py", "geometry/creases.py", "geometry/components.py",
-             "geometry/weld.py", "objplain.py")
+             "geometry/weld.py", "objplain.py", "plyplain.py")
 ARRAYS = ("vertices", "faces", "face_object", "face_material",
           "r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices", "center")
 _code: str | None = None
