@@ -105,8 +105,7 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     across = np.cross(field.normals, field.direction)
     out = np.empty((len(rf) * 3, 5), np.float32)
     out[:, :3] = np.asarray(mesh.r_positions, np.float32)[rf.ravel()]
-
-    def phases(col, grad):
+    for col, grad in ((3, across), (4, field.direction)):
         psi = stripe_phases(spos, sfaces, grad, freq, seed=seed + col)
         if lab is not None:
             # each vertex: its cluster's phase, carried along the field to where it is
@@ -115,14 +114,6 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
             psi = psi[lab] * np.exp(1j * freq * np.einsum("ij,ij->i", grad[lab], hpos - spos[lab]))
             grad = g
         out[:, col] = corner_phases(hpos, hfaces, grad, psi, freq).ravel()
-
-    # the two fields side by side: SuperLU's factorisation and numpy release the GIL,
-    # and each field's result is its own (seeded per field)
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(2) as pool:
-        for job in [pool.submit(phases, 3, across), pool.submit(phases, 4, field.direction)]:
-            job.result()
     return {"corners": out, "period": np.array([period])}
 
 
