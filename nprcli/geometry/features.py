@@ -181,9 +181,12 @@ def extract_feature_edges(
         vh = np.flatnonzero(hvalid)
         order = vh[np.argsort(key[vh], kind="stable")]
         del vh
-    ks = key[order]
     if valid.all():
+        key.sort()                                   # = key[order], in place
+        ks = key
         del key                                      # (needed below for degenerate faces only)
+    else:
+        ks = key[order]
     nh = len(order)
     if nh:
         is_start = np.empty(nh, dtype=bool)

@@ -64,10 +64,9 @@ def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     key += np.maximum(a, b, out=b)
     del b
     order = np.argsort(key, kind="stable")
-    ks = np.take(key, order)
+    key.sort()                  # = key[order], in place: no third (3F,) array, and faster
+    same = np.flatnonzero(key[1:] == key[:-1])
     del key
-    same = np.flatnonzero(ks[1:] == ks[:-1])
-    del ks
     h1 = np.take(order, same)
     same += 1
     return h1, np.take(order, same)
@@ -106,7 +105,8 @@ def smooth_normals_with_creases(v, f, face_normals, face_object, crease_angle, c
     # every vertex on a split edge (and on a boundary or non-manifold edge: its fan may
     # be open or several) is resolved by components; the others are one group each
     deg = np.bincount(flat, minlength=len(v))
-    paired = np.bincount(np.concatenate([flat[h1], flat[across]]), minlength=len(v))
+    paired = np.bincount(np.take(flat, h1), minlength=len(v))
+    paired += np.bincount(np.take(flat, across), minlength=len(v))
     # a closed fan of k corners has k smooth edges around the vertex
     simple = paired == deg
     del deg, paired

@@ -28,7 +28,8 @@ def unique_ints(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     inverse = np.take(rank, key)
     del rank
     first = np.full(span, n, np.int64)
-    np.minimum.at(first, key, np.arange(n, dtype=np.int64))
+    for s in range(0, n, 1 << 20):              # in chunks: no (n,) index array
+        np.minimum.at(first, key[s:s + (1 << 20)], np.arange(s, min(s + (1 << 20), n), dtype=np.int64))
     return first[present], inverse
 
 
