@@ -166,7 +166,7 @@ class MeshData:
     def face_normals(self) -> np.ndarray:
         """(F,3) float64 unit face normals of the topology mesh.  Computed when first
         asked for: line work, curvature and the view search use them, a raster frame does
-        not (58 MB with the vertex normals at two million faces, not kept or cached unused)."""
+        not (40 MB with the vertex normals at 1.1 M faces, not kept or cached unused)."""
         return self._normals()[0]
 
     @property

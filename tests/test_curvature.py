@@ -336,3 +336,39 @@ def test_smoothing_reduces_noise_and_keeps_sphere():
     clean = compute_curvature(m.vertices, m.faces, smooth=4)
     assert np.abs(clean.k1 - 1).max() < 1e-9 and np.abs(clean.k2 - 1).max() < 1e-9
     assert np.abs(clean.dcurv).max() < 1e-9
+
+
+def test_smoother_steps_are_the_pairwise_rotations():
+    """The smoother's sparse harmonic steps give what rotating every one-ring pair's
+    tensor into the vertex's frame and averaging gives (the estimator's definition)."""
+    from nprcli.geometry.curvature import _Smoother, _tangent_frames, corner_areas
+
+    v, f, _, _ = torus(2.0, 0.7, 24, 16, jitter=0.6, seed=4)
+    n = vertex_normals(v, f)
+    ca = corner_areas(v, f)
+    area = np.bincount(f.ravel(), weights=ca.ravel(), minlength=len(v))
+    sm = _Smoother(f, ca, area, n)
+    u, _ = _tangent_frames(n)
+    rng = np.random.default_rng(9)
+    t2, t3 = rng.normal(size=(len(v), 3)), rng.normal(size=(len(v), 4))
+    p = sm._coords(u)                       # per pair: i's frame vector in j's frame
+    q = np.stack([-p[:, 1], p[:, 0]], -1)
+
+    def second(t):
+        tj = t[sm.j]
+
+        def quad(x, y):
+            return tj[:, 0] * x[:, 0] * y[:, 0] + tj[:, 1] * (x[:, 0] * y[:, 1] + x[:, 1] * y[:, 0]) \
+                + tj[:, 2] * x[:, 1] * y[:, 1]
+        comps = np.stack([quad(p, p), quad(p, q), quad(q, q)], -1) * sm.w[:, None]
+        return np.stack([np.bincount(sm.i, comps[:, k], len(v)) for k in range(3)], -1)
+
+    def third(t):
+        comps = _sym3_in_frame(t[sm.j], p) * sm.w[:, None]
+        return np.stack([np.bincount(sm.i, comps[:, k], len(v)) for k in range(4)], -1)
+
+    r2, r3 = t2, t3
+    for steps in (1, 2, 3):
+        r2, r3 = second(r2), third(r3)
+        assert np.allclose(sm.second_order(t2, u, steps), r2, rtol=0, atol=1e-12 * np.abs(r2).max())
+        assert np.allclose(sm.third_order(t3, u, steps), r3, rtol=0, atol=1e-12 * np.abs(r3).max())

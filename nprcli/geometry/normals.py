@@ -24,12 +24,12 @@ def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray
 
 
 def unit_face_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(unit normals (F,3), twice the areas (F,)) of the faces ``f`` over ``v``, float64;
-    the faces must have a nonzero area.  Row by row the same numbers whatever the faces
+    """(unit normals (F,3), twice the areas (F,)) of the faces ``f`` over ``v``, float64
+    (zero rows for faces of zero area).  Row by row the same numbers whatever the faces
     given, so the normals of a subset are those rows of the whole's."""
     fn = face_cross(v, f)
     area2 = np.sqrt(np.einsum("ij,ij->i", fn, fn))
-    fn /= area2[:, None]
+    fn /= np.maximum(area2, 1e-300)[:, None]
     return fn, area2
 
 
