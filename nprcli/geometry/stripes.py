@@ -236,15 +236,22 @@ def corner_phases(vertices, faces, grad_dir, psi, frequency: float) -> np.ndarra
     f = np.asarray(faces, np.int64)
     x = _unit(np.asarray(grad_dir, np.float64))
     out = np.empty((len(f), 3))
-    pa = psi[f[:, 0]]
-    xa = x[f[:, 0]]
-    out[:, 0] = np.angle(pa)
-    for k in (1, 2):
-        vb = f[:, k]
-        sb = np.sign(np.einsum("ij,ij->i", xa, x[vb]))
-        sb[sb == 0] = 1.0
-        pb = np.where(sb > 0, psi[vb], np.conj(psi[vb]))
-        e = v[vb] - v[f[:, 0]]
-        om = 0.5 * frequency * (np.einsum("ij,ij->i", xa, e) + sb * np.einsum("ij,ij->i", x[vb], e))
-        out[:, k] = out[:, 0] + om + np.angle(pb * np.conj(pa) * np.exp(-1j * om))
+    for s in range(0, len(f), 1 << 16):           # in chunks of faces: small temporaries
+        fc = f[s:s + (1 << 16)]
+        o = out[s:s + (1 << 16)]
+        va = fc[:, 0]
+        pa = np.take(psi, va)
+        xa = np.take(x, va, axis=0)
+        pos_a = np.take(v, va, axis=0)
+        o[:, 0] = np.angle(pa)
+        for k in (1, 2):
+            vb = fc[:, k]
+            xb = np.take(x, vb, axis=0)
+            sb = np.sign(np.einsum("ij,ij->i", xa, xb))
+            sb[sb == 0] = 1.0
+            psib = np.take(psi, vb)
+            pb = np.where(sb > 0, psib, np.conj(psib))
+            e = np.take(v, vb, axis=0) - pos_a
+            om = 0.5 * frequency * (np.einsum("ij,ij->i", xa, e) + sb * np.einsum("ij,ij->i", xb, e))
+            o[:, k] = o[:, 0] + om + np.angle(pb * np.conj(pa) * np.exp(-1j * om))
     return out
