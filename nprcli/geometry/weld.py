@@ -60,7 +60,7 @@ def weld(vertices: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     span = q.max(axis=0) + 1
     if np.prod(span.astype(np.float64)) < 2.0**62:   # one int64 key per vertex: a 1-D unique
         key = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
-        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        first, inverse = unique_ints(key)           # counted where the grid is coarse
     elif float(span[0]) * float(span[1]) < 2.0**62:    # two keys: the same order as three, a third less sorting
         first, inverse = unique_rows(np.column_stack([q[:, 0] * span[1] + q[:, 1], q[:, 2]]))
     else:
