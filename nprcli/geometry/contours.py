@@ -67,11 +67,11 @@ def split_edges(fe: FeatureEdges, faces: np.ndarray, field: CornerField, chunk: 
         ic = inner[s:s + chunk]
         e = fe.edges[ic]
         f1, f2 = fe.faces[ic, 0], fe.faces[ic, 1]
-        fa, fb = faces[f1], faces[f2]
+        fa, fb = np.take(faces, f1, axis=0), np.take(faces, f2, axis=0)
         c1 = np.stack([np.argmax(fa == e[:, :1], axis=1), np.argmax(fa == e[:, 1:], axis=1)], axis=1)
         c2 = np.stack([np.argmax(fb == e[:, :1], axis=1), np.argmax(fb == e[:, 1:], axis=1)], axis=1)
-        r1 = np.take_along_axis(field.index[f1], c1, axis=1)
-        r2 = np.take_along_axis(field.index[f2], c2, axis=1)
+        r1 = np.take_along_axis(np.take(field.index, f1, axis=0), c1, axis=1)
+        r2 = np.take_along_axis(np.take(field.index, f2, axis=0), c2, axis=1)
         jump = np.any(r1 != r2, axis=1)
         parts.append((ic[jump], f1[jump], f2[jump], c1[jump], c2[jump], r1[jump], r2[jump]))
     if not parts:

@@ -118,7 +118,10 @@ def _face_geometry(v, f, degenerate_tol, chunk: int = 1 << 17):
         # height of the triangle over its longest edge = twice_area / longest
         ok = np.isfinite(twice_area) & (twice_area > 0)
         ok &= twice_area > degenerate_tol * diag * longest
-        n[s:s + chunk][ok] = c[ok] / twice_area[ok, None]
+        if ok.all():
+            np.divide(c, twice_area[:, None], out=n[s:s + chunk])
+        else:
+            n[s:s + chunk][ok] = c[ok] / twice_area[ok, None]
         valid[s:s + chunk] = ok
     return n, valid
 
@@ -238,14 +241,15 @@ def extract_feature_edges(
     for c0 in range(0, len(i2), 1 << 18):             # in chunks: small temporaries
         c1 = c0 + (1 << 18)
         ii, ca, cb = i2[c0:c1], a2[c0:c1], b2[c0:c1]
-        n0 = fn[efaces[ii, 0]]
-        n1 = fn[efaces[ii, 1]] * np.where(consistent[ii], 1.0, -1.0)[:, None]
+        n0 = np.take(fn, efaces[ii, 0], axis=0)
+        n1 = np.take(fn, efaces[ii, 1], axis=0) * np.where(consistent[ii], 1.0, -1.0)[:, None]
         cr = np.cross(n0, n1)
         ang = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", n0, n1)))
         # Convex when each face's opposite vertex lies behind the other face's plane; both
         # tests are summed so the sign stays stable on nearly flat edges.
-        pe = v[edges[ii, 0]]
-        side = np.einsum("ij,ij->i", n0, v[opp(cb)] - pe) + np.einsum("ij,ij->i", n1, v[opp(ca)] - pe)
+        pe = np.take(v, edges[ii, 0], axis=0)
+        side = (np.einsum("ij,ij->i", n0, np.take(v, opp(cb), axis=0) - pe)
+                + np.einsum("ij,ij->i", n1, np.take(v, opp(ca), axis=0) - pe))
         dihedral[ii] = np.where(side > 0, -ang, ang)
         angle[c0:c1] = ang
     del a2, b2
