@@ -366,10 +366,12 @@ class _Smoother:
         self.nv = nv
 
     def _operator(self, factor):
-        """The (V, V) step whose pair (i, j) weighs j's value by ``w_ij * factor``."""
+        """The (V, V) step whose pair (i, j) weighs j's value by ``w_ij * factor``
+        (``factor``: a fresh (M,) array, weighted in place to become the matrix data)."""
         import scipy.sparse as sp
 
-        return sp.csr_matrix((self.w * factor, self.j, self.indptr), shape=(self.nv, self.nv))
+        factor *= self.w
+        return sp.csr_matrix((factor, self.j, self.indptr), shape=(self.nv, self.nv))
 
     def _coords(self, frame_u):
         """Per pair (i, j): vertex i's first frame vector in j's frame carried to i, (M, 2)."""
@@ -392,8 +394,10 @@ class _Smoother:
         p = self._coords(frame_u)
         co, si = p[:, 0], p[:, 1]
         mean_step = self._operator(co * co + si * si)
-        turn_step = self._operator((co - 1j * si) ** 2)
+        turn = co - 1j * si
         del p, co, si
+        turn_step = self._operator(turn ** 2)
+        del turn
         mean = 0.5 * (tens[:, 0] + tens[:, 2])
         dev = 0.5 * (tens[:, 0] - tens[:, 2]) + 1j * tens[:, 1]
         for _ in range(iterations):
@@ -407,11 +411,12 @@ class _Smoother:
             return tens
         p = self._coords(frame_u)
         co, si = p[:, 0], p[:, 1]
+        first_step = self._operator(co - 1j * si)
         co3 = co * (4.0 * co * co - 3.0)
         si3 = si * (3.0 - 4.0 * si * si)
-        first_step = self._operator(co - 1j * si)
+        del p, co, si
         third_step = self._operator(co3 - 1j * si3)
-        del p, co, si, co3, si3
+        del co3, si3
         a, b, c, d = (tens[:, k] for k in range(4))
         first = 0.75 * (a + c) + 0.75j * (b + d)      # (α, β) of _sym3_in_frame
         third = 0.25 * (a - 3.0 * c) + 0.25j * (3.0 * b - d)   # (γ, δ)
