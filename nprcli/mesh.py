@@ -34,7 +34,7 @@ import numpy as np
 from .errors import MeshError
 from .fileio import file_sha256
 from .geometry.creases import MIN_LENGTH
-from .geometry.normals import face_cross, smooth_normals_with_creases, unit_face_normals
+from .geometry.normals import smooth_normals_with_creases, unit_face_normals
 from .geometry.weld import unique_ints, unique_rows, weld
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -578,8 +578,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     per_source = uvs is not None or colors is not None or uv_mask is not None
     if not per_source:
         faces = None
-    cross = face_cross(wv, wf)
-    area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
+    fn, area2 = unit_face_normals(wv, wf)       # zero rows where the area is zero
     keep = (area2 > 1e-14) & (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 2] != wf[:, 0])
     if not keep.any():
         raise MeshError("mesh has only zero-area faces", where, "give a mesh with real triangles")
@@ -591,12 +590,9 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
         wf, area2 = wf[sel], area2[sel]
         if faces is not None:
             faces = faces[sel]
-        fn = cross[sel]
+        fn = fn[sel]
         face_object, face_material = face_object[sel], face_material[sel]
-    else:
-        fn = cross
-    del cross, sel
-    fn /= area2[:, None]
+    del sel
     # drop welded vertices no face uses
     used = np.zeros(len(wv), bool)
     used[wf.reshape(-1)] = True
