@@ -112,10 +112,9 @@ class MeshData:
     sha256: str | None
     # topology (welded)
     vertices: np.ndarray          # (V,3) float64, normalised
-    faces: np.ndarray             # (F,3) int64
-    face_object: np.ndarray       # (F,) int32, 1-based
-    face_material: np.ndarray     # (F,) int32, 1-based
-    # face_normals (F,3) and vertex_normals (V,3): properties, computed when first asked for
+    r_vertex: np.ndarray          # (N,) int32: the topology vertex of each render vertex
+    # faces (F,3) int64, face_object and face_material (F,) int32 1-based, face_normals (F,3)
+    # and vertex_normals (V,3): properties, derived from these arrays when first asked for
     # render arrays (same face order as `faces`)
     r_positions: np.ndarray       # (N,3) float32
     r_normals: np.ndarray         # (N,3) float32
@@ -137,7 +136,37 @@ class MeshData:
 
     @property
     def n_faces(self) -> int:
-        return int(len(self.faces))
+        return int(len(self.r_indices))
+
+    @property
+    def faces(self) -> np.ndarray:
+        """(F,3) int64 faces of the topology mesh: each render face's corners mapped to
+        their topology vertices.  Derived when first asked for and kept (line work,
+        curvature and the per-mesh analyses use it; a raster frame does not: 27 MB at
+        1.1 M faces not held for it)."""
+        return self.derived(("faces",), lambda: self.topology_faces(np.int64))
+
+    def topology_faces(self, dtype=np.int32) -> np.ndarray:
+        """:attr:`faces` (the kept array when it has been built, else a new one of
+        ``dtype``, not kept): for a single pass over the faces, such as the view search."""
+        hit = self._cache.get(("faces",))
+        if isinstance(hit, np.ndarray):
+            return hit
+        return np.take(self.r_vertex, self.r_indices).astype(dtype, copy=False)
+
+    @property
+    def face_object(self) -> np.ndarray:
+        """(F,) int32 1-based object of each face (from its render vertices' ids: a render
+        vertex belongs to one object and one material)."""
+        return self.derived(("face_object",), lambda: self._face_id(0))
+
+    @property
+    def face_material(self) -> np.ndarray:
+        """(F,) int32 1-based material of each face; see :attr:`face_object`."""
+        return self.derived(("face_material",), lambda: self._face_id(1))
+
+    def _face_id(self, column: int) -> np.ndarray:
+        return np.take(self.r_ids[:, column], self.r_indices[:, 0]).astype(np.int32)
 
     def derived(self, key: tuple, build):
         """Data derived from this mesh (feature edges, curvature, ...): ``build()`` once
@@ -181,9 +210,9 @@ class MeshData:
     def one_id(self) -> bool:
         """Whether every face has the same object and the same material id (then no
         G-buffer id edge can exist inside the mesh)."""
-        def build():
-            fo, fm = self.face_object, self.face_material
-            return bool(len(fo) == 0 or ((fo == fo[0]).all() and (fm == fm[0]).all()))
+        def build():      # every render vertex is some face's: its ids are the faces'
+            ids = self.r_ids[:, :2]
+            return bool(len(ids) == 0 or (ids == ids[0]).all())
         return self.derived(("one-id",), build)
 
     def material_groups(self) -> list[tuple[int, int, int]]:
@@ -572,7 +601,10 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     # welded topology
     wv, inv = weld((verts - center) / radius, 2.0**-21)   # about 5e-7 of the bounding radius
     del verts
-    wf = inv[faces]
+    # topology indices in int32 through the build (half the bytes of every per-corner
+    # array); keys that combine two indices are widened where they are made
+    itype = np.int32 if len(wv) < 2**31 - 1 else np.int64
+    wf = np.take(inv.astype(itype), faces)
     del inv
     # the corners' source vertices are needed later only for UVs and colours
     per_source = uvs is not None or colors is not None or uv_mask is not None
@@ -582,12 +614,16 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     keep = (area2 > 1e-14) & (wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 2] != wf[:, 0])
     if not keep.any():
         raise MeshError("mesh has only zero-area faces", where, "give a mesh with real triangles")
+    if uvs is None:
+        area2 = None                            # (the UV density's only other use)
     # the faces kept, sorted by material so each material draws as one range (one copy)
     sel = np.flatnonzero(keep)
     del keep
     sel = sel[np.argsort(face_material[sel], kind="stable")]
     if len(sel) < len(wf) or np.any(sel[1:] < sel[:-1]):
-        wf, area2 = wf[sel], area2[sel]
+        wf = wf[sel]
+        if area2 is not None:
+            area2 = area2[sel]
         if faces is not None:
             faces = faces[sel]
         fn = fn[sel]
@@ -596,9 +632,10 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     # drop welded vertices no face uses
     used = np.zeros(len(wv), bool)
     used[wf.reshape(-1)] = True
-    remap = np.cumsum(used) - 1
+    remap = np.cumsum(used, dtype=itype)
+    remap -= 1
     wv = wv[used]
-    wf = remap[wf]
+    wf = np.take(remap, wf)
     del used, remap
     # the framing's convex hull (scipy's import and qhull, ~0.7 s at 1 M faces) on a thread
     # while the normals and render vertices are built: both mostly outside the GIL
@@ -611,8 +648,13 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     corner_orig = faces.reshape(-1) if faces is not None else None
     # one render vertex per distinct (normal group, material, uv, colour); groups never
     # span objects.  Per-corner values are gathered only where a key needs them.
-    key = labels * (int(face_material.max()) + 1)
-    key += np.repeat(face_material, 3)
+    # (a group is one object's: face_object follows the render vertices' ids)
+    nm = int(face_material.max()) + 1
+    key = labels.astype(np.int32 if (int(labels.max()) + 1) * nm < 2**31 else np.int64)
+    k3 = key.reshape(-1, 3)                     # per face: no per-corner repeat of its ids
+    k3 *= nm
+    k3 += face_material[:, None]
+    del k3
     cols = [key]
     del key
     if uvs is not None:
@@ -626,7 +668,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
             cols.append(vq[corner_orig])
         del vq
     if len(cols) == 1:
-        first, rinv = unique_ints(cols[0])
+        first, rinv = unique_ints(cols[0], np.uint32)     # the inverse is r_indices' type
     else:
         first, rinv = unique_rows(np.column_stack(cols))
     del cols
@@ -636,7 +678,8 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     c_orig = corner_orig[c_first] if corner_orig is not None else None
     c_face = c_first // 3
     c_mat = face_material[c_face]
-    r_positions = np.take(wv, wf.reshape(-1)[c_first], axis=0).astype(np.float32)
+    r_vertex = np.take(wf.reshape(-1), c_first).astype(np.int32)
+    r_positions = np.take(wv, r_vertex, axis=0).astype(np.float32)
     r_normals = np.take(group_normals, labels[c_first], axis=0).astype(np.float32)
     del labels, group_normals
     r_uvs = (np.take(uvs, c_orig, axis=0).astype(np.float32) if uvs is not None
@@ -648,7 +691,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     r_colors = r_colors.astype(np.float32)
     c_hasuv = uv_mask[c_orig] if uv_mask is not None else np.zeros(len(c_first), bool)
     r_ids = np.column_stack([face_object[c_face], c_mat, c_hasuv]).astype(np.float32)
-    r_indices = rinv.reshape(-1, 3).astype(np.uint32)
+    r_indices = rinv.reshape(-1, 3).astype(np.uint32, copy=False)
     del rinv
 
     groups = []
@@ -660,9 +703,8 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
 
     md = MeshData(
         name=name, source=source, sha256=sha256,
-        vertices=wv, faces=wf.astype(np.int64, copy=False), face_object=face_object.astype(np.int32),
-        face_material=face_material.astype(np.int32),
-        r_positions=r_positions, r_normals=r_normals, r_uvs=r_uvs, r_colors=r_colors, r_ids=r_ids,
+        vertices=wv, r_vertex=r_vertex, r_positions=r_positions, r_normals=r_normals, r_uvs=r_uvs,
+        r_colors=r_colors, r_ids=r_ids,
         r_indices=r_indices, materials=materials, objects=objects, has_uv=uvs is not None,
         center=center, scale=radius, crease_angle=float(crease_angle), crease_length=float(crease_length),
     )

@@ -22,13 +22,12 @@ from pathlib import Path
 import numpy as np
 
 #: bump when the stored layout changes
-FORMAT = 2
+FORMAT = 3
 DEFAULT_BUDGET_MB = 2048
 #: the modules whose code shapes a loaded mesh (their source is part of the key)
 _BUILDERS = ("mesh.py", "geometry/normals.py", "geometry/creases.py", "geometry/components.py",
              "geometry/weld.py", "objplain.py", "plyplain.py")
-ARRAYS = ("vertices", "faces", "face_object", "face_material",
-          "r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices", "center")
+ARRAYS = ("vertices", "r_vertex", "r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices", "center")
 _code: str | None = None
 
 

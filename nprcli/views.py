@@ -118,7 +118,8 @@ def auto_azimuth(mesh, up: str, front: str | None, elevation: float) -> tuple[fl
     key = ("azimuth", up, front, float(elevation))
     if key not in cache:
         # the normals of the faces the clustering keeps only, not the topology's
-        cache[key] = best_azimuth(mesh.vertices, mesh.faces, None, up, front, elevation)
+        # and the faces gathered for this pass, not kept
+        cache[key] = best_azimuth(mesh.vertices, mesh.topology_faces(), None, up, front, elevation)
     return cache[key]
 
 

@@ -320,3 +320,61 @@ def test_unique_ints_is_numpy_unique_whether_it_counts_or_sorts(case):
     _, want_first, want_inv = np.unique(key, return_index=True, return_inverse=True)
     assert np.array_equal(first, want_first) and np.array_equal(inv, want_inv.reshape(-1))
     assert first.dtype == np.int64 and inv.dtype.kind == "i"
+    if case != "negative":              # render indices are made as uint32 directly
+        first32, inv32 = unique_ints(key, np.uint32)
+        assert inv32.dtype == np.uint32 and np.array_equal(first32, first) and np.array_equal(inv32, inv)
+
+
+def test_topology_faces_and_ids_are_derived_from_the_render_mesh(tmp_path):
+    """MeshData keeps the render arrays and one topology vertex per render vertex; the
+    topology faces and the per-face object and material ids are derived from them on
+    first use and match what the build gave each face."""
+    a = trimesh.creation.box(extents=(1, 1, 1))
+    a.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+        baseColorFactor=[255, 0, 0, 255], name="red"))
+    b = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    scene = trimesh.Scene()
+    move = trimesh.transformations.translation_matrix
+    scene.add_geometry(a, geom_name="cube", node_name="cube", transform=move((-1, 0, 0)))
+    scene.add_geometry(b, geom_name="ball", node_name="ball", transform=move((1, 0, 0)))
+    md = from_trimesh(scene)
+    assert ("faces",) not in md._cache and md.r_vertex.dtype == np.int32
+    once = md.topology_faces()                     # a pass's own copy, not kept
+    assert once.dtype == np.int32 and ("faces",) not in md._cache
+    f = md.faces
+    assert f.dtype == np.int64 and np.array_equal(f, once) and md.topology_faces() is f
+    # the render faces and the topology faces are the same triangles
+    assert np.allclose(md.r_positions[md.r_indices], md.vertices[f], atol=1e-6)
+    assert md.face_object.dtype == np.int32 and md.face_material.dtype == np.int32
+    cube = md.face_object == md.objects.index("cube") + 1
+    assert cube.sum() == 12 and md.n_faces == 12 + len(b.faces)
+    assert len(np.unique(md.face_material[cube])) == 1
+    assert md.face_material[cube][0] != md.face_material[~cube][0]
+    assert not md.one_id()
+
+
+def test_objects_touching_at_a_vertex_keep_their_own_render_vertices():
+    """Two objects whose closed surfaces share one welded vertex (smooth: no crease splits
+    their corners there): each object draws it with a render vertex of its own id and
+    its own normal, so the object id of every face (derived from its render vertices) is
+    the one it was given."""
+    u = trimesh.creation.box(extents=(1, 1, 1))
+    u.apply_translation((-0.5, -0.5, -0.5))         # [-1, 0]^3
+    w = trimesh.creation.box(extents=(1, 1, 1))
+    w.apply_translation((0.5, 0.5, 0.5))            # [0, 1]^3: the origin is their one common point
+    scene = trimesh.Scene()
+    scene.add_geometry(u, geom_name="u", node_name="u")
+    scene.add_geometry(w, geom_name="w", node_name="w")
+    md = from_trimesh(scene, crease_angle=100.0)
+    origin = -md.center / md.scale
+    shared = np.flatnonzero(np.linalg.norm(md.vertices - origin, axis=1) < 1e-9)
+    assert len(md.vertices) == 15 and len(shared) == 1          # 8 + 8 corners, one welded
+    obj = np.asarray(md.r_ids[:, 0], np.int32)
+    assert sorted(np.bincount(md.face_object)[1:]) == [12, 12]
+    # each face's render vertices carry its own object, at the shared vertex too
+    assert np.all(obj[md.r_indices] == md.face_object[:, None])
+    at_shared = np.flatnonzero(md.r_vertex == shared[0])
+    assert sorted(obj[at_shared]) == [md.objects.index("u") + 1, md.objects.index("w") + 1]
+    for r in at_shared:                 # each cube's corner normal, outward from its cube
+        sign = 1.0 if obj[r] == md.objects.index("u") + 1 else -1.0
+        assert np.allclose(md.r_normals[r], sign * np.ones(3) / np.sqrt(3), atol=1e-5)

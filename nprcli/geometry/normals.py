@@ -33,6 +33,9 @@ def unit_face_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndar
     return fn, area2
 
 
+_CHUNK = 1 << 16          # faces a chunk
+
+
 def _corner_angles(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 16) -> np.ndarray:
     """(F,3) interior angle of every face corner (radians), in chunks of faces so that
     the temporaries stay small on large meshes."""
@@ -67,6 +70,9 @@ def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     key.sort()                  # = key[order], in place: no third (3F,) array, and faster
     same = np.flatnonzero(key[1:] == key[:-1])
     del key
+    if len(order) < 2**31:          # half-edge ids in int32: half the bytes of every pair array
+        order = order.astype(np.int32)
+        same = same.astype(np.int32)
     h1 = np.take(order, same)
     same += 1
     return h1, np.take(order, same)
@@ -110,18 +116,36 @@ def smooth_normals_with_creases(v, f, face_normals, face_object, crease_angle, c
     # a closed fan of k corners has k smooth edges around the vertex
     simple = paired == deg
     del deg, paired
-    labels = flat.astype(np.int64)            # group ids: the vertex, or V + a component
+    if len(face_object) and face_object.min() != face_object.max():
+        # a vertex where closed fans of two objects touch is resolved too: a group, and so
+        # a render vertex, never spans objects
+        lo = np.full(len(v), np.iinfo(np.int32).max, np.int32)
+        hi = np.zeros(len(v), np.int32)
+        for j in range(3):
+            np.minimum.at(lo, f[:, j], face_object)
+            np.maximum.at(hi, f[:, j], face_object)
+        simple &= lo == hi
+        del lo, hi
+    # group ids: the vertex, or V + a component (int32 where they fit: fewer than 3F + V)
+    labels = flat.astype(np.int32 if len(v) + len(flat) < 2**31 else np.int64)
     complex_corner = ~simple[flat]
     del simple
     if complex_corner.any():
         near = complex_corner[h1] | complex_corner[across]
         labels[complex_corner] = len(v) + _corner_components(f, flat, h1[near], h2[near], complex_corner)
     del h1, h2, across, complex_corner
-    face_angle_w = _corner_angles(v, f)
     n_groups = int(labels.max()) + 1
-    acc = np.stack([np.bincount(labels, weights=(face_angle_w * face_normals[:, j, None]).reshape(-1),
-                                minlength=n_groups) for j in range(3)], axis=1)
-    del face_angle_w
+    # each group's face normals weighted by its corners' angles, summed corner by corner in
+    # corner order (np.add.at over chunks in order adds what one bincount adds, in the same
+    # order): the angles and weights of a chunk at a time, not (F,3) arrays of both
+    comp = [np.zeros(n_groups) for _ in range(3)]
+    for s in range(0, len(f), _CHUNK):
+        ang = _corner_angles(v, f[s:s + _CHUNK])
+        lab = labels[3 * s:3 * (s + len(ang))]
+        for j in range(3):
+            np.add.at(comp[j], lab, (ang * face_normals[s:s + _CHUNK, j, None]).reshape(-1))
+    acc = np.stack(comp, axis=1)
+    del comp
     norm = np.sqrt(np.einsum("ij,ij->i", acc, acc))
     acc /= np.maximum(norm, 1e-30)[:, None]
     # a group whose faces cancel out (degenerate): fall back to one of its face normals

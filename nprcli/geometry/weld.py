@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 
-def unique_ints(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def unique_ints(key: np.ndarray, inverse_dtype=np.int64) -> tuple[np.ndarray, np.ndarray]:
     """``np.unique(key, return_index=True, return_inverse=True)[1:]`` for a 1-D array of
     non-negative integers: (index of the first of each distinct value, inverse), values
-    numbered in sorted order.
+    numbered in sorted order.  ``inverse_dtype``: the inverse's integer type (np.uint32
+    for render indices: made in it, not converted after).
 
     Where the values' range is at most a few times their count (group labels, vertex
     ids) they are counted over that range instead of sorted: 5-10x faster on millions of
@@ -19,12 +20,12 @@ def unique_ints(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(key)
     if n == 0 or int(key.min()) < 0 or int(key.max()) >= 4 * n + 1024:
         _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-        return first, inverse.reshape(-1)
+        return first, inverse.reshape(-1).astype(inverse_dtype, copy=False)
     span = int(key.max()) + 1
     present = np.zeros(span, bool)
     present[key] = True
-    rank = np.cumsum(present, dtype=np.int64)
-    rank -= 1
+    rank = np.cumsum(present, dtype=inverse_dtype)
+    rank -= 1           # (unsigned: the values before the first present one wrap, never taken)
     inverse = np.take(rank, key)
     del rank
     first = np.full(span, n, np.int64)
