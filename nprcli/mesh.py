@@ -142,17 +142,10 @@ class MeshData:
     def faces(self) -> np.ndarray:
         """(F,3) int64 faces of the topology mesh: each render face's corners mapped to
         their topology vertices.  Derived when first asked for and kept (line work,
-        curvature and the per-mesh analyses use it; a raster frame does not: 27 MB at
-        1.1 M faces not held for it)."""
-        return self.derived(("faces",), lambda: self.topology_faces(np.int64))
-
-    def topology_faces(self, dtype=np.int32) -> np.ndarray:
-        """:attr:`faces` (the kept array when it has been built, else a new one of
-        ``dtype``, not kept): for a single pass over the faces, such as the view search."""
-        hit = self._cache.get(("faces",))
-        if isinstance(hit, np.ndarray):
-            return hit
-        return np.take(self.r_vertex, self.r_indices).astype(dtype, copy=False)
+        curvature and the per-mesh analyses use it; a raster frame and the view search do
+        not: 27 MB at 1.1 M faces not held for them)."""
+        # (indexing, not np.take: no int64 copy of the uint32 indices)
+        return self.derived(("faces",), lambda: self.r_vertex[self.r_indices].astype(np.int64))
 
     @property
     def face_object(self) -> np.ndarray:
@@ -166,7 +159,7 @@ class MeshData:
         return self.derived(("face_material",), lambda: self._face_id(1))
 
     def _face_id(self, column: int) -> np.ndarray:
-        return np.take(self.r_ids[:, column], self.r_indices[:, 0]).astype(np.int32)
+        return self.r_ids[:, column][self.r_indices[:, 0]].astype(np.int32)
 
     def derived(self, key: tuple, build):
         """Data derived from this mesh (feature edges, curvature, ...): ``build()`` once
@@ -426,8 +419,8 @@ def _plain_inputs(v: np.ndarray, f: np.ndarray, *, object_name: str, where: str)
     (:mod:`nprcli.objplain`, :mod:`nprcli.plyplain`): what :func:`_scene_inputs` makes of trimesh's scene of the
     same file."""
     _check_part(v, f, where)
-    ones = np.ones(len(f), np.int32)
-    return dict(verts=v, faces=f, uvs=None, colors=None, face_object=ones, face_material=ones.copy(),
+    ones = _same_id(1, len(f))
+    return dict(verts=v, faces=f, uvs=None, colors=None, face_object=ones, face_material=ones,
                 materials=[Material(name="material0", base_color=DEFAULT_COLOR, texture=None)],
                 objects=[object_name], uv_mask=None)
 
@@ -502,8 +495,8 @@ def _scene_inputs(scene, where: str) -> dict:
         else:
             uv_parts.append(None)
         col_parts.append(vcol)
-        obj_parts.append(np.full(len(f), oid, dtype=np.int32))
-        mat_parts.append(np.full(len(f), mid, dtype=np.int32))
+        obj_parts.append(_same_id(oid, len(f)))
+        mat_parts.append(_same_id(mid, len(f)))
         part_sizes.append(len(v))
         offset += len(v)
     if not pos_parts:
@@ -527,6 +520,19 @@ def _scene_inputs(scene, where: str) -> dict:
     return dict(verts=verts, faces=faces, uvs=uvs, colors=colors, face_object=joined(obj_parts),
                 face_material=joined(mat_parts), materials=materials, objects=objects,
                 uv_mask=has_uv_vertex if any_uv else None)
+
+
+def _same_id(value: int, n: int) -> np.ndarray:
+    """(n,) int32 of one id, as a read-only view of one value (a part's per-face ids:
+    the build takes rows of them, and keeps them views while they stay one value)."""
+    return np.broadcast_to(np.int32(value), (n,))
+
+
+def _rows(ids: np.ndarray, sel: np.ndarray) -> np.ndarray:
+    """``ids[sel]``, a view of one value again where ``ids`` is one (:func:`_same_id`)."""
+    if ids.ndim == 1 and ids.strides == (0,):
+        return _same_id(int(ids[0]) if len(ids) else 0, len(sel))
+    return ids[sel]
 
 
 def _to_rgba(tex):
@@ -619,7 +625,8 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     # the faces kept, sorted by material so each material draws as one range (one copy)
     sel = np.flatnonzero(keep)
     del keep
-    sel = sel[np.argsort(face_material[sel], kind="stable")]
+    if face_material.strides != (0,):
+        sel = sel[np.argsort(face_material[sel], kind="stable")]
     if len(sel) < len(wf) or np.any(sel[1:] < sel[:-1]):
         wf = wf[sel]
         if area2 is not None:
@@ -627,7 +634,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
         if faces is not None:
             faces = faces[sel]
         fn = fn[sel]
-        face_object, face_material = face_object[sel], face_material[sel]
+        face_object, face_material = _rows(face_object, sel), _rows(face_material, sel)
     del sel
     # drop welded vertices no face uses
     used = np.zeros(len(wv), bool)
@@ -635,7 +642,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     remap = np.cumsum(used, dtype=itype)
     remap -= 1
     wv = wv[used]
-    wf = np.take(remap, wf)
+    wf = remap[wf]                              # (np.take: an int64 copy of the indices)
     del used, remap
     # the framing's convex hull (scipy's import and qhull, ~0.7 s at 1 M faces) on a thread
     # while the normals and render vertices are built: both mostly outside the GIL
@@ -695,7 +702,8 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     del rinv
 
     groups = []
-    bounds = np.flatnonzero(np.diff(face_material)) + 1
+    bounds = (np.flatnonzero(np.diff(face_material)) + 1 if face_material.strides != (0,)
+              else np.zeros(0, np.int64))
     starts = np.concatenate([[0], bounds])
     ends = np.concatenate([bounds, [len(face_material)]])
     for s, e in zip(starts, ends):

@@ -80,12 +80,14 @@ def face_buffer(xy: np.ndarray, depth: np.ndarray, faces: np.ndarray, res: int) 
 
 def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarray | None, up: str,
                 front: str | None, elevation: float, azimuths=CANDIDATES,
-                res: int = RESOLUTION) -> np.ndarray:
+                res: int = RESOLUTION, vertex_of: np.ndarray | None = None) -> np.ndarray:
     """(A, 2): silhouette area and visible surface area (normalised units squared) per azimuth.
 
     ``vertices`` (V, 3) in the normalised model frame (inside the unit sphere), ``faces``
     (F, 3), ``face_normals`` (F, 3), or None to compute them for the faces the clustering
     keeps (a few percent of a scan's); the views are orthographic at ``elevation``.
+    ``vertex_of``: the faces index these entries, each a vertex (a MeshData's render faces
+    and ``r_vertex``: its topology faces are never gathered whole).
     """
     from .geometry.normals import unit_face_normals
     from .geometry.weld import weld
@@ -93,10 +95,16 @@ def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarra
     rot = model_rotation(up, front)[:3, :3]
     # cluster to the cell size: the silhouette is unchanged at this resolution
     v, inv = weld(np.asarray(vertices, np.float64) @ rot.T, 2.0 / res)
+    inv = inv.astype(np.int32 if len(v) < 2**31 else np.int64)
+    if vertex_of is not None:
+        inv = inv[vertex_of]
     f = inv[np.asarray(faces)]
     keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
     if face_normals is None:
-        normals = unit_face_normals(np.asarray(vertices, np.float64), np.asarray(faces)[keep])[0]
+        kept = np.asarray(faces)[keep]
+        if vertex_of is not None:
+            kept = vertex_of[kept]
+        normals = unit_face_normals(np.asarray(vertices, np.float64), kept)[0]
     else:
         normals = np.asarray(face_normals, np.float64)[keep]
     faces, normals = f[keep], normals @ rot.T
@@ -117,16 +125,18 @@ def auto_azimuth(mesh, up: str, front: str | None, elevation: float) -> tuple[fl
     cache = mesh._cache.setdefault("views", {})
     key = ("azimuth", up, front, float(elevation))
     if key not in cache:
-        # the normals of the faces the clustering keeps only, not the topology's
-        # and the faces gathered for this pass, not kept
-        cache[key] = best_azimuth(mesh.vertices, mesh.topology_faces(), None, up, front, elevation)
+        # the normals of the faces the clustering keeps only, not the topology's, and
+        # the render faces through r_vertex: no (F,3) topology faces made for this
+        cache[key] = best_azimuth(mesh.vertices, mesh.r_indices, None, up, front, elevation,
+                                  vertex_of=mesh.r_vertex)
     return cache[key]
 
 
 def best_azimuth(vertices, faces, face_normals, up: str, front: str | None, elevation: float,
-                 azimuths=CANDIDATES) -> tuple[float, dict]:
-    """The azimuth that shows the most of the object, and the scores behind the choice."""
-    scores = side_scores(vertices, faces, face_normals, up, front, elevation, azimuths)
+                 azimuths=CANDIDATES, vertex_of: np.ndarray | None = None) -> tuple[float, dict]:
+    """The azimuth that shows the most of the object, and the scores behind the choice
+    (``vertex_of``: see :func:`side_scores`)."""
+    scores = side_scores(vertices, faces, face_normals, up, front, elevation, azimuths, vertex_of=vertex_of)
     area, surface = scores[:, 0], scores[:, 1]
     near_best = area >= (1.0 - TOLERANCE) * area.max()
     k = int(np.argmax(np.where(near_best, surface, -np.inf)))

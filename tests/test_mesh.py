@@ -339,10 +339,11 @@ def test_topology_faces_and_ids_are_derived_from_the_render_mesh(tmp_path):
     scene.add_geometry(b, geom_name="ball", node_name="ball", transform=move((1, 0, 0)))
     md = from_trimesh(scene)
     assert ("faces",) not in md._cache and md.r_vertex.dtype == np.int32
-    once = md.topology_faces()                     # a pass's own copy, not kept
-    assert once.dtype == np.int32 and ("faces",) not in md._cache
+    from nprcli.views import auto_azimuth
+    auto_azimuth(md, "y", None, 20.0)               # the view search gathers no topology faces
+    assert ("faces",) not in md._cache
     f = md.faces
-    assert f.dtype == np.int64 and np.array_equal(f, once) and md.topology_faces() is f
+    assert f.dtype == np.int64 and md.faces is f and f.shape == (md.n_faces, 3)
     # the render faces and the topology faces are the same triangles
     assert np.allclose(md.r_positions[md.r_indices], md.vertices[f], atol=1e-6)
     assert md.face_object.dtype == np.int32 and md.face_material.dtype == np.int32

@@ -73,9 +73,9 @@ def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(order) < 2**31:          # half-edge ids in int32: half the bytes of every pair array
         order = order.astype(np.int32)
         same = same.astype(np.int32)
-    h1 = np.take(order, same)
+    h1 = order[same]                # (indexing: np.take would copy int32 indices to int64)
     same += 1
-    return h1, np.take(order, same)
+    return h1, order[same]
 
 
 def smooth_normals_with_creases(v, f, face_normals, face_object, crease_angle, crease_length=MIN_LENGTH):
@@ -102,7 +102,10 @@ def smooth_normals_with_creases(v, f, face_normals, face_object, crease_angle, c
         keep = crease_chains(v, *_signed_edges(v, f, face_normals, h1[sharp], h2[sharp], cosines[sharp]),
                              min_length=crease_length)
         cosines[sharp[~keep]] = 1.0          # not a crease: smooth across it
-    smooth = (cosines >= cos_lim) & (np.take(face_object, f1) == np.take(face_object, f2))
+    smooth = cosines >= cos_lim
+    several = len(face_object) > 0 and face_object.min() != face_object.max()
+    if several:                                # (and within one object)
+        smooth &= np.take(face_object, f1) == np.take(face_object, f2)
     del cosines, sharp, f2
     h1, h2, f1 = h1[smooth], h2[smooth], f1[smooth]     # only the smooth pairs from here
     del smooth
@@ -110,13 +113,16 @@ def smooth_normals_with_creases(v, f, face_normals, face_object, crease_angle, c
     del f1
     # every vertex on a split edge (and on a boundary or non-manifold edge: its fan may
     # be open or several) is resolved by components; the others are one group each
-    deg = np.bincount(flat, minlength=len(v))
-    paired = np.bincount(np.take(flat, h1), minlength=len(v))
-    paired += np.bincount(np.take(flat, across), minlength=len(v))
+    # (counted with np.add.at: bincount would copy int32 indices to int64 first)
+    deg = np.zeros(len(v), np.int64)
+    np.add.at(deg, flat, 1)
+    paired = np.zeros(len(v), np.int64)
+    np.add.at(paired, flat[h1], 1)
+    np.add.at(paired, flat[across], 1)
     # a closed fan of k corners has k smooth edges around the vertex
     simple = paired == deg
     del deg, paired
-    if len(face_object) and face_object.min() != face_object.max():
+    if several:
         # a vertex where closed fans of two objects touch is resolved too: a group, and so
         # a render vertex, never spans objects
         lo = np.full(len(v), np.iinfo(np.int32).max, np.int32)

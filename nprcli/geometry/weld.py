@@ -26,7 +26,7 @@ def unique_ints(key: np.ndarray, inverse_dtype=np.int64) -> tuple[np.ndarray, np
     present[key] = True
     rank = np.cumsum(present, dtype=inverse_dtype)
     rank -= 1           # (unsigned: the values before the first present one wrap, never taken)
-    inverse = np.take(rank, key)
+    inverse = rank[key]             # (np.take would copy int32 keys to int64 first)
     del rank
     first = np.full(span, n, np.int64)
     for s in range(0, n, 1 << 20):              # in chunks: no (n,) index array
