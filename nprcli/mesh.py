@@ -686,16 +686,18 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     c_face = c_first // 3
     c_mat = face_material[c_face]
     r_vertex = np.take(wf.reshape(-1), c_first).astype(np.int32)
+    del wf                                      # (MeshData derives the faces from r_vertex)
     r_positions = np.take(wv, r_vertex, axis=0).astype(np.float32)
     r_normals = np.take(group_normals, labels[c_first], axis=0).astype(np.float32)
     del labels, group_normals
     r_uvs = (np.take(uvs, c_orig, axis=0).astype(np.float32) if uvs is not None
              else np.zeros((len(c_first), 2), np.float32))
-    mat_colors = np.array([m.base_color for m in materials], dtype=np.float64)
+    # (float64 only where vertex colours multiply in: the product is rounded once)
+    mat_colors = np.array([m.base_color for m in materials], dtype=np.float64 if colors is not None else np.float32)
     r_colors = np.take(mat_colors, c_mat - 1, axis=0)
     if colors is not None:
         r_colors = np.take(colors, c_orig, axis=0) * r_colors
-    r_colors = r_colors.astype(np.float32)
+    r_colors = r_colors.astype(np.float32, copy=False)
     c_hasuv = uv_mask[c_orig] if uv_mask is not None else np.zeros(len(c_first), bool)
     r_ids = np.column_stack([face_object[c_face], c_mat, c_hasuv]).astype(np.float32)
     r_indices = rinv.reshape(-1, 3).astype(np.uint32, copy=False)

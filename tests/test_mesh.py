@@ -379,3 +379,27 @@ def test_objects_touching_at_a_vertex_keep_their_own_render_vertices():
     for r in at_shared:                 # each cube's corner normal, outward from its cube
         sign = 1.0 if obj[r] == md.objects.index("u") + 1 else -1.0
         assert np.allclose(md.r_normals[r], sign * np.ones(3) / np.sqrt(3), atol=1e-5)
+
+
+def test_half_edge_pairs_packed_sort_is_the_stable_argsort():
+    """The packed (key, id) sort pairs the same half-edges, in the same order, as a
+    stable argsort of the edge keys, non-manifold edges (three faces on one edge) and
+    boundaries included; so does the fallback for keys too wide to pack."""
+    from nprcli.geometry import normals as N
+
+    rng = np.random.default_rng(5)
+    f = trimesh.creation.icosphere(subdivisions=3).faces.astype(np.int32)
+    f = np.concatenate([f[rng.permutation(len(f))[:-7]], f[:5], f[:3, ::-1]])   # holes, repeats
+    a, b = f.reshape(-1), f[:, [1, 2, 0]].reshape(-1)
+    key = np.minimum(a, b).astype(np.int64) * (int(f.max()) + 1) + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    same = np.flatnonzero(key[order][1:] == key[order][:-1])
+    h1, h2 = N.half_edge_pairs(f)
+    assert h1.dtype == np.int32 and np.array_equal(h1, order[same]) and np.array_equal(h2, order[same + 1])
+    wide = f.astype(np.int64) * (2**21)                      # ids too far apart to pack
+    w1, w2 = N.half_edge_pairs(wide)
+    a, b = wide.reshape(-1), wide[:, [1, 2, 0]].reshape(-1)
+    key = np.minimum(a, b) * (int(wide.max()) + 1) + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    same = np.flatnonzero(key[order][1:] == key[order][:-1])
+    assert len(w1) > len(f) and np.array_equal(w1, order[same]) and np.array_equal(w2, order[same + 1])
