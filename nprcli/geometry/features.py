@@ -200,6 +200,7 @@ def extract_feature_edges(
             c = ks[c0:c0 + (1 << 18)]
             np.remainder(c, n3, out=order[c0:c0 + (1 << 18)])
             np.floor_divide(c, n3, out=c)
+        del c                                        # (a view: it would keep the keys alive)
     elif valid.all():
         order = np.argsort(key, kind="stable")       # faces ascending within an edge
         key.sort()                                   # = key[order], in place
