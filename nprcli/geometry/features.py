@@ -238,6 +238,8 @@ def extract_feature_edges(
         ids = np.asarray(ids).reshape(-1)
         if len(ids) != nf:
             raise ValueError(f"{name} has {len(ids)} entries for {nf} faces")
+        if ids.min() == ids.max():
+            continue                                 # one id: no border
         fid = ids[order // 3]
         differs = np.minimum.reduceat(fid, starts) != np.maximum.reduceat(fid, starts)
         kind[differs] |= bit
@@ -259,8 +261,8 @@ def extract_feature_edges(
 
     dihedral = np.zeros(ne, np.float64)
     angle = np.empty(len(i2), np.float64)
-    for c0 in range(0, len(i2), 1 << 18):             # in chunks: small temporaries
-        c1 = c0 + (1 << 18)
+    for c0 in range(0, len(i2), 1 << 16):             # in chunks: small temporaries (~10 MB)
+        c1 = c0 + (1 << 16)
         ii, ca, cb = i2[c0:c1], a2[c0:c1], b2[c0:c1]
         n0 = np.take(fn, efaces[ii, 0], axis=0)
         n1 = np.take(fn, efaces[ii, 1], axis=0) * np.where(consistent[ii], 1.0, -1.0)[:, None]
@@ -308,9 +310,17 @@ def extract_feature_edges(
         consistent=consistent,
         face_count=counts.astype(np.int64, copy=False),
         triangles=f,
-        face_offsets=np.einsum("ij,ij->i", fn, v[f[:, 0]]) if nf else np.zeros(0),
+        face_offsets=_face_offsets(fn, v, f),
         source_vertices=vertices,
     )
+
+
+def _face_offsets(fn: np.ndarray, v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
+    """(F,) plane offsets n . p0 of the faces, in chunks (no (F,3) gather of corners)."""
+    out = np.empty(len(f))
+    for s in range(0, len(f), chunk):
+        np.einsum("ij,ij->i", fn[s:s + chunk], np.take(v, f[s:s + chunk, 0], axis=0), out=out[s:s + chunk])
+    return out
 
 
 # --------------------------------------------------------------------------- per view

@@ -89,10 +89,15 @@ def merge(sets: list[LineSet]) -> LineSet:
 # --------------------------------------------------------------------------- per-mesh data
 
 def feature_edges(mesh, crease_angle: float) -> F.FeatureEdges:
-    """The mesh's feature edges at ``crease_angle`` (extracted once per mesh and angle)."""
-    return mesh.derived(("feature-edges", float(crease_angle)), lambda: F.extract_feature_edges(
-        np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), mesh.face_object,
-        mesh.face_material, float(crease_angle)))
+    """The mesh's feature edges at ``crease_angle`` (extracted once per mesh and angle).
+    A mesh of one object and one material has no id borders: its per-face ids are not
+    derived for them."""
+    def build():
+        one = mesh.one_id()
+        return F.extract_feature_edges(
+            np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64),
+            None if one else mesh.face_object, None if one else mesh.face_material, float(crease_angle))
+    return mesh.derived(("feature-edges", float(crease_angle)), build)
 
 
 def mesh_curvature(mesh, smooth: int):
