@@ -4,6 +4,7 @@ and a closed Renderer leaves none behind."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from nprcli.renderer import Renderer
 
@@ -34,6 +35,33 @@ def test_close_releases_the_targets_and_rendering_goes_on(engine, sphere_mesh):
     assert engine.target_bytes() == 0
     again = Renderer(sphere_mesh, "toon", size=(64, 64)).render_array()
     assert np.array_equal(first, again)
+
+
+@pytest.mark.parametrize("style", ["toon", "hatching"])
+def test_large_draws_in_runs_draw_the_same_image(engine, sphere_mesh, monkeypatch, style):
+    """A software rasteriser gets a mesh's triangles in runs (each rasterised before the
+    next is binned, so its scene stays small): the same fragments in the same order, so
+    the same image as one draw call; a GPU gets one call."""
+    from nprcli.core import engine as E
+
+    def frame(run: int, software: bool):
+        monkeypatch.setattr(E, "SOFTWARE_DRAW_RUN", run)
+        monkeypatch.setattr(engine.info, "software", software)
+        calls = []
+        real = engine.ctx.finish
+        monkeypatch.setattr(engine.ctx, "finish", lambda: (calls.append(1), real())[1])
+        with Renderer(sphere_mesh, style, size=(96, 96), azimuth=30.0) as r:
+            assert r.engine is engine
+            img = r.render_array()
+        monkeypatch.setattr(engine.ctx, "finish", real)
+        return img, len(calls)
+
+    whole, n0 = frame(1 << 30, True)
+    runs, n1 = frame(997, True)             # 20480 faces: 21 runs of the geometry pass
+    gpu, n2 = frame(997, False)
+    assert n1 >= n0 + 20 and n2 == n0
+    assert np.array_equal(whole, runs) and np.array_equal(whole, gpu)
+    assert (whole[..., 3] > 0).mean() > 0.3
 
 
 # ------------------------------------------------------- image-space passes as compute

@@ -28,6 +28,10 @@ _BYTES_PER_COMPONENT = {"f1": 1, "f2": 2, "f4": 4}
 COMPUTE_ENV = "NPR_COMPUTE_PASSES"
 
 
+#: triangles a draw hands a software rasteriser at a time (:meth:`Engine.draw_triangles`)
+SOFTWARE_DRAW_RUN = 1 << 17
+
+
 def compute_passes_wanted(software: bool, version_code: int) -> bool:
     """Whether image-space passes run as compute shaders: ``$NPR_COMPUTE_PASSES`` if set,
     else on hardware with OpenGL 4.3 or later.  On an H100 or H200 (graphics units on a
@@ -329,6 +333,24 @@ class Engine:
             pool.append(buf)
         else:
             buf.release()
+
+    def draw_triangles(self, vao, first: int, count: int) -> None:
+        """Draw triangles ``first`` .. ``first + count`` of ``vao``.  A software rasteriser
+        (llvmpipe) bins every triangle of a draw into its scene before it rasterises any,
+        and keeps the scene until then: 150-200 MB of host memory for a million triangles
+        at 2048^2.  There they go in runs of :data:`SOFTWARE_DRAW_RUN`, each rasterised
+        (glFinish: a glFlush only queues the scene, and the next run's is binned beside it)
+        before the next is binned: the same fragments in the same order, so the same image,
+        with a bounded scene (a warm 1.1 M-face toon render 530-580 -> 380 MB at the same
+        speed).  A GPU gets one call."""
+        import moderngl
+
+        step = SOFTWARE_DRAW_RUN if self.info.software else max(count, 1)
+        for s in range(first, first + count, step):
+            n = min(step, first + count - s)
+            vao.render(moderngl.TRIANGLES, vertices=3 * n, first=3 * s)
+            if n < count:
+                self.ctx.finish()
 
     # -- lifetime -------------------------------------------------------------------
     def flush(self) -> None:

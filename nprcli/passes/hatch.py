@@ -217,7 +217,7 @@ class HatchPass(PassKind):
         ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         fbo.depth_mask = False
         try:
-            buf.vao(prog).render(moderngl.TRIANGLES, vertices=buf.count)
+            eng.draw_triangles(buf.vao(prog), 0, buf.count // 3)
         finally:
             fbo.depth_mask = True
             ctx.polygon_offset = (0.0, 0.0)

@@ -46,7 +46,7 @@ class GeometryPass:
                     set_uniforms(prog, {"u_albedo_tex": 0, "u_has_texture": 1.0})
                 else:
                     set_uniforms(prog, {"u_has_texture": 0.0})
-                vao.render(moderngl.TRIANGLES, vertices=count * 3, first=first * 3)
+                eng.draw_triangles(vao, first, count)
             for t, tex in zip(chunk, colors):
                 frame.targets[t] = tex
         ctx.disable(moderngl.DEPTH_TEST)
