@@ -39,28 +39,34 @@ def test_close_releases_the_targets_and_rendering_goes_on(engine, sphere_mesh):
 
 @pytest.mark.parametrize("style", ["toon", "hatching"])
 def test_large_draws_in_runs_draw_the_same_image(engine, sphere_mesh, monkeypatch, style):
-    """A software rasteriser gets a mesh's triangles in runs (each rasterised before the
-    next is binned, so its scene stays small): the same fragments in the same order, so
-    the same image as one draw call; a GPU gets one call."""
+    """A software rasteriser gets a mesh's triangles in runs (one rasterised while the next
+    is binned, so its scene stays small): the same fragments in the same order, so the
+    same image as one draw call, with fences or (where there are none) glFinish between
+    runs; a GPU gets one call."""
     from nprcli.core import engine as E
 
-    def frame(run: int, software: bool):
+    def frame(run: int, software: bool, fences: bool = True):
         monkeypatch.setattr(E, "SOFTWARE_DRAW_RUN", run)
         monkeypatch.setattr(engine.info, "software", software)
+        if not fences:
+            monkeypatch.setattr(engine, "_fences", None)
         calls = []
-        real = engine.ctx.finish
-        monkeypatch.setattr(engine.ctx, "finish", lambda: (calls.append(1), real())[1])
+        real = engine.flush
+        monkeypatch.setattr(engine, "flush", lambda: (calls.append(1), real())[1])
         with Renderer(sphere_mesh, style, size=(96, 96), azimuth=30.0) as r:
             assert r.engine is engine
             img = r.render_array()
-        monkeypatch.setattr(engine.ctx, "finish", real)
+        monkeypatch.undo()
         return img, len(calls)
 
     whole, n0 = frame(1 << 30, True)
     runs, n1 = frame(997, True)             # 20480 faces: 21 runs of the geometry pass
     gpu, n2 = frame(997, False)
+    finished, _ = frame(997, True, fences=False)
+    assert engine._fences, "llvmpipe and GPUs have fence syncs"
     assert n1 >= n0 + 20 and n2 == n0
-    assert np.array_equal(whole, runs) and np.array_equal(whole, gpu)
+    for img in (runs, gpu, finished):
+        assert np.array_equal(whole, img)
     assert (whole[..., 3] > 0).mean() > 0.3
 
 

@@ -142,6 +142,7 @@ class Engine:
         self._target_bytes: dict[tuple, int] = {}
         self._tick = 0
         self._gl_flush = None
+        self._fences = False            # the fence sync functions, looked up when first needed
         self.program_sources: dict[int, tuple] = {}     # program glo -> (program, its ProgramSource)
         self.twins: dict[tuple, Any] = {}
         self.compute_passes = compute_passes_wanted(self.info.software, self.ctx.version_code)
@@ -337,20 +338,49 @@ class Engine:
     def draw_triangles(self, vao, first: int, count: int) -> None:
         """Draw triangles ``first`` .. ``first + count`` of ``vao``.  A software rasteriser
         (llvmpipe) bins every triangle of a draw into its scene before it rasterises any,
-        and keeps the scene until then: 150-200 MB of host memory for a million triangles
-        at 2048^2.  There they go in runs of :data:`SOFTWARE_DRAW_RUN`, each rasterised
-        (glFinish: a glFlush only queues the scene, and the next run's is binned beside it)
-        before the next is binned: the same fragments in the same order, so the same image,
-        with a bounded scene (a warm 1.1 M-face toon render 530-580 -> 380 MB at the same
-        speed).  A GPU gets one call."""
+        and keeps the scene until then: 150-250 MB of host memory for a million triangles
+        at 2048^2.  There they go in runs of :data:`SOFTWARE_DRAW_RUN`, each handed over
+        (glFlush) with a fence; before the next run is binned the one before it must have
+        finished (its fence), so one run is rasterised while the next is binned: two
+        scenes at most, where a glFlush alone queues them all side by side.  The same
+        fragments in the same order, so the same image.  A GPU gets one call."""
         import moderngl
 
         step = SOFTWARE_DRAW_RUN if self.info.software else max(count, 1)
+        sync = self._fence_functions() if step < count else None
+        pending = None
         for s in range(first, first + count, step):
             n = min(step, first + count - s)
             vao.render(moderngl.TRIANGLES, vertices=3 * n, first=3 * s)
-            if n < count:
+            if n == count:
+                continue
+            if sync is None:
                 self.ctx.finish()
+                continue
+            fence_sync, client_wait, delete_sync = sync
+            self.flush()
+            fence = fence_sync(0x9117, 0)          # GL_SYNC_GPU_COMMANDS_COMPLETE
+            if pending is not None:
+                # 0x911A / 0x911C: signalled; 0x911B: timed out, wait on; 0x911D: failed
+                while client_wait(pending, 0, 10**9) == 0x911B:
+                    pass
+                delete_sync(pending)
+            pending = fence
+        if pending is not None and sync is not None:
+            sync[2](pending)
+
+    def _fence_functions(self):
+        """(glFenceSync, glClientWaitSync, glDeleteSync) as ctypes functions, or None."""
+        if self._fences is False:
+            import ctypes
+
+            from ..gl.context import gl_function
+
+            fns = (gl_function("glFenceSync", ctypes.c_void_p, (ctypes.c_uint, ctypes.c_uint)),
+                   gl_function("glClientWaitSync", ctypes.c_uint, (ctypes.c_void_p, ctypes.c_uint, ctypes.c_uint64)),
+                   gl_function("glDeleteSync", None, (ctypes.c_void_p,)))
+            self._fences = fns if all(f is not None for f in fns) else None
+        return self._fences
 
     # -- lifetime -------------------------------------------------------------------
     def flush(self) -> None:

@@ -141,9 +141,10 @@ def gl_info(ctx=None) -> GLInfo:
     )
 
 
-def gl_function(name: str):
-    """A GL entry point moderngl does not wrap (``glFlush``), as a ctypes function of no
-    arguments, or None: looked up through ``eglGetProcAddress``, else in libGL."""
+def gl_function(name: str, restype=None, argtypes: tuple = ()):
+    """A GL entry point moderngl does not wrap (``glFlush``, the fence syncs), as a ctypes
+    function of ``argtypes`` returning ``restype``, or None: looked up through
+    ``eglGetProcAddress``, else in libGL."""
     import ctypes
 
     from .devices import proc_address
@@ -159,4 +160,4 @@ def gl_function(name: str):
                 break
             except (OSError, AttributeError):
                 continue
-    return ctypes.CFUNCTYPE(None)(addr) if addr else None
+    return ctypes.CFUNCTYPE(restype, *argtypes)(addr) if addr else None
