@@ -339,11 +339,10 @@ class Engine:
         """Draw triangles ``first`` .. ``first + count`` of ``vao``.  A software rasteriser
         (llvmpipe) bins every triangle of a draw into its scene before it rasterises any,
         and keeps the scene until then: 150-250 MB of host memory for a million triangles
-        at 2048^2.  There they go in runs of :data:`SOFTWARE_DRAW_RUN`, each handed over
-        (glFlush) with a fence; before the next run is binned the one before it must have
-        finished (its fence), so one run is rasterised while the next is binned: two
-        scenes at most, where a glFlush alone queues them all side by side.  The same
-        fragments in the same order, so the same image.  A GPU gets one call."""
+        at 2048^2.  There they go in runs of :data:`SOFTWARE_DRAW_RUN`, each flushed with
+        a fence, and the run before it is waited for: one run is rasterised while the next
+        is binned (a glFlush alone queues them all side by side).  The same fragments in
+        the same order, so the same image.  A GPU gets one call."""
         import moderngl
 
         step = SOFTWARE_DRAW_RUN if self.info.software else max(count, 1)
