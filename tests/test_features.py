@@ -322,3 +322,15 @@ def test_smooth_contours_empty_when_nothing_crosses():
     assert out.shape == (0, 2, 3)
     with pytest.raises(ValueError):
         smooth_contours(s.vertices, s.faces, s.vertices[:-1], (0, 0, 5))
+
+
+@pytest.mark.parametrize("case", ["no faces", "only slivers", "only collapsed"])
+def test_no_valid_face_gives_no_edges(case):
+    """With nothing to pair (no faces, or every face degenerate) the extraction gives no
+    edges rather than failing."""
+    v = {"no faces": np.zeros((3, 3)), "only slivers": np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0.0]]),
+         "only collapsed": np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]])}[case]
+    f = {"no faces": np.zeros((0, 3), np.int64), "only slivers": np.array([[0, 1, 2], [1, 2, 3]]),
+         "only collapsed": np.array([[0, 0, 1], [1, 2, 2]])}[case]
+    fe = extract_feature_edges(v, f, None, None, 30.0)
+    assert len(fe.edges) == 0 and len(fe.kind) == 0 and fe.face_normals.shape == (len(f), 3)

@@ -196,6 +196,7 @@ def extract_feature_edges(
         del ids
         ks.sort()
         order = np.empty(len(ks), np.int64)
+        c = None
         for c0 in range(0, len(ks), 1 << 18):        # unpacked in chunks, the keys in place
             c = ks[c0:c0 + (1 << 18)]
             np.remainder(c, n3, out=order[c0:c0 + (1 << 18)])
