@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .weld import key_order
+
 CREASE_RIDGE = 1
 CREASE_VALLEY = 2
 BOUNDARY = 4
@@ -178,40 +180,15 @@ def extract_feature_edges(
         return tail[(h // 3) * 3 + (h % 3 + 2) % 3]
 
     hvalid = np.repeat(valid, 3)
-    n3 = len(key)
-    if nv * nv * max(n3, 1) < 2**63:
-        # (edge key, half-edge id) packed into one int64 and sorted in place: the order of
-        # a stable argsort of the keys (faces ascending within an edge), 3x faster and
-        # without the permutation beside the keys
-        if valid.all():
-            ks, ids = key, None
-            del key                                  # (needed below for degenerate faces only)
-        else:
-            ids = np.flatnonzero(hvalid)
-            ks = key[ids]
-        ks *= n3
-        for c0 in range(0, len(ks), 1 << 18):
-            ks[c0:c0 + (1 << 18)] += (ids[c0:c0 + (1 << 18)] if ids is not None
-                                      else np.arange(c0, min(c0 + (1 << 18), n3)))
-        del ids
-        ks.sort()
-        order = np.empty(len(ks), np.int64)
-        c = None
-        for c0 in range(0, len(ks), 1 << 18):        # unpacked in chunks, the keys in place
-            c = ks[c0:c0 + (1 << 18)]
-            np.remainder(c, n3, out=order[c0:c0 + (1 << 18)])
-            np.floor_divide(c, n3, out=c)
-        del c                                        # (a view: it would keep the keys alive)
-    elif valid.all():
-        order = np.argsort(key, kind="stable")       # faces ascending within an edge
-        key.sort()                                   # = key[order], in place
-        ks = key
+    # faces ascending within an edge: the stable order of the keys (the degenerate faces'
+    # half-edges left out; their keys are needed below)
+    if valid.all():
+        order, ks = key_order(key, int(nkey) * int(nkey))
         del key
     else:
-        vh = np.flatnonzero(hvalid)
-        order = vh[np.argsort(key[vh], kind="stable")]
-        del vh
-        ks = key[order]
+        ids = np.flatnonzero(hvalid)
+        order, ks = key_order(key[ids], int(nkey) * int(nkey), ids, id_range=len(key))
+        del ids
     nh = len(order)
     if nh:
         is_start = np.empty(nh, dtype=bool)

@@ -6,6 +6,7 @@ import numpy as np
 
 from .components import connected_components
 from .creases import MIN_LENGTH, crease_chains
+from .weld import key_order
 
 
 def face_cross(v: np.ndarray, f: np.ndarray, chunk: int = 1 << 18) -> np.ndarray:
@@ -60,10 +61,8 @@ def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Manifold edges give one pair; on non-manifold edges consecutive half-edges in
     sorted order are paired.  Returns (h1, h2), int32 where the ids fit.
 
-    Each half-edge's key (its two vertices, smaller first) and its own id are packed
-    into one int64 where that fits (it does up to a few million faces) and sorted in
-    place: the order of (key, id) is the stable argsort's, 3x faster and without its
-    (3F,) int64 permutation beside the keys.
+    The half-edges are put in the order of a stable sort of their keys (their two
+    vertices, smaller first) by :func:`~nprcli.geometry.weld.key_order`.
     """
     a = faces.reshape(-1)
     n = len(a)
@@ -74,26 +73,9 @@ def half_edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     key += np.maximum(a, b, out=b)
     del b
     itype = np.int32 if n < 2**31 else np.int64             # half-edge ids: half the bytes in int32
-    if m * m * n < 2**63:
-        key *= n
-        for s in range(0, n, _CHUNK):
-            key[s:s + _CHUNK] += np.arange(s, min(s + _CHUNK, n))
-        key.sort()
-        order = np.empty(n, itype)
-        same = np.empty(max(n - 1, 0), bool)
-        for s in range(0, n, _CHUNK):                        # (in chunks: no (3F,) int64 temporaries)
-            order[s:s + _CHUNK] = key[s:s + _CHUNK] % n
-            e = min(s + _CHUNK, n - 1)
-            if e > s:
-                same[s:e] = key[s + 1:e + 1] // n == key[s:e] // n
-        del key
-        same = np.flatnonzero(same).astype(itype)
-    else:
-        order = np.argsort(key, kind="stable")
-        key.sort()                  # = key[order], in place: no third (3F,) array
-        same = np.flatnonzero(key[1:] == key[:-1]).astype(itype)
-        del key
-        order = order.astype(itype)
+    order, key = key_order(key, m * m, dtype=itype)
+    same = np.flatnonzero(key[1:] == key[:-1]).astype(itype)
+    del key
     h1 = order[same]                # (indexing: np.take would copy int32 indices to int64)
     same += 1
     return h1, order[same]

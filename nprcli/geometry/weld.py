@@ -34,6 +34,40 @@ def unique_ints(key: np.ndarray, inverse_dtype=np.int64) -> tuple[np.ndarray, np
     return first[present], inverse
 
 
+def key_order(key: np.ndarray, bound: int, ids: np.ndarray | None = None, id_range: int | None = None,
+              dtype=np.int64) -> tuple[np.ndarray, np.ndarray]:
+    """(order, the keys sorted) for int64 keys ``0 <= key < bound``, which it sorts in
+    place: ``order`` lists the entries' ``ids`` (ascending; default 0..len-1, all below
+    ``id_range``) as a stable argsort of the keys would, as ``dtype``.
+
+    Where ``bound * id_range`` fits an int64, each key and its id are packed into one
+    value and sorted in place: the stable argsort's order, 3x faster and without its
+    int64 permutation beside the keys (half-edges of a few million faces fit); else the
+    argsort."""
+    n = len(key)
+    if id_range is None:
+        id_range = n if ids is None or n == 0 else int(ids[-1]) + 1
+    r = max(id_range, 1)
+    step = 1 << 18
+    if bound * r < 2**63:
+        key *= r
+        for s in range(0, n, step):
+            key[s:s + step] += ids[s:s + step] if ids is not None else np.arange(s, min(s + step, n))
+        key.sort()
+        order = np.empty(n, dtype)
+        c = None
+        for s in range(0, n, step):                # unpacked in chunks, the keys in place
+            c = key[s:s + step]
+            order[s:s + step] = c % r
+            np.floor_divide(c, r, out=c)
+        del c                                      # (a view: it would keep the keys alive)
+        return order, key
+    perm = np.argsort(key, kind="stable")
+    key.sort()                                     # = key[perm], in place
+    order = perm if ids is None else ids[perm]
+    return order.astype(dtype, copy=False), key
+
+
 def unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(index of the first of each distinct row, inverse) for an integer array (N, k).
 
