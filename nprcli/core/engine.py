@@ -346,13 +346,13 @@ class Engine:
         import moderngl
 
         step = SOFTWARE_DRAW_RUN if self.info.software else max(count, 1)
-        sync = self._fence_functions() if step < count else None
+        if step >= count:
+            vao.render(moderngl.TRIANGLES, vertices=3 * count, first=3 * first)
+            return
+        sync = self._fence_functions()
         pending = None
         for s in range(first, first + count, step):
-            n = min(step, first + count - s)
-            vao.render(moderngl.TRIANGLES, vertices=3 * n, first=3 * s)
-            if n == count:
-                continue
+            vao.render(moderngl.TRIANGLES, vertices=3 * min(step, first + count - s), first=3 * s)
             if sync is None:
                 self.ctx.finish()
                 continue
@@ -365,7 +365,7 @@ class Engine:
                     pass
                 delete_sync(pending)
             pending = fence
-        if pending is not None and sync is not None:
+        if pending is not None:
             sync[2](pending)
 
     def _fence_functions(self):
