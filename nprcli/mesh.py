@@ -528,9 +528,14 @@ def _same_id(value: int, n: int) -> np.ndarray:
     return np.broadcast_to(np.int32(value), (n,))
 
 
+def _is_same_id(ids: np.ndarray) -> bool:
+    """Whether ``ids`` is a :func:`_same_id` view."""
+    return ids.ndim == 1 and ids.strides == (0,)
+
+
 def _rows(ids: np.ndarray, sel: np.ndarray) -> np.ndarray:
     """``ids[sel]``, a view of one value again where ``ids`` is one (:func:`_same_id`)."""
-    if ids.ndim == 1 and ids.strides == (0,):
+    if _is_same_id(ids):
         return _same_id(int(ids[0]) if len(ids) else 0, len(sel))
     return ids[sel]
 
@@ -625,7 +630,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     # the faces kept, sorted by material so each material draws as one range (one copy)
     sel = np.flatnonzero(keep)
     del keep
-    if face_material.strides != (0,):
+    if not _is_same_id(face_material):
         sel = sel[np.argsort(face_material[sel], kind="stable")]
     if len(sel) < len(wf) or np.any(sel[1:] < sel[:-1]):
         wf = wf[sel]
@@ -704,7 +709,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     del rinv
 
     groups = []
-    bounds = (np.flatnonzero(np.diff(face_material)) + 1 if face_material.strides != (0,)
+    bounds = (np.flatnonzero(np.diff(face_material)) + 1 if not _is_same_id(face_material)
               else np.zeros(0, np.int64))
     starts = np.concatenate([[0], bounds])
     ends = np.concatenate([bounds, [len(face_material)]])
