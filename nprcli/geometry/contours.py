@@ -34,18 +34,13 @@ class CornerField:
     identity: bool = False  # vertex is 0..N-1: render and topology vertices are the same
 
     @classmethod
-    def of(cls, faces: np.ndarray, render_normals: np.ndarray, render_index: np.ndarray,
-           vertex: np.ndarray | None = None) -> "CornerField":
-        """``vertex``: the topology vertex of each render vertex when known
-        (``MeshData.r_vertex``); else scattered from ``faces``."""
+    def of(cls, render_normals: np.ndarray, render_index: np.ndarray, vertex: np.ndarray) -> "CornerField":
+        """The field of a mesh's render normals, faces (``render_index``) and topology
+        vertex of each render vertex (``MeshData.r_vertex``)."""
         n = np.asarray(render_normals, np.float64)
         n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
         index = np.asarray(render_index, np.int64).reshape(-1, 3)
-        if vertex is not None:
-            vertex = np.asarray(vertex, np.int64)
-        else:
-            vertex = np.zeros(len(n), np.int64)
-            vertex[index.ravel()] = np.asarray(faces, np.int64).ravel()
+        vertex = np.asarray(vertex, np.int64)
         return cls(n, index, vertex, bool(np.array_equal(vertex, np.arange(len(n)))))
 
 

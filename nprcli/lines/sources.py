@@ -116,7 +116,7 @@ def mesh_corner_normals(mesh, crease_angle: float):
     def build():
         from ..geometry.contours import CornerField, split_edges
 
-        field = CornerField.of(mesh.faces, mesh.r_normals, mesh.r_indices, mesh.r_vertex)
+        field = CornerField.of(mesh.r_normals, mesh.r_indices, mesh.r_vertex)
         return field, split_edges(feature_edges(mesh, crease_angle), mesh.faces, field)
     return mesh.derived(("corner-normals", float(crease_angle)), build)
 
