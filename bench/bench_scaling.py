@@ -24,9 +24,11 @@ written as binary PLY to a temporary folder.  For each:
   cache folder (``NPR_CACHE_DIR``: the mesh parsed and its entry written, resources
   built) and then the same command again (cache warm), each with its peak host memory
   (max RSS, from ``os.wait4`` in a small launcher process);
-* the GPU vertex buffers (``r_positions``, ``r_normals``, ``r_uvs``, ``r_colors``,
-  ``r_ids``, ``r_indices``), peak RSS / buffers, and the growth of peak RSS over the
-  smallest mesh's / the growth of the buffers (host bytes per vertex-buffer byte).
+* the GPU vertex buffers as uploaded (``r_positions``, ``r_normals``, ``r_uvs``,
+  ``r_colors``, ``r_ids``, ``r_indices``; an array that does not vary over the mesh is
+  one row), peak RSS / buffers, and the growth of peak RSS over the smallest mesh's / the
+  growth of the buffers (host bytes per vertex-buffer byte), also against the buffers of
+  every attribute per vertex (60 bytes a vertex, the layout before one-row attributes).
 
 A second table divides each cost's growth from the previous size by the growth in
 faces: 1.0 is linear, above it worse than linear.  Nothing is written outside the
@@ -58,6 +60,14 @@ DEFAULT_MESH = REPO.parent / "shared" / "meshes" / "stanford-bunny.obj"
 DEFAULT_SIZES = "10k,35k,70k,140k,280k,560k,1.1M,2.2M"
 SIZE = 1024
 BUFFERS = ("r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices")
+
+
+def uploaded_bytes(a) -> int:
+    """Bytes of ``a`` in the GPU's buffers: one row where it does not vary (a one-row view)."""
+    from nprcli.mesh import constant_row
+
+    row = constant_row(a) if a.ndim == 2 else None
+    return int(a.nbytes if row is None else row.nbytes)
 
 
 def parse_count(text: str) -> int:
@@ -256,16 +266,17 @@ def print_tables(rows: list[dict], skip_cold: bool) -> None:
               "with an empty cache folder, then the same command again (cache warm); peak RSS of each\n")
         head = ["faces", "vertex buffers MB", "`npr render` s, empty cache", "`npr render` s, cache warm",
                 "peak RSS MB, empty cache", "peak RSS MB, cache warm", "RSS ÷ buffers, empty cache",
-                "extra RSS ÷ extra buffers, empty cache"]
+                "extra RSS ÷ extra buffers, empty cache", "extra RSS ÷ extra 60 B/vertex buffers"]
         print("| " + " | ".join(head) + " |")
         print("|" + "--:|" * len(head))
         rss0 = min(rows[0]["rss"])
         for i, r in enumerate(rows):
             rss = min(r["rss"])
             marginal = "-" if i == 0 else f"{(rss - rss0) / max(r['buffers'] - rows[0]['buffers'], 1):.1f}"
+            full = "-" if i == 0 else f"{(rss - rss0) / max(r['full'] - rows[0]['full'], 1):.1f}"
             cells = [f"{r['faces']:,}", f"{r['buffers'] / 2**20:.1f}", cell(r["cold"], "{:.2f}"),
                      cell(r["warm"], "{:.2f}"), f"{rss / 2**20:.0f}", f"{min(r['rss_warm']) / 2**20:.0f}",
-                     f"{rss / r['buffers']:.1f}", marginal]
+                     f"{rss / r['buffers']:.1f}", marginal, full]
             print("| " + " | ".join(cells) + " |")
     print("\nGrowth against faces: (cost / previous size's cost) / (faces / previous faces); 1.0 = linear, "
           "above = worse than linear, below = better (a fixed part, e.g. fill-bound frames)\n")
@@ -350,7 +361,8 @@ def main() -> int:
                 row["write"].append(time.perf_counter() - t)
                 row["entry"] = folder_bytes(cache)
                 row["rverts"] = int(len(md.r_positions))
-                row["buffers"] = int(sum(getattr(md, b).nbytes for b in BUFFERS))
+                row["buffers"] = int(sum(uploaded_bytes(getattr(md, b)) for b in BUFFERS))
+                row["full"] = int(sum(getattr(md, b).nbytes for b in BUFFERS))
                 spent = instrument(md)
                 toon = frame_costs(md, "toon", args.frames, keep if rep == 0 else None, str(s["faces"]))
                 row["framing"].append(max(toon["first_s"] - min(toon["steady"]), 0.0))

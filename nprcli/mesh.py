@@ -311,6 +311,8 @@ def _to_cache(blob: str, md: MeshData) -> None:
     from . import meshcache
 
     arrays = {k: getattr(md, k) for k in meshcache.ARRAYS}
+    constant = [k for k, a in arrays.items() if isinstance(a, np.ndarray) and constant_row(a) is not None]
+    arrays.update({k: constant_row(arrays[k]) for k in constant})     # stored as their one row
     arrays["groups"] = np.asarray(md.material_groups(), dtype=np.int64).reshape(-1, 3)
     arrays["hull"] = md.hull_points()        # framing needs it: no scipy import on a cache hit
     textures = {i: np.asarray(m.texture.convert("RGBA")) for i, m in enumerate(md.materials)
@@ -318,7 +320,7 @@ def _to_cache(blob: str, md: MeshData) -> None:
     meta = {"materials": [[m.name, [float(c) for c in m.base_color]] for m in md.materials],
             "objects": list(md.objects), "has_uv": bool(md.has_uv), "scale": float(md.scale),
             "crease_angle": float(md.crease_angle), "crease_length": float(md.crease_length),
-            "uv_density": float(md.uv_density), "format": md.format}
+            "uv_density": float(md.uv_density), "format": md.format, "constant": constant}
     meshcache.store(blob, arrays, textures, meta)
 
 
@@ -329,6 +331,9 @@ def _from_cache(hit: dict | None) -> MeshData | None:
         return None
     try:
         meta = hit["meta"]
+        n = len(hit["r_positions"])
+        for k in meta["constant"]:
+            hit[k] = constant_rows(hit[k][0], n)
         materials = []
         for i, (name, color) in enumerate(meta["materials"]):
             tex = hit["textures"].get(i)
@@ -533,6 +538,18 @@ def _is_same_id(ids: np.ndarray) -> bool:
     return ids.ndim == 1 and ids.strides == (0,)
 
 
+def constant_rows(row, n: int) -> np.ndarray:
+    """(n, k) float32 rows all equal to ``row``, as a read-only view of one row: a render
+    array that does not vary over the mesh (no UVs, one material and no vertex colours,
+    one object).  The cache stores the row, and the GPU reads it as one constant."""
+    return np.broadcast_to(np.asarray(row, np.float32).reshape(1, -1), (n, np.size(row)))
+
+
+def constant_row(a: np.ndarray) -> np.ndarray | None:
+    """The (1, k) row of a :func:`constant_rows` view, else None."""
+    return a[:1] if a.ndim == 2 and len(a) and a.strides[0] == 0 else None
+
+
 def _rows(ids: np.ndarray, sel: np.ndarray) -> np.ndarray:
     """``ids[sel]``, a view of one value again where ``ids`` is one (:func:`_same_id`)."""
     if _is_same_id(ids):
@@ -689,22 +706,32 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     # the source vertex and face of each render vertex
     c_orig = corner_orig[c_first] if corner_orig is not None else None
     c_face = c_first // 3
-    c_mat = face_material[c_face]
+    c_mat = _rows(face_material, c_face)         # one value stays one (constant colours, ids)
     r_vertex = np.take(wf.reshape(-1), c_first).astype(np.int32)
     del wf                                      # (MeshData derives the faces from r_vertex)
     r_positions = np.take(wv, r_vertex, axis=0).astype(np.float32)
     r_normals = np.take(group_normals, labels[c_first], axis=0).astype(np.float32)
     del labels, group_normals
+    # what does not vary over the mesh is one row (constant_rows): 20 MB of the 47 MB of
+    # render arrays at 1.1 M faces of a scan, on the host and again in llvmpipe's copy
+    n = len(c_first)
     r_uvs = (np.take(uvs, c_orig, axis=0).astype(np.float32) if uvs is not None
-             else np.zeros((len(c_first), 2), np.float32))
+             else constant_rows((0.0, 0.0), n))
     # (float64 only where vertex colours multiply in: the product is rounded once)
     mat_colors = np.array([m.base_color for m in materials], dtype=np.float64 if colors is not None else np.float32)
-    r_colors = np.take(mat_colors, c_mat - 1, axis=0)
-    if colors is not None:
-        r_colors = np.take(colors, c_orig, axis=0) * r_colors
-    r_colors = r_colors.astype(np.float32, copy=False)
-    c_hasuv = uv_mask[c_orig] if uv_mask is not None else np.zeros(len(c_first), bool)
-    r_ids = np.column_stack([face_object[c_face], c_mat, c_hasuv]).astype(np.float32)
+    if colors is None and _is_same_id(c_mat):
+        r_colors = constant_rows(mat_colors[int(c_mat[0]) - 1], n)
+    else:
+        r_colors = np.take(mat_colors, c_mat - 1, axis=0)
+        if colors is not None:
+            r_colors = np.take(colors, c_orig, axis=0) * r_colors
+        r_colors = r_colors.astype(np.float32, copy=False)
+    one_uv = uv_mask is None or bool(uv_mask.all())
+    if _is_same_id(face_object) and _is_same_id(c_mat) and one_uv:
+        r_ids = constant_rows((face_object[0], c_mat[0], float(uv_mask is not None)), n)
+    else:
+        c_hasuv = uv_mask[c_orig] if uv_mask is not None else np.zeros(n, bool)
+        r_ids = np.column_stack([face_object[c_face], c_mat, c_hasuv]).astype(np.float32)
     r_indices = rinv.reshape(-1, 3).astype(np.uint32, copy=False)
     del rinv
 

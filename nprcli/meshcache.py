@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 #: bump when the stored layout changes
-FORMAT = 3
+FORMAT = 4
 DEFAULT_BUDGET_MB = 2048
 #: the modules whose code shapes a loaded mesh (their source is part of the key)
 _BUILDERS = ("mesh.py", "geometry/normals.py", "geometry/creases.py", "geometry/components.py",

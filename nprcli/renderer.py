@@ -158,7 +158,7 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     from PIL import Image, UnidentifiedImageError
 
     from .errors import PresetError
-    from .mesh import Material
+    from .mesh import Material, constant_row, constant_rows
 
     try:
         with Image.open(texture) as im:
@@ -176,7 +176,12 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     out.materials = [Material(m.name, (1.0, 1.0, 1.0, 1.0), img) for m in mesh.materials]
     # the per-vertex colours hold vertex colour x material colour: take the material out
     base = np.array([m.base_color for m in mesh.materials], np.float32)
-    out.r_colors = mesh.r_colors / np.maximum(base[mesh.r_ids[:, 1].astype(int) - 1], 1e-6)
+    colors, ids = constant_row(mesh.r_colors), constant_row(mesh.r_ids)
+    if colors is not None and ids is not None:      # one row stays one row
+        out.r_colors = constant_rows(colors[0] / np.maximum(base[int(ids[0, 1]) - 1], 1e-6),
+                                     len(mesh.r_colors))
+    else:
+        out.r_colors = mesh.r_colors / np.maximum(base[mesh.r_ids[:, 1].astype(int) - 1], 1e-6)
     out._cache = mesh._cache      # the same geometry: derived data is shared
     out._texture_path = texture
     return out

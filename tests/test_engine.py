@@ -148,3 +148,28 @@ def test_compute_passes_are_on_for_hardware_opengl_4_3_unless_the_environment_sa
     assert compute_passes_wanted(True, 450) and not compute_passes_wanted(True, 330)
     monkeypatch.setenv(COMPUTE_ENV, "0")
     assert not compute_passes_wanted(False, 460)
+
+
+@pytest.mark.parametrize("style", ["toon", "gooch", "hatching"])
+def test_attributes_held_as_one_row_draw_as_their_full_arrays(engine, sphere_mesh, style):
+    """UVs, colours and ids that do not vary go to the GPU as one row read per instance:
+    the vertex buffer holds positions and normals only, and the image is the one the full
+    arrays draw."""
+    import copy
+
+    from nprcli.mesh import constant_row
+
+    assert all(constant_row(getattr(sphere_mesh, k)) is not None for k in ("r_uvs", "r_colors", "r_ids"))
+    full = copy.copy(sphere_mesh)
+    full._cache = dict(sphere_mesh._cache)
+    for k in ("r_uvs", "r_colors", "r_ids"):
+        setattr(full, k, np.array(getattr(sphere_mesh, k)))
+    images = []
+    for md in (sphere_mesh, full):
+        with Renderer(md, style, size=(96, 96), azimuth=30.0) as r:
+            images.append(r.render_array())
+            gpu = r.engine.mesh(md)
+            per_vertex = 24 if md is sphere_mesh else 60
+            assert gpu.vbo.size == len(md.r_positions) * per_vertex
+    assert np.array_equal(images[0], images[1])
+    assert (images[0][..., 3] > 0).mean() > 0.3

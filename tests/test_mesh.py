@@ -403,3 +403,36 @@ def test_half_edge_pairs_packed_sort_is_the_stable_argsort():
     order = np.argsort(key, kind="stable")
     same = np.flatnonzero(key[order][1:] == key[order][:-1])
     assert len(w1) > len(f) and np.array_equal(w1, order[same]) and np.array_equal(w2, order[same + 1])
+
+
+def test_render_arrays_that_do_not_vary_are_one_row_in_memory_and_in_the_cache(tmp_path, monkeypatch):
+    """No UVs, one material without vertex colours, one object: those render arrays are
+    views of one row (no 20 MB per million faces on the host, none in the GPU's copy),
+    with the values the full arrays had, and the cache stores and restores the row."""
+    from nprcli import meshcache
+    from nprcli.mesh import constant_row
+
+    monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / "cache"))
+    path = tmp_path / "ball.ply"
+    trimesh.creation.icosphere(subdivisions=3).export(path)
+    md = load_mesh(path)
+    n = len(md.r_positions)
+    for k, row in (("r_uvs", [0, 0]), ("r_colors", md.materials[0].base_color), ("r_ids", [1, 1, 0])):
+        a = getattr(md, k)
+        assert a.shape[0] == n and constant_row(a) is not None, k
+        assert np.array_equal(a, np.tile(np.asarray(row, np.float32), (n, 1))), k
+        assert not a.flags.writeable
+    assert constant_row(md.r_positions) is None and constant_row(md.r_normals) is None
+    meshcache.flush()
+    (stored,) = (tmp_path / "cache" / "meshes").glob("*.npz")
+    with np.load(stored) as z:
+        assert z["r_colors"].shape == (1, 4) and z["r_positions"].shape == (n, 3)
+    again = load_mesh(path)
+    assert constant_row(again.r_colors) is not None
+    for k, v in _fields(md).items():
+        assert np.array_equal(v, _fields(again)[k]), k
+    # two objects: the ids vary (and stay full), the UVs and colours do not
+    two = trimesh.Scene([trimesh.creation.box(), trimesh.creation.box().apply_translation((3, 0, 0))])
+    md2 = from_trimesh(two)
+    assert constant_row(md2.r_ids) is None and sorted(set(md2.r_ids[:, 0])) == [1.0, 2.0]
+    assert constant_row(md2.r_uvs) is not None
