@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
+from ..mesh import constant_row
+
 if TYPE_CHECKING:
     from .engine import Engine
 
@@ -30,7 +32,7 @@ class MeshGPU:
     Vertex attributes: position (3f), normal (3f), uv (2f), colour (4f), ids (3f: object,
     material, own-UV flag); faces sorted by material, drawn as ``groups`` ranges.  The
     attributes that vary go interleaved into one buffer; those the mesh holds as one row
-    (``mesh.constant_rows``: no UVs, one colour, one object) into a one-row buffer read
+    (:func:`nprcli.mesh.constant_rows`: no UVs, one colour, one object) into a one-row buffer read
     per instance, so every vertex of a draw reads that row.
     """
 
@@ -40,7 +42,7 @@ class MeshGPU:
     def __init__(self, engine: "Engine", mesh) -> None:
         ctx = engine.ctx
         columns = [mesh.r_positions, mesh.r_normals, mesh.r_uvs, mesh.r_colors, mesh.r_ids]
-        one = [c.ndim == 2 and len(c) > 0 and c.strides[0] == 0 for c in columns]
+        one = [constant_row(c) is not None for c in columns]
         vary = [i for i, o in enumerate(one) if not o]
         same = [i for i, o in enumerate(one) if o]
         self.vbo = _interleaved_buffer(ctx, [columns[i] for i in vary])
