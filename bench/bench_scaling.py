@@ -66,7 +66,7 @@ def uploaded_bytes(a) -> int:
     """Bytes of ``a`` in the GPU's buffers: one row where it does not vary (a one-row view)."""
     from nprcli.mesh import constant_row
 
-    row = constant_row(a) if a.ndim == 2 else None
+    row = constant_row(a)
     return int(a.nbytes if row is None else row.nbytes)
 
 

@@ -42,14 +42,14 @@ class MeshGPU:
     def __init__(self, engine: "Engine", mesh) -> None:
         ctx = engine.ctx
         columns = [mesh.r_positions, mesh.r_normals, mesh.r_uvs, mesh.r_colors, mesh.r_ids]
-        one = [constant_row(c) is not None for c in columns]
-        vary = [i for i, o in enumerate(one) if not o]
-        same = [i for i, o in enumerate(one) if o]
+        rows = [constant_row(c) for c in columns]
+        vary = [i for i, r in enumerate(rows) if r is None]
+        same = [i for i, r in enumerate(rows) if r is not None]
         self.vbo = _interleaved_buffer(ctx, [columns[i] for i in vary])
         self.content = [(self.vbo, " ".join(self.FORMATS[i] for i in vary), *(self.ATTRS[i] for i in vary))]
         self.cbo = None
         if same:
-            row = np.hstack([columns[i][:1] for i in same]).astype("f4")
+            row = np.hstack([rows[i] for i in same]).astype("f4")
             self.cbo = ctx.buffer(row.tobytes())
             self.content.append((self.cbo, " ".join(self.FORMATS[i] for i in same) + "/i",
                                  *(self.ATTRS[i] for i in same)))

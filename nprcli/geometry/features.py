@@ -278,7 +278,6 @@ def extract_feature_edges(
     kind[single] |= BOUNDARY
     kind[counts > 2] |= NONMANIFOLD
 
-
     return FeatureEdges(
         edges=edges,
         faces=efaces,
