@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .beside import Building, Failed, Forked
 from .errors import MeshError
 from .fileio import file_sha256
 from .geometry.creases import MIN_LENGTH
@@ -55,54 +56,6 @@ class Material:
     name: str
     base_color: tuple[float, float, float, float] = DEFAULT_COLOR
     texture: object | None = None  # PIL.Image (RGBA), origin top-left as stored in the file
-
-
-class _Failed:
-    """A :meth:`MeshData.derived` build that raised, kept with its error."""
-    __slots__ = ("error",)
-
-    def __init__(self, error: Exception) -> None:
-        self.error = error
-
-
-class _Building:
-    """A :meth:`MeshData.derived` value built on a thread, started where its input is
-    ready (the convex hull, while the rest of the mesh is built) and taken by the first
-    caller that needs it.  A forked process, which has no such thread, builds it itself;
-    pickling takes the value."""
-    __slots__ = ("_build", "_thread", "_box", "_pid")
-
-    def __init__(self, build) -> None:
-        import threading
-
-        self._build, self._box, self._pid = build, [], os.getpid()
-        self._thread = threading.Thread(target=self._run, name="npr-derive", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            self._box.append((True, self._build()))
-        except Exception as exc:
-            self._box.append((False, exc))
-
-    def value(self):
-        if os.getpid() != self._pid:
-            return self._build()
-        self._thread.join()
-        ok, value = self._box[0]
-        if not ok:
-            raise value
-        return value
-
-    def __reduce__(self):
-        try:
-            return (_same, (self.value(),))
-        except Exception as exc:
-            return (_Failed, (exc,))
-
-
-def _same(value):
-    return value
 
 
 @dataclass
@@ -168,19 +121,19 @@ class MeshData:
         error (a batch's frames of a mesh fail at once instead of each repeating the
         analysis)."""
         hit = self._cache.get(key)
-        if isinstance(hit, _Building):
+        if isinstance(hit, Building):
             try:
                 hit = self._cache[key] = hit.value()
             except Exception as exc:
-                self._cache[key] = _Failed(exc)
+                self._cache[key] = Failed(exc)
                 raise
         if hit is None:
             try:
                 hit = self._cache[key] = build()
             except Exception as exc:
-                self._cache[key] = _Failed(exc)
+                self._cache[key] = Failed(exc)
                 raise
-        if isinstance(hit, _Failed):
+        if isinstance(hit, Failed):
             raise hit.error
         return hit
 
@@ -666,9 +619,12 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     wv = wv[used]
     wf = remap[wf]                              # (np.take: an int64 copy of the indices)
     del used, remap
-    # the framing's convex hull (scipy's import and qhull, ~0.7 s at 1 M faces) on a thread
-    # while the normals and render vertices are built: both mostly outside the GIL
-    hull = _Building(functools.partial(hull_points_of, wv)) if len(wv) > HULL_FROM else None
+    # the framing's convex hull (scipy's import and qhull, ~0.7 s at 1 M faces) beside the
+    # normals and render vertices: in a forked process, which keeps scipy.spatial out of
+    # this one, or on a thread (both mostly outside the GIL)
+    hull = None
+    if len(wv) > HULL_FROM:
+        hull = Forked.start(functools.partial(hull_points_of, wv))
 
     labels, group_normals = smooth_normals_with_creases(wv, wf, fn, face_object, crease_angle, crease_length)
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 import numpy as np
 import pytest
 import trimesh
@@ -261,19 +264,23 @@ def test_a_derived_build_that_fails_is_not_run_again():
     assert len(calls) == 1 and mesh.derived(("other",), lambda: 7) == 7
 
 
-def test_a_large_mesh_builds_its_hull_on_a_thread_with_the_same_points(monkeypatch):
-    """Above HULL_FROM vertices the framing's convex hull is built on a thread while the
-    rest of the mesh is built (scipy's import and qhull overlap the normals); what
-    ``hull_points`` gives is what building it in place gives, in this process, after a
-    pickle, and a failing build raises on every call."""
+@pytest.mark.parametrize("forks", [False, True])
+def test_a_large_mesh_builds_its_hull_beside_the_rest_with_the_same_points(monkeypatch, forks):
+    """Above HULL_FROM vertices the framing's convex hull is built while the rest of the
+    mesh is built (scipy's import and qhull overlap the normals): in a forked process
+    where this one may fork, else on a thread.  What ``hull_points`` gives is what
+    building it in place gives, in this process, after a pickle, and a failing build
+    raises on every call."""
     import pickle
 
+    import nprcli.beside as B
     import nprcli.mesh as M
 
     monkeypatch.setattr(M, "HULL_FROM", 100)
+    monkeypatch.setattr(B, "may_fork", lambda: forks)
     mesh = from_trimesh(trimesh.creation.icosphere(subdivisions=3))      # 642 vertices
     pending = mesh._cache[("hull",)]
-    assert isinstance(pending, M._Building)
+    assert type(pending) is (B.Forked if forks else B.Building)
     again = pickle.loads(pickle.dumps(mesh))
     got = mesh.hull_points()
     assert isinstance(mesh._cache[("hull",)], np.ndarray)
@@ -284,10 +291,58 @@ def test_a_large_mesh_builds_its_hull_on_a_thread_with_the_same_points(monkeypat
 
     def broken():
         raise ValueError("no hull")
-    mesh._cache[("hull",)] = M._Building(broken)
+    mesh._cache[("hull",)] = B.Building(broken)
     for _ in range(2):
         with pytest.raises(ValueError, match="no hull"):
             mesh.hull_points()
+
+
+def test_a_forked_build_that_fails_or_is_left_is_built_here_or_reaped(monkeypatch):
+    """A forked build whose child dies or raises is built in this process instead (its
+    error, if any, raised here); one nobody collects has its child stopped and reaped
+    when it is dropped, leaving no process behind.  Forking waits for a process of one
+    Python thread (another thread could hold an import lock the child would wait on)."""
+    import gc
+    import threading
+    import time
+
+    import nprcli.beside as B
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("builds fork only on Linux")
+    monkeypatch.setattr(B, "may_fork", lambda: True)
+    here = os.getpid()
+
+    def dies():
+        if os.getpid() != here:
+            os._exit(3)
+        return "built here"
+
+    def raises_there():
+        if os.getpid() != here:
+            raise MemoryError("child")
+        return np.arange(3)
+
+    assert B.Forked.start(dies).value() == "built here"
+    assert np.array_equal(B.Forked.start(raises_there).value(), np.arange(3))
+    big = B.Forked.start(lambda: np.arange(300_000, dtype=np.float64))   # 2.4 MB: many pipe fills
+    assert np.array_equal(big.value(), np.arange(300_000, dtype=np.float64))
+    left = B.Forked.start(lambda: time.sleep(60))
+    pid = left._child
+    del left
+    gc.collect()
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)
+
+    monkeypatch.undo()
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        assert not B.may_fork() and type(B.Forked.start(lambda: 1)) is B.Building
+    finally:
+        stop.set()
+        t.join()
 
 
 @pytest.mark.parametrize("tol", [0.5, 2.0**-21, 2.0**-40])      # one key, two keys, three columns
