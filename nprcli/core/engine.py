@@ -29,8 +29,9 @@ _BYTES_PER_COMPONENT = {"f1": 1, "f2": 2, "f4": 4}
 COMPUTE_ENV = "NPR_COMPUTE_PASSES"
 
 
-#: triangles a draw hands a software rasteriser at a time (:meth:`Engine.draw_triangles`)
-SOFTWARE_DRAW_RUN = 1 << 17
+#: triangles a draw hands a software rasteriser at a time (:meth:`Engine.draw_triangles`),
+#: where it has more than twice as many
+SOFTWARE_DRAW_RUN = 1 << 16
 
 
 def compute_passes_wanted(software: bool, version_code: int) -> bool:
@@ -266,13 +267,14 @@ class Engine:
         """Draw triangles ``first`` .. ``first + count`` of ``vao``.  A software rasteriser
         (llvmpipe) bins every triangle of a draw into its scene before it rasterises any,
         and keeps the scene until then: 150-250 MB of host memory for a million triangles
-        at 2048^2.  There they go in runs of :data:`SOFTWARE_DRAW_RUN`, each flushed with
-        a fence, and the run before it is waited for: one run is rasterised while the next
-        is binned (a glFlush alone queues them all side by side).  The same fragments in
-        the same order, so the same image.  A GPU gets one call."""
+        at 2048^2.  A draw of more than twice :data:`SOFTWARE_DRAW_RUN` triangles goes there
+        in runs of that many, each flushed with a fence, and the run before it is waited
+        for: one run is rasterised while the next is binned (a glFlush alone queues them
+        all side by side).  The same fragments in the same order, so the same image.  A
+        GPU, and a smaller draw, get one call."""
         import moderngl
 
-        step = SOFTWARE_DRAW_RUN if self.info.software else max(count, 1)
+        step = SOFTWARE_DRAW_RUN if self.info.software and count > 2 * SOFTWARE_DRAW_RUN else count
         if step >= count:
             vao.render(moderngl.TRIANGLES, vertices=3 * count, first=3 * first)
             return
