@@ -383,6 +383,34 @@ def test_a_wrong_but_valid_cache_file_is_rebuilt(tmp_path, monkeypatch):
     assert np.array_equal(cache.cached_arrays("t", {"n": 6}, build)["a"], first["a"]) and len(builds) == 2
 
 
+def test_a_cache_file_is_an_npz_written_from_the_arrays_own_bytes(tmp_path):
+    """``write_npz`` writes what ``np.load`` reads back exactly (0-d, empty, one-row
+    views, Fortran order, strings), and streams a large array from its own bytes: no copy
+    of it (``np.savez`` copies 16 MB at a time) beside the frame a mesh's entry is written
+    under."""
+    import tracemalloc
+
+    from nprcli.resources import cache
+
+    arrays = {"big": np.arange(3_000_000, dtype=np.float64).reshape(-1, 3),
+              "row": np.broadcast_to(np.float32([1, 2, 3]), (1000, 3)), "text": np.array('{"name": "é"}'),
+              "none": np.zeros((0, 3), np.int32), "fortran": np.asfortranarray(np.arange(12).reshape(3, 4)),
+              "scalar": np.float64(0.25)}
+    path = tmp_path / "x.npz"
+    tracemalloc.start()
+    try:
+        cache.write_npz(path, "key", arrays)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 4 * 2**20, peak                               # the 24 MB array is not copied
+    got = cache._read(path, "key")
+    with np.load(path) as z:
+        assert sorted(z.files) == sorted([*arrays, "__npr_key__", "__npr_sha256__"])
+    for k, a in arrays.items():
+        assert got[k].dtype == a.dtype and got[k].shape == np.shape(a) and np.array_equal(got[k], a), k
+
+
 # --------------------------------------------------------------------------- trusted files stay in bounds
 
 

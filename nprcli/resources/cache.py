@@ -57,16 +57,32 @@ def _digest(arrays: Mapping[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+#: bytes of an array handed to the archive at a time (:func:`write_npz`)
+_WRITE_CHUNK = 1 << 20
+
+
 def write_npz(path: Path, blob: str, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write ``arrays`` with ``blob`` and their digest to ``path`` (an .npz), atomically,
-    streamed into the file: no in-memory copy of the archive (for a mesh of a million
-    faces that copy, and the bytes taken of it, were two transients of ~130 MB each)."""
+    """Write ``arrays`` with ``blob`` and their digest to ``path`` (an .npz, as
+    ``np.savez`` writes it), atomically, streamed into the file from the arrays' own bytes:
+    no in-memory copy of the archive (for a mesh of a million faces that copy, and the
+    bytes taken of it, were two transients of ~130 MB each), nor of an array (``np.savez``
+    copies 16 MB at a time, beside the first frame of a large mesh)."""
+    import zipfile
+
     from ..fileio import atomic_path
 
     extra = {_KEY: np.array(blob), _SUM: np.array(_digest(arrays))}
     with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays, **extra)
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf:
+            for name, a in {**arrays, **extra}.items():
+                a = np.asarray(a)
+                if not a.flags.c_contiguous:
+                    a = a.copy(order="C")           # (np.ascontiguousarray makes 0-d arrays 1-d)
+                with zf.open(name + ".npy", "w", force_zip64=True) as fh:
+                    np.lib.format.write_array_header_1_0(fh, np.lib.format.header_data_from_array_1_0(a))
+                    data = memoryview(a.reshape(-1).view(np.uint8)) if a.size else memoryview(b"")
+                    for s in range(0, len(data), _WRITE_CHUNK):
+                        fh.write(data[s:s + _WRITE_CHUNK])
 
 
 def _read(path: Path, blob: str) -> dict[str, np.ndarray] | None:
