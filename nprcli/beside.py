@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import signal
 import sys
 import warnings
 
@@ -88,8 +89,6 @@ class Forked(Building):
         if pid == 0:                                    # the child: build, send, leave
             code = 1
             try:
-                import signal
-
                 # Ctrl-C and a batch's SIGTERM handler are the parent's; a parent that drops
                 # the value kills the child, one that exits ends it at its write (EPIPE)
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -141,7 +140,7 @@ class Forked(Building):
             os.close(self._fd)                          # never collected: stop and reap the child
             self._fd = None
             try:
-                os.kill(self._child, 9)
+                os.kill(self._child, signal.SIGKILL)
                 os.waitpid(self._child, 0)
             except OSError:
                 pass
