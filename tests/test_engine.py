@@ -45,6 +45,10 @@ def test_large_draws_in_runs_draw_the_same_image(engine, sphere_mesh, monkeypatc
     runs; a GPU gets one call."""
     from nprcli.core import engine as E
 
+    # the engine the renderer will use: a test before may have made another device's
+    # context the process-wide one (``--devices 0`` on a GPU host)
+    engine = E.Engine.get()
+
     def frame(run: int, software: bool, fences: bool = True):
         monkeypatch.setattr(E, "SOFTWARE_DRAW_RUN", run)
         monkeypatch.setattr(engine.info, "software", software)
