@@ -298,9 +298,9 @@ def test_a_large_mesh_builds_its_hull_beside_the_rest_with_the_same_points(monke
 
 
 def test_a_forked_build_that_fails_or_is_left_is_built_here_or_reaped(monkeypatch):
-    """A forked build whose child dies or raises is built in this process instead (its
-    error, if any, raised here); one nobody collects has its child stopped and reaped
-    when it is dropped, leaving no process behind.  Forking waits for a process of one
+    """A forked build whose child dies or raises is built in this process instead; a
+    value of many pipe-fulls arrives whole; one nobody collects has its child stopped and
+    reaped when it is dropped, leaving no process behind.  Forking waits for a process of one
     Python thread (another thread could hold an import lock the child would wait on)."""
     import gc
     import threading
