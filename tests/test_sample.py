@@ -1,0 +1,86 @@
+"""The built-in sample: a trefoil knot (not a bar), resting on its step, with its own UVs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import rgba
+
+from nprcli.renderer import Renderer
+from nprcli.sample import STEP_TOP, knot_pose, sample_mesh, torus_knot
+
+
+def _centre_curve(verts: np.ndarray, samples: int, sides: int) -> np.ndarray:
+    """The tube's centre at each of its rings (seams dropped)."""
+    rings = verts.reshape(samples + 1, sides + 1, 3)[:-1, :-1]
+    return rings.mean(axis=1)
+
+
+def test_the_knot_winds_twice_around_its_axis_and_three_times_through_its_plane():
+    samples, sides = 240, 12
+    verts, faces, uvs = torus_knot(samples=samples, sides=sides)
+    c = _centre_curve(verts, samples, sides)
+    # around its axis (+y as made): a (2, 3) torus knot turns twice
+    ang = np.unwrap(np.arctan2(c[:, 2], c[:, 0]))
+    assert abs((ang[-1] - ang[0]) / (2 * np.pi) - 2.0) < 0.1
+    # its distance from the axis stays between the torus' inner and outer radii, never 0:
+    # a curve on the axis' diagonal (a bar) has r going through 0
+    r = np.hypot(c[:, 0], c[:, 2])
+    assert r.min() > 0.25 and r.max() < 1.05
+    # and it crosses the mid-plane six times (three times up and three down)
+    y = np.sign(c[:, 1])
+    assert np.count_nonzero(y != np.roll(y, -1)) == 6
+    # each ring is a circle of the tube's radius around the centre curve
+    rings = verts.reshape(samples + 1, sides + 1, 3)[:-1, :-1]
+    radius = np.linalg.norm(rings - c[:, None, :], axis=2)
+    assert np.allclose(radius, 0.28, atol=0.01)
+
+
+def test_the_knot_spans_a_plane_not_a_line():
+    verts, _, _ = torus_knot(samples=240, sides=12)
+    s = np.linalg.svd(verts - verts.mean(axis=0), compute_uv=False)
+    assert s[1] > 0.8 * s[0] and s[2] > 0.2 * s[0]          # a flat ring with depth, not a bar
+
+
+def test_uvs_run_along_and_around_the_tube():
+    samples, sides = 240, 12
+    verts, faces, uvs = torus_knot(samples=samples, sides=sides)
+    uv = uvs.reshape(samples + 1, sides + 1, 2)
+    assert np.all(np.diff(uv[:, 0, 0]) > 0)                   # u grows along the tube
+    assert np.allclose(uv[:, :, 1], np.linspace(0, 1, sides + 1)[None, :])   # v goes once around
+    # square texels: u is in units of the tube's circumference
+    length = np.linalg.norm(np.diff(_centre_curve(verts, samples, sides), axis=0, append=verts[:1][None, 0]),
+                            axis=1).sum()
+    assert uv[-1, 0, 0] == pytest.approx(length / (2 * np.pi * 0.28), rel=0.05)
+
+
+def test_the_knot_rests_on_the_step_not_in_it():
+    m = sample_mesh()
+    v = m.vertices * m.scale + m.center                       # back in the sample's own units
+    knot = v[np.unique(m.faces[m.face_object == 1])]
+    step = v[np.unique(m.faces[m.face_object == 3])]
+    top = step[:, 1].max()
+    assert top == pytest.approx(STEP_TOP)
+    assert knot[:, 1].min() == pytest.approx(top, abs=1e-6)  # touching, not sunk in, not floating
+    low = knot[knot[:, 1] < top + 0.02]
+    assert (np.abs(low[:, 0]) < 0.75).all() and (np.abs(low[:, 2]) < 0.55).all()   # over the step
+    # the pose tilts the knot's axis from +y back towards -z
+    axis = knot_pose() @ [0.0, 1.0, 0.0]
+    assert axis[2] < -0.9 and 0.0 < axis[1] < 0.5          # leaning back: the loops face the front, a little up
+
+
+def test_the_sample_renders_the_knot_with_holes_through_it(engine):
+    """Seen from the front the knot's loops leave holes: background inside its outline."""
+    r = Renderer(None, "shaded", size=(160, 160), ssaa=1, background="transparent", azimuth=0.0,
+                 elevation=10.0)
+    img = rgba(r.render())
+    orange = (img[..., 0].astype(int) > img[..., 2].astype(int) + 60) & (img[..., 3] > 0)
+    ys, xs = np.nonzero(orange)
+    assert xs.max() - xs.min() > 70 and ys.max() - ys.min() > 60    # wide and tall: not a bar
+    box = img[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
+    from scipy.ndimage import label
+
+    holes, n = label(box[..., 3] == 0)
+    inner = [i for i in range(1, n + 1) if not (np.any(holes[0] == i) or np.any(holes[-1] == i)
+                                               or np.any(holes[:, 0] == i) or np.any(holes[:, -1] == i))]
+    assert len(inner) >= 2, n                                  # the loops' openings
