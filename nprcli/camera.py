@@ -318,12 +318,13 @@ def fit_camera(cam: Camera, points: np.ndarray, azimuths=None) -> Camera:
                    shift=(float(shift[0]), float(shift[1])), fit="view" if azimuths is None else "turn")
 
 
-def resolve_axes(up: str, front: str, convention: tuple[str, str] | None) -> tuple[str, str | None, str]:
-    """(up, front, why) for camera.up / camera.front values; 'auto' up follows ``convention``
-    ((axis, why) of the file format, or None: +Y).  Raises PresetError when they are parallel."""
+def resolve_axes(up: str, front: str, auto=None) -> tuple[str, str | None, str]:
+    """(up, front, why) for camera.up / camera.front values; 'auto' up is ``auto()``'s
+    (axis, why) (a mesh's :meth:`~nprcli.mesh.MeshData.up_auto`; None: +Y).  Raises
+    PresetError when they are parallel."""
     why = "set"
     if up == "auto":
-        up, why = convention if convention else ("y", "+Y up: the format has no convention")
+        up, why = auto() if auto is not None else ("y", "+Y up by default")
         why = "auto: " + why
     front = None if front == "auto" else front
     model_rotation(up, front)

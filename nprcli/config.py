@@ -303,13 +303,16 @@ def size_scale(render: dict, height: int) -> float:
 SCHEMA: dict[str, dict[str, Field]] = {
     "camera": {
         "azimuth": Field("azimuth", 0.0, "orbit angle around the up axis in degrees (0 = the front), or 'auto': "
-                                          "the side that shows the most of the object. Unset: 'auto' for single "
-                                          "views (render, gallery), 0 for turntables and batches"),
+                                          "a near-largest silhouette showing much surface, three-quarter from the "
+                                          "object's front (its feet or head where its shape shows them). Unset: "
+                                          "'auto' for single views (render, gallery), 0 for turntables and batches"),
         "elevation": Field("float", 20.0, "angle above the equator, degrees", -90.0, 90.0),
         "fov": Field("float", 35.0, "vertical field of view, degrees (perspective)", 1.0, 150.0),
         "projection": Field("choice", "perspective", "projection", choices=("perspective", "orthographic")),
-        "up": Field("choice", "auto", "the model's up axis; 'auto' follows the file format: +Z for STL "
-                                      "(3D printing, CAD), +Y for glTF (its specification) and for PLY, OBJ, OFF",
+        "up": Field("choice", "auto", "the model's up axis; 'auto': the side the object stands on (the rest "
+                                      "of its convex hull, the centre of mass over it, a flat base, legs), with "
+                                      "the file format's convention as the prior: +Z for STL, +Y for glTF (never "
+                                      "turned upside down), +Y for PLY, OBJ, OFF",
                     choices=AXIS_CHOICES),
         "front": Field("choice", "auto", "the model axis that faces azimuth 0 (must cross the up axis); 'auto': "
                                          "+Z for up y, -Y for up z (the usual front of each)", choices=AXIS_CHOICES),

@@ -39,13 +39,17 @@ from .geometry.normals import smooth_normals_with_creases, unit_face_normals
 from .geometry.weld import unique_ints, unique_rows, weld
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
-# formats whose up axis is a strong convention: (axis, why) -- camera.up = "auto" follows it.
-# PLY, OBJ and OFF files come both ways in the wild: no guess (+Y, as the render frame).
+# formats whose up axis is a convention: (axis, why) -- the prior of camera.up = "auto",
+# which the geometry overrules on clear evidence (MeshData.up_auto).  PLY, OBJ and OFF
+# files come both ways in the wild: +Y (the render frame) is their prior.
 UP_CONVENTIONS = {
     "stl": ("z", "STL files are +Z up by the 3D-printing and CAD convention"),
     "glb": ("y", "glTF is +Y up by its specification"),
     "gltf": ("y", "glTF is +Y up by its specification"),
 }
+#: formats whose convention is a specification: the geometry overrules it only where the
+#: object cannot rest that way and another axis is a clear, flat base
+STRICT_UP = ("glb", "gltf")
 DEFAULT_COLOR = (0.80, 0.80, 0.80, 1.0)
 #: meshes with more vertices are framed by their convex hull's vertices
 HULL_FROM = 20000
@@ -169,6 +173,25 @@ class MeshData:
         """(axis, why) when the file format fixes the up axis (:data:`UP_CONVENTIONS`), else None."""
         return UP_CONVENTIONS.get(self.format or "")
 
+    def up_evidence(self) -> dict:
+        """{axis: measures} of how the mesh rests with each signed axis up
+        (:func:`nprcli.geometry.upright.evidence`; stored with the mesh in the disk cache)."""
+        from .geometry import upright
+
+        return self.derived(("upright",), lambda: upright.evidence(self.vertices, self.r_indices, self.r_vertex))
+
+    def up_auto(self) -> tuple[str, str]:
+        """(axis, why) of camera.up = 'auto': the axis the geometry rests on, with the file
+        format's convention (else +Y) as the prior it leaves only on clear evidence."""
+        from .geometry import upright
+
+        convention = self.up_convention()
+        prior = convention[0] if convention else "y"
+        axis, why = upright.choose(self.up_evidence(), prior, strict=self.format in STRICT_UP)
+        if axis == prior and convention:
+            return axis, f"{convention[1]}; {why}"
+        return axis, why
+
     def hull_points(self) -> np.ndarray:
         """Points whose projection frames the mesh (H, 3), normalised frame: the convex
         hull's vertices, or all vertices for a small or flat mesh (as cheap to project)."""
@@ -273,7 +296,8 @@ def _to_cache(blob: str, md: MeshData) -> None:
     meta = {"materials": [[m.name, [float(c) for c in m.base_color]] for m in md.materials],
             "objects": list(md.objects), "has_uv": bool(md.has_uv), "scale": float(md.scale),
             "crease_angle": float(md.crease_angle), "crease_length": float(md.crease_length),
-            "uv_density": float(md.uv_density), "format": md.format, "constant": constant}
+            "uv_density": float(md.uv_density), "format": md.format, "constant": constant,
+            "upright": md.up_evidence()}       # a few tens of ms at 1 M faces: not again on a hit
     meshcache.store(blob, arrays, textures, meta)
 
 
@@ -304,6 +328,8 @@ def _from_cache(hit: dict | None) -> MeshData | None:
         return None
     md._cache["groups"] = [tuple(int(x) for x in g) for g in hit["groups"]]
     md._cache[("hull",)] = np.array(hit["hull"])
+    if isinstance(meta.get("upright"), dict):
+        md._cache[("upright",)] = meta["upright"]
     return md
 
 

@@ -131,7 +131,7 @@ def view_camera(config, mesh: MeshData, azimuth: float, elevation: float, notes:
     size), before :func:`nprcli.camera.framed` fits it."""
     c = config.camera
     w, h = config.render["size"]
-    up, front, _ = resolve_axes(c["up"], c["front"], mesh.up_convention())
+    up, front, _ = resolve_axes(c["up"], c["front"], mesh.up_auto)
     return Camera(azimuth=float(azimuth), elevation=float(elevation), fov=c["fov"], projection=c["projection"],
                   up=up, front=front, margin=c["margin"], width=w, height=h, notes={} if notes is None else notes)
 
@@ -359,7 +359,7 @@ class Renderer:
         """(up, front, why): camera.up / camera.front resolved for this mesh ('auto' up follows
         the file format, :data:`nprcli.mesh.UP_CONVENTIONS`)."""
         c = self._live().config.camera
-        return resolve_axes(c["up"], c["front"], self.mesh.up_convention())
+        return resolve_axes(c["up"], c["front"], self.mesh.up_auto)
 
     def auto_azimuth(self, elevation: float | None = None) -> tuple[float, dict]:
         """The azimuth that shows the most of the mesh at ``elevation`` (cached per mesh), and why."""

@@ -215,9 +215,10 @@ def test_good_items_render_and_the_bad_mesh_is_reported(tmp_path, engine):
         assert Image.open(f).size == (32, 32) and drawn(f) > 40, f
         rec = json.loads(Path(str(f) + ".json").read_text())["batch"]
         assert rec["file"] == f.name and len(rec["config_sha256"]) == 64
-    ring = tmp_path / "out" / "ring"
-    a0, a1 = (np.asarray(Image.open(ring / "toon" / f"f{k}.png")) for k in (0, 1))
-    assert not np.array_equal(a0, a1)                                   # the views differ
+    ring, brick = tmp_path / "out" / "ring", tmp_path / "out" / "brick"
+    b0, b1 = (np.asarray(Image.open(brick / "toon" / f"f{k}.png")) for k in (0, 1))
+    assert not np.array_equal(b0, b1)                                   # the views differ (the ring lies flat)
+    a0 = np.asarray(Image.open(ring / "toon" / "f0.png"))
     assert not np.array_equal(a0, np.asarray(Image.open(ring / "shaded" / "f0.png")))  # the styles differ
     # a batch frame is the same image as rendering that view directly
     from nprcli.renderer import Renderer

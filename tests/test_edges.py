@@ -25,8 +25,9 @@ def only(**on):
 
 
 def render(mesh, style="edges", size=160, sets=(), **kw):
-    """Widths and dilation in output pixels (render.pixel_sizes = absolute), as measured here."""
-    cam = {"azimuth": 0.0, "elevation": 0.0, **kw}
+    """Widths and dilation in output pixels (render.pixel_sizes = absolute), as measured here;
+    the scenes are built +Y up, facing +Z (a slab standing like a sign would rest on its back)."""
+    cam = {"azimuth": 0.0, "elevation": 0.0, "up": "y", **kw}
     r = Renderer(mesh, style, size=(size, size), ssaa=1, background="white",
                  set=["render.pixel_sizes=absolute", *sets], **cam)
     img = np.asarray(r.render().convert("RGB")).astype(np.float64) / 255.0

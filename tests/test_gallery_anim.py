@@ -84,12 +84,14 @@ def _frames(path: Path) -> list[np.ndarray]:
 
 
 def test_turntable_gif_and_webp(tmp_path, ring_path, engine):
+    # the ring stood on its rim (+Y up; by itself it lies flat, and every frame would match)
     pngs = tmp_path / "frames"
-    assert run(["turntable", str(ring_path), "--frames", "6", *TINY, "-o", str(pngs), "-q"]).exit_code == 0
+    up = ["--up", "y"]
+    assert run(["turntable", str(ring_path), "--frames", "6", *TINY, *up, "-o", str(pngs), "-q"]).exit_code == 0
     ref = [np.asarray(Image.open(pngs / f"frame_{k:04d}.png").convert("RGBA")) for k in range(6)]
     for suffix in ("gif", "webp"):
         out = tmp_path / f"spin.{suffix}"
-        res = run(["turntable", str(ring_path), "--frames", "6", *TINY, "-o", str(out), "--fps", "10", "-q"])
+        res = run(["turntable", str(ring_path), "--frames", "6", *TINY, *up, "-o", str(out), "--fps", "10", "-q"])
         assert res.exit_code == 0, res.output
         im = Image.open(out)
         assert im.n_frames == 6 and im.info.get("loop") == 0

@@ -68,8 +68,8 @@ def test_auto_up_follows_the_file_format(tmp_path, engine, suffix, axis, up):
     # one line says so when the axis is not +Y; none otherwise; -q silences it
     said = [ln for ln in res.stderr.splitlines() if not ln.startswith("wrote ")]
     if up == "z":
-        assert said == ["post.stl: +Z taken as up (STL files are +Z up by the 3D-printing and CAD convention); "
-                        "--up y keeps +Y up"]
+        assert said == ["post.stl: +Z taken as up (STL files are +Z up by the 3D-printing and CAD convention; "
+                        "it stands on a flat base); --up y keeps +Y up"]
         assert "STL" in meta["camera"]["chosen"]["up"]
     else:
         assert said == []

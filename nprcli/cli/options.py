@@ -25,22 +25,31 @@ def _size(ctx, param, value):
 AXES_METAVAR = "auto|x|y|z|-x|-y|-z"
 # shared by every rendering command; the values are checked by the configuration schema
 AZIMUTH_OPTION = click.option("--azimuth", default=None, metavar="DEG|auto",
-                              help="Camera azimuth in degrees, or 'auto': the side that shows the most "
-                                   "(the default of single views; turntables start at 0).")
+                              help="Camera azimuth in degrees, or 'auto': a large silhouette, three-quarter "
+                                   "from the front (the default of single views; turntables start at 0).")
 UP_OPTION = click.option("--up", default=None, metavar=AXES_METAVAR,
-                         help="The mesh's up axis (default auto: +Z for STL, +Y otherwise).")
+                         help="The mesh's up axis (default auto: the side it stands on, the file "
+                              "format's convention as the prior).")
 FRONT_OPTION = click.option("--front", default=None, metavar=AXES_METAVAR,
                             help="The mesh axis that faces azimuth 0 (default: +Z for up y, -Y for up z).")
 
 
 def note_up(r, mesh: str | None, quiet: bool) -> None:
-    """One line on stderr when the up axis was chosen (camera.up = 'auto') and is not +Y."""
+    """One line on stderr when the up axis was chosen (camera.up = 'auto') and is not +Y,
+    or not the file format's convention."""
     from ..camera import axis_label
 
     up, _, why = r.axes()
-    if not quiet and why.startswith("auto: ") and up != "y":
-        name = Path(mesh).name if mesh else "sample"
-        click.echo(f"{name}: {axis_label(up)} taken as up ({why[6:]}); --up y keeps +Y up", err=True)
+    if quiet or not why.startswith("auto: "):
+        return
+    convention = r.mesh.up_convention()
+    usual = convention[0] if convention else "y"
+    if up == "y" and usual == "y":
+        return
+    other = "y" if up != "y" else usual
+    name = Path(mesh).name if mesh else "sample"
+    click.echo(f"{name}: {axis_label(up)} taken as up ({why[6:]}); --up {other} keeps {axis_label(other)} up",
+               err=True)
 
 
 def camera_summary(camera) -> dict:
