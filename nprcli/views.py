@@ -2,21 +2,25 @@
 
 Candidate azimuths around the up axis are scored on the CPU, with a small
 orthographic z-buffer of face ids (numpy; the mesh clustered to the raster's cell
-size first, so the cost does not grow with a scan's triangle count): the largest
-silhouette wins, and among the sides within ``TOLERANCE`` of it, the one that shows
-the most surface (area seen, not hidden) -- which tells a part's detailed face from
-its flat back, whose silhouettes are alike.  See docs/architecture.md.
+size first, so the cost does not grow with a scan's triangle count).  Among the sides
+whose silhouette is near the largest, the one a person would choose wins: silhouette
+area x surface seen x a preference for a three-quarter view of the model's front
+(its shape's, or the convention's).  Surface seen (area, not hidden) tells a part's
+detailed face from its flat back, whose silhouettes are alike.  See
+docs/architecture.md.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .camera import model_rotation, view_basis
+from .camera import NATURAL_FRONT, axis_label, axis_vector, model_rotation, view_basis
 
 CANDIDATES = tuple(float(a) for a in range(0, 360, 10))
 RESOLUTION = 64           # raster cells across the unit sphere's diameter (areas to ~1 %)
-TOLERANCE = 0.03          # silhouettes within 3 % of the largest count as equal
+NEAR = 0.25               # sides whose silhouette is within 25 % of the largest are candidates
+#: (degrees from the front, preference): a three-quarter view first
+PREFERENCE = ((0.0, 35.0, 60.0, 90.0, 135.0, 180.0), (0.93, 1.0, 0.97, 0.88, 0.8, 0.75))
 
 
 def _expand(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,25 +125,58 @@ def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarra
 
 
 def auto_azimuth(mesh, up: str, front: str | None, elevation: float) -> tuple[float, dict]:
-    """:func:`best_azimuth` of a MeshData, cached on it (a gallery restyles, the side stays)."""
+    """:func:`best_azimuth` of a MeshData, cached on it (a gallery restyles, the side stays).
+    The front it prefers is ``front`` where one is given, else the one the shape shows
+    (:func:`nprcli.geometry.upright.evidence`), else the axis's natural front."""
     cache = mesh._cache.setdefault("views", {})
     key = ("azimuth", up, front, float(elevation))
     if key not in cache:
+        toward, why = front_azimuth(mesh, up, front)
         # the normals of the faces the clustering keeps only, not the topology's, and
         # the render faces through r_vertex: no (F,3) topology faces made for this
-        cache[key] = best_azimuth(mesh.vertices, mesh.r_indices, None, up, front, elevation,
-                                  vertex_of=mesh.r_vertex)
+        az, info = best_azimuth(mesh.vertices, mesh.r_indices, None, up, front, elevation,
+                                vertex_of=mesh.r_vertex, front_azimuth=toward)
+        cache[key] = az, {**info, "front": why}
     return cache[key]
 
 
+def front_azimuth(mesh, up: str, front: str | None) -> tuple[float, str]:
+    """(azimuth, why): where the model faces, in the orbit's azimuths (0 = ``front``)."""
+    if front is not None:
+        return 0.0, f"{axis_label(front)}, as set"
+    cue = mesh.up_evidence()["front"].get(up)
+    natural = NATURAL_FRONT[up]
+    if not cue or cue[0] == natural:
+        by = f"by its {cue[1]}" if cue else "the usual front with this up axis"
+        return 0.0, f"{axis_label(natural)}, {by}"
+    d = model_rotation(up, None)[:3, :3] @ axis_vector(cue[0])
+    return float(np.degrees(np.arctan2(d[0], d[2])) % 360.0), f"{axis_label(cue[0])}, by its {cue[1]}"
+
+
+def preference(delta: np.ndarray) -> np.ndarray:
+    """How much a person prefers a view ``delta`` degrees around from the model's front:
+    most a three-quarter view (Blanz et al. 1999), less straight on, the side, the back."""
+    d = np.abs((np.asarray(delta, np.float64) + 180.0) % 360.0 - 180.0)
+    return np.interp(d, PREFERENCE[0], PREFERENCE[1])
+
+
 def best_azimuth(vertices, faces, face_normals, up: str, front: str | None, elevation: float,
-                 azimuths=CANDIDATES, vertex_of: np.ndarray | None = None) -> tuple[float, dict]:
-    """The azimuth that shows the most of the object, and the scores behind the choice
-    (``vertex_of``: see :func:`side_scores`)."""
+                 azimuths=CANDIDATES, vertex_of: np.ndarray | None = None,
+                 front_azimuth: float = 0.0) -> tuple[float, dict]:
+    """The azimuth a person would choose, and the scores behind the choice (``vertex_of``:
+    see :func:`side_scores`).
+
+    Among the sides whose silhouette is within :data:`NEAR` of the largest, the one with
+    the most of silhouette x visible surface x :func:`preference` around
+    ``front_azimuth`` (after Secord et al. 2011: projected area, surface seen and a
+    canonical three-quarter view from slightly above): a figure is shown from its front,
+    a part from its detailed face rather than its flat back."""
     scores = side_scores(vertices, faces, face_normals, up, front, elevation, azimuths, vertex_of=vertex_of)
     area, surface = scores[:, 0], scores[:, 1]
-    near_best = area >= (1.0 - TOLERANCE) * area.max()
-    k = int(np.argmax(np.where(near_best, surface, -np.inf)))
+    az = np.asarray(azimuths, np.float64)
+    near = area >= (1.0 - NEAR) * area.max()
+    value = (area / max(area.max(), 1e-12)) * (surface / max(surface.max(), 1e-12)) * preference(az - front_azimuth)
+    k = int(np.argmax(np.where(near, value, -np.inf)))
     return float(azimuths[k]), {"candidates": len(azimuths), "silhouette_area": round(float(area[k]), 5),
                                 "largest_silhouette_area": round(float(area.max()), 5),
-                                "visible_surface": round(float(surface[k]), 5)}
+                                "visible_surface": round(float(surface[k]), 5), "score": round(float(value[k]), 4)}

@@ -13,6 +13,7 @@ from test_cli import run
 from nprcli.camera import AXES, axis_vector
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
+from nprcli.views import auto_azimuth
 
 TINY = ["--size", "96x96", "--ssaa", "1", "--background", "transparent", "--style", "shaded"]
 
@@ -236,3 +237,51 @@ def test_render_result_displays_in_a_notebook(engine, sphere_mesh):
     img = nprcli.render(sphere_mesh, "shaded", size=(40, 40), ssaa=1)
     png = img._repr_png_()                       # what Jupyter calls to show it
     assert np.array_equal(np.asarray(Image.open(io.BytesIO(png))), np.asarray(img))
+
+
+def _around(a: float, b: float) -> float:
+    """The angle between two azimuths, 0..180."""
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+@pytest.mark.parametrize("turn", [0.0, 90.0, 180.0, 270.0])
+def test_auto_azimuth_shows_a_figure_from_its_front_half(turn):
+    """A person turned to face any way is shown from the side its feet point to, never
+    from behind: the front comes from the shape, not from the file's axes."""
+    from figures import FIGURES
+
+    body = FIGURES["figure"]()                       # feet toward +z
+    body.apply_transform(trimesh.transformations.rotation_matrix(np.radians(turn), (0, 1, 0)))
+    m = from_trimesh(body, name="figure")
+    az, info = auto_azimuth(m, "y", None, 20.0)
+    facing = turn % 360.0                              # a +z front turned by `turn` about +y
+    assert _around(az, facing) < 60.0, (turn, az, info)
+    assert "by its feet" in info["front"]
+
+
+def test_auto_azimuth_shows_an_animal_three_quarter():
+    """A four-legged animal is shown three-quarter from the front (Blanz et al. 1999's
+    preferred view), not side-on and not straight at its face."""
+    from figures import FIGURES
+
+    m = from_trimesh(FIGURES["animal"](), name="animal")    # head toward +z
+    az, info = auto_azimuth(m, "y", None, 20.0)
+    assert 20.0 <= _around(az, 0.0) <= 70.0, (az, info)
+
+
+def test_auto_azimuth_shows_a_parts_detailed_face_over_its_flat_back():
+    """A plate with tall bosses on one face: the camera sees the bosses, not the bare
+    back, whichever way the plate faces (both sides have nearly the same silhouette; the
+    bosses' sides are the surface a flat back lacks)."""
+    for sign in (1.0, -1.0):
+        plate = trimesh.creation.box((1.6, 1.0, 0.12))
+        bosses = []
+        for x in (-0.5, 0.0, 0.5):
+            for y in (-0.25, 0.25):
+                c = trimesh.creation.cylinder(0.12, 0.6, sections=24)
+                c.apply_translation((x, y, sign * 0.36))
+                bosses.append(c)
+        m = from_trimesh(trimesh.util.concatenate([plate, *bosses]), name="plate")
+        az, info = auto_azimuth(m, "y", None, 20.0)
+        seen = 0.0 if sign > 0 else 180.0              # azimuth 0 looks at the +z face
+        assert _around(az, seen) < 90.0, (sign, az, info)
