@@ -38,10 +38,10 @@ AXES = ("y", "z", "x", "-y", "-z", "-x")       # the order ties are broken in (a
 SLAB = 0.02            # contact slab: this fraction of the extent along the axis above the lowest point
 FLAT_COS = float(np.cos(np.radians(15.0)))     # a face at most 15 degrees from facing the table is contact
 DIRECTIONS = 72        # the supporting polygon is sampled by its support function in this many directions
-COM_FACES = 20_000     # the centre of mass is estimated over at most this many faces (evenly strided)
+COM_FACES = 10_000     # the centre of mass is estimated over at most this many faces (evenly strided)
 GRID = 24              # cells across the bounding box of the mirror-symmetry test
 SAMPLES = 10_000       # points on the surface it bins (at least one a face)
-SLAB_FACES = 20_000    # the flat contact is measured over at most this many faces of a slab
+SLAB_FACES = 4_000     # the flat contact is measured over at most this many faces of a slab
 MIRROR = 0.9           # a mirror similarity this high is a symmetry plane ...
 ASYMMETRIC = 0.8       # ... that rules out its normal as up only where another plane is below this
 PANEL = 0.25           # a panel: this thin (of the largest extent) front to back ...
@@ -263,14 +263,14 @@ def _measure(v, pts, near, f, full, k, sign, lo, hi, ext, com, surface, dirs) ->
     # flat contact: faces in the slab looking down, at the table (an even stride of at most
     # SLAB_FACES of them, the area scaled back up)
     flat_area = 0.0
-    g = f[full]
-    if len(g):
-        step = max(1, len(g) // SLAB_FACES)
-        h = g[::step]
+    idx = np.flatnonzero(full)
+    if len(idx):
+        step = max(1, len(idx) // SLAB_FACES)
+        h = f[idx[::step]]
         a, b, c = v[h[:, 0]], v[h[:, 1]], v[h[:, 2]]
         cr = np.cross(b - a, c - a)
         norm = np.linalg.norm(cr, axis=1)
-        flat_area = 0.5 * float(norm[-sign * cr[:, k] > FLAT_COS * norm].sum()) * len(g) / len(h)
+        flat_area = 0.5 * float(norm[-sign * cr[:, k] > FLAT_COS * norm].sum()) * len(idx) / len(h)
     flat = min(flat_area / area, 1.0) if area > 0 else 0.0
     rests = rest >= REST_DEG
     opened = 0.0
