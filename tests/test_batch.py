@@ -542,3 +542,35 @@ def test_workers_start_before_the_plan_and_none_outlive_the_command(tmp_path, en
     res = run(["batch", str(bad), "--workers", "3", "-q"])
     assert res.exit_code == 2 and len(started) == 5
     assert pool._WARM == [] and not [p for p in multiprocessing.active_children() if p.name == "npr-batch-worker"]
+
+
+def test_meshes_are_analysed_ahead_in_a_pool_and_draw_the_same(tmp_path, engine, monkeypatch):
+    """With cores to spare, the meshes after the first are loaded and analysed (hatch
+    fields included) in a process pool ahead of the render worker, which then reads the
+    results from the cache folder; the frames are those of a batch without the pool."""
+    from nprcli.batch.analysis import procs_for
+
+    assert procs_for(16, 2, 11) == 9 and procs_for(2, 1, 40) == 1 and procs_for(2, 2, 40) == 0
+    assert procs_for(16, 2, 2) == 0          # the workers take the first meshes themselves
+    make_meshes(tmp_path / "m", bad=False)
+    import trimesh
+
+    trimesh.creation.capsule(height=1.0, radius=0.4).export(str(tmp_path / "m" / "pill.obj"))
+    body = SMALL + ('[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["hatching", "toon"]\n'
+                    'views = { azimuths = [0, 120] }\noutput = "{out}/{mesh}/{style}/f{frame}.png"\n')
+    frames = {}
+    for procs in ("1", "0"):
+        monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / f"cache{procs}"))     # cold each time
+        monkeypatch.setenv("NPR_ANALYSIS_PROCS", procs)
+        m = manifest(tmp_path, body.replace("{out}", f"out{procs}"), name=f"jobs{procs}.toml")
+        res = run(["batch", str(m), "--workers", "1", "-q", "--report", str(tmp_path / f"r{procs}.json")])
+        assert res.exit_code == 0, res.output
+        rep = report(tmp_path / f"r{procs}.json")
+        assert rep["rendered"] == 16
+        ahead = rep["meshes_analysed_ahead"]     # how many of the 3 depends on the timing
+        assert (1 <= ahead <= 3) if procs == "1" else ahead == 0, ahead
+        frames[procs] = {p.relative_to(tmp_path / f"out{procs}"): np.asarray(Image.open(p))
+                         for p in images(tmp_path / f"out{procs}")}
+    assert frames["1"].keys() == frames["0"].keys() and len(frames["1"]) == 16
+    for k, a in frames["1"].items():
+        assert np.array_equal(a, frames["0"][k]), k

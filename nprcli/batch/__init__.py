@@ -169,6 +169,7 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
                     pool.run(tasks)
                 finally:
                     result.crashes = pool.crashes
+                    result.analysed_ahead = pool.analysed_ahead
     except KeyboardInterrupt:
         result.interrupted = True
         raise

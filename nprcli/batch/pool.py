@@ -4,6 +4,7 @@ its task retried once; and ``--workers 0`` (render in this process).  See docs/b
 
 from __future__ import annotations
 
+import os
 from collections import deque
 from typing import Callable
 
@@ -186,6 +187,8 @@ class LocalPool:
         self.ahead = self.AHEAD
         self.check_limits = check_limits     # called with a worker's GL limit before its first task
         self._checked: set[int] = set()
+        self.analysis_procs: int | None = None   # processes analysing meshes ahead (None: by the cores)
+        self.analysed_ahead = 0                  # meshes they analysed
 
     def _spawn(self, slot: _Slot) -> None:
         p, parent = _WARM.pop(0) if _WARM else _start_process()
@@ -205,19 +208,25 @@ class LocalPool:
         pending = deque(tasks)
         slots = [_Slot(i, self.devices[i]) for i in range(min(self.workers, len(tasks)))]
         startup_deaths = 0
+        analyses = self._analyses(tasks, len(slots))
         try:
             for s in slots:
                 self._spawn(s)
             while True:
                 # every idle worker gets a task; then each gets one more to hold while it
-                # renders (its mesh loads meanwhile), as long as tasks remain
+                # renders (its mesh loads meanwhile), as long as tasks remain -- the first
+                # whose mesh is not being analysed ahead (see batch/analysis.py)
+                held_back = False
                 for depth in range(self.ahead):
                     for s in slots:
                         if s.proc is not None and s.ready and len(s.tasks) == depth and pending:
                             if self.check_limits is not None and s.max_size and s.max_size not in self._checked:
                                 self.check_limits(s.max_size)      # a size no worker can render: stop here
                                 self._checked.add(s.max_size)
-                            task = pending.popleft()
+                            task = self._next(pending, analyses)
+                            if task is None:
+                                held_back = True
+                                continue
                             s.tasks.append(task)
                             try:
                                 s.conn.send(RunTask(task.payload(self.plan, self.render)))
@@ -232,7 +241,7 @@ class LocalPool:
                 for s in live:
                     waitables[s.conn] = s
                     waitables[s.proc.sentinel] = s
-                for obj in wait(list(waitables), timeout=1.0):
+                for obj in wait(list(waitables), timeout=0.05 if held_back else 1.0):
                     s = waitables[obj]
                     if s.proc is None:
                         continue
@@ -256,9 +265,44 @@ class LocalPool:
                         if pending:
                             self._spawn(s)
         except BaseException:
+            if analyses is not None:
+                analyses.close()
             self._shutdown(slots, graceful=False)
             raise
+        if analyses is not None:
+            analyses.feed()
+            self.analysed_ahead = len(analyses.seconds)
+            analyses.close()
         self._shutdown(slots, graceful=True)
+
+    def _analyses(self, tasks: list[Task], workers: int):
+        """The pool that analyses meshes ahead (batch/analysis.py), or None where it has
+        no cores to use or no cache folder to hand its results through."""
+        from ..resources.cache import cache_dir
+        from .analysis import Analyses, procs_for
+
+        procs = self.analysis_procs
+        if procs is None:
+            procs = procs_for(cpu_count(), workers, len({t.mesh for t in tasks}))
+            env = os.environ.get("NPR_ANALYSIS_PROCS", "").strip()
+            if env.isdigit():             # the count, as NPR_LINE_WORKERS sets its own (0 = off)
+                procs = int(env)
+        if procs <= 0 or cache_dir() is None:
+            return None
+        return Analyses(self.plan, tasks, procs, skip=workers)
+
+    @staticmethod
+    def _next(pending: deque, analyses) -> Task | None:
+        """The first pending task whose mesh a worker may take now (all of them without
+        an analysis pool), taken off ``pending``; None while each waits for its analysis."""
+        if analyses is None:
+            return pending.popleft()
+        analyses.feed()
+        for k, task in enumerate(pending):
+            if analyses.ready(task.mesh):
+                del pending[k]
+                return task
+        return None
 
     def _dead(self, s: _Slot, pending: deque) -> None:
         code = s.proc.exitcode

@@ -27,6 +27,7 @@ class BatchResult:
     report_path: Path | None
     interrupted: bool = False
     crashes: int = 0
+    analysed_ahead: int = 0                 # meshes whose analyses ran in the look-ahead pool
     timings: dict[int, dict] = field(default_factory=dict)   # id -> {"render": s, "encode": s}
     warnings: dict[int, list] = field(default_factory=dict)  # id -> lines (rendered items)
     report_error: str | None = None                          # why the report could not be written
@@ -78,7 +79,8 @@ def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> 
         "items": len(result.items), "rendered": rendered, "skipped": result.count("skipped"),
         "failed": len(failures), "pending": result.count("pending"), "interrupted": result.interrupted,
         "with_warnings": sum(1 for e in entries if e.get("warnings")),
-        "worker_crashes": result.crashes, "seconds": round(result.seconds, 3),
+        "worker_crashes": result.crashes,
+        "meshes_analysed_ahead": result.analysed_ahead, "seconds": round(result.seconds, 3),
         "frames_per_second": round(rendered / result.seconds, 3) if result.seconds > 0 else None,
         **(extra or {}), "failures": failures, "results": entries,
     }

@@ -179,14 +179,15 @@ class RenderState:
 
     def prefetch(self, task: dict) -> None:
         """Start loading the mesh of a task that will run after the current one, the
-        per-mesh analysis its first style needs (``pipeline.prepare_mesh``) and the camera
+        per-mesh analysis each of its styles needs (``pipeline.prepare_mesh``) and the camera
         fit of its views (the convex hull and the turn's framing at each elevation) on a
         background thread, so that all are ready when its task starts (errors are left
         for the task itself to report)."""
         mesh = task["mesh"]
         if (self.mesh_key is not None and self.mesh_key[0] == mesh) or mesh in self._prefetched:
             return
-        spec = {int(k): v for k, v in task["specs"].items()}[int(task["items"][0]["spec"])]
+        specs = {int(k): v for k, v in task["specs"].items()}
+        order = list(dict.fromkeys(int(it["spec"]) for it in task["items"]))   # as the items use them
         style_path = tuple(task.get("style_path") or ())
         elevations = sorted({float(it["elevation"]) for it in task["items"]})
 
@@ -196,14 +197,16 @@ class RenderState:
             from ..renderer import get_mesh, resolve_config, view_camera
 
             try:
-                style, cfg, _ = resolve_config(spec["style"], spec["preset"], spec["set"], spec["options"],
-                                               style_path)
-                data = get_mesh(mesh, float(cfg.render["crease_angle"]), float(cfg.render["crease_length"]))
-                prepare_mesh(style, cfg, data)
-                # the framing of the whole turn (render_frame's over="turn"), cached on the
-                # mesh: 20-100 ms a mesh of numpy that need not hold up the GPU
-                for el in elevations:
-                    framed(view_camera(cfg, data, 0.0, el), data, "turn")
+                for sid in order:     # every style of the task: the second's analysis not on the GPU's time
+                    spec = specs[sid]
+                    style, cfg, _ = resolve_config(spec["style"], spec["preset"], spec["set"], spec["options"],
+                                                   style_path)
+                    data = get_mesh(mesh, float(cfg.render["crease_angle"]), float(cfg.render["crease_length"]))
+                    prepare_mesh(style, cfg, data)
+                    # the framing of the whole turn (render_frame's over="turn"), cached on the
+                    # mesh: 20-100 ms a mesh of numpy that need not hold up the GPU
+                    for el in elevations:
+                        framed(view_camera(cfg, data, 0.0, el), data, "turn")
             except Exception:
                 pass
 
