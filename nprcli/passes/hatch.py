@@ -14,6 +14,7 @@ does the hatching.  docs/styles.md (``hatching``) tells what the parameters do.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -105,7 +106,8 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     across = np.cross(field.normals, field.direction)
     out = np.empty((len(rf) * 3, 5), np.float32)
     out[:, :3] = np.asarray(mesh.r_positions, np.float32)[rf.ravel()]
-    for col, grad in ((3, across), (4, field.direction)):
+
+    def layer(col: int, grad: np.ndarray) -> None:
         psi = stripe_phases(spos, sfaces, grad, freq, seed=seed + col)
         if lab is not None:
             # each vertex: its cluster's phase, carried along the field to where it is
@@ -114,6 +116,19 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
             psi = psi[lab] * np.exp(1j * freq * np.einsum("ij,ij->i", grad[lab], hpos - spos[lab]))
             grad = g
         out[:, col] = corner_phases(hpos, hfaces, grad, psi, freq).ravel()
+
+    # the two layers' stripe phases are independent: on two threads where there are two
+    # cores (SuperLU's factorisation, most of each, runs without the interpreter lock)
+    layers = ((3, across), (4, field.direction))
+    if (os.cpu_count() or 1) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(2, thread_name_prefix="npr-stripes") as ex:
+            for fut in [ex.submit(layer, col, grad) for col, grad in layers]:
+                fut.result()
+    else:
+        for col, grad in layers:
+            layer(col, grad)
     return {"corners": out, "period": np.array([period])}
 
 
