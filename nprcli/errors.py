@@ -3,7 +3,9 @@
 Every error carries three parts -- what went wrong, where, and what to do -- so the
 CLI can print a single actionable line.  ``NprError`` subclasses are *user* errors
 (bad input: exit code 2); anything else escaping the library is an internal failure
-(exit code 1).
+(exit code 1).  Each also subclasses the builtin it means (a bad preset is a ValueError,
+an unwritable output an OSError, no OpenGL a RuntimeError), so Python callers can catch
+them as they would any library's.
 """
 
 from __future__ import annotations
@@ -32,24 +34,24 @@ class NprError(Exception):
         return msg
 
 
-class MeshError(NprError):
-    """A mesh file is missing, unreadable or holds no usable surface."""
+class MeshError(NprError, ValueError):
+    """A mesh file is missing, unreadable or holds no usable surface (a ValueError)."""
 
 
-class PresetError(NprError):
-    """A preset, manifest or --set value is invalid."""
+class PresetError(NprError, ValueError):
+    """A preset, manifest or --set value is invalid (a ValueError)."""
 
 
-class StyleError(NprError):
-    """A style is unknown, broken, or its shaders fail to compile."""
+class StyleError(NprError, ValueError):
+    """A style is unknown, broken, or its shaders fail to compile (a ValueError)."""
 
 
-class BackendError(NprError):
-    """No OpenGL context could be created."""
+class BackendError(NprError, RuntimeError):
+    """No OpenGL context could be created (a RuntimeError)."""
 
 
-class OutputError(NprError):
-    """An output path cannot be written."""
+class OutputError(NprError, OSError):
+    """An output path cannot be written (an OSError)."""
 
 
 class NprWarning(UserWarning):

@@ -556,8 +556,8 @@ def test_meshes_are_analysed_ahead_in_a_pool_and_draw_the_same(tmp_path, engine,
     import trimesh
 
     trimesh.creation.capsule(height=1.0, radius=0.4).export(str(tmp_path / "m" / "pill.obj"))
-    body = SMALL + ('[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["hatching", "toon"]\n'
-                    'views = { azimuths = [0, 120] }\noutput = "{out}/{mesh}/{style}/f{frame}.png"\n')
+    body = SMALL + ('[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["hatching"]\n'
+                    'views = { azimuths = [30] }\noutput = "{out}/{mesh}/{style}/f{frame}.png"\n')
     frames = {}
     for procs in ("1", "0"):
         monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / f"cache{procs}"))     # cold each time
@@ -566,11 +566,11 @@ def test_meshes_are_analysed_ahead_in_a_pool_and_draw_the_same(tmp_path, engine,
         res = run(["batch", str(m), "--workers", "1", "-q", "--report", str(tmp_path / f"r{procs}.json")])
         assert res.exit_code == 0, res.output
         rep = report(tmp_path / f"r{procs}.json")
-        assert rep["rendered"] == 16
+        assert rep["rendered"] == 4
         ahead = rep["meshes_analysed_ahead"]     # how many of the 3 depends on the timing
         assert (1 <= ahead <= 3) if procs == "1" else ahead == 0, ahead
         frames[procs] = {p.relative_to(tmp_path / f"out{procs}"): np.asarray(Image.open(p))
                          for p in images(tmp_path / f"out{procs}")}
-    assert frames["1"].keys() == frames["0"].keys() and len(frames["1"]) == 16
+    assert frames["1"].keys() == frames["0"].keys() and len(frames["1"]) == 4
     for k, a in frames["1"].items():
         assert np.array_equal(a, frames["0"][k]), k

@@ -217,3 +217,18 @@ def test_styles_presets_doctor(engine):
     res = run(["doctor", "--json"])
     data = json.loads(res.output)
     assert data["gl"]["version"] and "software" in data["gl"]
+
+
+def test_errors_are_also_the_builtins_they_mean():
+    """Python callers catch npr's errors as they would any library's."""
+    from nprcli.errors import BackendError, MeshError, NprError, OutputError, PresetError, StyleError
+
+    for cls, builtin in ((MeshError, ValueError), (PresetError, ValueError), (StyleError, ValueError),
+                         (BackendError, RuntimeError), (OutputError, OSError)):
+        err = cls("what", "where", "hint")
+        assert isinstance(err, NprError) and isinstance(err, builtin)
+        assert str(err) == "what, in where (hint)" and err.exit_code == 2
+    with pytest.raises(ValueError, match="unknown style"):
+        from nprcli.renderer import Renderer
+
+        Renderer(None, "no-such-style")
