@@ -11,6 +11,12 @@ after, so a full disk never replaces one without the other.  A failed write is a
 ``FolderLock`` is the advisory lock of an output folder (``.npr-lock``): a second
 writer is refused with who holds it; a lock left by a killed run is no lock.  See
 docs/security.md.
+
+Two helpers open files of fixed names: ``open_own_file`` (a file npr writes in place
+inside a user's folder, such as the lock: never through a symbolic link, only a regular
+file of one link) and ``read_input`` (an input file read whole: a regular file of a
+bounded size, so a link to ``/dev/zero`` or a named pipe is an error naming it, not a
+hang or a ``MemoryError``).
 """
 
 from __future__ import annotations
@@ -20,13 +26,14 @@ import hashlib
 import json
 import os
 import socket
+import stat
 import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from .errors import OutputError
+from .errors import NprError, OutputError
 
 
 def _umask() -> int:
@@ -256,6 +263,129 @@ def write_together(files: Iterable[tuple[str | os.PathLike, bytes]]) -> None:
             raise
 
 
+# --------------------------------------------------------------------------- files of fixed names
+
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link"))
+
+
+def file_kind(mode: int) -> str:
+    """What a ``st_mode`` is, in words ("a regular file", "a named pipe", ...)."""
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "a regular file" if stat.S_ISREG(mode) else "not a regular file"
+
+
+def open_own_file(path: str | os.PathLike, what: str = "file") -> int:
+    """Open (creating it if missing) ``path``, a file of a fixed name that npr writes in
+    place inside a user's folder, for reading and writing; returns the descriptor.
+
+    Never through a symbolic link (``O_NOFOLLOW``: a planted ``.npr-lock`` link must not
+    truncate the file it points to), created with ``O_EXCL`` when missing, and only a
+    regular file with one link (a hard link to another file is refused too).  Anything
+    else is an ``OutputError`` naming the file."""
+    path = Path(path)
+    nofollow = getattr(os, "O_NOFOLLOW", 0)
+    base = os.O_RDWR | nofollow | getattr(os, "O_CLOEXEC", 0)
+    while True:
+        try:
+            return os.open(path, base | os.O_CREAT | os.O_EXCL, FILE_MODE)
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise write_error(exc, path, f"create the {what}") from None
+        try:
+            fd = os.open(path, base | getattr(os, "O_NONBLOCK", 0))
+        except FileNotFoundError:
+            continue             # removed meanwhile: create it
+        except OSError as exc:
+            try:
+                kind = file_kind(os.lstat(path).st_mode)
+            except OSError:
+                kind = None
+            if exc.errno in (errno.ELOOP, errno.EMLINK) or kind == "a symbolic link":
+                raise _not_own(path, what, "a symbolic link") from None
+            if kind not in (None, "a regular file"):
+                raise _not_own(path, what, kind) from None
+            raise write_error(exc, path, f"open the {what}") from None
+        st = os.fstat(fd)
+        problem = None
+        if not stat.S_ISREG(st.st_mode):
+            problem = file_kind(st.st_mode)
+        elif st.st_nlink != 1:
+            problem = f"a file with {st.st_nlink} hard links"
+        if problem is not None:
+            os.close(fd)
+            raise _not_own(path, what, problem)
+        try:
+            os.set_blocking(fd, True)
+        except OSError:
+            pass
+        return fd
+
+
+def _not_own(path: Path, what: str, kind: str) -> OutputError:
+    return OutputError(f"{what} {path} is {kind}, not a file npr made", None,
+                       "npr never writes through a link; remove it, or write somewhere else")
+
+
+#: bytes of a text input (TOML, JSON, MTL, GLSL, records) read at most
+TEXT_LIMIT = 32 << 20
+
+
+def read_input(path: str | os.PathLike, what: str = "file", *, limit: int = TEXT_LIMIT, follow: bool = True,
+               error: type[NprError] = NprError, where: str | None = None) -> bytes:
+    """The bytes of ``path``, an input read whole: a regular file (a folder, a named pipe
+    or a device such as ``/dev/zero`` is refused before anything is read, without
+    blocking) of at most ``limit`` bytes; ``follow`` False refuses a symbolic link (files
+    of fixed names npr finds in its output folders).  Every refusal is an ``error``
+    (``NprError`` subclass) naming the file and what it is."""
+    path = Path(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    if not follow:
+        flags |= getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise error(f"{what} not found: {path}", where, "check the path") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP and not follow:
+            raise error(f"{what} {path} is a symbolic link", where, "npr does not read such files through links; "
+                        "remove it") from None
+        if exc.errno == errno.EISDIR:
+            raise error(f"{what} {path} is a folder, not a file", where, "give a file") from None
+        raise error(f"cannot read {what} {path} ({exc.strerror or exc})", where, "check the file") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{what} {path} is {file_kind(st.st_mode)}, not a regular file", where,
+                        "give a regular file")
+        if st.st_size > limit:
+            raise error(f"{what} {path} is {_mb(st.st_size)}, larger than npr reads ({_mb(limit)})", where,
+                        "check that it is the right file")
+        os.set_blocking(fd, True)
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:          # grew while read
+                raise error(f"{what} {path} is larger than npr reads ({_mb(limit)})", where,
+                            "check that it is the right file")
+        return b"".join(chunks)
+    except OSError as exc:
+        raise error(f"cannot read {what} {path} ({exc.strerror or exc})", where, "check the file") from None
+    finally:
+        os.close(fd)
+
+
+def _mb(n: int) -> str:
+    return f"{n / 2**20:.1f} MB" if n >= 2**20 else f"{n} bytes"
+
+
 # --------------------------------------------------------------------------- checks before writing
 
 def _existing_ancestor(path: Path) -> Path:
@@ -325,9 +455,18 @@ LOCK_NAME = ".npr-lock"
 _NO_FLOCK = (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS)
 
 
+def _lock_info(path: Path) -> dict:
+    """The note in a lock file (``{}`` when there is none, or it is not one npr wrote)."""
+    try:
+        info = json.loads(read_input(path, "lock file", limit=1 << 16, follow=False) or b"{}")
+    except (NprError, ValueError, UnicodeDecodeError):
+        return {}
+    return info if isinstance(info, dict) else {}
+
+
 def _holder(path: Path) -> str:
     try:
-        info = json.loads(path.read_text() or "{}")
+        info = _lock_info(path)
         text = f"pid {info['pid']} on {info['host']}"
         if info.get("purpose"):
             text += f" ({info['purpose']}"
@@ -386,10 +525,7 @@ class FolderLock:
             raise write_error(exc, self.folder, "create the output folder") from None
         deadline = time.monotonic() + self.wait
         while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, FILE_MODE)
-            except OSError as exc:
-                raise write_error(exc, self.path, "create the lock file") from None
+            fd = open_own_file(self.path, "lock file")
             try:
                 fcntl.flock(fd, (fcntl.LOCK_SH if self.shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -403,11 +539,7 @@ class FolderLock:
                 if exc.errno in _NO_FLOCK:
                     return self._acquire_pidfile(deadline)
                 raise write_error(exc, self.path, "lock") from None
-            try:
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if not same:       # removed by the holder that released it: lock the new one
+            if not self._same(fd):     # removed by the holder that released it: lock the new one
                 os.close(fd)
                 continue
             if not self.shared or os.fstat(fd).st_size == 0:
@@ -424,12 +556,14 @@ class FolderLock:
             return self          # shards on such a filesystem: each shard's own lock still holds
         while True:
             try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, FILE_MODE)
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0),
+                             FILE_MODE)
             except FileExistsError:
+                os.close(open_own_file(self.path, "lock file"))     # a link or a device: refused here
+                info = _lock_info(self.path)
                 try:
-                    info = json.loads(self.path.read_text() or "{}")
                     stale = info.get("host") == socket.gethostname() and not _pid_alive(int(info["pid"]))
-                except (OSError, ValueError, KeyError, TypeError):
+                except (ValueError, KeyError, TypeError):
                     stale = False
                 if stale:
                     try:
@@ -455,20 +589,25 @@ class FolderLock:
         if fd is None:
             return
         try:
-            if self._pidfile:
-                os.unlink(self.path)
-            elif not self.shared:
-                os.unlink(self.path)
-            else:
+            if self.shared and not self._pidfile:
                 try:
                     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    os.unlink(self.path)
                 except OSError:
-                    pass     # other shards still hold it
+                    return   # other shards still hold it
+            if self._same(fd):   # the file this run locked, not whatever is at its name now
+                os.unlink(self.path)
         except OSError:
             pass
         finally:
             os.close(fd)
+
+    def _same(self, fd: int) -> bool:
+        """Whether the lock file's name still names the open file ``fd``."""
+        try:
+            st, own = os.lstat(self.path), os.fstat(fd)
+        except OSError:
+            return False
+        return (st.st_ino, st.st_dev) == (own.st_ino, own.st_dev)
 
     def __enter__(self) -> "FolderLock":
         return self.acquire() if self.fd is None else self
