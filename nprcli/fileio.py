@@ -195,9 +195,15 @@ class Staged:
 
 
 def file_sha256(path: str | os.PathLike) -> str:
-    """sha256 of a file's contents, read in 1 MiB chunks (``OSError`` when it cannot be read)."""
+    """sha256 of a file's contents, read in 1 MiB chunks (``OSError`` when it cannot be
+    read, or is not a regular file: a named pipe must not block, ``/dev/zero`` not run on)."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    with open(fd, "rb", closefd=True) as fh:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError(errno.EINVAL, f"{file_kind(st.st_mode)}, not a regular file", str(path))
+        os.set_blocking(fd, True)
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()

@@ -15,6 +15,7 @@ import json
 import mmap
 import os
 import re
+import stat
 import struct
 import threading
 from pathlib import Path
@@ -224,6 +225,8 @@ def mesh_files(path: str | os.PathLike) -> list[tuple[Path, str]]:
     try:
         st = p.stat()
     except OSError:
+        return []
+    if not stat.S_ISREG(st.st_mode):      # (a named pipe must not block; load_mesh says what it is)
         return []
     key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
     with _LOCK:

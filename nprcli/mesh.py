@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import os
+import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,7 @@ import numpy as np
 
 from .beside import Building, Failed, Forked
 from .errors import MeshError
-from .fileio import file_sha256
+from .fileio import file_kind, file_sha256
 from .geometry.creases import MIN_LENGTH
 from .geometry.normals import smooth_normals_with_creases, unit_face_normals
 from .geometry.weld import unique_ints, unique_rows, weld
@@ -192,15 +193,22 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
 
     p = Path(path)
     where = str(path)
-    if not p.exists():
-        raise MeshError(f"mesh file not found: {where}", None, "check the path")
-    if p.is_dir():
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise MeshError(f"mesh file not found: {where}", None, "check the path") from None
+    except OSError as exc:
+        raise MeshError(f"cannot read mesh file {where} ({exc.strerror or exc})", None, "check the file") from None
+    if stat.S_ISDIR(st.st_mode):
         raise MeshError(f"mesh path is a folder, not a file: {where}", None, "give a mesh file")
     ext = p.suffix.lower()
     if ext not in MESH_FORMATS:
         raise MeshError(f"unsupported mesh format {ext or '(no extension)'!r}", where,
                         f"use one of {', '.join(MESH_FORMATS)}")
-    if p.stat().st_size == 0:
+    if not stat.S_ISREG(st.st_mode):
+        raise MeshError(f"mesh file {where} is {file_kind(st.st_mode)}, not a regular file", None,
+                        "give a mesh file")
+    if st.st_size == 0:
         raise MeshError("mesh file is empty", where, "re-export the mesh")
     from .inputs import texture_problems  # trimesh drops these quietly: say which and why
 
@@ -211,15 +219,21 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         md.name, md.source, md.sha256 = p.stem, str(p.resolve()), sha
         md.warnings = texture_problems(p)
         return md
-    plain = None
+    plain = text = None
     if ext == ".obj":       # the plainest OBJs (scans) without trimesh or its per-line reader
         from .objplain import read_plain_obj
 
-        plain = read_plain_obj(p.read_bytes())
+        data = p.read_bytes()
+        plain = read_plain_obj(data)
+        if plain is None:
+            text = _mesh_text(data, ext, where)
+        del data
     elif ext == ".ply":     # binary PLY scans: positions and triangles as numpy records
         from .plyplain import read_plain_ply
 
         plain = read_plain_ply(p.read_bytes())
+    elif ext in (".off", ".stl"):
+        text = _mesh_text(p.read_bytes(), ext, where)
     meta = dict(name=p.stem, source=str(p.resolve()), sha256=sha, crease_angle=crease_angle,
                 crease_length=crease_length, where=where)
     if plain is not None:
@@ -231,7 +245,14 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                scene = trimesh.load_scene(str(p), process=False)
+                if text is None:
+                    scene = trimesh.load_scene(str(p), process=False)
+                else:          # text in another encoding than UTF-8, decoded here
+                    import io
+
+                    scene = trimesh.load_scene(io.StringIO(text), file_type=ext[1:], process=False,
+                                               resolver=trimesh.resolvers.FilePathResolver(str(p)))
+                    text = None
         except Exception as exc:
             msg = " ".join(str(exc).split())[:160] or type(exc).__name__
             raise MeshError(f"cannot read mesh ({msg})", where,
@@ -245,6 +266,28 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
     if blob:
         _to_cache(blob, md)
     return md
+
+
+def _mesh_text(data: bytes, ext: str, where: str) -> str | None:
+    """For the text formats (OBJ, OFF; STL unless it is binary): a MeshError when ``data``
+    is not text (binary bytes: a NUL), the text decoded as Latin-1 when it is not UTF-8
+    (comments and names written by older tools), None when UTF-8 (trimesh reads the file)."""
+    if ext == ".stl" and len(data) >= 84:
+        count = int.from_bytes(data[80:84], "little")
+        if 84 + 50 * count == len(data):
+            return None                           # a binary STL
+    nul = data.find(b"\0")
+    if nul >= 0:
+        kind = ext[1:].upper()
+        what = (f"neither a binary STL (its {len(data)} bytes do not fit the triangle count it states) nor a "
+                "text STL" if ext == ".stl" else f"not a text {kind} file")
+        raise MeshError(f"cannot read mesh ({what}: binary data at byte {nul})", where,
+                        f"check that the file is a valid {kind} file")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+    return None
 
 
 def _cache_key(p: Path, sha: str, crease_angle: float, crease_length: float) -> str:
@@ -365,6 +408,11 @@ def _is_placeholder(mat, color, tex) -> bool:
 
 
 def _check_part(v: np.ndarray, f: np.ndarray, where: str) -> None:
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise MeshError(f"mesh has vertices of {v.shape[1] if v.ndim == 2 else v.ndim} coordinates, not three "
+                        "(a 'v' line with two numbers?)", where, "repair the mesh: every vertex needs x, y and z")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise MeshError("mesh has faces that are not triangles", where, "repair the mesh")
     if not np.all(np.isfinite(v)):
         raise MeshError("mesh has NaN or infinite vertex coordinates", where,
                         "repair the mesh (e.g. remove the broken vertices) and export it again")
@@ -548,6 +596,16 @@ def topology_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return fn, vnorm
 
 
+def _radius(verts: np.ndarray, center: np.ndarray) -> tuple[float, float]:
+    """The largest distance of ``verts`` from ``center`` as (s, k), the distance being
+    s * k: coordinates near 1e308 square past the largest float (and the distance itself
+    may be past it), so the offsets are divided by their largest component s first."""
+    scale = float(np.max(np.abs(verts - center))) if len(verts) else 0.0
+    if not np.isfinite(scale) or scale <= 0:
+        return scale, 1.0
+    return scale, float(np.linalg.norm((verts - center) / scale, axis=1).max())
+
+
 def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, materials, objects, *,
                     name, source, sha256, crease_angle=40.0, crease_length=MIN_LENGTH, where="mesh",
                     uv_mask=None) -> MeshData:
@@ -575,12 +633,14 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     if uvs is not None and uv_mask is None:
         uv_mask = np.ones(len(verts), bool)
     lo, hi = verts.min(axis=0), verts.max(axis=0)
-    center = (lo + hi) / 2.0
-    radius = float(np.linalg.norm(verts - center, axis=1).max())
-    if not np.isfinite(radius) or radius <= 0:
+    center = lo / 2.0 + hi / 2.0                # (no overflow near the largest floats)
+    spread, k = _radius(verts, center)
+    if not np.isfinite(spread) or spread <= 0:
         raise MeshError("mesh has zero extent (all vertices coincide)", where, "give a real surface")
+    with np.errstate(over="ignore"):
+        radius = spread * k                     # (inf past the largest float: kept, never divided by)
     # welded topology
-    wv, inv = weld((verts - center) / radius, 2.0**-21)   # about 5e-7 of the bounding radius
+    wv, inv = weld((verts - center) / spread / k, 2.0**-21)   # about 5e-7 of the bounding radius
     del verts
     # topology indices in int32 through the build (half the bytes of every per-corner
     # array); keys that combine two indices are widened where they are made

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 from cliutil import one_error_line, run
 
@@ -58,3 +59,67 @@ def test_a_planted_lock_file_is_refused_and_what_it_points_to_is_kept(tmp_path, 
     assert victim.read_text() == "precious data"
     assert sorted(p.name for p in (tmp_path / "pack").iterdir()) == [".npr-lock", "ball.obj", "jobs.toml"]
     assert lock.is_symlink() or kind != "symlink"
+
+
+# --------------------------------------------------------------------------- meshes that are not meshes
+
+
+@pytest.mark.parametrize("ext", [".obj", ".off", ".stl"])
+def test_random_bytes_as_a_text_mesh_name_the_file_and_what_is_wrong(tmp_path, ext):
+    from nprcli.errors import MeshError
+    from nprcli.mesh import load_mesh
+
+    f = tmp_path / f"noise{ext}"
+    f.write_bytes(np.random.default_rng(3).integers(0, 256, 4096, dtype=np.uint8).tobytes())
+    with pytest.raises(MeshError) as err:
+        load_mesh(f)
+    line = err.value.line()
+    assert str(f) in line and "binary data at byte" in line and "charset" not in line, line
+
+
+def test_a_text_mesh_in_latin_1_is_read(tmp_path):
+    from nprcli.mesh import load_mesh
+
+    f = tmp_path / "caf\u00e9.obj"
+    f.write_bytes("# mod\u00e8le\no pi\u00e8ce\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".encode("latin-1"))
+    assert load_mesh(f).n_faces == 1
+
+
+def test_a_vertex_with_two_numbers_names_the_file(tmp_path):
+    f = tmp_path / "flat.obj"
+    f.write_text("v 1 0 0\nv 0 1\nv 0 0 1\nf 1 2 3\n")
+    res = run(["render", str(f), *TINY, "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 2 and "internal failure" not in res.output
+    err = one_error_line(res)
+    assert str(f) in err and "three" in err, err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_coordinates_near_the_largest_float_are_normalised_without_overflow(tmp_path):
+    import warnings
+
+    from nprcli.mesh import load_mesh
+
+    for text in ("v 1e308 0 0\nv -1e308 0 0\nv 0 1e308 0\nf 1 2 3\n",          # a radius of 1.1e308
+                 "v 1e308 -1e308 0\nv -1e308 1e308 1e308\nv 1.5e308 1.7e308 -1.7e308\nf 1 2 3\n"):  # past 1.8e308
+        f = tmp_path / "huge.obj"
+        f.write_text(text)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            md = load_mesh(f)
+        r = np.linalg.norm(md.vertices, axis=1)
+        assert np.all(np.isfinite(md.r_positions)) and abs(r.max() - 1.0) < 1e-6
+        assert md.scale > 1e308
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_a_mesh_that_is_a_pipe_or_a_device_is_refused_without_reading(tmp_path, kind):
+    f = tmp_path / "m.obj"
+    if kind == "fifo":
+        os.mkfifo(f)
+    else:
+        f.symlink_to("/dev/zero")
+    res = run(["render", str(f), *TINY, "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 2, res.output
+    err = one_error_line(res)
+    assert str(f) in err and ("named pipe" if kind == "fifo" else "character device") in err, err
