@@ -110,6 +110,36 @@ def inside(root: Path, name: str, *, where: str, template: str | None = None) ->
     return out
 
 
+def check_real_folders(root: Path, files: Iterable[str | os.PathLike], *, where: str) -> None:
+    """The folders of ``files`` (names below ``root``, as :func:`inside` gives them) stay
+    inside ``root`` on the disk too: a folder on the way that is a symbolic link leading
+    out of the root (``pack/ball -> ~/Pictures``, planted in a downloaded model pack) is a
+    PresetError naming it, before anything is written.  Links that stay inside are fine."""
+    root = Path(os.path.abspath(root))
+    real_root = os.path.realpath(root)
+    seen: set[Path] = set()
+    for f in files:
+        folder = Path(os.path.abspath(f)).parent
+        try:
+            parts = folder.relative_to(root).parts
+        except ValueError:
+            continue
+        cur = root
+        for part in parts:
+            cur = cur / part
+            if cur in seen:
+                continue
+            seen.add(cur)
+            if os.path.islink(cur):
+                target = os.path.realpath(cur)
+                if os.path.commonpath([target, real_root]) != real_root:
+                    raise PresetError(f"output folder {cur} is a symbolic link to {target}, outside the output "
+                                      f"root {root}", where,
+                                      "npr writes below its root only: remove the link, or give that folder as -o")
+            elif not os.path.lexists(cur):
+                break
+
+
 def check_distinct(template: str, values: Iterable[Mapping[str, object]], *, where: str, key: str) -> list[str]:
     """The template filled with each of ``values``; a PresetError when two give one name."""
     seen: dict[str, int] = {}

@@ -123,3 +123,42 @@ def test_a_mesh_that_is_a_pipe_or_a_device_is_refused_without_reading(tmp_path, 
     assert res.exit_code == 2, res.output
     err = one_error_line(res)
     assert str(f) in err and ("named pipe" if kind == "fifo" else "character device") in err, err
+
+
+def test_a_folder_link_planted_in_the_root_does_not_lead_writes_out(tmp_path, engine):
+    elsewhere = tmp_path / "pictures"
+    (elsewhere / "toon").mkdir(parents=True)
+    (elsewhere / "toon" / "frame_0000.png").write_bytes(b"a photo")
+    manifest = pack(tmp_path / "pack")
+    (tmp_path / "pack" / "ball").symlink_to(elsewhere)
+    res = run(["batch", str(manifest), "-j", "0", "-q"])
+    assert res.exit_code == 2, res.output
+    err = one_error_line(res)
+    assert f"output folder {tmp_path / 'pack' / 'ball'} is a symbolic link" in err, err
+    assert (elsewhere / "toon" / "frame_0000.png").read_bytes() == b"a photo"
+    assert sorted(p.name for p in elsewhere.rglob("*")) == ["frame_0000.png", "toon"]
+    # a turntable pattern with a folder, likewise
+    out = tmp_path / "spin"
+    out.mkdir()
+    (out / "sub").symlink_to(elsewhere)
+    res = run(["turntable", "--style", "toon", *TINY, "-n", "2", "--set", "output.pattern=sub/f{frame}.png",
+               "-o", str(out), "-q"])
+    assert res.exit_code == 2 and "is a symbolic link" in one_error_line(res), res.output
+    assert sorted(p.name for p in elsewhere.rglob("*")) == ["frame_0000.png", "toon"]
+    # a link that stays inside the root is fine
+    (tmp_path / "pack" / "ball").unlink()
+    (tmp_path / "pack" / "real").mkdir()
+    (tmp_path / "pack" / "ball").symlink_to("real")
+    assert run(["batch", str(manifest), "-j", "0", "-q"]).exit_code == 0
+    assert (tmp_path / "pack" / "real" / "toon" / "frame_0000.png").is_file()
+
+
+def test_a_record_that_is_a_pipe_is_not_trusted_and_does_not_block_resume(tmp_path, engine):
+    manifest = pack(tmp_path / "pack")
+    assert run(["batch", str(manifest), "-j", "0", "-q"]).exit_code == 0
+    rec = tmp_path / "pack" / "ball" / "toon" / "frame_0000.png.json"
+    rec.unlink()
+    os.mkfifo(rec)
+    res = run(["batch", str(manifest), "-j", "0", "-q", "--resume", "--dry-run"])
+    assert res.exit_code == 0, res.output
+    assert "1 to render, 0 done" in res.output, res.output

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import NprError, PresetError
 from ..fileio import check_name_length, name_max
-from ..templates import inside, safe_component
+from ..templates import check_real_folders, inside, safe_component
 from .manifest import Job, Manifest, Overrides, parse_manifest
 from .meshes import display_path, mesh_labels
 from .report import REPORT_NAME
@@ -189,6 +189,7 @@ def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], specs: list[Spe
                             f"{frame}): put {{mesh}}, {{style}}, {{frame}} (and {{job}}) in the template")
                     outputs[it.output] = it
                     items.append(it)
+    check_real_folders(root, outputs, where="the output root")
     return items
 
 

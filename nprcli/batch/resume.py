@@ -16,7 +16,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..fileio import file_sha256
+from ..errors import NprError
+from ..fileio import file_sha256, read_input
 
 if TYPE_CHECKING:
     from .plan import Item, Plan, Spec
@@ -111,7 +112,7 @@ def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None, inputs:
     ``inputs``) the fingerprint of the other files it reads, and the image is the very file
     the record describes (its sha256)."""
     try:
-        rec = json.loads(record_path(item.output, spec.sidecar).read_text())[RECORD_KEY]
+        rec = json.loads(read_input(record_path(item.output, spec.sidecar), "record", follow=False))[RECORD_KEY]
         if rec["config_sha256"] != spec.config_hash or int(rec["frame"]) != item.frame:
             return False
         if abs(float(rec["azimuth"]) - item.azimuth) > 1e-6 or abs(float(rec["elevation"]) - item.elevation) > 1e-6:
@@ -125,7 +126,7 @@ def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None, inputs:
             if (hashes or _MeshHashes()).get(item.mesh) != rec.get("mesh_sha256"):
                 return False
         want = rec["image_sha256"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, NprError, ValueError, KeyError, TypeError):
         return False
     return isinstance(want, str) and _image_sha256(item.output) == want
 

@@ -95,7 +95,7 @@ def _frame_paths(r, frames: int, out_dir: Path) -> list[Path]:
     ``out_dir``, names the filesystem allows, a writable folder."""
     from ..fileio import check_name_length, check_writable, name_max
     from ..output import IMAGE_FORMATS
-    from ..templates import check_distinct, check_template, inside
+    from ..templates import check_distinct, check_real_folders, check_template, inside
 
     where = r.config.origins.get("output.pattern", "output.pattern")
     where = "the default output.pattern" if where == "default" else where
@@ -113,6 +113,7 @@ def _frame_paths(r, frames: int, out_dir: Path) -> list[Path]:
         rel = Path(os.path.normpath(n))
         check_name_length(rel, where=f"{where} (output.pattern)", limit=limit)
         paths.append(Path(out_dir) / rel)
+    check_real_folders(out_dir, paths, where=f"{where} (output.pattern)")
     w, h = r.config.render["size"]
     check_writable(out_dir, need_bytes=w * h * 4)
     return paths
