@@ -382,25 +382,67 @@ def defaults() -> dict:
 
 # --------------------------------------------------------------------------- loading TOML
 
+#: tables and arrays nested deeper than this in a TOML file or a --set value are an error
+#: (no setting nests past 3; Python's parser and the layering recurse)
+MAX_DEPTH = 32
+
+
 def read_toml(path: Path, what: str = "preset") -> dict:
+    """A TOML file (a preset, a manifest, a style): a regular file of bounded size
+    (``fileio.read_input``), UTF-8, valid TOML, nested at most ``MAX_DEPTH`` levels; a
+    PresetError naming the file otherwise."""
+    from .fileio import read_input
+
+    data = read_input(path, f"{what} file", error=PresetError)
     try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise PresetError(f"{what} file not found: {path}", None, "check the path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PresetError(f"cannot read {what} file {path}: {exc}", None, "check the file") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise PresetError(f"cannot read {what} file {path}: not UTF-8 text (byte {exc.start})", None,
+                          "save it as UTF-8") from None
     try:
-        return tomllib.loads(text)
+        out = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise PresetError(f"invalid TOML ({exc})", str(path), f"fix the {what}'s syntax") from None
+    except RecursionError:
+        raise _too_deep(str(path)) from None
+    check_depth(out, str(path))
+    return out
+
+
+def _too_deep(where: str, key: str | None = None) -> PresetError:
+    what = f"{key!r} nests" if key else "values nest"
+    return PresetError(f"{what} tables or arrays more than {MAX_DEPTH} levels deep", where,
+                       "no setting nests more than a few levels: check the brackets")
+
+
+def check_depth(data: Any, where: str, limit: int = MAX_DEPTH) -> None:
+    """A PresetError naming ``where`` and the key when ``data`` nests tables or arrays
+    more than ``limit`` levels deep (checked without recursion)."""
+    stack = [(data, 0, None)]
+    while stack:
+        value, depth, key = stack.pop()
+        if isinstance(value, dict):
+            items = [(v, k if key is None else f"{key}.{k}") for k, v in value.items()]
+        elif isinstance(value, list):
+            items = [(v, key) for v in value]
+        else:
+            continue
+        if depth >= limit:
+            raise _too_deep(where, key)
+        stack.extend((v, depth + 1, k) for v, k in items)
 
 
 def parse_value(text: str) -> Any:
-    """Parse a ``--set`` value as a TOML value, falling back to a bare string."""
+    """Parse a ``--set`` value as a TOML value, falling back to a bare string (a value
+    nested past ``MAX_DEPTH`` is a PresetError)."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        raise _too_deep("--set") from None
+    check_depth(value, "--set", MAX_DEPTH - 1)
+    return value
 
 
 def parse_set(items: list[str] | tuple[str, ...]) -> dict:
@@ -419,7 +461,11 @@ def parse_set(items: list[str] | tuple[str, ...]) -> dict:
         if len(parts) != 2 or not all(parts):
             raise PresetError(f"--set key {key!r} must be SECTION.KEY", "--set",
                               f"sections: {', '.join(SECTIONS)}")
-        out.setdefault(parts[0], {})[parts[1]] = parse_value(value.strip())
+        try:
+            parsed = parse_value(value.strip())
+        except PresetError as exc:
+            raise _too_deep("--set", key) from exc
+        out.setdefault(parts[0], {})[parts[1]] = parsed
     return out
 
 

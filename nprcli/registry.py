@@ -387,9 +387,9 @@ def find_preset(ref: str) -> Preset:
     """A preset by name (shipped or on $NPR_PRESET_PATH) or by path."""
     p = Path(ref)
     if p.suffix == ".toml" or os.sep in ref or "/" in ref:
-        if not p.is_file():
+        if not os.path.lexists(p):
             raise PresetError(f"preset file not found: {ref}", "--preset", "check the path")
-        return _load_preset_file(p)
+        return _load_preset_file(p)      # (a folder, a pipe or a device is named as what it is)
     for folder in preset_folders():
         f = folder / f"{ref}.toml"
         if f.is_file():

@@ -29,7 +29,7 @@ import numpy as np
 from ._version import __version__
 from .camera import Camera, framed, resolve_axes, turntable_azimuths
 from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
-from .errors import PresetError
+from .errors import PresetError, StyleError
 from .fileio import file_states
 from .mesh import MeshData, from_trimesh, load_mesh
 from .registry import find_preset, registry
@@ -70,14 +70,17 @@ def resolve_config(style: str | None = None, presets: Iterable[str] | str | None
             raise PresetError(f"unknown option {k!r}", "render options",
                               f"valid: {', '.join(sorted([*OPTION_KEYS, 'params', *SCHEMA]))}")
     # the style: explicit > --set style= > last preset naming one > default
-    name = style or set_layer.get("style")
+    name, source = (style, "--style") if style else (set_layer.get("style"), "--set style")
     if name is None:
         for p in reversed(loaded):
             if p.style:
-                name = p.style
+                name, source = p.style, str(p.path)
                 break
     name = name or "toon"
-    st = reg.get(name)
+    try:
+        st = reg.get(name)
+    except StyleError as exc:        # named where the name came from (a preset file, --set, --style)
+        raise StyleError(exc.what, source if exc.where == "--style" else exc.where, exc.hint) from None
     layers = [Layer(f"style {st.name!r} defaults", st.defaults)]
     for p in loaded:
         # a preset made for another style lends its camera/light/render values,

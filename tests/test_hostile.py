@@ -162,3 +162,55 @@ def test_a_record_that_is_a_pipe_is_not_trusted_and_does_not_block_resume(tmp_pa
     res = run(["batch", str(manifest), "-j", "0", "-q", "--resume", "--dry-run"])
     assert res.exit_code == 0, res.output
     assert "1 to render, 0 done" in res.output, res.output
+
+
+# --------------------------------------------------------------------------- presets and manifests
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo"])
+def test_a_manifest_or_preset_that_is_a_device_or_a_pipe_is_named_not_read(tmp_path, kind):
+    for name in ("jobs.toml", "look.toml"):
+        f = tmp_path / name
+        if kind == "fifo":
+            os.mkfifo(f)
+        else:
+            f.symlink_to("/dev/zero")
+    words = "named pipe" if kind == "fifo" else "character device"
+    for args, what in ((["batch", str(tmp_path / "jobs.toml"), "-q"], "manifest file"),
+                       (["render", "--preset", str(tmp_path / "look.toml"), "-o", str(tmp_path / "x.png")],
+                        "preset file")):
+        res = run(args)
+        assert res.exit_code == 2, res.output
+        err = one_error_line(res)
+        assert what in err and words in err and "not found" not in err, err
+
+
+def test_tables_nested_past_any_setting_are_one_line_naming_the_file_or_key(tmp_path):
+    deep = "[" * 3000 + "]" * 3000
+    (tmp_path / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m.obj"]\nparams = {{ x = {deep} }}\n')
+    (tmp_path / "tables.toml").write_text("[[jobs]]\nrender = " + "{a = " * 300 + "1" + "}" * 300 + "\n")
+    for f in ("jobs.toml", "tables.toml"):
+        res = run(["batch", str(tmp_path / f), "-q"])
+        assert res.exit_code == 2 and "RecursionError" not in res.output, res.output
+        assert str(tmp_path / f) in one_error_line(res) and "levels deep" in res.output
+    for value in (deep, "[" * 40 + "]" * 40):
+        res = run(["render", "--set", f"params.x={value}", "-o", str(tmp_path / "x.png")])
+        assert res.exit_code == 2 and "RecursionError" not in res.output, res.output[:300]
+        err = one_error_line(res)
+        assert "'params.x'" in err and "--set" in err and "levels deep" in err, err[:300]
+
+
+def test_a_preset_with_an_unknown_style_or_bad_syntax_is_named(tmp_path):
+    ball(tmp_path / "m.obj")
+    (tmp_path / "typo.toml").write_text('style = "tooon"\n')
+    (tmp_path / "broken.toml").write_text('style = "toon"\n[camera\nfov = 30\n')
+    res = run(["render", "--preset", str(tmp_path / "typo.toml"), "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 2
+    err = one_error_line(res)
+    assert "unknown style 'tooon'" in err and str(tmp_path / "typo.toml") in err and "--style" not in err, err
+    for preset, words in (("typo.toml", "unknown style 'tooon'"), ("broken.toml", "invalid TOML")):
+        (tmp_path / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m.obj"]\npreset = ["{preset}"]\n')
+        res = run(["batch", str(tmp_path / "jobs.toml"), "-q"])
+        assert res.exit_code == 2
+        err = one_error_line(res)
+        assert words in err and str(tmp_path / preset) in err and "jobs.toml" in err, err

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import BackendError, error_line, warn
+from ..fileio import read_input
 from .plan import Plan, Task
 from .protocol import Dispatcher, Message, WorkerHooks
 from .worker import RenderState
@@ -103,12 +104,14 @@ def _scheduler_file(path: Path, timeout: float) -> str:
     deadline = time.monotonic() + timeout
     while True:
         try:
-            info = json.loads(path.read_text())
+            info = json.loads(read_input(path, "scheduler file", error=BackendError, limit=1 << 20))
             address = info["address"]
             if isinstance(address, str) and address:
                 return address
             raise ValueError("no address")
-        except FileNotFoundError:
+        except BackendError as exc:
+            if not exc.what.startswith("scheduler file not found"):
+                raise
             if time.monotonic() >= deadline:
                 raise BackendError(f"scheduler file {path} did not appear within {timeout:g} s", "--scheduler",
                                    "start the scheduler with --scheduler-file first, or give --scheduler-timeout "

@@ -347,7 +347,10 @@ def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manife
             try:
                 st, _, _ = resolve_config(v_style, presets, None, None, ov.style_path)
             except NprError as exc:
-                raise _err(exc.what, vwhere if entry is not None else jwhere, exc.hint) from None
+                here = vwhere if entry is not None else jwhere
+                if exc.where in presets:     # the preset file that is wrong, and who names it
+                    here = f"{exc.where} (a preset of {here})"
+                raise _err(exc.what, here, exc.hint) from None
             label = v_label or (v_presets[-1] if v_presets and v_style is None else st.name)
             label = Path(label).stem if label.endswith(".toml") else label
             if not isinstance(label, str) or not label:

@@ -44,11 +44,13 @@ def _read(path: Path) -> str:
         key = (path, None, None)
     text = _SOURCE_CACHE.get(key)
     if text is None:
+        from ..fileio import read_input
+
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise StyleError(f"cannot read shader {path}: {exc.strerror}", str(path),
-                             "check the style's pass definitions") from None
+            text = read_input(path, "shader", error=StyleError).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise StyleError(f"cannot read shader {path}: not UTF-8 text (byte {exc.start})", str(path),
+                             "save it as UTF-8") from None
         if len(_SOURCE_CACHE) > 2048:
             _SOURCE_CACHE.clear()
         _SOURCE_CACHE[key] = text
