@@ -24,7 +24,7 @@ END = "<!-- import-graph:end -->"
 #: (layer name, module prefixes), lowest first; a module may import only its own layer and below
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("base", ("nprcli._version", "nprcli.errors", "nprcli.paths", "nprcli.fileio", "nprcli.environment",
-              "nprcli.beside")),
+              "nprcli.beside", "nprcli.locks")),
     ("data", ("nprcli.config", "nprcli.camera", "nprcli.mesh", "nprcli.sample", "nprcli.svg", "nprcli.output",
               "nprcli.views", "nprcli.geometry", "nprcli.resources", "nprcli.gl", "nprcli.templates",
               "nprcli.inputs", "nprcli.meshcache", "nprcli.objplain",

@@ -158,7 +158,7 @@ def test_turntable_pattern_with_a_folder_writes_one_file_per_frame(tmp_path, eng
 
 
 def test_a_second_writer_is_refused_and_a_lock_left_by_a_killed_run_is_taken_over(tmp_path, engine):
-    from nprcli.fileio import LOCK_NAME, FolderLock
+    from nprcli.locks import LOCK_NAME, FolderLock
 
     ball(tmp_path / "m" / "ball.obj")
     root = tmp_path / "out"

@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 
 from ..errors import NprError, PresetError, error_line
-from ..fileio import LOCK_NAME, FolderLock, check_writable, remove_file
+from ..fileio import check_writable, remove_file
+from ..locks import LOCK_NAME, FolderLock
 from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard

@@ -93,7 +93,8 @@ def write_image_and_sidecar(image, out: Path, meta: dict | None, **kw) -> None:
     writing one file never pair one's image with the other's sidecar."""
     import hashlib
 
-    from ..fileio import FolderLock, write_together
+    from ..fileio import write_together
+    from ..locks import FolderLock
     from ..output import image_bytes, json_bytes, sidecar_path
 
     data = image_bytes(image, out, **kw)
@@ -108,7 +109,8 @@ def write_image_and_sidecar(image, out: Path, meta: dict | None, **kw) -> None:
 def _write_vector(r, frame, out: Path, meta: dict | None) -> None:
     """SVG output for styles that produce vector lines (and its sidecar)."""
     from ..errors import OutputError
-    from ..fileio import FolderLock, staged_alongside
+    from ..fileio import staged_alongside
+    from ..locks import FolderLock
     from ..output import json_bytes, sidecar_path
 
     writer = getattr(r.pipeline, "write_svg", None)

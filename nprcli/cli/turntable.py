@@ -49,7 +49,8 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                           f"give a folder for PNG frames, or an animation: {', '.join(ANIMATION_FORMATS)}")
     from tqdm import tqdm
 
-    from ..fileio import FolderLock, remove_file
+    from ..fileio import remove_file
+    from ..locks import FolderLock
     from ..output import AsyncWriter, write_json
     from ..renderer import Renderer
 
@@ -139,7 +140,8 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
 
             raise OutputError("MP4 output needs imageio-ffmpeg", str(out),
                               "pip install 'npr[video]', or write .gif or .webp") from None
-    from ..fileio import FolderLock, staged_alongside
+    from ..fileio import staged_alongside
+    from ..locks import FolderLock
     from ..output import json_bytes
     from .render import check_output
 
