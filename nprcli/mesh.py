@@ -210,7 +210,7 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
                         "give a mesh file")
     if st.st_size == 0:
         raise MeshError("mesh file is empty", where, "re-export the mesh")
-    from .inputs import texture_problems  # trimesh drops these quietly: say which and why
+    from .inputs import mesh_resolver, texture_problems  # trimesh drops these quietly: say which and why
 
     sha = file_sha256(p)
     blob = _cache_key(p, sha, crease_angle, crease_length) if meshcache.folder() else None
@@ -246,12 +246,12 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 if text is None:
-                    scene = trimesh.load_scene(str(p), process=False)
+                    scene = trimesh.load_scene(str(p), process=False, resolver=mesh_resolver(p))
                 else:          # text in another encoding than UTF-8, decoded here
                     import io
 
                     scene = trimesh.load_scene(io.StringIO(text), file_type=ext[1:], process=False,
-                                               resolver=trimesh.resolvers.FilePathResolver(str(p)))
+                                               resolver=mesh_resolver(p))
                     text = None
         except Exception as exc:
             msg = " ".join(str(exc).split())[:160] or type(exc).__name__

@@ -157,18 +157,25 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     if getattr(mesh, "_texture_path", None) == texture:
         return mesh
     import copy
+    import warnings
 
     from PIL import Image, UnidentifiedImageError
 
     from .errors import PresetError
+    from .inputs import pillow_refusal
     from .mesh import Material, constant_row, constant_rows
 
     try:
-        with Image.open(texture) as im:
-            img = im.convert("RGBA")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)   # large, not too large: used
+            with Image.open(texture) as im:
+                img = im.convert("RGBA")
     except FileNotFoundError:
         raise PresetError(f"texture file not found: {texture}", "render.texture / --texture",
                           "check the path") from None
+    except Image.DecompressionBombError as exc:
+        raise PresetError(f"texture {texture} {pillow_refusal(exc)}", "render.texture / --texture",
+                          "downscale it: Pillow opens no image this large") from None
     except (UnidentifiedImageError, OSError) as exc:
         raise PresetError(f"cannot read texture {texture} ({exc})", "render.texture / --texture",
                           "give a PNG or JPEG image") from None

@@ -7,6 +7,7 @@ error line (which file or key), and that nothing written earlier was changed.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -214,3 +215,78 @@ def test_a_preset_with_an_unknown_style_or_bad_syntax_is_named(tmp_path):
         assert res.exit_code == 2
         err = one_error_line(res)
         assert words in err and str(tmp_path / preset) in err and "jobs.toml" in err, err
+
+
+# --------------------------------------------------------------------------- textures
+
+
+def quad(folder: Path, mtl: str | None = None) -> Path:
+    """A square with UVs facing +z; with ``mtl``, an MTL file of that text beside it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    head = ""
+    if mtl is not None:
+        (folder / "quad.mtl").write_text(mtl)
+        head = "mtllib quad.mtl\nusemtl m\n"
+    p = folder / "quad.obj"
+    p.write_text(head + "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                 "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    return p
+
+
+@pytest.fixture
+def small_pillow_limit(monkeypatch):
+    """Pillow's decompression-bomb limit at 1000 pixels: a 64 x 64 image is 'too large'."""
+    from PIL import Image
+
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 1000)
+
+
+def test_a_texture_larger_than_pillow_opens_is_one_line_naming_it(tmp_path, small_pillow_limit, engine):
+    from PIL import Image
+
+    Image.new("RGB", (64, 64), (200, 30, 30)).save(tmp_path / "big.png")
+    res = run(["render", str(quad(tmp_path / "m")), "--texture", str(tmp_path / "big.png"), *TINY,
+               "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 2, res.output
+    err = one_error_line(res)
+    assert str(tmp_path / "big.png") in err and "4,096 pixels, more than Pillow opens (2,000)" in err, err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_glb_whose_embedded_texture_pillow_refuses_says_so(tmp_path, small_pillow_limit, engine):
+    import trimesh
+    from PIL import Image
+
+    m = trimesh.creation.box()
+    uv = (m.vertices[:, :2] + 0.5).clip(0, 1)
+    m.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.new("RGB", (64, 64), (200, 30, 30)))
+    m.export(str(tmp_path / "box.glb"))
+    res = run(["render", str(tmp_path / "box.glb"), *TINY, "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 0, res.output
+    warned = [ln for ln in res.output.splitlines() if ln.startswith("Warning: ")]
+    assert any("texture #0 (embedded in box.glb) is 4,096 pixels" in w and "drawn without it" in w
+               for w in warned), res.output
+    meta = json.loads((tmp_path / "x.png.json").read_text())
+    assert any("embedded in box.glb" in w for w in meta.get("warnings", [])), meta.get("warnings")
+
+
+@pytest.mark.parametrize("case", ["outside", "absolute", "fifo-mtl"])
+def test_a_file_an_mtl_names_outside_the_mesh_folder_or_not_a_file_is_named(tmp_path, case, engine):
+    from PIL import Image
+
+    tex = tmp_path / "textures" / "red.png"
+    tex.parent.mkdir()
+    Image.new("RGB", (4, 4), (220, 20, 20)).save(tex)
+    name = {"outside": "../textures/red.png", "absolute": str(tex), "fifo-mtl": "red.png"}[case]
+    mesh = quad(tmp_path / "m", f"newmtl m\nKd 1 1 1\nmap_Kd {name}\n")
+    if case == "fifo-mtl":
+        (tmp_path / "m" / "quad.mtl").unlink()
+        os.mkfifo(tmp_path / "m" / "quad.mtl")
+    res = run(["render", str(mesh), *TINY, "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 0, res.output
+    warned = " ".join(ln for ln in res.output.splitlines() if ln.startswith("Warning: "))
+    if case == "fifo-mtl":
+        assert "material library" in warned and "named pipe" in warned, res.output
+    else:
+        assert "outside the mesh's folder" in warned and "red.png" in warned and "drawn without it" in warned, \
+            res.output
