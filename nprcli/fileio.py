@@ -205,7 +205,15 @@ def file_sha256(path: str | os.PathLike) -> str:
 
 
 def remove_file(path: str | os.PathLike, action: str = "remove") -> None:
-    """Remove ``path`` if it exists; any other failure is the ``OutputError`` naming it."""
+    """Remove ``path`` if it exists; any other failure is the ``OutputError`` naming it.
+    Nothing there is nothing to do, also where nothing could be removed (a read-only disk
+    answers ``unlink`` of a missing file with "read-only", not "missing")."""
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        return
+    except OSError:
+        pass
     try:
         Path(path).unlink()
     except FileNotFoundError:
@@ -229,10 +237,11 @@ def file_states(files: Iterable[str | os.PathLike]) -> tuple:
 
 @contextmanager
 def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[None]:
-    """Stage ``data`` for ``path`` (``None``: nothing), run the block (which writes the
-    file it belongs with), then rename it into place; if the block fails, the staged file
-    is removed and ``path`` stays as it was.  Staging first means a full disk replaces
-    neither file."""
+    """Stage ``data`` for ``path``, run the block (which writes the file it belongs with),
+    then rename it into place; if the block fails, the staged file is removed and ``path``
+    stays as it was.  Staging first means a full disk replaces neither file.  ``data``
+    None: no file belongs with it any more, so one left at ``path`` by an earlier run (a
+    sidecar that would describe the new file) is removed once the block has written."""
     staged = Staged(path, data) if data is not None else None
     try:
         yield
@@ -242,11 +251,15 @@ def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[No
         raise
     if staged is not None:
         staged.commit()
+    else:
+        remove_file(path, "remove the earlier")
 
 
-def write_together(files: Iterable[tuple[str | os.PathLike, bytes]]) -> None:
+def write_together(files: Iterable[tuple[str | os.PathLike, bytes]], stale: Iterable[str | os.PathLike] = ()) -> None:
     """Write several files that belong together: all are written to temporary files
-    first (a full disk fails here, replacing none), then renamed in the given order."""
+    first (a full disk fails here, replacing none), then renamed in the given order; then
+    the ``stale`` files (companions an earlier run wrote that no longer belong, such as a
+    sidecar when sidecars are off) are removed."""
     staged: list[Staged] = []
     try:
         for path, data in files:
@@ -262,6 +275,8 @@ def write_together(files: Iterable[tuple[str | os.PathLike, bytes]]) -> None:
             for rest in staged[i + 1:]:
                 rest.abort()
             raise
+    for path in stale:
+        remove_file(path, "remove the earlier")
 
 
 # --------------------------------------------------------------------------- files of fixed names
@@ -430,20 +445,21 @@ def free_bytes(folder: str | os.PathLike) -> int | None:
     return int(st.f_bavail) * int(st.f_frsize)
 
 
-def check_writable(folder: str | os.PathLike, need_bytes: int = 0) -> Path:
+def check_writable(folder: str | os.PathLike, need_bytes: int = 0, what: str = "the output folder") -> Path:
     """Make ``folder`` and prove it writable (a probe file, removed) with at least
-    ``need_bytes`` free; an ``OutputError`` naming the folder and the cause otherwise."""
+    ``need_bytes`` free; an ``OutputError`` naming the folder (``what`` it is) and the
+    cause otherwise."""
     folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise write_error(exc, folder, "create the output folder") from None
+        raise write_error(exc, folder, f"create {what}") from None
     try:
         fd, probe = tempfile.mkstemp(prefix=".npr-probe.", suffix=".part", dir=folder)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise write_error(exc, folder, "write in the output folder") from None
+        raise write_error(exc, folder, f"write in {what}") from None
     free = free_bytes(folder)
     if free is not None and free < need_bytes:
         raise write_error(OSError(errno.ENOSPC, "no space"), folder, f"write {need_bytes} bytes in")

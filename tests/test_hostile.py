@@ -290,3 +290,60 @@ def test_a_file_an_mtl_names_outside_the_mesh_folder_or_not_a_file_is_named(tmp_
     else:
         assert "outside the mesh's folder" in warned and "red.png" in warned and "drawn without it" in warned, \
             res.output
+
+
+# --------------------------------------------------------------------------- what is written beside an image
+
+
+def test_sidecars_off_over_an_earlier_render_leave_no_sidecar_describing_the_new_image(tmp_path, engine):
+    out = tmp_path / "out"
+    off = ["--set", "output.sidecar=false"]
+    cases = [(["render", "--style", "toon", *TINY, "-o", str(out / "x.png")], out / "x.png.json"),
+             (["render", "--style", "lines", *TINY, "-o", str(out / "v.svg")], out / "v.svg.json"),
+             (["turntable", "--style", "toon", *TINY, "-n", "2", "-o", str(out / "t.gif")], out / "t.gif.json")]
+    for args, sidecar in cases:
+        assert run([*args, "-q"]).exit_code == 0
+        assert sidecar.is_file()
+        res = run([*args, *off, "-q", "--set", "light.ambient=0.9"])
+        assert res.exit_code == 0, res.output
+        assert not sidecar.exists(), sidecar
+    ball(tmp_path / "m" / "ball.obj")
+    args = ["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(out / "b"), "-j", "0",
+            "-q"]
+    frame = out / "b" / "ball" / "toon" / "frame_0000.png"
+    assert run(args).exit_code == 0 and Path(f"{frame}.json").is_file()
+    assert run([*args, *off]).exit_code == 0
+    assert not Path(f"{frame}.json").exists() and (frame.parent / ".frame_0000.png.npr.json").is_file()
+    assert run(args).exit_code == 0                                   # and back: the hidden record goes
+    assert Path(f"{frame}.json").is_file() and not (frame.parent / ".frame_0000.png.npr.json").exists()
+
+
+def test_a_report_folder_that_cannot_be_written_is_found_before_rendering(tmp_path, monkeypatch, engine):
+    import errno
+
+    from nprcli import fileio
+
+    ball(tmp_path / "m" / "ball.obj")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real_open, real_unlink = os.open, os.unlink
+
+    def read_only_open(path, *a, **k):
+        if str(path).startswith(str(ro)) and len(a) and a[0] & os.O_CREAT:
+            raise OSError(errno.EROFS, "Read-only file system")
+        return real_open(path, *a, **k)
+
+    def read_only_unlink(path, *a, **k):      # as a read-only disk answers, also for a missing file
+        if str(path).startswith(str(ro)):
+            raise OSError(errno.EROFS, "Read-only file system")
+        return real_unlink(path, *a, **k)
+
+    monkeypatch.setattr(fileio.os, "open", read_only_open)
+    monkeypatch.setattr(fileio.os, "unlink", read_only_unlink)
+    fileio.remove_file(ro / "batch-report.json")               # nothing there: nothing to remove
+    res = run(["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(tmp_path / "out"),
+               "-j", "0", "-q", "--report", str(ro / "report.json")])
+    assert res.exit_code == 2, res.output
+    err = one_error_line(res)
+    assert f"report's folder {ro}" in err and "read-only file system" in err and "earlier report" not in err, err
+    assert not (tmp_path / "out" / "ball").exists()                  # nothing rendered

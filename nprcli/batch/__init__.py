@@ -103,6 +103,8 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
     t0 = time.perf_counter()
     check_writable(plan.root, need_bytes=_frame_bytes(plan, items))
     if write:
+        if Path(report).resolve().parent != Path(plan.root).resolve():
+            check_writable(Path(report).parent, what="the report's folder")    # before hours of rendering
         remove_file(report, "remove the earlier report")
     status: dict[int, str] = {it.id: "pending" for it in items}
     errors: dict[int, str] = {}

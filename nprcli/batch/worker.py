@@ -109,7 +109,9 @@ class _FrameWriter:
                 data = image_bytes(image, out, **spec_cfg["write"])
                 meta[RECORD_KEY]["image_sha256"] = hashlib.sha256(data).hexdigest()
                 # both written before either replaces its file: a full disk keeps the old pair
-                write_together([(out, data), (record_path(out, spec_cfg["sidecar"]), json_bytes(meta))])
+                # (the record of the other kind, left by a run with the other output.sidecar, goes)
+                write_together([(out, data), (record_path(out, spec_cfg["sidecar"]), json_bytes(meta))],
+                               stale=[record_path(out, not spec_cfg["sidecar"])])
                 self.emit(FrameDone(task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t},
                                     tuple(warnings)))
             except Exception as exc:

@@ -98,12 +98,13 @@ def write_image_and_sidecar(image, out: Path, meta: dict | None, **kw) -> None:
     from ..output import image_bytes, json_bytes, sidecar_path
 
     data = image_bytes(image, out, **kw)
-    files = [(out, data)]
+    files, stale = [(out, data)], [sidecar_path(out)]
     if meta is not None:
         meta["image_sha256"] = hashlib.sha256(data).hexdigest()
         files.append((sidecar_path(out), json_bytes(meta)))
+        stale = []
     with FolderLock(out.parent, purpose="npr render", wait=10.0):
-        write_together(files)
+        write_together(files, stale)      # without a sidecar, an earlier one would describe this image
 
 
 def _write_vector(r, frame, out: Path, meta: dict | None) -> None:
