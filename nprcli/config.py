@@ -173,16 +173,37 @@ def _c_size(f: Field, v):
     return (int(v[0]), int(v[1]))
 
 
-def _c_vec3(f: Field, v):
+#: the largest magnitude a value sent to the GPU as a 32-bit float keeps
+FLOAT32_MAX = 3.4028234663852886e38
+
+
+def _three(f: Field, v) -> tuple[float, float, float]:
     if not (isinstance(v, (list, tuple)) and len(v) == 3 and all(
             isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
         raise Invalid(f.allowed())
-    return tuple(float(x) for x in v)
+    return tuple(float(x) for x in v)  # type: ignore[return-value]
+
+
+def _c_vec3(f: Field, v):
+    out = _three(f, v)
+    if max(abs(x) for x in out) > FLOAT32_MAX:      # inf on the GPU
+        raise Invalid(f"{f.allowed()}, each within ±3.4e38")
+    return out
+
+
+def unit(v) -> tuple[float, float, float]:
+    """The unit vector along ``v`` (three finite numbers, not all zero), computed without
+    overflow or underflow: ``[1e200, 1e200, 1e200]`` is the direction it says."""
+    m = max(abs(float(x)) for x in v)
+    u = [float(x) / m for x in v]
+    n = math.sqrt(sum(x * x for x in u))
+    return tuple(x / n for x in u)  # type: ignore[return-value]
 
 
 def _c_direction(f: Field, v):
-    out = _c_vec3(f, v)
-    if math.sqrt(sum(x * x for x in out)) < 1e-6:
+    out = _three(f, v)
+    m = max(abs(x) for x in out)
+    if m == 0 or m * math.sqrt(sum((x / m) ** 2 for x in out)) < 1e-6:     # (no overflow)
         raise Invalid(f.allowed())
     return out
 
@@ -193,7 +214,7 @@ def _c_floats(f: Field, v):
     if not (isinstance(v, (list, tuple)) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
         raise Invalid(f.allowed())
     out = [float(x) for x in v]
-    if any((f.min is not None and x < f.min) or (f.max is not None and x > f.max) for x in out):
+    if any(not math.isfinite(x) or (f.min is not None and x < f.min) or (f.max is not None and x > f.max) for x in out):
         raise Invalid(f"a list of numbers in [{_fmt(f.min) if f.min is not None else '-inf'}, "
                       f"{_fmt(f.max) if f.max is not None else 'inf'}]")
     return tuple(out)

@@ -157,22 +157,24 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     if getattr(mesh, "_texture_path", None) == texture:
         return mesh
     import copy
+    import io
     import warnings
 
     from PIL import Image, UnidentifiedImageError
 
     from .errors import PresetError
-    from .inputs import pillow_refusal
+    from .fileio import read_input
+    from .inputs import NAMED_LIMIT, pillow_refusal
     from .mesh import Material, constant_row, constant_rows
 
+    where = "render.texture / --texture"
+    # bounded, a regular file (a named pipe or a device is named, never waited on or read whole)
+    data = read_input(texture, "texture file", limit=NAMED_LIMIT, error=PresetError, where=where)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)   # large, not too large: used
-            with Image.open(texture) as im:
+            with Image.open(io.BytesIO(data)) as im:
                 img = im.convert("RGBA")
-    except FileNotFoundError:
-        raise PresetError(f"texture file not found: {texture}", "render.texture / --texture",
-                          "check the path") from None
     except Image.DecompressionBombError as exc:
         raise PresetError(f"texture {texture} {pillow_refusal(exc)}", "render.texture / --texture",
                           "downscale it: Pillow opens no image this large") from None

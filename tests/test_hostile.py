@@ -253,6 +253,19 @@ def test_a_texture_larger_than_pillow_opens_is_one_line_naming_it(tmp_path, smal
     assert not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_a_texture_that_is_a_pipe_or_a_device_is_named_not_waited_on(tmp_path, kind):
+    tex = tmp_path / "tex.png"
+    if kind == "fifo":
+        os.mkfifo(tex)
+    else:
+        tex.symlink_to("/dev/zero")
+    res = run(["render", str(quad(tmp_path / "m")), "--texture", str(tex), *TINY, "-o", str(tmp_path / "x.png")])
+    assert res.exit_code == 2, res.output
+    err = one_error_line(res)
+    assert f"texture file {tex}" in err and ("named pipe" if kind == "fifo" else "character device") in err, err
+
+
 def test_a_glb_whose_embedded_texture_pillow_refuses_says_so(tmp_path, small_pillow_limit, engine):
     import trimesh
     from PIL import Image
@@ -347,3 +360,58 @@ def test_a_report_folder_that_cannot_be_written_is_found_before_rendering(tmp_pa
     err = one_error_line(res)
     assert f"report's folder {ro}" in err and "read-only file system" in err and "earlier report" not in err, err
     assert not (tmp_path / "out" / "ball").exists()                  # nothing rendered
+
+
+# --------------------------------------------------------------------------- numbers at the edges
+
+
+def test_a_light_direction_of_huge_numbers_is_the_direction_it_says(tmp_path, engine):
+    from PIL import Image
+
+    def image(direction):
+        out = tmp_path / f"{len(direction)}.png"
+        res = run(["render", "--style", "toon", "--size", "32x32", "--ssaa", "1", "-o", str(out), "-q",
+                   "--set", f"light.direction={direction}"])
+        assert res.exit_code == 0, res.output
+        return np.asarray(Image.open(out).convert("RGB"), np.int16)
+
+    small, huge = image("[1,1,1]"), image("[1e200,1e200,1e200]")
+    assert np.abs(small - huge).max() <= 1                       # lit the same, not unlit
+    tiny = image("[1e-3,1e-3,1e-3]")
+    assert np.abs(small - tiny).max() <= 1
+
+
+def test_a_vector_or_list_past_what_a_32_bit_float_holds_is_refused():
+    from nprcli.config import Invalid, param
+
+    vec = param("vec3", [0, 0, 0], "a vector")
+    floats = param("floats", [1.0], "numbers", range=[0, 10])
+    for f, v in ((vec, [1e39, 0, 0]), (vec, [0, float("nan"), 0]), (floats, [float("nan")]),
+                 (floats, [1, float("inf")])):
+        with pytest.raises(Invalid):
+            f.convert(v)
+    assert vec.convert([3e38, 0, 0]) == (3e38, 0.0, 0.0)
+
+
+def test_unit_vectors_neither_overflow_nor_underflow():
+    from nprcli.config import unit
+
+    for v in ([1e200, 1e200, 1e200], [1e-200, 1e-200, 1e-200], [1.7e308, -1.7e308, 0]):
+        u = np.asarray(unit(v))
+        assert np.all(np.isfinite(u)) and abs(np.linalg.norm(u) - 1) < 1e-12
+        assert np.allclose(u, np.sign(v) * np.abs(u).max() * (np.asarray(v) != 0))
+
+
+@pytest.mark.parametrize("option", [["--scheduler-timeout", "nan"], ["--scheduler-timeout", "inf"]])
+def test_a_timeout_that_is_not_a_number_is_refused(tmp_path, option):
+    ball(tmp_path / "m" / "ball.obj")
+    res = run(["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", "-o", str(tmp_path / "out"),
+               "--scheduler", str(tmp_path / "sched.json"), *option])
+    assert res.exit_code == 2, res.output
+    assert "--scheduler-timeout" in res.output and option[1] in res.output, res.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_fps_that_is_not_a_number_is_refused(tmp_path):
+    res = run(["turntable", "--style", "toon", *TINY, "-n", "2", "--fps", "nan", "-o", str(tmp_path / "t.gif")])
+    assert res.exit_code == 2 and not (tmp_path / "t.gif").exists(), res.output

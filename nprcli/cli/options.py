@@ -22,6 +22,19 @@ def _size(ctx, param, value):
         raise PresetError(f"bad --size {value!r}", "--size", f"expected {inv}") from None
 
 
+class FiniteRange(click.FloatRange):
+    """``click.FloatRange`` without NaN (which compares false with both bounds, so a plain
+    range lets it through: ``--scheduler-timeout nan`` would wait forever)."""
+
+    def convert(self, value, param, ctx):
+        import math
+
+        out = super().convert(value, param, ctx)
+        if not math.isfinite(out):
+            self.fail(f"{value!r} is not a number in the range {self._describe_range()}.", param, ctx)
+        return out
+
+
 AXES_METAVAR = "auto|x|y|z|-x|-y|-z"
 # shared by every rendering command; the values are checked by the configuration schema
 AZIMUTH_OPTION = click.option("--azimuth", default=None, metavar="DEG|auto",

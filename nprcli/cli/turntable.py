@@ -8,7 +8,16 @@ from pathlib import Path
 
 import click
 
-from .options import camera_summary, emit_json, mesh_label, note_up, progress_enabled, render_options, renderer_kwargs
+from .options import (
+    FiniteRange,
+    camera_summary,
+    emit_json,
+    mesh_label,
+    note_up,
+    progress_enabled,
+    render_options,
+    renderer_kwargs,
+)
 
 
 @click.command("turntable")
@@ -19,7 +28,7 @@ from .options import camera_summary, emit_json, mesh_label, note_up, progress_en
 @click.option("--output", "-o", type=click.Path(), default=None,
               help="Output folder (default npr-out/<mesh>-<style>/; frames there are replaced), "
                    "or an animation: spin.gif, spin.webp (Pillow) or spin.mp4 (imageio-ffmpeg).")
-@click.option("--fps", type=click.FloatRange(0.1, 1000.0), default=24.0, show_default=True,
+@click.option("--fps", type=FiniteRange(0.1, 1000.0), default=24.0, show_default=True,
               help="Frames per second of an animated output (GIF stores 1/100 s steps).")
 def turntable_cmd(mesh, frames, output, fps, **kw):
     """Render MESH (default: the sample) from FRAMES azimuths around its up axis.

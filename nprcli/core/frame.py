@@ -9,6 +9,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..config import size_scale
+from ..config import unit as unit_vector
 from ..errors import StyleError
 from .targets import TARGET_FORMATS
 
@@ -138,8 +139,7 @@ def frame_px(config, camera: Camera, ssaa: int) -> float:
 
 def frame_uniforms(config, camera: Camera, size: tuple[int, int], ssaa: int, frame_index: int) -> dict:
     """The common uniforms (``styles/_include/common.glsl``) of one frame."""
-    light = np.asarray(config.light["direction"], dtype=np.float64)
-    light = light / max(np.linalg.norm(light), 1e-9)
+    light = np.asarray(unit_vector(config.light["direction"]), dtype=np.float64)
     view = camera.view_matrix()
     if config.light["space"] == "world":
         light = view[:3, :3] @ light

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from ..config import Config
+from ..config import Config, unit
 
 
 def param_uniforms(params_schema: dict, params: dict) -> dict[str, Any]:
@@ -19,7 +19,9 @@ def param_uniforms(params_schema: dict, params: dict) -> dict[str, Any]:
             out[key] = v
         elif f.type == "bool":
             out[key] = bool(v)
-        elif f.type in ("color", "vec3", "direction"):
+        elif f.type == "direction":
+            out[key] = unit(v)                  # (its length says nothing; huge ones overflow a float)
+        elif f.type in ("color", "vec3"):
             out[key] = tuple(v)
         elif f.type == "floats":
             out[key] = tuple(v)
