@@ -185,6 +185,56 @@ def test_a_second_writer_is_refused_and_a_lock_left_by_a_killed_run_is_taken_ove
     assert not (root / LOCK_NAME).exists()
 
 
+def test_a_root_inside_or_above_a_root_in_use_is_refused(tmp_path, engine):
+    from nprcli.locks import FolderLock
+
+    ball(tmp_path / "m" / "ball.obj")
+    root = tmp_path / "n"
+
+    def batch(out, *extra):
+        return run(["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(out), "-j", "0",
+                    "-q", *extra])
+
+    with FolderLock(root, purpose="npr batch", tree=True):          # a batch writes n
+        for args in (["batch", root / "ball"], ["turntable", root / "ball" / "spin"],
+                     ["render", root / "ball" / "x.png"]):
+            if args[0] == "batch":
+                res = batch(args[1])
+            elif args[0] == "turntable":
+                res = run(["turntable", "--style", "toon", *TINY, "-n", "2", "-o", str(args[1]), "-q"])
+            else:
+                res = run(["render", "--style", "toon", *TINY, "-o", str(args[1]), "-q"])
+            assert res.exit_code == 2, (args, res.output)
+            err = one_error_line(res)
+            assert f"lies inside {root}, which pid {os.getpid()}" in err and "npr batch" in err, err
+        assert not (root / "ball" / "toon").exists() and not (root / "ball" / "x.png").exists()
+    with FolderLock(root / "ball", purpose="npr batch", tree=True):  # a batch writes n/ball
+        res = batch(root)
+        assert res.exit_code == 2, res.output
+        assert f"output folder {root} holds {root / 'ball'}" in one_error_line(res)
+        assert batch(tmp_path / "elsewhere").exit_code == 0         # a folder beside it is free
+    with FolderLock(root / "ball", purpose="npr render"):            # an image being written: no tree
+        assert batch(root).exit_code == 0
+    assert batch(root / "ball").exit_code == 0                       # all released
+    assert not any(p.name.startswith(".npr-lock") for p in root.rglob("*"))
+
+
+def test_shards_of_another_count_are_refused(tmp_path, engine):
+    from nprcli.locks import LOCK_NAME, FolderLock
+
+    ball(tmp_path / "m" / "ball.obj")
+    root = tmp_path / "out"
+    args = ["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(root), "-j", "0", "-q"]
+    with FolderLock(root, shared=True, tree=True), FolderLock(root, name=f"{LOCK_NAME}.shard-1-of-2"):
+        res = run([*args, "--shard", "1/3"])
+        assert res.exit_code == 2, res.output
+        err = one_error_line(res)
+        assert "shards of another count" in err and f"{LOCK_NAME}.shard-1-of-2" in err, err
+        assert not (root / "ball").exists()
+        res = run([*args, "--shard", "2/2"])                          # the same split: joins it
+        assert res.exit_code == 0, res.output
+
+
 def test_render_sidecar_belongs_to_its_image(tmp_path, engine):
     out = tmp_path / "same.png"
     for style in ("gooch", "toon"):

@@ -15,9 +15,9 @@ import threading
 import time
 from pathlib import Path
 
-from ..errors import NprError, PresetError, error_line
+from ..errors import NprError, OutputError, PresetError, error_line
 from ..fileio import check_writable, remove_file
-from ..locks import LOCK_NAME, FolderLock
+from ..locks import LOCK_NAME, FolderLock, shards_in_use
 from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
@@ -62,7 +62,7 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
         report = plan.default_report if not shard else plan.root / f"batch-report.shard-{shard[0]}-of-{shard[1]}.json"
     report = Path(report)
     what = "npr batch" + (f" shard {shard[0]}/{shard[1]}" if shard else "")
-    locks = [FolderLock(plan.root, shared=bool(shard), purpose=what, wait=1.0)]
+    locks = [FolderLock(plan.root, shared=bool(shard), purpose=what, wait=1.0, tree=True)]
     if shard:
         locks.append(FolderLock(plan.root, name=f"{LOCK_NAME}.shard-{shard[0]}-of-{shard[1]}", purpose=what,
                                 wait=1.0))
@@ -70,6 +70,12 @@ def run_batch(plan: Plan, *, workers: int | None = None, devices: list | None = 
     try:
         for lock in locks:
             held.append(lock.acquire())
+        others = shards_in_use(plan.root, shard[1]) if shard else []
+        if others:          # another split of the items: its shards and these would overlap
+            raise OutputError(f"output folder {plan.root} is in use by the shards of another count "
+                              f"({', '.join(others)}), not of {shard[1]}", str(plan.root / others[0]),
+                              f"run every shard of one batch with the same N (--shard K/{shard[1]}), or "
+                              "write somewhere else (-o)")
         return _run_locked(plan, items, workers, devices, resume, shard, scheduler, report, progress, write,
                            render, scheduler_timeout)
     finally:

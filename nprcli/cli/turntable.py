@@ -72,7 +72,7 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
     views, cams = [], []
-    with FolderLock(out_dir, purpose="npr turntable", wait=2.0):
+    with FolderLock(out_dir, purpose="npr turntable", wait=2.0, tree=True):
         remove_file(out_dir / "manifest.json")   # it would describe frames that are about to change
         with AsyncWriter() as writer:
             for fr in r.turntable(frames, look_ahead=True):
