@@ -214,7 +214,7 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
 
     sha = file_sha256(p)
     blob = _cache_key(p, sha, crease_angle, crease_length) if meshcache.folder() else None
-    md = _from_cache(meshcache.load(blob)) if blob else None
+    md = _from_cache(meshcache.load(blob), blob) if blob else None
     if md is not None:
         md.name, md.source, md.sha256 = p.stem, str(p.resolve()), sha
         md.warnings = texture_problems(p)
@@ -320,7 +320,34 @@ def _to_cache(blob: str, md: MeshData) -> None:
     meshcache.store(blob, arrays, textures, meta)
 
 
-def _from_cache(hit: dict | None) -> MeshData | None:
+def _index_problem(hit: dict, n_materials: int) -> str | None:
+    """What is out of range in a stored mesh (after its constant rows are expanded), or
+    None: every render array one row per render vertex, every index inside what it
+    indexes, every coordinate finite."""
+    n, v = len(hit["r_positions"]), len(hit["vertices"])
+    for k in ("r_vertex", "r_normals", "r_uvs", "r_colors", "r_ids"):
+        if len(hit[k]) != n:
+            return f"{k} has {len(hit[k])} rows for {n} render vertices"
+    idx, rv = hit["r_indices"], hit["r_vertex"]
+    if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= n):
+        return f"r_indices reach {int(idx.max())} of {n} render vertices"
+    if rv.size and (int(rv.min()) < 0 or int(rv.max()) >= v):
+        return f"r_vertex reaches {int(rv.max())} of {v} vertices"
+    mats = hit["r_ids"][:, 1]
+    if mats.size and (not np.all(np.isfinite(mats)) or mats.min() < 1 or mats.max() > n_materials):
+        return f"a material id outside 1..{n_materials}"
+    g = hit["groups"]
+    if g.size and (g.min() < 0 or np.any(g[:, 0] + g[:, 1] > len(idx)) or g[:, 2].max() >= n_materials):
+        return "a material group outside the faces or materials"
+    if any(i < 0 or i >= n_materials for i in hit["textures"]):
+        return "a texture of no material"
+    for k in ("vertices", "r_positions", "hull", "center"):
+        if not np.all(np.isfinite(hit[k])):
+            return f"{k} not finite"
+    return None
+
+
+def _from_cache(hit: dict | None, blob: str = "") -> MeshData | None:
     from . import meshcache
 
     if hit is None:
@@ -329,7 +356,12 @@ def _from_cache(hit: dict | None) -> MeshData | None:
         meta = hit["meta"]
         n = len(hit["r_positions"])
         for k in meta["constant"]:
+            if k not in meshcache.ARRAYS or len(hit[k]) != 1:
+                raise ValueError(f"{k} is no constant row")
             hit[k] = constant_rows(hit[k][0], n)
+        problem = _index_problem(hit, len(meta["materials"]))
+        if problem:
+            raise ValueError(problem)
         materials = []
         for i, (name, color) in enumerate(meta["materials"]):
             tex = hit["textures"].get(i)
@@ -337,13 +369,15 @@ def _from_cache(hit: dict | None) -> MeshData | None:
                 from PIL import Image
 
                 tex = Image.fromarray(np.ascontiguousarray(tex), "RGBA")
-            materials.append(Material(name=name, base_color=tuple(color), texture=tex))
+            materials.append(Material(name=str(name), base_color=tuple(float(c) for c in color), texture=tex))
         md = MeshData(name="", source=None, sha256=None, materials=materials, objects=list(meta["objects"]),
                       has_uv=bool(meta["has_uv"]), scale=float(meta["scale"]),
                       crease_angle=float(meta["crease_angle"]), crease_length=float(meta["crease_length"]),
                       uv_density=float(meta["uv_density"]), format=meta["format"],
                       **{k: hit[k] for k in meshcache.ARRAYS})   # read fresh: no copy
-    except (KeyError, ValueError, TypeError):
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        if blob:
+            meshcache.rejected(blob, str(exc) if isinstance(exc, ValueError) else f"meta lacks {exc}")
         return None
     md._cache["groups"] = [tuple(int(x) for x in g) for g in hit["groups"]]
     md._cache[("hull",)] = np.array(hit["hull"])

@@ -6,9 +6,11 @@ bytes, the files it names (MTL, textures, glTF buffers), the crease settings and
 code that builds it.  The key holds all four: sha256 of the mesh file and of each file it
 names, ``crease_angle``/``crease_length``, and a sha256 of the source of the modules that
 build :class:`~nprcli.mesh.MeshData`, so an edit to any of them misses the cache.
-Files live in ``<resource cache>/meshes`` (docs/performance.md), hold their key and a
-sha256 of their arrays (a damaged or foreign file is ignored), and are pruned oldest
-first past ``$NPR_MESH_CACHE_MB`` (default 2048).  ``NPR_CACHE_DIR=off`` turns it off.
+Files live in ``<resource cache>/meshes`` (docs/performance.md), hold their key and an
+HMAC of it and their arrays under the user's key (``nprcli.resources.cache``); their
+layout is checked from the headers before reading, their index ranges after (in
+``nprcli.mesh``), and a damaged, foreign or forged file is a miss, rebuilt and said
+once.  They are pruned oldest first past ``$NPR_MESH_CACHE_MB`` (default 2048).  ``NPR_CACHE_DIR=off`` turns it off.
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: bump when the stored layout changes
-FORMAT = 4
+#: bump when the stored layout changes (5: entries signed with the user's key)
+FORMAT = 5
 DEFAULT_BUDGET_MB = 2048
 #: the modules whose code shapes a loaded mesh (their source is part of the key)
 _BUILDERS = ("mesh.py", "geometry/normals.py", "geometry/creases.py", "geometry/components.py",
@@ -65,29 +67,78 @@ def _file(blob: str) -> Path | None:
     return None if base is None else base / f"{hashlib.sha256(blob.encode()).hexdigest()[:24]}.npz"
 
 
+#: (dtype kinds, trailing dimensions) of each stored array (a first dimension of 1: a
+#: constant row, see ``meta["constant"]``)
+_LAYOUT = {"vertices": ("f", (3,)), "r_vertex": ("iu", ()), "r_positions": ("f", (3,)), "r_normals": ("f", (3,)),
+           "r_uvs": ("f", (2,)), "r_colors": ("f", (4,)), "r_ids": ("f", (3,)), "r_indices": ("iu", (3,)),
+           "groups": ("iu", (3,)), "hull": ("f", (3,))}
+
+
+def _layout_problem(shapes: dict) -> str | None:
+    """What is wrong with a stored entry's names, dtypes and shapes (from the headers,
+    before any data is read), or None."""
+    names = set(shapes)
+    missing = [k for k in (*ARRAYS, "groups", "hull", "meta") if k not in names]
+    if missing:
+        return f"no {missing[0]}"
+    for name, (dtype, shape) in shapes.items():
+        if name in _LAYOUT:
+            kinds, tail = _LAYOUT[name]
+            if dtype.kind not in kinds or len(shape) != 1 + len(tail) or tuple(shape[1:]) != tail:
+                return f"{name} is {shape} of {dtype}"
+        elif name == "center":
+            if dtype.kind != "f" or shape != (3,):
+                return f"center is {shape} of {dtype}"
+        elif name == "meta":
+            if dtype.kind != "U" or shape != () or dtype.itemsize > 4 << 20:
+                return "meta is not text"
+        elif name.startswith("texture") and name[7:].isdigit():
+            if dtype != np.uint8 or len(shape) != 3 or shape[2] != 4:
+                return f"{name} is {shape} of {dtype}"
+        else:
+            return f"an array {name!r} no mesh has"
+    return None
+
+
 def load(blob: str) -> dict | None:
     """The stored fields for ``blob``: ``ARRAYS`` by name, "groups" (G,3), "hull" (H,3),
     "textures" {material index: (H,W,4) uint8} and "meta" (the scalar fields, materials'
-    names and colours, objects); None when there is no whole file for it."""
-    from .resources.cache import _read
+    names and colours, objects); None when there is no valid file for it (one that is
+    there but is not a valid entry is said once: :func:`rejected`)."""
+    from .resources.cache import BadEntry, _read
 
     path = _file(blob)
-    if path is None or not path.is_file():
+    if path is None:
         return None
     try:
-        a = _read(path, blob)
+        a = _read(path, blob, _layout_problem)
         if a is None:
             return None
         out = {k: a[k] for k in (*ARRAYS, "groups", "hull")}
-        out["meta"] = json.loads(str(a["meta"]))
+        meta = json.loads(str(a["meta"]))
+        if not isinstance(meta, dict):
+            raise BadEntry("meta is not a table")
+        out["meta"] = meta
         out["textures"] = {int(k[7:]): a[k] for k in a if k.startswith("texture")}
-    except Exception:       # damaged or foreign: rebuilt and rewritten by the caller
+    except BadEntry as exc:
+        rejected(blob, str(exc))
+        return None
+    except ValueError:
+        rejected(blob, "meta is not JSON")
         return None
     try:
         os.utime(path)       # recently used: pruned last
     except OSError:
         pass
     return out
+
+
+def rejected(blob: str, why: str) -> None:
+    """Say once that the entry of ``blob`` is not valid (``why``): the caller rebuilds it
+    and writes it anew."""
+    from .resources.cache import rejected as say
+
+    say(_file(blob), why)
 
 
 _pending: list = []

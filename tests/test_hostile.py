@@ -415,3 +415,163 @@ def test_a_timeout_that_is_not_a_number_is_refused(tmp_path, option):
 def test_fps_that_is_not_a_number_is_refused(tmp_path):
     res = run(["turntable", "--style", "toon", *TINY, "-n", "2", "--fps", "nan", "-o", str(tmp_path / "t.gif")])
     assert res.exit_code == 2 and not (tmp_path / "t.gif").exists(), res.output
+
+
+# --------------------------------------------------------------------------- the cache folder
+
+
+def _entry(folder: Path) -> Path:
+    """The one mesh entry in the cache ``folder``; the process's meshes forgotten (as a new
+    run would start)."""
+    from nprcli import meshcache, renderer
+
+    meshcache.flush()
+    renderer._MESH_CACHE.clear()
+    [f] = list((folder / "meshes").glob("*.npz"))
+    return f
+
+
+def _arrays(path: Path) -> tuple[str, dict]:
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    return str(arrays.pop("__npr_key__")), {k: v for k, v in arrays.items() if not k.startswith("__npr_")}
+
+
+def _warnings(res) -> list[str]:
+    return [ln for ln in res.output.splitlines() if ln.startswith("Warning: ") and "cache file" in ln]
+
+
+def test_a_forged_mesh_entry_is_not_drawn_and_is_rebuilt_once(tmp_path, monkeypatch, engine):
+    """Someone who can write the cache folder, not as you, puts the box's arrays under the
+    ball's key: the ball is drawn (the entry's signature is not yours), said once."""
+    import trimesh
+
+    from nprcli.resources import cache
+
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("NPR_CACHE_DIR", str(folder))
+    trimesh.creation.box().export(str(tmp_path / "box.obj"))
+    args = [*TINY, "--style", "toon", "-q"]
+    assert run(["render", str(tmp_path / "box.obj"), *args, "-o", str(tmp_path / "box.png")]).exit_code == 0
+    _, box = _arrays(_entry(folder))
+    _entry(folder).unlink()
+    ball(tmp_path / "ball.obj")
+    assert run(["render", str(tmp_path / "ball.obj"), *args, "-o", str(tmp_path / "ball.png")]).exit_code == 0
+    entry = _entry(folder)
+    blob, _ = _arrays(entry)
+    real = getattr(cache, "secret", None)
+    monkeypatch.setattr(cache, "secret", lambda: b"another user's key, or none at 32", raising=False)
+    cache.write_npz(entry, blob, box)                         # a well-formed entry, someone else's
+    monkeypatch.setattr(cache, "secret", real, raising=False)
+    res = run(["render", str(tmp_path / "ball.obj"), *TINY, "--style", "toon", "-o", str(tmp_path / "again.png")])
+    assert res.exit_code == 0, res.output
+    said = _warnings(res)
+    assert len(said) == 1 and str(entry) in said[0] and "signature" in said[0] and "rebuilt" in said[0], res.output
+    assert (tmp_path / "again.png").read_bytes() == (tmp_path / "ball.png").read_bytes()
+    assert _entry(folder) == entry
+    res = run(["render", str(tmp_path / "ball.obj"), *TINY, "--style", "toon", "-o", str(tmp_path / "third.png")])
+    assert res.exit_code == 0 and not _warnings(res), res.output                    # rewritten: valid again
+
+
+def test_a_mesh_entry_with_indices_out_of_range_is_a_miss_not_an_index_error(tmp_path, monkeypatch, engine):
+    from nprcli.resources import cache
+
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("NPR_CACHE_DIR", str(folder))
+    ball(tmp_path / "ball.obj")
+    out = [*TINY, "--style", "toon", "-o", str(tmp_path / "x.png")]
+    assert run(["render", str(tmp_path / "ball.obj"), *out, "-q"]).exit_code == 0
+    before = (tmp_path / "x.png").read_bytes()
+    entry = _entry(folder)
+    blob, arrays = _arrays(entry)
+    arrays["r_indices"] = arrays["r_indices"].copy()
+    arrays["r_indices"][5, 1] = 10 ** 6
+    cache.write_npz(entry, blob, arrays)                       # signed, but out of range
+    res = run(["render", str(tmp_path / "ball.obj"), *out])
+    assert res.exit_code == 0, res.output
+    said = _warnings(res)
+    assert len(said) == 1 and "r_indices reach 1000000" in said[0], res.output
+    assert (tmp_path / "x.png").read_bytes() == before
+
+
+def test_a_small_entry_declaring_a_huge_array_is_refused_before_reading_it(tmp_path, monkeypatch):
+    import io
+    import time
+    import tracemalloc
+    import zipfile
+
+    from nprcli.resources import cache
+
+    monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path))
+    blob = "key"
+
+    def npy(a: np.ndarray | None, shape=None, dtype="<f8") -> bytes:
+        fh = io.BytesIO()
+        header = {"descr": dtype, "fortran_order": False, "shape": shape if a is None else a.shape}
+        np.lib.format.write_array_header_1_0(fh, header)
+        return fh.getvalue() + (b"" if a is None else a.tobytes())
+
+    deflated, stored = tmp_path / "deflated.npz", tmp_path / "stored.npz"
+    with zipfile.ZipFile(deflated, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("__npr_key__.npy", npy(np.array(blob)))
+        zf.writestr("__npr_mac__.npy", npy(np.array("0" * 64)))
+        with zf.open("data.npy", "w", force_zip64=True) as fh:     # 64 MB of zeros in some 64 kB
+            fh.write(npy(None, (8 << 20,)))
+            for _ in range(64):
+                fh.write(bytes(1 << 20))
+    with zipfile.ZipFile(stored, "w", zipfile.ZIP_STORED) as zf:
+        zf.writestr("__npr_key__.npy", npy(np.array(blob)))
+        zf.writestr("__npr_mac__.npy", npy(np.array("0" * 64)))
+        zf.writestr("data.npy", npy(None, (400_000_000,)))             # 3.2 GB declared, no data
+    assert deflated.stat().st_size < 1 << 20
+    for path, why in ((deflated, "compressed"), (stored, "does not fit")):
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        try:
+            with pytest.raises(cache.BadEntry, match=why):
+                cache._read(path, blob)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert peak < 2 << 20 and time.perf_counter() - t0 < 0.5, (path, peak)
+
+
+def test_a_forged_stipple_point_entry_is_rebuilt(tmp_path, monkeypatch):
+    from nprcli.resources import cache
+
+    monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path))
+    builds = []
+
+    def build():
+        builds.append(1)
+        return {"points": np.ones((10, 3), np.float32), "area": np.array([1.0])}
+
+    check = cache.layout({"points": ("f", (None, 3)), "area": ("f", (1,))})
+    cache.clear_memory()
+    first = cache.cached_arrays("stipple-points", {"mesh": "abc"}, build, memory=False, check=check)
+    [path] = list(tmp_path.glob("stipple-points-*.npz"))
+    blob = cache._blob("stipple-points", {"mesh": "abc"})
+    real = cache.secret
+    monkeypatch.setattr(cache, "secret", lambda: b"k" * 32)
+    cache.write_npz(path, blob, {"points": np.zeros((10, 3), np.float32), "area": np.array([1.0])})
+    monkeypatch.setattr(cache, "secret", real)
+    with pytest.warns(UserWarning, match="signature"):
+        again = cache.cached_arrays("stipple-points", {"mesh": "abc"}, build, memory=False, check=check)
+    assert len(builds) == 2 and np.array_equal(again["points"], first["points"])
+    cache.write_npz(path, blob, {"points": np.zeros((10, 2), np.float32), "area": np.array([1.0])})
+    with pytest.warns(UserWarning, match=r"points is \(10, 2\)"):
+        cache.cached_arrays("stipple-points", {"mesh": "abc"}, build, memory=False, check=check)
+    assert len(builds) == 3
+
+
+def test_a_key_file_others_can_read_is_replaced(tmp_path, monkeypatch):
+    from nprcli.resources import cache
+
+    monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(cache, "_SECRETS", {})
+    key = tmp_path / f".key-{os.getuid()}"
+    key.write_bytes(b"k" * 32)
+    key.chmod(0o644)                                          # readable by all: anyone could sign
+    got = cache.secret()
+    assert got is not None and got != b"k" * 32 and key.stat().st_mode & 0o777 == 0o600
+    assert key.read_bytes() == got

@@ -377,7 +377,8 @@ def test_a_wrong_but_valid_cache_file_is_rebuilt(tmp_path, monkeypatch):
     [path] = list(tmp_path.glob("t-*.npz"))
     np.savez(path, a=np.zeros(6, np.float32))                  # a valid file holding other data
     cache.clear_memory()
-    again = cache.cached_arrays("t", {"n": 6}, build)
+    with pytest.warns(UserWarning, match="not a valid entry"):
+        again = cache.cached_arrays("t", {"n": 6}, build)
     assert len(builds) == 2 and np.array_equal(again["a"], first["a"])
     cache.clear_memory()
     assert np.array_equal(cache.cached_arrays("t", {"n": 6}, build)["a"], first["a"]) and len(builds) == 2
@@ -406,7 +407,7 @@ def test_a_cache_file_is_an_npz_written_from_the_arrays_own_bytes(tmp_path):
     assert peak < 4 * 2**20, peak                               # the 24 MB array is not copied
     got = cache._read(path, "key")
     with np.load(path) as z:
-        assert sorted(z.files) == sorted([*arrays, "__npr_key__", "__npr_sha256__"])
+        assert sorted(z.files) == sorted([*arrays, "__npr_key__", "__npr_mac__"])
     for k, a in arrays.items():
         assert got[k].dtype == a.dtype and got[k].shape == np.shape(a) and np.array_equal(got[k], a), k
 

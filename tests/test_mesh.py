@@ -230,7 +230,8 @@ def test_a_mesh_file_read_once_comes_from_the_disk_cache_after(tmp_path, monkeyp
     assert len(list((tmp_path / "cache" / "meshes").glob("*.npz"))) == 3
     for f in (tmp_path / "cache" / "meshes").glob("*.npz"):
         f.write_bytes(f.read_bytes()[:100])
-    assert np.array_equal(_fields(load_mesh(path))["r_positions"], _fields(first)["r_positions"])
+    with pytest.warns(UserWarning, match="not a valid entry"):          # said, and rebuilt
+        assert np.array_equal(_fields(load_mesh(path))["r_positions"], _fields(first)["r_positions"])
     meshcache.flush()
     # the folder is kept to its budget, least recently used first
     meshcache.prune(tmp_path / "cache" / "meshes", budget=0)

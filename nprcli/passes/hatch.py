@@ -23,7 +23,7 @@ from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
 from ..geometry.stripes import corner_phases, hatch_field, stripe_phases
 from ..geometry.weld import unique_rows
-from ..resources.cache import cached_arrays
+from ..resources.cache import cached_arrays, layout
 from .points import mesh_key
 
 #: bump when the phases change for the same mesh and parameters (disk cache key)
@@ -44,7 +44,10 @@ def hatch_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     normal and across it) -- {"corners": (3F, 5) float32, "period": (1,) model units}."""
     def build():
         key = {"mesh": mesh_key(mesh), "smooth": float(smooth), "seed": int(seed), "v": PHASES_VERSION}
-        return cached_arrays("hatch-phases", key, lambda: _build_stream(mesh, smooth, seed), memory=False)
+        def verify(a):      # a corner per face corner
+            return None if len(a["corners"]) == 3 * mesh.n_faces else f"{len(a['corners'])} corners"
+        return cached_arrays("hatch-phases", key, lambda: _build_stream(mesh, smooth, seed), memory=False,
+                             check=layout({"corners": ("f", (None, 5)), "period": ("f", (1,))}), verify=verify)
     return mesh.derived(("hatch-phases", float(smooth), int(seed)), build)
 
 

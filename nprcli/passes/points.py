@@ -20,7 +20,7 @@ from ..core.frame import Frame, VertexStream, draw_fullscreen, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
 from ..geometry.samples import point_hierarchy
-from ..resources.cache import cached_arrays
+from ..resources.cache import cached_arrays, layout
 
 #: bump when the point sets change for the same mesh and parameters (disk cache key)
 POINTS_VERSION = 1
@@ -54,7 +54,10 @@ def stipple_points(mesh, count: int, seed: int) -> dict[str, np.ndarray]:
             h = point_hierarchy(mesh.vertices, mesh.faces, int(count / _YIELD), seed=seed)
             return {"points": h.points, "area": np.array([h.area])}
         key = {"mesh": mesh_key(mesh), "count": int(count), "seed": int(seed), "v": POINTS_VERSION}
-        return cached_arrays("stipple-points", key, make, memory=False)
+        def verify(a):
+            return None if np.all(np.isfinite(a["points"])) and np.isfinite(a["area"][0]) else "not finite"
+        return cached_arrays("stipple-points", key, make, memory=False, verify=verify,
+                             check=layout({"points": ("f", (None, 3)), "area": ("f", (1,))}))
     return mesh.derived(("stipple-points", int(count), int(seed)), build)
 
 
