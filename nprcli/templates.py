@@ -9,6 +9,7 @@ output root and never leaves it.  See docs/security.md.
 from __future__ import annotations
 
 import os
+import re
 import string
 from pathlib import Path
 from typing import Iterable, Mapping
@@ -26,6 +27,29 @@ def safe_component(text: str) -> str:
     if out.strip(".") == "":
         out = "_" * max(1, len(out))
     return out
+
+
+#: the format specs a template field may have: Python's mini-language without the ``c``
+#: (character) and ``n`` (locale) types, a fill character from letters, digits, ``_`` and
+#: ``-`` (no separator, control character or newline: one name, one component), and a
+#: width and precision that make a name, not megabytes of one
+_SPEC = re.compile(r"(?:(?P<fill>.)?(?P<align>[<>=^]))?[-+ ]?z?#?0?(?P<width>\d+)?[,_]?(?:\.(?P<prec>\d+))?"
+                   r"(?P<type>[bdoxXeEfFgGs%])?", re.S)
+_FILL = set(string.ascii_letters + string.digits + "_-")
+MAX_WIDTH, MAX_PRECISION = 64, 20
+
+
+def spec_problem(spec: str) -> str | None:
+    """Why the format spec ``spec`` of a template field is refused, or None."""
+    m = _SPEC.fullmatch(spec)
+    if m is None:
+        return ("is not a format spec npr writes names with (digits, width, precision and a type of "
+                "b d o x X e E f F g G s %; no c)")
+    if m.group("fill") is not None and m.group("fill") not in _FILL:
+        return f"fills with {m.group('fill')!r} (a fill character is a letter, a digit, _ or -)"
+    if int(m.group("width") or 0) > MAX_WIDTH or int(m.group("prec") or 0) > MAX_PRECISION:
+        return f"is wider than names are ({MAX_WIDTH} characters, {MAX_PRECISION} digits)"
+    return None
 
 
 def _fields_text(fields: Iterable[str]) -> str:
@@ -75,6 +99,11 @@ def check_template(template, samples: Mapping[str, object], *, where: str, key: 
         if spec and ("{" in spec or "}" in spec):
             raise PresetError(f"field {{{name}:{spec}}} in output template {template!r} nests a field", loc,
                               "write a literal format spec, e.g. {frame:04d}")
+        problem = spec_problem(spec) if spec else None
+        if problem:
+            raise PresetError(f"format spec {spec!r} of field {{{name}}} in output template {template!r} {problem}",
+                              loc,
+                              "write e.g. {frame:04d} or {azimuth:.0f}")
     used = {name for _, name, _, _ in parsed if name is not None}
     for need in required:
         if need not in used:

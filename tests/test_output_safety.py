@@ -103,6 +103,25 @@ def test_an_absolute_or_home_template_is_refused(tmp_path, line):
     assert "jobs[0].output" in one_error_line(res) and files_under(tmp_path) == before
 
 
+@pytest.mark.parametrize("template,needle", [
+    ("{mesh}/{frame:c}.png", "is not a format spec"),
+    ("{mesh}/{frame:\\n>5}.png", "fills with '\\n'"),
+    ("{mesh}/{frame:\\u0001^5d}.png", "fills with '\\x01'"),
+    ("{mesh:/<9}/{frame}.png", "fills with '/'"),
+    ("{mesh}/{frame:.>5}.png", "fills with '.'"),
+])
+def test_a_format_spec_that_makes_odd_names_is_refused(tmp_path, template, needle):
+    ball(tmp_path / "m" / "ball.obj")
+    (tmp_path / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m/ball.obj"]\noutput = "{template}"\n'
+                                        'styles = ["toon"]\nviews = { azimuths = [0, 90] }\n')
+    before = files_under(tmp_path)
+    res = run(["batch", str(tmp_path / "jobs.toml"), "--dry-run"])
+    assert res.exit_code == 2, res.output
+    err = one_error_line(res)
+    assert needle in err and "jobs[0].output" in err, err
+    assert files_under(tmp_path) == before
+
+
 def test_labels_and_job_names_become_one_path_component(tmp_path):
     from nprcli import batch
 
@@ -125,7 +144,10 @@ PATTERNS = [
     ("{frame[0]}.png", "attribute or index access"),
     ("{frame!r}.png", "conversion"),
     ("{frame:{azimuth}}.png", "nests a field"),
-    ("{frame:q}.png", "bad output template"),
+    ("{frame:q}.png", "is not a format spec"),
+    ("{frame:c}.png", "is not a format spec"),
+    ("{frame:/>6}.png", "fills with '/'"),
+    ("{frame:999999999d}.png", "wider than names are"),
     ("{frame:.0f}{azimuth:.0f}.txt", "image format"),
 ]
 
