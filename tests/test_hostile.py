@@ -575,3 +575,37 @@ def test_a_key_file_others_can_read_is_replaced(tmp_path, monkeypatch):
     got = cache.secret()
     assert got is not None and got != b"k" * 32 and key.stat().st_mode & 0o777 == 0o600
     assert key.read_bytes() == got
+
+
+# --------------------------------------------------------------------------- stopped runs
+
+
+def test_sigterm_to_a_batch_of_two_workers_reports_every_finished_frame(tmp_path, engine):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    ball(tmp_path / "m" / "ball.obj")
+    root = tmp_path / "out"
+    here = str(Path(__file__).resolve().parent)
+    env = dict(os.environ, NPR_BATCH_RENDER="batch_faults:slow_render", NPR_TEST_RENDER_DELAY="0.03",
+               PYTHONPATH=os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])]))
+    proc = subprocess.Popen([sys.executable, "-m", "nprcli", "batch", str(tmp_path / "m" / "ball.obj"), "--style",
+                             "toon", "--frames", "150", *TINY, "-o", str(root), "-q", "-j", "2"], env=env,
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 60
+    while len(list(root.rglob("*.png"))) < 4:
+        assert proc.poll() is None and time.time() < deadline, "the batch ended before it was stopped"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGSTOP)          # the workers go on: their results wait in the pipes
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signal.SIGCONT)
+    err = proc.communicate(timeout=60)[1].decode()
+    assert proc.returncode == 130, err
+    images = {p.relative_to(root).as_posix() for p in root.rglob("*.png")}
+    rep = json.loads((root / "batch-report.json").read_text())
+    done = {r["output"] for r in rep["results"] if r["status"] == "rendered"}
+    assert rep["interrupted"] is True and 4 <= len(images) < 150
+    assert done == images and rep["pending"] == 150 - len(images), sorted(images ^ done)

@@ -200,8 +200,10 @@ class LocalPool:
         """Render every task; returns when each item is answered (a crash too: ``on_result``
         "failed").  Raises a worker's ``WorkerFatal`` error, or BackendError when workers
         keep dying as they start."""
+        import time
         from multiprocessing.connection import wait
 
+        self._started = time.time()
         pending = deque(tasks)
         slots = [_Slot(i, self.devices[i]) for i in range(min(self.workers, len(tasks)))]
         startup_deaths = 0
@@ -291,6 +293,35 @@ class LocalPool:
                 for it in remaining:
                     self.on_result(it.id, "failed", line)
 
+    def _drain(self, s: _Slot) -> None:
+        """Hand on the results a worker has sent and no one has read yet (the run stops:
+        a frame it finished is reported as finished, not as pending)."""
+        try:
+            while s.conn.poll():
+                self.dispatch(s.conn.recv(), s)
+        except Exception:       # its end of the pipe is gone, or a message we cannot use: stop here
+            pass
+
+    def _settle(self, s: _Slot) -> None:
+        """The items a stopped worker held that no result names: rendered when this run
+        wrote them whole (the image and its record, after the run began), as a worker
+        killed between writing a frame and saying so leaves them; else left pending."""
+        import os
+
+        from .resume import item_done
+
+        for task in s.tasks:
+            for it in task.items:
+                if it.id in s.finished:
+                    continue
+                try:
+                    fresh = os.stat(it.output).st_mtime >= getattr(self, "_started", 0.0) - 1.0
+                except OSError:
+                    continue
+                if fresh and item_done(it, self.plan.specs[it.spec]):
+                    s.finished.add(it.id)
+                    self.on_result(it.id, "rendered", {})
+
     def _shutdown(self, slots: list[_Slot], graceful: bool) -> None:
         for s in slots:
             if s.proc is None:
@@ -300,6 +331,8 @@ class LocalPool:
                     s.conn.send(Stop())
                 except (BrokenPipeError, OSError):
                     pass
+            else:
+                self._drain(s)
         for s in slots:
             if s.proc is None:
                 continue
@@ -311,6 +344,9 @@ class LocalPool:
             if s.proc.is_alive():  # pragma: no cover
                 s.proc.kill()
                 s.proc.join(timeout=5)
+            if not graceful:
+                self._drain(s)          # what it sent before it stopped is still in the pipe
+                self._settle(s)
             try:
                 s.conn.close()
             except OSError:
