@@ -608,4 +608,11 @@ def test_sigterm_to_a_batch_of_two_workers_reports_every_finished_frame(tmp_path
     rep = json.loads((root / "batch-report.json").read_text())
     done = {r["output"] for r in rep["results"] if r["status"] == "rendered"}
     assert rep["interrupted"] is True and 4 <= len(images) < 150
-    assert done == images and rep["pending"] == 150 - len(images), sorted(images ^ done)
+    assert done <= images and rep["pending"] == 150 - len(done), sorted(done - images)
+    import hashlib
+
+    for name in images - done:          # a worker stopped between an image and its record: not done
+        record = root / f"{name}.json"
+        assert not record.exists() or json.loads(record.read_text())["batch"]["image_sha256"] != \
+            hashlib.sha256((root / name).read_bytes()).hexdigest(), name
+    assert len(images - done) <= 2, sorted(images - done)         # at most one a worker
