@@ -1,4 +1,4 @@
-"""Every file npr writes goes through here: atomic writes, write errors, folder locks.
+"""Every file npr writes goes through here: atomic writes, write errors, checks before writing.
 
 A write goes to a temporary file in the destination folder, which is renamed over the
 destination when complete, so an interrupted run never leaves a truncated file and a
@@ -8,25 +8,27 @@ files that belong together (an image and its record) are staged first and rename
 after, so a full disk never replaces one without the other.  A failed write is an
 ``OutputError`` naming the file and the cause (disk full, read-only, ...).
 
-``FolderLock`` is the advisory lock of an output folder (``.npr-lock``): a second
-writer is refused with who holds it; a lock left by a killed run is no lock.  See
-docs/security.md.
+The advisory lock of an output folder is :mod:`nprcli.locks`.
+
+Two helpers open files of fixed names: ``open_own_file`` (a file npr writes in place
+inside a user's folder, such as the lock: never through a symbolic link, only a regular
+file of one link) and ``read_input`` (an input file read whole: a regular file of a
+bounded size, so a link to ``/dev/zero`` or a named pipe is an error naming it, not a
+hang or a ``MemoryError``).
 """
 
 from __future__ import annotations
 
 import errno
 import hashlib
-import json
 import os
-import socket
+import stat
 import tempfile
-import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from .errors import OutputError
+from .errors import NprError, OutputError
 
 
 def _umask() -> int:
@@ -188,16 +190,30 @@ class Staged:
 
 
 def file_sha256(path: str | os.PathLike) -> str:
-    """sha256 of a file's contents, read in 1 MiB chunks (``OSError`` when it cannot be read)."""
+    """sha256 of a file's contents, read in 1 MiB chunks (``OSError`` when it cannot be
+    read, or is not a regular file: a named pipe must not block, ``/dev/zero`` not run on)."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    with open(fd, "rb", closefd=True) as fh:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise OSError(errno.EINVAL, f"{file_kind(st.st_mode)}, not a regular file", str(path))
+        os.set_blocking(fd, True)
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
 
 
 def remove_file(path: str | os.PathLike, action: str = "remove") -> None:
-    """Remove ``path`` if it exists; any other failure is the ``OutputError`` naming it."""
+    """Remove ``path`` if it exists; any other failure is the ``OutputError`` naming it.
+    Nothing there is nothing to do, also where nothing could be removed (a read-only disk
+    answers ``unlink`` of a missing file with "read-only", not "missing")."""
+    try:
+        os.lstat(path)
+    except FileNotFoundError:
+        return
+    except OSError:
+        pass
     try:
         Path(path).unlink()
     except FileNotFoundError:
@@ -221,10 +237,11 @@ def file_states(files: Iterable[str | os.PathLike]) -> tuple:
 
 @contextmanager
 def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[None]:
-    """Stage ``data`` for ``path`` (``None``: nothing), run the block (which writes the
-    file it belongs with), then rename it into place; if the block fails, the staged file
-    is removed and ``path`` stays as it was.  Staging first means a full disk replaces
-    neither file."""
+    """Stage ``data`` for ``path``, run the block (which writes the file it belongs with),
+    then rename it into place; if the block fails, the staged file is removed and ``path``
+    stays as it was.  Staging first means a full disk replaces neither file.  ``data``
+    None: no file belongs with it any more, so one left at ``path`` by an earlier run (a
+    sidecar that would describe the new file) is removed once the block has written."""
     staged = Staged(path, data) if data is not None else None
     try:
         yield
@@ -234,11 +251,15 @@ def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[No
         raise
     if staged is not None:
         staged.commit()
+    else:
+        remove_file(path, "remove the earlier")
 
 
-def write_together(files: Iterable[tuple[str | os.PathLike, bytes]]) -> None:
+def write_together(files: Iterable[tuple[str | os.PathLike, bytes]], stale: Iterable[str | os.PathLike] = ()) -> None:
     """Write several files that belong together: all are written to temporary files
-    first (a full disk fails here, replacing none), then renamed in the given order."""
+    first (a full disk fails here, replacing none), then renamed in the given order; then
+    the ``stale`` files (companions an earlier run wrote that no longer belong, such as a
+    sidecar when sidecars are off) are removed."""
     staged: list[Staged] = []
     try:
         for path, data in files:
@@ -254,6 +275,131 @@ def write_together(files: Iterable[tuple[str | os.PathLike, bytes]]) -> None:
             for rest in staged[i + 1:]:
                 rest.abort()
             raise
+    for path in stale:
+        remove_file(path, "remove the earlier")
+
+
+# --------------------------------------------------------------------------- files of fixed names
+
+_KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a named pipe"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link"))
+
+
+def file_kind(mode: int) -> str:
+    """What a ``st_mode`` is, in words ("a regular file", "a named pipe", ...)."""
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "a regular file" if stat.S_ISREG(mode) else "not a regular file"
+
+
+def open_own_file(path: str | os.PathLike, what: str = "file") -> int:
+    """Open (creating it if missing) ``path``, a file of a fixed name that npr writes in
+    place inside a user's folder, for reading and writing; returns the descriptor.
+
+    Never through a symbolic link (``O_NOFOLLOW``: a planted ``.npr-lock`` link must not
+    truncate the file it points to), created with ``O_EXCL`` when missing, and only a
+    regular file with one link (a hard link to another file is refused too).  Anything
+    else is an ``OutputError`` naming the file."""
+    path = Path(path)
+    nofollow = getattr(os, "O_NOFOLLOW", 0)
+    base = os.O_RDWR | nofollow | getattr(os, "O_CLOEXEC", 0)
+    while True:
+        try:
+            return os.open(path, base | os.O_CREAT | os.O_EXCL, FILE_MODE)
+        except FileExistsError:
+            pass
+        except OSError as exc:
+            raise write_error(exc, path, f"create the {what}") from None
+        try:
+            fd = os.open(path, base | getattr(os, "O_NONBLOCK", 0))
+        except FileNotFoundError:
+            continue             # removed meanwhile: create it
+        except OSError as exc:
+            try:
+                kind = file_kind(os.lstat(path).st_mode)
+            except OSError:
+                kind = None
+            if exc.errno in (errno.ELOOP, errno.EMLINK) or kind == "a symbolic link":
+                raise _not_own(path, what, "a symbolic link") from None
+            if kind not in (None, "a regular file"):
+                raise _not_own(path, what, kind) from None
+            raise write_error(exc, path, f"open the {what}") from None
+        st = os.fstat(fd)
+        problem = None
+        if not stat.S_ISREG(st.st_mode):
+            problem = file_kind(st.st_mode)
+        elif st.st_nlink != 1:
+            problem = f"a file with {st.st_nlink} hard links"
+        if problem is not None:
+            os.close(fd)
+            raise _not_own(path, what, problem)
+        try:
+            os.set_blocking(fd, True)
+        except OSError:
+            pass
+        return fd
+
+
+def _not_own(path: Path, what: str, kind: str) -> OutputError:
+    return OutputError(f"{what} {path} is {kind}, not a file npr made", None,
+                       "npr never writes through a link; remove it, or write somewhere else")
+
+
+#: bytes of a text input (TOML, JSON, MTL, GLSL, records) read at most
+TEXT_LIMIT = 32 << 20
+
+
+def read_input(path: str | os.PathLike, what: str = "file", *, limit: int = TEXT_LIMIT, follow: bool = True,
+               error: type[NprError] = NprError, where: str | None = None) -> bytes:
+    """The bytes of ``path``, an input read whole: a regular file (a folder, a named pipe
+    or a device such as ``/dev/zero`` is refused before anything is read, without
+    blocking) of at most ``limit`` bytes; ``follow`` False refuses a symbolic link (files
+    of fixed names npr finds in its output folders).  Every refusal is an ``error``
+    (``NprError`` subclass) naming the file and what it is."""
+    path = Path(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    if not follow:
+        flags |= getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise error(f"{what} not found: {path}", where, "check the path") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP and not follow:
+            raise error(f"{what} {path} is a symbolic link", where, "npr does not read such files through links; "
+                        "remove it") from None
+        if exc.errno == errno.EISDIR:
+            raise error(f"{what} {path} is a folder, not a file", where, "give a file") from None
+        raise error(f"cannot read {what} {path} ({exc.strerror or exc})", where, "check the file") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{what} {path} is {file_kind(st.st_mode)}, not a regular file", where,
+                        "give a regular file")
+        if st.st_size > limit:
+            raise error(f"{what} {path} is {_mb(st.st_size)}, larger than npr reads ({_mb(limit)})", where,
+                        "check that it is the right file")
+        os.set_blocking(fd, True)
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:          # grew while read
+                raise error(f"{what} {path} is larger than npr reads ({_mb(limit)})", where,
+                            "check that it is the right file")
+        return b"".join(chunks)
+    except OSError as exc:
+        raise error(f"cannot read {what} {path} ({exc.strerror or exc})", where, "check the file") from None
+    finally:
+        os.close(fd)
+
+
+def _mb(n: int) -> str:
+    return f"{n / 2**20:.1f} MB" if n >= 2**20 else f"{n} bytes"
 
 
 # --------------------------------------------------------------------------- checks before writing
@@ -299,179 +445,22 @@ def free_bytes(folder: str | os.PathLike) -> int | None:
     return int(st.f_bavail) * int(st.f_frsize)
 
 
-def check_writable(folder: str | os.PathLike, need_bytes: int = 0) -> Path:
+def check_writable(folder: str | os.PathLike, need_bytes: int = 0, what: str = "the output folder") -> Path:
     """Make ``folder`` and prove it writable (a probe file, removed) with at least
-    ``need_bytes`` free; an ``OutputError`` naming the folder and the cause otherwise."""
+    ``need_bytes`` free; an ``OutputError`` naming the folder (``what`` it is) and the
+    cause otherwise."""
     folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise write_error(exc, folder, "create the output folder") from None
+        raise write_error(exc, folder, f"create {what}") from None
     try:
         fd, probe = tempfile.mkstemp(prefix=".npr-probe.", suffix=".part", dir=folder)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise write_error(exc, folder, "write in the output folder") from None
+        raise write_error(exc, folder, f"write in {what}") from None
     free = free_bytes(folder)
     if free is not None and free < need_bytes:
         raise write_error(OSError(errno.ENOSPC, "no space"), folder, f"write {need_bytes} bytes in")
     return folder
-
-
-# --------------------------------------------------------------------------- folder locks
-
-LOCK_NAME = ".npr-lock"
-_NO_FLOCK = (errno.ENOLCK, errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS)
-
-
-def _holder(path: Path) -> str:
-    try:
-        info = json.loads(path.read_text() or "{}")
-        text = f"pid {info['pid']} on {info['host']}"
-        if info.get("purpose"):
-            text += f" ({info['purpose']}"
-            text += f", since {info['since']})" if info.get("since") else ")"
-        return text
-    except (OSError, ValueError, KeyError, TypeError):
-        return "another process"
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-class FolderLock:
-    """The advisory lock of an output folder: ``folder/.npr-lock`` (``name``), held with
-    ``flock`` while a run writes there, released when it ends or dies.
-
-    ``shared`` locks (the shards of one batch) may be held together; an exclusive lock
-    excludes every other.  ``wait`` seconds are spent retrying before a busy lock is an
-    ``OutputError`` naming the folder and its holder.  A lock file left by a killed run
-    is not held by anyone, so it is taken over.  On a filesystem without ``flock`` an
-    exclusive lock falls back to a pid file (stale when its process is gone).
-    """
-
-    def __init__(self, folder: str | os.PathLike, *, shared: bool = False, name: str = LOCK_NAME,
-                 purpose: str = "npr", wait: float = 0.0) -> None:
-        self.folder = Path(folder)
-        self.path = self.folder / name
-        self.shared = shared
-        self.purpose = purpose
-        self.wait = wait
-        self.fd: int | None = None
-        self._pidfile = False
-
-    def _info(self) -> bytes:
-        return json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "purpose": self.purpose,
-                           "since": time.strftime("%Y-%m-%d %H:%M:%S")}).encode()
-
-    def _busy(self) -> OutputError:
-        return OutputError(f"output folder {self.folder} is in use by {_holder(self.path)}", str(self.path),
-                           "wait for that run to finish or write somewhere else (-o); a lock left by a "
-                           "killed run is taken over by the next run")
-
-    def acquire(self) -> "FolderLock":
-        import fcntl
-
-        try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise write_error(exc, self.folder, "create the output folder") from None
-        deadline = time.monotonic() + self.wait
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, FILE_MODE)
-            except OSError as exc:
-                raise write_error(exc, self.path, "create the lock file") from None
-            try:
-                fcntl.flock(fd, (fcntl.LOCK_SH if self.shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
-            except BlockingIOError:
-                os.close(fd)
-                if time.monotonic() < deadline:
-                    time.sleep(0.05)
-                    continue
-                raise self._busy() from None
-            except OSError as exc:
-                os.close(fd)
-                if exc.errno in _NO_FLOCK:
-                    return self._acquire_pidfile(deadline)
-                raise write_error(exc, self.path, "lock") from None
-            try:
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if not same:       # removed by the holder that released it: lock the new one
-                os.close(fd)
-                continue
-            if not self.shared or os.fstat(fd).st_size == 0:
-                try:
-                    os.ftruncate(fd, 0)
-                    os.pwrite(fd, self._info(), 0)
-                except OSError:
-                    pass       # the lock holds; its note is informational
-            self.fd = fd
-            return self
-
-    def _acquire_pidfile(self, deadline: float) -> "FolderLock":
-        if self.shared:
-            return self          # shards on such a filesystem: each shard's own lock still holds
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL, FILE_MODE)
-            except FileExistsError:
-                try:
-                    info = json.loads(self.path.read_text() or "{}")
-                    stale = info.get("host") == socket.gethostname() and not _pid_alive(int(info["pid"]))
-                except (OSError, ValueError, KeyError, TypeError):
-                    stale = False
-                if stale:
-                    try:
-                        os.unlink(self.path)
-                    except OSError:
-                        pass
-                    continue
-                if time.monotonic() < deadline:
-                    time.sleep(0.05)
-                    continue
-                raise self._busy() from None
-            except OSError as exc:
-                raise write_error(exc, self.path, "create the lock file") from None
-            os.write(fd, self._info())
-            self.fd, self._pidfile = fd, True
-            return self
-
-    def release(self) -> None:
-        """Release the lock (and remove the lock file when no one else holds it)."""
-        import fcntl
-
-        fd, self.fd = self.fd, None
-        if fd is None:
-            return
-        try:
-            if self._pidfile:
-                os.unlink(self.path)
-            elif not self.shared:
-                os.unlink(self.path)
-            else:
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    os.unlink(self.path)
-                except OSError:
-                    pass     # other shards still hold it
-        except OSError:
-            pass
-        finally:
-            os.close(fd)
-
-    def __enter__(self) -> "FolderLock":
-        return self.acquire() if self.fd is None else self
-
-    def __exit__(self, *exc) -> None:
-        self.release()

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import os
+import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,7 @@ import numpy as np
 
 from .beside import Building, Failed, Forked
 from .errors import MeshError
-from .fileio import file_sha256
+from .fileio import file_kind, file_sha256
 from .geometry.creases import MIN_LENGTH
 from .geometry.normals import smooth_normals_with_creases, unit_face_normals
 from .geometry.weld import unique_ints, unique_rows, weld
@@ -215,34 +216,47 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
 
     p = Path(path)
     where = str(path)
-    if not p.exists():
-        raise MeshError(f"mesh file not found: {where}", None, "check the path")
-    if p.is_dir():
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        raise MeshError(f"mesh file not found: {where}", None, "check the path") from None
+    except OSError as exc:
+        raise MeshError(f"cannot read mesh file {where} ({exc.strerror or exc})", None, "check the file") from None
+    if stat.S_ISDIR(st.st_mode):
         raise MeshError(f"mesh path is a folder, not a file: {where}", None, "give a mesh file")
     ext = p.suffix.lower()
     if ext not in MESH_FORMATS:
         raise MeshError(f"unsupported mesh format {ext or '(no extension)'!r}", where,
                         f"use one of {', '.join(MESH_FORMATS)}")
-    if p.stat().st_size == 0:
+    if not stat.S_ISREG(st.st_mode):
+        raise MeshError(f"mesh file {where} is {file_kind(st.st_mode)}, not a regular file", None,
+                        "give a mesh file")
+    if st.st_size == 0:
         raise MeshError("mesh file is empty", where, "re-export the mesh")
-    from .inputs import texture_problems  # trimesh drops these quietly: say which and why
+    from .inputs import mesh_resolver, texture_problems  # trimesh drops these quietly: say which and why
 
     sha = file_sha256(p)
     blob = _cache_key(p, sha, crease_angle, crease_length) if meshcache.folder() else None
-    md = _from_cache(meshcache.load(blob)) if blob else None
+    md = _from_cache(meshcache.load(blob), blob) if blob else None
     if md is not None:
         md.name, md.source, md.sha256 = p.stem, str(p.resolve()), sha
         md.warnings = texture_problems(p)
         return md
-    plain = None
+    plain = text = None
     if ext == ".obj":       # the plainest OBJs (scans) without trimesh or its per-line reader
         from .objplain import read_plain_obj
 
-        plain = read_plain_obj(p.read_bytes())
+        data = p.read_bytes()
+        plain = read_plain_obj(data)
+        if plain is None:
+            text = _mesh_text(data, ext, where)
+        del data
     elif ext == ".ply":     # binary PLY scans: positions and triangles as numpy records
         from .plyplain import read_plain_ply
 
         plain = read_plain_ply(p.read_bytes())
+    elif ext in (".off", ".stl"):
+        text = _mesh_text(p.read_bytes(), ext, where)
     meta = dict(name=p.stem, source=str(p.resolve()), sha256=sha, crease_angle=crease_angle,
                 crease_length=crease_length, where=where)
     if plain is not None:
@@ -254,7 +268,14 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                scene = trimesh.load_scene(str(p), process=False)
+                if text is None:
+                    scene = trimesh.load_scene(str(p), process=False, resolver=mesh_resolver(p))
+                else:          # text in another encoding than UTF-8, decoded here
+                    import io
+
+                    scene = trimesh.load_scene(io.StringIO(text), file_type=ext[1:], process=False,
+                                               resolver=mesh_resolver(p))
+                    text = None
         except Exception as exc:
             msg = " ".join(str(exc).split())[:160] or type(exc).__name__
             raise MeshError(f"cannot read mesh ({msg})", where,
@@ -268,6 +289,28 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
     if blob:
         _to_cache(blob, md)
     return md
+
+
+def _mesh_text(data: bytes, ext: str, where: str) -> str | None:
+    """For the text formats (OBJ, OFF; STL unless it is binary): a MeshError when ``data``
+    is not text (binary bytes: a NUL), the text decoded as Latin-1 when it is not UTF-8
+    (comments and names written by older tools), None when UTF-8 (trimesh reads the file)."""
+    if ext == ".stl" and len(data) >= 84:
+        count = int.from_bytes(data[80:84], "little")
+        if 84 + 50 * count == len(data):
+            return None                           # a binary STL
+    nul = data.find(b"\0")
+    if nul >= 0:
+        kind = ext[1:].upper()
+        what = (f"neither a binary STL (its {len(data)} bytes do not fit the triangle count it states) nor a "
+                "text STL" if ext == ".stl" else f"not a text {kind} file")
+        raise MeshError(f"cannot read mesh ({what}: binary data at byte {nul})", where,
+                        f"check that the file is a valid {kind} file")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+    return None
 
 
 def _cache_key(p: Path, sha: str, crease_angle: float, crease_length: float) -> str:
@@ -301,7 +344,34 @@ def _to_cache(blob: str, md: MeshData) -> None:
     meshcache.store(blob, arrays, textures, meta)
 
 
-def _from_cache(hit: dict | None) -> MeshData | None:
+def _index_problem(hit: dict, n_materials: int) -> str | None:
+    """What is out of range in a stored mesh (after its constant rows are expanded), or
+    None: every render array one row per render vertex, every index inside what it
+    indexes, every coordinate finite."""
+    n, v = len(hit["r_positions"]), len(hit["vertices"])
+    for k in ("r_vertex", "r_normals", "r_uvs", "r_colors", "r_ids"):
+        if len(hit[k]) != n:
+            return f"{k} has {len(hit[k])} rows for {n} render vertices"
+    idx, rv = hit["r_indices"], hit["r_vertex"]
+    if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= n):
+        return f"r_indices reach {int(idx.max())} of {n} render vertices"
+    if rv.size and (int(rv.min()) < 0 or int(rv.max()) >= v):
+        return f"r_vertex reaches {int(rv.max())} of {v} vertices"
+    mats = hit["r_ids"][:, 1]
+    if mats.size and (not np.all(np.isfinite(mats)) or mats.min() < 1 or mats.max() > n_materials):
+        return f"a material id outside 1..{n_materials}"
+    g = hit["groups"]
+    if g.size and (g.min() < 0 or np.any(g[:, 0] + g[:, 1] > len(idx)) or g[:, 2].max() >= n_materials):
+        return "a material group outside the faces or materials"
+    if any(i < 0 or i >= n_materials for i in hit["textures"]):
+        return "a texture of no material"
+    for k in ("vertices", "r_positions", "hull", "center"):
+        if not np.all(np.isfinite(hit[k])):
+            return f"{k} not finite"
+    return None
+
+
+def _from_cache(hit: dict | None, blob: str = "") -> MeshData | None:
     from . import meshcache
 
     if hit is None:
@@ -310,7 +380,12 @@ def _from_cache(hit: dict | None) -> MeshData | None:
         meta = hit["meta"]
         n = len(hit["r_positions"])
         for k in meta["constant"]:
+            if k not in meshcache.ARRAYS or len(hit[k]) != 1:
+                raise ValueError(f"{k} is no constant row")
             hit[k] = constant_rows(hit[k][0], n)
+        problem = _index_problem(hit, len(meta["materials"]))
+        if problem:
+            raise ValueError(problem)
         materials = []
         for i, (name, color) in enumerate(meta["materials"]):
             tex = hit["textures"].get(i)
@@ -318,13 +393,15 @@ def _from_cache(hit: dict | None) -> MeshData | None:
                 from PIL import Image
 
                 tex = Image.fromarray(np.ascontiguousarray(tex), "RGBA")
-            materials.append(Material(name=name, base_color=tuple(color), texture=tex))
+            materials.append(Material(name=str(name), base_color=tuple(float(c) for c in color), texture=tex))
         md = MeshData(name="", source=None, sha256=None, materials=materials, objects=list(meta["objects"]),
                       has_uv=bool(meta["has_uv"]), scale=float(meta["scale"]),
                       crease_angle=float(meta["crease_angle"]), crease_length=float(meta["crease_length"]),
                       uv_density=float(meta["uv_density"]), format=meta["format"],
                       **{k: hit[k] for k in meshcache.ARRAYS})   # read fresh: no copy
-    except (KeyError, ValueError, TypeError):
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        if blob:
+            meshcache.rejected(blob, str(exc) if isinstance(exc, ValueError) else f"meta lacks {exc}")
         return None
     md._cache["groups"] = [tuple(int(x) for x in g) for g in hit["groups"]]
     md._cache[("hull",)] = np.array(hit["hull"])
@@ -391,6 +468,11 @@ def _is_placeholder(mat, color, tex) -> bool:
 
 
 def _check_part(v: np.ndarray, f: np.ndarray, where: str) -> None:
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise MeshError(f"mesh has vertices of {v.shape[1] if v.ndim == 2 else v.ndim} coordinates, not three "
+                        "(a 'v' line with two numbers?)", where, "repair the mesh: every vertex needs x, y and z")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise MeshError("mesh has faces that are not triangles", where, "repair the mesh")
     if not np.all(np.isfinite(v)):
         raise MeshError("mesh has NaN or infinite vertex coordinates", where,
                         "repair the mesh (e.g. remove the broken vertices) and export it again")
@@ -574,6 +656,16 @@ def topology_normals(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return fn, vnorm
 
 
+def _radius(verts: np.ndarray, center: np.ndarray) -> tuple[float, float]:
+    """The largest distance of ``verts`` from ``center`` as (s, k), the distance being
+    s * k: coordinates near 1e308 square past the largest float (and the distance itself
+    may be past it), so the offsets are divided by their largest component s first."""
+    scale = float(np.max(np.abs(verts - center))) if len(verts) else 0.0
+    if not np.isfinite(scale) or scale <= 0:
+        return scale, 1.0
+    return scale, float(np.linalg.norm((verts - center) / scale, axis=1).max())
+
+
 def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, materials, objects, *,
                     name, source, sha256, crease_angle=40.0, crease_length=MIN_LENGTH, where="mesh",
                     uv_mask=None) -> MeshData:
@@ -601,12 +693,14 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     if uvs is not None and uv_mask is None:
         uv_mask = np.ones(len(verts), bool)
     lo, hi = verts.min(axis=0), verts.max(axis=0)
-    center = (lo + hi) / 2.0
-    radius = float(np.linalg.norm(verts - center, axis=1).max())
-    if not np.isfinite(radius) or radius <= 0:
+    center = lo / 2.0 + hi / 2.0                # (no overflow near the largest floats)
+    spread, k = _radius(verts, center)
+    if not np.isfinite(spread) or spread <= 0:
         raise MeshError("mesh has zero extent (all vertices coincide)", where, "give a real surface")
+    with np.errstate(over="ignore"):
+        radius = spread * k                     # (inf past the largest float: kept, never divided by)
     # welded topology
-    wv, inv = weld((verts - center) / radius, 2.0**-21)   # about 5e-7 of the bounding radius
+    wv, inv = weld((verts - center) / spread / k, 2.0**-21)   # about 5e-7 of the bounding radius
     del verts
     # topology indices in int32 through the build (half the bytes of every per-corner
     # array); keys that combine two indices are widened where they are made

@@ -29,7 +29,7 @@ import numpy as np
 from ._version import __version__
 from .camera import Camera, framed, resolve_axes, turntable_azimuths
 from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
-from .errors import PresetError
+from .errors import PresetError, StyleError
 from .fileio import file_states
 from .mesh import MeshData, from_trimesh, load_mesh
 from .registry import find_preset, registry
@@ -70,14 +70,17 @@ def resolve_config(style: str | None = None, presets: Iterable[str] | str | None
             raise PresetError(f"unknown option {k!r}", "render options",
                               f"valid: {', '.join(sorted([*OPTION_KEYS, 'params', *SCHEMA]))}")
     # the style: explicit > --set style= > last preset naming one > default
-    name = style or set_layer.get("style")
+    name, source = (style, "--style") if style else (set_layer.get("style"), "--set style")
     if name is None:
         for p in reversed(loaded):
             if p.style:
-                name = p.style
+                name, source = p.style, str(p.path)
                 break
     name = name or "toon"
-    st = reg.get(name)
+    try:
+        st = reg.get(name)
+    except StyleError as exc:        # named where the name came from (a preset file, --set, --style)
+        raise StyleError(exc.what, source if exc.where == "--style" else exc.where, exc.hint) from None
     layers = [Layer(f"style {st.name!r} defaults", st.defaults)]
     for p in loaded:
         # a preset made for another style lends its camera/light/render values,
@@ -154,18 +157,27 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     if getattr(mesh, "_texture_path", None) == texture:
         return mesh
     import copy
+    import io
+    import warnings
 
     from PIL import Image, UnidentifiedImageError
 
     from .errors import PresetError
+    from .fileio import read_input
+    from .inputs import NAMED_LIMIT, pillow_refusal
     from .mesh import Material, constant_row, constant_rows
 
+    where = "render.texture / --texture"
+    # bounded, a regular file (a named pipe or a device is named, never waited on or read whole)
+    data = read_input(texture, "texture file", limit=NAMED_LIMIT, error=PresetError, where=where)
     try:
-        with Image.open(texture) as im:
-            img = im.convert("RGBA")
-    except FileNotFoundError:
-        raise PresetError(f"texture file not found: {texture}", "render.texture / --texture",
-                          "check the path") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)   # large, not too large: used
+            with Image.open(io.BytesIO(data)) as im:
+                img = im.convert("RGBA")
+    except Image.DecompressionBombError as exc:
+        raise PresetError(f"texture {texture} {pillow_refusal(exc)}", "render.texture / --texture",
+                          "downscale it: Pillow opens no image this large") from None
     except (UnidentifiedImageError, OSError) as exc:
         raise PresetError(f"cannot read texture {texture} ({exc})", "render.texture / --texture",
                           "give a PNG or JPEG image") from None

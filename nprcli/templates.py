@@ -9,6 +9,7 @@ output root and never leaves it.  See docs/security.md.
 from __future__ import annotations
 
 import os
+import re
 import string
 from pathlib import Path
 from typing import Iterable, Mapping
@@ -26,6 +27,29 @@ def safe_component(text: str) -> str:
     if out.strip(".") == "":
         out = "_" * max(1, len(out))
     return out
+
+
+#: the format specs a template field may have: Python's mini-language without the ``c``
+#: (character) and ``n`` (locale) types, a fill character from letters, digits, ``_`` and
+#: ``-`` (no separator, control character or newline: one name, one component), and a
+#: width and precision that make a name, not megabytes of one
+_SPEC = re.compile(r"(?:(?P<fill>.)?(?P<align>[<>=^]))?[-+ ]?z?#?0?(?P<width>\d+)?[,_]?(?:\.(?P<prec>\d+))?"
+                   r"(?P<type>[bdoxXeEfFgGs%])?", re.S)
+_FILL = set(string.ascii_letters + string.digits + "_-")
+MAX_WIDTH, MAX_PRECISION = 64, 20
+
+
+def spec_problem(spec: str) -> str | None:
+    """Why the format spec ``spec`` of a template field is refused, or None."""
+    m = _SPEC.fullmatch(spec)
+    if m is None:
+        return ("is not a format spec npr writes names with (digits, width, precision and a type of "
+                "b d o x X e E f F g G s %; no c)")
+    if m.group("fill") is not None and m.group("fill") not in _FILL:
+        return f"fills with {m.group('fill')!r} (a fill character is a letter, a digit, _ or -)"
+    if int(m.group("width") or 0) > MAX_WIDTH or int(m.group("prec") or 0) > MAX_PRECISION:
+        return f"is wider than names are ({MAX_WIDTH} characters, {MAX_PRECISION} digits)"
+    return None
 
 
 def _fields_text(fields: Iterable[str]) -> str:
@@ -75,6 +99,11 @@ def check_template(template, samples: Mapping[str, object], *, where: str, key: 
         if spec and ("{" in spec or "}" in spec):
             raise PresetError(f"field {{{name}:{spec}}} in output template {template!r} nests a field", loc,
                               "write a literal format spec, e.g. {frame:04d}")
+        problem = spec_problem(spec) if spec else None
+        if problem:
+            raise PresetError(f"format spec {spec!r} of field {{{name}}} in output template {template!r} {problem}",
+                              loc,
+                              "write e.g. {frame:04d} or {azimuth:.0f}")
     used = {name for _, name, _, _ in parsed if name is not None}
     for need in required:
         if need not in used:
@@ -108,6 +137,36 @@ def inside(root: Path, name: str, *, where: str, template: str | None = None) ->
         raise PresetError(f"{what}, which is outside the output root {root}", where,
                           "remove '..' from the template; choose another folder with -o")
     return out
+
+
+def check_real_folders(root: Path, files: Iterable[str | os.PathLike], *, where: str) -> None:
+    """The folders of ``files`` (names below ``root``, as :func:`inside` gives them) stay
+    inside ``root`` on the disk too: a folder on the way that is a symbolic link leading
+    out of the root (``pack/ball -> ~/Pictures``, planted in a downloaded model pack) is a
+    PresetError naming it, before anything is written.  Links that stay inside are fine."""
+    root = Path(os.path.abspath(root))
+    real_root = os.path.realpath(root)
+    seen: set[Path] = set()
+    for f in files:
+        folder = Path(os.path.abspath(f)).parent
+        try:
+            parts = folder.relative_to(root).parts
+        except ValueError:
+            continue
+        cur = root
+        for part in parts:
+            cur = cur / part
+            if cur in seen:
+                continue
+            seen.add(cur)
+            if os.path.islink(cur):
+                target = os.path.realpath(cur)
+                if os.path.commonpath([target, real_root]) != real_root:
+                    raise PresetError(f"output folder {cur} is a symbolic link to {target}, outside the output "
+                                      f"root {root}", where,
+                                      "npr writes below its root only: remove the link, or give that folder as -o")
+            elif not os.path.lexists(cur):
+                break
 
 
 def check_distinct(template: str, values: Iterable[Mapping[str, object]], *, where: str, key: str) -> list[str]:

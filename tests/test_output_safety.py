@@ -103,6 +103,25 @@ def test_an_absolute_or_home_template_is_refused(tmp_path, line):
     assert "jobs[0].output" in one_error_line(res) and files_under(tmp_path) == before
 
 
+@pytest.mark.parametrize("template,needle", [
+    ("{mesh}/{frame:c}.png", "is not a format spec"),
+    ("{mesh}/{frame:\\n>5}.png", "fills with '\\n'"),
+    ("{mesh}/{frame:\\u0001^5d}.png", "fills with '\\x01'"),
+    ("{mesh:/<9}/{frame}.png", "fills with '/'"),
+    ("{mesh}/{frame:.>5}.png", "fills with '.'"),
+])
+def test_a_format_spec_that_makes_odd_names_is_refused(tmp_path, template, needle):
+    ball(tmp_path / "m" / "ball.obj")
+    (tmp_path / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m/ball.obj"]\noutput = "{template}"\n'
+                                        'styles = ["toon"]\nviews = { azimuths = [0, 90] }\n')
+    before = files_under(tmp_path)
+    res = run(["batch", str(tmp_path / "jobs.toml"), "--dry-run"])
+    assert res.exit_code == 2, res.output
+    err = one_error_line(res)
+    assert needle in err and "jobs[0].output" in err, err
+    assert files_under(tmp_path) == before
+
+
 def test_labels_and_job_names_become_one_path_component(tmp_path):
     from nprcli import batch
 
@@ -125,7 +144,10 @@ PATTERNS = [
     ("{frame[0]}.png", "attribute or index access"),
     ("{frame!r}.png", "conversion"),
     ("{frame:{azimuth}}.png", "nests a field"),
-    ("{frame:q}.png", "bad output template"),
+    ("{frame:q}.png", "is not a format spec"),
+    ("{frame:c}.png", "is not a format spec"),
+    ("{frame:/>6}.png", "fills with '/'"),
+    ("{frame:999999999d}.png", "wider than names are"),
     ("{frame:.0f}{azimuth:.0f}.txt", "image format"),
 ]
 
@@ -158,7 +180,7 @@ def test_turntable_pattern_with_a_folder_writes_one_file_per_frame(tmp_path, eng
 
 
 def test_a_second_writer_is_refused_and_a_lock_left_by_a_killed_run_is_taken_over(tmp_path, engine):
-    from nprcli.fileio import LOCK_NAME, FolderLock
+    from nprcli.locks import LOCK_NAME, FolderLock
 
     ball(tmp_path / "m" / "ball.obj")
     root = tmp_path / "out"
@@ -183,6 +205,56 @@ def test_a_second_writer_is_refused_and_a_lock_left_by_a_killed_run_is_taken_ove
         res = run([*args, "--shard", "1/1"])
         assert res.exit_code == 0, res.output
     assert not (root / LOCK_NAME).exists()
+
+
+def test_a_root_inside_or_above_a_root_in_use_is_refused(tmp_path, engine):
+    from nprcli.locks import FolderLock
+
+    ball(tmp_path / "m" / "ball.obj")
+    root = tmp_path / "n"
+
+    def batch(out, *extra):
+        return run(["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(out), "-j", "0",
+                    "-q", *extra])
+
+    with FolderLock(root, purpose="npr batch", tree=True):          # a batch writes n
+        for args in (["batch", root / "ball"], ["turntable", root / "ball" / "spin"],
+                     ["render", root / "ball" / "x.png"]):
+            if args[0] == "batch":
+                res = batch(args[1])
+            elif args[0] == "turntable":
+                res = run(["turntable", "--style", "toon", *TINY, "-n", "2", "-o", str(args[1]), "-q"])
+            else:
+                res = run(["render", "--style", "toon", *TINY, "-o", str(args[1]), "-q"])
+            assert res.exit_code == 2, (args, res.output)
+            err = one_error_line(res)
+            assert f"lies inside {root}, which pid {os.getpid()}" in err and "npr batch" in err, err
+        assert not (root / "ball" / "toon").exists() and not (root / "ball" / "x.png").exists()
+    with FolderLock(root / "ball", purpose="npr batch", tree=True):  # a batch writes n/ball
+        res = batch(root)
+        assert res.exit_code == 2, res.output
+        assert f"output folder {root} holds {root / 'ball'}" in one_error_line(res)
+        assert batch(tmp_path / "elsewhere").exit_code == 0         # a folder beside it is free
+    with FolderLock(root / "ball", purpose="npr render"):            # an image being written: no tree
+        assert batch(root).exit_code == 0
+    assert batch(root / "ball").exit_code == 0                       # all released
+    assert not any(p.name.startswith(".npr-lock") for p in root.rglob("*"))
+
+
+def test_shards_of_another_count_are_refused(tmp_path, engine):
+    from nprcli.locks import LOCK_NAME, FolderLock
+
+    ball(tmp_path / "m" / "ball.obj")
+    root = tmp_path / "out"
+    args = ["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(root), "-j", "0", "-q"]
+    with FolderLock(root, shared=True, tree=True), FolderLock(root, name=f"{LOCK_NAME}.shard-1-of-2"):
+        res = run([*args, "--shard", "1/3"])
+        assert res.exit_code == 2, res.output
+        err = one_error_line(res)
+        assert "shards of another count" in err and f"{LOCK_NAME}.shard-1-of-2" in err, err
+        assert not (root / "ball").exists()
+        res = run([*args, "--shard", "2/2"])                          # the same split: joins it
+        assert res.exit_code == 0, res.output
 
 
 def test_render_sidecar_belongs_to_its_image(tmp_path, engine):

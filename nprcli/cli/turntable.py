@@ -8,7 +8,16 @@ from pathlib import Path
 
 import click
 
-from .options import camera_summary, emit_json, mesh_label, note_up, progress_enabled, render_options, renderer_kwargs
+from .options import (
+    FiniteRange,
+    camera_summary,
+    emit_json,
+    mesh_label,
+    note_up,
+    progress_enabled,
+    render_options,
+    renderer_kwargs,
+)
 
 
 @click.command("turntable")
@@ -19,7 +28,7 @@ from .options import camera_summary, emit_json, mesh_label, note_up, progress_en
 @click.option("--output", "-o", type=click.Path(), default=None,
               help="Output folder (default npr-out/<mesh>-<style>/; frames there are replaced), "
                    "or an animation: spin.gif, spin.webp (Pillow) or spin.mp4 (imageio-ffmpeg).")
-@click.option("--fps", type=click.FloatRange(0.1, 1000.0), default=24.0, show_default=True,
+@click.option("--fps", type=FiniteRange(0.1, 1000.0), default=24.0, show_default=True,
               help="Frames per second of an animated output (GIF stores 1/100 s steps).")
 def turntable_cmd(mesh, frames, output, fps, **kw):
     """Render MESH (default: the sample) from FRAMES azimuths around its up axis.
@@ -49,7 +58,8 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                           f"give a folder for PNG frames, or an animation: {', '.join(ANIMATION_FORMATS)}")
     from tqdm import tqdm
 
-    from ..fileio import FolderLock, remove_file
+    from ..fileio import remove_file
+    from ..locks import FolderLock
     from ..output import AsyncWriter, write_json
     from ..renderer import Renderer
 
@@ -62,7 +72,7 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
     bar = tqdm(total=frames, unit="frame", desc=f"{r.style.name}", disable=not progress_enabled(kw["quiet"]),
                dynamic_ncols=True)
     views, cams = [], []
-    with FolderLock(out_dir, purpose="npr turntable", wait=2.0):
+    with FolderLock(out_dir, purpose="npr turntable", wait=2.0, tree=True):
         remove_file(out_dir / "manifest.json")   # it would describe frames that are about to change
         with AsyncWriter() as writer:
             for fr in r.turntable(frames, look_ahead=True):
@@ -95,7 +105,7 @@ def _frame_paths(r, frames: int, out_dir: Path) -> list[Path]:
     ``out_dir``, names the filesystem allows, a writable folder."""
     from ..fileio import check_name_length, check_writable, name_max
     from ..output import IMAGE_FORMATS
-    from ..templates import check_distinct, check_template, inside
+    from ..templates import check_distinct, check_real_folders, check_template, inside
 
     where = r.config.origins.get("output.pattern", "output.pattern")
     where = "the default output.pattern" if where == "default" else where
@@ -113,6 +123,7 @@ def _frame_paths(r, frames: int, out_dir: Path) -> list[Path]:
         rel = Path(os.path.normpath(n))
         check_name_length(rel, where=f"{where} (output.pattern)", limit=limit)
         paths.append(Path(out_dir) / rel)
+    check_real_folders(out_dir, paths, where=f"{where} (output.pattern)")
     w, h = r.config.render["size"]
     check_writable(out_dir, need_bytes=w * h * 4)
     return paths
@@ -138,7 +149,8 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
 
             raise OutputError("MP4 output needs imageio-ffmpeg", str(out),
                               "pip install 'npr[video]', or write .gif or .webp") from None
-    from ..fileio import FolderLock, staged_alongside
+    from ..fileio import staged_alongside
+    from ..locks import FolderLock
     from ..output import json_bytes
     from .render import check_output
 
