@@ -86,10 +86,11 @@ def probe(sizes: list[int]) -> list[tuple[int, float, float]]:
     """(size, fragment ms, compute ms) of the 9-tap pass; empty without GL 4.3."""
     import moderngl
 
-    from nprcli.gl.context import resolve_backend
+    from nprcli.gl.context import may_use_egl
 
     try:
-        ctx = moderngl.create_context(standalone=True, backend=resolve_backend(None), require=430)
+        kw = {"backend": "egl"} if may_use_egl(None) else {}
+        ctx = moderngl.create_context(standalone=True, require=430, **kw)
     except Exception:
         return []
     head = "#version 430\nuniform sampler2D u_src;\n"

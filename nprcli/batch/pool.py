@@ -56,11 +56,11 @@ def gpu_workers(asked: int, devices: list, frames: int) -> int:
 
 def hardware_devices(backend: str | None = None) -> list[int]:
     """The EGL hardware devices (GPUs) a batch spreads over when none are named; [] where
-    there are none, or the backend is not EGL."""
-    from ..gl.context import resolve_backend
+    there are none, or the backend does not use EGL here."""
+    from ..gl.context import may_use_egl
 
     try:
-        if resolve_backend(backend) != "egl":
+        if not may_use_egl(backend):
             return []
         from ..gl.devices import egl_devices
 

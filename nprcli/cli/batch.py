@@ -216,7 +216,7 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
 @click.option("--seed", type=int, default=None, help="Seed for every random choice.")
 @click.option("--title/--no-title", default=True, show_default=True, help="A title line with the mesh name.")
 @click.option("--style-path", "style_path", multiple=True, type=click.Path(), help="Extra folder of styles.")
-@click.option("--backend", default=None, help="OpenGL backend: egl (default) or auto.")
+@click.option("--backend", default=None, help="OpenGL backend: auto (default), egl or default (GLX/CGL/WGL).")
 @click.option("--output", "-o", type=click.Path(dir_okay=False), default=None,
               help="Output image (default npr-out/<mesh>-gallery.png).")
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")

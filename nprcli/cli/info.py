@@ -102,21 +102,24 @@ def presets_cmd(as_json):
 def package_versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
+    from .._version import DISTRIBUTION, __version__
+
     out = {}
-    for pkg in ("npr", "moderngl", "glcontext", "trimesh", "numpy", "scipy", "pillow", "click", "tqdm"):
+    for pkg in (DISTRIBUTION, "moderngl", "glcontext", "trimesh", "numpy", "scipy", "pillow", "click", "tqdm"):
         try:
             out[pkg] = version(pkg)
         except PackageNotFoundError:
-            out[pkg] = "not installed"
+            out[pkg] = __version__ + " (not installed: a source tree)" if pkg == DISTRIBUTION else "not installed"
     return out
 
 
 @click.command("doctor")
-@click.option("--backend", default=None, help="Backend to test (egl, auto).")
+@click.option("--backend", default=None, help="Backend to test (auto, egl, default).")
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable report.")
 def doctor_cmd(backend, as_json):
     """Check the OpenGL context and print what npr runs on."""
-    from ..gl.context import get_context, gl_info, resolve_backend
+    from .._version import DISTRIBUTION
+    from ..gl.context import context_choice, get_context, gl_info, resolve_backend
     from ..gl.devices import egl_devices
     from ..resources.cache import cache_dir
 
@@ -130,11 +133,16 @@ def doctor_cmd(backend, as_json):
     ctx = get_context(backend)
     info = gl_info(ctx)
     report["gl"] = info.as_dict()
+    report["context"] = context_choice()
     if as_json:
         emit_json(report)
         return
-    click.echo(f"npr {report['packages']['npr']} on Python {report['python']} ({report['platform']})")
-    click.echo(f"backend:      {report['backend']}")
+    click.echo(f"npr ({DISTRIBUTION} {report['packages'][DISTRIBUTION]}) on Python {report['python']} "
+               f"({report['platform']})")
+    choice = report["context"] or {}
+    click.echo(f"backend:      {choice.get('backend', report['backend'])} -- {choice.get('why', '?')}")
+    for failed in choice.get("failed", ()):
+        click.echo(f"  tried first: {failed}")
     click.echo(f"GL vendor:    {info.vendor}")
     click.echo(f"GL renderer:  {info.renderer}" + ("  (software)" if info.software else "  (hardware)"))
     click.echo(f"GL version:   {info.version}  (GLSL {info.glsl})")

@@ -86,7 +86,9 @@ def render_options(fn):
                      help="Base-colour image for a mesh with UVs that names none (e.g. an OBJ without mtllib)."),
         click.option("--style-path", "style_path", multiple=True, type=click.Path(),
                      help="Extra folder of styles (repeatable; also $NPR_STYLE_PATH)."),
-        click.option("--backend", default=None, help="OpenGL backend: egl (default) or auto (also $NPR_BACKEND)."),
+        click.option("--backend", default=None,
+                     help="OpenGL backend: auto (default: EGL on Linux, else the platform's context), egl, "
+                          "or default (GLX/CGL/WGL); also $NPR_BACKEND."),
         click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout."),
         click.option("--quiet", "-q", is_flag=True, help="No progress output."),
     ]
