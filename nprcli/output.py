@@ -239,7 +239,7 @@ def write_mp4(frames: list[np.ndarray], path: Path, fps: float, crf: int = 18) -
         import imageio_ffmpeg
     except ImportError:
         raise OutputError("MP4 output needs imageio-ffmpeg", str(path),
-                          "pip install 'npr[video]' (imageio-ffmpeg), or write .gif/.webp") from None
+                          "pip install 'npr-render[video]' (imageio-ffmpeg), or write .gif/.webp") from None
     path = Path(path)
     h, w = frames[0].shape[:2]
     ph, pw = h + (h % 2), w + (w % 2)

@@ -71,6 +71,15 @@ def test_distribution_name_is_one_and_said():
     assert f"pip install {DISTRIBUTION}" in readme and f"pipx install {DISTRIBUTION}" in readme
 
 
+def test_install_hints_name_this_distribution():
+    """`pip install npr` or `'npr[video]'` would install the other project of that name."""
+    bad = re.compile(r"pip install ['\"]?npr(\[|['\"]?(\s|$))")
+    files = [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), *(ROOT / "nprcli").rglob("*.py")]
+    hits = [f"{f.relative_to(ROOT)}:{n}" for f in files
+            for n, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1) if bad.search(line)]
+    assert not hits, hits
+
+
 def test_version_in_one_place_and_shown(tmp_path):
     from cliutil import run
 

@@ -179,7 +179,7 @@ def connect(scheduler, timeout: float = 60.0):
         import distributed
     except ImportError:
         raise BackendError("--scheduler needs Dask distributed", "--scheduler",
-                           "pip install 'npr[dask]' (dask[distributed]) here and on the workers") from None
+                           "pip install 'npr-render[dask]' (dask[distributed]) here and on the workers") from None
     if isinstance(scheduler, distributed.Client):
         address, own = str(getattr(scheduler.scheduler, "address", "") or ""), False
     else:

@@ -55,7 +55,7 @@ def _on_sigterm(signum, frame):  # pragma: no cover - signal handler
               help="Render only shard K of N (1-based): a deterministic partition for job arrays.")
 @click.option("--dry-run", is_flag=True, help="List the items (and with --resume what is done); render nothing.")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT|FILE.json",
-              help="Run the items on a Dask distributed cluster (pip install 'npr[dask]').")
+              help="Run the items on a Dask distributed cluster (pip install 'npr-render[dask]').")
 @click.option("--scheduler-timeout", type=click.FloatRange(0.1, 86400.0), default=60.0, show_default=True,
               metavar="SECONDS", help="How long to wait for the Dask scheduler (and its scheduler file).")
 @click.option("--report", type=click.Path(dir_okay=False), default=None,

@@ -137,7 +137,7 @@ def _animation(mesh, frames: int, out: Path, fps: float, kw: dict) -> None:
             from ..errors import OutputError
 
             raise OutputError("MP4 output needs imageio-ffmpeg", str(out),
-                              "pip install 'npr[video]', or write .gif or .webp") from None
+                              "pip install 'npr-render[video]', or write .gif or .webp") from None
     from ..fileio import FolderLock, staged_alongside
     from ..output import json_bytes
     from .render import check_output
