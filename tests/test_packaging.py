@@ -164,6 +164,25 @@ def test_sdist_builds_from_its_own_files(dist):
     assert set(shipped("styles")) <= names and set(shipped("presets")) <= names
 
 
+def wheel_record(wheel: Path) -> set[str]:
+    """Each file's path and hash (the RECORD less its own line)."""
+    with zipfile.ZipFile(wheel) as z:
+        name = next(n for n in z.namelist() if n.endswith(".dist-info/RECORD"))
+        return {ln for ln in z.read(name).decode().splitlines() if ln and not ln.startswith(name)}
+
+
+def test_sdist_builds_the_same_wheel_as_the_tree(dist, tmp_path):
+    """The fixture's wheel was built from the sdist; one built straight from the tree
+    holds the same files, byte for byte."""
+    _, from_sdist = dist
+    res = subprocess.run([sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(tmp_path),
+                          str(ROOT)], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    (from_tree,) = tmp_path.glob("*.whl")
+    assert from_tree.name == from_sdist.name
+    assert wheel_record(from_tree) == wheel_record(from_sdist)
+
+
 def test_twine_check(dist):
     if importlib.util.find_spec("twine") is None:
         pytest.skip("twine is not installed (pip install '.[test]')")

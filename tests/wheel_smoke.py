@@ -67,7 +67,7 @@ def smoke(wheel: Path, work: Path) -> dict:
     env["PATH"] = str(bindir) + os.pathsep + env.get("PATH", "")
     env["NPR_CACHE_DIR"] = str(work / "cache")
     run([python, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", str(wheel)], here, env, 1200)
-    npr = [str(bindir / "npr")]
+    npr = [str(bindir / ("npr.exe" if os.name == "nt" else "npr"))]
     version = run(npr + ["--version"], here, env).strip()
     styles = run(npr + ["styles"], here, env)
     presets = run(npr + ["presets"], here, env)
