@@ -56,7 +56,7 @@ def _on_sigterm(signum, frame):  # pragma: no cover - signal handler
               help="Render only shard K of N (1-based): a deterministic partition for job arrays.")
 @click.option("--dry-run", is_flag=True, help="List the items (and with --resume what is done); render nothing.")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT|FILE.json",
-              help="Run the items on a Dask distributed cluster (pip install 'npr[dask]').")
+              help="Run the items on a Dask distributed cluster (pip install 'npr-render[dask]').")
 @click.option("--scheduler-timeout", type=FiniteRange(0.1, 86400.0), default=60.0, show_default=True,
               metavar="SECONDS", help="How long to wait for the Dask scheduler (and its scheduler file).")
 @click.option("--report", type=click.Path(dir_okay=False), default=None,
@@ -217,7 +217,7 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
 @click.option("--seed", type=int, default=None, help="Seed for every random choice.")
 @click.option("--title/--no-title", default=True, show_default=True, help="A title line with the mesh name.")
 @click.option("--style-path", "style_path", multiple=True, type=click.Path(), help="Extra folder of styles.")
-@click.option("--backend", default=None, help="OpenGL backend: egl (default) or auto.")
+@click.option("--backend", default=None, help="OpenGL backend: auto (default), egl or default (GLX/CGL/WGL).")
 @click.option("--output", "-o", type=click.Path(dir_okay=False), default=None,
               help="Output image (default npr-out/<mesh>-gallery.png).")
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
