@@ -1,6 +1,6 @@
 """The GitHub workflow for hosted repositories: it runs what the README says, builds and
 smoke-tests the wheel, uploads only from a version tag through trusted publishing, and
-actionlint finds nothing in it (.ci/run installs actionlint; elsewhere that check is
+actionlint finds nothing in it (where actionlint is installed; elsewhere that check is
 skipped when it is not on PATH)."""
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def steps_text(job) -> str:
 def test_actionlint_finds_nothing():
     exe = shutil.which("actionlint")
     if exe is None:
-        pytest.skip("actionlint is not on PATH (.ci/run installs it)")
+        pytest.skip("actionlint is not on PATH (a linter of GitHub workflows; install it to run this check)")
     res = subprocess.run([exe, "-no-color", str(WORKFLOW)], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
 
