@@ -266,6 +266,7 @@ def _records_complete(folder: Path) -> dict[Path, int]:
     return out
 
 
+@pytest.mark.slow
 def test_killed_batch_resumes_without_redoing_finished_frames(tmp_path, engine):
     make_meshes(tmp_path / "m", bad=False)
     m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["toon", "shaded"]\n'
@@ -343,6 +344,7 @@ def test_resume_redoes_only_what_changed(tmp_path, engine):
     assert rendered("--set", "output.sidecar=false", "--set", "params.bands=4") == []
 
 
+@pytest.mark.slow
 def test_crashed_worker_is_replaced_and_its_task_retried(tmp_path, engine, monkeypatch):
     make_meshes(tmp_path / "m", bad=False)
     m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["toon"]\nviews = { frames = 2 }\n')
@@ -416,6 +418,7 @@ def test_a_render_function_that_cannot_be_loaded_is_one_line_exit_2(tmp_path, mo
     assert not (tmp_path / "o").exists()                    # nothing rendered, no report
 
 
+@pytest.mark.slow
 def test_dask_cluster_renders_the_same_images_as_local_workers(tmp_path, engine):
     distributed = pytest.importorskip("distributed")
     make_meshes(tmp_path / "m")
@@ -520,6 +523,7 @@ def test_the_next_tasks_mesh_and_its_turn_framing_are_prepared_beforehand(tmp_pa
     assert all(np.array_equal(a, b) for a, b in zip(want, got)) and len(got) == 4
 
 
+@pytest.mark.slow
 def test_workers_start_before_the_plan_and_none_outlive_the_command(tmp_path, engine, monkeypatch):
     """``npr batch`` starts its worker processes before it plans the batch (they wait for
     their slot); the pool takes those and starts no others, and a batch that fails to plan
@@ -544,6 +548,7 @@ def test_workers_start_before_the_plan_and_none_outlive_the_command(tmp_path, en
     assert pool._WARM == [] and not [p for p in multiprocessing.active_children() if p.name == "npr-batch-worker"]
 
 
+@pytest.mark.slow
 def test_meshes_are_analysed_ahead_in_a_pool_and_draw_the_same(tmp_path, engine, monkeypatch):
     """With cores to spare, the meshes after the first are loaded and analysed (hatch
     fields included) in a process pool ahead of the render worker, which then reads the

@@ -81,6 +81,7 @@ STYLES = ["shaded", "toon", "gooch", "hatching", "stipple", "charcoal", "dither"
           "painterly", "lines", "suggestive"]
 
 
+@pytest.mark.slow
 def test_every_style_draws_the_same_with_its_passes_as_compute_shaders(engine, monkeypatch):
     """Forced on here (a software rasteriser runs fragments faster, so compute is off by
     default on it): each image-space pass that can runs as its compute twin, and every

@@ -294,6 +294,7 @@ def _images(folder: Path) -> dict[str, int]:
     return {p.relative_to(folder).as_posix(): p.stat().st_mtime_ns for p in folder.rglob("*.png")}
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_a_dask_batch_stops_the_tasks_on_the_workers(tmp_path, monkeypatch, engine):
     distributed = pytest.importorskip("distributed")
     import trimesh

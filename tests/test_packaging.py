@@ -43,6 +43,7 @@ def shipped(folder: str) -> list[str]:
     return sorted(res.stdout.split())
 
 
+
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory):
     """(sdist, wheel) built once from this tree."""
@@ -109,6 +110,7 @@ def test_license_is_mit():
     assert PROJECT["license"] == "MIT" and PROJECT["license-files"] == ["LICENSE"]
 
 
+@pytest.mark.slow
 def test_metadata(dist):
     _, wheel = dist
     meta = wheel_metadata(wheel)
@@ -136,6 +138,7 @@ def test_metadata(dist):
     assert wanted == got
 
 
+@pytest.mark.slow
 def test_wheel_holds_the_package_and_its_data(dist):
     _, wheel = dist
     with zipfile.ZipFile(wheel) as z:
@@ -154,6 +157,7 @@ def test_wheel_holds_the_package_and_its_data(dist):
     assert not [n for n in names if "__pycache__" in n or n.endswith(".pyc")]
 
 
+@pytest.mark.slow
 def test_sdist_builds_from_its_own_files(dist):
     sdist, _ = dist
     with tarfile.open(sdist) as t:
@@ -171,6 +175,7 @@ def wheel_record(wheel: Path) -> set[str]:
         return {ln for ln in z.read(name).decode().splitlines() if ln and not ln.startswith(name)}
 
 
+@pytest.mark.slow
 def test_sdist_builds_the_same_wheel_as_the_tree(dist, tmp_path):
     """The fixture's wheel was built from the sdist; one built straight from the tree
     holds the same files, byte for byte."""
@@ -183,6 +188,7 @@ def test_sdist_builds_the_same_wheel_as_the_tree(dist, tmp_path):
     assert wheel_record(from_tree) == wheel_record(from_sdist)
 
 
+@pytest.mark.slow
 def test_twine_check(dist):
     if importlib.util.find_spec("twine") is None:
         pytest.skip("twine is not installed (pip install '.[test]')")
@@ -191,6 +197,7 @@ def test_twine_check(dist):
     assert res.returncode == 0, res.stdout + res.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.gl
 def test_wheel_alone_installs_and_renders(dist, tmp_path):
     """A fresh environment away from the source tree: `npr` and every style and preset,
