@@ -349,6 +349,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                                             "{azimuth}"),
         "grayscale": Field("choice", "auto", "write 8-bit grey PNGs when the image has no colour",
                            choices=("auto", "always", "never")),
+        "svg": Field("bool", False, "npr batch: also write each frame's visible lines as NAME.svg beside "
+                                    "its image (styles with vector lines; the others write none)"),
     },
     "outline": {
         "enabled": Field("bool", False, "draw image-space outlines over the style"),

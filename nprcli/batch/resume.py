@@ -39,6 +39,11 @@ def record_path(output: str | Path, sidecar: bool) -> Path:
     return p.with_name(p.name + ".json") if sidecar else p.with_name(f".{p.name}.npr.json")
 
 
+def svg_path(output: str | Path) -> Path:
+    """Where ``output.svg = true`` writes a frame's vector lines: the image's name with ``.svg``."""
+    return Path(output).with_suffix(".svg")
+
+
 class _MeshHashes:
     """sha256 of mesh files, each hashed once (shared by the resume checking threads)."""
 
@@ -125,7 +130,10 @@ def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None, inputs:
             if (hashes or _MeshHashes()).get(item.mesh) != rec.get("mesh_sha256"):
                 return False
         want = rec["image_sha256"]
+        want_svg = rec.get("svg_sha256")
     except (OSError, ValueError, KeyError, TypeError):
+        return False
+    if want_svg is not None and _image_sha256(svg_path(item.output)) != want_svg:
         return False
     return isinstance(want, str) and _image_sha256(item.output) == want
 
@@ -155,6 +163,7 @@ def clean_partials(plan: Plan, items: list[Item]) -> int:
         out = Path(it.output)
         names = by_dir.setdefault(str(out.parent), set())
         names.add(cut_name(out.name))
+        names.add(cut_name(svg_path(out).name))
         names.add(cut_name(record_path(out, plan.specs[it.spec].sidecar).name))
     removed = 0
     for folder, names in by_dir.items():

@@ -19,7 +19,7 @@ from typing import Callable
 
 from ..errors import NprError, PresetError, error_line
 from .protocol import FrameDone, ItemFailed, Message, Ready, RunTask, Stop, TaskDone, WorkerFatal
-from .resume import RECORD_KEY, config_hash, record_path
+from .resume import RECORD_KEY, config_hash, record_path, svg_path
 
 RENDER_ENV = "NPR_BATCH_RENDER"
 DEFAULT_RENDER = "nprcli.batch.worker:render_frame"
@@ -94,7 +94,7 @@ class _FrameWriter:
         self._when_done: dict[int, Callable[[], None]] = {}
 
     def submit(self, task_id: int, item: dict, image, meta: dict, spec_cfg: dict, seconds: float,
-               warnings: tuple = ()) -> None:
+               warnings: tuple = (), svg: str | None = None) -> None:
         from ..fileio import write_together
         from ..output import image_bytes, json_bytes
 
@@ -108,8 +108,13 @@ class _FrameWriter:
                 out = Path(item["output"])
                 data = image_bytes(image, out, **spec_cfg["write"])
                 meta[RECORD_KEY]["image_sha256"] = hashlib.sha256(data).hexdigest()
-                # both written before either replaces its file: a full disk keeps the old pair
-                write_together([(out, data), (record_path(out, spec_cfg["sidecar"]), json_bytes(meta))])
+                files = [(out, data)]
+                if svg is not None:
+                    svg_data = svg.encode("utf-8")
+                    meta[RECORD_KEY]["svg_sha256"] = hashlib.sha256(svg_data).hexdigest()
+                    files.append((svg_path(out), svg_data))
+                # all written before any replaces its file: a full disk keeps the old set
+                write_together([*files, (record_path(out, spec_cfg["sidecar"]), json_bytes(meta))])
                 self.emit(FrameDone(task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t},
                                     tuple(warnings)))
             except Exception as exc:
@@ -241,6 +246,7 @@ class RenderState:
         cfg = self.renderer.config
         self.spec_cfg = {
             "hash": config_hash(cfg), "sidecar": bool(cfg.output["sidecar"]),
+            "svg": bool(cfg.output["svg"]) and self.renderer.pipeline.has_vector_output,
             "write": {"compress_level": cfg.output["compress_level"], "grayscale": cfg.output["grayscale"],
                       "transparent": self.renderer.transparent},
         }
@@ -320,13 +326,13 @@ class RenderState:
             in_flight: deque = deque()      # (item, ticket, meta, spec settings, warnings), oldest first
 
             def finish(entry) -> None:
-                item, ticket, meta, spec_cfg, warnings = entry
+                item, ticket, meta, spec_cfg, warnings, svg = entry
                 try:
                     fr = ticket.result()
                 except Exception as exc:
                     emit(ItemFailed(tid, item["id"], error_line(exc)))
                     return
-                self.writer.submit(tid, item, fr.image, meta, spec_cfg, fr.seconds, warnings)
+                self.writer.submit(tid, item, fr.image, meta, spec_cfg, fr.seconds, warnings, svg)
 
             for it in items:
                 if stop is not None and stop():
@@ -352,10 +358,12 @@ class RenderState:
                         "job": it["job"], "style": it["style"], "frame": it["frame"],
                         "azimuth": it["azimuth"], "elevation": it["elevation"], "device": self.device,
                     }
+                    # the lines of the frame just submitted, before the next one replaces them
+                    svg = r.pipeline.svg_document(r.mesh, fr.camera) if self.spec_cfg["svg"] else None
                 except Exception as exc:
                     emit(ItemFailed(tid, it["id"], error_line(exc)))
                     continue
-                in_flight.append((it, fr, meta, self.spec_cfg, tuple(r.warnings)))
+                in_flight.append((it, fr, meta, self.spec_cfg, tuple(r.warnings), svg))
                 if len(in_flight) > self.depth:
                     finish(in_flight.popleft())
             while in_flight:

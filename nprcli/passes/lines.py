@@ -291,19 +291,34 @@ class LinesPass(PassKind):
         polylines, _, types = self.visible_strokes(mesh, camera)
         return polylines, types
 
+    def has_frame(self, mesh, camera) -> bool:
+        """Whether the frame just rendered is ``mesh`` seen by ``camera`` (its lines can be read)."""
+        last = self.last
+        return last is not None and last.mesh is mesh and last.camera == camera.as_dict()
+
+    def _svg_args(self, mesh, camera) -> tuple[list, dict]:
+        polylines, widths, line_types = self.visible_strokes(mesh, camera)
+        s = self.last.settings
+        bg = self.ctx.config.render["background"]
+        return polylines, {"stroke": [s.colors[t] for t in line_types], "stroke_width": widths,
+                           "background": None if bg == "transparent" else bg,
+                           "groups": [T.LINE_TYPES[t].svg_group for t in line_types]}
+
+    def svg_document(self, mesh, camera) -> str:
+        """The SVG text ``write_svg`` writes, for the frame just rendered."""
+        from ..svg import svg_text
+
+        polylines, kw = self._svg_args(mesh, camera)
+        return svg_text(polylines, camera.width, camera.height, **kw)
+
     def write_svg(self, mesh, camera, path) -> None:
         """Write the visible strokes of the frame just rendered, one group per line type:
         polylines, or filled outlines where the width varies (the same widths as the
         raster)."""
         from ..svg import write_svg
 
-        polylines, widths, line_types = self.visible_strokes(mesh, camera)
-        s = self.last.settings
-        bg = self.ctx.config.render["background"]
-        write_svg(path, polylines, camera.width, camera.height,
-                  stroke=[s.colors[t] for t in line_types], stroke_width=widths,
-                  background=None if bg == "transparent" else bg,
-                  groups=[T.LINE_TYPES[t].svg_group for t in line_types])
+        polylines, kw = self._svg_args(mesh, camera)
+        write_svg(path, polylines, camera.width, camera.height, **kw)
 
 
 class SuggestivePass(LinesPass):

@@ -246,6 +246,25 @@ class Pipeline:
         return PendingFrame(eng, pbo, out_size)
 
     # -- vector output --------------------------------------------------------------
+    def _vector_pass(self):
+        return next((p for p in self.passes if hasattr(p, "svg_document")), None)
+
+    @property
+    def has_vector_output(self) -> bool:
+        """Whether the style draws vector lines (a ``lines`` pass): SVG output is possible."""
+        return self._vector_pass() is not None
+
+    def svg_document(self, mesh, camera: Camera) -> str | None:
+        """The SVG text of the frame ``camera`` sees (None for a style without vector
+        lines): the lines of the frame just rendered when it is that one (a batch asks right
+        after submitting it), else the frame is rendered first."""
+        p = self._vector_pass()
+        if p is None:
+            return None
+        if not p.has_frame(mesh, camera):
+            self.render(mesh, camera)
+        return p.svg_document(mesh, camera)
+
     def write_svg(self, mesh, camera: Camera, path) -> None:
         """Render the frame, then write its vector lines through the first pass that has
         a ``write_svg`` (the ``lines`` pass kind)."""
