@@ -34,7 +34,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("styles", ("nprcli.registry",)),
     ("pipeline", ("nprcli.pipeline",)),
     ("api", ("nprcli.renderer",)),
-    ("jobs", ("nprcli.gallery", "nprcli.docgen", "nprcli.batch")),
+    ("jobs", ("nprcli.gallery", "nprcli.docgen", "nprcli.batch", "nprcli.review")),
     ("cli", ("nprcli.cli", "nprcli.__main__")),
     ("package", ("nprcli",)),
 ]

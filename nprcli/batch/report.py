@@ -50,6 +50,24 @@ def _rel(path: str, root: Path) -> str:
         return path
 
 
+def result_entries(result: BatchResult) -> list[dict]:
+    """The report's ``results``: one entry per item of the shard, in order."""
+    entries = []
+    for it in result.items:
+        st = result.status.get(it.id, "pending")
+        e = {"job": it.job, "mesh": it.mesh_display, "style": it.style_label, "frame": it.frame,
+             "azimuth": it.azimuth, "elevation": it.elevation, "output": _rel(it.output, result.plan.root),
+             "status": st}
+        if st == "failed":
+            e["error"] = result.errors.get(it.id, "")
+        elif st == "rendered" and it.id in result.timings:
+            e["seconds"] = result.timings[it.id]
+        if st == "rendered" and result.warnings.get(it.id):
+            e["warnings"] = list(result.warnings[it.id])
+        entries.append(e)
+    return entries
+
+
 def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> None:
     """Write ``batch-report.json`` (atomically): counts, ``extra`` (shard, workers, ...),
     the failures, and one entry per item of the shard."""
@@ -57,21 +75,8 @@ def write_report(result: BatchResult, path: Path, extra: dict | None = None) -> 
     from ..output import write_json
 
     plan = result.plan
-    entries = []
-    failures = []
-    for it in result.items:
-        st = result.status.get(it.id, "pending")
-        e = {"job": it.job, "mesh": it.mesh_display, "style": it.style_label, "frame": it.frame,
-             "azimuth": it.azimuth, "elevation": it.elevation, "output": _rel(it.output, plan.root),
-             "status": st}
-        if st == "failed":
-            e["error"] = result.errors.get(it.id, "")
-            failures.append(e)
-        elif st == "rendered" and it.id in result.timings:
-            e["seconds"] = result.timings[it.id]
-        if st == "rendered" and result.warnings.get(it.id):
-            e["warnings"] = list(result.warnings[it.id])
-        entries.append(e)
+    entries = result_entries(result)
+    failures = [e for e in entries if e["status"] == "failed"]
     rendered = result.count("rendered")
     data = {
         "npr_version": __version__, "manifest": plan.source, "root": str(plan.root),

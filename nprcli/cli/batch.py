@@ -60,9 +60,12 @@ def _on_sigterm(signum, frame):  # pragma: no cover - signal handler
               metavar="SECONDS", help="How long to wait for the Dask scheduler (and its scheduler file).")
 @click.option("--report", type=click.Path(dir_okay=False), default=None,
               help="Where to write the report (default: OUTPUT/batch-report.json).")
+@click.option("--html", is_flag=True,
+              help="Also write OUTPUT/index.html: one page to review every item, failures included "
+                   "(docs/review.md).")
 @click.pass_context
 def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
-              report, **kw):
+              report, html, **kw):
     """Render many meshes x styles x views: a TOML manifest, or MESHES with --style.
 
     Each worker process holds one GL context and renders every style and view of
@@ -76,6 +79,7 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
       npr batch jobs.toml --resume --shard 3/16      # one task of a job array
       npr batch models/*.obj --style toon,hatching --frames 8 -o out/
       npr batch jobs.toml --scheduler tcp://10.0.0.5:8786
+      npr batch models/*.obj --style toon,lines --frames 8 --html -o review/
     """
     from ..batch.pool import CONTEXTS_PER_GPU, default_workers, hardware_devices, prewarm, release_warm
 
@@ -88,13 +92,13 @@ def batch_cmd(ctx, inputs, frames, output, workers, devices, resume, shard, dry_
         prewarm(min(workers_now, CONTEXTS_PER_GPU))
     try:
         _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
-               report, **kw)
+               report, html, **kw)
     finally:
         release_warm()
 
 
 def _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run, scheduler, scheduler_timeout,
-           report, **kw):
+           report, html, **kw):
     from ..batch import (
         Overrides,
         completed_items,
@@ -151,6 +155,8 @@ def _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run
     if dry_run:
         _dry_run(plan, shard_kn, resume, kw["as_json"], completed_items, select_shard)
         return
+    if html:
+        _check_page_room(plan, shard_kn)
     old = None
     try:
         old = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -163,8 +169,10 @@ def _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
+    page = _write_page(result, plan.root, kw["quiet"]) if html else None
     if kw["as_json"]:
-        emit_json({"command": "batch", "items": len(result.items), "rendered": result.count("rendered"),
+        emit_json({"command": "batch", "items": len(result.items), "page": str(page.path) if page else None,
+                   "rendered": result.count("rendered"),
                    "skipped": result.count("skipped"), "failed": result.failed,
                    "seconds": round(result.seconds, 4),
                    "report": str(result.report_path) if result.report_error is None else None,
@@ -177,6 +185,33 @@ def _batch(ctx, inputs, frames, output, workers, devices, resume, shard, dry_run
         click.echo(f"Error: the report was not written: {result.report_error}", err=True)
     if result.failed or result.report_error:
         ctx.exit(1)
+
+
+def _check_page_room(plan, shard_kn) -> None:
+    """Before rendering: --html writes one page for a whole batch, and no output may lie
+    in the folder that holds the page's images."""
+    from ..review import GALLERY_DIR
+
+    if shard_kn:
+        raise PresetError("--html writes one page for the whole batch, not one per shard", "--html with --shard",
+                          "once every shard is done: npr gallery --html -o OUT OUT/batch-report.shard-*.json")
+    folder = (Path(plan.root) / GALLERY_DIR).resolve()
+    for it in plan.items:
+        if Path(it.output).resolve().is_relative_to(folder):
+            raise PresetError(f"output {it.output} is inside {GALLERY_DIR}/, the folder of the page's images",
+                              plan.source, "choose another output template, or --html off")
+
+
+def _write_page(source, out_dir, quiet: bool, title: str | None = None):
+    """The gallery page of a batch (a ``BatchResult``) or of batch reports (a ``Collection``)."""
+    from ..review import Collection, collect_result, write_gallery_page
+
+    col = source if isinstance(source, Collection) else collect_result(source)
+    page = write_gallery_page(col, out_dir, title)
+    if not quiet:
+        click.echo(f"wrote {page.path} ({page.cells} items, {page.frames} frames, {page.bytes / 1024:.0f} KiB)",
+                   err=True)
+    return page
 
 
 def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> None:
@@ -199,11 +234,11 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
 
 
 @click.command("gallery")
-@click.argument("mesh", required=False, type=click.Path(dir_okay=False))
+@click.argument("inputs", nargs=-1, metavar="[MESH]... | REPORT.json...")
 @click.option("--styles", "styles", default=None, metavar="A,B,...",
               help="Styles to show (default: every style, unless --presets is given).")
 @click.option("--presets", "presets", default=None, metavar="A,B,...", help="Presets to show, one tile each.")
-@click.option("--size", callback=_size, default=None, metavar="WxH", help="Tile size (default 256x256).")
+@click.option("--size", callback=_size, default=None, metavar="WxH", help="Tile (frame) size (default 256x256).")
 @click.option("--columns", type=click.IntRange(1, 100), default=None, help="Tiles per row (default: about square).")
 @click.option("--set", "sets", multiple=True, metavar="SECTION.KEY=VALUE",
               help="Override a setting in every tile (parameters apply to the styles that have them).")
@@ -215,35 +250,65 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
 @FRONT_OPTION
 @click.option("--seed", type=int, default=None, help="Seed for every random choice.")
 @click.option("--title/--no-title", default=True, show_default=True, help="A title line with the mesh name.")
+@click.option("--html", is_flag=True,
+              help="Write a review page instead of a sheet: -o DIR gets index.html and a turntable of every "
+                   "mesh in every style (docs/review.md).")
+@click.option("--frames", "-n", type=click.IntRange(1, 720), default=None,
+              help="--html: turntable frames per mesh and style (default 8).")
+@click.option("--svg/--no-svg", default=True, show_default=True,
+              help="--html: also write each frame's lines as SVG, for styles with vector lines.")
+@click.option("--workers", "-j", type=click.IntRange(0, 4096), default=None,
+              help="--html: worker processes, as npr batch (default: as npr batch).")
+@click.option("--resume", is_flag=True, help="--html: keep the frames already rendered with these settings.")
 @click.option("--style-path", "style_path", multiple=True, type=click.Path(), help="Extra folder of styles.")
 @click.option("--backend", default=None, help="OpenGL backend: egl (default) or auto.")
-@click.option("--output", "-o", type=click.Path(dir_okay=False), default=None,
-              help="Output image (default npr-out/<mesh>-gallery.png).")
+@click.option("--output", "-o", type=click.Path(), default=None,
+              help="Output image (default npr-out/<mesh>-gallery.png); with --html a folder (default "
+                   "npr-out/gallery/, or the batch's folder for reports).")
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress output.")
 @click.pass_context
-def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, background, azimuth, elevation, up, front,
-                seed, title, style_path, backend, output, as_json, quiet):
-    """A contact sheet: MESH (default: the sample) in every style or preset, labelled.
+def gallery_cmd(ctx, inputs, styles, presets, size, columns, sets, ssaa, background, azimuth, elevation, up, front,
+                seed, title, html, frames, svg, workers, resume, style_path, backend, output, as_json, quiet):
+    """A contact sheet of MESH (default: the sample) in every style or preset, labelled;
+    with --html, a review page of many meshes.
 
     \b
     Examples:
       npr gallery bunny.obj -o sheet.png
       npr gallery part.stl --styles toon,hatching,stipple --size 320x320
       npr gallery bunny.obj --presets cartoon,clay,ink-silhouette
+      npr gallery models/*.obj --styles toon,lines --frames 12 --html -o review/
+      npr gallery --html out/batch-report.shard-*.json -o out/    # the page of a finished batch
 
-    Every tile shows the same side: --azimuth, else the one that shows the most.
+    Every tile of a sheet shows the same side: --azimuth, else the one that shows the most.
     """
     from ..config import parse_set
-    from ..gallery import gallery_entries, make_gallery
-    from ..output import sidecar_path
 
-    entries = gallery_entries(_split_list(styles), _split_list(presets), tuple(style_path))
+    inputs = list(inputs)
     options = {k: v for k, v in {"size": size or (256, 256), "ssaa": ssaa, "background": background,
                                  "azimuth": azimuth, "elevation": elevation, "up": up, "front": front,
                                  "seed": seed}.items()
                if v is not None}
+    if html:
+        _html_gallery(ctx, inputs, styles, presets, size, columns, sets, options, frames, svg, workers, resume,
+                      tuple(style_path), backend, output, as_json, quiet)
+        return
+    for flag, given in (("--frames", frames is not None), ("--workers", workers is not None), ("--resume", resume)):
+        if given:
+            raise PresetError(f"{flag} applies to --html", "npr gallery",
+                              "add --html for a page of turntables, or leave it out for a contact sheet")
+    if len(inputs) > 1 or any(i.lower().endswith(".json") for i in inputs):
+        raise PresetError("a contact sheet shows one mesh", "npr gallery",
+                          "add --html for a page of several meshes or of batch reports (-o DIR)")
+    mesh = inputs[0] if inputs else None
+    from ..gallery import gallery_entries, make_gallery
+    from ..output import sidecar_path
+
+    entries = gallery_entries(_split_list(styles), _split_list(presets), tuple(style_path))
     out = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-gallery.png"
+    if out.is_dir():
+        raise PresetError("the output is a folder", str(out), "give an image path, or --html for a page in a folder")
     from .render import _check_suffix, check_output, write_image_and_sidecar
 
     _check_suffix(out)
@@ -266,3 +331,66 @@ def gallery_cmd(ctx, mesh, styles, presets, size, columns, sets, ssaa, backgroun
     if failed:
         ctx.exit(1)
 
+
+def _html_gallery(ctx, inputs, styles, presets, size, columns, sets, options, frames, svg, workers, resume,
+                  style_path, backend, output, as_json, quiet) -> None:
+    """``npr gallery --html``: render MESHES x styles as a batch into DIR and write its
+    page, or write the page of finished batch reports."""
+    from ..batch import DEFAULT_TEMPLATE, Overrides, make_plan, run_batch, summary_line
+    from ..config import parse_set
+    from ..review import collect_reports
+
+    if not inputs:
+        raise PresetError("--html needs mesh files or batch reports", "npr gallery",
+                          "e.g. npr gallery models/*.obj --html -o review/")
+    reports = [i for i in inputs if i.lower().endswith(".json")]
+    if reports:
+        if len(reports) != len(inputs):
+            raise PresetError("give mesh files or batch reports, not both", "npr gallery --html",
+                              "render the meshes with npr batch --html, or list only reports")
+        given = [name for name, v in (("--styles", styles), ("--presets", presets), ("--size", size),
+                                      ("--set", sets), ("--frames", frames), ("--workers", workers),
+                                      ("--resume", resume), ("--columns", columns)) if v]
+        if given:
+            raise PresetError(f"{given[0]} applies when rendering meshes", "npr gallery --html REPORT.json",
+                              "a page of reports shows what the batch rendered")
+        col = collect_reports(reports)
+        out = Path(output) if output else col.root
+        page = _write_page(col, out, quiet)
+        if as_json:
+            emit_json({"command": "gallery", "page": str(page.path), "items": page.cells, "frames": page.frames,
+                       "failed_frames": page.failed_frames})
+        if page.failed_frames:
+            ctx.exit(1)
+        return
+    if columns is not None:
+        raise PresetError("--columns applies to a contact sheet", "npr gallery --html",
+                          "the page lays out meshes in rows and styles in columns")
+    if str(options.get("azimuth", "")).strip().lower() == "auto":
+        raise PresetError("--azimuth auto is for a contact sheet", "npr gallery --html",
+                          "a turntable starts at 0, or at --azimuth DEG")
+    out = Path(output) if output else Path("npr-out") / "gallery"
+    if out.exists() and not out.is_dir():
+        raise PresetError("the output exists and is not a folder", str(out), "with --html, -o names a folder")
+    from ..gallery import gallery_entries
+
+    entries = gallery_entries(_split_list(styles), _split_list(presets), style_path)
+    job_styles = [e.style if e.preset is None else {"name": e.label, "preset": e.preset} for e in entries]
+    job = {"name": "gallery", "meshes": inputs, "styles": job_styles, "views": {"frames": frames or 8},
+           "output": DEFAULT_TEMPLATE}
+    sets = parse_set(list(sets))
+    if svg:
+        sets.setdefault("output", {})["svg"] = True
+    ov = Overrides(presets=(), sets=sets, options=options, style_path=style_path, backend=backend)
+    plan = make_plan({"jobs": [job]}, "the command line", Path.cwd(), out, ov)
+    _check_page_room(plan, None)
+    result = run_batch(plan, workers=workers, resume=resume, progress=progress_enabled(quiet))
+    page = _write_page(result, plan.root, quiet)
+    if as_json:
+        emit_json({"command": "gallery", "page": str(page.path), "items": page.cells, "frames": page.frames,
+                   "failed_frames": page.failed_frames, "report": str(result.report_path),
+                   "seconds": round(result.seconds, 4)})
+    if not quiet or result.failed or result.report_error:
+        click.echo(summary_line(result).replace("npr batch:", "npr gallery:", 1), err=True)
+    if result.failed or result.report_error:
+        ctx.exit(1)
