@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "turntable": ".turntable:turntable_cmd",
     "batch": ".batch:batch_cmd",
     "gallery": ".batch:gallery_cmd",
+    "diff": ".diff:diff_cmd",
     "styles": ".info:styles_cmd",
     "presets": ".info:presets_cmd",
     "doctor": ".info:doctor_cmd",
