@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import json
 import os
+import posixpath
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import NprError
 from ..fileio import atomic_write_text, check_writable
-from .collect import GALLERY_DIR, PAGE_NAME, Cell, Collection, read_sidecar
+from .collect import GALLERY_DIR, PAGE_NAME, Collection, read_sidecar
 from .page import now_text, render_template, url
 from .thumbs import write_strips
 
@@ -50,13 +51,15 @@ def _mesh_of(sidecar: dict | None, name: str) -> dict:
     return {"label": name, **{k: m[k] for k in keys if k in m}}
 
 
-def _seconds(cell: Cell) -> dict:
-    out: dict[str, float] = {}
-    for f in cell.frames:
-        for k, v in (f.seconds or {}).items():
-            if isinstance(v, (int, float)):
-                out[k] = out.get(k, 0.0) + float(v)
-    return {k: round(v, 4) for k, v in out.items()}
+def _trim(cell: dict, gl: str | None, npr: str | None) -> dict:
+    """A cell's data without empty values, and without the renderer and version that most
+    cells share (the page's own ``gl`` and ``npr``)."""
+    out = {k: v for k, v in cell.items() if v is not None and v != [] and v != ""}
+    if out.get("gl") == gl:
+        out.pop("gl", None)
+    if out.get("npr") == npr:
+        out.pop("npr", None)
+    return out
 
 
 def gallery_context(col: Collection, out_dir: Path, title: str, strips: list[dict | None],
@@ -76,6 +79,10 @@ def gallery_context(col: Collection, out_dir: Path, title: str, strips: list[dic
     mesh_index: dict[str, int] = {}
     gl = Counter()
     grid = {(c.job, c.mesh, c.style): i for i, c in enumerate(col.cells)}
+    row_index = {r: i for i, r in enumerate(rows)}
+    cameras: list[dict] = []
+    camera_index: dict[str, int] = {}
+    style_index = {s: i for i, s in enumerate(styles)}
     cells_view, cells_data = [], []
     for i, (c, strip) in enumerate(zip(col.cells, strips)):
         first = c.first_ok()
@@ -100,27 +107,31 @@ def gallery_context(col: Collection, out_dir: Path, title: str, strips: list[dic
         error = next((f.error for f in failed if f.error), None)
         if status != "ok" and error is None:
             error = f"{failed[0].status}: {failed[0].output} was not rendered"
-        frames = []
-        for f in c.frames:
-            frames.append({
-                "frame": f.frame, "src": url(f.path, out_dir) if f.ok else None,
-                "svg": url(f.svg, out_dir) if f.svg else None,
-                "json": url(f.sidecar, out_dir) if f.sidecar else None,
-                "name": f.output, "status": f.status, "error": f.error if not f.ok else None,
-                "azimuth": f.azimuth, "elevation": f.elevation, "seconds": f.seconds,
-                "warnings": f.warnings or None,
-            })
-        data = {"row": rows.index((c.job, c.mesh)), "col": styles.index(c.style), "job": c.job,
-                "mesh": mesh_index[c.mesh], "style": c.style, "config": cfg_i,
-                "camera": _camera_of(sc) if sc else None, "gl": (sc or {}).get("gl", {}).get("renderer"),
-                "npr": (sc or {}).get("npr_version"), "warnings": (sc or {}).get("warnings"),
-                "strip": url(thumb_dir / strip["name"], out_dir) if strip else None,
-                "seconds": _seconds(c), "frames": frames}
+        folder = _common_folder([f.output for f in c.frames])
+        frames = [_frame_data(f, folder) for f in c.frames]
+        cam = _camera_of(sc) if sc else None
+        cam_i = None
+        if cam is not None:
+            key = json.dumps(cam, sort_keys=True, default=str)
+            cam_i = camera_index.setdefault(key, len(cameras))
+            if cam_i == len(cameras):
+                cameras.append(cam)
+        data = {"row": row_index[(c.job, c.mesh)], "col": style_index[c.style], "job": c.job,
+                "mesh": mesh_index[c.mesh], "style": c.style, "config": cfg_i, "camera": cam_i,
+                "gl": (sc or {}).get("gl", {}).get("renderer"), "npr": (sc or {}).get("npr_version"),
+                "warnings": (sc or {}).get("warnings"), "dir": folder,
+                "base": _base_url(col.root / folder, out_dir),
+                "strip": url(thumb_dir / strip["name"], out_dir) if strip else None, "frames": frames}
         cells_data.append(data)
         cells_view.append({"id": i, "status": status, "n": len(c.frames), "failed": len(failed), "error": error,
                            "strip": data["strip"], "w": strip["width"] if strip else THUMB_SIZE,
                            "h": strip["height"] if strip else THUMB_SIZE,
                            "label": f"{Path(c.mesh).name} · {c.style}"})
+    sizes = sorted((v["w"], v["h"]) for v, st in zip(cells_view, strips) if st)
+    usual = sizes[len(sizes) // 2] if sizes else (THUMB_SIZE, THUMB_SIZE)
+    for v, st in zip(cells_view, strips):
+        if not st:                     # a failed item takes the size of the others
+            v["w"], v["h"] = usual
     grid_rows = []
     for r, (job, mesh) in enumerate(rows):
         m = meshes[mesh_index[mesh]]
@@ -130,6 +141,9 @@ def gallery_context(col: Collection, out_dir: Path, title: str, strips: list[dic
             "failed": any(cells_view[grid[k]]["status"] != "ok" for k in grid if k[:2] == (job, mesh)),
             "cells": [cells_view[grid[(job, mesh, s)]] if (job, mesh, s) in grid else None for s in styles],
         })
+    common_gl = gl.most_common(1)[0][0] if gl else None
+    common_npr = Counter(d["npr"] for d in cells_data if d["npr"]).most_common(1)
+    common_npr = common_npr[0][0] if common_npr else None
     s = col.summary
     failed_frames = sum(len(c.failed) for c in col.cells)
     return {
@@ -142,8 +156,52 @@ def gallery_context(col: Collection, out_dir: Path, title: str, strips: list[dic
         "reports": [{"name": p.name, "href": url(p, out_dir)} for p in col.reports],
         "data": {"styles": styles, "rows": [{"job": j, "mesh": mesh_index[m], "label": Path(m).name, "path": m}
                                             for j, m in rows],
-                 "meshes": meshes, "configs": configs, "cells": cells_data},
+                 "meshes": meshes, "configs": configs, "cameras": cameras, "gl": common_gl, "npr": common_npr,
+                 "cells": [_trim(d, common_gl, common_npr) for d in cells_data]},
     }
+
+
+def _base_url(folder: Path, out_dir: Path) -> str:
+    u = url(folder, out_dir)
+    return "" if u == "." else u.rstrip("/") + "/"
+
+
+def _common_folder(outputs: list[str]) -> str:
+    """The folder (``/``-separated, relative to the batch root) that holds all ``outputs``."""
+    parents = [posixpath.dirname(o) for o in outputs]
+    try:
+        common = posixpath.commonpath(parents) if parents else ""
+    except ValueError:          # absolute and relative names mixed
+        return ""
+    return "" if common in (".", "/") else common
+
+
+def _frame_data(f, folder: str) -> dict:
+    """One frame in the page's data, short keys and defaults left out (a 1,000-item page
+    stays small): ``n`` its file under the cell's folder, ``k`` its number, ``a``/``e``
+    azimuth and elevation, ``t`` render and encode seconds, ``v``/``j`` whether an SVG / a
+    sidecar is there, ``s``/``x`` status and error where it is not rendered, ``w`` warnings."""
+    name = posixpath.relpath(f.output, folder) if folder else f.output
+    d: dict = {"n": name, "k": f.frame}
+    if f.azimuth is not None:
+        d["a"] = round(f.azimuth, 4)
+    if f.elevation is not None:
+        d["e"] = round(f.elevation, 4)
+    if f.seconds:
+        d["t"] = [round(float(f.seconds.get("render", 0.0)), 4), round(float(f.seconds.get("encode", 0.0)), 4)]
+    if f.ok:
+        if f.svg:
+            d["v"] = 1
+        if f.sidecar:
+            d["j"] = 1
+    else:
+        d["s"] = f.status
+        d["x"] = f.error or f"{f.status}: not rendered"
+    if f.status == "skipped":
+        d["s"] = "skipped"
+    if f.warnings:
+        d["w"] = list(f.warnings)
+    return d
 
 
 def _mesh_line(m: dict) -> str:

@@ -2,9 +2,10 @@
 
 The page shows one frame of the strip and moves along it as the pointer crosses the
 cell (a scrubbable turntable for the price of one image request). A strip is named by a
-hash of its frames' paths, sizes and modification times and of the thumbnail size, so an
-unchanged cell keeps its strip from one page to the next and a changed one gets a new
-name (no stale image from a browser's cache).
+hash of its frames' paths, sizes and modification times and of the thumbnail size (and
+by one frame's size, so the page need not open it), so an unchanged cell keeps its strip
+from one page to the next and a changed one gets a new name (no stale image from a
+browser's cache).
 """
 
 from __future__ import annotations
@@ -31,11 +32,36 @@ def _state(path: Path) -> str:
         return f"{path}:-"
 
 
-def strip_name(cell: Cell, size: int) -> str:
+def strip_key(cell: Cell, size: int) -> str:
+    """What names a cell's strip: its frames as they are on disk, and the thumbnail size."""
     h = hashlib.sha256(f"{STRIP_VERSION}:{size}".encode())
     for f in cell.frames:
         h.update(("\0" + (_state(f.path) if f.ok else "failed")).encode())
-    return f"{PREFIX}{h.hexdigest()[:24]}.webp"
+    return h.hexdigest()[:16]
+
+
+def strip_file(key: str, frame_size: tuple[int, int]) -> str:
+    """``strip-KEY-WxH.webp``: the name says one frame's size, so a page reuses a strip
+    without opening it."""
+    return f"{PREFIX}{key}-{frame_size[0]}x{frame_size[1]}.webp"
+
+
+def _existing(folder: Path) -> dict[str, tuple[str, int, int]]:
+    """key -> (file name, frame width, height) of the strips in ``folder``."""
+    out = {}
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return out
+    for e in entries:
+        n = e.name
+        if not (n.startswith(PREFIX) and n.endswith(".webp")):
+            continue
+        key, _, dims = n[len(PREFIX):-5].partition("-")
+        w, _, h = dims.partition("x")
+        if w.isdigit() and h.isdigit():
+            out[key] = (n, int(w), int(h))
+    return out
 
 
 def thumb_size(frame_size: tuple[int, int], size: int) -> tuple[int, int]:
@@ -94,37 +120,30 @@ def make_strip(cell: Cell, size: int) -> tuple[bytes, tuple[int, int]] | None:
 
 
 def write_strips(cells: list[Cell], folder: Path, size: int, threads: int | None = None) -> list[dict | None]:
-    """Each cell's strip in ``folder`` (made only where its name is new): per cell
+    """Each cell's strip in ``folder`` (made only where its key is new): per cell
     ``{"name", "width", "height"}`` (one frame's size) or None; strips of earlier pages
     that no cell names any more are removed."""
-    from PIL import Image
-
     from ..output import usable_cores
 
     folder.mkdir(parents=True, exist_ok=True)
-    names = [strip_name(c, size) for c in cells]
+    have = _existing(folder)
+    keys = [strip_key(c, size) for c in cells]
 
     def one(args):
-        cell, name = args
-        path = folder / name
-        if path.is_file():
-            try:
-                with Image.open(path) as im:
-                    w, h = im.size
-                n = max(1, len(cell.frames))
-                if w % n == 0:
-                    return {"name": name, "width": w // n, "height": h}
-            except (OSError, ValueError):
-                pass
+        cell, key = args
+        if key in have:
+            name, w, h = have[key]
+            return {"name": name, "width": w, "height": h}
         made = make_strip(cell, size)
         if made is None:
             return None
         data, (w, h) = made
-        atomic_write_bytes(path, data)
+        name = strip_file(key, (w, h))
+        atomic_write_bytes(folder / name, data)
         return {"name": name, "width": w, "height": h}
 
     with ThreadPoolExecutor(max_workers=threads or usable_cores()) as ex:
-        out = list(ex.map(one, zip(cells, names)))
+        out = list(ex.map(one, zip(cells, keys)))
     keep = {o["name"] for o in out if o}
     for entry in os.scandir(folder):
         if entry.name.startswith(PREFIX) and entry.name.endswith(".webp") and entry.name not in keep:

@@ -5,6 +5,12 @@
   var data = JSON.parse(document.getElementById("npr-data").textContent);
   var $ = function (id) { return document.getElementById(id); };
   var grid = $("grid");
+  function el(tag, cls, text) {
+    var e = document.createElement(tag);
+    if (cls) e.className = cls;
+    if (text !== undefined && text !== null) e.textContent = String(text);
+    return e;
+  }
   var head = $("top");
 
   function setHeadHeight() {
@@ -12,6 +18,41 @@
   }
   setHeadHeight();
   window.addEventListener("resize", setHeadHeight);
+
+  // a frame as the data block stores it (short keys: see gallery_page.py) -> an object
+  function encodePath(p) { return p.split("/").map(encodeURIComponent).join("/"); }
+  function frames(c) {
+    if (!c._frames) {
+      c._frames = c.frames.map(function (f) {
+        var ok = !f.s || f.s === "skipped";
+        var src = ok ? c.base + encodePath(f.n) : null;
+        return {
+          frame: f.k, name: (c.dir ? c.dir + "/" : "") + f.n, status: f.s || "rendered", error: f.x || null,
+          src: src, svg: ok && f.v ? src.replace(/\.[^./]*$/, ".svg") : null, json: ok && f.j ? src + ".json" : null,
+          azimuth: f.a === undefined ? null : f.a, elevation: f.e === undefined ? null : f.e,
+          seconds: f.t ? { render: f.t[0], encode: f.t[1] } : null, warnings: f.w || null
+        };
+      });
+    }
+    return c._frames;
+  }
+
+  // ---------------------------------------------------------------- thumbnails, loaded as they come into view
+  // (the browser's own lazy loading fetches far below the window: hundreds of strips on a big page)
+  function loadThumb(img) {
+    if (img.dataset.src && !img.getAttribute("src")) img.setAttribute("src", img.dataset.src);
+  }
+  var thumbs = grid ? grid.querySelectorAll("img[data-src]") : [];
+  if ("IntersectionObserver" in window) {
+    var io = new IntersectionObserver(function (entries) {
+      entries.forEach(function (e) {
+        if (e.isIntersecting) { loadThumb(e.target); io.unobserve(e.target); }
+      });
+    }, { root: document.getElementById("grid-wrap"), rootMargin: "200px" });
+    Array.prototype.forEach.call(thumbs, function (img) { io.observe(img); });
+  } else {
+    Array.prototype.forEach.call(thumbs, loadThumb);
+  }
 
   // ---------------------------------------------------------------- scrubbing a strip
   function scrub(btn, ev) {
@@ -22,6 +63,12 @@
     k = Math.max(0, Math.min(c.frames.length - 1, k));
     btn.style.setProperty("--k", k);
     btn.dataset.k = k;
+    if (!btn.querySelector(".scrub")) {            // the position bar and frame count, made on first use
+      btn.appendChild(el("span", "scrub"));
+      if (!btn.querySelector(".badge")) btn.appendChild(el("span", "badge frames"));
+    }
+    var badge = btn.querySelector(".badge.frames");
+    if (badge) badge.textContent = (k + 1) + " / " + c.frames.length;
   }
   if (grid) {
     grid.addEventListener("pointermove", function (ev) {
@@ -105,12 +152,6 @@
   var dlg = $("viewer"), stage = $("v-stage"), side = $("v-side"), slider = $("v-slider");
   var cur = { cell: -1, frame: 0, mode: "png", playing: null };
 
-  function el(tag, cls, text) {
-    var e = document.createElement(tag);
-    if (cls) e.className = cls;
-    if (text !== undefined && text !== null) e.textContent = String(text);
-    return e;
-  }
   function fmt(v) {
     if (v === null || v === undefined) return "–";
     if (typeof v === "number") return Number.isInteger(v) ? String(v) : String(+v.toPrecision(5));
@@ -139,13 +180,23 @@
     return Object.keys(s).map(function (k) { return k + " " + (+s[k]).toFixed(3) + " s"; }).join(", ");
   }
 
+  function total(fs) {
+    var t = null;
+    fs.forEach(function (f) {
+      if (!f.seconds) return;
+      t = t || { render: 0, encode: 0 };
+      t.render += f.seconds.render; t.encode += f.seconds.encode;
+    });
+    return t;
+  }
+
   function showFrame() {
-    var c = data.cells[cur.cell], f = c.frames[cur.frame];
+    var c = data.cells[cur.cell], fs = frames(c), f = fs[cur.frame];
     var mode = cur.mode;
     if (mode !== "png" && !f.svg) mode = "png";
     Array.prototype.forEach.call(document.querySelectorAll("#v-mode .btn"), function (b) {
       b.setAttribute("aria-pressed", b.dataset.mode === mode ? "true" : "false");
-      b.disabled = b.dataset.mode !== "png" && !c.frames.some(function (x) { return x.svg; });
+      b.disabled = b.dataset.mode !== "png" && !fs.some(function (x) { return x.svg; });
     });
     stage.textContent = "";
     stage.classList.toggle("two", mode === "both");
@@ -165,15 +216,15 @@
         stage.appendChild(svg);
       }
     }
-    slider.max = String(c.frames.length - 1);
+    slider.max = String(fs.length - 1);
     slider.value = String(cur.frame);
-    var info = "frame " + f.frame + " (" + (cur.frame + 1) + " of " + c.frames.length + ")";
+    var info = "frame " + f.frame + " (" + (cur.frame + 1) + " of " + fs.length + ")";
     if (f.azimuth !== null && f.azimuth !== undefined) info += " · azimuth " + fmt(f.azimuth) + "°";
     if (f.elevation !== null && f.elevation !== undefined) info += " · elevation " + fmt(f.elevation) + "°";
     $("v-frameinfo").textContent = info;
     fillSide(c, f);
     for (var d = 1; d <= 2; d++) {                 // the next frames, ahead of the scrub
-      var nf = c.frames[(cur.frame + d) % c.frames.length];
+      var nf = fs[(cur.frame + d) % fs.length];
       if (nf.src) { var pre = new Image(); pre.src = nf.src; }
     }
     var h = "#item=" + cur.cell + "&frame=" + cur.frame;
@@ -183,7 +234,7 @@
   function fillSide(c, f) {
     side.textContent = "";
     var m = data.meshes[c.mesh] || {};
-    var cfg = c.config !== null ? data.configs[c.config] : null;
+    var cfg = c.config !== undefined ? data.configs[c.config] : null;
     side.appendChild(el("h3", null, "Frame"));
     if (f.error) side.appendChild(el("div", "errbox", f.error));
     (f.warnings || []).forEach(function (w) { side.appendChild(el("div", "warnbox", w)); });
@@ -201,18 +252,18 @@
     side.appendChild(dl);
     section("Item", { mesh: m.path || m.label, job: data.rows.length && c.job ? c.job : undefined, style: c.style,
       "style (renderer)": cfg && cfg.style !== c.style ? cfg.style : undefined, frames: c.frames.length,
-      failed: c.frames.filter(function (x) { return !x.src; }).length || undefined,
-      "seconds (all frames)": seconds(c.seconds) });
+      failed: frames(c).filter(function (x) { return !x.src; }).length || undefined,
+      "seconds (all frames)": seconds(total(frames(c))) });
     if (c.warnings && c.warnings.length) c.warnings.forEach(function (w) { side.appendChild(el("div", "warnbox", w)); });
     if (cfg && cfg.params) section("Parameters", cfg.params);
-    if (c.camera) section("Camera", c.camera);
+    if (c.camera !== undefined) section("Camera", data.cameras[c.camera]);
     if (cfg && cfg.camera) section("Camera settings", cfg.camera);
     if (cfg && cfg.light) section("Light", cfg.light);
     if (cfg && cfg.render) section("Render", cfg.render);
     if (cfg && cfg.outline) section("Outline", cfg.outline.enabled ? cfg.outline : { enabled: false });
     section("Mesh", { name: m.name, format: m.format, faces: m.faces, vertices: m.vertices, objects: m.objects,
       materials: m.materials, "has UVs": m.has_uv, sha256: m.sha256 });
-    section("Renderer", { GL: c.gl || undefined, npr: c.npr || undefined });
+    section("Renderer", { GL: c.gl || data.gl || undefined, npr: c.npr || data.npr || undefined });
     if (!cfg) side.appendChild(el("p", "help", "No sidecar was found for this item's frames."));
   }
 
@@ -282,5 +333,6 @@
   // a link to one item: #item=ID&frame=K
   var mh = /^#item=(\d+)(?:&frame=(\d+))?$/.exec(location.hash);
   if (mh) openViewer(+mh[1], +(mh[2] || 0));
-  window.nprGallery = { open: openViewer, filter: applyFilter, data: data };
+  window.nprGallery = { open: openViewer, filter: applyFilter, data: data,
+    loadAll: function () { Array.prototype.forEach.call(thumbs, loadThumb); } };
 })();
