@@ -103,6 +103,15 @@ def test_within_the_threshold_passes_and_a_fraction_or_percent_moves_it(tmp_path
     assert _report(tmp_path / "r")["frames"][0]["over"] == 0.0
     res = run(["diff", str(a), str(b), "-o", str(tmp_path / "r"), "--threshold", "0", "--pixel-threshold", "0"])
     assert res.exit_code == 1
+    # a pixel's difference is its largest channel's: 30/255 in blue alone is over 10 %
+    img = _load(a / "mesh" / "toon" / "frame_0000.png")
+    img[0, 0:4, 2] = np.where(img[0, 0:4, 2] > 128, img[0, 0:4, 2] - 30, img[0, 0:4, 2] + 30)
+    save_png(img, p)
+    res = run(["diff", str(a), str(b), "-o", str(tmp_path / "r"), "--threshold", "0"])
+    assert res.exit_code == 1, res.output
+    fr = _report(tmp_path / "r")["frames"][0]
+    assert fr["max"] == pytest.approx(30 / 255, abs=1e-6) and fr["over"] == pytest.approx(4 / 1600)
+    assert fr["mean"] == pytest.approx(4 * 30 / 255 / 1600, abs=1e-6)
 
 
 def test_missing_and_new_frames_are_listed(tmp_path):
