@@ -46,6 +46,24 @@ def test_identical_folders_exit_0_as_a_process(tmp_path):
     assert not list((tmp_path / "r" / "frames").iterdir())       # nothing to show, nothing copied
 
 
+def test_the_same_pixels_in_other_bytes_are_identical(tmp_path):
+    from PIL import Image
+
+    a = _folder(tmp_path / "a", n=2)
+    for k in range(2):                                  # re-encoded: other bytes, the same pixels
+        src = a / "mesh" / "toon" / f"frame_{k:04d}.png"
+        dst = tmp_path / "b" / "mesh" / "toon" / src.name
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        Image.open(src).save(dst, compress_level=9, optimize=True)
+        assert dst.read_bytes() != src.read_bytes()
+    res = run(["diff", str(a), str(tmp_path / "b"), "-o", str(tmp_path / "r"), "--threshold", "0",
+               "--pixel-threshold", "0"])
+    assert res.exit_code == 0, res.output
+    frames = _report(tmp_path / "r")["frames"]
+    assert [f["status"] for f in frames] == ["same", "same"]
+    assert all(f["ssim"] == 1.0 and f["mean"] == 0.0 for f in frames)
+
+
 def test_one_changed_frame_exits_1_names_it_and_maps_where(tmp_path):
     a = _folder(tmp_path / "a")
     b = tmp_path / "b"

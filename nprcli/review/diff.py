@@ -218,9 +218,29 @@ def heat_map(d: np.ndarray, new_rgb: np.ndarray, pixel_threshold: float,
     return out
 
 
+def _same_bytes(old: Path, new: Path) -> tuple[int, int] | None:
+    """The frame's size when the two files are byte for byte the same (then nothing is
+    decoded: a batch of unchanged frames compares at the speed of reading it), else None."""
+    from PIL import Image
+
+    try:
+        if os.path.getsize(old) != os.path.getsize(new) or old.read_bytes() != new.read_bytes():
+            return None
+        with Image.open(old) as im:
+            return im.size
+    except (OSError, ValueError, Image.DecompressionBombError):
+        return None
+
+
 def compare_frames(name: str, old: Path, new: Path, pixel_threshold: float, threshold: float,
                    min_ssim: float | None) -> FrameDiff:
     fd = FrameDiff(name, "same", old=old, new=new)
+    size = _same_bytes(old, new)
+    if size is not None:
+        fd.old_size = fd.new_size = size
+        fd.mean = fd.over = fd.max = 0.0
+        fd.ssim = 1.0
+        return fd
     try:
         a = load_rgba(old)
     except NprError as exc:
@@ -236,6 +256,10 @@ def compare_frames(name: str, old: Path, new: Path, pixel_threshold: float, thre
         fd.status = "size"
         fd.message = (f"the frames differ in size: old {a.shape[1]}x{a.shape[0]}, new {b.shape[1]}x{b.shape[0]} "
                       "(not compared pixel by pixel)")
+        return fd
+    if np.array_equal(a, b):                 # the same pixels in other bytes (another encoder, level)
+        fd.mean = fd.over = fd.max = 0.0
+        fd.ssim = 1.0
         return fd
     d, a_rgb, b_rgb = difference(a, b)
     fd.mean, fd.max = float(d.mean()), float(d.max())
