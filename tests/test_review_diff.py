@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import Browser, browser_problem
 from cliutil import one_error_line, run
 from review_helpers import disc_frame, fake_batch, save_png
 
@@ -233,3 +234,68 @@ def test_ssim_matches_scikit_image():
     ref = metrics.structural_similarity(a, b, data_range=255, gaussian_weights=True, sigma=1.5,
                                         use_sample_covariance=False)
     assert ssim(a, b) == pytest.approx(ref, abs=1e-9)
+
+
+NASTY = 'x <img src=y onerror="window.pwned=2">&amp;\'#1?</script><script>window.pwned=1</script>'
+
+
+def test_report_page_in_a_browser(tmp_path):
+    """The report from a file:// URL: every image decodes, no console error, failing frames
+    first, names shown as text, the filter and "failing only" hide what they should, and
+    "hold to see old" shows the old frame in the new one's place."""
+    problem = browser_problem()
+    if problem:
+        pytest.skip(problem)
+    a = _folder(tmp_path / "a")
+    _folder(tmp_path / "a" / NASTY, n=1)
+    b = tmp_path / "b"
+    shutil.copytree(a, b)
+    for name, rect in (("frame_0001.png", (slice(2, 6), slice(2, 6))),         # 16 of 1600 px: 1 %, over
+                       ("frame_0002.png", (slice(5, 15), slice(20, 32)))):       # 7.5 %: the worst, first
+        p = b / "mesh" / "toon" / name
+        img = _load(p)
+        img[rect] = (255, 0, 0, 255)
+        save_png(img, p)
+    (b / "mesh" / "toon" / "frame_0003.png").unlink()
+    nasty = b / NASTY / "mesh" / "toon" / "frame_0000.png"
+    img = _load(nasty)
+    img[0:2, 0:2] = (0, 200, 0, 255)                   # 4 of 1600 px: within 0.5 %
+    save_png(img, nasty)
+    save_png(disc_frame(40, 1, 3), b / "extra" / "frame_0000.png")
+    out = tmp_path / "r"
+    res = run(["diff", str(a), str(b), "-o", str(out), "--threshold", "0.5%"])
+    assert res.exit_code == 1, res.output
+    with Browser(width=1280, height=900) as br:
+        page = br.new_page()
+        page.open((out / "index.html").resolve().as_uri())
+        assert page.eval("window.pwned === undefined")
+        decoded = page.eval("""(async () => {
+            const out = {};
+            for (const i of document.images) {
+                i.loading = "eager";
+                try { await i.decode(); out[i.getAttribute("src")] = i.naturalWidth; }
+                catch (e) { out[i.getAttribute("src")] = -1; }
+            }
+            return out; })()""", timeout=60)
+        assert decoded and all(w == 40 for w in decoded.values()), decoded
+        # old + new + heat map of the two changed frames and the nasty one, old of the missing one, new of the new one
+        assert len(decoded) == 3 * 3 + 1 + 1
+        order = page.eval("[...document.querySelectorAll('article.frame .name')].map(e => e.textContent)")
+        assert order[:3] == ["mesh/toon/frame_0002.png", "mesh/toon/frame_0001.png", "mesh/toon/frame_0003.png"]
+        assert order[3] == "extra/frame_0000.png" and order[4] == f"{NASTY}/mesh/toon/frame_0000.png"
+        assert page.eval("document.getElementById('verdict').textContent") == "FAIL"
+        page.eval("(() => { const i = document.getElementById('f-name'); i.value = '0002'; nprDiff.filter(); })()")
+        assert page.eval("[...document.querySelectorAll('article.frame')].filter(a => a.checkVisibility())"
+                         ".map(a => a.querySelector('.name').textContent)") == ["mesh/toon/frame_0002.png"]
+        page.eval("(() => { document.getElementById('f-name').value = ''; document.getElementById('f-failing').click();"
+                  " })()")
+        assert page.eval("[...document.querySelectorAll('article.frame')].filter(a => a.checkVisibility()).length") == 3
+        flip = "document.querySelector('article.frame button.flip')"
+        new_src = page.eval(f"{flip}.closest('figure').querySelector('img').getAttribute('src')")
+        page.eval(f"{flip}.dispatchEvent(new PointerEvent('pointerdown'))")
+        old_src = page.eval(f"{flip}.closest('figure').querySelector('img').getAttribute('src')")
+        assert old_src != new_src and old_src.endswith("-old.png")
+        page.eval(f"{flip}.dispatchEvent(new PointerEvent('pointerup'))")
+        assert page.eval(f"{flip}.closest('figure').querySelector('img').getAttribute('src')") == new_src
+        assert page.console == []
+        page.close()
