@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""The review page and the diff at scale: build time, page size, browser load time.
+
+    python bench/bench_review.py [--items 100,1000,5000] [--frames 8] [--size 256]
+
+Writes synthetic batch outputs (a disc turning over ``--frames`` frames of
+``--size`` pixels per item: meshes x 10 styles), then times
+
+- the page's first build (strips made: one lossless WebP per item) and a rebuild (strips kept),
+- its size (index.html alone; the strips beside it),
+- headless Chromium loading it from a file:// URL (the load event, and the thumbnails in
+  view decoded), where a ``chromium`` is installed,
+- ``npr diff`` of the outputs with themselves (every frame read and compared) and after
+  one frame changed.
+
+Prints one row per item count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--items", default="100,1000")
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--size", type=int, default=256)
+    args = ap.parse_args()
+
+    from browser import Browser, browser_problem
+    from review_helpers import disc_frame, fake_batch, save_png
+
+    from nprcli.review import collect_reports, write_gallery_page
+    from nprcli.review.diff import compare, read_side, write_report
+
+    print(f"# {platform.node()}: {os.cpu_count()} cores, Python {platform.python_version()}; "
+          f"{args.frames} frames of {args.size} px per item")
+    print("| items | frames | write outputs s | page, first build s | rebuild s | index.html KiB | strips MiB |"
+          " load event ms | in-view thumbnails decoded ms | diff same s | diff one changed s |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    problem = browser_problem()
+    browser = Browser() if problem is None else None
+    try:
+        for n in (int(x) for x in args.items.split(",")):
+            tmp = Path(tempfile.mkdtemp(prefix="npr-bench-review-"))
+            try:
+                styles = [f"style{j}" for j in range(10)]
+                meshes = [f"m/mesh{i:04d}.obj" for i in range(max(1, n // 10))]
+                t = time.perf_counter()
+                report = fake_batch(tmp / "out", meshes, styles, frames=args.frames, size=args.size)
+                t_out = time.perf_counter() - t
+                t = time.perf_counter()
+                page = write_gallery_page(collect_reports([report]), tmp / "out")
+                t_first = time.perf_counter() - t
+                t = time.perf_counter()
+                write_gallery_page(collect_reports([report]), tmp / "out")
+                t_again = time.perf_counter() - t
+                strips = sum(p.stat().st_size for p in (tmp / "out" / "npr-gallery").iterdir()) / 2**20
+                load = decoded = float("nan")
+                if browser is not None:
+                    tab = browser.new_page()
+                    tab.open(page.path.resolve().as_uri())
+                    load = tab.eval("performance.getEntriesByType('navigation')[0].loadEventEnd")
+                    decoded = tab.eval("""(async () => {
+                        const imgs = [...document.querySelectorAll('#grid img[src]')];
+                        await Promise.all(imgs.map(i => i.decode().catch(() => 0)));
+                        return performance.now(); })()""")
+                    tab.close()
+                shutil.copytree(tmp / "out", tmp / "new", ignore=shutil.ignore_patterns("npr-gallery"))
+                t = time.perf_counter()
+                write_report(compare(read_side(tmp / "out"), read_side(tmp / "new")), tmp / "diff")
+                t_same = time.perf_counter() - t
+                first = sorted((tmp / "new").rglob("frame_0000.png"))[0]
+                save_png(disc_frame(args.size, 1, 2, color=(200, 0, 0)), first)
+                t = time.perf_counter()
+                write_report(compare(read_side(tmp / "out"), read_side(tmp / "new")), tmp / "diff")
+                t_one = time.perf_counter() - t
+                print(f"| {len(meshes) * 10} | {len(meshes) * 10 * args.frames} | {t_out:.2f} | {t_first:.2f} | "
+                      f"{t_again:.2f} | {page.bytes / 1024:.0f} | {strips:.1f} | {load:.0f} | {decoded:.0f} | "
+                      f"{t_same:.2f} | {t_one:.2f} |", flush=True)
+            finally:
+                shutil.rmtree(tmp, ignore_errors=True)
+    finally:
+        if browser is not None:
+            browser.close()
+    if problem:
+        print(f"(no browser times: {problem})")
+
+
+if __name__ == "__main__":
+    main()
