@@ -33,11 +33,27 @@ def chromium_path() -> str | None:
     return None
 
 
+_problem: list = []
+
+
 def browser_problem() -> str | None:
-    """None when a headless Chromium can be started here, else why not."""
-    if chromium_path() is None:
-        return "no Chromium here (apt-get install chromium; .ci/run installs it)"
-    return None
+    """None when a headless Chromium can be started here, else why not (asked once: the
+    browser must answer ``--version``, which Ubuntu's snap shim without snapd does not)."""
+    if _problem:
+        return _problem[0]
+    exe = chromium_path()
+    if exe is None:
+        problem = "no Chromium here (apt-get install chromium; .ci/run installs it)"
+    else:
+        try:
+            r = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
+            ok = r.returncode == 0 and "chrom" in r.stdout.lower()
+            said = ((r.stderr or r.stdout).strip().splitlines() or [""])[-1]
+            problem = None if ok else f"{exe} --version failed (exit {r.returncode}): {said}"
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            problem = f"{exe} does not run: {exc}"
+    _problem.append(problem)
+    return problem
 
 
 def _pipe_fds(read_fd: int, write_fd: int) -> None:
