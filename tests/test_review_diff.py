@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -280,6 +281,9 @@ def test_report_page_in_a_browser(tmp_path):
         assert decoded and all(w == 40 for w in decoded.values()), decoded
         # old + new + heat map of the two changed frames and the nasty one, old of the missing one, new of the new one
         assert len(decoded) == 3 * 3 + 1 + 1
+        links = page.eval("[...document.querySelectorAll('[src], [href]')]"
+                         ".map(e => e.getAttribute('src') || e.getAttribute('href'))")
+        assert links and not [u for u in links if re.match(r"([a-z][a-z0-9+.-]*:|//)", u, re.I)], links
         order = page.eval("[...document.querySelectorAll('article.frame .name')].map(e => e.textContent)")
         assert order[:3] == ["mesh/toon/frame_0002.png", "mesh/toon/frame_0001.png", "mesh/toon/frame_0003.png"]
         assert order[3] == "extra/frame_0000.png" and order[4] == f"{NASTY}/mesh/toon/frame_0000.png"

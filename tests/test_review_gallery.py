@@ -93,6 +93,10 @@ def test_page_in_a_browser(tmp_path, opened):
     # every thumbnail decodes, at the strip's size (4 frames side by side)
     sizes = _decode_all(page)
     assert len(sizes) == 8 and all(w == 4 * 32 for w in sizes.values()), sizes
+    # nothing but the files beside the page: no server, no network
+    links = page.eval("[...document.querySelectorAll('[src], [href]')]"
+                     ".map(e => e.getAttribute('src') || e.getAttribute('href'))")
+    assert links and not [u for u in links if re.match(r"([a-z][a-z0-9+.-]*:|//)", u, re.I)], links
     # the failed item shows its error
     assert "index 8 is out of bounds" in page.eval("document.querySelector('button.cell.failed').textContent")
     assert _visible(page, "button.cell") == 9
