@@ -111,7 +111,8 @@ def test_within_the_threshold_passes_and_a_fraction_or_percent_moves_it(tmp_path
     save_png(img, p)
     res = run(["diff", str(a), str(b), "-o", str(tmp_path / "r"), "--threshold", "1%"])
     assert res.exit_code == 0, res.output
-    assert _report(tmp_path / "r")["frames"][0]["status"] == "within"
+    fr = _report(tmp_path / "r")["frames"][0]
+    assert fr["status"] == "within" and fr["box"] == [0, 0, 7, 0]
     res = run(["diff", str(a), str(b), "-o", str(tmp_path / "r"), "--threshold", "0.004"])
     assert res.exit_code == 1
     # a change smaller than the pixel threshold counts for no pixel
@@ -132,6 +133,17 @@ def test_within_the_threshold_passes_and_a_fraction_or_percent_moves_it(tmp_path
     fr = _report(tmp_path / "r")["frames"][0]
     assert fr["max"] == pytest.approx(30 / 255, abs=1e-6) and fr["over"] == pytest.approx(4 / 1600)
     assert fr["mean"] == pytest.approx(4 * 30 / 255 / 1600, abs=1e-6)
+    # a change under the pixel threshold: no pixel over it, so a paler box marks where pixels differ
+    img = _load(a / "mesh" / "toon" / "frame_0000.png")
+    img[30, 30:33, :3] = np.where(img[30, 30:33, :3] > 128, img[30, 30:33, :3] - 10, img[30, 30:33, :3] + 10)
+    save_png(img, p)
+    assert run(["diff", str(a), str(b), "-o", str(tmp_path / "r")]).exit_code == 0
+    fr = _report(tmp_path / "r")["frames"][0]
+    assert fr["status"] == "within" and fr["over"] == 0.0 and fr["box"] is None
+    heat = _load(tmp_path / "r" / fr["report_files"]["diff"])[..., :3].astype(int)
+    pale = np.all(np.abs(heat - (150, 185, 245)) <= 1, axis=2)
+    ys, xs = np.nonzero(pale)
+    assert xs.min() < 30 and xs.max() > 32 and ys.min() < 30 and ys.max() > 30 and not pale[30, 30:33].any()
 
 
 def test_missing_and_new_frames_are_listed(tmp_path):

@@ -193,7 +193,9 @@ def heat_map(d: np.ndarray, new_rgb: np.ndarray, pixel_threshold: float,
              box: tuple[int, int, int, int] | None) -> np.ndarray:
     """The difference drawn over a faded grey copy of the new frame: differing pixels in
     colour (pale below the pixel threshold, strong above, darker the larger), the box
-    around the pixels over the threshold outlined in blue. (H, W, 3) uint8."""
+    around the pixels over the threshold outlined in blue; where none is over it, a paler
+    box around those that differ at all, so a change of a few faint pixels is found too.
+    (H, W, 3) uint8."""
     h, w = d.shape
     grey = _luma(new_rgb)
     base = 255.0 - (255.0 - grey) * 0.22
@@ -205,12 +207,16 @@ def heat_map(d: np.ndarray, new_rgb: np.ndarray, pixel_threshold: float,
         alpha = np.where(strong, 1.0, 0.45)[..., None] * diff[..., None]
         out = out * (1 - alpha) + col * alpha
     out = np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    blue = np.array([40, 100, 230], np.uint8)
+    if box is None and diff.any():
+        ys, xs = np.nonzero(diff)
+        box = (int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max()))
+        blue = np.array([150, 185, 245], np.uint8)
     if box is not None:
         lw = max(1, round(min(w, h) / 200))
         pad = 2 * lw + 1
         x0, y0 = max(0, box[0] - pad), max(0, box[1] - pad)
         x1, y1 = min(w - 1, box[2] + pad), min(h - 1, box[3] + pad)
-        blue = np.array([40, 100, 230], np.uint8)
         out[y0:y0 + lw, x0:x1 + 1] = blue
         out[max(y0, y1 - lw + 1):y1 + 1, x0:x1 + 1] = blue
         out[y0:y1 + 1, x0:x0 + lw] = blue
