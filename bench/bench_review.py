@@ -8,8 +8,9 @@ Writes synthetic batch outputs (a disc turning over ``--frames`` frames of
 
 - the page's first build (strips made: one lossless WebP per item) and a rebuild (strips kept),
 - its size (index.html alone; the strips beside it),
-- headless Chromium loading it from a file:// URL (the load event, and the thumbnails in
-  view decoded), where a ``chromium`` is installed,
+- headless Chromium loading it from a file:// URL (the load event, the CPU time of the
+  page's main thread until then, and the thumbnails in view decoded), where a ``chromium``
+  is installed,
 - ``npr diff`` of the outputs with themselves (every frame read and compared) and after
   one frame changed.
 
@@ -47,8 +48,9 @@ def main() -> None:
     print(f"# {platform.node()}: {os.cpu_count()} cores, Python {platform.python_version()}; "
           f"{args.frames} frames of {args.size} px per item")
     print("| items | frames | write outputs s | page, first build s | rebuild s | index.html KiB | strips MiB |"
-          " load event ms | in-view thumbnails decoded ms | diff same s | diff one changed s |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          " load event ms | main thread CPU ms | in-view thumbnails decoded ms | diff same s | diff one changed s |"
+          " load per core |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     problem = browser_problem()
     browser = Browser() if problem is None else None
     try:
@@ -67,10 +69,12 @@ def main() -> None:
                 write_gallery_page(collect_reports([report]), tmp / "out")
                 t_again = time.perf_counter() - t
                 strips = sum(p.stat().st_size for p in (tmp / "out" / "npr-gallery").iterdir()) / 2**20
-                load = decoded = float("nan")
+                load = decoded = cpu = float("nan")
                 if browser is not None:
-                    tab = browser.new_page()
+                    tab = browser.new_page(thread_time=True)
+                    before = tab.metrics()["ThreadTime"]
                     tab.open(page.path.resolve().as_uri())
+                    cpu = (tab.metrics()["ThreadTime"] - before) * 1000
                     load = tab.eval("performance.getEntriesByType('navigation')[0].loadEventEnd")
                     decoded = tab.eval("""(async () => {
                         const imgs = [...document.querySelectorAll('#grid img[src]')];
@@ -87,8 +91,9 @@ def main() -> None:
                 write_report(compare(read_side(tmp / "out"), read_side(tmp / "new")), tmp / "diff")
                 t_one = time.perf_counter() - t
                 print(f"| {len(meshes) * 10} | {len(meshes) * 10 * args.frames} | {t_out:.2f} | {t_first:.2f} | "
-                      f"{t_again:.2f} | {page.bytes / 1024:.0f} | {strips:.1f} | {load:.0f} | {decoded:.0f} | "
-                      f"{t_same:.2f} | {t_one:.2f} |", flush=True)
+                      f"{t_again:.2f} | {page.bytes / 1024:.0f} | {strips:.1f} | {load:.0f} | {cpu:.0f} | "
+                      f"{decoded:.0f} | "
+                      f"{t_same:.2f} | {t_one:.2f} | {os.getloadavg()[0] / (os.cpu_count() or 1):.1f} |", flush=True)
             finally:
                 shutil.rmtree(tmp, ignore_errors=True)
     finally:

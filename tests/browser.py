@@ -164,12 +164,13 @@ class Browser:
         with self._cond:
             return [e for e in self._events if session is None or e.get("sessionId") == session]
 
-    def new_page(self) -> Page:
+    def new_page(self, thread_time: bool = False) -> Page:
         target = self.send("Target.createTarget", {"url": "about:blank"})["targetId"]
         session = self.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
         page = Page(self, session, target)
         for domain in ("Page", "Runtime", "Log"):
             self.send(f"{domain}.enable", session=session)
+        self.send("Performance.enable", {"timeDomain": "threadTicks" if thread_time else "timeTicks"}, session=session)
         self.send("Emulation.setDeviceMetricsOverride",
                   {"width": self.width, "height": self.height, "deviceScaleFactor": 1, "mobile": False},
                   session=session)
@@ -230,6 +231,13 @@ class Page:
             d = r["exceptionDetails"]
             raise BrowserError(f"{expression[:80]!r} threw: {d.get('exception', {}).get('description') or d}")
         return r.get("result", {}).get("value")
+
+    def metrics(self) -> dict[str, float]:
+        """Chromium's performance counters for this tab (``Performance.getMetrics``), in
+        seconds where they are times. With ``thread_time=True`` given to ``Browser.new_page``,
+        ``ThreadTime`` and the durations are CPU time of the page's main thread, which the
+        machine's other work does not stretch."""
+        return {m["name"]: m["value"] for m in self.send("Performance.getMetrics")["metrics"]}
 
     def screenshot(self, full_page: bool = False) -> bytes:
         params: dict = {"format": "png"}

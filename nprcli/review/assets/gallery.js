@@ -13,10 +13,14 @@
   }
   var head = $("top");
 
+  // the grid scrolls inside the window below the header: its height, once the page is laid
+  // out (reading it before would force a layout of the whole grid ahead of the browser's
+  // own), set on the grid's box alone (a property on :root would restyle every element)
+  var wrap = $("grid-wrap");
   function setHeadHeight() {
-    document.documentElement.style.setProperty("--head-h", head.offsetHeight + "px");
+    if (wrap) wrap.style.maxHeight = "calc(100vh - " + head.offsetHeight + "px - 24px)";
   }
-  setHeadHeight();
+  requestAnimationFrame(setHeadHeight);
   window.addEventListener("resize", setHeadHeight);
 
   // a frame as the data block stores it (short keys: see gallery_page.py) -> an object
@@ -87,8 +91,7 @@
 
   // ---------------------------------------------------------------- filters
   var meshInput = $("f-mesh"), failedBox = $("f-failed"), countEl = $("count");
-  var colStyle = document.createElement("style");
-  document.head.appendChild(colStyle);
+  var colStyle = null;                 // made when a style is first hidden (a new sheet restyles the page)
   var hiddenCols = {};
   var rowsEl = grid ? Array.prototype.slice.call(grid.tBodies[0].rows) : [];
   var rowText = data.rows.map(function (r) { return ((r.job || "") + " " + r.label + " " + r.path).toLowerCase(); });
@@ -101,7 +104,8 @@
     Object.keys(hiddenCols).forEach(function (s) {
       if (hiddenCols[s]) rules.push('table.grid [data-s="' + (+s) + '"]');
     });
-    colStyle.textContent = rules.length ? rules.join(",") + "{display:none}" : "";
+    if (rules.length && !colStyle) { colStyle = document.createElement("style"); document.head.appendChild(colStyle); }
+    if (colStyle) colStyle.textContent = rules.length ? rules.join(",") + "{display:none}" : "";
     var items = 0, rowsShown = 0;
     rowsEl.forEach(function (tr) {
       var r = +tr.dataset.r;
