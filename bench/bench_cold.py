@@ -31,7 +31,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from bench_batch import machine, make_meshes  # noqa: E402
+from bench_batch import make_meshes  # noqa: E402
+from benchutil import header, print_header, print_table, write_result  # noqa: E402
 
 
 def npr(args, cache: Path, env_extra: dict | None = None) -> float:
@@ -57,9 +58,10 @@ def main() -> int:
     ap.add_argument("--analysis", default="0,auto", help="NPR_ANALYSIS_PROCS values of the cold batch")
     ap.add_argument("--skip-batch", action="store_true")
     ap.add_argument("--skip-render", action="store_true")
-    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--json", type=Path, nargs="?", const=Path("bench/results"), default=None,
+                    help="also write the result as JSON (a file, or a folder: default bench/results/)")
     opts = ap.parse_args()
-    info = machine()
+    info = header()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -94,14 +96,14 @@ def main() -> int:
                 warm = npr(["render", str(bunny), "--style", style, "--size", size, "-o", str(tmp / "r.png"), "-q"],
                            cache)
                 rows.append((f"render {bunny.stem} {size}", f"{style} cold", 1, cold))
-                rows.append((f"render {bunny.stem} {size}", f"{style} warm (cold/warm {cold / warm:.2f})", 1, warm))
+                rows.append((f"render {bunny.stem} {size}", f"{style} warm", 1, warm))
                 shutil.rmtree(cache, ignore_errors=True)
-    print(f"# {info['cpu']}, {info['cores']} cores, {info['gl_renderer']}, Python {info['python']}")
-    print("| job | run | frames | seconds | frames/s |\n|---|---|--:|--:|--:|")
-    for job, run, n, sec in rows:
-        print(f"| {job} | {run} | {n} | {sec:.2f} | {n / sec:.1f} |")
-    if opts.json:
-        opts.json.write_text(json.dumps({"machine": info, "rows": rows}, indent=1))
+    columns = ["job", "run", "frames", "seconds", "frames/s"]
+    table = [[job, run, n, round(sec, 3), round(n / sec, 2)] for job, run, n, sec in rows]
+    print_header(info)
+    print_table(columns, table)
+    if opts.json is not None:
+        print(f"wrote {write_result('cold', info, columns, table, opts.json)}")
     return 0
 
 
