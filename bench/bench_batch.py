@@ -3,7 +3,7 @@ against the PNG-encode-only bound, in one run on one machine.  Prints a table.
 
     python bench/bench_batch.py --pyrender-python /tmp/benchvenv/bin/python
 
-Jobs (as in docs/performance.md, "Batch rendering"):
+Jobs:
 
 * a 36-frame 512x512 turntable of the Stanford bunny;
 * a batch of 20 meshes x 8 views at 512x512: the meshes in ../shared/meshes
