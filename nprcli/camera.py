@@ -199,6 +199,67 @@ class Camera:
         return out
 
 
+def normalisation(center, scale: float) -> np.ndarray:
+    """The 4x4 matrix taking a mesh file's coordinates to npr's normalised model frame:
+    ``(p - center) / scale`` (:class:`nprcli.mesh.MeshData` ``center`` and ``scale``)."""
+    m = np.eye(4)
+    m[:3, :3] /= float(scale)
+    m[:3, 3] = -np.asarray(center, np.float64).reshape(3) / float(scale)
+    return m
+
+
+#: OpenGL camera (x right, y up, z backward) -> OpenCV camera (x right, y down, z forward)
+GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def camera_matrices(cam: Camera, center=(0.0, 0.0, 0.0), scale: float = 1.0) -> dict:
+    """The camera as matrices over the mesh file's own coordinates (before npr's
+    normalisation and up-axis rotation), in the file's units, for datasets:
+
+    - ``world_to_camera`` (4x4, OpenCV: x right, y down, z forward; rigid, so camera
+      z is depth in the file's units) and ``K`` (3x3 intrinsics in output pixels,
+      origin at the top-left corner of the top-left pixel, whose centre is (0.5, 0.5)):
+      a point ``p`` lands at ``(u, v) = (K @ (x/z, y/z, 1))[:2]`` for a perspective
+      camera, ``(K @ (x, y, 1))[:2]`` for an orthographic one, with
+      ``(x, y, z) = (world_to_camera @ (p, 1))[:3]``; row ``floor(v)``, column
+      ``floor(u)`` of the image;
+    - ``gl_world_to_camera`` (4x4, OpenGL: y up, z backward) and ``projection`` (4x4
+      clip matrix: NDC x, y in -1..1 with +y the image's top; near and far in the
+      file's units) for renderers that take those.
+    """
+    s = float(scale)
+    norm = normalisation(center, s)
+    gl = cam.view_matrix() @ cam.model_matrix() @ norm
+    gl[:3, :] *= s                                    # camera space in the file's units: rigid
+    proj = cam.projection_matrix() @ np.diag([1.0 / s, 1.0 / s, 1.0 / s, 1.0])
+    if not cam.orthographic:
+        proj = proj * s                               # the same clip point; w = -z again
+    w, h = cam.width, cam.height
+    sx, sy = cam.shift
+    if cam.orthographic:
+        f = h / (2.0 * s * cam._fit()[1])
+    else:
+        f = h / 2.0 / math.tan(math.radians(cam.fov) / 2.0)
+    k = np.array([[f, 0.0, (1.0 + sx) * w / 2.0], [0.0, f, (1.0 - sy) * h / 2.0], [0.0, 0.0, 1.0]])
+    cv = GL_TO_CV @ gl
+    eye = -cv[:3, :3].T @ cv[:3, 3]
+    return {"model": "orthographic" if cam.orthographic else "pinhole", "image_size": [int(w), int(h)],
+            "world_to_camera": cv.tolist(), "K": k.tolist(), "gl_world_to_camera": gl.tolist(),
+            "projection": proj.tolist(), "position": eye.tolist(), "units": "file"}
+
+
+def project_points(matrices: dict, points: np.ndarray) -> np.ndarray:
+    """(N, 3) pixel coordinates (u, v) and camera-space depth z of ``points`` (N, 3, in the
+    file's coordinates) under :func:`camera_matrices`' ``world_to_camera`` and ``K``."""
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    w2c, k = np.asarray(matrices["world_to_camera"]), np.asarray(matrices["K"])
+    c = p @ w2c[:3, :3].T + w2c[:3, 3]
+    z = c[:, 2]
+    xy = c[:, :2] if matrices["model"] == "orthographic" else c[:, :2] / z[:, None]
+    uv = xy @ k[:2, :2].T + k[:2, 2]
+    return np.column_stack([uv, z])
+
+
 def _projected(cam: Camera, pts: np.ndarray, azimuths) -> np.ndarray:
     """(3, V, N): right, up and towards-the-eye coordinates of ``pts`` (N, 3; render frame)
     in each of the V views at ``azimuths``."""

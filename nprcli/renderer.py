@@ -27,7 +27,7 @@ from typing import Any, Iterable, Iterator
 import numpy as np
 
 from ._version import __version__
-from .camera import Camera, framed, resolve_axes, turntable_azimuths
+from .camera import Camera, camera_matrices, framed, resolve_axes, turntable_azimuths
 from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
 from .errors import PresetError
 from .fileio import file_states
@@ -478,6 +478,7 @@ class Renderer:
         }
         if camera is not None:
             meta["camera"] = camera.as_dict()
+            meta["camera"].update(camera_matrices(camera, m.center, m.scale))
             if camera.notes:
                 meta["camera"]["chosen"] = camera.notes
         if self.warnings:
