@@ -347,6 +347,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "compress_level": Field("int", 1, "PNG compression level (0 fastest .. 9 smallest; 1 encodes 2-3x "
                                           "faster than 6, files 5-35 % larger: docs/performance.md)", 0, 9),
         "sidecar": Field("bool", True, "write a JSON metadata sidecar beside each image"),
+        "layers": Field("bool", False, "also write the frame's layers beside it: a mask per line type and the "
+                                       "depth, normal, ids and N.V maps (docs/datasets.md)"),
+        "line_layers": Field("str", "", "with layers: the line types to write masks of, comma-separated "
+                                        "(empty: every type the style draws)"),
         "pattern": Field("str", "frame_{frame:04d}.png", "turntable frame file name pattern, inside the output "
                                                             "folder: {frame} (required with several frames), "
                                                             "{azimuth}"),

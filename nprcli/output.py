@@ -113,6 +113,41 @@ def sidecar_path(image: Path) -> Path:
     return image.with_name(image.name + ".json")
 
 
+def layer_path(image: Path, name: str, array: np.ndarray) -> Path:
+    """Where layer ``name`` of the frame ``image`` goes: ``<stem>.<name>.png`` for a mask
+    (2-D uint8), ``<stem>.<name>.npy`` for a map (``frame_0001.line-contour.png``,
+    ``frame_0001.depth.npy``)."""
+    image = Path(image)
+    mask = array.ndim == 2 and array.dtype == np.uint8
+    return image.with_name(f"{image.stem}.{name}{'.png' if mask else '.npy'}")
+
+
+def layer_bytes(array: np.ndarray, compress_level: int = 1) -> bytes:
+    """A layer's file: an 8-bit grey PNG for a mask, an ``.npy`` for a map."""
+    import io
+
+    if array.ndim == 2 and array.dtype == np.uint8:
+        from PIL import Image
+
+        buf = io.BytesIO()
+        Image.fromarray(array, "L").save(buf, "PNG", compress_level=compress_level)
+        return buf.getvalue()
+    buf = io.BytesIO()
+    np.save(buf, np.ascontiguousarray(array), allow_pickle=False)
+    return buf.getvalue()
+
+
+def layer_files(image: Path, layers: dict | None, compress_level: int = 1) -> tuple[list, dict]:
+    """([(path, bytes)], {name: file name}) of a frame's layers, to write with the frame
+    and list in its sidecar."""
+    files, names = [], {}
+    for name, arr in (layers or {}).items():
+        p = layer_path(image, name, arr)
+        files.append((p, layer_bytes(arr, compress_level)))
+        names[name] = p.name
+    return files, names
+
+
 def usable_cores() -> int:
     """The cores this process may run on (its CPU affinity, else the machine's count)."""
     try:
@@ -145,6 +180,26 @@ class AsyncWriter:
                 if after is not None:
                     after()
                 return path
+            finally:
+                self._slots.release()
+
+        fut = self.pool.submit(job)
+        self.futures.append(fut)
+        return fut
+
+    def submit_layers(self, layers: dict, image: Path, compress_level: int = 1) -> Future:
+        """Encode and write a frame's layers (:func:`layer_files`) beside ``image``."""
+        from .fileio import write_together
+
+        self._slots.acquire()
+
+        def job():
+            try:
+                t = time.perf_counter()
+                write_together(layer_files(image, layers, compress_level)[0])
+                with self._lock:
+                    self.encode_seconds += time.perf_counter() - t
+                return image
             finally:
                 self._slots.release()
 

@@ -42,7 +42,8 @@ OPTION_KEYS = {
     "azimuth": ("camera", "azimuth"), "elevation": ("camera", "elevation"), "fov": ("camera", "fov"),
     "up": ("camera", "up"), "front": ("camera", "front"), "projection": ("camera", "projection"),
     "margin": ("camera", "margin"),
-    "compress_level": ("output", "compress_level"),
+    "compress_level": ("output", "compress_level"), "layers": ("output", "layers"),
+    "line_layers": ("output", "line_layers"),
 }
 
 
@@ -187,6 +188,15 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     return out
 
 
+def _line_layer_codes(config) -> tuple[int, ...] | None:
+    """output.line_layers as line type codes (None: every type drawn); PresetError for an
+    unknown name, listing the known ones."""
+    from .pipeline.layers import parse_type_names
+
+    where = config.origins.get("output.line_layers", "output.line_layers")
+    return parse_type_names(config.output["line_layers"], where if where != "default" else "output.line_layers")
+
+
 def gl_size_limit(ctx=None) -> int:
     """The largest render target side the OpenGL context allows (the smallest of its
     texture, renderbuffer and viewport limits; 0 when it says none)."""
@@ -251,6 +261,8 @@ class FrameResult:
     camera: Camera
     seconds: float
     index: int = 0
+    #: with output.layers: {name: array} (nprcli/pipeline/layers.py), else None
+    layers: dict | None = None
 
     def pil(self, grayscale: str = "auto", transparent: bool = False):
         from .output import to_pil
@@ -271,6 +283,7 @@ class Renderer:
         opts = dict(options or {})
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, style_path)
+        self._line_layers = _line_layer_codes(self.config)
         self.style_path = tuple(style_path)
         self.timings["config"] = time.perf_counter() - t
         t = time.perf_counter()
@@ -336,6 +349,7 @@ class Renderer:
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self._live()
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
+        self._line_layers = _line_layer_codes(self.config)
         check_size(self.config, self.size_limit, self.engine)
         if self._creases() != (self._base.crease_angle, self._base.crease_length) and self.mesh_ref is not None:
             self._base = get_mesh(self.mesh_ref, *self._creases())
@@ -405,10 +419,38 @@ class Renderer:
         cam = self.camera(azimuth, elevation, over=over)
         pipe = self.pipeline
         t = time.perf_counter()
-        img = pipe.render(self.mesh, cam, index)
+        ticket = pipe.submit(self.mesh, cam, index)
+        img = ticket.result()
+        layers = self._layer_finish()(ticket)
         dt = time.perf_counter() - t
         self.timings["render"] = self.timings.get("render", 0.0) + dt
-        return FrameResult(img, cam, dt, index)
+        return FrameResult(img, cam, dt, index, layers)
+
+    def layer_plan(self) -> tuple[tuple[int, ...], list[str]]:
+        """With output.layers: (the line types whose masks are written, notes on those
+        that cannot be: a style without lines, a type it does not draw)."""
+        from .pipeline.layers import plan
+
+        pipe = self.pipeline
+        if getattr(pipe, "_layer_plan", None) is None:
+            asked = self._line_layers
+            pipe._layer_plan = plan(pipe.line_layer_types(), asked, self.style.name)
+        return pipe._layer_plan
+
+    def _layer_finish(self):
+        """``finish(ticket)``: the named layers of a frame submitted now (the style, mesh and
+        settings of now: a frame is collected after the next has been submitted, maybe
+        after a restyle)."""
+        if not self.config.output["layers"]:
+            return lambda ticket: None
+        from .pipeline.layers import finish
+
+        ssaa, scale, codes = int(self.config.render["ssaa"]), float(self.mesh.scale), self.layer_plan()[0]
+
+        def done(ticket):
+            raw = ticket.layers()
+            return None if raw is None else finish(raw, ssaa, scale, codes)
+        return done
 
     def submit_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
                      index: int = 0, *, over=None) -> "PendingResult":
@@ -420,6 +462,7 @@ class Renderer:
     def _submit(self, cam: Camera, index: int) -> "PendingResult":
         t = time.perf_counter()
         ticket = self.pipeline.submit(self.mesh, cam, index)
+        ticket.finish_layers = self._layer_finish()
         return PendingResult(self, ticket, cam, index, time.perf_counter() - t)
 
     def render_array(self, azimuth: float | str | None = None, elevation: float | None = None) -> np.ndarray:
@@ -483,6 +526,10 @@ class Renderer:
                 meta["camera"]["chosen"] = camera.notes
         if self.warnings:
             meta["warnings"] = list(self.warnings)
+        if self.config.output["layers"]:
+            codes, notes = self.layer_plan()
+            if notes:
+                meta["layer_notes"] = list(notes)
         return meta
 
 
@@ -501,10 +548,11 @@ class PendingResult:
         if self._result is None:
             t = time.perf_counter()
             img = self._ticket.result()
+            layers = self._ticket.finish_layers(self._ticket)
             dt = self._submit_s + time.perf_counter() - t
             timings = self._renderer.timings
             timings["render"] = timings.get("render", 0.0) + dt
-            self._result = FrameResult(img, self.camera, dt, self.index)
+            self._result = FrameResult(img, self.camera, dt, self.index, layers)
             self._renderer = self._ticket = None
         return self._result
 

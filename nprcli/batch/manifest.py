@@ -22,10 +22,10 @@ MANIFEST_KEYS = ("description", "defaults", "jobs")
 SECTION_KEYS = ("params", "camera", "light", "render", "outline", "output")
 
 
-DEFAULTS_KEYS = ("preset", "style", "styles", "views", *SECTION_KEYS)
+DEFAULTS_KEYS = ("preset", "style", "styles", "views", "layers", *SECTION_KEYS)
 
 
-JOB_KEYS = ("name", "description", "meshes", "style", "styles", "preset", "views", *SECTION_KEYS)
+JOB_KEYS = ("name", "description", "meshes", "style", "styles", "preset", "views", "layers", *SECTION_KEYS)
 
 
 VARIANT_KEYS = ("name", "style", "preset", *SECTION_KEYS)
@@ -194,6 +194,10 @@ def _split_sections(table: dict, where: str, path: str, template_ok: bool) -> tu
                 raise _err(f"{path}.output.path is not allowed here", where, "set the template in the job")
             template = value.pop("path")
         sections[sec] = value
+    if "layers" in table:       # `layers = true`: output.layers, the frames' masks and maps
+        if not isinstance(table["layers"], bool):
+            raise _err(f"{path + '.' if path else ''}layers must be true or false", where)
+        sections.setdefault("output", {})["layers"] = table["layers"]
     return sections, template
 
 

@@ -111,7 +111,11 @@ def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None, inputs:
     ``inputs``) the fingerprint of the other files it reads, and the image is the very file
     the record describes (its sha256)."""
     try:
-        rec = json.loads(record_path(item.output, spec.sidecar).read_text())[RECORD_KEY]
+        full = json.loads(record_path(item.output, spec.sidecar).read_text())
+        rec = full[RECORD_KEY]
+        # the layers it lists (--layers) are all there
+        if not all(Path(item.output).with_name(f).is_file() for f in (full.get("layers") or {}).values()):
+            return False
         if rec["config_sha256"] != spec.config_hash or int(rec["frame"]) != item.frame:
             return False
         if abs(float(rec["azimuth"]) - item.azimuth) > 1e-6 or abs(float(rec["elevation"]) - item.elevation) > 1e-6:

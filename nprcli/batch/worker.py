@@ -94,9 +94,9 @@ class _FrameWriter:
         self._when_done: dict[int, Callable[[], None]] = {}
 
     def submit(self, task_id: int, item: dict, image, meta: dict, spec_cfg: dict, seconds: float,
-               warnings: tuple = ()) -> None:
+               warnings: tuple = (), layers: dict | None = None) -> None:
         from ..fileio import write_together
-        from ..output import image_bytes, json_bytes
+        from ..output import image_bytes, json_bytes, layer_files
 
         self.slots.acquire()
         with self._lock:
@@ -108,8 +108,11 @@ class _FrameWriter:
                 out = Path(item["output"])
                 data = image_bytes(image, out, **spec_cfg["write"])
                 meta[RECORD_KEY]["image_sha256"] = hashlib.sha256(data).hexdigest()
-                # both written before either replaces its file: a full disk keeps the old pair
-                write_together([(out, data), (record_path(out, spec_cfg["sidecar"]), json_bytes(meta))])
+                extra, names = layer_files(out, layers, spec_cfg["write"]["compress_level"])
+                if layers is not None:
+                    meta["layers"] = names
+                # all written before any replaces its file: a full disk keeps the old set
+                write_together([(out, data), *extra, (record_path(out, spec_cfg["sidecar"]), json_bytes(meta))])
                 self.emit(FrameDone(task_id, item["id"], {"render": seconds, "encode": time.perf_counter() - t},
                                     tuple(warnings)))
             except Exception as exc:
@@ -326,7 +329,7 @@ class RenderState:
                 except Exception as exc:
                     emit(ItemFailed(tid, item["id"], error_line(exc)))
                     return
-                self.writer.submit(tid, item, fr.image, meta, spec_cfg, fr.seconds, warnings)
+                self.writer.submit(tid, item, fr.image, meta, spec_cfg, fr.seconds, warnings, fr.layers)
 
             for it in items:
                 if stop is not None and stop():

@@ -82,6 +82,9 @@ def render_options(fn):
         click.option("--ortho", "projection", flag_value="orthographic", default=None,
                      help="Orthographic projection."),
         click.option("--seed", type=int, default=None, help="Seed for every random choice."),
+        click.option("--layers", "layers", flag_value=True, default=None,
+                     help="Also write each frame's layers beside it: a mask per line type, depth, normal, "
+                          "ids and N.V maps, listed in its sidecar (docs/datasets.md)."),
         click.option("--texture", default=None, metavar="IMAGE",
                      help="Base-colour image for a mesh with UVs that names none (e.g. an OBJ without mtllib)."),
         click.option("--style-path", "style_path", multiple=True, type=click.Path(),
@@ -98,7 +101,7 @@ def render_options(fn):
 def renderer_kwargs(kw: dict) -> dict:
     """Split the parsed options into Renderer arguments."""
     options = {k: kw.get(k) for k in ("size", "ssaa", "background", "azimuth", "elevation", "up", "front", "fov",
-                                      "projection", "seed", "texture")}
+                                      "projection", "seed", "texture", "layers")}
     return dict(style=kw.get("style"), preset=list(kw.get("presets") or []), set=list(kw.get("sets") or []),
                 options={k: v for k, v in options.items() if v is not None},
                 style_path=tuple(kw.get("style_path") or ()), backend=kw.get("backend"))

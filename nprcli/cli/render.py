@@ -48,15 +48,22 @@ def render_cmd(mesh, output, **kw):
     if sidecar:
         meta = r.metadata(frame.camera)
         meta["file"] = out.name
+    if frame.layers is not None:
+        _note_layers(r, kw["quiet"])
     if out.suffix.lower() == ".svg":
         _write_vector(r, frame, out, meta)
     else:
         write_image_and_sidecar(frame.image, out, meta, compress_level=r.config.output["compress_level"],
-                                grayscale=r.config.output["grayscale"], transparent=r.transparent)
+                                grayscale=r.config.output["grayscale"], transparent=r.transparent,
+                                layers=frame.layers)
     write_seconds = time.perf_counter() - t
     files = [str(out)]
     if sidecar:
         files.append(str(sidecar_path(out)))
+    if frame.layers is not None:
+        from ..output import layer_path
+
+        files += [str(layer_path(out, n, a)) for n, a in frame.layers.items()]
     total = time.perf_counter() - t0
     if kw["as_json"]:
         emit_json({"command": "render", "files": files, "style": r.style.name,
@@ -87,17 +94,31 @@ def check_output(out: Path, size, sidecar: bool) -> None:
     check_writable(out.parent, need_bytes=int(size[0]) * int(size[1]) * 4)
 
 
-def write_image_and_sidecar(image, out: Path, meta: dict | None, **kw) -> None:
-    """The image and (``meta`` not None) its sidecar, which records the image's sha256:
-    both written before either replaces its file, under the folder's lock so that two runs
-    writing one file never pair one's image with the other's sidecar."""
+def _note_layers(r, quiet: bool) -> None:
+    """Say on stderr which line layers cannot be made (a style without lines, a type it
+    does not draw)."""
+    if not quiet:
+        for note in r.layer_plan()[1]:
+            click.echo(f"note: {note}", err=True)
+
+
+def write_image_and_sidecar(image, out: Path, meta: dict | None, layers: dict | None = None, **kw) -> None:
+    """The image, its ``layers`` (``--layers``: masks and maps, listed in the sidecar) and
+    (``meta`` not None) its sidecar, which records the image's sha256: all written before
+    any replaces its file, under the folder's lock so that two runs writing one file never
+    pair one's image with the other's sidecar."""
     import hashlib
 
     from ..fileio import FolderLock, write_together
-    from ..output import image_bytes, json_bytes, sidecar_path
+    from ..output import image_bytes, json_bytes, layer_files, sidecar_path
 
     data = image_bytes(image, out, **kw)
     files = [(out, data)]
+    if layers is not None:
+        extra, names = layer_files(out, layers)
+        files += extra
+        if meta is not None:
+            meta["layers"] = names
     if meta is not None:
         meta["image_sha256"] = hashlib.sha256(data).hexdigest()
         files.append((sidecar_path(out), json_bytes(meta)))
@@ -115,7 +136,14 @@ def _write_vector(r, frame, out: Path, meta: dict | None) -> None:
     if writer is None:
         raise OutputError(f"style {r.style.name!r} has no vector output", str(out),
                           "use a line style (lines, suggestive) for .svg, or a raster format")
+    from ..fileio import write_together
+    from ..output import layer_files
+
+    extra, names = layer_files(out, frame.layers)
+    if meta is not None and frame.layers is not None:
+        meta["layers"] = names
     with FolderLock(out.parent, purpose="npr render", wait=10.0):
         with staged_alongside(sidecar_path(out), json_bytes(meta) if meta is not None else None):
             writer(r.mesh, frame.camera, out)
+        write_together(extra)
 

@@ -40,6 +40,11 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
     from ..output import ANIMATION_FORMATS
 
     suffix = Path(output).suffix.lower() if output else ""
+    if suffix in ANIMATION_FORMATS and kw.get("layers"):
+        from ..errors import OutputError
+
+        raise OutputError("--layers writes files beside each frame, not into an animation", str(output),
+                          "give a folder for PNG frames with --layers")
     if suffix in ANIMATION_FORMATS:
         return _animation(mesh, frames, Path(output), fps, kw)
     if suffix in _NOT_A_FOLDER:
@@ -49,13 +54,17 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                           f"give a folder for PNG frames, or an animation: {', '.join(ANIMATION_FORMATS)}")
     from tqdm import tqdm
 
+    from ..camera import camera_matrices
     from ..fileio import FolderLock, remove_file
-    from ..output import AsyncWriter, write_json
+    from ..output import AsyncWriter, layer_path, write_json
     from ..renderer import Renderer
+    from .render import _note_layers
 
     t0 = time.perf_counter()
     r = Renderer(mesh, **renderer_kwargs(kw))
     note_up(r, mesh, kw["quiet"])
+    if r.config.output["layers"]:
+        _note_layers(r, kw["quiet"])
     out_dir = Path(output) if output else Path("npr-out") / f"{mesh_label(mesh)}-{r.style.name}"
     paths = _frame_paths(r, frames, out_dir)
     files = []
@@ -71,8 +80,15 @@ def turntable_cmd(mesh, frames, output, fps, **kw):
                 writer.submit(fr.image, path, after=bar.update, compress_level=r.config.output["compress_level"],
                               grayscale=r.config.output["grayscale"], transparent=r.transparent)
                 files.append(str(path))
-                views.append({"frame": fr.index, "file": path.relative_to(out_dir).as_posix(),
-                              "azimuth": fr.camera.azimuth})
+                view = {"frame": fr.index, "file": path.relative_to(out_dir).as_posix(),
+                        "azimuth": fr.camera.azimuth,
+                        "camera": camera_matrices(fr.camera, r.mesh.center, r.mesh.scale)}
+                if fr.layers is not None:
+                    writer.submit_layers(fr.layers, path, r.config.output["compress_level"])
+                    view["layers"] = {n: layer_path(path, n, a).relative_to(out_dir).as_posix()
+                                      for n, a in fr.layers.items()}
+                    files += [str(layer_path(path, n, a)) for n, a in fr.layers.items()]
+                views.append(view)
         bar.close()
         meta = r.metadata(cams[0])
         meta["frames"] = views

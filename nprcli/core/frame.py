@@ -44,6 +44,9 @@ class Frame:
     #: full-screen pass of its own
     overlay_ok: bool = False
     overlay: Any = None
+    #: None, or (``--layers``) what the passes leave for the frame's layers: the lines
+    #: passes put ``"lines"``: [(type codes, rgba8 texture of their masks, one a channel)]
+    layers: dict | None = None
 
     def width_px(self, size: float, minimum: float = 1.0) -> float:
         """A size setting in internal pixels, at least ``minimum`` output pixels (so small

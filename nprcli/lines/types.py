@@ -63,3 +63,20 @@ def glsl_defines() -> dict[str, int]:
     out = {"MAX_LINE_TYPES": MAX_LINE_TYPES}
     out.update({f"LINE_{t.name.upper()}": t.code for t in LINE_TYPES})
     return out
+
+
+def parse_type_names(value, where: str = "output.line_layers") -> tuple[int, ...] | None:
+    """The type codes of a list of line type names (a list, or a comma-separated string);
+    None for an empty list or ``all``.  An unknown name is a PresetError listing the known."""
+    from ..errors import PresetError, did_you_mean
+
+    names = [n.strip() for n in value.split(",")] if isinstance(value, str) else list(value or ())
+    names = [n for n in names if n]
+    if not names or names == ["all"]:
+        return None
+    out = []
+    for n in names:
+        if n not in BY_NAME:
+            raise PresetError(f"unknown line type {n!r}", where, did_you_mean(n, BY_NAME, listing="line types: "))
+        out.append(BY_NAME[n].code)
+    return tuple(dict.fromkeys(out))

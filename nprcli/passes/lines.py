@@ -195,7 +195,6 @@ class LinesPass(PassKind):
 
     # -- drawing ------------------------------------------------------------------
     def run(self, frame: Frame) -> None:
-        import moderngl
 
         eng = self.ctx.engine
         ctx = eng.ctx
@@ -237,6 +236,7 @@ class LinesPass(PassKind):
         fbo.use()
         fbo.viewport = (0, 0, *frame.size)
         fbo.clear(0.0, 0.0, 0.0, 0.0)
+        values = {}
         if n:
             prog = self.program
             values = dict(frame.uniforms)
@@ -249,16 +249,9 @@ class LinesPass(PassKind):
                 "u_dash": max(s.dash_length * ssaa, 1.0),
                 "u_depth_bias": s.depth_bias,
             })
-            zbuf.use(0)
-            set_uniforms(prog, values)
-            ctx.enable(moderngl.BLEND)
-            ctx.blend_equation = moderngl.MAX
-            try:
-                buf.vao(prog).render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
-            finally:
-                ctx.blend_equation = moderngl.FUNC_ADD
-                ctx.blend_func = moderngl.DEFAULT_BLENDING
-                ctx.disable(moderngl.BLEND)
+            self._draw(prog, buf, zbuf, values, n)
+        if frame.layers is not None:
+            self._masks(frame, s, buf, zbuf, values, n)
         if frame.overlay_ok and self.output == OUT:
             # the frame's resolve composites the layer over `under`: no full-screen pass here
             frame.overlay = layer
@@ -270,6 +263,48 @@ class LinesPass(PassKind):
             frame.targets[self.output] = out
         self.last = FrameLines(mesh=mesh, camera=frame.camera.as_dict(), size=frame.size, ssaa=ssaa,
                                zbuffer=zbuf, lines=lines, strokes=strokes, settings=s)
+
+    def _draw(self, prog, buf, zbuf, values: dict, n: int) -> None:
+        """The ``n`` capsules of ``buf`` with ``prog`` into the bound framebuffer, MAX-blended."""
+        import moderngl
+
+        ctx = self.ctx.engine.ctx
+        zbuf.use(0)
+        set_uniforms(prog, values)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_equation = moderngl.MAX
+        try:
+            buf.vao(prog).render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
+        finally:
+            ctx.blend_equation = moderngl.FUNC_ADD
+            ctx.blend_func = moderngl.DEFAULT_BLENDING
+            ctx.disable(moderngl.BLEND)
+
+    def drawn_types(self) -> tuple[int, ...]:
+        """The line type codes this pass draws (a source on, a width above 0): its layers."""
+        s = LineSettings.from_params(self.ctx.params, [SOURCES[n] for n in self.source_names(self.ctx.spec)])
+        return tuple(c for c in range(len(T.LINE_TYPES)) if s.enabled[c])
+
+    def _masks(self, frame: Frame, s: LineSettings, buf, zbuf, values: dict, n: int) -> None:
+        """The frame's line masks (``--layers``): the same capsules, four types a draw, each
+        type's coverage in a channel of its own (as drawn: strength, hidden lines)."""
+        eng = self.ctx.engine
+        codes = [c for c in range(len(T.LINE_TYPES)) if s.enabled[c]]
+        if n and getattr(self, "mask_program", None) is None:
+            self.mask_program = self.ctx.program(self.ctx.shader_path(None, "lines.glsl"),
+                                                 {**T.glsl_defines(), "LINES_MASK": 1})
+        out = frame.layers.setdefault("lines", [])
+        for k in range(0, len(codes), 4):
+            group = tuple(codes[k:k + 4])
+            tex = self.ctx.target(f"mask{k // 4}", frame.size, "rgba8")
+            fbo = eng.fbo((tex,))
+            fbo.use()
+            fbo.viewport = (0, 0, *frame.size)
+            fbo.clear(0.0, 0.0, 0.0, 0.0)
+            if n:
+                self._draw(self.mask_program, buf, zbuf,
+                           {**values, "u_mask_types": tuple(group) + (-1,) * (4 - len(group))}, n)
+            out.append((group, tex))
 
     # -- vector output --------------------------------------------------------------
     def visible_strokes(self, mesh, camera) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:

@@ -31,7 +31,10 @@ from .gbuffer import GeometryPass
 from .outline import at_output, final_defines, outline_geometry, outline_passes
 from .uniforms import choice_defines, hashable, param_uniforms, resolve_arg, value_defines
 
-__all__ = ["Pipeline", "Engine", "prepare_mesh"]
+__all__ = ["Pipeline", "Engine", "prepare_mesh", "MAP_TARGETS"]
+
+#: the G-buffer targets read back as maps with ``--layers`` (nprcli/pipeline/layers.py)
+MAP_TARGETS = ("gbuffer.depth", "gbuffer.normal", "gbuffer.ids", "gbuffer.light")
 
 
 def prepare_mesh(style: Style, config: Config, mesh) -> None:
@@ -108,6 +111,14 @@ class Pipeline:
         needs = {"gbuffer.normal"}  # coverage
         for p in self.passes + self.outline_passes:
             needs |= p.needs()
+        # --layers: the G-buffer maps at the output size, point-sampled at pixel centres --
+        # the frame's own geometry pass where it is not supersampled, else one more
+        self.layers = bool(config.output.get("layers", False))
+        self.map_geometry = None
+        if self.layers and ssaa == 1:
+            needs |= set(MAP_TARGETS)
+        elif self.layers:
+            self.map_geometry = GeometryPass(engine, list(MAP_TARGETS))
         self.geometry = GeometryPass(engine, sorted(needs))
         self.gbuffer_targets = self.geometry.targets
 
@@ -183,8 +194,44 @@ class Pipeline:
         next frame can be submitted before :meth:`PendingFrame.result` is asked for."""
         frame = self.render_targets(mesh, camera, frame_index, resolve=True)
         pending = self._final(frame, (camera.width, camera.height), frame.ssaa)
+        if frame.layers is not None:
+            pending.layer_reads = self._layer_reads(frame)
         self.engine.end_frame()
         return pending
+
+    def line_layer_types(self) -> tuple[int, ...]:
+        """The line type codes this pipeline's passes draw (the line layers it can make)."""
+        out: dict[int, None] = {}
+        for p in self.passes:
+            for c in getattr(p, "drawn_types", lambda: ())():
+                out.setdefault(c, None)
+        return tuple(out)
+
+    def _layer_reads(self, frame: Frame) -> dict:
+        """Queue the read-back of the frame's layers (line masks, G-buffer maps) into
+        pixel-pack buffers: {key: (buffer, size, components, dtype)}."""
+        eng = self.engine
+        reads = {}
+
+        def read(key, tex) -> None:
+            w, h = tex.size
+            nbytes = w * h * tex.components * {"f1": 1, "f2": 2, "f4": 4}[tex.dtype]
+            pbo = eng.pack_buffer(nbytes)
+            tex.read_into(pbo, alignment=1)
+            reads[key] = (pbo, (w, h), tex.components, tex.dtype)
+
+        for codes, tex in frame.layers.get("lines", []):
+            read(("lines", codes), tex)
+        maps = frame
+        if self.map_geometry is not None:
+            cam = frame.camera
+            size = (cam.width, cam.height)
+            maps = Frame(camera=cam, size=size, ssaa=1, uniforms=self.frame_uniforms(cam, size, 1, frame.index),
+                         mesh=frame.mesh, mesh_gpu=frame.mesh_gpu, index=frame.index)
+            self.map_geometry.run(maps)
+        for t in MAP_TARGETS:
+            read(t, maps.targets[t])
+        return reads
 
     def render_targets(self, mesh, camera: Camera, frame_index: int = 0, resolve: bool = False) -> Frame:
         """Run the geometry pass, the style's passes and the outline, and return the
@@ -206,7 +253,8 @@ class Pipeline:
         uniforms = self.frame_uniforms(camera, size, ssaa, frame_index)
         uniforms["u_uv_density"] = float(getattr(mesh, "uv_density", 1.0))
         frame = Frame(camera=camera, size=size, ssaa=ssaa, uniforms=uniforms, mesh=mesh,
-                      mesh_gpu=eng.mesh(mesh), index=frame_index, px=frame_px(self.config, camera, ssaa))
+                      mesh_gpu=eng.mesh(mesh), index=frame_index, px=frame_px(self.config, camera, ssaa),
+                      layers={} if resolve and self.layers else None)
         self.geometry.run(frame)
         if self.beginners:
             eng.flush()             # the rasteriser starts on the geometry while the CPU works
@@ -264,6 +312,22 @@ class PendingFrame:
     def __init__(self, engine: Engine, pbo, size: tuple[int, int]) -> None:
         self._engine, self._pbo, self.size = engine, pbo, size
         self._image: np.ndarray | None = None
+        self.layer_reads: dict | None = None
+        self._layers: dict | None = None
+
+    def layers(self) -> dict | None:
+        """The frame's raw layers (``--layers``; None without): {("lines", codes): (H, W, 4)
+        uint8 masks at the internal size, "gbuffer.depth": (H, W) float32, ...}, as GL
+        stores them (bottom row first); :func:`nprcli.pipeline.layers.finish` names them."""
+        if self._layers is None and self.layer_reads is not None:
+            out = {}
+            for key, (pbo, (w, h), comps, dtype) in self.layer_reads.items():
+                arr = np.empty((h, w, comps), {"f1": np.uint8, "f2": np.float16, "f4": np.float32}[dtype])
+                pbo.read_into(arr)
+                self._engine.release_pack_buffer(pbo)
+                out[key] = arr
+            self._layers, self.layer_reads = out, None
+        return self._layers
 
     def result(self) -> np.ndarray:
         """The (H, W, 4) uint8 RGBA array, top row first (waits for the GPU if needed)."""

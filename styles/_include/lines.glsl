@@ -16,6 +16,8 @@
 //   (none)           the capsules
 //   LINES_COMPOSITE  full screen: the premultiplied line layer over the
 //                    straight-alpha image under it
+//   LINES_MASK       the capsules as masks (--layers): channel k holds the
+//                    coverage of line type u_mask_types[k], whatever its colour
 #include "common.glsl"
 
 #if defined LINES_COMPOSITE
@@ -89,6 +91,9 @@ uniform float u_hidden_alpha;
 uniform float u_hidden_width;    // factor on the width of hidden lines
 uniform float u_dash;            // dash period, internal pixels
 uniform float u_depth_bias;      // relative depth tolerance
+#if defined LINES_MASK
+uniform ivec4 u_mask_types;      // the line type of each channel (-1: none)
+#endif
 out vec4 o_color;
 
 // Window depth (0..1) -> linear view depth, from the projection matrix.
@@ -131,7 +136,11 @@ void main() {
     // depth along the centre line: 1/z is affine in screen space under perspective
     float z = u_ortho > 0.5 ? mix(v_depth.x, v_depth.y, t)
                             : 1.0 / mix(1.0 / v_depth.x, 1.0 / v_depth.y, t);
+#if defined LINES_MASK
+    float alpha = v_strength;
+#else
     float alpha = u_color[v_type].a * v_strength;
+#endif
     if (z > visible_depth(ivec2(floor(c))) + u_depth_bias * z) {   // hidden
         if (u_hidden == 0) discard;
         hw *= u_hidden_width;
@@ -144,7 +153,11 @@ void main() {
     // thin lines keep their ink: below a pixel, coverage is the width
     float cov = (hw < 0.5 ? clamp(1.0 - dist, 0.0, 1.0) * 2.0 * hw : clamp(hw + 0.5 - dist, 0.0, 1.0)) * alpha;
     if (cov <= 0.0) discard;
+#if defined LINES_MASK
+    o_color = vec4(equal(ivec4(v_type), u_mask_types)) * cov;
+#else
     o_color = vec4(u_color[v_type].rgb * cov, cov);
+#endif
 }
 #endif
 #endif

@@ -1,0 +1,91 @@
+"""A frame's layers (``--layers``): one antialiased mask per line type and the G-buffer
+maps, named and converted from what the GPU read back (docs/datasets.md).
+
+=================  =====================================================================
+name               what
+=================  =====================================================================
+``line-<type>``    (H, W) uint8 coverage of the line type (``contour``, ``ridge``, ...)
+``depth``          (H, W) float32 camera-space z in the mesh file's units (0: background)
+``normal``         (H, W, 3) float16 unit normal facing the viewer, OpenCV camera axes
+                   (x right, y down, z forward: a visible normal has z < 0; 0: background)
+``ids``            (H, W, 2) uint16 (int32 past 65535) object and material id, 1-based
+                   (0: background)
+``ndotv``          (H, W) float16 N.V of the shaded normal (0: background)
+=================  =====================================================================
+
+The maps are point-sampled at the output pixels' centres (the same rays as
+:func:`nprcli.camera.camera_matrices`), the masks box-filtered from the supersampled
+lines like the frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..lines.types import LINE_TYPES, parse_type_names
+
+__all__ = ["MAP_NAMES", "finish", "line_layer_name", "plan", "parse_type_names"]
+
+#: the G-buffer maps, in the order they are listed
+MAP_NAMES = ("depth", "normal", "ids", "ndotv")
+
+
+def line_layer_name(code: int) -> str:
+    return f"line-{LINE_TYPES[code].name}"
+
+
+def _down(mask: np.ndarray, ssaa: int) -> np.ndarray:
+    """(h, w, 4) uint8 at the internal size, bottom row first -> (H, W, 4) at the output
+    size, top row first."""
+    if ssaa > 1:
+        h, w = mask.shape[0] // ssaa, mask.shape[1] // ssaa
+        mask = mask.reshape(h, ssaa, w, ssaa, 4).astype(np.float32).mean(axis=(1, 3))
+        mask = np.round(mask).astype(np.uint8)
+    return mask[::-1]
+
+
+def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = None) -> dict[str, np.ndarray]:
+    """Named layers from :meth:`nprcli.pipeline.PendingFrame.layers`' ``raw``: the line
+    masks of ``codes`` (None: every type drawn) and the maps."""
+    out: dict[str, np.ndarray] = {}
+    for key, arr in raw.items():
+        if isinstance(key, tuple) and key[0] == "lines":
+            down = None
+            for k, code in enumerate(key[1]):
+                if codes is not None and code not in codes:
+                    continue
+                if down is None:
+                    down = _down(arr, ssaa)
+                name = line_layer_name(code)
+                m = np.ascontiguousarray(down[..., k])
+                out[name] = m if name not in out else np.maximum(out[name], m)
+    depth = raw["gbuffer.depth"][::-1, :, 0]
+    bg = depth <= 0.0
+    out["depth"] = np.ascontiguousarray(depth * np.float32(scale), np.float32)
+    n = raw["gbuffer.normal"][::-1, :, :3] * np.array([1, -1, -1], np.float16)    # GL -> OpenCV axes
+    n[bg] = 0
+    out["normal"] = np.ascontiguousarray(n)
+    ids = np.rint(raw["gbuffer.ids"][::-1, :, :2])
+    out["ids"] = np.ascontiguousarray(ids.astype(np.uint16 if ids.max(initial=0) < 65536 else np.int32))
+    ndv = raw["gbuffer.light"][::-1, :, 2].copy()
+    ndv[bg] = 0
+    out["ndotv"] = np.ascontiguousarray(ndv)
+    return out
+
+
+def plan(drawn: tuple[int, ...], asked: tuple[int, ...] | None, style: str) -> tuple[tuple[int, ...], list[str]]:
+    """(the line types whose layers are written, notes): ``drawn`` the types the style's
+    passes draw, ``asked`` those ``output.line_layers`` names (None: all it draws)."""
+    notes = []
+    if asked is None:
+        codes = drawn
+        if not drawn:
+            notes.append(f"style {style!r} draws no lines: only the G-buffer maps are written (line layers "
+                         f"come from a lines pass, e.g. styles lines and suggestive)")
+    else:
+        codes = tuple(c for c in asked if c in drawn)
+        missing = [LINE_TYPES[c].name for c in asked if c not in drawn]
+        if missing:
+            notes.append(f"style {style!r} does not draw {', '.join(missing)}: no layer for "
+                         f"{'them' if len(missing) > 1 else 'it'} (turn its source on, or use a lines style)")
+    return codes, notes
