@@ -51,11 +51,11 @@ def curvature_scale(curv: Curvature) -> float:
 
 
 def _face_lines(v: np.ndarray, f: np.ndarray, e: np.ndarray, dirs: np.ndarray, strength: np.ndarray,
-                face_ok: np.ndarray, extremum: float) -> tuple[np.ndarray, np.ndarray]:
+                face_ok: np.ndarray, extremum: float, sharpness: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Zero crossings of the direction-signed field ``e`` (V,) whose sign flips with the
     unsigned directions ``dirs`` (V, 3), in the faces ``face_ok``, where the field
-    decreases (``extremum`` -1: a maximum) or increases (+1) along the directions.
-    Returns ((N, 2, 3) points, (N, 2) strength at the ends)."""
+    decreases (``extremum`` -1: a maximum) or increases (+1) along the directions faster
+    than ``sharpness``.  Returns ((N, 2, 3) points, (N, 2) strength at the ends)."""
     fid = np.flatnonzero(face_ok)
     if not len(fid):
         return np.zeros((0, 2, 3)), np.zeros((0, 2))
@@ -88,7 +88,8 @@ def _face_lines(v: np.ndarray, f: np.ndarray, e: np.ndarray, dirs: np.ndarray, s
         edge = p[:, (j + 2) % 3] - p[:, (j + 1) % 3]          # opposite corner j
         grad += es[:, j, None] * _cross(n, edge)
     grad /= np.where(n2 > 0, n2, np.inf)[:, None]
-    keep = two & (extremum * _dot(grad, dsum) > 0)
+    dn = np.sqrt(_dot(dsum, dsum))
+    keep = two & (extremum * _dot(grad, dsum) > sharpness * dn)
     if not keep.any():
         return np.zeros((0, 2, 3)), np.zeros((0, 2))
     cr = crossing[keep]
@@ -123,10 +124,15 @@ def _chain_filter(seg: np.ndarray, min_length: float) -> np.ndarray:
 
 
 def ridge_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature, *, valleys: bool = False,
-                   threshold: float = 0.5, min_length: float = 0.1, radius: float = 1.0) -> Lines:
+                   threshold: float = 0.5, sharpness: float = 4.0, min_length: float = 0.3,
+                   radius: float = 1.0) -> Lines:
     """Curvature ridges (or ``valleys``) as :class:`Lines`: see the module.  ``threshold``:
     the ``|k_max|`` a segment end needs, as a fraction of :func:`curvature_scale`;
-    ``min_length``: the shortest chain kept, as a fraction of ``radius`` (the model's)."""
+    ``sharpness``: how strict a maximum it must be, ``-∂²k_max/∂t_max²`` in units of the
+    curvature scale over ``radius²`` (a surface whose ``k_max`` is constant along its
+    lines -- a cylinder, a torus's tube -- has none, only ties that noise would break
+    anywhere); ``min_length``: the shortest chain kept, as a fraction of ``radius``
+    (the model's)."""
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
     k1, k2 = curv.k1, curv.k2
@@ -135,9 +141,11 @@ def ridge_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature, *, 
     else:
         k, e, dirs, ok = k1, curv.dcurv[:, 0], curv.d1, k1 > np.abs(k2)
     face_ok = ok[f[:, 0]] & ok[f[:, 1]] & ok[f[:, 2]]
-    strength = k / curvature_scale(curv)
+    scale = curvature_scale(curv)
+    strength = k / scale
     # valleys: k2 is a minimum along d2 where -k2 is a maximum: e of -k2 is -C3
-    seg, ks = _face_lines(v, f, -e if valleys else e, dirs, strength, face_ok, -1.0)
+    seg, ks = _face_lines(v, f, -e if valleys else e, dirs, strength, face_ok, -1.0,
+                          float(sharpness) * scale / float(radius) ** 2)
     thr = float(threshold)
     good = (ks > thr).any(axis=1)
     seg, ks = seg[good], ks[good]

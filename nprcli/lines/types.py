@@ -47,14 +47,21 @@ LINE_TYPES: tuple[LineType, ...] = (
              "colour of suggestive contours", "width factor of suggestive contours (0 = off)", per_view=True),
     LineType(8, "highlight", "suggestive-highlight", "highlight_color", "highlight_width",
              "colour of suggestive highlights", "width factor of suggestive highlights (0 = off)", per_view=True),
+    # curvature ridges and valleys (Ohtake et al. 2004): not the crease ridge/valley above
+    LineType(9, "curvature_ridge", "curvature-ridge", "curvature_ridge_color", "curvature_lines_width",
+             "colour of curvature ridges", "width factor of curvature ridges and valleys (0 = off)", priority=6),
+    LineType(10, "curvature_valley", "curvature-valley", "curvature_valley_color", "curvature_lines_width",
+             "colour of curvature valleys", "width factor of curvature ridges and valleys (0 = off)", priority=6),
+    LineType(11, "apparent_ridge", "apparent-ridge", "apparent_ridge_color", "apparent_ridge_width",
+             "colour of apparent ridges", "width factor of apparent ridges (0 = off)", priority=7, per_view=True),
 )
 
 #: size of the shaders' per-type uniform arrays (room to grow)
-MAX_LINE_TYPES = 10
+MAX_LINE_TYPES = 16
 
 BY_NAME: dict[str, LineType] = {t.name: t for t in LINE_TYPES}
-SILHOUETTE, RIDGE, VALLEY, BOUNDARY, MATERIAL_BORDER, OBJECT_BORDER, CONTOUR, SUGGESTIVE, HIGHLIGHT = (
-    t.code for t in LINE_TYPES)
+(SILHOUETTE, RIDGE, VALLEY, BOUNDARY, MATERIAL_BORDER, OBJECT_BORDER, CONTOUR, SUGGESTIVE, HIGHLIGHT,
+ CURVATURE_RIDGE, CURVATURE_VALLEY, APPARENT_RIDGE) = (t.code for t in LINE_TYPES)
 assert len(LINE_TYPES) <= MAX_LINE_TYPES and all(t.code == i for i, t in enumerate(LINE_TYPES))
 
 

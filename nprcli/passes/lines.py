@@ -28,7 +28,7 @@ from ..errors import OutputError
 from ..lines import types as T
 from ..lines.ahead import StrokeAhead, ahead_workers, mesh_bytes, view_strokes
 from ..lines.settings import LineSettings, common_params
-from ..lines.sources import DEFAULT_SOURCES, SOURCES, LineSet
+from ..lines.sources import DEFAULT_SOURCES, OPTIONAL_SOURCES, SOURCES, LineSet
 from ..lines.strokes import Strokes, stroke_params
 
 # end points (window px), their depths, widths and arc lengths, the line type, the strength
@@ -105,7 +105,10 @@ class LinesPass(PassKind):
 
     @classmethod
     def source_names(cls, spec: PassSpec) -> tuple[str, ...]:
-        return tuple(spec.options.get("sources", cls.default_sources))
+        """The spec's sources, then the optional ones it does not list (off unless their
+        switch is on: :data:`~nprcli.lines.sources.OPTIONAL_SOURCES`)."""
+        listed = tuple(spec.options.get("sources", cls.default_sources))
+        return listed + tuple(n for n in OPTIONAL_SOURCES if n not in listed)
 
     @classmethod
     def check_spec(cls, spec: PassSpec) -> None:
