@@ -86,12 +86,15 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray, side: np.ndarray | None = None) -> np.ndarray:
+    """The view matrix of an eye looking at ``target`` with ``up`` drawn upwards; looking
+    straight along ``up``, ``side`` (else another axis) is drawn to the right."""
     f = target - eye
     f = f / np.linalg.norm(f)
     s = _cross(f, up)
-    if np.linalg.norm(s) < 1e-9:  # looking straight along up: pick another up
-        s = _cross(f, np.array([0.0, 0.0, -1.0] if abs(f[1]) > 0.5 else [0.0, 1.0, 0.0]))
+    if np.linalg.norm(s) < 1e-9:  # looking straight along up
+        s = np.asarray(side, np.float64) if side is not None else \
+            _cross(f, np.array([0.0, 0.0, -1.0] if abs(f[1]) > 0.5 else [0.0, 1.0, 0.0]))
     s = s / np.linalg.norm(s)
     u = _cross(s, f)
     m = np.eye(4)
@@ -106,10 +109,18 @@ def orbit_direction(azimuth: float, elevation: float) -> np.ndarray:
     return np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
 
 
+def orbit_side(azimuth: float) -> np.ndarray:
+    """The camera's right axis at ``azimuth``, the same at every elevation below the poles
+    (``look_at``'s with +y up): at elevation ±90 the view keeps it, the limit of the views
+    just below, so a view from straight above still turns with its azimuth."""
+    az = math.radians(azimuth)
+    return np.array([math.cos(az), 0.0, -math.sin(az)])
+
+
 def view_basis(azimuth: float, elevation: float) -> np.ndarray:
     """Rows (3, 3): the camera's right, up and towards-the-eye axes in the render frame."""
     w = orbit_direction(azimuth, elevation)
-    r = look_at(w, np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    r = look_at(w, np.zeros(3), np.array([0.0, 1.0, 0.0]), orbit_side(azimuth))
     return r[:3, :3]
 
 
@@ -160,7 +171,7 @@ class Camera:
         return self._fit()[0] * orbit_direction(self.azimuth, self.elevation)
 
     def view_matrix(self) -> np.ndarray:
-        return look_at(self.eye(), np.zeros(3), np.array([0.0, 1.0, 0.0]))
+        return look_at(self.eye(), np.zeros(3), np.array([0.0, 1.0, 0.0]), orbit_side(self.azimuth))
 
     def clip_range(self) -> tuple[float, float]:
         d, _ = self._fit()

@@ -137,6 +137,22 @@ def view_camera(config, mesh: MeshData, azimuth: float, elevation: float, notes:
                   up=up, front=front, margin=c["margin"], width=w, height=h, notes={} if notes is None else notes)
 
 
+def zoomed(cam: Camera, zoom: float) -> Camera:
+    """``cam`` (framed) with its eye distance (perspective) or half-height (orthographic)
+    times ``zoom``; an eye inside the model's bounding sphere is refused (PresetError): its
+    frame would show the inside of the object, or nothing."""
+    from dataclasses import replace
+
+    if cam.orthographic:
+        return replace(cam, half_height=float(cam.half_height) * zoom)
+    d = float(cam.distance) * zoom
+    if d <= 1.0:
+        raise PresetError(f"the camera at {zoom:g} x the framed distance is inside the object's bounding sphere "
+                          f"({d:.3g} radii from its centre)", "views.distance_jitter",
+                          "lower distance_jitter (or camera.fov)")
+    return replace(cam, distance=d)
+
+
 def _dependency_state(path: Path) -> tuple:
     """(path, size, mtime) of the files a mesh file names (MTL, images, buffers): a cached
     mesh is reused only while they are unchanged."""
@@ -387,7 +403,7 @@ class Renderer:
         return out
 
     def camera(self, azimuth: float | str | None = None, elevation: float | None = None, *,
-               over=None) -> Camera:
+               over=None, zoom: float = 1.0) -> Camera:
         """The camera of one view, framed to the mesh's silhouette.
 
         ``azimuth`` None is camera.azimuth, or 'auto' when no preset or option sets it;
@@ -405,7 +421,8 @@ class Renderer:
             azimuth, info = self.auto_azimuth(el)
             notes["azimuth"] = {"auto": True, **info}
         cam = view_camera(self.config, self.mesh, float(azimuth), el, notes)
-        return framed(cam, self.mesh, "turn" if over is None and c["fit"] == "turn" else over)
+        cam = framed(cam, self.mesh, "turn" if over is None and c["fit"] == "turn" else over)
+        return zoomed(cam, zoom) if zoom != 1.0 else cam
 
     def _live(self) -> "Renderer":
         if self.mesh is None:
@@ -414,9 +431,9 @@ class Renderer:
 
     # -- rendering ----------------------------------------------------------------
     def render_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
-                     index: int = 0, *, over=None) -> FrameResult:
+                     index: int = 0, *, over=None, zoom: float = 1.0) -> FrameResult:
         """Render one view (see :meth:`camera` for the arguments)."""
-        cam = self.camera(azimuth, elevation, over=over)
+        cam = self.camera(azimuth, elevation, over=over, zoom=zoom)
         pipe = self.pipeline
         t = time.perf_counter()
         ticket = pipe.submit(self.mesh, cam, index)
@@ -453,11 +470,11 @@ class Renderer:
         return done
 
     def submit_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
-                     index: int = 0, *, over=None) -> "PendingResult":
+                     index: int = 0, *, over=None, zoom: float = 1.0) -> "PendingResult":
         """Start rendering one view without waiting for its pixels: ``.result()`` gives the
         ``FrameResult``.  Submit the next view before asking for this one's result and the
         GPU renders it while this one is read back (what turntables and batches do)."""
-        return self._submit(self.camera(azimuth, elevation, over=over), index)
+        return self._submit(self.camera(azimuth, elevation, over=over, zoom=zoom), index)
 
     def _submit(self, cam: Camera, index: int) -> "PendingResult":
         t = time.perf_counter()

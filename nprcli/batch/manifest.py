@@ -31,7 +31,10 @@ JOB_KEYS = ("name", "description", "meshes", "style", "styles", "preset", "views
 VARIANT_KEYS = ("name", "style", "preset", *SECTION_KEYS)
 
 
-VIEW_KEYS = ("frames", "start", "azimuths", "elevation")
+VIEW_KEYS = ("frames", "start", "azimuths", "elevation", "random", "seed", "elevation_range", "distance_jitter")
+RANDOM_KEYS = ("seed", "elevation_range", "distance_jitter")
+EMPTY_VIEWS = {"frames": None, "start": None, "azimuths": None, "elevations": None, "random": None, "seed": None,
+               "elevation_range": None, "distance_jitter": None}
 
 
 TEMPLATE_FIELDS = ("mesh", "style", "frame", "azimuth", "elevation", "job")
@@ -97,7 +100,7 @@ def shortcut_manifest(meshes: list[str], styles: list[str] | None, frames: int |
 
 def _parse_views(views: Any, where: str, path: str) -> dict:
     _check_keys(views, VIEW_KEYS, path, where)
-    out: dict = {"frames": None, "start": None, "azimuths": None, "elevations": None}
+    out: dict = dict(EMPTY_VIEWS)
 
     def number(v, key, lo=None, hi=None):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -126,6 +129,34 @@ def _parse_views(views: Any, where: str, path: str) -> dict:
         if not e:
             raise _err(f"{path}.elevation must be a number or a non-empty list", where)
         out["elevations"] = [number(x, "elevation", -90.0, 90.0) for x in e]
+    if "random" in views:
+        r = views["random"]
+        if isinstance(r, bool) or not isinstance(r, int) or not 1 <= r <= 100000:
+            raise _err(f"{path}.random must be an integer in 1..100000 (views per mesh)", where)
+        out["random"] = r
+        clash = [k for k in ("frames", "start", "azimuths", "elevation") if k in views]
+        if clash:
+            raise _err(f"{path} gives both random and {', '.join(clash)}", where,
+                       "random views take elevation_range = [lo, hi], seed and distance_jitter")
+    if "seed" in views:
+        sd = views["seed"]
+        if isinstance(sd, bool) or not isinstance(sd, int) or not 0 <= sd < 2**63:
+            raise _err(f"{path}.seed must be a non-negative integer", where)
+        out["seed"] = sd
+    if "elevation_range" in views:
+        er = views["elevation_range"]
+        if not (isinstance(er, list) and len(er) == 2):
+            raise _err(f"{path}.elevation_range must be [lowest, highest] in degrees", where)
+        lo, hi = (number(x, "elevation_range", -90.0, 90.0) for x in er)
+        if lo > hi:
+            raise _err(f"{path}.elevation_range = [{lo:g}, {hi:g}] is upside down", where, "give [lowest, highest]")
+        out["elevation_range"] = (lo, hi)
+    if "distance_jitter" in views:
+        out["distance_jitter"] = number(views["distance_jitter"], "distance_jitter", 0.0, 0.5)
+    if out["random"] is None:
+        given = [k for k in RANDOM_KEYS if k in views]
+        if given:
+            raise _err(f"{path}.{given[0]} only applies to random views", where, "add random = N (views per mesh)")
     if out["frames"] is not None and out["azimuths"] is not None:
         raise _err(f"{path} gives both frames and azimuths", where,
                    "use frames = N (a turntable) or azimuths = [...], not both")
@@ -136,10 +167,14 @@ def _parse_views(views: Any, where: str, path: str) -> dict:
 
 def _merge_views(base: dict | None, top: dict | None) -> dict:
     if not base:
-        return dict(top or {"frames": None, "start": None, "azimuths": None, "elevations": None})
+        return dict(top or EMPTY_VIEWS)
     if not top:
         return dict(base)
     out = dict(base)
+    if top.get("random") is not None:       # random views replace a turntable's, and back
+        out.update({k: None for k in ("frames", "start", "azimuths", "elevations")})
+    elif any(top.get(k) is not None for k in ("frames", "azimuths", "elevations")):
+        out.update({k: None for k in ("random", *RANDOM_KEYS)})
     for k, v in top.items():
         if v is not None:
             out[k] = v

@@ -36,12 +36,14 @@ class Item:
     azimuth: float
     elevation: float
     output: str             # absolute path
+    zoom: float = 1.0       # random views: the framed distance times this (distance_jitter)
+    framing: str = "turn"   # "turn": framed for the turn at its elevation; "view": for itself (random views)
 
     def payload(self) -> dict:
         """The item as a worker gets it (plain data)."""
         return {"id": self.id, "job": self.job, "style": self.style_label, "spec": self.spec,
                 "frame": self.frame, "azimuth": self.azimuth, "elevation": self.elevation,
-                "output": self.output}
+                "output": self.output, "zoom": self.zoom, "framing": self.framing}
 
 
 @dataclass
@@ -143,10 +145,46 @@ def _resolve_specs(manifest: Manifest, ov: Overrides) -> tuple[list[Spec], list[
                 else:
                     az = [cfg.camera["azimuth"]]
             el = views.get("elevations") or [cfg.camera["elevation"]]
-            poses = [(e, a) for e in el for a in az]
+            poses = [(e, a) for e in el for a in az] if not views.get("random") else RandomViews.of(views)
             resolved.append((label, spec_index[key], poses))
         job_poses.append(resolved)
     return specs, job_poses
+
+
+@dataclass
+class RandomViews:
+    """``views = { random = N, seed, elevation_range, distance_jitter }``: N views per mesh,
+    uniform on the band of the view sphere between the elevations, each at the framed
+    distance times a factor uniform in ``1 ± distance_jitter``; drawn from a generator
+    seeded by the seed and the mesh's ``{mesh}`` label, so a mesh gets the same views in
+    every run, whatever else the batch holds."""
+
+    count: int
+    seed: int
+    elevation_range: tuple[float, float]
+    distance_jitter: float
+
+    @classmethod
+    def of(cls, views: dict) -> "RandomViews":
+        lo, hi = views.get("elevation_range") or (-90.0, 90.0)
+        return cls(int(views["random"]), int(views.get("seed") or 0), (float(lo), float(hi)),
+                   float(views.get("distance_jitter") or 0.0))
+
+    def poses(self, mesh_label: str) -> tuple[list[tuple[float, float]], list[float], str]:
+        """([(elevation, azimuth)], [zoom], "view") of the mesh labelled ``mesh_label``."""
+        import hashlib
+
+        import numpy as np
+
+        digest = hashlib.sha256(f"npr-random-views\0{self.seed}\0{mesh_label}".encode()).digest()
+        rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
+        lo, hi = (math.sin(math.radians(e)) for e in self.elevation_range)
+        z = rng.uniform(lo, hi, self.count)             # uniform in area: sin(elevation) uniform
+        az = rng.uniform(0.0, 360.0, self.count)
+        zoom = 1.0 + self.distance_jitter * rng.uniform(-1.0, 1.0, self.count)
+        el = np.degrees(np.arcsin(np.clip(z, -1.0, 1.0)))
+        return ([(round(float(e), 6), round(float(a), 6)) for e, a in zip(el, az)],
+                [round(float(x), 6) for x in zoom], "view")
 
 
 def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], specs: list[Spec], base: Path,
@@ -172,6 +210,9 @@ def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], specs: list[Spe
             key = f"{jwhere} (jobs[{j}].output)"
             for label, sid, poses in resolved:
                 companion = "{name}.json" if specs[sid].sidecar else ".{name}.npr.json"
+                zooms, framing = None, "turn"
+                if isinstance(poses, RandomViews):
+                    poses, zooms, framing = poses.poses(labels[mesh])
                 for frame, (el, az) in enumerate(poses):
                     name = template.format(mesh=labels[mesh], style=safe_component(label), frame=frame,
                                            azimuth=az, elevation=el, job=safe_component(jname))
@@ -179,7 +220,8 @@ def _expand_items(jobs: list[Job], job_poses: list[list[tuple]], specs: list[Spe
                     check_name_length(out.relative_to(root), [companion], where=key, limit=limit)
                     it = Item(id=len(items), job=jname, mesh=mesh, mesh_label=labels[mesh],
                               mesh_display=display_path(mpath, base), style_label=label, spec=sid, frame=frame,
-                              azimuth=float(az), elevation=float(el), output=str(out))
+                              azimuth=float(az), elevation=float(el), output=str(out),
+                              zoom=1.0 if zooms is None else float(zooms[frame]), framing=framing)
                     other = outputs.get(it.output)
                     if other is not None:
                         raise PresetError(

@@ -120,6 +120,8 @@ def item_done(item: Item, spec: Spec, hashes: _MeshHashes | None = None, inputs:
             return False
         if abs(float(rec["azimuth"]) - item.azimuth) > 1e-6 or abs(float(rec["elevation"]) - item.elevation) > 1e-6:
             return False
+        if abs(float(rec.get("zoom", 1.0)) - item.zoom) > 1e-9:
+            return False
         if rec.get("file") not in (None, Path(item.output).name):
             return False
         if inputs is not None and rec.get("inputs_sha256") != inputs:

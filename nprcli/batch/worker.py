@@ -25,11 +25,13 @@ RENDER_ENV = "NPR_BATCH_RENDER"
 DEFAULT_RENDER = "nprcli.batch.worker:render_frame"
 
 
-def render_frame(renderer, azimuth: float, elevation: float, frame: int):
+def render_frame(renderer, azimuth: float, elevation: float, frame: int, *, over="turn", zoom: float = 1.0):
     """The render function of a batch worker: ``renderer.render_frame`` (a ``FrameResult``:
     image (H, W, 4) uint8, camera, seconds).  ``run_batch(render="module:function")`` or
-    ``$NPR_BATCH_RENDER`` name another with this signature (to wrap or instrument it)."""
-    return renderer.render_frame(azimuth, elevation, frame, over="turn")   # every view framed alike
+    ``$NPR_BATCH_RENDER`` name another with this signature (to wrap or instrument it);
+    ``over`` and ``zoom`` are passed only for random views (``over=None``: framed for
+    itself; ``zoom``: its distance jitter)."""
+    return renderer.render_frame(azimuth, elevation, frame, over=over, zoom=zoom)   # a turn's views framed alike
 
 
 class _Done:
@@ -43,12 +45,22 @@ class _Done:
 
 
 def submitter(render: Callable) -> Callable:
-    """``submit(renderer, azimuth, elevation, frame)`` -> an object with ``camera`` and
-    ``result()``: the default render function pipelined (the next frame renders while
-    this one is read back and encoded), any other one called synchronously."""
+    """``submit(renderer, azimuth, elevation, frame, view)`` -> an object with ``camera``
+    and ``result()``: the default render function pipelined (the next frame renders while
+    this one is read back and encoded), any other one called synchronously.  ``view``
+    (random views: ``{"zoom": z, "framing": "view"}``; else empty) goes to the render
+    function as keywords ``zoom`` and ``over`` only where it is not the default."""
+    def keywords(view: dict) -> dict:
+        kw = {}
+        if view.get("framing", "turn") != "turn":
+            kw["over"] = None
+        if float(view.get("zoom", 1.0)) != 1.0:
+            kw["zoom"] = float(view["zoom"])
+        return kw
+
     if render is render_frame:
-        return lambda r, az, el, k: r.submit_frame(az, el, k, over="turn")
-    return lambda r, az, el, k: _Done(render(r, az, el, k))
+        return lambda r, az, el, k, view={}: r.submit_frame(az, el, k, **{"over": "turn", **keywords(view)})
+    return lambda r, az, el, k, view={}: _Done(render(r, az, el, k, **keywords(view)))
 
 
 @functools.lru_cache(maxsize=16)
@@ -345,7 +357,7 @@ class RenderState:
                     emit(ItemFailed(tid, it["id"], bad_spec[sid]))
                     continue
                 try:
-                    fr = submit(r, it["azimuth"], it["elevation"], it["frame"])
+                    fr = submit(r, it["azimuth"], it["elevation"], it["frame"], it)
                     meta = r.metadata(fr.camera)
                     meta["file"] = Path(it["output"]).name
                     meta[RECORD_KEY] = {
@@ -354,6 +366,7 @@ class RenderState:
                         "inputs_sha256": self._inputs(mesh, style_path),
                         "job": it["job"], "style": it["style"], "frame": it["frame"],
                         "azimuth": it["azimuth"], "elevation": it["elevation"], "device": self.device,
+                        "zoom": it.get("zoom", 1.0),
                     }
                 except Exception as exc:
                     emit(ItemFailed(tid, it["id"], error_line(exc)))

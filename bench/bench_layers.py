@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""What ``--layers`` costs: a `lines` frame with and without its layers.
+
+    python bench/bench_layers.py [MESH ...] [--size 512] [--views 6] [--repeat 3]
+
+For each mesh (default: fandisk, the Stanford bunny and spot from ../shared/meshes where
+they are, else the built-in sample) renders ``--views`` views of the `lines` style over a
+turn (the per-mesh analysis done before timing) and prints a table: per view, the best of
+``--repeat`` of
+
+- ``plain``: the frame rendered and read back, and its PNG encoded;
+- ``layers``: the same with ``layers = true``: the frame, a mask per line type, the depth,
+  normal, ids and N.V maps read back and converted, and every file encoded (PNG masks,
+  ``.npy`` maps) -- what a batch worker does before writing;
+- the ratio, and the bytes of one view's files.
+
+Nothing is written to disk (encoding into memory), so the numbers do not depend on the
+disk.  ``--extra`` also turns on the curvature ridges and apparent ridges (their layers
+and their lines in both columns).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+SHARED = HERE.parent.parent / "shared" / "meshes"
+DEFAULT_MESHES = [SHARED / "fandisk.obj", SHARED / "stanford-bunny.obj", SHARED / "spot" / "spot_triangulated.obj"]
+
+
+def view_cost(r, azimuths, repeat: int, encode) -> tuple[float, int]:
+    """(median over the views of the best of ``repeat``, bytes of the last view's files)."""
+    per_view, nbytes = [], 0
+    for az in azimuths:
+        best = float("inf")
+        for _ in range(repeat):
+            t = time.perf_counter()
+            fr = r.render_frame(az, 20.0, over="turn")
+            nbytes = encode(fr)
+            best = min(best, time.perf_counter() - t)
+        per_view.append(best)
+    return statistics.median(per_view), nbytes
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("meshes", nargs="*")
+    ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--views", type=int, default=6)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--extra", action="store_true", help="also curvature ridges and apparent ridges")
+    args = ap.parse_args()
+
+    from nprcli.camera import turntable_azimuths
+    from nprcli.output import image_bytes, layer_files
+    from nprcli.renderer import Renderer
+
+    meshes = args.meshes or [str(p) for p in DEFAULT_MESHES if p.exists()] or [None]
+    sets = ["params.curvature_ridges=true", "params.apparent_ridges=true"] if args.extra else []
+    azimuths = turntable_azimuths(args.views, 15.0)
+    out = Path("/tmp/bench-layers.png")
+
+    def plain(fr):
+        return len(image_bytes(fr.image, out, compress_level=1))
+
+    def layered(fr):
+        files, _ = layer_files(out, fr.layers, 1)
+        return len(image_bytes(fr.image, out, compress_level=1)) + sum(len(b) for _, b in files)
+
+    rows = []
+    for mesh in meshes:
+        name = Path(mesh).stem if mesh else "sample"
+        kw = dict(style="lines", size=(args.size, args.size), set=sets)
+        with Renderer(mesh, **kw) as a, Renderer(mesh, layers=True, **kw) as b:
+            faces = a.mesh.n_faces
+            a.render_frame(0.0, 20.0, over="turn")            # per-mesh analysis, programs
+            b.render_frame(0.0, 20.0, over="turn")
+            t_plain, n_plain = view_cost(a, azimuths, args.repeat, plain)
+            t_layers, n_layers = view_cost(b, azimuths, args.repeat, layered)
+            n_files = 1 + len(b.render_frame(0.0, 20.0, over="turn").layers)
+        rows.append((name, faces, t_plain, t_layers, n_plain, n_layers, n_files))
+
+    print(f"# lines at {args.size}x{args.size}, {args.views} views, best of {args.repeat}, median over views"
+          f"{' (+ curvature and apparent ridges)' if args.extra else ''}")
+    print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"GL: {Renderer(None, style='lines', size=(8, 8)).engine.info.renderer}")
+    print("| mesh | faces | plain ms | all layers ms | ratio | plain bytes | layers bytes (files) |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for name, faces, tp, tl, npl, nl, nf in rows:
+        print(f"| {name} | {faces:,} | {tp * 1e3:.1f} | {tl * 1e3:.1f} | {tl / tp:.2f} | {npl:,} | {nl:,} ({nf}) |")
+
+
+if __name__ == "__main__":
+    main()
