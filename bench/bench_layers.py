@@ -12,7 +12,10 @@ turn (the per-mesh analysis done before timing) and prints a table: per view, th
 - ``layers``: the same with ``layers = true``: the frame, a mask per line type, the depth,
   normal, ids and N.V maps read back and converted, and every file encoded (PNG masks,
   ``.npy`` maps) -- what a batch worker does before writing;
-- the ratio, and the bytes of one view's files.
+- the ratios, and the bytes of one view's files.
+
+Wall time and the process's CPU time (llvmpipe rasterises on this process's threads) are
+both given: on a machine shared with other work the CPU time is the steadier measure.
 
 Nothing is written to disk (encoding into memory), so the numbers do not depend on the
 disk.  ``--extra`` also turns on the curvature ridges and apparent ridges (their layers
@@ -33,18 +36,27 @@ SHARED = HERE.parent.parent / "shared" / "meshes"
 DEFAULT_MESHES = [SHARED / "fandisk.obj", SHARED / "stanford-bunny.obj", SHARED / "spot" / "spot_triangulated.obj"]
 
 
-def view_cost(r, azimuths, repeat: int, encode) -> tuple[float, int]:
-    """(median over the views of the best of ``repeat``, bytes of the last view's files)."""
-    per_view, nbytes = [], 0
+def view_costs(runs, azimuths, repeat: int) -> list[tuple[float, float, int]]:
+    """Per (renderer, encode) of ``runs``: (median over the views of the best wall time of
+    ``repeat``, the same of the process's CPU time -- llvmpipe's threads included, and
+    what other processes on a shared machine do not change --, bytes of a view's files).
+    The runs alternate view by view, so a change in the machine's load hits them alike."""
+    wall = [[] for _ in runs]
+    cpu = [[] for _ in runs]
+    nbytes = [0] * len(runs)
     for az in azimuths:
-        best = float("inf")
+        best = [[float("inf"), float("inf")] for _ in runs]
         for _ in range(repeat):
-            t = time.perf_counter()
-            fr = r.render_frame(az, 20.0, over="turn")
-            nbytes = encode(fr)
-            best = min(best, time.perf_counter() - t)
-        per_view.append(best)
-    return statistics.median(per_view), nbytes
+            for k, (r, encode) in enumerate(runs):
+                t, c = time.perf_counter(), time.process_time()
+                fr = r.render_frame(az, 20.0, over="turn")
+                nbytes[k] = encode(fr)
+                best[k][0] = min(best[k][0], time.perf_counter() - t)
+                best[k][1] = min(best[k][1], time.process_time() - c)
+        for k in range(len(runs)):
+            wall[k].append(best[k][0])
+            cpu[k].append(best[k][1])
+    return [(statistics.median(w), statistics.median(c), n) for w, c, n in zip(wall, cpu, nbytes)]
 
 
 def main() -> None:
@@ -80,19 +92,20 @@ def main() -> None:
             faces = a.mesh.n_faces
             a.render_frame(0.0, 20.0, over="turn")            # per-mesh analysis, programs
             b.render_frame(0.0, 20.0, over="turn")
-            t_plain, n_plain = view_cost(a, azimuths, args.repeat, plain)
-            t_layers, n_layers = view_cost(b, azimuths, args.repeat, layered)
+            (tp, cp, n_plain), (tl, cl, n_layers) = view_costs([(a, plain), (b, layered)], azimuths, args.repeat)
             n_files = 1 + len(b.render_frame(0.0, 20.0, over="turn").layers)
-        rows.append((name, faces, t_plain, t_layers, n_plain, n_layers, n_files))
+        rows.append((name, faces, tp, tl, cp, cl, n_plain, n_layers, n_files))
 
     print(f"# lines at {args.size}x{args.size}, {args.views} views, best of {args.repeat}, median over views"
           f"{' (+ curvature and apparent ridges)' if args.extra else ''}")
     print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"GL: {Renderer(None, style='lines', size=(8, 8)).engine.info.renderer}")
-    print("| mesh | faces | plain ms | all layers ms | ratio | plain bytes | layers bytes (files) |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for name, faces, tp, tl, npl, nl, nf in rows:
-        print(f"| {name} | {faces:,} | {tp * 1e3:.1f} | {tl * 1e3:.1f} | {tl / tp:.2f} | {npl:,} | {nl:,} ({nf}) |")
+    print("| mesh | faces | plain ms | all layers ms | ratio | plain CPU ms | layers CPU ms | CPU ratio "
+          "| plain bytes | layers bytes (files) |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, faces, tp, tl, cp, cl, npl, nl, nf in rows:
+        print(f"| {name} | {faces:,} | {tp * 1e3:.1f} | {tl * 1e3:.1f} | {tl / tp:.2f} | {cp * 1e3:.1f} | "
+              f"{cl * 1e3:.1f} | {cl / cp:.2f} | {npl:,} | {nl:,} ({nf}) |")
 
 
 if __name__ == "__main__":

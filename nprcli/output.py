@@ -122,19 +122,36 @@ def layer_path(image: Path, name: str, array: np.ndarray) -> Path:
     return image.with_name(f"{image.stem}.{name}{'.png' if mask else '.npy'}")
 
 
+def grey_png(array: np.ndarray, compress_level: int = 1) -> bytes:
+    """An 8-bit grey PNG of ``array`` (H, W) uint8, unfiltered: a line mask is mostly
+    zeros, which zlib packs as well without PNG's row filters, at a quarter of Pillow's
+    time (its adaptive filtering is most of it)."""
+    import struct
+    import zlib
+
+    h, w = array.shape
+    rows = np.zeros((h, w + 1), np.uint8)       # filter byte 0 ("none") before each row
+    rows[:, 1:] = array
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows.tobytes(), max(0, min(9, int(compress_level)))))
+            + chunk(b"IEND", b""))
+
+
 def layer_bytes(array: np.ndarray, compress_level: int = 1) -> bytes:
     """A layer's file: an 8-bit grey PNG for a mask, an ``.npy`` for a map."""
     import io
 
     if array.ndim == 2 and array.dtype == np.uint8:
-        from PIL import Image
-
-        buf = io.BytesIO()
-        Image.fromarray(array, "L").save(buf, "PNG", compress_level=compress_level)
-        return buf.getvalue()
+        return grey_png(array, compress_level)
+    # what np.save writes, with one copy of the data instead of three
+    array = np.ascontiguousarray(array)
     buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(array), allow_pickle=False)
-    return buf.getvalue()
+    np.lib.format.write_array_header_1_0(buf, np.lib.format.header_data_from_array_1_0(array))
+    return b"".join((buf.getvalue(), memoryview(array).cast("B")))
 
 
 def layer_files(image: Path, layers: dict | None, compress_level: int = 1) -> tuple[list, dict]:

@@ -200,3 +200,15 @@ def test_turntable_layers_and_per_frame_cameras(tmp_path, sphere_path):
     assert man["frames"][0]["camera"] != man["frames"][1]["camera"]
     res = run(["turntable", str(sphere_path), "--frames", "2", "--layers", "--quiet", "-o", str(tmp_path / "a.gif")])
     assert res.exit_code == 2 and "--layers" in one_error_line(res)
+
+
+def test_ids_map_of_a_mesh_of_several_materials(tmp_path):
+    """The sample has three materials: their ids come from the G-buffer, not from the
+    coverage (the one-id shortcut)."""
+    from nprcli import Renderer
+
+    r = Renderer(None, style="lines", size=(96, 96), layers=True)
+    ids = r.render_frame(30, 20).layers["ids"]
+    assert ids.dtype == np.uint16 and ids.shape == (96, 96, 2)
+    assert set(np.unique(ids[..., 1])) - {0} == {1, 2, 3}
+    assert ((ids[..., 0] > 0) == (r.render_frame(30, 20).layers["depth"] > 0)).all()

@@ -235,13 +235,21 @@ class LinesPass(PassKind):
 
         ssaa = frame.ssaa
         layer = self.ctx.target("layer", frame.size, "rgba8")
-        fbo = eng.fbo((layer,))
+        prog, masks = self.program, []
+        if frame.layers is not None:
+            # --layers: the masks in the same draw, four line types an attachment
+            codes = [c for c in range(len(T.LINE_TYPES)) if s.enabled[c]]
+            groups = [tuple(codes[k:k + 4]) for k in range(0, len(codes), 4)]
+            masks = [(g, self.ctx.target(f"mask{j}", frame.size, "rgba8")) for j, g in enumerate(groups)]
+            frame.layers.setdefault("lines", []).extend(masks)
+            if masks:
+                prog = self._mask_program(len(masks))
+        fbo = eng.fbo((layer, *(t for _, t in masks)))
         fbo.use()
         fbo.viewport = (0, 0, *frame.size)
         fbo.clear(0.0, 0.0, 0.0, 0.0)
         values = {}
         if n:
-            prog = self.program
             values = dict(frame.uniforms)
             values.update({
                 "u_color": list(s.colors),
@@ -252,9 +260,9 @@ class LinesPass(PassKind):
                 "u_dash": max(s.dash_length * ssaa, 1.0),
                 "u_depth_bias": s.depth_bias,
             })
+            if masks:
+                values["u_mask_types"] = [g + (-1,) * (4 - len(g)) for g, _ in masks] + [(-1,) * 4] * (3 - len(masks))
             self._draw(prog, buf, zbuf, values, n)
-        if frame.layers is not None:
-            self._masks(frame, s, buf, zbuf, values, n)
         if frame.overlay_ok and self.output == OUT:
             # the frame's resolve composites the layer over `under`: no full-screen pass here
             frame.overlay = layer
@@ -288,26 +296,14 @@ class LinesPass(PassKind):
         s = LineSettings.from_params(self.ctx.params, [SOURCES[n] for n in self.source_names(self.ctx.spec)])
         return tuple(c for c in range(len(T.LINE_TYPES)) if s.enabled[c])
 
-    def _masks(self, frame: Frame, s: LineSettings, buf, zbuf, values: dict, n: int) -> None:
-        """The frame's line masks (``--layers``): the same capsules, four types a draw, each
-        type's coverage in a channel of its own (as drawn: strength, hidden lines)."""
-        eng = self.ctx.engine
-        codes = [c for c in range(len(T.LINE_TYPES)) if s.enabled[c]]
-        if n and getattr(self, "mask_program", None) is None:
-            self.mask_program = self.ctx.program(self.ctx.shader_path(None, "lines.glsl"),
-                                                 {**T.glsl_defines(), "LINES_MASK": 1})
-        out = frame.layers.setdefault("lines", [])
-        for k in range(0, len(codes), 4):
-            group = tuple(codes[k:k + 4])
-            tex = self.ctx.target(f"mask{k // 4}", frame.size, "rgba8")
-            fbo = eng.fbo((tex,))
-            fbo.use()
-            fbo.viewport = (0, 0, *frame.size)
-            fbo.clear(0.0, 0.0, 0.0, 0.0)
-            if n:
-                self._draw(self.mask_program, buf, zbuf,
-                           {**values, "u_mask_types": tuple(group) + (-1,) * (4 - len(group))}, n)
-            out.append((group, tex))
+    def _mask_program(self, count: int):
+        """The capsules' program that also writes ``count`` mask attachments (``--layers``;
+        the built-in shader, whatever the spec's ``shader``: its masks are the lines')."""
+        progs = self.__dict__.setdefault("_mask_programs", {})
+        if count not in progs:
+            progs[count] = self.ctx.program(self.ctx.shader_path(None, "lines.glsl"),
+                                            {**T.glsl_defines(), "LINES_MASKS": count})
+        return progs[count]
 
     # -- vector output --------------------------------------------------------------
     def visible_strokes(self, mesh, camera) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:

@@ -115,10 +115,12 @@ class Pipeline:
         # the frame's own geometry pass where it is not supersampled, else one more
         self.layers = bool(config.output.get("layers", False))
         self.map_geometry = None
+        # a mesh of one object and one material: its ids map is its coverage (no target)
+        self.map_targets = tuple(t for t in MAP_TARGETS if not (one_id and t == "gbuffer.ids"))
         if self.layers and ssaa == 1:
-            needs |= set(MAP_TARGETS)
+            needs |= set(self.map_targets)
         elif self.layers:
-            self.map_geometry = GeometryPass(engine, list(MAP_TARGETS))
+            self.map_geometry = GeometryPass(engine, list(self.map_targets))
         self.geometry = GeometryPass(engine, sorted(needs))
         self.gbuffer_targets = self.geometry.targets
 
@@ -229,7 +231,7 @@ class Pipeline:
             maps = Frame(camera=cam, size=size, ssaa=1, uniforms=self.frame_uniforms(cam, size, 1, frame.index),
                          mesh=frame.mesh, mesh_gpu=frame.mesh_gpu, index=frame.index)
             self.map_geometry.run(maps)
-        for t in MAP_TARGETS:
+        for t in self.map_targets:
             read(t, maps.targets[t])
         return reads
 

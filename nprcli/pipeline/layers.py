@@ -50,26 +50,42 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
     out: dict[str, np.ndarray] = {}
     for key, arr in raw.items():
         if isinstance(key, tuple) and key[0] == "lines":
-            down = None
+            planes = None
             for k, code in enumerate(key[1]):
                 if codes is not None and code not in codes:
                     continue
-                if down is None:
+                if planes is None:
                     down = _down(arr, ssaa)
+                    planes = np.empty((4,) + down.shape[:2], np.uint8)
+                    for j in range(4):              # a channel at a time: faster than one strided copy
+                        planes[j] = down[..., j]
                 name = line_layer_name(code)
-                m = np.ascontiguousarray(down[..., k])
+                m = planes[k]
                 out[name] = m if name not in out else np.maximum(out[name], m)
+    # (the targets are cleared to 0: the background is 0 in every map already)
     depth = raw["gbuffer.depth"][::-1, :, 0]
-    bg = depth <= 0.0
-    out["depth"] = np.ascontiguousarray(depth * np.float32(scale), np.float32)
-    n = raw["gbuffer.normal"][::-1, :, :3] * np.array([1, -1, -1], np.float16)    # GL -> OpenCV axes
-    n[bg] = 0
-    out["normal"] = np.ascontiguousarray(n)
-    ids = np.rint(raw["gbuffer.ids"][::-1, :, :2])
-    out["ids"] = np.ascontiguousarray(ids.astype(np.uint16 if ids.max(initial=0) < 65536 else np.int32))
-    ndv = raw["gbuffer.light"][::-1, :, 2].copy()
-    ndv[bg] = 0
-    out["ndotv"] = np.ascontiguousarray(ndv)
+    out["depth"] = np.multiply(depth, np.float32(scale), dtype=np.float32)
+    # GL -> OpenCV axes: y and z negated, as sign bits (float16 arithmetic is slow in
+    # numpy), and kept 0 on the background
+    # (copied as uint16 a channel at a time: numpy copies float16, and 3 of 4 channels
+    # at once, several times slower)
+    src = raw["gbuffer.normal"].view(np.uint16)[::-1]
+    n = np.empty(src.shape[:2] + (3,), np.uint16)
+    sign = np.left_shift((depth > 0.0).view(np.uint8), 15, dtype=np.uint16)
+    n[..., 0] = src[..., 0]
+    np.bitwise_xor(src[..., 1], sign, out=n[..., 1])
+    np.bitwise_xor(src[..., 2], sign, out=n[..., 2])
+    out["normal"] = n.view(np.float16)
+    if "gbuffer.ids" in raw:
+        ids = raw["gbuffer.ids"][::-1, :, :2]
+        top = float(ids.max(initial=0.0))
+        out["ids"] = ids.astype(np.uint16 if top < 65536 else np.int32)     # exact integers in float32
+    else:                       # a mesh of one object and one material: 1 on it, 0 off it
+        ids = np.empty(depth.shape + (2,), np.uint16)
+        ids[..., 0] = depth > 0.0
+        ids[..., 1] = ids[..., 0]
+        out["ids"] = ids
+    out["ndotv"] = np.ascontiguousarray(raw["gbuffer.light"].view(np.uint16)[::-1, :, 2]).view(np.float16)
     return out
 
 

@@ -16,8 +16,9 @@
 //   (none)           the capsules
 //   LINES_COMPOSITE  full screen: the premultiplied line layer over the
 //                    straight-alpha image under it
-//   LINES_MASK       the capsules as masks (--layers): channel k holds the
-//                    coverage of line type u_mask_types[k], whatever its colour
+// LINES_MASKS = n (1..3; --layers): the capsules also write n mask attachments,
+// channel k of mask j the coverage of line type u_mask_types[j][k], whatever its
+// colour -- the frame's lines and their masks in one draw.
 #include "common.glsl"
 
 #if defined LINES_COMPOSITE
@@ -91,10 +92,19 @@ uniform float u_hidden_alpha;
 uniform float u_hidden_width;    // factor on the width of hidden lines
 uniform float u_dash;            // dash period, internal pixels
 uniform float u_depth_bias;      // relative depth tolerance
-#if defined LINES_MASK
-uniform ivec4 u_mask_types;      // the line type of each channel (-1: none)
+#if defined LINES_MASKS
+uniform ivec4 u_mask_types[3];   // the line type of each mask channel (-1: none)
+layout(location = 0) out vec4 o_color;
+layout(location = 1) out vec4 o_mask0;
+#if LINES_MASKS > 1
+layout(location = 2) out vec4 o_mask1;
 #endif
+#if LINES_MASKS > 2
+layout(location = 3) out vec4 o_mask2;
+#endif
+#else
 out vec4 o_color;
+#endif
 
 // Window depth (0..1) -> linear view depth, from the projection matrix.
 float linear_depth(float w) {
@@ -136,28 +146,35 @@ void main() {
     // depth along the centre line: 1/z is affine in screen space under perspective
     float z = u_ortho > 0.5 ? mix(v_depth.x, v_depth.y, t)
                             : 1.0 / mix(1.0 / v_depth.x, 1.0 / v_depth.y, t);
-#if defined LINES_MASK
-    float alpha = v_strength;
-#else
     float alpha = u_color[v_type].a * v_strength;
-#endif
+    float ink = v_strength;          // the masks' alpha: the colour's left out
     if (z > visible_depth(ivec2(floor(c))) + u_depth_bias * z) {   // hidden
         if (u_hidden == 0) discard;
         hw *= u_hidden_width;
         alpha *= u_hidden_alpha;
+        ink *= u_hidden_alpha;
         if (u_hidden == 2) {
             // dashes follow the distance along the stroke: even across its segments
             if (fract(mix(v_s.x, v_s.y, t) / u_dash) >= 0.5) discard;
         }
     }
     // thin lines keep their ink: below a pixel, coverage is the width
-    float cov = (hw < 0.5 ? clamp(1.0 - dist, 0.0, 1.0) * 2.0 * hw : clamp(hw + 0.5 - dist, 0.0, 1.0)) * alpha;
-    if (cov <= 0.0) discard;
-#if defined LINES_MASK
-    o_color = vec4(equal(ivec4(v_type), u_mask_types)) * cov;
-#else
-    o_color = vec4(u_color[v_type].rgb * cov, cov);
+    float shape = hw < 0.5 ? clamp(1.0 - dist, 0.0, 1.0) * 2.0 * hw : clamp(hw + 0.5 - dist, 0.0, 1.0);
+    float cov = shape * alpha;
+#if defined LINES_MASKS
+    float mcov = shape * ink;
+    if (cov <= 0.0 && mcov <= 0.0) discard;
+    o_mask0 = vec4(equal(ivec4(v_type), u_mask_types[0])) * mcov;
+#if LINES_MASKS > 1
+    o_mask1 = vec4(equal(ivec4(v_type), u_mask_types[1])) * mcov;
 #endif
+#if LINES_MASKS > 2
+    o_mask2 = vec4(equal(ivec4(v_type), u_mask_types[2])) * mcov;
+#endif
+#else
+    if (cov <= 0.0) discard;
+#endif
+    o_color = vec4(u_color[v_type].rgb * cov, cov);
 }
 #endif
 #endif
