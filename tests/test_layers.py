@@ -212,3 +212,26 @@ def test_ids_map_of_a_mesh_of_several_materials(tmp_path):
     assert ids.dtype == np.uint16 and ids.shape == (96, 96, 2)
     assert set(np.unique(ids[..., 1])) - {0} == {1, 2, 3}
     assert ((ids[..., 0] > 0) == (r.render_frame(30, 20).layers["depth"] > 0)).all()
+
+
+def test_masks_of_a_supersampled_frame_and_an_svg(tmp_path):
+    import trimesh
+
+    box = tmp_path / "box.obj"
+    trimesh.creation.box((2.0, 1.0, 1.5)).export(str(box))
+    out = tmp_path / "box.png"
+    res = run(["render", str(box), "--style", "lines", "--size", "80x60", "--ssaa", "2", "--layers", "--quiet",
+               "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    meta = json.loads((tmp_path / "box.png.json").read_text())
+    frame = np.asarray(Image.open(out).convert("L")).astype(int)
+    masks = np.stack([np.asarray(Image.open(tmp_path / f)) for n, f in meta["layers"].items() if n.startswith("line-")])
+    assert masks.shape[1:] == (60, 80)
+    assert (masks.max(axis=0)[frame < 100] > 0).mean() > 0.99
+    assert np.load(tmp_path / meta["layers"]["depth"]).shape == (60, 80)
+    svg = tmp_path / "box.svg"
+    res = run(["render", str(box), "--style", "lines", "--size", "80x60", "--layers", "--quiet", "-o", str(svg)])
+    assert res.exit_code == 0, res.output
+    meta = json.loads((tmp_path / "box.svg.json").read_text())
+    assert all((tmp_path / f).is_file() for f in meta["layers"].values())
+    assert "box.line-ridge.png" in meta["layers"].values()

@@ -188,8 +188,12 @@ class Pipeline:
             p.end_ahead()
 
     def render(self, mesh, camera: Camera, frame_index: int = 0) -> np.ndarray:
-        """Render one frame; returns an (H, W, 4) uint8 RGBA array, top row first."""
-        return self.submit(mesh, camera, frame_index).result()
+        """Render one frame; returns an (H, W, 4) uint8 RGBA array, top row first (its
+        layers, where the configuration asks for them, are read back and dropped)."""
+        pending = self.submit(mesh, camera, frame_index)
+        image = pending.result()
+        pending.layers()            # returns the read-back buffers to the engine's pool
+        return image
 
     def submit(self, mesh, camera: Camera, frame_index: int = 0) -> "PendingFrame":
         """Render one frame and start reading it back without waiting for the GPU: the
