@@ -86,12 +86,15 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray, side: np.ndarray | None = None) -> np.ndarray:
+    """The view matrix of an eye looking at ``target`` with ``up`` drawn upwards; looking
+    straight along ``up``, ``side`` (else another axis) is drawn to the right."""
     f = target - eye
     f = f / np.linalg.norm(f)
     s = _cross(f, up)
-    if np.linalg.norm(s) < 1e-9:  # looking straight along up: pick another up
-        s = _cross(f, np.array([0.0, 0.0, -1.0] if abs(f[1]) > 0.5 else [0.0, 1.0, 0.0]))
+    if np.linalg.norm(s) < 1e-9:  # looking straight along up
+        s = np.asarray(side, np.float64) if side is not None else \
+            _cross(f, np.array([0.0, 0.0, -1.0] if abs(f[1]) > 0.5 else [0.0, 1.0, 0.0]))
     s = s / np.linalg.norm(s)
     u = _cross(s, f)
     m = np.eye(4)
@@ -106,10 +109,18 @@ def orbit_direction(azimuth: float, elevation: float) -> np.ndarray:
     return np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
 
 
+def orbit_side(azimuth: float) -> np.ndarray:
+    """The camera's right axis at ``azimuth``, the same at every elevation below the poles
+    (``look_at``'s with +y up): at elevation ±90 the view keeps it, the limit of the views
+    just below, so a view from straight above still turns with its azimuth."""
+    az = math.radians(azimuth)
+    return np.array([math.cos(az), 0.0, -math.sin(az)])
+
+
 def view_basis(azimuth: float, elevation: float) -> np.ndarray:
     """Rows (3, 3): the camera's right, up and towards-the-eye axes in the render frame."""
     w = orbit_direction(azimuth, elevation)
-    r = look_at(w, np.zeros(3), np.array([0.0, 1.0, 0.0]))
+    r = look_at(w, np.zeros(3), np.array([0.0, 1.0, 0.0]), orbit_side(azimuth))
     return r[:3, :3]
 
 
@@ -160,7 +171,7 @@ class Camera:
         return self._fit()[0] * orbit_direction(self.azimuth, self.elevation)
 
     def view_matrix(self) -> np.ndarray:
-        return look_at(self.eye(), np.zeros(3), np.array([0.0, 1.0, 0.0]))
+        return look_at(self.eye(), np.zeros(3), np.array([0.0, 1.0, 0.0]), orbit_side(self.azimuth))
 
     def clip_range(self) -> tuple[float, float]:
         d, _ = self._fit()
@@ -197,6 +208,67 @@ class Camera:
         if self.orthographic:
             out["half_height"] = round(hh, 6)
         return out
+
+
+def normalisation(center, scale: float) -> np.ndarray:
+    """The 4x4 matrix taking a mesh file's coordinates to npr's normalised model frame:
+    ``(p - center) / scale`` (:class:`nprcli.mesh.MeshData` ``center`` and ``scale``)."""
+    m = np.eye(4)
+    m[:3, :3] /= float(scale)
+    m[:3, 3] = -np.asarray(center, np.float64).reshape(3) / float(scale)
+    return m
+
+
+#: OpenGL camera (x right, y up, z backward) -> OpenCV camera (x right, y down, z forward)
+GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def camera_matrices(cam: Camera, center=(0.0, 0.0, 0.0), scale: float = 1.0) -> dict:
+    """The camera as matrices over the mesh file's own coordinates (before npr's
+    normalisation and up-axis rotation), in the file's units, for datasets:
+
+    - ``world_to_camera`` (4x4, OpenCV: x right, y down, z forward; rigid, so camera
+      z is depth in the file's units) and ``K`` (3x3 intrinsics in output pixels,
+      origin at the top-left corner of the top-left pixel, whose centre is (0.5, 0.5)):
+      a point ``p`` lands at ``(u, v) = (K @ (x/z, y/z, 1))[:2]`` for a perspective
+      camera, ``(K @ (x, y, 1))[:2]`` for an orthographic one, with
+      ``(x, y, z) = (world_to_camera @ (p, 1))[:3]``; row ``floor(v)``, column
+      ``floor(u)`` of the image;
+    - ``gl_world_to_camera`` (4x4, OpenGL: y up, z backward) and ``projection`` (4x4
+      clip matrix: NDC x, y in -1..1 with +y the image's top; near and far in the
+      file's units) for renderers that take those.
+    """
+    s = float(scale)
+    norm = normalisation(center, s)
+    gl = cam.view_matrix() @ cam.model_matrix() @ norm
+    gl[:3, :] *= s                                    # camera space in the file's units: rigid
+    proj = cam.projection_matrix() @ np.diag([1.0 / s, 1.0 / s, 1.0 / s, 1.0])
+    if not cam.orthographic:
+        proj = proj * s                               # the same clip point; w = -z again
+    w, h = cam.width, cam.height
+    sx, sy = cam.shift
+    if cam.orthographic:
+        f = h / (2.0 * s * cam._fit()[1])
+    else:
+        f = h / 2.0 / math.tan(math.radians(cam.fov) / 2.0)
+    k = np.array([[f, 0.0, (1.0 + sx) * w / 2.0], [0.0, f, (1.0 - sy) * h / 2.0], [0.0, 0.0, 1.0]])
+    cv = GL_TO_CV @ gl
+    eye = -cv[:3, :3].T @ cv[:3, 3]
+    return {"model": "orthographic" if cam.orthographic else "pinhole", "image_size": [int(w), int(h)],
+            "world_to_camera": cv.tolist(), "K": k.tolist(), "gl_world_to_camera": gl.tolist(),
+            "projection": proj.tolist(), "position": eye.tolist(), "units": "file"}
+
+
+def project_points(matrices: dict, points: np.ndarray) -> np.ndarray:
+    """(N, 3) pixel coordinates (u, v) and camera-space depth z of ``points`` (N, 3, in the
+    file's coordinates) under :func:`camera_matrices`' ``world_to_camera`` and ``K``."""
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    w2c, k = np.asarray(matrices["world_to_camera"]), np.asarray(matrices["K"])
+    c = p @ w2c[:3, :3].T + w2c[:3, 3]
+    z = c[:, 2]
+    xy = c[:, :2] if matrices["model"] == "orthographic" else c[:, :2] / z[:, None]
+    uv = xy @ k[:2, :2].T + k[:2, 2]
+    return np.column_stack([uv, z])
 
 
 def _projected(cam: Camera, pts: np.ndarray, azimuths) -> np.ndarray:

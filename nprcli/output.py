@@ -113,6 +113,58 @@ def sidecar_path(image: Path) -> Path:
     return image.with_name(image.name + ".json")
 
 
+def layer_path(image: Path, name: str, array: np.ndarray) -> Path:
+    """Where layer ``name`` of the frame ``image`` goes: ``<stem>.<name>.png`` for a mask
+    (2-D uint8), ``<stem>.<name>.npy`` for a map (``frame_0001.line-contour.png``,
+    ``frame_0001.depth.npy``)."""
+    image = Path(image)
+    mask = array.ndim == 2 and array.dtype == np.uint8
+    return image.with_name(f"{image.stem}.{name}{'.png' if mask else '.npy'}")
+
+
+def grey_png(array: np.ndarray, compress_level: int = 1) -> bytes:
+    """An 8-bit grey PNG of ``array`` (H, W) uint8, unfiltered: a line mask is mostly
+    zeros, which zlib packs as well without PNG's row filters, at a quarter of Pillow's
+    time (its adaptive filtering is most of it)."""
+    import struct
+    import zlib
+
+    h, w = array.shape
+    rows = np.zeros((h, w + 1), np.uint8)       # filter byte 0 ("none") before each row
+    rows[:, 1:] = array
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows.tobytes(), max(0, min(9, int(compress_level)))))
+            + chunk(b"IEND", b""))
+
+
+def layer_bytes(array: np.ndarray, compress_level: int = 1) -> bytes:
+    """A layer's file: an 8-bit grey PNG for a mask, an ``.npy`` for a map."""
+    import io
+
+    if array.ndim == 2 and array.dtype == np.uint8:
+        return grey_png(array, compress_level)
+    # what np.save writes, with one copy of the data instead of three
+    array = np.ascontiguousarray(array)
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, np.lib.format.header_data_from_array_1_0(array))
+    return b"".join((buf.getvalue(), memoryview(array).cast("B")))
+
+
+def layer_files(image: Path, layers: dict | None, compress_level: int = 1) -> tuple[list, dict]:
+    """([(path, bytes)], {name: file name}) of a frame's layers, to write with the frame
+    and list in its sidecar."""
+    files, names = [], {}
+    for name, arr in (layers or {}).items():
+        p = layer_path(image, name, arr)
+        files.append((p, layer_bytes(arr, compress_level)))
+        names[name] = p.name
+    return files, names
+
+
 def usable_cores() -> int:
     """The cores this process may run on (its CPU affinity, else the machine's count)."""
     try:
@@ -145,6 +197,26 @@ class AsyncWriter:
                 if after is not None:
                     after()
                 return path
+            finally:
+                self._slots.release()
+
+        fut = self.pool.submit(job)
+        self.futures.append(fut)
+        return fut
+
+    def submit_layers(self, layers: dict, image: Path, compress_level: int = 1) -> Future:
+        """Encode and write a frame's layers (:func:`layer_files`) beside ``image``."""
+        from .fileio import write_together
+
+        self._slots.acquire()
+
+        def job():
+            try:
+                t = time.perf_counter()
+                write_together(layer_files(image, layers, compress_level)[0])
+                with self._lock:
+                    self.encode_seconds += time.perf_counter() - t
+                return image
             finally:
                 self._slots.release()
 

@@ -27,7 +27,7 @@ from typing import Any, Iterable, Iterator
 import numpy as np
 
 from ._version import __version__
-from .camera import Camera, framed, resolve_axes, turntable_azimuths
+from .camera import Camera, camera_matrices, framed, resolve_axes, turntable_azimuths
 from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
 from .errors import PresetError, StyleError
 from .fileio import file_states
@@ -42,7 +42,8 @@ OPTION_KEYS = {
     "azimuth": ("camera", "azimuth"), "elevation": ("camera", "elevation"), "fov": ("camera", "fov"),
     "up": ("camera", "up"), "front": ("camera", "front"), "projection": ("camera", "projection"),
     "margin": ("camera", "margin"),
-    "compress_level": ("output", "compress_level"),
+    "compress_level": ("output", "compress_level"), "layers": ("output", "layers"),
+    "line_layers": ("output", "line_layers"),
 }
 
 
@@ -139,6 +140,22 @@ def view_camera(config, mesh: MeshData, azimuth: float, elevation: float, notes:
                   up=up, front=front, margin=c["margin"], width=w, height=h, notes={} if notes is None else notes)
 
 
+def zoomed(cam: Camera, zoom: float) -> Camera:
+    """``cam`` (framed) with its eye distance (perspective) or half-height (orthographic)
+    times ``zoom``; an eye inside the model's bounding sphere is refused (PresetError): its
+    frame would show the inside of the object, or nothing."""
+    from dataclasses import replace
+
+    if cam.orthographic:
+        return replace(cam, half_height=float(cam.half_height) * zoom)
+    d = float(cam.distance) * zoom
+    if d <= 1.0:
+        raise PresetError(f"the camera at {zoom:g} x the framed distance is inside the object's bounding sphere "
+                          f"({d:.3g} radii from its centre)", "views.distance_jitter",
+                          "lower distance_jitter (or camera.fov)")
+    return replace(cam, distance=d)
+
+
 def _dependency_state(path: Path) -> tuple:
     """(path, size, mtime) of the files a mesh file names (MTL, images, buffers): a cached
     mesh is reused only while they are unchanged."""
@@ -197,6 +214,15 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
     out._cache = mesh._cache      # the same geometry: derived data is shared
     out._texture_path = texture
     return out
+
+
+def _line_layer_codes(config) -> tuple[int, ...] | None:
+    """output.line_layers as line type codes (None: every type drawn); PresetError for an
+    unknown name, listing the known ones."""
+    from .pipeline.layers import parse_type_names
+
+    where = config.origins.get("output.line_layers", "output.line_layers")
+    return parse_type_names(config.output["line_layers"], where if where != "default" else "output.line_layers")
 
 
 def gl_size_limit(ctx=None) -> int:
@@ -263,6 +289,8 @@ class FrameResult:
     camera: Camera
     seconds: float
     index: int = 0
+    #: with output.layers: {name: array} (nprcli/pipeline/layers.py), else None
+    layers: dict | None = None
 
     def pil(self, grayscale: str = "auto", transparent: bool = False):
         from .output import to_pil
@@ -283,6 +311,7 @@ class Renderer:
         opts = dict(options or {})
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, style_path)
+        self._line_layers = _line_layer_codes(self.config)
         self.style_path = tuple(style_path)
         self.timings["config"] = time.perf_counter() - t
         t = time.perf_counter()
@@ -348,6 +377,7 @@ class Renderer:
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self._live()
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
+        self._line_layers = _line_layer_codes(self.config)
         check_size(self.config, self.size_limit, self.engine)
         if self._creases() != (self._base.crease_angle, self._base.crease_length) and self.mesh_ref is not None:
             self._base = get_mesh(self.mesh_ref, *self._creases())
@@ -385,7 +415,7 @@ class Renderer:
         return out
 
     def camera(self, azimuth: float | str | None = None, elevation: float | None = None, *,
-               over=None) -> Camera:
+               over=None, zoom: float = 1.0) -> Camera:
         """The camera of one view, framed to the mesh's silhouette.
 
         ``azimuth`` None is camera.azimuth, or 'auto' when no preset or option sets it;
@@ -403,7 +433,8 @@ class Renderer:
             azimuth, info = self.auto_azimuth(el)
             notes["azimuth"] = {"auto": True, **info}
         cam = view_camera(self.config, self.mesh, float(azimuth), el, notes)
-        return framed(cam, self.mesh, "turn" if over is None and c["fit"] == "turn" else over)
+        cam = framed(cam, self.mesh, "turn" if over is None and c["fit"] == "turn" else over)
+        return zoomed(cam, zoom) if zoom != 1.0 else cam
 
     def _live(self) -> "Renderer":
         if self.mesh is None:
@@ -412,26 +443,55 @@ class Renderer:
 
     # -- rendering ----------------------------------------------------------------
     def render_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
-                     index: int = 0, *, over=None) -> FrameResult:
+                     index: int = 0, *, over=None, zoom: float = 1.0) -> FrameResult:
         """Render one view (see :meth:`camera` for the arguments)."""
-        cam = self.camera(azimuth, elevation, over=over)
+        cam = self.camera(azimuth, elevation, over=over, zoom=zoom)
         pipe = self.pipeline
         t = time.perf_counter()
-        img = pipe.render(self.mesh, cam, index)
+        ticket = pipe.submit(self.mesh, cam, index)
+        img = ticket.result()
+        layers = self._layer_finish()(ticket)
         dt = time.perf_counter() - t
         self.timings["render"] = self.timings.get("render", 0.0) + dt
-        return FrameResult(img, cam, dt, index)
+        return FrameResult(img, cam, dt, index, layers)
+
+    def layer_plan(self) -> tuple[tuple[int, ...], list[str]]:
+        """With output.layers: (the line types whose masks are written, notes on those
+        that cannot be: a style without lines, a type it does not draw)."""
+        from .pipeline.layers import plan
+
+        pipe = self.pipeline
+        if getattr(pipe, "_layer_plan", None) is None:
+            asked = self._line_layers
+            pipe._layer_plan = plan(pipe.line_layer_types(), asked, self.style.name)
+        return pipe._layer_plan
+
+    def _layer_finish(self):
+        """``finish(ticket)``: the named layers of a frame submitted now (the style, mesh and
+        settings of now: a frame is collected after the next has been submitted, maybe
+        after a restyle)."""
+        if not self.config.output["layers"]:
+            return lambda ticket: None
+        from .pipeline.layers import finish
+
+        ssaa, scale, codes = int(self.config.render["ssaa"]), float(self.mesh.scale), self.layer_plan()[0]
+
+        def done(ticket):
+            raw = ticket.layers()
+            return None if raw is None else finish(raw, ssaa, scale, codes)
+        return done
 
     def submit_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
-                     index: int = 0, *, over=None) -> "PendingResult":
+                     index: int = 0, *, over=None, zoom: float = 1.0) -> "PendingResult":
         """Start rendering one view without waiting for its pixels: ``.result()`` gives the
         ``FrameResult``.  Submit the next view before asking for this one's result and the
         GPU renders it while this one is read back (what turntables and batches do)."""
-        return self._submit(self.camera(azimuth, elevation, over=over), index)
+        return self._submit(self.camera(azimuth, elevation, over=over, zoom=zoom), index)
 
     def _submit(self, cam: Camera, index: int) -> "PendingResult":
         t = time.perf_counter()
         ticket = self.pipeline.submit(self.mesh, cam, index)
+        ticket.finish_layers = self._layer_finish()
         return PendingResult(self, ticket, cam, index, time.perf_counter() - t)
 
     def render_array(self, azimuth: float | str | None = None, elevation: float | None = None) -> np.ndarray:
@@ -490,10 +550,15 @@ class Renderer:
         }
         if camera is not None:
             meta["camera"] = camera.as_dict()
+            meta["camera"].update(camera_matrices(camera, m.center, m.scale))
             if camera.notes:
                 meta["camera"]["chosen"] = camera.notes
         if self.warnings:
             meta["warnings"] = list(self.warnings)
+        if self.config.output["layers"]:
+            codes, notes = self.layer_plan()
+            if notes:
+                meta["layer_notes"] = list(notes)
         return meta
 
 
@@ -512,10 +577,11 @@ class PendingResult:
         if self._result is None:
             t = time.perf_counter()
             img = self._ticket.result()
+            layers = self._ticket.finish_layers(self._ticket)
             dt = self._submit_s + time.perf_counter() - t
             timings = self._renderer.timings
             timings["render"] = timings.get("render", 0.0) + dt
-            self._result = FrameResult(img, self.camera, dt, self.index)
+            self._result = FrameResult(img, self.camera, dt, self.index, layers)
             self._renderer = self._ticket = None
         return self._result
 

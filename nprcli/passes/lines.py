@@ -28,7 +28,7 @@ from ..errors import OutputError
 from ..lines import types as T
 from ..lines.ahead import StrokeAhead, ahead_workers, mesh_bytes, view_strokes
 from ..lines.settings import LineSettings, common_params
-from ..lines.sources import DEFAULT_SOURCES, SOURCES, LineSet
+from ..lines.sources import DEFAULT_SOURCES, OPTIONAL_SOURCES, SOURCES, LineSet
 from ..lines.strokes import Strokes, stroke_params
 
 # end points (window px), their depths, widths and arc lengths, the line type, the strength
@@ -105,7 +105,10 @@ class LinesPass(PassKind):
 
     @classmethod
     def source_names(cls, spec: PassSpec) -> tuple[str, ...]:
-        return tuple(spec.options.get("sources", cls.default_sources))
+        """The spec's sources, then the optional ones it does not list (off unless their
+        switch is on: :data:`~nprcli.lines.sources.OPTIONAL_SOURCES`)."""
+        listed = tuple(spec.options.get("sources", cls.default_sources))
+        return listed + tuple(n for n in OPTIONAL_SOURCES if n not in listed)
 
     @classmethod
     def check_spec(cls, spec: PassSpec) -> None:
@@ -195,7 +198,6 @@ class LinesPass(PassKind):
 
     # -- drawing ------------------------------------------------------------------
     def run(self, frame: Frame) -> None:
-        import moderngl
 
         eng = self.ctx.engine
         ctx = eng.ctx
@@ -233,12 +235,21 @@ class LinesPass(PassKind):
 
         ssaa = frame.ssaa
         layer = self.ctx.target("layer", frame.size, "rgba8")
-        fbo = eng.fbo((layer,))
+        prog, masks = self.program, []
+        if frame.layers is not None:
+            # --layers: the masks in the same draw, four line types an attachment
+            codes = [c for c in range(len(T.LINE_TYPES)) if s.enabled[c]]
+            groups = [tuple(codes[k:k + 4]) for k in range(0, len(codes), 4)]
+            masks = [(g, self.ctx.target(f"mask{j}", frame.size, "rgba8")) for j, g in enumerate(groups)]
+            frame.layers.setdefault("lines", []).extend(masks)
+            if masks:
+                prog = self._mask_program(len(masks))
+        fbo = eng.fbo((layer, *(t for _, t in masks)))
         fbo.use()
         fbo.viewport = (0, 0, *frame.size)
         fbo.clear(0.0, 0.0, 0.0, 0.0)
+        values = {}
         if n:
-            prog = self.program
             values = dict(frame.uniforms)
             values.update({
                 "u_color": list(s.colors),
@@ -249,16 +260,9 @@ class LinesPass(PassKind):
                 "u_dash": max(s.dash_length * ssaa, 1.0),
                 "u_depth_bias": s.depth_bias,
             })
-            zbuf.use(0)
-            set_uniforms(prog, values)
-            ctx.enable(moderngl.BLEND)
-            ctx.blend_equation = moderngl.MAX
-            try:
-                buf.vao(prog).render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
-            finally:
-                ctx.blend_equation = moderngl.FUNC_ADD
-                ctx.blend_func = moderngl.DEFAULT_BLENDING
-                ctx.disable(moderngl.BLEND)
+            if masks:
+                values["u_mask_types"] = [g + (-1,) * (4 - len(g)) for g, _ in masks] + [(-1,) * 4] * (3 - len(masks))
+            self._draw(prog, buf, zbuf, values, n)
         if frame.overlay_ok and self.output == OUT:
             # the frame's resolve composites the layer over `under`: no full-screen pass here
             frame.overlay = layer
@@ -270,6 +274,36 @@ class LinesPass(PassKind):
             frame.targets[self.output] = out
         self.last = FrameLines(mesh=mesh, camera=frame.camera.as_dict(), size=frame.size, ssaa=ssaa,
                                zbuffer=zbuf, lines=lines, strokes=strokes, settings=s)
+
+    def _draw(self, prog, buf, zbuf, values: dict, n: int) -> None:
+        """The ``n`` capsules of ``buf`` with ``prog`` into the bound framebuffer, MAX-blended."""
+        import moderngl
+
+        ctx = self.ctx.engine.ctx
+        zbuf.use(0)
+        set_uniforms(prog, values)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_equation = moderngl.MAX
+        try:
+            buf.vao(prog).render(moderngl.TRIANGLE_STRIP, vertices=4, instances=n)
+        finally:
+            ctx.blend_equation = moderngl.FUNC_ADD
+            ctx.blend_func = moderngl.DEFAULT_BLENDING
+            ctx.disable(moderngl.BLEND)
+
+    def drawn_types(self) -> tuple[int, ...]:
+        """The line type codes this pass draws (a source on, a width above 0): its layers."""
+        s = LineSettings.from_params(self.ctx.params, [SOURCES[n] for n in self.source_names(self.ctx.spec)])
+        return tuple(c for c in range(len(T.LINE_TYPES)) if s.enabled[c])
+
+    def _mask_program(self, count: int):
+        """The capsules' program that also writes ``count`` mask attachments (``--layers``;
+        the built-in shader, whatever the spec's ``shader``: its masks are the lines')."""
+        progs = self.__dict__.setdefault("_mask_programs", {})
+        if count not in progs:
+            progs[count] = self.ctx.program(self.ctx.shader_path(None, "lines.glsl"),
+                                            {**T.glsl_defines(), "LINES_MASKS": count})
+        return progs[count]
 
     # -- vector output --------------------------------------------------------------
     def visible_strokes(self, mesh, camera) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
