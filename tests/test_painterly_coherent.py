@@ -10,7 +10,8 @@ import trimesh
 from scipy import ndimage
 
 from nprcli.mesh import from_trimesh
-from nprcli.painterly.particles import layer_counts, quantised_density, sample_surface
+from nprcli.painterly.particles import COVERAGE, layer_counts, quantised_density, sample_surface
+from nprcli.passes.painterly_coherent import RECORD_FLOATS
 from nprcli.renderer import Renderer
 
 SIZE = 160
@@ -29,6 +30,7 @@ def _gbuffer(r, size=SIZE):
 
 
 def _frame(r, azimuth, turn=True):
+    """A frame of a turn, or a single view (``turn=False``)."""
     fr = r.render_frame(azimuth, None, 0, over="turn" if turn else None)
     return fr.image[..., :3].astype(np.float64), fr.camera, _gbuffer(r)
 
@@ -46,13 +48,13 @@ def sphere():
     return from_trimesh(trimesh.creation.icosphere(subdivisions=4), name="sphere")
 
 
-@pytest.mark.parametrize("turn", [True, False], ids=["coherent", "planner"])
+@pytest.mark.parametrize("mode", ["coherent", "planner"])
 @pytest.mark.parametrize("preset", [None, "expressionist", "pointillist"])
-def test_paint_stays_on_the_object_and_the_outline_is_drawn(sphere, turn, preset, engine):
+def test_paint_stays_on_the_object_and_the_outline_is_drawn(sphere, mode, preset, engine):
     # a 2-px line at this size (12 px at a 1024-px height), so it is solid black
-    r = _renderer(sphere, ["outline.width=12.0"], preset=[preset] if preset else None)
-    img, cam, g = _frame(r, 30.0, turn)
-    assert r.pipeline.passes[0].last_mode == ("coherent" if turn else "planner")
+    r = _renderer(sphere, ["outline.width=12.0", f'params.mode="{mode}"'], preset=[preset] if preset else None)
+    img, cam, g = _frame(r, 30.0, False)
+    assert r.pipeline.passes[0].last_mode == mode
     assert _ink_outside(img, g[..., 3]) <= 0.002
     # the outline: dark pixels all around the silhouette
     edge = (g[..., 3] > 0) & ~ndimage.binary_erosion(g[..., 3] > 0, iterations=1)
@@ -74,11 +76,11 @@ def _two_tone_box():
     return from_trimesh(trimesh.creation.box(extents=(1.0, 1.0, 1.0)), name="box")
 
 
-@pytest.mark.parametrize("turn", [True, False], ids=["coherent", "planner"])
-def test_dark_faces_stay_dark(turn, engine):
+@pytest.mark.parametrize("mode", ["coherent", "planner"])
+def test_dark_faces_stay_dark(mode, engine):
     box = _two_tone_box()
-    r = _renderer(box, ['params.reference="shaded"', "outline.enabled=false"])
-    img, cam, g = _frame(r, 35.0, turn)
+    r = _renderer(box, ['params.reference="shaded"', "outline.enabled=false", f'params.mode="{mode}"'])
+    img, cam, g = _frame(r, 35.0, False)
     ref = r.pipeline.passes[0].reference.render(r.mesh, cam, 0)[..., :3].astype(np.float64)
     lum, ref_lum = img.mean(axis=-1), ref.mean(axis=-1)
     inside = ndimage.binary_erosion(g[..., 3] > 0, iterations=3)
@@ -159,7 +161,7 @@ def _coherent_records(r):
     """The strokes the coherent painter drew in the last frame: (points (S, 17, 2), counts, radius)."""
     c = r.pipeline.passes[0].coherent
     n = c.strokes_drawn
-    rec = np.frombuffer(c.records.read(n * 13 * 16), np.float32).reshape(n, 13, 4)
+    rec = np.frombuffer(c.records.read(n * RECORD_FLOATS * 4), np.float32).reshape(n, RECORD_FLOATS // 4, 4)
     return rec[:, :9].reshape(n, 18, 2)[:, :17], rec[:, 10, 1].astype(int), rec[:, 10, 0]
 
 
@@ -182,9 +184,9 @@ def test_long_fairly_straight_strokes(sphere, preset, engine):
     assert np.median(counts) >= 5                                # long strokes
     turns = _turns(pts, counts)
     assert turns.max() <= r.config.params["max_turn"] + 0.5     # curvature limited per step
-    planner = r.pipeline.passes[0]
-    r.render_frame(30.0, None, 0)                                # a single view: the planner
-    s = planner.strokes
+    r = _renderer(sphere, ['params.mode="planner"'], preset=[preset], size=256)
+    r.render_frame(30.0, None, 0)
+    s = r.pipeline.passes[0].strokes
     ptsp, cnt = s.points.astype(np.float64), s.counts
     assert _turns(ptsp, cnt).max() <= r.config.params["max_turn"] + 0.5
 
@@ -196,6 +198,7 @@ def test_radii_are_pixels_at_1024(sphere, engine):
         r.render_frame(30.0, None, 0, over="turn")
         _, _, radius = _coherent_records(r)
         assert radius.max() == pytest.approx(expect), (size, absolute)
+        r = _renderer(sphere, [*sets, 'params.mode="planner"'], size=size)
         r.render_frame(30.0, None, 0)
         assert r.pipeline.passes[0].strokes.radius.max() == pytest.approx(expect), (size, absolute)
 
@@ -204,8 +207,8 @@ def test_particles_are_seeded_area_weighted_and_shared_by_nearby_framings():
     box = trimesh.creation.box(extents=(2.0, 1.0, 1.0))
     counts = layer_counts(float(box.area), 100.0, (16.0, 8.0), 1.0, 1.0, 0, 0)
     assert counts[1] == pytest.approx(0.625 * 4 * counts[0], rel=0.01)   # dabs a quarter of the area
-    # dabs of radius 16 px at 100 px per unit cover the surface 4 times
-    assert counts[0] * np.pi * 0.16 ** 2 == pytest.approx(4 * box.area, rel=0.01)
+    # dabs of radius 16 px at 100 px per unit cover the surface COVERAGE times
+    assert counts[0] * np.pi * 0.16 ** 2 == pytest.approx(COVERAGE * box.area, rel=0.01)
     longer = layer_counts(float(box.area), 100.0, (16.0,), 1.0, 1.0, 4, 16)
     assert longer[0] < counts[0] / 3                             # long strokes: fewer
     a = sample_surface(box.vertices, box.vertex_normals, box.faces, counts, seed=3)

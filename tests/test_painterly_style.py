@@ -1,4 +1,5 @@
-"""The painterly style rendered: determinism, stroke counts, colours from the reference."""
+"""The painterly style rendered: determinism, stroke counts, colours from the reference
+(Hertzmann's planner, ``mode = "planner"``, whose strokes the pass keeps)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ SIZE = (128, 128)
 
 
 def _render(sets=(), preset=None, seed=0, mesh=None):
-    r = Renderer(mesh, "painterly", preset=preset, size=SIZE, set=list(sets), seed=seed)
+    r = Renderer(mesh, "painterly", preset=preset, size=SIZE, set=['params.mode="planner"', *sets], seed=seed)
     img = r.render_array()
     return img, r.pipeline.passes[0].strokes, r
 
@@ -31,8 +32,9 @@ def test_stroke_count_grows_as_threshold_falls(engine):
 
 
 def test_colours_come_from_the_reference(engine):
-    img, strokes, r = _render(["params.jitter_value=0.0", "params.opacity=1.0"])
-    ref = r.pipeline.passes[0].reference.render(r.mesh, r.camera(), 0)
+    img, strokes, r = _render(["params.jitter_value=0.0", "params.opacity=1.0", "params.bristles=0.0",
+                               "params.relief=0.0"])
+    ref = r.pipeline.passes[0].reference_image() * 255.0
     ref_cols = ref[ref[..., 3] > 250][:, :3].astype(float)
     # every stroke's colour is a colour of the (blurred) reference: near the reference's colour set
     sc = strokes.color[:, :3] * 255.0
@@ -51,7 +53,7 @@ def test_paper_presets_render_differently(engine):
     runs = {p: _render(preset=[p]) for p in ("impressionist", "pointillist")}
     imgs = {p: run[0].astype(int) for p, run in runs.items()}
     r = runs["impressionist"][2]
-    inside = r.pipeline.passes[0].reference.render(r.mesh, r.camera(), 0)[..., 3] > 250
+    inside = r.pipeline.passes[0].reference_image()[..., 3] > 0.98
     assert np.mean(np.abs(imgs["impressionist"] - imgs["pointillist"])[inside][:, :3]) > 10
     _, s_pt, _ = _render(preset=["pointillist"])
     assert np.all(s_pt.counts == 1)   # dabs

@@ -15,6 +15,8 @@ import numpy as np
 
 #: Most particles of one set (bounds memory for tiny brushes on huge framings).
 MAX_PARTICLES = 400_000
+#: How many times the first layer's strokes cover the surface (density 1, f_grid 1).
+COVERAGE = 5.0
 #: Density steps per octave: framings within 2**(1/8) of each other share a set.
 _DENSITY_STEPS = 8
 
@@ -42,19 +44,20 @@ def quantised_density(px_per_unit: float) -> float:
 def layer_counts(area: float, px_per_unit: float, radii, f_grid: float, density: float = 1.0,
                  min_length: int = 4, max_length: int = 16) -> list[int]:
     """Particles per layer, so that the first layer's strokes cover the surface about
-    ``4 / sqrt(f_grid)`` times over and each finer layer's (drawn only where the
+    ``COVERAGE / sqrt(f_grid)`` (5) times over and each finer layer's (drawn only where the
     reference has detail at its scale) ``2.5 / sqrt(f_grid)`` times, times ``density``:
     ``area``
     (model units squared) at
     ``px_per_unit`` pixels per model unit, over the area of one stroke of radius ``R``
-    pixels -- a disc for dabs, plus ``2 R`` times half the mean length
-    ``(min_length + max_length) / 2`` radii for strokes (they often stop early).
+    pixels -- a disc for dabs, plus ``2 R`` times the mean length
+    ``(min_length + max_length) / 2`` radii for strokes (each stroke's length is fixed
+    between the two).
     Hertzmann's grid (one start per ``f_grid R`` cell) covers a first layer of long
     strokes ten to thirty times over; the coherent painter has an underpainting, so
     fewer strokes leave no holes.  The total is capped at :data:`MAX_PARTICLES`."""
     counts = []
-    coverage = 4.0 * float(density) / math.sqrt(max(float(f_grid), 0.05))
-    mean_len = 0.5 * 0.5 * (int(min_length) + int(max_length))           # radii
+    coverage = COVERAGE * float(density) / math.sqrt(max(float(f_grid), 0.05))
+    mean_len = 0.5 * (int(min_length) + int(max_length))                 # radii
     for i, r in enumerate(radii):
         rr = max(float(r), 0.5) / px_per_unit                               # model units
         stroke = math.pi * rr * rr + 2.0 * rr * mean_len * rr

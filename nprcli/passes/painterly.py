@@ -1,22 +1,23 @@
-"""The ``painterly`` pass kind: Hertzmann 1998 over a rendered reference image, with
-strokes anchored to the surface for sequences (docs/painterly.md).
+"""The ``painterly`` pass kind: painting over a reference image of the frame, after
+Hertzmann 1998, with strokes anchored to the surface after Meier 1996
+(docs/painterly.md).
 
-Per frame the reference style (``toon`` by default, its outline off) is rendered with
-the same camera by a nested pipeline.  Two painters:
+Per frame the pass makes its maps from the G-buffer (:class:`.painterly_coherent.PaintMaps`):
+the built-in reference (``reference = "paint"``: the material colour with the light's
+value, warm light and cool shadow, crevices darkened) or another style's rendering by a
+nested pipeline (its outline off), and the field the strokes follow.  Two painters:
 
-* *coherent* (:mod:`.painterly_coherent`, the default for the frames of a turn):
-  surface particles projected and traced on the GPU, so consecutive frames differ by
-  the motion only;
-* *planner* (single views): :func:`nprcli.painterly.plan_strokes` plans the layers on
-  the CPU, largest brush first, and between layers the canvas is painted on the GPU at
-  output size and read back, so the next layer's error test sees the paint; then every
-  stroke is painted again at the supersampled size into ``out``.  Strokes become
-  ribbons of quads with mitred joints and round caps, drawn in paint order; a
-  per-stroke depth with a GREATER test keeps a stroke from blending twice where its
-  ribbon folds.
+* *coherent* (the default): strokes grown from particles fixed on the surface, on the
+  GPU (:class:`.painterly_coherent.CoherentPainter`), so consecutive frames of a turn,
+  or single views at successive azimuths, differ by the motion only;
+* *planner*: :func:`nprcli.painterly.plan_strokes` plans the layers on the CPU, largest
+  brush first, and between layers the canvas is painted on the GPU and read back, so
+  the next layer's error test sees the paint (Hertzmann's algorithm as published; a new
+  painting in every view).
 
-Either way strokes paint only on the object (unless ``bleed``), and the outline is
-the pipeline's, drawn over the painting.
+Both draw their strokes with the same brush (:class:`.painterly_coherent.Canvas`):
+tapered, textured, with paint relief, clipped to their own part of the surface; the
+outline is the pipeline's, drawn over the painting.
 """
 
 from __future__ import annotations
@@ -24,175 +25,121 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import REFERENCE_HEIGHT, Config, Layer, merge_layers, param
-from ..core.frame import Frame, draw_fullscreen, set_uniforms
+from ..core.frame import Frame
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..errors import StyleError
-from ..painterly import PainterlyParams, default_spacing, plan_strokes, spline_samples
-from .painterly_coherent import CoherentPainter, settings_from
-
-_VERTEX = np.dtype([("pos", "f4", 2), ("off", "f4", 2), ("radius", "f4"), ("color", "f4", 4), ("depth", "f4")])
-
+from ..painterly import PainterlyParams, plan_strokes
+from .painterly_coherent import (
+    MAX_POINTS,
+    PAINT_REFERENCE,
+    RECORD_FLOATS,
+    Canvas,
+    CoherentPainter,
+    PaintMaps,
+    settings_from,
+)
 
 
 def _schema() -> dict:
     return {
-        "reference": param("str", "toon", "style whose rendering is painted (any non-painterly style: toon, "
-                           "shaded, gooch, ...)"),
+        "reference": param("str", PAINT_REFERENCE, "what is painted: \"paint\" (built in: the material colour with "
+                           "the light's value, warm light, cool shadow, darker crevices) or the name of a "
+                           "non-painterly style whose rendering is painted (toon, shaded, gooch, ...)"),
         "radii": param("floats", [16.0, 8.0, 4.0], "brush radii R1 > ... > Rn in pixels (at a 1024-px image "
                        "height, see render.pixel_sizes); the coherent painter uses the first four", (0.5, 256.0)),
-        "threshold": param("float", 100.0, "T: mean colour error (0..255 scale) of a grid cell above which a "
-                           "stroke starts", (0.0, 1000.0)),
+        "threshold": param("float", 100.0, "T: colour error (0..255 scale) above which a finer brush paints "
+                           "(planner: a grid cell's mean error; coherent: the reference's change between the "
+                           "brushes' blurs, strokes fading in over +-25 %)", (0.0, 1000.0)),
         "f_sigma": param("float", 0.5, "blur of the reference per layer: sigma = f_sigma * R", (0.0, 8.0)),
-        "f_grid": param("float", 1.0, "grid step of stroke starts: f_grid * R", (0.1, 8.0)),
-        "f_curvature": param("float", 1.0, "curvature filter: 1 follows the gradient freely, lower values "
+        "f_grid": param("float", 1.0, "spacing of stroke starts: f_grid * R (coherent: the particles' density "
+                        "goes as 1 / sqrt(f_grid))", (0.1, 8.0)),
+        "f_curvature": param("float", 1.0, "curvature filter: 1 follows the field freely, lower values "
                              "straighten strokes", (0.0, 1.0)),
-        "min_length": param("int", 4, "minimum stroke length in steps of R", (0, 64)),
-        "max_length": param("int", 16, "maximum stroke length in steps of R (0 = dabs)", (0, 64)),
+        "min_length": param("int", 4, "shortest stroke, in steps of R (coherent: each stroke's length is fixed "
+                            "between min and max; planner: the paper's rule)", (0, 16)),
+        "max_length": param("int", 16, "longest stroke in steps of R (0 = dabs)", (0, 16)),
         "opacity": param("float", 1.0, "paint opacity a", (0.01, 1.0)),
-        "jitter_hue": param("float", 0.0, "random hue offset per stroke", (0.0, 2.0)),
-        "jitter_saturation": param("float", 0.0, "random saturation offset per stroke", (0.0, 2.0)),
-        "jitter_value": param("float", 0.0, "random value (brightness) offset per stroke", (0.0, 2.0)),
+        "jitter_hue": param("float", 0.02, "random hue offset per stroke", (0.0, 2.0)),
+        "jitter_saturation": param("float", 0.1, "random saturation offset per stroke", (0.0, 2.0)),
+        "jitter_value": param("float", 0.1, "random value (brightness) offset per stroke", (0.0, 2.0)),
         "jitter_r": param("float", 0.0, "random red offset per stroke", (0.0, 2.0)),
         "jitter_g": param("float", 0.0, "random green offset per stroke", (0.0, 2.0)),
         "jitter_b": param("float", 0.0, "random blue offset per stroke", (0.0, 2.0)),
-        "flat_gradient": param("float", 4.0, "in flat areas (toon bands) steer by the gradient at sigma = k*R so "
+        "flat_gradient": param("float", 4.0, "planner: in flat areas steer by the gradient at sigma = k*R so "
                                "strokes follow nearby forms (0 = as the paper: dabs there)", (0.0, 32.0)),
         "max_turn": param("float", 30.0, "most a stroke turns per step of one radius, degrees (limits curvature: "
                           "no spirals)", (0.0, 180.0)),
-        "mode": param("choice", "auto", "coherent: strokes anchored to the surface (particles, Meier 1996), frames "
-                      "of a turn differ by the motion; planner: Hertzmann's per-frame planner; auto: coherent for "
-                      "the frames of a turn (turntables, batch views), planner for single views",
-                      choices=("auto", "coherent", "planner")),
+        "mode": param("choice", "coherent", "coherent: strokes anchored to the surface (particles, Meier 1996): "
+                      "frames of a turn, and single views at successive azimuths, differ by the motion; planner: "
+                      "Hertzmann's per-view planner on the CPU, a new painting in every view; auto: the planner "
+                      "for single views, coherent for the frames of a turn", choices=("coherent", "planner", "auto")),
+        "direction": param("choice", "surface", "coherent: what strokes follow -- surface: the isophotes of a light "
+                           "fixed on the model (and planar sections where its shading is flat), the same on the "
+                           "surface in every view; image: the normal of the reference's luminance gradient in this "
+                           "frame (Hertzmann's rule)", choices=("surface", "image")),
         "bleed": param("float", 0.0, "pixels (at a 1024-px height) strokes may paint beyond the object's "
                        "silhouette (0 = none)", (0.0, 64.0)),
-        "edge_angle": param("float", 60.0, "coherent: a stroke paints only on faces turned less than this from "
-                            "its own, degrees (keeps creases; 180 = off)", (0.0, 180.0)),
-        "edge_stop": param("float", 60.0, "coherent: a stroke ends where the reference departs from its colour "
-                           "by more than this (0..255 scale)", (0.0, 1000.0)),
+        "edge_angle": param("float", 35.0, "strokes stop at creases: where the surface turns by more than this, "
+                            "degrees (180 = off)", (0.0, 180.0)),
+        "edge_stop": param("float", 60.0, "coherent: strokes stop where the material's colour (texture patches) "
+                           "changes by more than this (0..255 scale), and past min_length / 2 steps where the "
+                           "reference departs from the stroke's colour by more", (0.0, 1000.0)),
         "density": param("float", 1.0, "coherent: how many surface particles (strokes) per layer: 1 covers "
-                         "the surface about 4 / sqrt(f_grid) times", (0.05, 8.0)),
+                         "the surface about 5 / sqrt(f_grid) times", (0.05, 8.0)),
         "underpaint": param("float", 1.0, "coherent: the canvas under the strokes, from paper (0) to the "
                             "reference blurred at the largest brush (1)", (0.0, 1.0)),
+        "fill": param("float", 0.25, "reference \"paint\": fill light, lifting the shadows (value = fill + "
+                      "(1 - fill) * the key light's)", (0.0, 1.0)),
+        "warmth": param("float", 0.6, "reference \"paint\": warm light, cool shadow (0 = neutral)", (0.0, 1.0)),
+        "crevice": param("float", 0.8, "reference \"paint\": darkening where the surface is concave", (0.0, 2.0)),
+        "highlight": param("float", 0.35, "reference \"paint\": strength of the key light's highlight", (0.0, 1.0)),
+        "bristles": param("float", 0.7, "brush: bristle streaks along each stroke, in its value and its paint "
+                          "(0 = smooth paint)", (0.0, 1.0)),
+        "dry": param("float", 0.5, "brush: how far paint runs out towards a stroke's end, leaving only its "
+                     "bristle streaks (dry brush)", (0.0, 1.0)),
+        "relief": param("float", 1.0, "brush: paint relief (impasto) -- the strokes' height field, lit from the "
+                        "upper left (0 = flat)", (0.0, 4.0)),
     }
 
+
 #: parameters the CPU planner does not read
-_COHERENT_ONLY = ("reference", "mode", "bleed", "edge_angle", "edge_stop", "density", "underpaint")
+_COHERENT_ONLY = ("reference", "mode", "bleed", "edge_angle", "edge_stop", "density", "underpaint", "direction",
+                  "fill", "warmth", "crevice", "highlight", "bristles", "dry", "relief")
 
 
-def stroke_geometry(strokes, scale: float = 1.0) -> np.ndarray:
-    """Triangles (as a flat vertex array) for every stroke, in paint order."""
+def stroke_records(strokes, height: int, seed: int = 0) -> np.ndarray:
+    """The planner's strokes (pixel coordinates, y down) as stroke records for the
+    stroke program (``RECORD_FLOATS`` float32 each, in paint order): the control points
+    in canvas coordinates (y up), the anchor (the start), colour, radius, count, a
+    seeded random number and the length in pixels."""
     n = len(strokes)
+    rec = np.zeros((n, RECORD_FLOATS), np.float32)
     if n == 0:
-        return np.zeros(0, _VERTEX)
-    samples, sid = spline_samples(strokes.points, strokes.counts, default_spacing(strokes.radius))
-    samples = samples.astype(np.float64) * scale
-    radius = strokes.radius.astype(np.float64) * scale
-    # per-sample tangents from neighbours in the same stroke
-    first = np.r_[True, sid[1:] != sid[:-1]]
-    last = np.r_[sid[1:] != sid[:-1], True]
-    prev = np.where(first, np.arange(len(sid)), np.arange(len(sid)) - 1)
-    nxt = np.where(last, np.arange(len(sid)), np.arange(len(sid)) + 1)
-    tang = samples[nxt] - samples[prev]
-    tl = np.linalg.norm(tang, axis=1)
-    tang = np.where(tl[:, None] > 1e-9, tang / np.maximum(tl, 1e-9)[:, None], np.array([1.0, 0.0]))
-    normal = np.stack([-tang[:, 1], tang[:, 0]], axis=1)
-    r = radius[sid]
-    half = r + 1.0                                    # ribbon half-width incl. the AA fringe
-    depth = (np.arange(n, dtype=np.float64) + 1.0) / (n + 1.0)
-    col = strokes.color.astype(np.float32)
-
-    # ribbon quads between consecutive samples of one stroke
-    seg = np.nonzero(~last)[0]                        # sample i -> i+1
-    a, b = seg, seg + 1
-    pa_l, pa_r = samples[a] + normal[a] * half[a, None], samples[a] - normal[a] * half[a, None]
-    pb_l, pb_r = samples[b] + normal[b] * half[b, None], samples[b] - normal[b] * half[b, None]
-    quad_pos = np.stack([pa_l, pa_r, pb_l, pb_r], axis=1)                          # (Q,4,2)
-    side = np.stack([half[a], -half[a], half[b], -half[b]], axis=1)
-    quad_off = np.stack([side, np.zeros_like(side)], axis=2)
-    quad_sid = sid[a]
-
-    # round caps beyond both ends: a square of side 2*half, off = (lateral, along)
-    ends = np.concatenate([np.nonzero(first)[0], np.nonzero(last)[0]])
-    dirs = np.concatenate([-tang[first], tang[last]])
-    nrm = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
-    c = samples[ends]
-    h = half[ends, None]
-    cap_pos = np.stack([c + nrm * h, c - nrm * h, c + nrm * h + dirs * h, c - nrm * h + dirs * h], axis=1)
-    hh = half[ends]
-    cap_off = np.stack([np.stack([hh, np.zeros_like(hh)], 1), np.stack([-hh, np.zeros_like(hh)], 1),
-                        np.stack([hh, hh], 1), np.stack([-hh, hh], 1)], axis=1)
-    cap_sid = sid[ends]
-
-    pos = np.concatenate([quad_pos, cap_pos])
-    off = np.concatenate([quad_off, cap_off])
-    qs = np.concatenate([quad_sid, cap_sid])
-    order = np.argsort(qs, kind="stable")              # paint order: stroke by stroke
-    pos, off, qs = pos[order], off[order], qs[order]
-    tri = np.array([0, 1, 2, 2, 1, 3])
-    v = np.zeros(len(qs) * 6, _VERTEX)
-    v["pos"] = pos[:, tri].reshape(-1, 2)
-    v["off"] = off[:, tri].reshape(-1, 2)
-    v["radius"] = np.repeat(radius[qs], 6)
-    v["color"] = np.repeat(col[qs], 6, axis=0)
-    v["depth"] = np.repeat(depth[qs], 6)
-    return v
-
-
-class StrokePainter:
-    """Paints stroke batches into a target on the GPU (blending as the CPU painter)."""
-
-    def __init__(self, engine, program) -> None:
-        self.engine = engine
-        self.program = program
-        self.buffer = None
-        self.vao = None
-        self.capacity = 0
-
-    def _upload(self, verts: np.ndarray):
-        ctx = self.engine.ctx
-        data = verts.tobytes()
-        if self.buffer is None or len(data) > self.capacity:
-            if self.buffer is not None:
-                self.vao.release()
-                self.buffer.release()
-            self.capacity = max(len(data), 1 << 16) * 2
-            self.buffer = ctx.buffer(reserve=self.capacity, dynamic=True)
-            self.vao = ctx.vertex_array(self.program, [(self.buffer, "2f 2f 1f 4f 1f", "in_pos", "in_off",
-                                                        "in_radius", "in_color", "in_depth")])
-        self.buffer.orphan(self.capacity)
-        self.buffer.write(data)
-
-    def paint(self, fbo, size, verts: np.ndarray, clear=None, clip=None) -> None:
-        """Paint ``verts`` over what ``fbo`` holds (or over ``clear``, colour and depth).
-        ``clip``: ``{"gbuffer_normal": texture, "u_bleed": pixels of that texture}``, strokes
-        paint only where that G-buffer (of any size: scaled to ``size``) covers the
-        object, or within ``u_bleed`` of it."""
-        import moderngl
-
-        ctx = self.engine.ctx
-        fbo.use()
-        fbo.viewport = (0, 0, *size)
-        if clear is not None:
-            fbo.clear(*clear, depth=0.0)
-        if len(verts) == 0:
-            return
-        self._upload(verts)
-        values = {"u_target": (float(size[0]), float(size[1])), "u_clip": 0}
-        if clip is not None:
-            g = clip["gbuffer_normal"]
-            g.use(0)
-            values.update(u_clip=1, gbuffer_normal=0, u_gscale=g.size[1] / float(size[1]),
-                          u_bleed=float(clip["u_bleed"]))
-        set_uniforms(self.program, values)
-        ctx.enable(moderngl.BLEND | moderngl.DEPTH_TEST)
-        ctx.depth_func = ">"
-        ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA, moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
-        try:
-            self.vao.render(moderngl.TRIANGLES, vertices=len(verts))
-        finally:
-            ctx.depth_func = "<"
-            ctx.blend_func = moderngl.DEFAULT_BLENDING
-            ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
+        return rec
+    pts = strokes.points.astype(np.float64)
+    counts = np.clip(strokes.counts.astype(np.int64), 1, None)
+    if pts.shape[1] > MAX_POINTS:               # resample to the program's most points
+        idx = np.round(np.linspace(0, pts.shape[1] - 1, MAX_POINTS)).astype(int)
+        pts = pts[:, idx]
+        counts = np.minimum(counts, MAX_POINTS)
+    k = np.arange(MAX_POINTS)
+    take = np.minimum(k[None, :], counts[:, None] - 1)
+    take = np.minimum(take, pts.shape[1] - 1)
+    p = np.take_along_axis(pts, take[..., None], axis=1)
+    p[..., 1] = height - p[..., 1]
+    seg = np.linalg.norm(np.diff(p, axis=1), axis=2)
+    length = np.where(k[None, 1:] < counts[:, None], seg, 0.0).sum(axis=1)
+    flat = np.zeros((n, 18, 2))
+    flat[:, :MAX_POINTS] = p
+    flat[:, MAX_POINTS] = p[:, 0]               # the anchor
+    rec[:, :36] = flat.reshape(n, 36)
+    rec[:, 36:40] = strokes.color
+    rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 0x57A0])
+    rec[:, 40] = strokes.radius
+    rec[:, 41] = counts
+    rec[:, 42] = rng.random(n)
+    rec[:, 43] = length
+    return rec
 
 
 def _reference_config(config: Config, style) -> Config:
@@ -201,19 +148,16 @@ def _reference_config(config: Config, style) -> Config:
                                         "render": dict(config.render)})]
     ref = merge_layers(style.name, style.params, layers)
     ref.render["background"] = "transparent"     # the object's colours and its mask
-    ref.render["ssaa"] = 1                       # only sampled through blurs
+    ref.render["ssaa"] = 1                       # at the canvas size, only sampled through blurs
     ref.outline["enabled"] = False               # the painting's own outline is drawn over it
     return ref
 
 
 class PainterlyPass(PassKind):
-    """Painting over the rendering of a reference style: Hertzmann's planner for single
-    views, surface-anchored strokes for the frames of a turn (the ``mode`` parameter).
-
-    Spec: ``shader`` (the planner's stroke program, default ``strokes.glsl`` of the
-    style); the style's folder also holds ``unpremultiply.glsl`` and the coherent
-    painter's shaders.
-    """
+    """Painting over a reference of the frame: strokes anchored to the surface, or
+    Hertzmann's planner (the ``mode`` parameter).  Shaders: the style folder's
+    ``surface.glsl``, ``reference.glsl``, ``particles_setup.glsl``,
+    ``particle_strokes.glsl``, ``relief.glsl``."""
 
     @classmethod
     def param_schema(cls, spec: PassSpec) -> dict:
@@ -222,26 +166,29 @@ class PainterlyPass(PassKind):
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
         ref_name = ctx.params["reference"]
-        if ref_name == ctx.style_name:
-            raise ctx.error("a painterly style cannot use itself as its reference",
-                            "params.reference: name another style, e.g. toon or shaded")
-        try:
-            ref_style = ctx.lookup_style(ref_name)
-        except StyleError as exc:        # name the parameter, not --style
-            raise StyleError(exc.what, f"params.reference of style {ctx.style_name!r}", exc.hint) from None
-        if any(p.kind == "painterly" for p in ref_style.passes):
-            raise ctx.error(f"reference style {ref_name!r} is itself painterly",
-                            "params.reference: use a non-painterly reference such as toon or shaded")
-        self.reference = ctx.nested(ref_style, _reference_config(ctx.config, ref_style))
-        self.program = ctx.program(ctx.shader_path(ctx.spec.shader or "strokes.glsl"))
-        self.unpremultiply = ctx.program(ctx.shader_path("unpremultiply.glsl"))
-        self.painter = StrokePainter(ctx.engine, self.program)
-        self.coherent = CoherentPainter(ctx)
+        self.reference = None    # the nested pipeline of a reference style, or None ("paint")
+        if ref_name != PAINT_REFERENCE:
+            if ref_name == ctx.style_name:
+                raise ctx.error("a painterly style cannot use itself as its reference",
+                                'params.reference: "paint", or another style, e.g. toon or shaded')
+            try:
+                ref_style = ctx.lookup_style(ref_name)
+            except StyleError as exc:        # name the parameter, not --style
+                raise StyleError(exc.what, f"params.reference of style {ctx.style_name!r}",
+                                 'use "paint" (built in) or a style `npr styles` lists') from None
+            if any(p.kind == "painterly" for p in ref_style.passes):
+                raise ctx.error(f"reference style {ref_name!r} is itself painterly",
+                                'params.reference: "paint", or a non-painterly style such as toon or shaded')
+            self.reference = ctx.nested(ref_style, _reference_config(ctx.config, ref_style))
+        self.maps = PaintMaps(ctx)
+        self.canvas = Canvas(ctx)
+        self.coherent = CoherentPainter(ctx, self.canvas)
         self.strokes = None      # the planner's last strokes (tests, metadata)
         self.last_mode = None    # the painter of the last frame: "coherent" or "planner"
+        self.last_maps = None    # the last frame's maps (tests)
 
     def needs(self) -> set[str]:
-        return {"gbuffer.normal"}
+        return self.maps.needs()
 
     def _params(self, seed: int, background) -> PainterlyParams:
         p = self.ctx.params
@@ -261,68 +208,55 @@ class PainterlyPass(PassKind):
             mode = "coherent" if frame.camera.fit == "turn" else "planner"
         return mode
 
+    def reference_image(self) -> np.ndarray:
+        """The last frame's reference, straight-alpha float32 RGBA (H, W, 4), top row first."""
+        return self.maps.reference_image(self.last_maps)
+
     def run(self, frame: Frame) -> None:
         ctx = self.ctx
         bg = ctx.config.render["background"]
         transparent = bg == "transparent"
         paper = (1.0, 1.0, 1.0, 1.0) if transparent else tuple(bg)
         seed = int(ctx.config.render["seed"])
+        settings = settings_from(ctx.params)
+        nested = None
+        if self.reference is not None:
+            nested = self.reference.render_targets(frame.mesh, frame.camera, frame.index).targets["out"]
+        maps = self.last_maps = self.maps.make(frame, settings, nested)
         self.last_mode = self._mode(frame)
+        out = ctx.output_target(frame.size)
         if self.last_mode == "coherent":
-            ref = self.reference.render_targets(frame.mesh, frame.camera, frame.index).targets["out"]
-            out = ctx.output_target(frame.size)
-            frame.targets[self.output] = self.coherent.paint(frame, ref, settings_from(ctx.params), out, paper,
-                                                             transparent, seed)
-            return
-        self._run_planner(frame, paper, transparent, seed)
+            frame.targets[self.output] = self.coherent.paint(frame, maps, settings, out, paper, transparent, seed)
+        else:
+            frame.targets[self.output] = self._run_planner(frame, maps, settings, out, paper, transparent, seed)
 
-    def _run_planner(self, frame: Frame, paper, transparent: bool, seed: int) -> None:
-        ctx = self.ctx
-        eng = ctx.engine
-        cam = frame.camera
-        w, h = cam.width, cam.height
-        ref = self.reference.render(frame.mesh, cam, 0)      # (h, w, 4) uint8, top row first
-        rgb = ref[..., :3].astype(np.float32) / 255.0
-        mask = ref[..., 3].astype(np.float32) / 255.0
+    def _run_planner(self, frame: Frame, maps: dict, settings, out, paper, transparent: bool, seed: int):
+        w, h = maps["size"]
+        ref = self.maps.reference_image(maps)
         params = self._params(seed, paper)
-        # strokes paint only on the object: the G-buffer's coverage, at the canvas size
-        # for the layers (a copy, read in order) and at its own for the final painting
-        bleed = float(ctx.params["bleed"]) * frame.px
-        gnormal = frame.targets["gbuffer.normal"]
-        clip = {"gbuffer_normal": gnormal, "u_bleed": bleed}
-        clip_small = clip
-        if frame.ssaa > 1:
-            small = ctx.target("painterly.clip", (w, h), "rgba16f")
-            draw_fullscreen(eng, self.coherent.clipmap, eng.fbo((small,)), (w, h), {"u_factor": frame.ssaa},
-                            {"gbuffer_normal": gnormal})
-            clip_small = {"gbuffer_normal": small, "u_bleed": bleed / frame.ssaa}
-
-        # planning canvas at output size, painted on the GPU between layers
-        canvas_tex = eng.target(f"{ctx.prefix}:painterly.canvas", (w, h), "rgba8")
-        zbuf = eng.depth_target((w, h))
-        canvas_fbo = eng.fbo((canvas_tex,), zbuf)
-        canvas_fbo.use()
-        canvas_fbo.clear(*paper[:3], 0.0, depth=0.0)
+        canvas = self.canvas
+        gpu = canvas.gpu
+        ortho = frame.camera.orthographic
+        planning = canvas.clear(maps, name="painterly.plan")
+        fbo = self.ctx.engine.fbo(planning)
         buf = bytearray(w * h * 4)
+        kmax = min(MAX_POINTS, int(params.max_length) + 1)
 
-        def gpu_painter(canvas, batch):
-            self.painter.paint(canvas_fbo, (w, h), stroke_geometry(batch, 1.0), clip=clip_small)
-            canvas_fbo.read_into(buf, components=4, alignment=1)
+        def upload(batch):
+            rec = stroke_records(batch, h, seed)
+            gpu.reserve(len(rec))
+            gpu.records.write(rec.tobytes())
+            return len(rec)
+
+        def gpu_painter(_canvas, batch):
+            canvas.draw(maps, settings, planning, upload(batch), kmax, ortho)
+            fbo.read_into(buf, components=4, alignment=1)
             img = np.frombuffer(buf, np.uint8).reshape(h, w, 4)[::-1]
             return img.astype(np.float32) / 255.0
 
-        strokes = plan_strokes(rgb, params, mask=mask, painter=gpu_painter)
+        strokes = plan_strokes(ref[..., :3], params, mask=ref[..., 3], painter=gpu_painter)
         self.strokes = strokes
-
-        # the final painting at the supersampled size
-        size = frame.size
-        out = ctx.output_target(size)
-        ss_z = eng.depth_target(size)
-        fbo = eng.fbo((out,), ss_z)
-        self.painter.paint(fbo, size, stroke_geometry(strokes, float(frame.ssaa)),
-                           clear=(*paper[:3], 0.0 if transparent else 1.0), clip=clip)
-        if transparent:
-            straight = eng.target(f"{ctx.prefix}:painterly.straight", size, "rgba8")
-            draw_fullscreen(eng, self.unpremultiply, eng.fbo((straight,)), size, {}, {"canvas": out})
-            out = straight
-        frame.targets[self.output] = out
+        # the painting: every stroke over bare paper, then its relief
+        final = canvas.clear(maps)
+        canvas.draw(maps, settings, final, upload(strokes), kmax, ortho)
+        return canvas.finish(frame, maps, settings, final, out, paper, transparent, underpaint=False)

@@ -1,40 +1,54 @@
-"""The painterly pass's coherent painter: strokes anchored to the surface (after Meier
-1996, "Painterly rendering for animation"), entirely on the GPU (docs/painterly.md,
-"Coherent mode").
+"""The painterly pass's GPU side (docs/painterly.md): the maps a frame is painted from,
+the canvas strokes are drawn on, and the anchored painter -- strokes grown from
+particles fixed on the surface (after Meier 1996, "Painterly rendering for animation").
 
-Per mesh (cached): seeded particles on the surface, one set per brush layer
-(:mod:`nprcli.painterly.particles`).  Per frame, with no per-stroke work on the CPU:
-the reference style is rendered into a texture and given premultiplied mip levels;
-a transform-feedback pass (``particles_setup.glsl``) projects every particle,
-keeps the visible ones and traces each one's stroke in the reference (colour,
-direction, length) -- a geometry shader drops the rest, so the GPU writes only the
-strokes of this frame; the canvas gets an underpainting and then every stroke as an
-instanced ribbon (``particle_strokes.glsl``), in the particles' fixed order, each
-clipped to its own surface.  Consecutive frames of a turn differ by the motion.
+Per frame, on the GPU and with no per-stroke work on the CPU:
+
+1. :class:`PaintMaps`: the G-buffer at the canvas (output) size -- the clip map (view
+   normal and depth), the ids, the shape map (blurred normals, for the curvature) --
+   then the reference (the built-in one, or another style's rendering) and the field
+   the strokes follow, both premultiplied with mip levels (a normalised convolution at
+   every blur);
+2. :class:`CoherentPainter`: a transform-feedback pass (``particles_setup.glsl``)
+   projects every particle, keeps the visible ones and grows each one's stroke --
+   a geometry shader drops the rest, so the GPU writes only this frame's strokes;
+3. :class:`Canvas`: an underpainting, every stroke as an instanced ribbon with its
+   brush (``particle_strokes.glsl``, shared with the planner), each clipped to its own
+   surface and writing its paint's height beside its colour; the relief lit on the way
+   to the output (``relief.glsl``).
+
+Consecutive frames of a turn differ by the motion.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..config import size_scale
 from ..core.frame import Frame, draw_fullscreen, set_uniforms
+from ..painterly.brush import brush_texture
 from ..painterly.particles import ParticleSet, mesh_particles
 
-#: the stroke record the setup pass writes (13 vec4 per stroke)
-_VARYINGS = ("s_p0", "s_p1", "s_p2", "s_p3", "s_p4", "s_p5", "s_p6", "s_p7", "s_p8",
-             "s_color", "s_misc", "s_geo", "s_nrm")
-_RECORD_BYTES = len(_VARYINGS) * 16
-#: most control points a stroke has (8 steps each way from its particle)
+#: the stroke record (11 vec4 per stroke): 17 control points and the anchor, colour,
+#: (radius, control points, random, length in pixels)
+_VARYINGS = ("s_p0", "s_p1", "s_p2", "s_p3", "s_p4", "s_p5", "s_p6", "s_p7", "s_p8", "s_color", "s_misc")
+RECORD_FLOATS = len(_VARYINGS) * 4
+_RECORD_BYTES = RECORD_FLOATS * 4
+#: most control points a stroke has (16 steps of one radius: the paper's longest)
 MAX_POINTS = 17
 MAX_LAYERS = 4
 _SAMPLES = 2          # ribbon samples per spline segment (SAMPLES in particle_strokes.glsl)
+#: the built-in reference's name (``params.reference``)
+PAINT_REFERENCE = "paint"
 
 
 @dataclass
 class CoherentSettings:
-    """The painterly parameters the coherent painter reads (sizes in size pixels)."""
+    """The painterly parameters the GPU side reads (sizes in size pixels)."""
 
     radii: tuple
     threshold: float
@@ -46,13 +60,20 @@ class CoherentSettings:
     opacity: float
     jitter_hsv: tuple
     jitter_rgb: tuple
-    flat_gradient: float
     max_turn: float          # degrees per step
     edge_stop: float
     edge_angle: float        # degrees
     bleed: float             # size pixels
     density: float
     underpaint: float
+    direction: str
+    fill: float
+    warmth: float
+    crevice: float
+    highlight: float
+    bristles: float
+    dry: float
+    relief: float
 
 
 def px_per_unit(camera) -> float:
@@ -63,11 +84,123 @@ def px_per_unit(camera) -> float:
     return camera.height / (2.0 * d * math.tan(math.radians(camera.fov) / 2.0))
 
 
+def _mip_target(eng, tex):
+    """``tex`` (an engine target) with its mip chain allocated and trilinear filtering."""
+    import moderngl
+
+    if getattr(tex, "_npr_mips", False) is False:
+        tex.build_mipmaps()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = False
+        tex._npr_mips = True
+    return tex
+
+
+def field_light(camera, config) -> np.ndarray:
+    """The light whose isophotes the strokes follow, in this frame's view space: the key
+    light placed as it is at azimuth 0 (or, with ``light.space = "world"``, where it is),
+    fixed on the model, so the field is the same on the surface in every view."""
+    light = np.asarray(config.light["direction"], np.float64)
+    light = light / max(np.linalg.norm(light), 1e-9)
+    view = camera.view_matrix()[:3, :3]
+    if config.light["space"] == "world":
+        world = light
+    else:
+        front = dataclasses.replace(camera, azimuth=0.0)
+        world = front.view_matrix()[:3, :3].T @ light
+    return view @ world
+
+
+class PaintMaps:
+    """The per-frame maps at the canvas size (see the module docs); one per painterly pass."""
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        eng = ctx.engine
+        self.surface = ctx.program(ctx.shader_path("surface.glsl"))
+        self.reference = ctx.program(ctx.shader_path("reference.glsl"))
+        self.reference_nested = None
+        self.surface_shape = None
+        self.one_id = bool(ctx.defines.get("ONE_ID", 0))
+        self.eng = eng
+
+    def needs(self) -> set[str]:
+        out = {"gbuffer.normal", "gbuffer.albedo", "gbuffer.light"}
+        if not self.one_id:
+            out.add("gbuffer.ids")
+        return out
+
+    def make(self, frame: Frame, settings: CoherentSettings, nested=None) -> dict:
+        """Render the maps of ``frame``; ``nested``: the reference style's ``out`` (canvas
+        size, straight alpha) or None for the built-in reference.  Returns the textures
+        and the frame's scales."""
+        import moderngl
+
+        ctx, eng = self.ctx, self.eng
+        size = frame.out_size
+        factor = max(1, int(round(frame.size[1] / size[1])))
+        shape = _mip_target(eng, ctx.target("painterly.shape", size, "rgba16f"))
+        shape.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)    # read at whole levels
+        tex = {"gbuffer_normal": frame.targets["gbuffer.normal"]}
+        if not self.one_id:
+            tex["gbuffer_ids"] = frame.targets["gbuffer.ids"]
+        if factor == 1:              # the G-buffer is at the canvas size: read it as it is
+            if self.surface_shape is None:
+                self.surface_shape = ctx.program(ctx.shader_path("surface.glsl"), {"SHAPE_ONLY": 1})
+            clip = frame.targets["gbuffer.normal"]
+            ids = None if self.one_id else frame.targets["gbuffer.ids"]
+            draw_fullscreen(eng, self.surface_shape, eng.fbo((shape,)), size, {"u_factor": 1}, tex)
+        else:
+            clip = ctx.target("painterly.clip", size, "rgba16f")
+            ids = None if self.one_id else ctx.target("painterly.ids", size, "rg32f")
+            outs = (clip, shape) if ids is None else (clip, shape, ids)
+            draw_fullscreen(eng, self.surface, eng.fbo(outs), size, {"u_factor": factor}, tex)
+        shape.build_mipmaps()
+        cam = frame.camera
+        scale = size_scale(self.ctx.config.render, cam.height)
+        proj = cam.projection_matrix()
+        ppu = float(proj[1, 1]) * size[1] / 2.0
+        ref = _mip_target(eng, ctx.target("painterly.ref", size, "rgba16f"))
+        field = _mip_target(eng, ctx.target("painterly.field", size, "rgba16f"))
+        program = self.reference
+        textures = {"gbuffer_albedo": frame.targets["gbuffer.albedo"], "gbuffer_light": frame.targets["gbuffer.light"],
+                    "u_clip": clip, "u_shape": shape}
+        if nested is not None:
+            if self.reference_nested is None:
+                self.reference_nested = ctx.program(ctx.shader_path("reference.glsl"), {"NESTED": 1})
+            program = self.reference_nested
+            textures["u_nested"] = nested
+        # the curvature at about 4 and 16 pixels of a 1024-px image (whole mip levels)
+        lods = tuple(float(max(0, round(math.log2(max(s * scale, 1.0))))) for s in (4.0, 16.0))
+        uniforms = {**frame.uniforms, "u_factor": factor,
+                    "u_field_light": tuple(float(x) for x in field_light(cam, self.ctx.config)),
+                    "u_fill": settings.fill, "u_warmth": settings.warmth, "u_crevice": settings.crevice,
+                    "u_highlight": settings.highlight, "u_crevice_lod": lods, "u_ppu": ppu}
+        draw_fullscreen(eng, program, eng.fbo((ref, field)), size, uniforms, textures)
+        ref.build_mipmaps()
+        field.build_mipmaps()
+        view = cam.view_matrix()[:3, :3]
+        return {"clip": clip, "ids": ids, "ref": ref, "field": field, "size": size, "factor": factor,
+                "scale": scale, "ppu": ppu, "ppu_ref": px_per_unit(cam),
+                "up": tuple(float(x) for x in view @ np.array([0.0, 1.0, 0.0])),
+                "side": tuple(float(x) for x in view @ np.array([0.70710678, 0.0, 0.70710678]))}
+
+    def reference_image(self, maps: dict) -> np.ndarray:
+        """The reference (level 0) as straight-alpha float32 RGBA (H, W, 4), top row first."""
+        w, h = maps["size"]
+        a = np.frombuffer(maps["ref"].read(), np.float16).astype(np.float32).reshape(h, w, 4)[::-1]
+        out = np.zeros_like(a)
+        ok = a[..., 3] > 1e-3
+        out[ok, :3] = np.clip(a[ok, :3] / a[ok, 3:4], 0.0, 1.0)
+        out[..., 3] = np.clip(a[..., 3], 0.0, 1.0)
+        return out
+
+
 class _GPU:
-    """The coherent painter's GL objects, one set per engine (``Engine.shared``), so
+    """The GL objects of the painterly pass shared per engine (``Engine.shared``), so
     pipelines made and dropped in a batch do not each hold their own: the particles of
-    the last set bound, the stroke records (grown, never shrunk), the reference's mip
-    texture, the primitives query, and vertex arrays by (program, buffer)."""
+    the last set bound, the stroke records (grown, never shrunk), the primitives query,
+    and vertex arrays by (program, buffer)."""
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
@@ -75,27 +208,28 @@ class _GPU:
         self.particle_vbo = None
         self.records = None
         self.records_bytes = 0
-        self.ref_tex = None
-        self.ref_fbo = None
         self.query = None
         self.vaos: dict = {}
 
-    def bind(self, particles: ParticleSet) -> None:
-        """Upload ``particles`` (if not the last set) and make room for their records."""
-        if particles is self.particles:
-            return
-        ctx = self.ctx
-        need = max(1, len(particles)) * _RECORD_BYTES
+    def reserve(self, count: int) -> None:
+        """Room for ``count`` stroke records."""
+        need = max(1, int(count)) * _RECORD_BYTES
         if self.records is None or need > self.records_bytes:
             self._drop_vaos(self.records)
             if self.records is not None:
                 self.records.release()
             self.records_bytes = need
-            self.records = ctx.buffer(reserve=need)
+            self.records = self.ctx.buffer(reserve=need)
+
+    def bind(self, particles: ParticleSet) -> None:
+        """Upload ``particles`` (if not the last set) and make room for their records."""
+        if particles is self.particles:
+            return
+        self.reserve(len(particles))
         self._drop_vaos(self.particle_vbo)
         if self.particle_vbo is not None:
             self.particle_vbo.release()
-        self.particle_vbo = ctx.buffer(particles.data.astype("f4").tobytes())
+        self.particle_vbo = self.ctx.buffer(particles.data.astype("f4").tobytes())
         self.particles = particles
 
     def _drop_vaos(self, buffer) -> None:
@@ -118,161 +252,173 @@ class _GPU:
             self.vaos[key] = self.ctx.vertex_array(program, [(self.records, fmt, *_VARYINGS)])
         return self.vaos[key]
 
-    def reference_texture(self, size):
-        """A half-float RGBA texture of ``size`` with a mip chain, and its framebuffer."""
-        import moderngl
-
-        if self.ref_tex is None or self.ref_tex.size != tuple(size):
-            if self.ref_tex is not None:
-                self.ref_fbo.release()
-                self.ref_tex.release()
-            self.ref_tex = self.ctx.texture(tuple(size), 4, dtype="f2")
-            self.ref_tex.build_mipmaps()
-            self.ref_tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-            self.ref_tex.repeat_x = self.ref_tex.repeat_y = False
-            self.ref_fbo = self.ctx.framebuffer(color_attachments=[self.ref_tex])
-        return self.ref_tex, self.ref_fbo
-
     def primitives_query(self):
         if self.query is None:
             self.query = self.ctx.query(primitives=True)
         return self.query
 
 
-class CoherentPainter:
-    """Paints a frame from surface particles (see the module docs)."""
+class Canvas:
+    """The canvas strokes are painted on (output size: premultiplied colour over nothing,
+    and the paint's height), the stroke program both painters draw with, and the last
+    step: the strokes over the underpainting or the paper, their relief lit."""
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
         eng = ctx.engine
-        self.setup = eng.program(ctx.shader_path("particles_setup.glsl"), dict(ctx.defines), varyings=_VARYINGS)
-        self.stroke_prog = ctx.program(ctx.shader_path("particle_strokes.glsl"))
-        self.premultiply = ctx.program(ctx.shader_path("premultiply.glsl"))
-        self.underpaint = ctx.program(ctx.shader_path("underpaint.glsl"))
-        self.upsample = ctx.program(ctx.shader_path("upsample.glsl"))
-        self.clipmap = ctx.program(ctx.shader_path("clipmap.glsl"))
+        self.stroke_prog = ctx.program(ctx.shader_path(ctx.spec.shader or "particle_strokes.glsl"))
+        self.relief = ctx.program(ctx.shader_path("relief.glsl"))
+        self.brush = eng.texture(("painterly-brush", 0), lambda: brush_texture(0))
         self.gpu = eng.shared("painterly.coherent", lambda: _GPU(eng.ctx))
-        self.strokes_drawn = 0      # the last frame's stroke count (tests, benchmarks)
 
-    @property
-    def records(self):
-        """The buffer holding the last frame's strokes (13 vec4 each, in paint order)."""
-        return self.gpu.records
+    def clear(self, maps: dict, name: str = "painterly.canvas"):
+        """A fresh canvas, nothing painted; returns its (colour, height) targets."""
+        eng = self.ctx.engine
+        colour = self.ctx.target(name, maps["size"], "rgba8")
+        height = self.ctx.target(name + ".height", maps["size"], "r16f")
+        fbo = eng.fbo((colour, height))
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        return colour, height
 
-    # -- a frame --------------------------------------------------------------------
-    def paint(self, frame: Frame, reference, settings: CoherentSettings, out, paper, transparent: bool,
-              seed: int):
-        """Paint ``frame`` into ``out`` (a target of ``frame.size``, straight alpha) from
-        ``reference`` (the reference style's ``out`` texture, straight alpha); returns
-        ``out``."""
+    def draw(self, maps: dict, settings: CoherentSettings, canvas, count: int, max_points: int,
+             ortho: bool, clip: bool = True) -> None:
+        """Draw the first ``count`` records of the shared buffer onto ``canvas`` (colour,
+        height), in order, each with the brush and clipped to its surface."""
         import moderngl
 
+        if count <= 0:
+            return
         eng = self.ctx.engine
         ctx = eng.ctx
-        cfg = self.ctx.config
-        scale = size_scale(cfg.render, frame.camera.height)
-        out_px = scale                                      # output pixels per size pixel
-        radii = sorted((float(r) for r in settings.radii), reverse=True)[:MAX_LAYERS]
-        ppu = px_per_unit(frame.camera) / scale              # size pixels per model unit
-        particles = mesh_particles(frame.mesh, ppu, radii, settings.f_grid, settings.density, seed,
-                                   settings.min_length, settings.max_length)
-        gpu = self.gpu
-        gpu.bind(particles)
-
-        # the reference, premultiplied, with mip levels
-        ref_size = reference.size
-        ref_tex, ref_fbo = gpu.reference_texture(ref_size)
-        draw_fullscreen(eng, self.premultiply, ref_fbo, ref_size, {}, {"u_src": reference})
-        ref_tex.build_mipmaps()
-
-        # the canvas: the output size (strokes antialias themselves), premultiplied
-        size = frame.out_size
-        factor = int(round(frame.size[1] / size[1]))         # internal pixels per canvas pixel
-        gscale = float(factor)                               # G-buffer pixels per canvas pixel
-        ref_px = size[1] / ref_size[1]                       # canvas pixels per reference texel
-        r_px = [max(r * out_px, 0.5) for r in radii]
-        lods = [math.log2(max(settings.f_sigma * r / ref_px / 0.4, 1.0)) for r in r_px]
-        pad = MAX_LAYERS - len(radii)
-        gnormal = frame.targets["gbuffer.normal"]
-        if factor != 1:              # the surface at the canvas size, for the clip tests
-            clip = self.ctx.target("painterly.clip", size, "rgba16f")
-            draw_fullscreen(eng, self.clipmap, eng.fbo((clip,)), size, {"u_factor": factor},
-                            {"gbuffer_normal": gnormal})
-            gnormal, gscale = clip, 1.0
+        size = maps["size"]
+        fbo = eng.fbo(tuple(canvas), eng.depth_target(size))
+        fbo.use()
+        fbo.viewport = (0, 0, *size)
+        self._clear_depth(fbo)
+        maps["clip"].use(0)
+        (maps["ids"] or maps["clip"]).use(1)
+        self.brush.use(2)
+        maps["ref"].use(3)
         cos_edge = math.cos(math.radians(min(max(settings.edge_angle, 0.0), 180.0)))
-        half_max = min(8, math.ceil(settings.max_length / 2))
-        fsize = (float(size[0]), float(size[1]))
-        values = {
-            **frame.uniforms,
-            "u_size": fsize, "u_gscale": float(gscale),
-            "u_radius": r_px + [1.0] * pad, "u_lod": lods + [0.0] * pad,
-            "u_ref_px": float(ref_px), "u_threshold": float(settings.threshold), "u_stop": float(settings.edge_stop),
-            "u_fc": float(settings.f_curvature), "u_max_turn": math.radians(max(settings.max_turn, 0.0)),
-            "u_flat": float(settings.flat_gradient), "u_eps": 1.0e-3,
-            "u_min_half": min(half_max, math.ceil(settings.min_length / 2)), "u_max_half": half_max,
-            "u_opacity": float(settings.opacity), "u_jitter_hsv": tuple(settings.jitter_hsv),
-            "u_jitter_rgb": tuple(settings.jitter_rgb), "u_cos_edge": cos_edge,
-            # a stroke the underpainting already shows changes no pixel: not drawn
-            "u_skip_flat": 1 if settings.underpaint >= 1.0 else 0,
-        }
-        ref_tex.use(0)
-        gnormal.use(1)
-        set_uniforms(self.setup, {**values, "u_ref": 0, "gbuffer_normal": 1})
-        query = gpu.primitives_query()
-        with query:
-            gpu.setup_vao(self.setup).transform(gpu.records, mode=moderngl.POINTS, vertices=len(particles))
-        count = int(query.primitives)
-        self.strokes_drawn = count
+        set_uniforms(self.stroke_prog, {
+            "u_ortho": 1.0 if ortho else 0.0, "u_size": (float(size[0]), float(size[1])), "u_count": float(count),
+            "u_cos_edge": cos_edge, "u_clip": 0, "u_ids": 1, "u_brush": 2, "u_ref": 3, "u_ppu": float(maps["ppu"]),
+            "u_bleed": float(settings.bleed * maps["scale"]), "u_bristles": float(settings.bristles),
+            "u_dry": float(settings.dry), "u_clip_on": 1.0 if clip else 0.0})
+        ctx.enable(moderngl.BLEND | moderngl.DEPTH_TEST)
+        ctx.depth_func = ">"
+        ctx.blend_func = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+        try:
+            verts = 2 * ((max_points + 1) * _SAMPLES + 1 + 2) if max_points > 1 else 6
+            self.gpu.stroke_vao(self.stroke_prog).render(moderngl.TRIANGLE_STRIP, vertices=verts, instances=count)
+        finally:
+            ctx.depth_func = "<"
+            ctx.blend_func = moderngl.DEFAULT_BLENDING
+            ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
 
-        # underpainting, then the strokes in paint order
-        canvas = self.ctx.target("painterly.canvas", size, "rgba8")
-        paper_rgba = (*paper[:3], 0.0 if transparent else 1.0)
-        draw_fullscreen(eng, self.underpaint, eng.fbo((canvas,)), size,
-                        {"u_size": fsize, "u_gscale": float(gscale), "u_lod": lods[0],
-                         "u_underpaint": float(settings.underpaint), "u_paper": paper_rgba},
-                        {"gbuffer_normal": gnormal, "u_ref": ref_tex})
-        if count:
-            # the depth buffer of this size (the reference's, done with) holds the strokes' order
-            fbo = eng.fbo((canvas,), eng.depth_target(size))
-            self._clear_depth(fbo)
-            fbo.viewport = (0, 0, *size)
-            gnormal.use(0)
-            ref_tex.use(1)
-            set_uniforms(self.stroke_prog, {"u_size": fsize, "u_gscale": float(gscale), "u_count": float(count),
-                                            "u_cos_edge": cos_edge, "gbuffer_normal": 0, "u_ref": 1,
-                                            "u_bleed": float(settings.bleed * out_px)})
-            ctx.enable(moderngl.BLEND | moderngl.DEPTH_TEST)
-            ctx.depth_func = ">"
-            ctx.blend_func = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
-            try:
-                verts = 2 * ((MAX_POINTS + 1) * _SAMPLES + 1 + 2) if settings.max_length > 0 else 6
-                gpu.stroke_vao(self.stroke_prog).render(moderngl.TRIANGLE_STRIP, vertices=verts, instances=count)
-            finally:
-                ctx.depth_func = "<"
-                ctx.blend_func = moderngl.DEFAULT_BLENDING
-                ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
-        # to the supersampled output, straight alpha
-        draw_fullscreen(eng, self.upsample, eng.fbo((out,)), frame.size, {"u_factor": factor},
-                        {"canvas": canvas})
+    def finish(self, frame: Frame, maps: dict, settings: CoherentSettings, canvas, out, paper, transparent: bool,
+               underpaint: bool = True):
+        """The canvas over the underpainting (or the paper), its relief lit, to ``out`` (a
+        target of ``frame.size``, straight alpha)."""
+        eng = self.ctx.engine
+        colour, height = canvas
+        _, _, lods = layer_lods(settings, maps)
+        # heights are relative to the brush: slopes scale with the brush's size in pixels
+        relief = float(settings.relief) * 0.8 * maps["scale"]
+        draw_fullscreen(eng, self.relief, eng.fbo((out,)), frame.size,
+                        {"u_factor": int(round(frame.size[1] / maps["size"][1])), "u_relief": relief,
+                         "u_gloss": 0.18 * min(float(settings.relief), 1.0), "u_lod": lods[0],
+                         "u_underpaint": float(settings.underpaint) if underpaint else -1.0,
+                         "u_paper": (*paper[:3], 0.0 if transparent else 1.0)},
+                        {"canvas": colour, "u_height": height, "u_clip": maps["clip"], "u_ref": maps["ref"]})
         return out
 
     def _clear_depth(self, fbo) -> None:
-        """Clear the depth attachment only (the colour holds the underpainting)."""
+        """Clear the depth attachment only (the colour may hold paint already)."""
         import moderngl
 
         ctx = self.ctx.engine.ctx
         ctx.enable(moderngl.DEPTH_TEST)
         fbo.depth_mask = True
-        fbo.color_mask = (False, False, False, False)
+        fbo.color_mask = tuple((False, False, False, False) for _ in fbo.color_attachments)
         fbo.use()
         fbo.clear(depth=0.0)
-        fbo.color_mask = (True, True, True, True)
+        fbo.color_mask = tuple((True, True, True, True) for _ in fbo.color_attachments)
         fbo.use()                     # moderngl applies the masks when a framebuffer is bound
         ctx.disable(moderngl.DEPTH_TEST)
 
 
+def layer_lods(settings: CoherentSettings, maps: dict):
+    """Brush radii (canvas pixels) and their colour blur (mip levels), largest first."""
+    radii = sorted((float(r) for r in settings.radii), reverse=True)[:MAX_LAYERS]
+    r_px = [max(r * maps["scale"], 0.5) for r in radii]
+    lods = [math.log2(max(settings.f_sigma * r / 0.4, 1.0)) for r in r_px]
+    return radii, r_px, lods
+
+
+class CoherentPainter:
+    """Paints a frame from surface particles (see the module docs)."""
+
+    def __init__(self, ctx, canvas: Canvas) -> None:
+        self.ctx = ctx
+        eng = ctx.engine
+        self.setup = eng.program(ctx.shader_path("particles_setup.glsl"), dict(ctx.defines), varyings=_VARYINGS)
+        self.canvas = canvas
+        self.gpu = canvas.gpu
+        self.strokes_drawn = 0      # the last frame's stroke count (tests, benchmarks)
+
+    @property
+    def records(self):
+        """The buffer holding the last frame's strokes (11 vec4 each, in paint order)."""
+        return self.gpu.records
+
+    def paint(self, frame: Frame, maps: dict, settings: CoherentSettings, out, paper, transparent: bool,
+              seed: int):
+        """Paint ``frame`` into ``out`` (a target of ``frame.size``, straight alpha) from
+        ``maps`` (:meth:`PaintMaps.make`); returns ``out``."""
+        import moderngl
+
+        radii, r_px, lods = layer_lods(settings, maps)
+        ppu = px_per_unit(frame.camera) / maps["scale"]      # size pixels per model unit
+        particles = mesh_particles(frame.mesh, ppu, radii, settings.f_grid, settings.density, seed,
+                                   settings.min_length, settings.max_length)
+        gpu = self.gpu
+        gpu.bind(particles)
+        size = maps["size"]
+        pad = MAX_LAYERS - len(radii)
+        cos_edge = math.cos(math.radians(min(max(settings.edge_angle, 0.0), 180.0)))
+        max_steps = min(MAX_POINTS - 1, int(settings.max_length))
+        values = {
+            **frame.uniforms,
+            "u_size": (float(size[0]), float(size[1])),
+            "u_radius": r_px + [1.0] * pad, "u_lod": lods + [0.0] * pad,
+            "u_threshold": float(settings.threshold), "u_stop": float(settings.edge_stop),
+            "u_fc": float(settings.f_curvature), "u_max_turn": math.radians(max(settings.max_turn, 0.0)),
+            "u_min_steps": min(max_steps, int(settings.min_length)), "u_max_steps": max_steps,
+            "u_opacity": float(settings.opacity), "u_jitter_hsv": tuple(settings.jitter_hsv),
+            "u_jitter_rgb": tuple(settings.jitter_rgb), "u_cos_edge": cos_edge,
+            "u_direction": 0 if settings.direction == "surface" else 1,
+            "u_up_view": maps["up"], "u_side_view": maps["side"],
+            "u_ppu": float(maps["ppu"]), "u_ppu_ref": float(maps["ppu_ref"]),
+        }
+        maps["ref"].use(0)
+        maps["field"].use(1)
+        maps["clip"].use(2)
+        (maps["ids"] or maps["clip"]).use(3)
+        set_uniforms(self.setup, {**values, "u_ref": 0, "u_field": 1, "u_clip": 2, "u_ids": 3})
+        query = gpu.primitives_query()
+        with query:
+            gpu.setup_vao(self.setup).transform(gpu.records, mode=moderngl.POINTS, vertices=len(particles))
+        count = int(query.primitives)
+        self.strokes_drawn = count
+        canvas = self.canvas.clear(maps)
+        self.canvas.draw(maps, settings, canvas, count, max_steps + 1, frame.camera.orthographic)
+        return self.canvas.finish(frame, maps, settings, canvas, out, paper, transparent)
+
+
 def settings_from(params: dict) -> CoherentSettings:
-    """The coherent painter's settings from the pass's resolved parameters."""
+    """The GPU side's settings from the pass's resolved parameters."""
     p = params
     return CoherentSettings(
         radii=tuple(p["radii"]), threshold=float(p["threshold"]), f_sigma=float(p["f_sigma"]),
@@ -280,10 +426,13 @@ def settings_from(params: dict) -> CoherentSettings:
         max_length=int(p["max_length"]), opacity=float(p["opacity"]),
         jitter_hsv=(float(p["jitter_hue"]), float(p["jitter_saturation"]), float(p["jitter_value"])),
         jitter_rgb=(float(p["jitter_r"]), float(p["jitter_g"]), float(p["jitter_b"])),
-        flat_gradient=float(p["flat_gradient"]), max_turn=float(p["max_turn"]), edge_stop=float(p["edge_stop"]),
+        max_turn=float(p["max_turn"]), edge_stop=float(p["edge_stop"]),
         edge_angle=float(p["edge_angle"]), bleed=float(p["bleed"]), density=float(p["density"]),
-        underpaint=float(p["underpaint"]),
+        underpaint=float(p["underpaint"]), direction=str(p["direction"]), fill=float(p["fill"]),
+        warmth=float(p["warmth"]), crevice=float(p["crevice"]), highlight=float(p["highlight"]),
+        bristles=float(p["bristles"]), dry=float(p["dry"]), relief=float(p["relief"]),
     )
 
 
-__all__ = ["CoherentPainter", "CoherentSettings", "settings_from", "px_per_unit", "MAX_POINTS"]
+__all__ = ["Canvas", "CoherentPainter", "CoherentSettings", "PaintMaps", "settings_from", "px_per_unit",
+           "MAX_POINTS", "PAINT_REFERENCE", "RECORD_FLOATS"]

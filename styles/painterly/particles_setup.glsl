@@ -1,18 +1,32 @@
-// Coherent painterly strokes, step 1 of 2 (transform feedback): one surface particle
-// (Meier 1996) in, at most one stroke out.  The particle is projected with this
-// frame's camera and kept where it faces the viewer, is not hidden (the frame's depth)
-// and lies on the reference's object; its colour is the reference blurred at
-// sigma = f_sigma R at that point (a normalised convolution: premultiplied mip levels
-// divided by their coverage), its stroke is traced both ways from it along the normal
-// of the blurred luminance gradient (Hertzmann 1998's rule, with the curvature filter
-// and a limit on the turn per step), ending where the reference departs from its
-// colour, leaves the object or crosses onto another surface.  Finer layers keep only
-// the particles where the reference at their scale differs from the coarser layer's
-// by more than the threshold (faded over +-25 %, so strokes come and go smoothly).
-// Pixels: canvas (output) pixels, x right, y up; the G-buffer is u_gscale times finer.
+// Anchored painterly strokes, step 1 of 2 (transform feedback): one surface particle
+// (Meier 1996) in, at most one stroke out.
+//
+// The particle is projected with this frame's camera and kept where it faces the viewer
+// and is not hidden.  Its stroke has a length fixed per particle (min_length ..
+// max_length steps, split between the two sides of the particle) and is grown from it
+// both ways, each step a fixed length *on the surface* (so the stroke keeps its length
+// and shape from frame to frame; foreshortening shortens it on screen as it would a
+// mark on the surface), along the field: with `direction = "surface"` the isophotes of
+// a light fixed on the model (curves on the surface, the same in every view), with
+// planar sections about the model's up axis where that light's shading is flat; with
+// "image" the normal of the reference's luminance gradient (Hertzmann 1998, re-traced
+// each frame).  The curvature filter and a limit on the turn per step apply.  A stroke
+// ends early only at the drawing's boundaries, which are fixed on the surface: another
+// object or material, a crease (the normal turns by more than `edge_angle`), a depth
+// step, the silhouette, a change of the material's colour by more than `edge_stop` --
+// and, past half of min_length on its side, where the reference departs from the
+// stroke's colour by more than `edge_stop` (Hertzmann's rule), at the point where it
+// does, so the end moves smoothly as the shading slides over the surface.
+// Colour: the reference blurred at sigma = f_sigma R under the particle, plus the
+// style's jitter (fixed per particle).  Strokes fade in and out rather than pop: a
+// finer layer's where the reference at its scale departs from the coarser one's by
+// about `threshold` (+-25 %), every stroke as its surface turns away (a threshold on
+// the facing ratio fixed per particle, which also keeps the density on screen even:
+// a surface seen at a slant shows as many particles per pixel as one seen square on).
+// Pixels: canvas pixels, x right, y up.
 #include "common.glsl"
 
-#define MAX_HALF 8          // steps each way from the particle: 17 control points at most
+#define MAX_STEPS 16        // control points: MAX_STEPS + 1
 
 #if defined VERTEX_SHADER
 in vec3 in_pos;
@@ -21,59 +35,71 @@ in float in_layer;
 in float in_rand;
 
 uniform sampler2D u_ref;           // the reference, premultiplied, with mip levels
-uniform sampler2D gbuffer_normal;  // this frame: view normal, w = linear depth (0 = background)
+uniform sampler2D u_field;         // (n . l_f, albedo luminance, albedo r - b, 1) x coverage, mips
+uniform sampler2D u_clip;          // view normal, w = linear depth (0 = background)
+#if !ONE_ID
+uniform sampler2D u_ids;           // object id, material id
+#endif
 uniform vec2 u_size;               // canvas size, pixels
-uniform float u_gscale;            // G-buffer pixels per canvas pixel
 uniform float u_radius[4];         // brush radius per layer, canvas pixels
-uniform float u_lod[4];            // colour blur per layer: mip level of u_ref
-uniform float u_ref_px;            // canvas pixels per reference texel
+uniform float u_lod[4];            // colour blur per layer: mip level
 uniform float u_threshold;         // T, 0..255 colour distance
-uniform float u_stop;              // a stroke ends where the reference departs by more (0..255)
+uniform float u_stop;              // material colour change that ends a stroke (0..255)
 uniform float u_fc;                // curvature filter
 uniform float u_max_turn;          // most turn per step, radians
-uniform float u_flat;              // flat areas: steer by the gradient this many times coarser
-uniform float u_eps;               // gradient magnitude (per reference texel) that counts as none
-uniform int u_min_half;            // steps each way before the colour may end a stroke
-uniform int u_max_half;            // steps each way at most
+uniform int u_min_steps;           // stroke length range, steps
+uniform int u_max_steps;
 uniform float u_opacity;
 uniform vec3 u_jitter_hsv;
 uniform vec3 u_jitter_rgb;
-uniform float u_cos_edge;          // strokes stay on faces turned less than this from theirs
-uniform int u_skip_flat;           // drop largest-brush strokes the underpainting already shows
+uniform float u_cos_edge;          // a stroke stops where the normal turns by more
+uniform int u_direction;           // 0: surface field, 1: image gradient
+uniform vec3 u_up_view;            // the model's up axis (view space): planar sections
+uniform vec3 u_side_view;          // a second axis, for faces square to the first
+uniform float u_ppu;               // canvas pixels per model unit at depth 1 (ortho: anywhere)
+uniform float u_ppu_ref;           // ... at the model's centre: R pixels there = one step
 
 out vec4 v_p0; out vec4 v_p1; out vec4 v_p2; out vec4 v_p3; out vec4 v_p4;
 out vec4 v_p5; out vec4 v_p6; out vec4 v_p7; out vec4 v_p8;
-out vec4 v_color;   // rgb, a = opacity (times the layer fade)
-out vec4 v_misc;    // radius, control points, centre x, centre y
-out vec4 v_geo;     // linear depth, its slope in x and y per pixel, depth tolerance
-out vec4 v_nrm;     // view normal, keep (> 0.5)
+out vec4 v_color;   // rgb, a = opacity (times the fades)
+out vec4 v_misc;    // radius, control points, random, length in pixels
+out float v_keep;
 
+vec4 ref4(vec2 px, float lod) { return textureLod(u_ref, px / u_size, lod); }
 vec3 ref_at(vec2 px, float lod) {
-    vec4 c = textureLod(u_ref, px / u_size, lod);
+    vec4 c = ref4(px, lod);
     return c.a > 1e-3 ? c.rgb / c.a : vec3(0.0);
 }
-float cover_at(vec2 px, float lod) { return textureLod(u_ref, px / u_size, lod).a; }
-
-float lum_at(vec2 px, float lod) {
-    vec4 c = textureLod(u_ref, px / u_size, lod);
+vec4 field_at(vec2 px, float lod) {
+    vec4 f = textureLod(u_field, px / u_size, lod);
+    return f.w > 1e-3 ? f / f.w : vec4(0.0);
+}
+float scalar_at(vec2 px, float lod) {
+    if (u_direction == 0) return field_at(px, lod).x;
+    vec4 c = ref4(px, lod);
     return c.a > 1e-3 ? luminance(c.rgb / c.a) : 0.0;
 }
-
-// luminance gradient at a mip level, per reference texel of that level
 vec2 gradient_at(vec2 px, float lod) {
-    float h = exp2(lod) * u_ref_px;
-    return vec2(lum_at(px + vec2(h, 0.0), lod) - lum_at(px - vec2(h, 0.0), lod),
-                lum_at(px + vec2(0.0, h), lod) - lum_at(px - vec2(0.0, h), lod)) * 0.5;
+    float h = exp2(lod);
+    return vec2(scalar_at(px + vec2(h, 0.0), lod) - scalar_at(px - vec2(h, 0.0), lod),
+                scalar_at(px + vec2(0.0, h), lod) - scalar_at(px - vec2(0.0, h), lod)) / (2.0 * h);
 }
-
-// the stroke direction at a point: the normal of the luminance gradient at the
-// layer's blur, or `u_flat` times coarser where that vanishes, else `fallback`
-vec2 field_dir(vec2 px, float lod, vec2 fallback) {
-    vec2 gr = gradient_at(px, lod);
-    float m = length(gr);
-    if (m <= u_eps && u_flat > 1.0) { gr = gradient_at(px, lod + log2(u_flat)); m = length(gr); }
-    return m > u_eps ? vec2(-gr.y, gr.x) / m : fallback;
+// planar sections: the surface's intersection with planes square to the up axis
+vec2 section_dir(vec3 n) {
+    vec3 t = cross(n, u_up_view);
+    if (dot(t, t) < 0.04) t = cross(n, u_side_view);
+    return length(t.xy) > 1e-4 ? normalize(t.xy) : vec2(0.8, 0.6);
 }
+// the stroke direction at a point: along the level sets of the field (its gradient
+// turned by 90 degrees, so the orientation is the same in every frame), the sections
+// where the field is flat at the brush's scale
+vec2 field_dir(vec2 px, float lod, float R, vec3 n) {
+    vec2 g = gradient_at(px, lod) * R;
+    vec2 d = vec2(-g.y, g.x) + 0.03 * section_dir(n);
+    return length(d) > 1e-6 ? normalize(d) : vec2(0.8, 0.6);
+}
+float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
+bool same_ids(vec2 a, vec2 b) { return all(lessThan(abs(a - b), vec2(0.5))); }
 
 // the particle's own random numbers (integer hash: the same on every GPU)
 float h1(float x, float k) { return hash12(uvec2(floatBitsToUint(x), uint(k)), 40503u); }
@@ -95,34 +121,37 @@ vec3 hsv2rgb(vec3 c) {
 }
 
 void main() {
-    v_nrm = vec4(0.0);
+    v_keep = 0.0;
     v_p0 = v_p1 = v_p2 = v_p3 = v_p4 = v_p5 = v_p6 = v_p7 = v_p8 = vec4(0.0);
-    v_color = vec4(0.0); v_misc = vec4(0.0); v_geo = vec4(0.0);
+    v_color = vec4(0.0); v_misc = vec4(0.0);
     int layer = int(in_layer + 0.5);
     mat4 mv = u_view * u_model;
     vec4 pv = mv * vec4(in_pos, 1.0);
     vec3 nv = normalize(mat3(mv) * in_nrm);
     vec3 to_eye = u_ortho > 0.5 ? vec3(0.0, 0.0, 1.0) : normalize(-pv.xyz);
     float facing = dot(nv, to_eye);
-    if (facing < 0.05) return;
+    // fades out as its surface turns away, at a slant of its own
+    float fade = smoothstep(0.5 * h1(in_rand, 7.0), 0.5 * h1(in_rand, 7.0) + 0.2, facing);
+    if (fade < 0.02) return;
     vec4 clip = u_proj * pv;
     vec2 c = (clip.xy / clip.w * 0.5 + 0.5) * u_size;
     if (any(lessThan(c, vec2(0.0))) || any(greaterThanEqual(c, u_size))) return;
     float depth = -pv.z;
-    vec4 g = texelFetch(gbuffer_normal, ivec2(c * u_gscale), 0);
-    // model units per canvas pixel at this depth
-    float unit = u_ortho > 0.5 ? 2.0 / (u_proj[1][1] * u_size.y) : 2.0 * depth / (u_proj[1][1] * u_size.y);
+    vec4 g = texelFetch(u_clip, ivec2(c), 0);
+    float unit = 1.0 / ppu_at(depth);                  // model units per canvas pixel
     float nz = max(abs(nv.z), 0.25);
     float tol = 2.5 * unit / nz + 0.004 * depth;
-    if (g.w <= 0.0 || depth > g.w + tol) return;          // hidden, or off the object
+    if (g.w <= 0.0 || depth > g.w + tol) return;      // hidden, or off the object
+#if !ONE_ID
+    vec2 ids = texelFetch(u_ids, ivec2(c), 0).xy;
+#endif
     float R = u_radius[layer];
     float lod = u_lod[layer];
-    if (cover_at(c, 0.0) < 0.5) return;
     vec3 col = ref_at(c, lod);
-    float fade = 1.0;
+    vec3 base = col;
     if (layer > 0) {
         float e = 3.0 * 255.0 * length(col - ref_at(c, u_lod[layer - 1]));
-        fade = smoothstep(0.75 * u_threshold, 1.25 * u_threshold, e);
+        fade *= smoothstep(0.75 * u_threshold, 1.25 * u_threshold, e);
         if (fade < 0.02) return;
     }
     // colour jitter (the paper's j_h, j_s, j_v, j_r, j_g, j_b), fixed per particle
@@ -135,32 +164,33 @@ void main() {
     }
     col = clamp(col + (vec3(h1(in_rand, 4.0), h1(in_rand, 5.0), h1(in_rand, 6.0)) - 0.5) * u_jitter_rgb, 0.0, 1.0);
 
-    // depth of the particle's tangent plane at a pixel offset (for the clip tests)
-    vec2 slope = nv.xy / nz * unit;
-    float dtol = max(3.0 * R * unit, 0.03) + tol;
-
-    // the stroke: both ways from the particle along the gradient's normal
-    vec2 pts[2 * MAX_HALF + 1];
-    int nb = 0, nf = 0;
-    vec2 back[MAX_HALF];
-    vec2 fwd[MAX_HALF];
-    // where the reference is flat at both scales: up and to the right at 37 degrees,
-    // as the planner does (a fixed direction keeps each stroke's turn coherent)
-    vec2 fallback = vec2(0.8, 0.6);
+    // the stroke's length, fixed per particle, and how it splits about the particle
+    int total = u_min_steps + int(floor(h1(in_rand, 8.0) * float(u_max_steps - u_min_steps + 1)));
+    total = clamp(total, 0, MAX_STEPS);
+    int nfwd_max = int(floor(float(total) * (0.3 + 0.4 * h1(in_rand, 9.0)) + 0.5));
+    int nback_max = total - nfwd_max;
+    vec4 fa = field_at(c, max(lod - 2.0, 0.0));        // the material colour under the particle
+    vec3 n0 = normalize(g.xyz);
     float cos_turn = cos(u_max_turn);
-    vec2 d0 = field_dir(c, lod, fallback);
-    // how far the underpainting (the reference at the largest brush's blur) departs
-    // from the stroke's colour along it: under one 8-bit step, the stroke adds nothing
-    float departs = 255.0 * length(ref_at(c, u_lod[0]) - col);
+    vec2 d0 = field_dir(c, lod, R, n0);
+    float step_ref = R / u_ppu_ref;                     // one step, model units on the surface
+    vec2 fwd[MAX_STEPS];
+    vec2 back[MAX_STEPS];
+    int nf = 0, nb = 0;
+    float len_px = 0.0;
     for (int side = 0; side < 2; ++side) {
+        int nmax = side == 0 ? nfwd_max : nback_max;
         vec2 p = c;
+        vec3 np = n0;
+        float dp = g.w;
+        float ep = 0.0;                 // the reference's departure from the stroke's colour at p
         vec2 prev = side == 0 ? d0 : -d0;
         int n = 0;
-        for (int k = 0; k < MAX_HALF; ++k) {
-            if (k >= u_max_half) break;
+        for (int k = 0; k < MAX_STEPS; ++k) {
+            if (k >= nmax) break;
             vec2 d = prev;
             if (k > 0) {
-                d = field_dir(p, lod, prev);
+                d = field_dir(p, lod, R, np);
                 if (dot(d, prev) < 0.0) d = -d;
                 d = u_fc * d + (1.0 - u_fc) * prev;
                 d = length(d) > 1e-6 ? normalize(d) : prev;
@@ -169,37 +199,61 @@ void main() {
                     d = vec2(prev.x * cos(a) - prev.y * sin(a), prev.x * sin(a) + prev.y * cos(a));
                 }
             }
-            vec2 q = p + R * d;
+            // a step of fixed length on the surface: shorter on screen where it slants away
+            float nzp = max(np.z, 0.2);
+            float slope = dot(np.xy, d) / nzp;
+            float ppu = ppu_at(dp);
+            float stp = step_ref * ppu / sqrt(1.0 + slope * slope);
+            vec2 q = p + stp * d;
             if (any(lessThan(q, vec2(0.0))) || any(greaterThanEqual(q, u_size))) break;
-            if (cover_at(q, 0.0) < 0.5) break;
-            vec4 gq = texelFetch(gbuffer_normal, ivec2(q * u_gscale), 0);
-            if (gq.w <= 0.0 || abs(gq.w - (depth + dot(slope, q - c))) > dtol) break;
-            if (dot(gq.xyz, nv) < u_cos_edge) break;
-            vec3 rq = ref_at(q, lod);
-            if (k >= u_min_half && 255.0 * length(rq - col) > u_stop) break;
-            departs = max(departs, 255.0 * length((layer == 0 ? rq : ref_at(q, u_lod[0])) - col));
+            vec4 gq = texelFetch(u_clip, ivec2(q), 0);
+            if (gq.w <= 0.0) break;                                   // the silhouette
+            float expect = dp + slope * stp / ppu;
+            if (abs(gq.w - expect) > 0.5 * stp / ppu + 3.0 / ppu + 0.004 * dp) break;   // a depth step
+            if (dot(gq.xyz, np) < u_cos_edge) break;                   // a crease
+#if !ONE_ID
+            if (!same_ids(texelFetch(u_ids, ivec2(q), 0).xy, ids)) break;   // another part
+#endif
+            vec4 fq = field_at(q, max(lod - 2.0, 0.0));
+            if (255.0 * length(vec2(fq.y - fa.y, 0.5 * (fq.z - fa.z))) > u_stop) break;   // a colour edge
+            // past min_length the stroke ends where the reference departs from its colour
+            // by more than edge_stop (Hertzmann's rule): at the very point it does, so the
+            // end moves smoothly as the shading moves over the surface
+            float eq = 255.0 * length(ref_at(q, lod) - base);
+            float f = 1.0;
+            if (k >= min(1, u_min_steps) && eq > u_stop) f = clamp((u_stop - ep) / max(eq - ep, 1e-3), 0.0, 1.0);
+            if (f < 0.999) {
+                if (f > 0.05) {
+                    q = p + f * stp * d;
+                    if (side == 0) fwd[k] = q; else back[k] = q;
+                    len_px += f * stp;
+                    n = k + 1;
+                }
+                break;
+            }
             if (side == 0) fwd[k] = q; else back[k] = q;
+            len_px += stp;
             n = k + 1;
             prev = d;
             p = q;
+            ep = eq;
+            np = normalize(gq.xyz);
+            dp = gq.w;
         }
         if (side == 0) nf = n; else nb = n;
     }
-    if (u_skip_flat == 1 && layer == 0 && departs < 1.0) return;
     int count = nb + nf + 1;
-    for (int i = 0; i < 2 * MAX_HALF + 1; ++i) pts[i] = c;
-    for (int i = 0; i < MAX_HALF; ++i) if (i < nb) pts[nb - 1 - i] = back[i];
-    pts[nb] = c;
-    for (int i = 0; i < MAX_HALF; ++i) if (i < nf) pts[nb + 1 + i] = fwd[i];
-    // pad with the last point
-    for (int i = 0; i < 2 * MAX_HALF + 1; ++i) if (i >= count) pts[i] = pts[count - 1];
+    vec2 pts[MAX_STEPS + 1];
+    for (int i = 0; i < MAX_STEPS + 1; ++i) pts[i] = c;
+    for (int i = 0; i < MAX_STEPS; ++i) if (i < nb) pts[nb - 1 - i] = back[i];
+    for (int i = 0; i < MAX_STEPS; ++i) if (i < nf && nb + 1 + i <= MAX_STEPS) pts[nb + 1 + i] = fwd[i];
+    for (int i = 0; i < MAX_STEPS + 1; ++i) if (i >= count) pts[i] = pts[count - 1];
     v_p0 = vec4(pts[0], pts[1]);   v_p1 = vec4(pts[2], pts[3]);   v_p2 = vec4(pts[4], pts[5]);
     v_p3 = vec4(pts[6], pts[7]);   v_p4 = vec4(pts[8], pts[9]);   v_p5 = vec4(pts[10], pts[11]);
-    v_p6 = vec4(pts[12], pts[13]); v_p7 = vec4(pts[14], pts[15]); v_p8 = vec4(pts[16], pts[16]);
+    v_p6 = vec4(pts[12], pts[13]); v_p7 = vec4(pts[14], pts[15]); v_p8 = vec4(pts[16], c);
     v_color = vec4(col, u_opacity * fade);
-    v_misc = vec4(R, float(count), c);
-    v_geo = vec4(depth, slope, dtol);
-    v_nrm = vec4(nv, 1.0);
+    v_misc = vec4(R, float(count), h1(in_rand, 10.0), len_px);
+    v_keep = 1.0;
 }
 #endif
 
@@ -208,15 +262,15 @@ layout(points) in;
 layout(points, max_vertices = 1) out;
 in vec4 v_p0[]; in vec4 v_p1[]; in vec4 v_p2[]; in vec4 v_p3[]; in vec4 v_p4[];
 in vec4 v_p5[]; in vec4 v_p6[]; in vec4 v_p7[]; in vec4 v_p8[];
-in vec4 v_color[]; in vec4 v_misc[]; in vec4 v_geo[]; in vec4 v_nrm[];
+in vec4 v_color[]; in vec4 v_misc[]; in float v_keep[];
 out vec4 s_p0; out vec4 s_p1; out vec4 s_p2; out vec4 s_p3; out vec4 s_p4;
 out vec4 s_p5; out vec4 s_p6; out vec4 s_p7; out vec4 s_p8;
-out vec4 s_color; out vec4 s_misc; out vec4 s_geo; out vec4 s_nrm;
+out vec4 s_color; out vec4 s_misc;
 void main() {
-    if (v_nrm[0].w < 0.5) return;       // no stroke from this particle in this frame
+    if (v_keep[0] < 0.5) return;       // no stroke from this particle in this frame
     s_p0 = v_p0[0]; s_p1 = v_p1[0]; s_p2 = v_p2[0]; s_p3 = v_p3[0]; s_p4 = v_p4[0];
     s_p5 = v_p5[0]; s_p6 = v_p6[0]; s_p7 = v_p7[0]; s_p8 = v_p8[0];
-    s_color = v_color[0]; s_misc = v_misc[0]; s_geo = v_geo[0]; s_nrm = v_nrm[0];
+    s_color = v_color[0]; s_misc = v_misc[0];
     gl_Position = vec4(0.0);
     EmitVertex();
     EndPrimitive();
