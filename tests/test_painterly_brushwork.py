@@ -143,3 +143,21 @@ def test_same_seed_same_painting(box, engine):
     c = _renderer(box, seed=8).render_array()
     assert np.array_equal(a, b)
     assert np.abs(a.astype(int) - c.astype(int)).mean() > 1.0
+
+
+def test_the_underpainting_keeps_to_its_part(engine):
+    """Between strokes the canvas shows the reference blurred at the largest brush's
+    scale -- over each part's own surface: beside the seam of the two boxes it is as red
+    (or blue) as far from it, not the purple a blur across the seam would give."""
+    r = _renderer(_two_parts(), sets=["params.density=0.05", "params.radii=[52.0, 26.0]"], azimuth=0.0,
+                  elevation=0.0)
+    img = r.render_array()[..., :3].astype(np.float64)
+    inside = ndimage.binary_erosion(gbuffer_depth(r) > 0, iterations=3)
+    ys, xs = np.nonzero(inside)
+    seam = 0.5 * (xs.min() + xs.max())
+    cols = np.arange(SIZE)[None, :].repeat(SIZE, axis=0)
+    for sign, ch, other in ((-1, 0, 2), (1, 2, 0)):
+        dist = sign * (cols - seam)
+        near, far = inside & (dist > 0.5) & (dist < 4), inside & (dist > 12)
+        purity = [np.median(img[m][:, ch] - img[m][:, other]) for m in (near, far)]
+        assert purity[0] > 0.85 * purity[1], (sign, purity)

@@ -326,12 +326,16 @@ class Canvas:
         _, _, lods = layer_lods(settings, maps)
         # heights are relative to the brush: slopes scale with the brush's size in pixels
         relief = float(settings.relief) * 0.8 * maps["scale"]
+        textures = {"canvas": colour, "u_height": height, "u_clip": maps["clip"], "u_ref": maps["ref"]}
+        if maps["ids"] is not None:
+            textures["u_ids"] = maps["ids"]
+        cos_edge = math.cos(math.radians(min(max(settings.edge_angle, 0.0), 180.0)))
         draw_fullscreen(eng, self.relief, eng.fbo((out,)), frame.size,
-                        {"u_factor": int(round(frame.size[1] / maps["size"][1])), "u_relief": relief,
-                         "u_gloss": 0.18 * min(float(settings.relief), 1.0), "u_lod": lods[0],
+                        {**frame.uniforms, "u_factor": int(round(frame.size[1] / maps["size"][1])),
+                         "u_relief": relief, "u_gloss": 0.18 * min(float(settings.relief), 1.0), "u_lod": lods[0],
                          "u_underpaint": float(settings.underpaint) if underpaint else -1.0,
-                         "u_paper": (*paper[:3], 0.0 if transparent else 1.0)},
-                        {"canvas": colour, "u_height": height, "u_clip": maps["clip"], "u_ref": maps["ref"]})
+                         "u_paper": (*paper[:3], 0.0 if transparent else 1.0), "u_cos_edge": cos_edge,
+                         "u_ppu": float(maps["ppu"])}, textures)
         return out
 
     def _clear_depth(self, fbo) -> None:

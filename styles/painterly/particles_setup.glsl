@@ -17,12 +17,13 @@
 // and, past half of min_length on its side, where the reference departs from the
 // stroke's colour by more than `edge_stop` (Hertzmann's rule), at the point where it
 // does, so the end moves smoothly as the shading slides over the surface.
-// Colour: the reference blurred at sigma = f_sigma R under the particle, plus the
-// style's jitter (fixed per particle).  Strokes fade in and out rather than pop: a
-// finer layer's where the reference at its scale departs from the coarser one's by
-// about `threshold` (+-25 %), every stroke as its surface turns away (a threshold on
-// the facing ratio fixed per particle, which also keeps the density on screen even:
-// a surface seen at a slant shows as many particles per pixel as one seen square on).
+// Colour: the reference blurred at sigma = f_sigma R under the particle over its own
+// part of the surface (part_ref.glsl), plus the style's jitter (fixed per particle).
+// Strokes fade in and out rather than pop: a finer layer's where the reference at its
+// scale departs from the coarser one's by about `threshold` (+-25 %), every stroke as
+// its surface turns away (a threshold on the facing ratio fixed per particle, which
+// also keeps the density on screen even: a surface seen at a slant shows as many
+// particles per pixel as one seen square on).
 // Pixels: canvas pixels, x right, y up.
 #include "common.glsl"
 
@@ -99,6 +100,10 @@ vec2 field_dir(vec2 px, float lod, float R, vec3 n) {
     return length(d) > 1e-6 ? normalize(d) : vec2(0.8, 0.6);
 }
 float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
+#define PR_SIZE u_size
+#define PR_COS_EDGE u_cos_edge
+#define PR_PPU(d) ppu_at(d)
+#include "part_ref.glsl"
 bool same_ids(vec2 a, vec2 b) { return all(lessThan(abs(a - b), vec2(0.5))); }
 
 // the particle's own random numbers (integer hash: the same on every GPU)
@@ -144,13 +149,17 @@ void main() {
     if (g.w <= 0.0 || depth > g.w + tol) return;      // hidden, or off the object
 #if !ONE_ID
     vec2 ids = texelFetch(u_ids, ivec2(c), 0).xy;
+#else
+    vec2 ids = vec2(1.0);
 #endif
     float R = u_radius[layer];
     float lod = u_lod[layer];
-    vec3 col = ref_at(c, lod);
+    vec3 n0 = normalize(g.xyz);
+    // the colour of the particle's own part, blurred at the layer's scale
+    vec3 col = part_ref(c, lod, n0, g.w, ids).rgb;
     vec3 base = col;
     if (layer > 0) {
-        float e = 3.0 * 255.0 * length(col - ref_at(c, u_lod[layer - 1]));
+        float e = 3.0 * 255.0 * length(col - part_ref(c, u_lod[layer - 1], n0, g.w, ids).rgb);
         fade *= smoothstep(0.75 * u_threshold, 1.25 * u_threshold, e);
         if (fade < 0.02) return;
     }
@@ -170,7 +179,6 @@ void main() {
     int nfwd_max = int(floor(float(total) * (0.3 + 0.4 * h1(in_rand, 9.0)) + 0.5));
     int nback_max = total - nfwd_max;
     vec4 fa = field_at(c, max(lod - 2.0, 0.0));        // the material colour under the particle
-    vec3 n0 = normalize(g.xyz);
     float cos_turn = cos(u_max_turn);
     vec2 d0 = field_dir(c, lod, R, n0);
     float step_ref = R / u_ppu_ref;                     // one step, model units on the surface

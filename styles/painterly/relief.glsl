@@ -1,8 +1,8 @@
 // The painting, to the pass's output (supersampled, straight alpha): the strokes'
 // canvas (output size, premultiplied, over nothing) composited over the underpainting
-// -- on the object the reference blurred at the largest brush's scale (mixed with the
-// paper by `underpaint`), so a gap between strokes shows a colour of the painting -- or
-// the paper; and the paint relief lit (Hertzmann 2002, "Fast paint texture"): the
+// -- on the object the reference blurred at the largest brush's scale over the pixel's
+// own part of the surface (part_ref.glsl; mixed with the paper by `underpaint`), so a
+// gap between strokes shows a colour of the painting and of that part -- or the paper; and the paint relief lit (Hertzmann 2002, "Fast paint texture"): the
 // strokes' composited height field gives a normal by central differences, lit from the
 // upper left as a canvas on a wall -- brighter where the paint faces the light, darker
 // where it turns away, a little gloss on the ridges.  `u_relief` is the slope per unit
@@ -13,6 +13,11 @@ uniform sampler2D canvas;
 uniform sampler2D u_height;       // height x coverage (premultiplied, over 0)
 uniform sampler2D u_clip;         // canvas size: view normal, depth
 uniform sampler2D u_ref;          // premultiplied reference with mips
+#if !ONE_ID
+uniform sampler2D u_ids;          // canvas size: object, material
+#endif
+uniform float u_cos_edge;         // creases: where the normal turns by more
+uniform float u_ppu;              // canvas pixels per model unit at depth 1 (ortho: anywhere)
 uniform int u_factor;             // output (internal) pixels per canvas pixel
 uniform float u_lod;              // the underpainting's blur
 uniform float u_underpaint;       // 0..1; < 0: no underpainting (paper under the strokes)
@@ -21,14 +26,26 @@ uniform float u_relief;
 uniform float u_gloss;
 out vec4 o_color;
 float height(ivec2 p) { return fetch(u_height, p).r; }
+float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
+#define PR_SIZE size
+#define PR_COS_EDGE u_cos_edge
+#define PR_PPU(d) ppu_at(d)
+vec2 size;
+#include "part_ref.glsl"
 void main() {
     ivec2 p = pixel() / u_factor;
-    vec2 size = vec2(textureSize(canvas, 0));
+    size = vec2(textureSize(canvas, 0));
     vec4 c = fetch(canvas, p);
     vec4 base = vec4(u_paper.rgb * u_paper.a, u_paper.a);
-    if (u_underpaint >= 0.0 && c.a < 0.999 && fetch(u_clip, p).w > 0.0) {
-        vec4 r = textureLod(u_ref, (vec2(p) + 0.5) / size, u_lod);
-        if (r.a > 1e-3) base = vec4(mix(u_paper.rgb, r.rgb / r.a, u_underpaint), 1.0);
+    vec4 g = fetch(u_clip, p);
+    if (u_underpaint >= 0.0 && c.a < 0.999 && g.w > 0.0) {
+#if !ONE_ID
+        vec2 ids = fetch(u_ids, p).xy;
+#else
+        vec2 ids = vec2(1.0);
+#endif
+        vec4 r = part_ref(vec2(p) + 0.5, u_lod, normalize(g.xyz), g.w, ids);
+        if (r.a > 0.0) base = vec4(mix(u_paper.rgb, r.rgb, u_underpaint), 1.0);
     }
     vec4 pm = c + (1.0 - c.a) * base;
     if (pm.a <= 0.0) { o_color = vec4(0.0); return; }

@@ -1,0 +1,51 @@
+// The reference blurred over one part of the surface only (a joint-bilateral gather):
+// the colour a stroke takes and the underpainting under the strokes, so neither mixes
+// one part's paint into another's.  A mip level of the reference alone blurs across
+// everything in its footprint -- a thin blue rod's colour over the grey cylinder beside
+// it, a gear's over the case behind it.
+//
+// 5 x 5 taps, sigma apart, over +-2 sigma (sigma = 0.4 * 2^lod pixels, the blur of mip
+// level `lod`), each from the level whose footprint is the spacing, with Gaussian
+// weights; a tap counts only where the G-buffer there shows the same object and
+// material (`ids0`), a normal within the crease angle of `n0` and a depth near the
+// tangent plane at `c` -- a normalised convolution over the part's own surface.  Falls
+// back to the plain mip level where no tap counts.
+//
+// Needs, declared by the including shader: u_ref (premultiplied, mips), u_clip (view
+// normal, depth), u_ids (unless ONE_ID), PR_SIZE (the canvas size, vec2),
+// PR_COS_EDGE (float) and PR_PPU(depth) (canvas pixels per model unit at a depth).
+
+vec4 part_ref(vec2 c, float lod, vec3 n0, float d0, vec2 ids0) {
+    float sigma = 0.4 * exp2(lod);
+    float tap = max(lod - 1.32, 0.0);                  // footprint 2^tap = sigma
+    vec4 acc = vec4(0.0);
+    float wsum = 0.0;
+    float ppu = PR_PPU(d0);
+    float nz = max(n0.z, 0.2);
+    for (int j = -2; j <= 2; ++j) {
+        for (int i = -2; i <= 2; ++i) {
+            vec2 off = vec2(float(i), float(j)) * sigma;
+            vec2 q = c + off;
+            if (any(lessThan(q, vec2(0.0))) || any(greaterThanEqual(q, PR_SIZE))) continue;
+            ivec2 iq = ivec2(q);
+            vec4 g = texelFetch(u_clip, iq, 0);
+            if (g.w <= 0.0) continue;
+#if !ONE_ID
+            if (any(greaterThan(abs(texelFetch(u_ids, iq, 0).xy - ids0), vec2(0.5)))) continue;
+#endif
+            if (dot(normalize(g.xyz), n0) < PR_COS_EDGE) continue;
+            float expect = d0 + dot(n0.xy, off) / (nz * ppu);
+            if (abs(g.w - expect) > (0.5 * length(off) + 3.0) / ppu + 0.004 * d0) continue;
+            float w = exp(-0.5 * float(i * i + j * j));
+            vec4 r = textureLod(u_ref, q / PR_SIZE, tap);
+            if (r.a <= 1e-3) continue;
+            acc += w * r / r.a;
+            wsum += w;
+        }
+    }
+    if (wsum <= 1e-4) {
+        vec4 r = textureLod(u_ref, c / PR_SIZE, lod);
+        return r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
+    }
+    return vec4(acc.rgb / wsum, 1.0);
+}
