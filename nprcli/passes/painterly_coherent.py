@@ -268,6 +268,7 @@ class Canvas:
         eng = ctx.engine
         self.stroke_prog = ctx.program(ctx.shader_path(ctx.spec.shader or "particle_strokes.glsl"))
         self.relief = ctx.program(ctx.shader_path("relief.glsl"))
+        self.upsample = None
         self.brush = eng.texture(("painterly-brush", 0), lambda: brush_texture(0))
         self.gpu = eng.shared("painterly.coherent", lambda: _GPU(eng.ctx))
 
@@ -330,12 +331,20 @@ class Canvas:
         if maps["ids"] is not None:
             textures["u_ids"] = maps["ids"]
         cos_edge = math.cos(math.radians(min(max(settings.edge_angle, 0.0), 180.0)))
-        draw_fullscreen(eng, self.relief, eng.fbo((out,)), frame.size,
-                        {**frame.uniforms, "u_factor": int(round(frame.size[1] / maps["size"][1])),
-                         "u_relief": relief, "u_gloss": 0.18 * min(float(settings.relief), 1.0), "u_lod": lods[0],
-                         "u_underpaint": float(settings.underpaint) if underpaint else -1.0,
+        factor = int(maps["factor"])
+        # painted at the canvas size (the strokes' own resolution), then copied to the
+        # output's blocks: the per-pixel work is not repeated factor**2 times
+        painted = out if factor == 1 else self.ctx.target("painterly.painted", maps["size"], "rgba8")
+        draw_fullscreen(eng, self.relief, eng.fbo((painted,)), maps["size"],
+                        {**frame.uniforms, "u_relief": relief, "u_gloss": 0.18 * min(float(settings.relief), 1.0),
+                         "u_lod": lods[0], "u_underpaint": float(settings.underpaint) if underpaint else -1.0,
                          "u_paper": (*paper[:3], 0.0 if transparent else 1.0), "u_cos_edge": cos_edge,
                          "u_ppu": float(maps["ppu"])}, textures)
+        if factor > 1:
+            if self.upsample is None:
+                self.upsample = self.ctx.program(self.ctx.shader_path("relief.glsl"), {"UPSAMPLE": 1})
+            draw_fullscreen(eng, self.upsample, eng.fbo((out,)), frame.size, {"u_factor": factor},
+                            {"u_painted": painted})
         return out
 
     def _clear_depth(self, fbo) -> None:

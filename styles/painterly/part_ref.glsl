@@ -8,34 +8,50 @@
 // level `lod`), each from the level whose footprint is the spacing, with Gaussian
 // weights; a tap counts only where the G-buffer there shows the same object and
 // material (`ids0`), a normal within the crease angle of `n0` and a depth near the
-// tangent plane at `c` -- a normalised convolution over the part's own surface.  Falls
-// back to the plain mip level where no tap counts.
+// tangent plane at `c` -- a normalised convolution over the part's own surface.  Where
+// a ring of 8 taps at 2 sigma is all on the part (most of a surface) the plain mip
+// level is taken instead, and so where no tap counts.
 //
 // Needs, declared by the including shader: u_ref (premultiplied, mips), u_clip (view
 // normal, depth), u_ids (unless ONE_ID), PR_SIZE (the canvas size, vec2),
 // PR_COS_EDGE (float) and PR_PPU(depth) (canvas pixels per model unit at a depth).
 
+// whether the surface at c + off is the part at c (normal n0, depth d0, ids0)
+bool pr_same(vec2 c, vec2 off, vec3 n0, float d0, vec2 ids0, float ppu) {
+    vec2 q = c + off;
+    if (any(lessThan(q, vec2(0.0))) || any(greaterThanEqual(q, PR_SIZE))) return false;
+    ivec2 iq = ivec2(q);
+    vec4 g = texelFetch(u_clip, iq, 0);
+    if (g.w <= 0.0) return false;
+#if !ONE_ID
+    if (any(greaterThan(abs(texelFetch(u_ids, iq, 0).xy - ids0), vec2(0.5)))) return false;
+#endif
+    if (dot(normalize(g.xyz), n0) < PR_COS_EDGE) return false;
+    float expect = d0 + dot(n0.xy, off) / (max(n0.z, 0.2) * ppu);
+    return abs(g.w - expect) <= (0.5 * length(off) + 3.0) / ppu + 0.004 * d0;
+}
+
 vec4 part_ref(vec2 c, float lod, vec3 n0, float d0, vec2 ids0) {
     float sigma = 0.4 * exp2(lod);
+    float ppu = PR_PPU(d0);
+    // inside a part (the ring of taps at 2 sigma all on it) the mip level is the blur
+    bool inside = true;
+    for (int k = 0; k < 8 && inside; ++k) {
+        float a = 0.78539816 * float(k);
+        inside = pr_same(c, 2.0 * sigma * vec2(cos(a), sin(a)), n0, d0, ids0, ppu);
+    }
+    if (inside) {
+        vec4 r = textureLod(u_ref, c / PR_SIZE, lod);
+        return r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
+    }
     float tap = max(lod - 1.32, 0.0);                  // footprint 2^tap = sigma
     vec4 acc = vec4(0.0);
     float wsum = 0.0;
-    float ppu = PR_PPU(d0);
-    float nz = max(n0.z, 0.2);
     for (int j = -2; j <= 2; ++j) {
         for (int i = -2; i <= 2; ++i) {
             vec2 off = vec2(float(i), float(j)) * sigma;
+            if (!pr_same(c, off, n0, d0, ids0, ppu)) continue;
             vec2 q = c + off;
-            if (any(lessThan(q, vec2(0.0))) || any(greaterThanEqual(q, PR_SIZE))) continue;
-            ivec2 iq = ivec2(q);
-            vec4 g = texelFetch(u_clip, iq, 0);
-            if (g.w <= 0.0) continue;
-#if !ONE_ID
-            if (any(greaterThan(abs(texelFetch(u_ids, iq, 0).xy - ids0), vec2(0.5)))) continue;
-#endif
-            if (dot(normalize(g.xyz), n0) < PR_COS_EDGE) continue;
-            float expect = d0 + dot(n0.xy, off) / (nz * ppu);
-            if (abs(g.w - expect) > (0.5 * length(off) + 3.0) / ppu + 0.004 * d0) continue;
             float w = exp(-0.5 * float(i * i + j * j));
             vec4 r = textureLod(u_ref, q / PR_SIZE, tap);
             if (r.a <= 1e-3) continue;

@@ -7,8 +7,15 @@
 // upper left as a canvas on a wall -- brighter where the paint faces the light, darker
 // where it turns away, a little gloss on the ridges.  `u_relief` is the slope per unit
 // height and pixel (0: flat paint).
+// Drawn at the canvas size; with supersampling (UPSAMPLE) a second draw copies the
+// painting to the output's u_factor x u_factor blocks.
 #include "common.glsl"
-#if defined FRAGMENT_SHADER
+#if defined FRAGMENT_SHADER && defined UPSAMPLE
+uniform sampler2D u_painted;
+uniform int u_factor;
+out vec4 o_color;
+void main() { o_color = fetch(u_painted, pixel() / u_factor); }
+#elif defined FRAGMENT_SHADER
 uniform sampler2D canvas;
 uniform sampler2D u_height;       // height x coverage (premultiplied, over 0)
 uniform sampler2D u_clip;         // canvas size: view normal, depth
@@ -18,7 +25,6 @@ uniform sampler2D u_ids;          // canvas size: object, material
 #endif
 uniform float u_cos_edge;         // creases: where the normal turns by more
 uniform float u_ppu;              // canvas pixels per model unit at depth 1 (ortho: anywhere)
-uniform int u_factor;             // output (internal) pixels per canvas pixel
 uniform float u_lod;              // the underpainting's blur
 uniform float u_underpaint;       // 0..1; < 0: no underpainting (paper under the strokes)
 uniform vec4 u_paper;             // rgb, a = 0 on a transparent background
@@ -33,7 +39,7 @@ float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e
 vec2 size;
 #include "part_ref.glsl"
 void main() {
-    ivec2 p = pixel() / u_factor;
+    ivec2 p = pixel();
     size = vec2(textureSize(canvas, 0));
     vec4 c = fetch(canvas, p);
     vec4 base = vec4(u_paper.rgb * u_paper.a, u_paper.a);
@@ -44,7 +50,13 @@ void main() {
 #else
         vec2 ids = vec2(1.0);
 #endif
-        vec4 r = part_ref(vec2(p) + 0.5, u_lod, normalize(g.xyz), g.w, ids);
+        vec4 r;
+        if (c.a > 0.9) {        // the strokes all but cover it: the plain blur will do
+            r = textureLod(u_ref, (vec2(p) + 0.5) / size, u_lod);
+            r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
+        } else {
+            r = part_ref(vec2(p) + 0.5, u_lod, normalize(g.xyz), g.w, ids);
+        }
         if (r.a > 0.0) base = vec4(mix(u_paper.rgb, r.rgb, u_underpaint), 1.0);
     }
     vec4 pm = c + (1.0 - c.a) * base;
