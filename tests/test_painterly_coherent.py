@@ -221,3 +221,10 @@ def test_particles_are_seeded_area_weighted_and_shared_by_nearby_framings():
     ends = np.isclose(np.abs(p[:, 0]), 1.0)
     assert abs(ends.mean() - 2.0 / box.area) < 0.03
     assert quantised_density(100.0) == quantised_density(102.0) != quantised_density(115.0)
+    # a denser set holds the sparser one, in the same paint order: single views framed
+    # a density step apart share most strokes instead of painting anew
+    small = sample_surface(box.vertices, box.vertex_normals, box.faces, [200], seed=3).data
+    large = sample_surface(box.vertices, box.vertex_normals, box.faces, [220], seed=3).data
+    rows = {tuple(r): i for i, r in enumerate(large.tolist())}
+    where = [rows.get(tuple(r)) for r in small.tolist()]
+    assert None not in where and where == sorted(where)

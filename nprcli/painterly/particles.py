@@ -83,8 +83,12 @@ def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.nda
     for layer, n in enumerate(counts):
         rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 0x9A27, layer])
         n = int(n)
-        face = np.minimum(np.searchsorted(cdf, rng.random(n) * cdf[-1], side="right"), len(tri) - 1)
-        u, v = rng.random(n), rng.random(n)
+        # one row of random numbers per particle, drawn in one call: the first m
+        # particles of a set of n are those of a set of m (prefix-stable), so framings
+        # whose densities differ by a step share most of their strokes
+        draws = rng.random((n, 5))
+        face = np.minimum(np.searchsorted(cdf, draws[:, 0] * cdf[-1], side="right"), len(tri) - 1)
+        u, v = draws[:, 1], draws[:, 2]
         flip = u + v > 1.0
         u, v = np.where(flip, 1.0 - u, u), np.where(flip, 1.0 - v, v)
         w = 1.0 - u - v
@@ -95,8 +99,8 @@ def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.nda
         d = np.empty((n, 8), np.float32)
         d[:, 0:3], d[:, 3:6] = p, nn
         d[:, 6] = layer
-        d[:, 7] = rng.random(n)
-        parts.append(d[rng.permutation(n)])           # the layer's paint order
+        d[:, 7] = draws[:, 3]
+        parts.append(d[np.argsort(draws[:, 4], kind="stable")])   # the layer's paint order
     data = np.concatenate(parts) if parts else np.zeros((0, 8), np.float32)
     return ParticleSet(np.ascontiguousarray(data), tuple(int(n) for n in counts))
 
