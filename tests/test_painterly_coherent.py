@@ -228,3 +228,20 @@ def test_particles_are_seeded_area_weighted_and_shared_by_nearby_framings():
     rows = {tuple(r): i for i, r in enumerate(large.tolist())}
     where = [rows.get(tuple(r)) for r in small.tolist()]
     assert None not in where and where == sorted(where)
+
+
+def test_hidden_surface_does_not_thin_the_strokes(engine):
+    """Particles are spread over the whole surface; a mesh with much of it hidden (a box
+    inside a box, an engine's inner parts) gets more of them, measured on its first
+    frame, so about as many strokes show as on the visible surface alone."""
+    outer = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    inner = trimesh.creation.box(extents=(0.8, 0.8, 0.8))
+    alone = _renderer(from_trimesh(outer, name="alone"))
+    alone.render_frame(30.0, None, 0, over="turn")
+    nested = _renderer(from_trimesh(trimesh.util.concatenate([outer, inner]), name="nested"))
+    nested.render_frame(30.0, None, 0, over="turn")
+    a, n = (r.pipeline.passes[0].coherent for r in (alone, nested))
+    assert a.boost == 1.0 and n.boost > 1.0
+    assert 0.7 < n.strokes_drawn / a.strokes_drawn < 1.5, (n.strokes_drawn, a.strokes_drawn)
+    nested.render_frame(33.0, None, 1, over="turn")                 # fixed for the turn
+    assert n.boost > 1.0

@@ -31,7 +31,7 @@ import numpy as np
 from ..config import size_scale
 from ..core.frame import Frame, draw_fullscreen, set_uniforms
 from ..painterly.brush import brush_texture
-from ..painterly.particles import ParticleSet, mesh_particles
+from ..painterly.particles import ParticleSet, mesh_particles, quantised_density
 
 #: the stroke record (11 vec4 per stroke): 17 control points and the anchor, colour,
 #: (radius, control points, random, length in pixels)
@@ -42,6 +42,12 @@ _RECORD_BYTES = RECORD_FLOATS * 4
 MAX_POINTS = 17
 MAX_LAYERS = 4
 _SAMPLES = 2          # ribbon samples per spline segment (SAMPLES in particle_strokes.glsl)
+#: the fraction of a layer's particles that make strokes on a closed surface seen whole
+#: (half of it faces the viewer, and strokes fade out as their surface turns away): a
+#: mesh much of whose surface is hidden (an engine's inner parts) gets more particles,
+#: up to MAX_BOOST times, so as many strokes show on what is seen
+VISIBLE = 0.35
+MAX_BOOST = 4.0
 #: the built-in reference's name (``params.reference``)
 PAINT_REFERENCE = "paint"
 
@@ -380,6 +386,7 @@ class CoherentPainter:
         self.canvas = canvas
         self.gpu = canvas.gpu
         self.strokes_drawn = 0      # the last frame's stroke count (tests, benchmarks)
+        self.boost = 1.0            # the last frame's particle boost (see VISIBLE)
 
     @property
     def records(self):
@@ -394,10 +401,9 @@ class CoherentPainter:
 
         radii, r_px, lods = layer_lods(settings, maps)
         ppu = px_per_unit(frame.camera) / maps["scale"]      # size pixels per model unit
-        particles = mesh_particles(frame.mesh, ppu, radii, settings.f_grid, settings.density, seed,
-                                   settings.min_length, settings.max_length)
+        args = (tuple(radii), settings.f_grid, settings.density, seed, settings.min_length, settings.max_length)
+        particles = mesh_particles(frame.mesh, ppu, *args)
         gpu = self.gpu
-        gpu.bind(particles)
         size = maps["size"]
         pad = MAX_LAYERS - len(radii)
         cos_edge = math.cos(math.radians(min(max(settings.edge_angle, 0.0), 180.0)))
@@ -415,16 +421,41 @@ class CoherentPainter:
             "u_up_view": maps["up"], "u_side_view": maps["side"],
             "u_ppu": float(maps["ppu"]), "u_ppu_ref": float(maps["ppu_ref"]),
         }
-        maps["ref"].use(0)
-        maps["field"].use(1)
-        maps["clip"].use(2)
-        (maps["ids"] or maps["clip"]).use(3)
         set_uniforms(self.setup, {**values, "u_ref": 0, "u_field": 1, "u_clip": 2, "u_ids": 3})
-        query = gpu.primitives_query()
-        with query:
-            gpu.setup_vao(self.setup).transform(gpu.records, mode=moderngl.POINTS, vertices=len(particles))
-        count = int(query.primitives)
+
+        def grow(ps) -> int:
+            """The strokes of particle set ``ps`` in this frame, into the records; their count."""
+            gpu.bind(ps)
+            maps["ref"].use(0)
+            maps["field"].use(1)
+            maps["clip"].use(2)
+            (maps["ids"] or maps["clip"]).use(3)
+            query = gpu.primitives_query()
+            with query:
+                gpu.setup_vao(self.setup).transform(gpu.records, mode=moderngl.POINTS, vertices=len(ps))
+            return int(query.primitives)
+
+        def boost() -> float:
+            """How many times more particles the mesh needs so that as many strokes show
+            as on a closed, mostly visible surface (see VISIBLE): measured on the first
+            frame of a framing, then fixed, so the frames of a turn keep their set."""
+            n = grow(particles)
+            if n == 0 or particles.layer_counts[0] <= 0:
+                return 1.0
+            rec = np.frombuffer(gpu.records.read(n * _RECORD_BYTES), np.float32).reshape(n, RECORD_FLOATS)
+            first = float(np.count_nonzero(np.isclose(rec[:, 40], r_px[0]))) / particles.layer_counts[0]
+            if first >= 0.7 * VISIBLE:
+                return 1.0
+            b = min(MAX_BOOST, VISIBLE / max(first, 1e-3))
+            return float(2.0 ** (round(2.0 * math.log2(b)) / 2.0))
+
+        b = frame.mesh.derived(("painterly-visible", quantised_density(ppu), *args), boost)
+        if b > 1.0:
+            particles = mesh_particles(frame.mesh, ppu, radii, settings.f_grid, settings.density * b, seed,
+                                       settings.min_length, settings.max_length)
+        count = grow(particles)
         self.strokes_drawn = count
+        self.boost = b
         canvas = self.canvas.clear(maps)
         self.canvas.draw(maps, settings, canvas, count, max_steps + 1, frame.camera.orthographic)
         return self.canvas.finish(frame, maps, settings, canvas, out, paper, transparent)
