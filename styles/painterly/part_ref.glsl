@@ -9,8 +9,8 @@
 // weights; a tap counts only where the G-buffer there shows the same object and
 // material (`ids0`), a normal within the crease angle of `n0` and a depth near the
 // tangent plane at `c` -- a normalised convolution over the part's own surface.  Where
-// a ring of 8 taps at 2 sigma is all on the part (most of a surface) the plain mip
-// level is taken instead, and so where no tap counts.
+// a ring of 8 taps at 2 sigma is all on the part (most of a surface) a plain blur
+// (pr_blur) is taken instead, and so where no tap counts.
 //
 // Needs, declared by the including shader: u_ref (premultiplied, mips), u_clip (view
 // normal, depth), u_ids (unless ONE_ID), PR_SIZE (the canvas size, vec2),
@@ -31,6 +31,19 @@ bool pr_same(vec2 c, vec2 off, vec3 n0, float d0, vec2 ids0, float ppu) {
     return abs(g.w - expect) <= (0.5 * length(off) + 3.0) / ppu + 0.004 * d0;
 }
 
+// the reference at the blur of mip level `lod`, as a 3 x 3 binomial stencil of samples
+// two levels finer: a mip level alone shifts its blur with the object's position on its
+// texel grid (2^lod pixels), changing colours from frame to frame as the object turns
+vec4 pr_blur(vec2 c, float lod) {
+    float l = max(lod - 2.0, 0.0);
+    float d = 0.57 * exp2(lod);
+    vec4 acc = vec4(0.0);
+    for (int j = -1; j <= 1; ++j)
+        for (int i = -1; i <= 1; ++i)
+            acc += float((2 - abs(i)) * (2 - abs(j))) * textureLod(u_ref, (c + vec2(float(i), float(j)) * d) / PR_SIZE, l);
+    return acc.a > 1e-3 ? vec4(acc.rgb / acc.a, 1.0) : vec4(0.0);
+}
+
 vec4 part_ref(vec2 c, float lod, vec3 n0, float d0, vec2 ids0) {
     float sigma = 0.4 * exp2(lod);
     float ppu = PR_PPU(d0);
@@ -40,10 +53,7 @@ vec4 part_ref(vec2 c, float lod, vec3 n0, float d0, vec2 ids0) {
         float a = 0.78539816 * float(k);
         inside = pr_same(c, 2.0 * sigma * vec2(cos(a), sin(a)), n0, d0, ids0, ppu);
     }
-    if (inside) {
-        vec4 r = textureLod(u_ref, c / PR_SIZE, lod);
-        return r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
-    }
+    if (inside) return pr_blur(c, lod);
     float tap = max(lod - 1.32, 0.0);                  // footprint 2^tap = sigma
     vec4 acc = vec4(0.0);
     float wsum = 0.0;
@@ -59,9 +69,6 @@ vec4 part_ref(vec2 c, float lod, vec3 n0, float d0, vec2 ids0) {
             wsum += w;
         }
     }
-    if (wsum <= 1e-4) {
-        vec4 r = textureLod(u_ref, c / PR_SIZE, lod);
-        return r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
-    }
+    if (wsum <= 1e-4) return pr_blur(c, lod);
     return vec4(acc.rgb / wsum, 1.0);
 }

@@ -37,7 +37,7 @@ out vec2 v_off;               // across (pixels from the centre line), along (pi
 out vec4 v_surf;              // the centre line beside the fragment: view normal, depth
 out vec2 v_centre;            // ... its position
 flat out vec4 v_color;
-flat out vec4 v_misc;         // radius, length (pixels), random, 0
+flat out vec4 v_misc;         // radius, length (pixels), random, the anchor's distance along (pixels)
 flat out vec2 v_ids;
 
 vec2 P[17];
@@ -54,6 +54,13 @@ void main() {
     float R = s_misc.x;
     N = int(s_misc.y + 0.5);
     float L = N >= 2 ? max(s_misc.w, 0.0) : 0.0;
+    // the particle's control point: the brush texture is laid from it both ways, so it
+    // stays on the surface as the stroke's two halves change length with the view
+    int ia = 0;
+    for (int i = 0; i < 17; ++i) {
+        if (i < N && all(equal(P[i], anchor))) { ia = i; break; }
+    }
+    float a0 = N >= 2 ? float(ia) / float(N - 1) * L : 0.0;
     float half_w = R + 1.0;                         // incl. the antialiasing fringe
     int j = gl_VertexID / 2 - 1;                    // -1: start cap, then samples, then the tip
     float side = (gl_VertexID & 1) == 0 ? 1.0 : -1.0;
@@ -99,7 +106,7 @@ void main() {
     pos += nrm * side * half_w;
     v_off = vec2(side * half_w, along);
     v_color = s_color;
-    v_misc = vec4(R, L, s_misc.z, 0.0);
+    v_misc = vec4(R, L, s_misc.z, a0);
 #if !ONE_ID
     v_ids = texelFetch(u_ids, clamp(ivec2(anchor), ivec2(0), ivec2(u_size) - 1), 0).xy;
 #else
@@ -144,7 +151,7 @@ void main() {
     float t = clamp((a - (L - 0.3 * R)) / ((TIP + 0.3) * R), 0.0, 1.0);
     w *= pow(1.0 - t, 0.75);
     float across = clamp(0.5 + 0.5 * lat / max(w * R, 0.5), 0.0, 1.0);     // bristles converge in the tip
-    vec2 tuv = vec2(a / (7.0 * R) + rnd * 13.0, across);
+    vec2 tuv = vec2((a - v_misc.w) / (7.0 * R) + rnd * 13.0, across);
     vec4 b = texture(u_brush, tuv);
     w *= 1.0 + 0.16 * u_bristles * (b.a - 0.5);        // the edge wanders (b.a: the nearer edge's noise)
     float cov = clamp(w * R - abs(lat) + 0.5, 0.0, 1.0);

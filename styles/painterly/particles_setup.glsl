@@ -80,10 +80,21 @@ float scalar_at(vec2 px, float lod) {
     vec4 c = ref4(px, lod);
     return c.a > 1e-3 ? luminance(c.rgb / c.a) : 0.0;
 }
+// the gradient at the blur of mip level `lod`: a Sobel stencil h = 2^lod pixels wide
+// over samples two levels finer.  A mip level's texels are 2^lod pixels: sampled at that
+// level alone the blur shifts with the object's position on the texel grid, and the
+// direction of a long stroke with it, from frame to frame; the stencil of finer samples
+// is a blur that moves with the image.
 vec2 gradient_at(vec2 px, float lod) {
     float h = exp2(lod);
-    return vec2(scalar_at(px + vec2(h, 0.0), lod) - scalar_at(px - vec2(h, 0.0), lod),
-                scalar_at(px + vec2(0.0, h), lod) - scalar_at(px - vec2(0.0, h), lod)) / (2.0 * h);
+    float l = max(lod - 2.0, 0.0);
+    float s[9];
+    for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 3; ++i)
+            s[j * 3 + i] = scalar_at(px + vec2(float(i - 1), float(j - 1)) * h, l);
+    float gx = (s[2] - s[0]) + 2.0 * (s[5] - s[3]) + (s[8] - s[6]);
+    float gy = (s[6] - s[0]) + 2.0 * (s[7] - s[1]) + (s[8] - s[2]);
+    return vec2(gx, gy) / (8.0 * h);
 }
 // planar sections: the surface's intersection with planes square to the up axis
 vec2 section_dir(vec3 n) {
@@ -92,11 +103,16 @@ vec2 section_dir(vec3 n) {
     return length(t.xy) > 1e-4 ? normalize(t.xy) : vec2(0.8, 0.6);
 }
 // the stroke direction at a point: along the level sets of the field (its gradient
-// turned by 90 degrees, so the orientation is the same in every frame), the sections
-// where the field is flat at the brush's scale
+// turned by 90 degrees, so the orientation is the same in every frame), leaning to the
+// sections where the field changes by less than about SECTIONS over one radius.  The
+// sections are fixed on the surface; the level sets, traced in the image, drift a
+// little from frame to frame where the field is nearly flat, and a long stroke's end
+// with them (bunny at 2048^2, frames 3 degrees apart: band-pass correlation 0.52 with
+// 0.03, 0.57 with 0.1, 0.71 with the sections alone, which band the form)
+#define SECTIONS 0.1
 vec2 field_dir(vec2 px, float lod, float R, vec3 n) {
     vec2 g = gradient_at(px, lod) * R;
-    vec2 d = vec2(-g.y, g.x) + 0.03 * section_dir(n);
+    vec2 d = vec2(-g.y, g.x) + SECTIONS * section_dir(n);
     return length(d) > 1e-6 ? normalize(d) : vec2(0.8, 0.6);
 }
 float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
