@@ -34,7 +34,12 @@ bool pr_same(vec2 c, vec2 off, vec3 n0, float d0, vec2 ids0, float ppu) {
 // the reference at the blur of mip level `lod`, as a 3 x 3 binomial stencil of samples
 // two levels finer: a mip level alone shifts its blur with the object's position on its
 // texel grid (2^lod pixels), changing colours from frame to frame as the object turns
+// (PR_MIP_BLUR: the mip level alone -- the underpainting, where it hardly shows)
 vec4 pr_blur(vec2 c, float lod) {
+#ifdef PR_MIP_BLUR
+    vec4 m = textureLod(u_ref, c / PR_SIZE, lod);
+    return m.a > 1e-3 ? vec4(m.rgb / m.a, 1.0) : vec4(0.0);
+#endif
     float l = max(lod - 2.0, 0.0);
     float d = 0.57 * exp2(lod);
     vec4 acc = vec4(0.0);

@@ -36,6 +36,7 @@ float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e
 #define PR_SIZE size
 #define PR_COS_EDGE u_cos_edge
 #define PR_PPU(d) ppu_at(d)
+#define PR_MIP_BLUR 1
 vec2 size;
 #include "part_ref.glsl"
 void main() {
