@@ -176,7 +176,7 @@ void main() {
     vec3 base = col;
     if (layer > 0) {
         float e = 3.0 * 255.0 * length(col - part_ref(c, u_lod[layer - 1], n0, g.w, ids).rgb);
-        fade *= smoothstep(0.75 * u_threshold, 1.25 * u_threshold, e);
+        fade *= smoothstep(0.5 * u_threshold, 1.5 * u_threshold, e);
         if (fade < 0.02) return;
     }
     // colour jitter (the paper's j_h, j_s, j_v, j_r, j_g, j_b), fixed per particle
