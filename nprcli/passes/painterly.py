@@ -49,7 +49,7 @@ def _schema() -> dict:
                        "height, see render.pixel_sizes); the coherent painter uses the first four", (0.5, 256.0)),
         "threshold": param("float", 100.0, "T: colour error (0..255 scale) above which a finer brush paints "
                            "(planner: a grid cell's mean error; coherent: the reference's change between the "
-                           "brushes' blurs, strokes fading in over +-25 %)", (0.0, 1000.0)),
+                           "brushes' blurs, strokes fading in from T/2 to 3T/2)", (0.0, 1000.0)),
         "f_sigma": param("float", 0.5, "blur of the reference per layer: sigma = f_sigma * R", (0.0, 8.0)),
         "f_grid": param("float", 1.0, "spacing of stroke starts: f_grid * R (coherent: the particles' density "
                         "goes as 1 / sqrt(f_grid))", (0.1, 8.0)),

@@ -20,7 +20,7 @@
 // Colour: the reference blurred at sigma = f_sigma R under the particle over its own
 // part of the surface (part_ref.glsl), plus the style's jitter (fixed per particle).
 // Strokes fade in and out rather than pop: a finer layer's where the reference at its
-// scale departs from the coarser one's by about `threshold` (+-25 %), every stroke as
+// scale departs from the coarser one's by about `threshold` (T/2 .. 3T/2), every stroke as
 // its surface turns away (a threshold on the facing ratio fixed per particle, which
 // also keeps the density on screen even: a surface seen at a slant shows as many
 // particles per pixel as one seen square on).
