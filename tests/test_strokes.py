@@ -173,14 +173,17 @@ def test_taper_thins_the_ends():
     r = Renderer(mesh, "lines", size=(512, 512), ssaa=1, elevation=25.0, azimuth=35.0,
                  set=["params.taper=40", "params.line_width=6"])
     s = stroke_widths(r)
-    open_strokes = [k for k in range(len(s)) if not np.allclose(s.points[s.offsets[k]], s.points[s.offsets[k + 1] - 1])]
-    assert open_strokes
-    ends, mids = [], []
-    for k in open_strokes:
-        w = s.width[s.offsets[k]:s.offsets[k + 1]]
-        ends += [w[0], w[-1]]
-        mids.append(w.max())
-    assert np.mean(ends) < 0.5 * np.mean(mids)
+    first, last = s.offsets[:-1], s.offsets[1:] - 1
+    ends = np.r_[first, last]
+    gap = np.linalg.norm(s.points[ends][:, None] - s.points[ends][None], axis=2)
+    alone = (gap < 0.5).sum(axis=1) == 1               # no other stroke ends there: a free end
+    joint = ~alone
+    assert alone.any() and joint.any()
+    mids = np.array([s.width[a:b + 1].max() for a, b in zip(first, last)])
+    stroke = np.r_[np.arange(len(s)), np.arange(len(s))]
+    assert np.mean(s.width[ends[alone]]) < 0.5 * np.mean(mids[stroke[alone]])
+    # where strokes meet (the corners of the box) they keep their width
+    assert np.mean(s.width[ends[joint]]) > 0.9 * np.mean(mids[stroke[joint]])
 
 
 def test_light_weight_is_heavier_on_the_shadow_side(sphere_mesh):
@@ -221,3 +224,42 @@ def test_svg_has_the_widths_of_the_raster(sphere_mesh, tmp_path):
             assert raster == pytest.approx(wi, abs=1.6)
             checked += 1
     assert checked > 30
+
+
+def test_taper_leaves_long_straight_edges_full_black():
+    """A box edge is one stroke of two points: the taper thins its ends, not the whole of
+    it (the width is interpolated between the points), and box corners, where three
+    strokes meet, are joints, not ends."""
+    md = from_trimesh(trimesh.creation.box(extents=(1.6, 0.5, 1.0)))
+    r = Renderer(md, "lines", size=(256, 256), ssaa=1, elevation=25.0, azimuth=35.0,
+                 set=["params.taper=12", "params.line_width=8"])
+    img = gray(r)
+    cam = r.camera()
+    mv = cam.view_matrix() @ cam.model_matrix()
+    mvp = cam.projection_matrix() @ mv
+
+    def window(p):
+        p = np.atleast_2d(p)
+        clip = np.c_[p, np.ones(len(p))] @ mvp.T
+        xy = (clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * np.array([cam.width, cam.height])
+        return np.c_[xy[:, 0], cam.height - xy[:, 1]]              # image x, row
+
+    v = np.asarray(md.vertices, np.float64)
+    eye = cam.eye_in_model()
+    mesh = trimesh.Trimesh(v, np.asarray(md.faces), process=False)
+    front = np.einsum("ij,ij->i", mesh.face_normals, eye - mesh.triangles_center) > 0
+    drawn = 0
+    for (a, b), (f0, f1) in zip(mesh.face_adjacency_edges, mesh.face_adjacency):
+        n0, n1 = mesh.face_normals[f0], mesh.face_normals[f1]
+        if np.dot(n0, n1) > 0.5 or not (front[f0] or front[f1]):
+            continue                                   # a diagonal, or a hidden edge
+        drawn += 1
+        for t in (0.15, 0.3, 0.5, 0.7, 0.85):
+            x, y = window(v[a] + t * (v[b] - v[a]))[0]
+            i, j = int(round(y)), int(round(x))
+            assert img[i - 1:i + 2, j - 1:j + 2].min() < 0.25, (t, img[i - 1:i + 2, j - 1:j + 2].min())
+        for end in (v[a], v[b]):                       # corners are inked too
+            x, y = window(end)[0]
+            i, j = int(round(y)), int(round(x))
+            assert img[i - 1:i + 2, j - 1:j + 2].min() < 0.35
+    assert drawn == 9, drawn

@@ -231,13 +231,6 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     stroke_of = np.repeat(np.arange(len(types)), np.diff(offsets))
     base = np.asarray(widths, np.float64)[types] * ssaa
     w = base[stroke_of].copy()
-    taper = float(params["taper"]) * px
-    if taper > 0:
-        s, length = _arc(win, offsets)
-        ln = length[stroke_of]
-        t = np.minimum(np.minimum(s, ln - s) / np.minimum(taper, 0.5 * np.maximum(ln, 1e-9)), 1.0)
-        t = np.where(closed[stroke_of], 1.0, TAPER_MIN + (1.0 - TAPER_MIN) * np.sqrt(np.clip(t, 0.0, 1.0)))
-        w *= t
     k = float(params["weight_depth"])
     if k > 0:
         ref = float(np.linalg.norm(camera.eye()))
@@ -255,4 +248,92 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
         turn = np.arccos(np.clip(np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12), -1.0, 1.0))
         curvature = turn / np.maximum(0.5 * (l0 + l1), 1e-6)            # radians per internal pixel
         w *= 1.0 + k * np.minimum(1.0, curvature * 8.0 * px)
-    return Strokes(win, depth, w, strength.astype(np.float64), offsets, types)
+    strength = strength.astype(np.float64)
+    taper = float(params["taper"]) * px
+    if taper > 0:
+        # the width is interpolated linearly between a stroke's points: a long straight
+        # segment (a box edge is two points) would be thin all along between its two thin
+        # ends, so the ramps get points of their own first
+        free = _free_ends(pts, offsets)
+        win, depth, w, strength, offsets = _ramp_points(win, depth, w, strength, offsets, free, taper)
+        stroke_of = np.repeat(np.arange(len(types)), np.diff(offsets))
+        s, length = _arc(win, offsets)
+        ln = length[stroke_of]
+        ramp = _ramp_length(length, free, taper)[stroke_of]
+        t = np.minimum(np.where(free[stroke_of, 0], s / ramp, np.inf),
+                       np.where(free[stroke_of, 1], (ln - s) / ramp, np.inf))
+        t = TAPER_MIN + (1.0 - TAPER_MIN) * np.sqrt(np.clip(t, 0.0, 1.0))
+        w *= t
+    return Strokes(win, depth, w, strength, offsets, types)
+
+
+#: points per taper ramp, at arc lengths taper x (k / RAMP_POINTS)^2 from each end (the
+#: ramp's width grows as the square root of that distance)
+RAMP_POINTS = 5
+
+
+def _free_ends(pts: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(S, 2) bool: which ends (start, end) of each stroke are free -- no other stroke end
+    at the same model point.  Strokes that meet at a junction (the corner of a box, a
+    crease running into the contour) or close on themselves are not tapered there."""
+    ends = np.concatenate([pts[offsets[:-1]], pts[offsets[1:] - 1]])
+    _, inverse, counts = np.unique(ends, axis=0, return_inverse=True, return_counts=True)
+    return (counts[inverse.reshape(-1)] == 1).reshape(2, -1).T
+
+
+def _ramp_length(length: np.ndarray, free: np.ndarray, taper: float) -> np.ndarray:
+    """Per stroke: the taper ramp's length, ``taper`` or the part of a short stroke that
+    is its free ends' (half of it with two)."""
+    return np.maximum(np.minimum(taper, length / np.maximum(free.sum(axis=1), 1)), 1e-9)
+
+
+def _ramp_points(win, depth, width, strength, offsets, free, taper: float):
+    """Insert points along the taper ramps at the free ends (``free`` (S,2), see
+    :func:`_free_ends`) where the segments there are longer than the ramp's steps, so
+    the width follows the ramp and is full past it.  Returns the new (points, depth,
+    width, strength, offsets); the attributes are interpolated linearly (a ramp's step
+    is a few pixels)."""
+    n_strokes = len(offsets) - 1
+    s, length = _arc(win, offsets)
+    opened = np.flatnonzero(free.any(axis=1) & (length > 0))
+    if not len(opened):
+        return win, depth, width, strength, offsets
+    ramp = _ramp_length(length, free, taper)[opened]
+    frac = (np.arange(1, RAMP_POINTS + 1) / RAMP_POINTS) ** 2
+    a = (ramp[:, None] * frac[None, :])
+    arcs = np.concatenate([a, length[opened][:, None] - a], axis=1)        # (S, 2K)
+    wanted = np.repeat(free[opened], RAMP_POINTS, axis=1).ravel()
+    stroke = np.repeat(opened, arcs.shape[1])[wanted]
+    arcs = arcs.ravel()[wanted]
+    # the segment of each sample: global arc = stroke's start + arc, strokes one apart
+    gap = np.cumsum(np.r_[0.0, length[:-1] + 1.0])                        # start of each stroke
+    g = s + np.repeat(gap, np.diff(offsets))
+    x = gap[stroke] + arcs
+    hi = np.searchsorted(g, x, side="right")
+    hi = np.clip(hi, offsets[stroke] + 1, offsets[stroke + 1] - 1)
+    lo = hi - 1
+    seg_len = g[hi] - g[lo]
+    f = np.clip((x - g[lo]) / np.maximum(seg_len, 1e-12), 0.0, 1.0)
+    # only where the sample is away from the segment's ends (dense strokes get none)
+    step = np.repeat(ramp / RAMP_POINTS, 2 * RAMP_POINTS)[wanted]
+    far = (np.minimum(f, 1.0 - f) * seg_len > 0.25 * np.minimum(step, 4.0)) & (seg_len > 0)
+    if not far.any():
+        return win, depth, width, strength, offsets
+    lo, f, stroke = lo[far], f[far], stroke[far]
+    # unique insertions, in order along each segment
+    key = lo + f
+    order = np.argsort(key, kind="stable")
+    lo, f, stroke, key = lo[order], f[order], stroke[order], key[order]
+    uniq = np.r_[True, np.diff(key) > 1e-9]
+    lo, f, stroke, key = lo[uniq], f[uniq], stroke[uniq], key[uniq]
+
+    def lerp(v):
+        ff = f if v.ndim == 1 else f[:, None]
+        return v[lo] + (v[lo + 1] - v[lo]) * ff
+
+    all_key = np.r_[np.arange(len(win), dtype=np.float64), key]
+    order = np.argsort(all_key, kind="stable")
+    out = [np.concatenate([v, lerp(v)])[order] for v in (win, depth, width, strength)]
+    added = np.bincount(stroke, minlength=n_strokes)
+    new_offsets = offsets + np.r_[0, np.cumsum(added)]
+    return (*out, new_offsets.astype(np.int64))
