@@ -105,6 +105,30 @@ def test_silhouette_outlines_flat_faces_continuously(make):
     assert near[outline].mean() >= 0.95
 
 
+def sphere_pair() -> trimesh.Trimesh:
+    """A scan-like pair: a small noisy sphere just in front of a big one, so its
+    outline over the big one is an inner silhouette with a small depth step (a scan's
+    leg over its body)."""
+    a = trimesh.creation.icosphere(subdivisions=5, radius=1.0)
+    b = trimesh.creation.icosphere(subdivisions=4, radius=0.6)
+    b.apply_translation((0.8, -0.5, 1.35))
+    return noisy(trimesh.util.concatenate([a, b]))
+
+
+def test_silhouette_links_its_marks_into_lines():
+    """No specks or dashes along a noisy scan's outer and inner silhouettes, in any frame
+    of a turn: the marks are linked into lines and fragments shorter than a stroke go."""
+    r = Renderer(from_trimesh(sphere_pair(), name="pair"), "silhouette", size=(256, 256), elevation=10.0)
+    small = []
+    for az in (-20, -10, 0, 10, 20):
+        img = gray(r, azimuth=az)
+        lab, n = ndimage.label(img < 0.5, np.ones((3, 3)))
+        size = np.bincount(lab.ravel())[1:]
+        small.append(int((size < 8).sum()))             # under 30 px at 1024
+        assert n <= 3
+    assert sum(small) <= 3, small
+
+
 def test_silhouette_width_is_even_around_a_sphere(sphere_mesh):
     img = gray(Renderer(sphere_mesh, "silhouette", size=(512, 512), ssaa=2, set=["params.radius=2"]))
     widths = outline_widths(img)

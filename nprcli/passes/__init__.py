@@ -16,6 +16,7 @@ from ..core.passkind import PassKind
 PASS_KINDS: dict[str, str] = {
     "fullscreen": ".fullscreen:FullscreenPass",
     "dilate": ".dilate:DilatePass",
+    "link": ".link:LinkPass",
     "lines": ".lines:LinesPass",
     "suggestive": ".lines:SuggestivePass",
     "painterly": ".painterly:PainterlyPass",

@@ -15,6 +15,8 @@ uniform float u_smooth;
 uniform float u_depth_threshold;
 out vec4 o_edge;
 
+#define WEAK_MARK 0.4     // nprcli/passes/link.py: from 0.25 a candidate, from 0.75 certain
+
 // N.V at neighbour k if that pixel is on the same surface as the centre, else the
 // centre's (its coverage and depth are already gathered)
 float ndv_near(ivec2 q[9], float cov[9], float dep[9], int k, float zc, float gc) {
@@ -63,6 +65,10 @@ void main() {
         float gy = 0.5 * (abs(ndv_near(q, cov, dep, 1, zc, gc)) - abs(ndv_near(q, cov, dep, 7, zc, gc)));
         float dist = gc / max(length(vec2(gx, gy)), 1e-6);      // internal pixels to N.V = 0
         e = max(e, dist < 0.5 ? 1.0 : 0.0);      // one pixel thin; the widening antialiases
+        // Candidates (weak marks) for the link pass to join to the certain ones: depth
+        // steps of a quarter of the threshold, where a scan's inner silhouette over a
+        // near surface passes the test above only here and there (dashes, dot trains)
+        if (e < 0.5 && edge_step(jump * max(ndv, 0.05), 0.25 * u_depth_threshold) > 0.5) e = WEAK_MARK;
     }
     o_edge = vec4(clamp(e, 0.0, 1.0), 0.0, 0.0, 1.0);
 #endif
