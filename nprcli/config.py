@@ -368,6 +368,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "normal_threshold": Field("float", 0.5, "normal difference that makes an edge", 0.0, 4.0),
         "color_threshold": Field("float", 0.25, "intensity difference that makes an edge", 0.0, 4.0),
         "silhouette": Field("bool", True, "always outline the object against the background"),
+        "min_stroke": Field("float", 0.0, "outline lines shorter than this many pixels are not drawn (the specks "
+                            "a scan's bumps leave; 0 = all)", 0.0, 200.0),
         "depth_weight": Field("float", 1.0, "share of a depth edge in the outline (1 = an edge on its own)", 0.0, 2.0),
         "normal_weight": Field("float", 1.0, "share of a normal edge in the outline", 0.0, 2.0),
         "object_weight": Field("float", 1.0, "share of an object-id border in the outline", 0.0, 2.0),

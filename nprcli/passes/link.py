@@ -33,6 +33,8 @@ def link_marks(marks: np.ndarray, gap: int, min_length: float, strong: float = S
 
     cand = marks >= weak
     out = np.zeros(marks.shape, bool)
+    if min_length <= 0 and gap <= 0:
+        return cand
     rows, cols = np.flatnonzero(cand.any(axis=1)), np.flatnonzero(cand.any(axis=0))
     if not len(rows):
         return out
@@ -59,6 +61,21 @@ def link_marks(marks: np.ndarray, gap: int, min_length: float, strong: float = S
         kept |= closed & keep[lab]
     out[r0:r1, c0:c1] = kept
     return out
+
+
+def read_map(tex, size: tuple[int, int]) -> np.ndarray:
+    """(H, W, C) float32 0..1 of a texture of ``size`` (r8/rgba8 or float formats)."""
+    w, h = size
+    raw = np.frombuffer(tex.read(alignment=1), dtype=np.uint8 if tex.dtype == "f1" else
+                        (np.float16 if tex.dtype == "f2" else np.float32))
+    out = raw.reshape(h, w, tex.components).astype(np.float32)
+    return out / 255.0 if tex.dtype == "f1" else out
+
+
+def write_map(tex, values: np.ndarray) -> None:
+    """Write (H, W, C) values 0..1 into an 8-bit texture."""
+    data = np.clip(np.rint(values * 255.0), 0, 255).astype(np.uint8)
+    tex.write(np.ascontiguousarray(data).tobytes(), alignment=1)
 
 
 class LinkPass(PassKind):
@@ -89,16 +106,10 @@ class LinkPass(PassKind):
 
     def run(self, frame: Frame) -> None:
         src = self.input(frame, self.source)
-        w, h = frame.size
-        comps = src.components
-        raw = np.frombuffer(src.read(alignment=1), dtype=np.uint8 if src.dtype == "f1" else np.float32)
-        marks = raw.reshape(h, w, comps)[..., 0]
-        if marks.dtype == np.uint8:
-            marks = marks.astype(np.float32) / 255.0
+        marks = read_map(src, frame.size)[..., 0]
         scale = frame.px                  # internal pixels per size pixel
         gap = int(round(self.gap * scale)) if self.gap > 0 else 0
         lines = link_marks(marks, gap, self.min_stroke * scale)
         out = self.ctx.output_target(frame.size)
-        data = lines.astype(np.uint8) * 255
-        out.write(np.ascontiguousarray(data).tobytes(), alignment=1)
+        write_map(out, lines[..., None].astype(np.float32))
         frame.targets[self.output] = out

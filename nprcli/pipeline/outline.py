@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import EDGE_ATTRIBUTES
-from ..core.passkind import PassSpec
+from ..core.passkind import PassKind, PassSpec
 from ..passes.fullscreen import FullscreenPass
 
 
@@ -22,6 +22,38 @@ class _OutputSizePass(FullscreenPass):
 
     def target_size(self, frame):
         return frame.out_size
+
+
+class _LinkEdges(PassKind):
+    """The edge map's lines shorter than ``outline.min_stroke`` dropped (each channel on
+    its own; :func:`nprcli.passes.link.link_marks` with no gap): the specks and dashes a
+    scan's bumps leave along its rims, which pop in and out as it turns."""
+
+    def __init__(self, ctx, min_stroke: float, output_size: bool) -> None:
+        super().__init__(ctx)
+        self.min_stroke = min_stroke
+        self.output_size = output_size
+
+    def run(self, frame) -> None:
+        from scipy import ndimage
+
+        from ..passes.link import link_marks, read_map, write_map
+
+        src = self.input(frame, "outline.edges")
+        size = frame.out_size if self.output_size else frame.size
+        px = frame.px / frame.ssaa if self.output_size else frame.px      # map pixels per size pixel
+        edges = read_map(src, size)
+        for c in range(min(2, edges.shape[2])):
+            ch = edges[..., c]
+            if ch.any():
+                # soft values stay as found; a line's pixel count is its length x its width
+                # (R: edges marked on both sides, G: on one)
+                thick = 1 if c == 1 else 2
+                core = link_marks(ch, 0, self.min_stroke * px * thick, strong=0.5, weak=0.5)
+                ch *= ndimage.binary_dilation(core, np.ones((3, 3), bool))    # with its soft fringe
+        out = self.ctx.output_target(size)
+        write_map(out, edges)
+        frame.targets[self.output] = out
 
 
 def at_output(outline: dict, ssaa: int) -> bool:
@@ -70,7 +102,9 @@ def outline_passes(make_ctx, outline: dict, px: float, ssaa: int, one_id: bool =
         defines.update(STRIDE=ssaa, ONE_SIDED=1)
     edges = PassSpec("outline-edges", shader="outline_edges.glsl", inputs=inputs, output="outline.edges",
                      format="rgba8" if output else "r8", defines=defines)
-    dist = PassSpec("outline-dist", shader="outline_dist_h.glsl", inputs={"edges": "outline.edges"},
+    linked = o["min_stroke"] > 0
+    dist = PassSpec("outline-dist", shader="outline_dist_h.glsl",
+                    inputs={"edges": "outline.linked" if linked else "outline.edges"},
                     output="outline.dist", format="rg16f" if output else "r16f", defines={"RADIUS": radius})
     kind = _OutputSizePass if output else FullscreenPass
     passes = [
@@ -78,8 +112,12 @@ def outline_passes(make_ctx, outline: dict, px: float, ssaa: int, one_id: bool =
             "u_depth_threshold": o["depth_threshold"], "u_normal_threshold": o["normal_threshold"],
             "u_color_threshold": o["color_threshold"],
             **{f"u_{a}_weight": o[f"{a}_weight"] for a in EDGE_ATTRIBUTES}}),
-        kind(make_ctx(dist)),
     ]
+    if linked:
+        link = PassSpec("outline-link", kind="link", inputs={"edges": "outline.edges"}, output="outline.linked",
+                        format=edges.format)
+        passes.append(_LinkEdges(make_ctx(link), float(o["min_stroke"]), output))
+    passes.append(kind(make_ctx(dist)))
     if not output:            # at output size the final resolve composites (final_defines)
         comp = PassSpec("outline-composite", shader="outline_composite.glsl",
                         inputs={"src": "out", "dist_h": "outline.dist"}, output="out", defines={"RADIUS": radius})
