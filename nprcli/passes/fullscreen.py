@@ -13,9 +13,19 @@ from ..core.targets import is_gbuffer
 
 class FullscreenPass(PassKind):
     """Spec: ``shader`` (a file of the style), ``inputs`` (sampler -> target), ``output``,
-    ``format``, ``defines``.  ``uniforms``: extra values for the pipeline's own passes."""
+    ``format``, ``defines``, ``resolution`` (``"internal"``, the default, or ``"output"``:
+    the target has the output size, a quarter of the pixels at 2x2 supersampling, for a
+    smooth quantity the next pass interpolates; the shader reads the supersampled inputs
+    at ``u_ssaa`` times its pixel).  ``uniforms``: extra values for the pipeline's own
+    passes."""
 
     receives_param_uniforms = True
+    spec_keys = ("resolution",)
+
+    @classmethod
+    def check_spec(cls, spec) -> None:
+        if spec.options.get("resolution", "internal") not in ("internal", "output"):
+            raise ValueError(f"pass {spec.name!r}: resolution must be \"internal\" or \"output\"")
 
     def __init__(self, ctx: PassContext, uniforms: Mapping[str, Any] | None = None) -> None:
         super().__init__(ctx)
@@ -30,8 +40,9 @@ class FullscreenPass(PassKind):
         return {t for t in self.active_inputs.values() if is_gbuffer(t)}
 
     def target_size(self, frame: Frame) -> tuple[int, int]:
-        """The size of the target this pass writes (the frame's internal size)."""
-        return frame.size
+        """The size of the target this pass writes (the frame's internal size, or its
+        output size with ``resolution = "output"``)."""
+        return frame.out_size if self.spec.options.get("resolution") == "output" else frame.size
 
     def run(self, frame: Frame) -> None:
         ctx = self.ctx
@@ -47,4 +58,8 @@ class FullscreenPass(PassKind):
         if any(tex is out for tex in textures.values()):
             out = ctx.output_target(size, alternate=True)   # never read and write one texture
         draw_fullscreen(ctx.engine, self.program, ctx.engine.fbo((out,)), size, values, textures)
+        if size != frame.size:
+            import moderngl
+
+            out.filter = (moderngl.LINEAR, moderngl.LINEAR)     # read interpolated, at the internal size
         frame.targets[self.output] = out

@@ -27,55 +27,73 @@ STRONG, WEAK = 0.75, 0.25
 def link_marks(marks: np.ndarray, gap: int, min_length: float, strong: float = STRONG,
                weak: float = WEAK) -> np.ndarray:
     """(H, W) bool: the lines of ``marks`` (H, W, values 0..1) that hold a strong mark and
-    are at least ``min_length`` pixels long, marks closer than ``gap`` pixels linked and
-    the gaps between them closed."""
-    from scipy import ndimage
+    are at least ``min_length`` pixels long, marks up to ``gap`` pixels apart linked and
+    the gaps between them closed by straight runs of pixels.
 
+    Works on the marks' pixels, not the image: marks are one pixel thin, a few
+    thousand of a frame's millions."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if marks.dtype == np.uint8:                 # 8-bit maps as read back: thresholds in 1/255
+        strong, weak = strong * 255.0, weak * 255.0
     cand = marks >= weak
-    out = np.zeros(marks.shape, bool)
     if min_length <= 0 and gap <= 0:
         return cand
-    rows, cols = np.flatnonzero(cand.any(axis=1)), np.flatnonzero(cand.any(axis=0))
-    if not len(rows):
-        return out
-    pad = gap + 1
-    r0, r1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, marks.shape[0])
-    c0, c1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, marks.shape[1])
-    cand = cand[r0:r1, c0:c1]
-    hard = marks[r0:r1, c0:c1] >= strong
-    eight = np.ones((3, 3), bool)
-    # marks within `gap` pixels of each other are one line: dilate by half of it (twice
-    # that bridges the gap), then label
-    reach = ndimage.binary_dilation(cand, eight, iterations=(gap + 1) // 2) if gap > 0 else cand
-    lab, n = ndimage.label(reach, eight)
+    out = np.zeros(marks.shape, bool)
+    ys, xs = np.nonzero(cand)
+    n = len(ys)
     if n == 0:
         return out
-    length = np.bincount(lab[cand], minlength=n + 1)   # marks are one pixel thin: their count
-    held = np.bincount(lab[hard], minlength=n + 1) > 0
-    keep = held & (length >= min_length)
-    keep[0] = False
-    kept = cand & keep[lab]
-    if gap > 0 and kept.any():
-        # close the gaps between a kept line's marks (a closing keeps a thin line thin)
-        closed = ndimage.binary_closing(kept, eight, iterations=(gap + 1) // 2, border_value=0)
-        kept |= closed & keep[lab]
-    out[r0:r1, c0:c1] = kept
+    pts = np.c_[xs, ys].astype(np.float64)
+    hard = marks[ys, xs] >= strong
+    tree = cKDTree(pts)
+    pairs = tree.query_pairs(gap + 1.5, output_type="ndarray")       # up to `gap` empty pixels between
+    d = np.linalg.norm(pts[pairs[:, 0]] - pts[pairs[:, 1]], axis=1) if len(pairs) else np.zeros(0)
+
+    def components(p):
+        g = coo_matrix((np.ones(len(p)), (p[:, 0], p[:, 1])), shape=(n, n))
+        return connected_components(g, directed=False)[1]
+
+    lab = components(pairs)                 # marks within `gap` of each other: one line
+    length = np.bincount(lab)               # marks are one pixel thin: their count
+    held = np.bincount(lab, weights=hard) > 0
+    keep = (held & (length >= min_length))[lab]
+    out[ys[keep], xs[keep]] = True
+    if gap > 0 and len(pairs):
+        # the gaps: the shortest pair of marks between two touching runs of one kept line
+        touch = d <= 1.5
+        run = components(pairs[touch])
+        a, b = pairs[:, 0], pairs[:, 1]
+        sel = np.flatnonzero(~touch & (run[a] != run[b]) & keep[a])
+        if len(sel):
+            lo, hi = np.minimum(run[a[sel]], run[b[sel]]), np.maximum(run[a[sel]], run[b[sel]])
+            order = np.lexsort((d[sel], hi, lo))
+            sel, lo, hi = sel[order], lo[order], hi[order]
+            first = np.r_[True, (lo[1:] != lo[:-1]) | (hi[1:] != hi[:-1])]
+            sel = sel[first]
+            steps = np.ceil(d[sel]).astype(np.int64) + 1
+            t = np.arange(steps.sum()) - np.repeat(np.cumsum(steps) - steps, steps)
+            t = t / np.repeat(steps - 1, steps)
+            p0, p1 = pts[a[sel]], pts[b[sel]]
+            q = np.repeat(p0, steps, axis=0) + (np.repeat(p1 - p0, steps, axis=0) * t[:, None])
+            q = np.rint(q).astype(np.int64)
+            out[q[:, 1], q[:, 0]] = True
     return out
 
 
 def read_map(tex, size: tuple[int, int]) -> np.ndarray:
-    """(H, W, C) float32 0..1 of a texture of ``size`` (r8/rgba8 or float formats)."""
+    """(H, W, C) of an 8-bit texture of ``size``, as it is stored (uint8, 255 = 1)."""
     w, h = size
-    raw = np.frombuffer(tex.read(alignment=1), dtype=np.uint8 if tex.dtype == "f1" else
-                        (np.float16 if tex.dtype == "f2" else np.float32))
-    out = raw.reshape(h, w, tex.components).astype(np.float32)
-    return out / 255.0 if tex.dtype == "f1" else out
+    if tex.dtype != "f1":
+        raise ValueError("link maps are 8-bit")
+    return np.frombuffer(tex.read(alignment=1), dtype=np.uint8).reshape(h, w, tex.components).copy()
 
 
 def write_map(tex, values: np.ndarray) -> None:
-    """Write (H, W, C) values 0..1 into an 8-bit texture."""
-    data = np.clip(np.rint(values * 255.0), 0, 255).astype(np.uint8)
-    tex.write(np.ascontiguousarray(data).tobytes(), alignment=1)
+    """Write (H, W, C) uint8 values into an 8-bit texture."""
+    tex.write(np.ascontiguousarray(values, dtype=np.uint8).tobytes(), alignment=1)
 
 
 class LinkPass(PassKind):
@@ -111,5 +129,5 @@ class LinkPass(PassKind):
         gap = int(round(self.gap * scale)) if self.gap > 0 else 0
         lines = link_marks(marks, gap, self.min_stroke * scale)
         out = self.ctx.output_target(frame.size)
-        write_map(out, lines[..., None].astype(np.float32))
+        write_map(out, lines[..., None].astype(np.uint8) * 255)
         frame.targets[self.output] = out

@@ -50,7 +50,7 @@ class _LinkEdges(PassKind):
                 # (R: edges marked on both sides, G: on one)
                 thick = 1 if c == 1 else 2
                 core = link_marks(ch, 0, self.min_stroke * px * thick, strong=0.5, weak=0.5)
-                ch *= ndimage.binary_dilation(core, np.ones((3, 3), bool))    # with its soft fringe
+                ch[~ndimage.binary_dilation(core, np.ones((3, 3), bool))] = 0    # with its soft fringe
         out = self.ctx.output_target(size)
         write_map(out, edges)
         frame.targets[self.output] = out
