@@ -389,3 +389,54 @@ def test_view_independent_lines_are_chained_once_per_mesh(monkeypatch):
     types = len(np.unique(r.pipeline.passes[-1].last.lines.types))
     assert len(calls) == 4 * types and per_view < len(calls)  # the static types chained once
     assert min(img.min() for img in fresh) < 64
+
+
+def nested_boxes() -> trimesh.Trimesh:
+    """An assembly seen through its casing: three closed boxes, one inside the other."""
+    return trimesh.util.concatenate([trimesh.creation.box(extents=(1.6 * s, 1.0 * s, 1.2 * s))
+                                     for s in (1.0, 0.7, 0.4)])
+
+
+def edge_ink(img: np.ndarray, r: Renderer, box: trimesh.Trimesh, front: bool) -> float:
+    """Fraction of points along the edges of ``box`` (its front-facing edges, or its
+    back ones) with ink within a pixel."""
+    cam = r.camera()
+    mvp = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+    eye = cam.eye_in_model()
+    facing = np.einsum("ij,ij->i", box.face_normals, eye - box.triangles_center) > 0
+    hits = []
+    for (a, b), (f0, f1) in zip(box.face_adjacency_edges, box.face_adjacency):
+        if np.dot(box.face_normals[f0], box.face_normals[f1]) > 0.5:
+            continue                                   # a diagonal of a face
+        if (facing[f0] or facing[f1]) != front:
+            continue
+        for t in np.linspace(0.2, 0.8, 25):
+            p = box.vertices[a] + t * (box.vertices[b] - box.vertices[a])
+            clip = mvp @ np.r_[p, 1.0]
+            x, y = (clip[:2] / clip[3] * 0.5 + 0.5) * np.array([cam.width, cam.height])
+            i, j = int(round(cam.height - y)), int(round(x))
+            hits.append(img[i - 1:i + 2, j - 1:j + 2].min() < 0.9)
+    return float(np.mean(hits))
+
+
+def test_hidden_lines_stop_at_one_level_of_quantitative_invisibility():
+    """Dashed hidden lines show what lies behind one wall (the casing's back edges, the
+    middle box's front) but not the inner parts seen through several: no speckle cloud
+    of every inner part's edges."""
+    md = from_trimesh(nested_boxes(), name="nested")
+    whole = trimesh.Trimesh(np.asarray(md.vertices), np.asarray(md.faces), process=False)
+    parts = sorted(whole.split(only_watertight=False), key=lambda p: -p.extents.prod())
+    cam = dict(size=(256, 256), ssaa=1, projection="orthographic", azimuth=35.0, elevation=25.0)
+    qi1 = Renderer(md, "lines", set=['params.hidden="dashed"', "params.dash_length=6"], **cam)
+    every = Renderer(md, "lines", set=['params.hidden="dashed"', "params.dash_length=6",
+                                       "params.hidden_layers=0"], **cam)
+    img1, img0 = (np.asarray(r.render().convert("L")).astype(np.float64) / 255.0 for r in (qi1, every))
+    outer, middle, inner = parts
+    assert edge_ink(img1, qi1, outer, front=True) > 0.9          # visible
+    assert edge_ink(img1, qi1, outer, front=False) > 0.25        # behind one wall: dashed
+    assert edge_ink(img1, qi1, middle, front=True) > 0.35
+    assert edge_ink(img1, qi1, middle, front=False) < 0.2        # behind two: not drawn (ink
+    assert edge_ink(img1, qi1, inner, front=True) < 0.2          # near the lines they cross)
+    # drawn, all of them, when every hidden line is asked for
+    assert edge_ink(img0, every, inner, front=True) > 0.9
+    assert edge_ink(img0, every, middle, front=False) > 0.9

@@ -18,6 +18,10 @@ def common_params() -> dict[str, Field]:
                             "factors; see render.pixel_sizes)", (0.25, 32.0)),
         "hidden": param("choice", "off", "hidden lines: not drawn, drawn faint, or drawn dashed",
                         choices=HIDDEN_MODES),
+        "hidden_layers": param("int", 1, "hidden lines drawn behind at most this many front-facing surfaces "
+                               "(quantitative invisibility, Appel 1967: 1 = a part's back edges and what lies "
+                               "just behind one wall, not the inner parts of an assembly seen through several; "
+                               "0 = every hidden line)", (0, 1)),
         "hidden_alpha": param("float", 0.35, "opacity of hidden lines (faint and dashed)", (0.0, 1.0)),
         "hidden_width": param("float", 0.6, "width factor of hidden lines", (0.05, 1.0)),
         "dash_length": param("float", 6.0, "dash period of dashed hidden lines in pixels (half dash, half gap)",
@@ -37,6 +41,7 @@ class LineSettings:
     colors: tuple[tuple, ...]
     widths: tuple[float, ...]
     hidden: int                  # index into HIDDEN_MODES
+    hidden_layers: int           # 0: every hidden line; 1: quantitative invisibility 1 only
     hidden_alpha: float
     hidden_width: float
     dash_length: float           # output pixels
@@ -62,5 +67,6 @@ class LineSettings:
             colors.append(tuple(float(c) for c in col))
             widths.append(max(w * fac, 1.0) if fac > 0 else 0.0)
         return cls(tuple(enabled), tuple(colors), tuple(widths), HIDDEN_MODES.index(params["hidden"]),
+                   int(params.get("hidden_layers", 0)),
                    float(params["hidden_alpha"]), float(params["hidden_width"]),
                    max(float(params["dash_length"]) * scale, 1.0), float(params["depth_bias"]))

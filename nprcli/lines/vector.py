@@ -39,9 +39,10 @@ def visible_at(depth: np.ndarray, points: np.ndarray, z: np.ndarray, bias: float
     return z <= zmax + (zmax - zmin) + bias * z
 
 
-def _pieces(strokes, depth: np.ndarray, camera, depth_bias: float):
+def _pieces(strokes, depth: np.ndarray, camera, depth_bias: float, where: bool = False):
     """Every stroke segment cut into pieces about one internal pixel long: (segment
-    point index i0, piece j, pieces of its segment k, piece length, visible)."""
+    point index i0, piece j, pieces of its segment k, piece length, visible), and with
+    ``where`` each piece's midpoint and depth."""
     seg = strokes.segment_index()
     p, z = strokes.points, strokes.depth
     a, b = p[seg], p[seg + 1]
@@ -56,27 +57,46 @@ def _pieces(strokes, depth: np.ndarray, camera, depth_bias: float):
     z0, z1 = z[i0], z[i0 + 1]
     zm = z0 + (z1 - z0) * tm if camera.orthographic else 1.0 / (1.0 / z0 + (1.0 / z1 - 1.0 / z0) * tm)
     vis = visible_at(depth, mid, zm, depth_bias)
-    return piece_seg, i0, j, kk, (seg_len / k)[piece_seg], vis
+    out = (piece_seg, i0, j, kk, (seg_len / k)[piece_seg], vis)
+    return (*out, mid, zm) if where else out
+
+
+def second_layer_at(peel: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The shader's ``second_layer``: the farthest second-layer depth of the 3x3 pixels
+    around window points (K,2), none (0) counting as infinitely far."""
+    h, w = peel.shape
+    q = np.floor(points).astype(np.int64)
+    far = np.zeros(len(points))
+    for dj in (-1, 0, 1):
+        for di in (-1, 0, 1):
+            d = peel[np.clip(q[:, 1] + dj, 0, h - 1), np.clip(q[:, 0] + di, 0, w - 1)]
+            np.maximum(far, np.where(d <= 0.0, 1e30, d), out=far)
+    return far
 
 
 def short_hidden_segments(strokes, window_depth: np.ndarray, camera, depth_bias: float,
-                          min_length: float) -> np.ndarray:
-    """(S,) bool over ``strokes.segment_index()``: segments hidden all along that lie in a
-    hidden run of their stroke shorter than ``min_length`` internal pixels (fragments
-    that would draw as specks instead of dashes)."""
+                          min_length: float, second_layer: np.ndarray | None = None) -> np.ndarray:
+    """(S,) bool over ``strokes.segment_index()``: segments hidden all along that draw
+    nothing but hidden runs of their stroke shorter than ``min_length`` internal pixels
+    (fragments that would draw as specks instead of dashes).  With ``second_layer``
+    (the linear depth of the second front-facing layer, H x W, 0 = none) hidden pieces
+    behind it are not drawn (quantitative invisibility 2 or more) and end a run."""
     seg = strokes.segment_index()
     drop = np.zeros(len(seg), bool)
     if len(seg) == 0:
         return drop
     depth = linear_depth(window_depth, camera.projection_matrix(), camera.orthographic)
-    piece_seg, i0, _, _, plen, vis = _pieces(strokes, depth, camera, depth_bias)
+    piece_seg, i0, _, _, plen, vis, mid, zm = _pieces(strokes, depth, camera, depth_bias, True)
     stroke = strokes.point_stroke()[i0]
     hidden = ~vis
-    starts = hidden & ~(np.r_[False, hidden[:-1]] & (np.r_[-1, stroke[:-1]] == stroke))
-    run = np.cumsum(starts) - 1                       # run id of each hidden piece
-    run_len = np.bincount(run[hidden], weights=plen[hidden], minlength=int(starts.sum()))
-    short_piece = np.zeros(len(vis), bool)
-    short_piece[hidden] = run_len[run[hidden]] < min_length
+    drawn = hidden.copy()
+    if second_layer is not None:
+        drawn &= zm <= second_layer_at(second_layer, mid) * (1.0 + depth_bias)
+    starts = drawn & ~(np.r_[False, drawn[:-1]] & (np.r_[-1, stroke[:-1]] == stroke))
+    run = np.cumsum(starts) - 1                       # run id of each drawn hidden piece
+    run_len = np.bincount(run[drawn], weights=plen[drawn], minlength=int(starts.sum()))
+    short_piece = hidden.copy()
+    short_piece[drawn] = run_len[run[drawn]] < min_length
     all_short = np.bincount(piece_seg, weights=short_piece, minlength=len(seg)) == \
         np.bincount(piece_seg, minlength=len(seg))
     return all_short

@@ -146,6 +146,8 @@ class LinesPass(PassKind):
         lines_glsl = ctx.shader_path(None, "lines.glsl")
         self.composite = ctx.program(lines_glsl, {**line_defines, "LINES_COMPOSITE": 1})
         self.last: FrameLines | None = None
+        self._peel_program = None
+        self._peel_depth: dict = {}
         self._ahead = None
         self._begun = None
 
@@ -207,14 +209,16 @@ class LinesPass(PassKind):
         s, lines, strokes = self.view_strokes(frame)
         i = strokes.segment_index()
         zbuf = frame.targets[ZBUFFER]
+        peel = self._second_layer(frame, zbuf, s.depth_bias) if s.hidden and s.hidden_layers and len(i) else None
         if s.hidden and len(i):
             # hidden fragments shorter than a dash would draw as specks: drop them
             from ..lines.vector import short_hidden_segments
 
             w, h = frame.size
             raw = np.frombuffer(zbuf.read(), dtype="f4").reshape(h, w)
+            second = None if peel is None else np.frombuffer(peel.read(), dtype="f4").reshape(h, w)
             i = i[~short_hidden_segments(strokes, raw, frame.camera, s.depth_bias,
-                                         max(s.dash_length * frame.ssaa, 1.0))]
+                                         max(s.dash_length * frame.ssaa, 1.0), second)]
         n = len(i)
         data = np.empty((n, FLOATS_PER_SEGMENT), np.float32)
         data[:, 0:2] = strokes.points[i]
@@ -248,8 +252,11 @@ class LinesPass(PassKind):
                 "u_hidden_width": s.hidden_width,
                 "u_dash": max(s.dash_length * ssaa, 1.0),
                 "u_depth_bias": s.depth_bias,
+                "u_hidden_layers": s.hidden_layers if peel is not None else 0,
+                "u_peel": 1,
             })
             zbuf.use(0)
+            (peel if peel is not None else zbuf).use(1)
             set_uniforms(prog, values)
             ctx.enable(moderngl.BLEND)
             ctx.blend_equation = moderngl.MAX
@@ -270,6 +277,39 @@ class LinesPass(PassKind):
             frame.targets[self.output] = out
         self.last = FrameLines(mesh=mesh, camera=frame.camera.as_dict(), size=frame.size, ssaa=ssaa,
                                zbuffer=zbuf, lines=lines, strokes=strokes, settings=s)
+
+    def _second_layer(self, frame: Frame, zbuf, depth_bias: float):
+        """The linear depth of the nearest front-facing surface behind the visible one
+        (``styles/_include/peel.glsl``): the mesh drawn once more against its own depth."""
+        import moderngl
+
+        eng = self.ctx.engine
+        ctx = eng.ctx
+        if self._peel_program is None:
+            self._peel_program = self.ctx.program(self.ctx.shader_path(None, "peel.glsl"))
+        prog = self._peel_program
+        color = self.ctx.target("second-layer", frame.size, "r32f")
+        depth = self._peel_depth.get(frame.size)
+        if depth is None:
+            for old in self._peel_depth.values():
+                old.release()
+            self._peel_depth = {frame.size: ctx.depth_texture(frame.size)}
+            depth = self._peel_depth[frame.size]
+        fbo = eng.fbo((color,), depth)
+        fbo.use()
+        fbo.viewport = (0, 0, *frame.size)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        try:
+            zbuf.use(0)
+            set_uniforms(prog, {**frame.uniforms, "u_zbuffer": 0, "u_depth_bias": depth_bias})
+            vao = frame.mesh_gpu.vao(ctx, prog)
+            for first, count, _ in frame.mesh_gpu.groups:
+                eng.draw_triangles(vao, first, count)
+        finally:
+            ctx.disable(moderngl.DEPTH_TEST)
+        return color
 
     # -- vector output --------------------------------------------------------------
     def visible_strokes(self, mesh, camera) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:

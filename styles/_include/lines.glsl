@@ -89,7 +89,22 @@ uniform float u_hidden_alpha;
 uniform float u_hidden_width;    // factor on the width of hidden lines
 uniform float u_dash;            // dash period, internal pixels
 uniform float u_depth_bias;      // relative depth tolerance
+uniform int u_hidden_layers;     // hidden lines behind at most this many front-facing surfaces (0 = any)
+uniform sampler2D u_peel;        // linear depth of the second front-facing layer (peel.glsl; 0 = none)
 out vec4 o_color;
+
+// The farthest second-layer depth of the 3x3 pixels around q (none counts as
+// infinitely far): a hidden point behind it has two front-facing surfaces in front.
+float second_layer(ivec2 q) {
+    ivec2 size = textureSize(u_peel, 0);
+    float zmax = 0.0;
+    for (int j = -1; j <= 1; ++j)
+        for (int i = -1; i <= 1; ++i) {
+            float z = texelFetch(u_peel, clamp(q + ivec2(i, j), ivec2(0), size - 1), 0).x;
+            zmax = max(zmax, z <= 0.0 ? 1e30 : z);
+        }
+    return zmax;
+}
 
 // Window depth (0..1) -> linear view depth, from the projection matrix.
 float linear_depth(float w) {
@@ -134,6 +149,7 @@ void main() {
     float alpha = u_color[v_type].a * v_strength;
     if (z > visible_depth(ivec2(floor(c))) + u_depth_bias * z) {   // hidden
         if (u_hidden == 0) discard;
+        if (u_hidden_layers > 0 && z > second_layer(ivec2(floor(c))) * (1.0 + u_depth_bias)) discard;
         hw *= u_hidden_width;
         alpha *= u_hidden_alpha;
         if (u_hidden == 2) {
