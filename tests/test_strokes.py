@@ -250,6 +250,29 @@ def test_svg_has_the_widths_of_the_raster(sphere_mesh, tmp_path):
     assert checked > 30
 
 
+def box_edge_ink(r: Renderer, md, img: np.ndarray, ts=(0.15, 0.3, 0.5, 0.7, 0.85)) -> np.ndarray:
+    """(edges drawn, len(ts) + 2): the darkest grey within a pixel of points along each
+    of a box's drawn edges (a face front-facing; not the diagonals), then of its ends."""
+    cam = r.camera()
+    mvp = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+
+    def darkest(p):
+        clip = mvp @ np.r_[p, 1.0]
+        x, y = (clip[:2] / clip[3] * 0.5 + 0.5) * np.array([cam.width, cam.height])
+        i, j = int(round(cam.height - y)), int(round(x))
+        return img[i - 1:i + 2, j - 1:j + 2].min()
+
+    v = np.asarray(md.vertices, np.float64)
+    mesh = trimesh.Trimesh(v, np.asarray(md.faces), process=False)
+    front = np.einsum("ij,ij->i", mesh.face_normals, cam.eye_in_model() - mesh.triangles_center) > 0
+    rows = []
+    for (a, b), (f0, f1) in zip(mesh.face_adjacency_edges, mesh.face_adjacency):
+        if np.dot(mesh.face_normals[f0], mesh.face_normals[f1]) > 0.5 or not (front[f0] or front[f1]):
+            continue                                   # a diagonal, or a hidden edge
+        rows.append([darkest(v[a] + t * (v[b] - v[a])) for t in ts] + [darkest(v[a]), darkest(v[b])])
+    return np.array(rows)
+
+
 def test_taper_leaves_long_straight_edges_full_black():
     """A box edge is one stroke of two points: the taper thins its ends, not the whole of
     it (the width is interpolated between the points), and box corners, where three
@@ -257,33 +280,42 @@ def test_taper_leaves_long_straight_edges_full_black():
     md = from_trimesh(trimesh.creation.box(extents=(1.6, 0.5, 1.0)))
     r = Renderer(md, "lines", size=(256, 256), ssaa=1, elevation=25.0, azimuth=35.0,
                  set=["params.taper=12", "params.line_width=8"])
-    img = gray(r)
-    cam = r.camera()
-    mv = cam.view_matrix() @ cam.model_matrix()
-    mvp = cam.projection_matrix() @ mv
+    ink = box_edge_ink(r, md, gray(r))
+    assert len(ink) == 9
+    assert ink[:, :5].max() < 0.25, ink                # ink all along every edge
+    assert ink[:, 5:].max() < 0.35                     # and at the corners
 
-    def window(p):
-        p = np.atleast_2d(p)
-        clip = np.c_[p, np.ones(len(p))] @ mvp.T
-        xy = (clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * np.array([cam.width, cam.height])
-        return np.c_[xy[:, 0], cam.height - xy[:, 1]]              # image x, row
 
-    v = np.asarray(md.vertices, np.float64)
-    eye = cam.eye_in_model()
-    mesh = trimesh.Trimesh(v, np.asarray(md.faces), process=False)
-    front = np.einsum("ij,ij->i", mesh.face_normals, eye - mesh.triangles_center) > 0
-    drawn = 0
-    for (a, b), (f0, f1) in zip(mesh.face_adjacency_edges, mesh.face_adjacency):
-        n0, n1 = mesh.face_normals[f0], mesh.face_normals[f1]
-        if np.dot(n0, n1) > 0.5 or not (front[f0] or front[f1]):
-            continue                                   # a diagonal, or a hidden edge
-        drawn += 1
-        for t in (0.15, 0.3, 0.5, 0.7, 0.85):
-            x, y = window(v[a] + t * (v[b] - v[a]))[0]
-            i, j = int(round(y)), int(round(x))
-            assert img[i - 1:i + 2, j - 1:j + 2].min() < 0.25, (t, img[i - 1:i + 2, j - 1:j + 2].min())
-        for end in (v[a], v[b]):                       # corners are inked too
-            x, y = window(end)[0]
-            i, j = int(round(y)), int(round(x))
-            assert img[i - 1:i + 2, j - 1:j + 2].min() < 0.35
-    assert drawn == 9, drawn
+def interior_widths(s, lo=0.25, hi=0.75):
+    """Per stroke, the widths of its middle half (away from the taper), by arc length."""
+    arc = s.arc_length()
+    out = []
+    for k in range(len(s)):
+        a, b = s.offsets[k], s.offsets[k + 1]
+        ss = arc[a:b]
+        inner = (ss > lo * ss[-1]) & (ss < hi * ss[-1])
+        if inner.sum() >= 5:
+            out.append(s.width[a:b][inner])
+    return out
+
+
+def test_ink_curvature_weight_does_not_swell_jitter_into_bulbs():
+    """The curvature weight reads a curvature smoothed along the stroke: a scan's jittery
+    contour keeps an even width (without, every stroke has bulbs 1.4x its width)."""
+    mesh = from_trimesh(noisy(trimesh.creation.icosphere(subdivisions=5), 0.004), name="noisy-sphere")
+    r = Renderer(mesh, preset="ink", size=(256, 256), azimuth=20.0, elevation=35.0,
+                 set=["params.weight_light=0", "params.weight_depth=0"])
+    spikes = [w.max() / np.median(w) for w in interior_widths(stroke_widths(r))]
+    assert len(spikes) >= 5
+    assert np.median(spikes) < 1.1, np.round(spikes, 2)
+
+
+def test_ink_lit_creases_stay_full_black():
+    """The light weight thins the lit side, but never below min_width (at least an output
+    pixel): a box's lit creases are black lines, not grey hairlines."""
+    md = from_trimesh(trimesh.creation.box(extents=(1.6, 0.5, 1.0)))
+    r = Renderer(md, preset="ink", size=(256, 256), ssaa=1, elevation=25.0, azimuth=35.0,
+                 set=["light.direction=[0.3, 0.8, 0.5]"])
+    ink = box_edge_ink(r, md, gray(r), ts=(0.3, 0.4, 0.5, 0.6, 0.7))
+    assert len(ink) == 9
+    assert ink[:, :5].max() < 0.4, ink                # a one-pixel line: grey 0.5 and more without

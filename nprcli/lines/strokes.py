@@ -45,6 +45,9 @@ def stroke_params() -> dict[str, Field]:
         "smoothing": param("int", 2, "smoothing passes over the chained strokes on screen (corners are kept)",
                            (0, 20)),
         "min_stroke": param("float", 3.0, "strokes shorter than this many pixels are not drawn", (0.0, 100.0)),
+        "min_width": param("float", 0.0, "no stroke thinner than this many pixels (and one output pixel) but "
+                           "at its tapered ends, whatever the weights: full-black ink, not grey hairlines "
+                           "(0 = off)", (0.0, 16.0)),
     }
 
 
@@ -242,12 +245,12 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
         w *= np.clip(1.0 - k * ndotl, 0.05, 2.0)
     k = float(params["weight_curvature"])
     if k > 0:
-        prev, nxt = _neighbours(offsets, closed, len(win))
-        d0, d1 = win - win[prev], win[nxt] - win
-        l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
-        turn = np.arccos(np.clip(np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12), -1.0, 1.0))
-        curvature = turn / np.maximum(0.5 * (l0 + l1), 1e-6)            # radians per internal pixel
+        curvature = _smooth_curvature(win, offsets, closed, CURVATURE_SPAN * px)   # radians per internal px
         w *= 1.0 + k * np.minimum(1.0, curvature * 8.0 * px)
+    m = float(params["min_width"])
+    if m > 0:
+        # full-black ink: never thinner than this (at least an output pixel) but at the taper
+        w = np.maximum(w, max(m * px, float(ssaa)))
     strength = strength.astype(np.float64)
     taper = float(params["taper"]) * px
     if taper > 0:
@@ -265,6 +268,60 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
         t = TAPER_MIN + (1.0 - TAPER_MIN) * np.sqrt(np.clip(t, 0.0, 1.0))
         w *= t
     return Strokes(win, depth, w, strength, offsets, types)
+
+
+#: arc length (pixels at a 1024-px height) over which the curvature of the curvature
+#: weight is measured: the turn between the directions this far before and after a
+#: point, so the jitter of a scan's chain (and its ends) does not swell into bulbs
+CURVATURE_SPAN = 6.0
+
+
+def _smooth_curvature(win: np.ndarray, offsets: np.ndarray, closed: np.ndarray, span: float) -> np.ndarray:
+    """(M,) curvature per point in radians per pixel: the angle between the chords to the
+    points ``span`` pixels of arc before and after it, over their length; 0 nearer an
+    open end than ``span``."""
+    s, length = _arc(win, offsets)
+    stroke = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+    gap = np.cumsum(np.r_[0.0, length[:-1] + 1.0])
+    g = s + gap[stroke]
+    ln = length[stroke]
+    back, ahead = s - span, s + span
+    wrap = closed[stroke]
+    back = np.where(wrap, np.mod(back, np.maximum(ln, 1e-9)), np.maximum(back, 0.0))
+    ahead = np.where(wrap, np.mod(ahead, np.maximum(ln, 1e-9)), np.minimum(ahead, ln))
+
+    def at(arc):
+        x = gap[stroke] + arc
+        hi = np.clip(np.searchsorted(g, x, side="right"), offsets[stroke] + 1, offsets[stroke + 1] - 1)
+        lo = hi - 1
+        f = np.clip((x - g[lo]) / np.maximum(g[hi] - g[lo], 1e-12), 0.0, 1.0)
+        return win[lo] + (win[hi] - win[lo]) * f[:, None]
+
+    d0, d1 = win - at(back), at(ahead) - win
+    l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
+    cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
+    turn = np.where((l0 > 1e-9) & (l1 > 1e-9), np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+    # within `span` of an open end a chain's last jitter (a hook at a junction) would be
+    # all of the measure: none there
+    # (and a small closed loop, a bump's contour, is all bend: none there either)
+    inside = np.where(wrap, ln >= 4.0 * span, (s >= span) & (ln - s >= span))
+    k = turn / np.maximum(l0 + l1, 1e-6) * 2.0 * inside
+    # then averaged over 2 x span of arc each side: a cusp where the contour turns away
+    # (and the stroke ends, hidden) swells the line gently instead of into a bulb
+    seg = np.r_[0.0, np.linalg.norm(np.diff(win, axis=0), axis=1)]
+    seg[offsets[:-1]] = 0.0
+    c = np.cumsum(0.5 * (k + np.r_[0.0, k[:-1]]) * seg)           # integral of k along the arc
+    c = c - np.repeat(c[offsets[:-1]], np.diff(offsets))
+
+    def integral(arc):
+        x = gap[stroke] + np.clip(arc, 0.0, ln)
+        hi = np.clip(np.searchsorted(g, x, side="right"), offsets[stroke] + 1, offsets[stroke + 1] - 1)
+        lo = hi - 1
+        f = np.clip((x - g[lo]) / np.maximum(g[hi] - g[lo], 1e-12), 0.0, 1.0)
+        return c[lo] + (c[hi] - c[lo]) * f
+
+    a0, a1 = np.clip(s - 2.0 * span, 0.0, ln), np.clip(s + 2.0 * span, 0.0, ln)
+    return (integral(a1) - integral(a0)) / np.maximum(a1 - a0, 1e-6)
 
 
 #: points per taper ramp, at arc lengths taper x (k / RAMP_POINTS)^2 from each end (the
