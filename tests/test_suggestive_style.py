@@ -86,3 +86,34 @@ def test_threshold_is_scale_independent(engine):
         last = r.pipeline.passes[-1].last
         counts.append(int((last.types == SUGGESTIVE).sum()))
     assert counts[0] > 0 and counts[0] == counts[1]
+
+
+def _suggestive_near_contour(mesh, size=256, **cam):
+    """(suggestive stroke length, of it within 4 px at 1024 of the contour), output px."""
+    from scipy.spatial import cKDTree
+
+    from nprcli.lines.types import CONTOUR
+
+    r = Renderer(mesh, "suggestive", size=(size, size), ssaa=1, **cam)
+    r.render_frame()
+    st = r.pipeline.passes[-1].last.strokes
+    t = st.types[st.point_stroke()]
+    seg = st.segment_index()
+    length = np.linalg.norm(st.points[seg + 1] - st.points[seg], axis=1)
+    sug = t[seg] == SUGGESTIVE
+    if not (t == CONTOUR).any():
+        return float(length[sug].sum()), 0.0
+    d, _ = cKDTree(st.points[t == CONTOUR]).query(0.5 * (st.points[seg] + st.points[seg + 1]))
+    return float(length[sug].sum()), float(length[sug & (d < 4.0 * size / 1024)].sum())
+
+
+def test_suggestive_contours_do_not_double_a_scans_rim():
+    """Near a rim the suggestive contour and the contour are one line, drawn once."""
+    import trimesh
+
+    m = trimesh.creation.torus(1.0, 0.4, major_sections=96, minor_sections=48)
+    m.vertices = m.vertices + np.random.default_rng(3).normal(0.0, 0.004, m.vertices.shape)
+    total, near = _suggestive_near_contour(from_trimesh(m, name="noisy"), 512, azimuth=20.0, elevation=35.0)
+    assert total > 0
+    assert near <= 0.2 * total, (near, total)          # 0.32 of it without
+

@@ -284,7 +284,7 @@ def contour_segments(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarra
 def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature,
                         camera, *, threshold: float | None = None,
                         fade: float | None = None, highlights: bool = False,
-                        min_ndotv: float = 0.0) -> Lines:
+                        min_ndotv: float = 0.0, min_curvature: float = 0.0) -> Lines:
     """Suggestive contours (or, with ``highlights=True``, suggestive highlights).
 
     Per vertex, with ``v̂`` the unit view vector, ``u = v̂·d1``, ``v = v̂·d2``:
@@ -314,6 +314,10 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
     min_ndotv : float
         Triangles with any vertex at ``n·v <= min_ndotv`` are skipped, which keeps
         the lines off back faces and off the contour itself.  Default 0.
+    min_curvature : float
+        Dimensionless; triangles with a vertex of curvedness ``sqrt((k1² + k2²)/2)``
+        below ``min_curvature`` times the mesh's median curvedness are skipped: on a
+        nearly flat face the radial curvature's zero set is noise.  Default 0.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -326,6 +330,10 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
         num = -num
     front = ndotv > min_ndotv
     face_mask = front[f[:, 0]] & front[f[:, 1]] & front[f[:, 2]]   # (column ops: all(axis=1) is slow)
+    if min_curvature > 0:
+        c = np.sqrt(0.5 * (curv.k1 ** 2 + curv.k2 ** 2))
+        curved = c >= float(min_curvature) * float(np.median(c))
+        face_mask &= curved[f[:, 0]] & curved[f[:, 1]] & curved[f[:, 2]]
     # test t = num - thr * den: positive where the derivative test passes
     test = num - thr * ndotv
     lo, hi, t = _zero_crossings(f, kr, face_mask)

@@ -323,6 +323,12 @@ def _curvature_params() -> dict[str, Field]:
                         "steadier lines)", (0, 20)),
         "min_ndotv": param("float", 0.0, "draw suggestive lines only where every vertex of the triangle has "
                            "n.v above this (keeps them off the contour)", (0.0, 0.9)),
+        "contour_gap": param("float", 4.0, "suggestive lines closer than this many pixels to the contour on "
+                             "screen are not drawn: one line where the two meet, not a doubled or dashed pair "
+                             "(0 = off)", (0.0, 50.0)),
+        "min_curvature": param("float", 0.3, "no suggestive lines where the surface is flatter than this "
+                               "fraction of the mesh's median curvedness: a CAD part's nearly flat faces draw "
+                               "none, a scan keeps its folds (0 = off)", (0.0, 10.0)),
     }
 
 
@@ -350,7 +356,8 @@ class Suggestive(LineSource):
         mc = mesh_curvature(mesh, p.get("smooth", 3))
         lines = suggestive_segments(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64),
                                     mc, view, threshold=p.get("threshold"), fade=p.get("fade"),
-                                    highlights=cls.highlights, min_ndotv=p.get("min_ndotv", 0.0))
+                                    highlights=cls.highlights, min_ndotv=p.get("min_ndotv", 0.0),
+                                    min_curvature=p.get("min_curvature", 0.0))
         if not len(lines.points):
             return LineSet.empty()
         return LineSet.of(lines.points.astype(np.float64), np.full(len(lines.points), cls.types[0], np.int64),

@@ -195,6 +195,39 @@ def point_normals(mesh, points: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
+def _off_the_contour(lines, camera, size, gap: float):
+    """``lines`` without the suggestive-contour segments that run within ``gap`` internal
+    pixels of the contour on screen: near a rim the two are one line, drawn once (as the
+    contour), not a doubled or dashed pair."""
+    from ..lines.sources import LineSet
+    from .types import CONTOUR, SILHOUETTE, SUGGESTIVE
+
+    sugg = np.flatnonzero(lines.types == SUGGESTIVE)
+    rim = np.flatnonzero((lines.types == CONTOUR) | (lines.types == SILHOUETTE))
+    if not len(sugg) or not len(rim):
+        return lines
+    from scipy.spatial import cKDTree
+
+    mvp = camera.projection_matrix() @ camera.view_matrix() @ camera.model_matrix()
+
+    def window(p):
+        clip = np.c_[p, np.ones(len(p))] @ mvp.T
+        return clip[:, :2] / clip[:, 3:4] * 0.5 * np.array(size, np.float64)
+
+    seg = lines.segments[rim]
+    # the contour's segments are a pixel or two long: their ends and midpoints sample it
+    rim_pts = window(np.concatenate([seg[:, 0], seg[:, 1], seg.mean(axis=1)]))
+    ss = lines.segments[sugg]
+    probe = window(np.concatenate([ss[:, 0], ss[:, 1], ss.mean(axis=1)]))
+    d, _ = cKDTree(rim_pts).query(probe, distance_upper_bound=gap)
+    near = (d.reshape(3, -1) <= gap).all(axis=0)
+    if not near.any():
+        return lines
+    keep = np.ones(len(lines), bool)
+    keep[sugg[near]] = False
+    return LineSet(lines.segments[keep], lines.types[keep], lines.strength[keep], lines.edges[keep])
+
+
 def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: int, widths,
                   params, light_view: np.ndarray) -> Strokes:
     """The strokes of ``lines`` for ``camera`` at the internal ``size``.
@@ -202,6 +235,9 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     ``widths``: full width per type code in output pixels; ``px``: internal pixels per
     size pixel; ``params``: the pass's parameters (:func:`stroke_params`);
     ``light_view``: unit vector towards the light in view space."""
+    gap = float(params.get("contour_gap", 0.0)) * px
+    if gap > 0:
+        lines = _off_the_contour(lines, camera, size, gap)
     chained = _chain(lines, mesh)
     if chained is None:
         return Strokes.empty()
