@@ -13,19 +13,19 @@ from ..core.targets import is_gbuffer
 
 class FullscreenPass(PassKind):
     """Spec: ``shader`` (a file of the style), ``inputs`` (sampler -> target), ``output``,
-    ``format``, ``defines``, ``resolution`` (``"internal"``, the default, or ``"output"``:
-    the target has the output size, a quarter of the pixels at 2x2 supersampling, for a
-    smooth quantity the next pass interpolates; the shader reads the supersampled inputs
-    at ``u_ssaa`` times its pixel).  ``uniforms``: extra values for the pipeline's own
-    passes."""
+    ``format``, ``defines``, ``resolution`` (``"internal"``, the default, ``"output"``: the
+    target has the output size, a quarter of the pixels at 2x2 supersampling, or
+    ``"half"``: half the output size, for a smooth quantity the next pass interpolates;
+    the shader reads the supersampled inputs at ``u_ssaa`` (x 2) times its pixel).
+    ``uniforms``: extra values for the pipeline's own passes."""
 
     receives_param_uniforms = True
     spec_keys = ("resolution",)
 
     @classmethod
     def check_spec(cls, spec) -> None:
-        if spec.options.get("resolution", "internal") not in ("internal", "output"):
-            raise ValueError(f"pass {spec.name!r}: resolution must be \"internal\" or \"output\"")
+        if spec.options.get("resolution", "internal") not in ("internal", "output", "half"):
+            raise ValueError(f"pass {spec.name!r}: resolution must be \"internal\", \"output\" or \"half\"")
 
     def __init__(self, ctx: PassContext, uniforms: Mapping[str, Any] | None = None) -> None:
         super().__init__(ctx)
@@ -40,9 +40,13 @@ class FullscreenPass(PassKind):
         return {t for t in self.active_inputs.values() if is_gbuffer(t)}
 
     def target_size(self, frame: Frame) -> tuple[int, int]:
-        """The size of the target this pass writes (the frame's internal size, or its
-        output size with ``resolution = "output"``)."""
-        return frame.out_size if self.spec.options.get("resolution") == "output" else frame.size
+        """The size of the target this pass writes (the frame's internal size, its output
+        size with ``resolution = "output"``, half that with ``"half"``)."""
+        res = self.spec.options.get("resolution")
+        if res == "half":
+            w, h = frame.out_size
+            return max(1, w // 2), max(1, h // 2)
+        return frame.out_size if res == "output" else frame.size
 
     def run(self, frame: Frame) -> None:
         ctx = self.ctx
