@@ -105,6 +105,30 @@ def test_silhouette_outlines_flat_faces_continuously(make):
     assert near[outline].mean() >= 0.95
 
 
+def sphere_pair() -> trimesh.Trimesh:
+    """A scan-like pair: a small noisy sphere just in front of a big one, so its
+    outline over the big one is an inner silhouette with a small depth step (a scan's
+    leg over its body)."""
+    a = trimesh.creation.icosphere(subdivisions=5, radius=1.0)
+    b = trimesh.creation.icosphere(subdivisions=4, radius=0.6)
+    b.apply_translation((0.8, -0.5, 1.35))
+    return noisy(trimesh.util.concatenate([a, b]))
+
+
+def test_silhouette_links_its_marks_into_lines():
+    """No specks or dashes along a noisy scan's outer and inner silhouettes, in any frame
+    of a turn: the marks are linked into lines and fragments shorter than a stroke go."""
+    r = Renderer(from_trimesh(sphere_pair(), name="pair"), "silhouette", size=(256, 256), elevation=10.0)
+    small = []
+    for az in (-20, -10, 0, 10, 20):
+        img = gray(r, azimuth=az)
+        lab, n = ndimage.label(img < 0.5, np.ones((3, 3)))
+        size = np.bincount(lab.ravel())[1:]
+        small.append(int((size < 8).sum()))             # under 30 px at 1024
+        assert n <= 3
+    assert sum(small) <= 3, small
+
+
 def test_silhouette_width_is_even_around_a_sphere(sphere_mesh):
     img = gray(Renderer(sphere_mesh, "silhouette", size=(512, 512), ssaa=2, set=["params.radius=2"]))
     widths = outline_widths(img)
@@ -173,14 +197,17 @@ def test_taper_thins_the_ends():
     r = Renderer(mesh, "lines", size=(512, 512), ssaa=1, elevation=25.0, azimuth=35.0,
                  set=["params.taper=40", "params.line_width=6"])
     s = stroke_widths(r)
-    open_strokes = [k for k in range(len(s)) if not np.allclose(s.points[s.offsets[k]], s.points[s.offsets[k + 1] - 1])]
-    assert open_strokes
-    ends, mids = [], []
-    for k in open_strokes:
-        w = s.width[s.offsets[k]:s.offsets[k + 1]]
-        ends += [w[0], w[-1]]
-        mids.append(w.max())
-    assert np.mean(ends) < 0.5 * np.mean(mids)
+    first, last = s.offsets[:-1], s.offsets[1:] - 1
+    ends = np.r_[first, last]
+    gap = np.linalg.norm(s.points[ends][:, None] - s.points[ends][None], axis=2)
+    alone = (gap < 0.5).sum(axis=1) == 1               # no other stroke ends there: a free end
+    joint = ~alone
+    assert alone.any() and joint.any()
+    mids = np.array([s.width[a:b + 1].max() for a, b in zip(first, last)])
+    stroke = np.r_[np.arange(len(s)), np.arange(len(s))]
+    assert np.mean(s.width[ends[alone]]) < 0.5 * np.mean(mids[stroke[alone]])
+    # where strokes meet (the corners of the box) they keep their width
+    assert np.mean(s.width[ends[joint]]) > 0.9 * np.mean(mids[stroke[joint]])
 
 
 def test_light_weight_is_heavier_on_the_shadow_side(sphere_mesh):
@@ -221,3 +248,74 @@ def test_svg_has_the_widths_of_the_raster(sphere_mesh, tmp_path):
             assert raster == pytest.approx(wi, abs=1.6)
             checked += 1
     assert checked > 30
+
+
+def box_edge_ink(r: Renderer, md, img: np.ndarray, ts=(0.15, 0.3, 0.5, 0.7, 0.85)) -> np.ndarray:
+    """(edges drawn, len(ts) + 2): the darkest grey within a pixel of points along each
+    of a box's drawn edges (a face front-facing; not the diagonals), then of its ends."""
+    cam = r.camera()
+    mvp = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+
+    def darkest(p):
+        clip = mvp @ np.r_[p, 1.0]
+        x, y = (clip[:2] / clip[3] * 0.5 + 0.5) * np.array([cam.width, cam.height])
+        i, j = int(round(cam.height - y)), int(round(x))
+        return img[i - 1:i + 2, j - 1:j + 2].min()
+
+    v = np.asarray(md.vertices, np.float64)
+    mesh = trimesh.Trimesh(v, np.asarray(md.faces), process=False)
+    front = np.einsum("ij,ij->i", mesh.face_normals, cam.eye_in_model() - mesh.triangles_center) > 0
+    rows = []
+    for (a, b), (f0, f1) in zip(mesh.face_adjacency_edges, mesh.face_adjacency):
+        if np.dot(mesh.face_normals[f0], mesh.face_normals[f1]) > 0.5 or not (front[f0] or front[f1]):
+            continue                                   # a diagonal, or a hidden edge
+        rows.append([darkest(v[a] + t * (v[b] - v[a])) for t in ts] + [darkest(v[a]), darkest(v[b])])
+    return np.array(rows)
+
+
+def test_taper_leaves_long_straight_edges_full_black():
+    """A box edge is one stroke of two points: the taper thins its ends, not the whole of
+    it (the width is interpolated between the points), and box corners, where three
+    strokes meet, are joints, not ends."""
+    md = from_trimesh(trimesh.creation.box(extents=(1.6, 0.5, 1.0)))
+    r = Renderer(md, "lines", size=(256, 256), ssaa=1, elevation=25.0, azimuth=35.0,
+                 set=["params.taper=12", "params.line_width=8"])
+    ink = box_edge_ink(r, md, gray(r))
+    assert len(ink) == 9
+    assert ink[:, :5].max() < 0.25, ink                # ink all along every edge
+    assert ink[:, 5:].max() < 0.35                     # and at the corners
+
+
+def interior_widths(s, lo=0.25, hi=0.75):
+    """Per stroke, the widths of its middle half (away from the taper), by arc length."""
+    arc = s.arc_length()
+    out = []
+    for k in range(len(s)):
+        a, b = s.offsets[k], s.offsets[k + 1]
+        ss = arc[a:b]
+        inner = (ss > lo * ss[-1]) & (ss < hi * ss[-1])
+        if inner.sum() >= 5:
+            out.append(s.width[a:b][inner])
+    return out
+
+
+def test_ink_curvature_weight_does_not_swell_jitter_into_bulbs():
+    """The curvature weight reads a curvature smoothed along the stroke: a scan's jittery
+    contour keeps an even width (without, every stroke has bulbs 1.4x its width)."""
+    mesh = from_trimesh(noisy(trimesh.creation.icosphere(subdivisions=5), 0.004), name="noisy-sphere")
+    r = Renderer(mesh, preset="ink", size=(256, 256), azimuth=20.0, elevation=35.0,
+                 set=["params.weight_light=0", "params.weight_depth=0"])
+    spikes = [w.max() / np.median(w) for w in interior_widths(stroke_widths(r))]
+    assert len(spikes) >= 5
+    assert np.median(spikes) < 1.1, np.round(spikes, 2)
+
+
+def test_ink_lit_creases_stay_full_black():
+    """The light weight thins the lit side, but never below min_width (at least an output
+    pixel): a box's lit creases are black lines, not grey hairlines."""
+    md = from_trimesh(trimesh.creation.box(extents=(1.6, 0.5, 1.0)))
+    r = Renderer(md, preset="ink", size=(256, 256), ssaa=1, elevation=25.0, azimuth=35.0,
+                 set=["light.direction=[0.3, 0.8, 0.5]"])
+    ink = box_edge_ink(r, md, gray(r), ts=(0.3, 0.4, 0.5, 0.6, 0.7))
+    assert len(ink) == 9
+    assert ink[:, :5].max() < 0.4, ink                # a one-pixel line: grey 0.5 and more without

@@ -45,6 +45,9 @@ def stroke_params() -> dict[str, Field]:
         "smoothing": param("int", 2, "smoothing passes over the chained strokes on screen (corners are kept)",
                            (0, 20)),
         "min_stroke": param("float", 3.0, "strokes shorter than this many pixels are not drawn", (0.0, 100.0)),
+        "min_width": param("float", 0.0, "no stroke thinner than this many pixels (and one output pixel) but "
+                           "at its tapered ends, whatever the weights: full-black ink, not grey hairlines "
+                           "(0 = off)", (0.0, 16.0)),
     }
 
 
@@ -192,6 +195,39 @@ def point_normals(mesh, points: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
+def _off_the_contour(lines, camera, size, gap: float):
+    """``lines`` without the suggestive-contour segments that run within ``gap`` internal
+    pixels of the contour on screen: near a rim the two are one line, drawn once (as the
+    contour), not a doubled or dashed pair."""
+    from ..lines.sources import LineSet
+    from .types import CONTOUR, SILHOUETTE, SUGGESTIVE
+
+    sugg = np.flatnonzero(lines.types == SUGGESTIVE)
+    rim = np.flatnonzero((lines.types == CONTOUR) | (lines.types == SILHOUETTE))
+    if not len(sugg) or not len(rim):
+        return lines
+    from scipy.spatial import cKDTree
+
+    mvp = camera.projection_matrix() @ camera.view_matrix() @ camera.model_matrix()
+
+    def window(p):
+        clip = np.c_[p, np.ones(len(p))] @ mvp.T
+        return clip[:, :2] / clip[:, 3:4] * 0.5 * np.array(size, np.float64)
+
+    seg = lines.segments[rim]
+    # the contour's segments are a pixel or two long: their ends and midpoints sample it
+    rim_pts = window(np.concatenate([seg[:, 0], seg[:, 1], seg.mean(axis=1)]))
+    ss = lines.segments[sugg]
+    probe = window(np.concatenate([ss[:, 0], ss[:, 1], ss.mean(axis=1)]))
+    d, _ = cKDTree(rim_pts).query(probe, distance_upper_bound=gap)
+    near = (d.reshape(3, -1) <= gap).all(axis=0)
+    if not near.any():
+        return lines
+    keep = np.ones(len(lines), bool)
+    keep[sugg[near]] = False
+    return LineSet(lines.segments[keep], lines.types[keep], lines.strength[keep], lines.edges[keep])
+
+
 def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: int, widths,
                   params, light_view: np.ndarray) -> Strokes:
     """The strokes of ``lines`` for ``camera`` at the internal ``size``.
@@ -199,6 +235,9 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     ``widths``: full width per type code in output pixels; ``px``: internal pixels per
     size pixel; ``params``: the pass's parameters (:func:`stroke_params`);
     ``light_view``: unit vector towards the light in view space."""
+    gap = float(params.get("contour_gap", 0.0)) * px
+    if gap > 0:
+        lines = _off_the_contour(lines, camera, size, gap)
     chained = _chain(lines, mesh)
     if chained is None:
         return Strokes.empty()
@@ -231,13 +270,6 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     stroke_of = np.repeat(np.arange(len(types)), np.diff(offsets))
     base = np.asarray(widths, np.float64)[types] * ssaa
     w = base[stroke_of].copy()
-    taper = float(params["taper"]) * px
-    if taper > 0:
-        s, length = _arc(win, offsets)
-        ln = length[stroke_of]
-        t = np.minimum(np.minimum(s, ln - s) / np.minimum(taper, 0.5 * np.maximum(ln, 1e-9)), 1.0)
-        t = np.where(closed[stroke_of], 1.0, TAPER_MIN + (1.0 - TAPER_MIN) * np.sqrt(np.clip(t, 0.0, 1.0)))
-        w *= t
     k = float(params["weight_depth"])
     if k > 0:
         ref = float(np.linalg.norm(camera.eye()))
@@ -249,10 +281,152 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
         w *= np.clip(1.0 - k * ndotl, 0.05, 2.0)
     k = float(params["weight_curvature"])
     if k > 0:
-        prev, nxt = _neighbours(offsets, closed, len(win))
-        d0, d1 = win - win[prev], win[nxt] - win
-        l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
-        turn = np.arccos(np.clip(np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12), -1.0, 1.0))
-        curvature = turn / np.maximum(0.5 * (l0 + l1), 1e-6)            # radians per internal pixel
+        curvature = _smooth_curvature(win, offsets, closed, CURVATURE_SPAN * px)   # radians per internal px
         w *= 1.0 + k * np.minimum(1.0, curvature * 8.0 * px)
-    return Strokes(win, depth, w, strength.astype(np.float64), offsets, types)
+    m = float(params["min_width"])
+    if m > 0:
+        # full-black ink: never thinner than this (at least an output pixel) but at the taper
+        w = np.maximum(w, max(m * px, float(ssaa)))
+    strength = strength.astype(np.float64)
+    taper = float(params["taper"]) * px
+    if taper > 0:
+        # the width is interpolated linearly between a stroke's points: a long straight
+        # segment (a box edge is two points) would be thin all along between its two thin
+        # ends, so the ramps get points of their own first
+        free = _free_ends(pts, offsets)
+        win, depth, w, strength, offsets = _ramp_points(win, depth, w, strength, offsets, free, taper)
+        stroke_of = np.repeat(np.arange(len(types)), np.diff(offsets))
+        s, length = _arc(win, offsets)
+        ln = length[stroke_of]
+        ramp = _ramp_length(length, free, taper)[stroke_of]
+        t = np.minimum(np.where(free[stroke_of, 0], s / ramp, np.inf),
+                       np.where(free[stroke_of, 1], (ln - s) / ramp, np.inf))
+        t = TAPER_MIN + (1.0 - TAPER_MIN) * np.sqrt(np.clip(t, 0.0, 1.0))
+        w *= t
+    return Strokes(win, depth, w, strength, offsets, types)
+
+
+#: arc length (pixels at a 1024-px height) over which the curvature of the curvature
+#: weight is measured: the turn between the directions this far before and after a
+#: point, so the jitter of a scan's chain (and its ends) does not swell into bulbs
+CURVATURE_SPAN = 6.0
+
+
+def _smooth_curvature(win: np.ndarray, offsets: np.ndarray, closed: np.ndarray, span: float) -> np.ndarray:
+    """(M,) curvature per point in radians per pixel: the angle between the chords to the
+    points ``span`` pixels of arc before and after it, over their length; 0 nearer an
+    open end than ``span``."""
+    s, length = _arc(win, offsets)
+    stroke = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+    gap = np.cumsum(np.r_[0.0, length[:-1] + 1.0])
+    g = s + gap[stroke]
+    ln = length[stroke]
+    back, ahead = s - span, s + span
+    wrap = closed[stroke]
+    back = np.where(wrap, np.mod(back, np.maximum(ln, 1e-9)), np.maximum(back, 0.0))
+    ahead = np.where(wrap, np.mod(ahead, np.maximum(ln, 1e-9)), np.minimum(ahead, ln))
+
+    def at(arc):
+        x = gap[stroke] + arc
+        hi = np.clip(np.searchsorted(g, x, side="right"), offsets[stroke] + 1, offsets[stroke + 1] - 1)
+        lo = hi - 1
+        f = np.clip((x - g[lo]) / np.maximum(g[hi] - g[lo], 1e-12), 0.0, 1.0)
+        return win[lo] + (win[hi] - win[lo]) * f[:, None]
+
+    d0, d1 = win - at(back), at(ahead) - win
+    l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
+    cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
+    turn = np.where((l0 > 1e-9) & (l1 > 1e-9), np.arccos(np.clip(cos, -1.0, 1.0)), 0.0)
+    # within `span` of an open end a chain's last jitter (a hook at a junction) would be
+    # all of the measure: none there
+    # (and a small closed loop, a bump's contour, is all bend: none there either)
+    inside = np.where(wrap, ln >= 4.0 * span, (s >= span) & (ln - s >= span))
+    k = turn / np.maximum(l0 + l1, 1e-6) * 2.0 * inside
+    # then averaged over 2 x span of arc each side: a cusp where the contour turns away
+    # (and the stroke ends, hidden) swells the line gently instead of into a bulb
+    seg = np.r_[0.0, np.linalg.norm(np.diff(win, axis=0), axis=1)]
+    seg[offsets[:-1]] = 0.0
+    c = np.cumsum(0.5 * (k + np.r_[0.0, k[:-1]]) * seg)           # integral of k along the arc
+    c = c - np.repeat(c[offsets[:-1]], np.diff(offsets))
+
+    def integral(arc):
+        x = gap[stroke] + np.clip(arc, 0.0, ln)
+        hi = np.clip(np.searchsorted(g, x, side="right"), offsets[stroke] + 1, offsets[stroke + 1] - 1)
+        lo = hi - 1
+        f = np.clip((x - g[lo]) / np.maximum(g[hi] - g[lo], 1e-12), 0.0, 1.0)
+        return c[lo] + (c[hi] - c[lo]) * f
+
+    a0, a1 = np.clip(s - 2.0 * span, 0.0, ln), np.clip(s + 2.0 * span, 0.0, ln)
+    return (integral(a1) - integral(a0)) / np.maximum(a1 - a0, 1e-6)
+
+
+#: points per taper ramp, at arc lengths taper x (k / RAMP_POINTS)^2 from each end (the
+#: ramp's width grows as the square root of that distance)
+RAMP_POINTS = 5
+
+
+def _free_ends(pts: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(S, 2) bool: which ends (start, end) of each stroke are free -- no other stroke end
+    at the same model point.  Strokes that meet at a junction (the corner of a box, a
+    crease running into the contour) or close on themselves are not tapered there."""
+    ends = np.concatenate([pts[offsets[:-1]], pts[offsets[1:] - 1]])
+    _, inverse, counts = np.unique(ends, axis=0, return_inverse=True, return_counts=True)
+    return (counts[inverse.reshape(-1)] == 1).reshape(2, -1).T
+
+
+def _ramp_length(length: np.ndarray, free: np.ndarray, taper: float) -> np.ndarray:
+    """Per stroke: the taper ramp's length, ``taper`` or the part of a short stroke that
+    is its free ends' (half of it with two)."""
+    return np.maximum(np.minimum(taper, length / np.maximum(free.sum(axis=1), 1)), 1e-9)
+
+
+def _ramp_points(win, depth, width, strength, offsets, free, taper: float):
+    """Insert points along the taper ramps at the free ends (``free`` (S,2), see
+    :func:`_free_ends`) where the segments there are longer than the ramp's steps, so
+    the width follows the ramp and is full past it.  Returns the new (points, depth,
+    width, strength, offsets); the attributes are interpolated linearly (a ramp's step
+    is a few pixels)."""
+    n_strokes = len(offsets) - 1
+    s, length = _arc(win, offsets)
+    opened = np.flatnonzero(free.any(axis=1) & (length > 0))
+    if not len(opened):
+        return win, depth, width, strength, offsets
+    ramp = _ramp_length(length, free, taper)[opened]
+    frac = (np.arange(1, RAMP_POINTS + 1) / RAMP_POINTS) ** 2
+    a = (ramp[:, None] * frac[None, :])
+    arcs = np.concatenate([a, length[opened][:, None] - a], axis=1)        # (S, 2K)
+    wanted = np.repeat(free[opened], RAMP_POINTS, axis=1).ravel()
+    stroke = np.repeat(opened, arcs.shape[1])[wanted]
+    arcs = arcs.ravel()[wanted]
+    # the segment of each sample: global arc = stroke's start + arc, strokes one apart
+    gap = np.cumsum(np.r_[0.0, length[:-1] + 1.0])                        # start of each stroke
+    g = s + np.repeat(gap, np.diff(offsets))
+    x = gap[stroke] + arcs
+    hi = np.searchsorted(g, x, side="right")
+    hi = np.clip(hi, offsets[stroke] + 1, offsets[stroke + 1] - 1)
+    lo = hi - 1
+    seg_len = g[hi] - g[lo]
+    f = np.clip((x - g[lo]) / np.maximum(seg_len, 1e-12), 0.0, 1.0)
+    # only where the sample is away from the segment's ends (dense strokes get none)
+    step = np.repeat(ramp / RAMP_POINTS, 2 * RAMP_POINTS)[wanted]
+    far = (np.minimum(f, 1.0 - f) * seg_len > 0.25 * np.minimum(step, 4.0)) & (seg_len > 0)
+    if not far.any():
+        return win, depth, width, strength, offsets
+    lo, f, stroke = lo[far], f[far], stroke[far]
+    # unique insertions, in order along each segment
+    key = lo + f
+    order = np.argsort(key, kind="stable")
+    lo, f, stroke, key = lo[order], f[order], stroke[order], key[order]
+    uniq = np.r_[True, np.diff(key) > 1e-9]
+    lo, f, stroke, key = lo[uniq], f[uniq], stroke[uniq], key[uniq]
+
+    def lerp(v):
+        ff = f if v.ndim == 1 else f[:, None]
+        return v[lo] + (v[lo + 1] - v[lo]) * ff
+
+    all_key = np.r_[np.arange(len(win), dtype=np.float64), key]
+    order = np.argsort(all_key, kind="stable")
+    out = [np.concatenate([v, lerp(v)])[order] for v in (win, depth, width, strength)]
+    added = np.bincount(stroke, minlength=n_strokes)
+    new_offsets = offsets + np.r_[0, np.cumsum(added)]
+    return (*out, new_offsets.astype(np.int64))
