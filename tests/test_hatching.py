@@ -18,7 +18,10 @@ def darkness(img):
 
 @pytest.mark.parametrize("style", ["hatching", "stipple"])
 def test_tone_reproduction_on_sphere(sphere_mesh, style, engine):
-    r, img = sphere_render(sphere_mesh, style, size=256, sets=["outline.enabled=false"])
+    # stipple's tone is the shaded reference's luminance: exposure 1.25 makes the grey
+    # default material (0.8) paper white where it is lit face-on
+    sets = ["outline.enabled=false"] + (["params.exposure=1.25"] if style == "stipple" else [])
+    r, img = sphere_render(sphere_mesh, style, size=256, sets=sets)
     ndl, inside = sphere_ndotl(r)
     edges = np.linspace(0.0, 1.0, 7)
     d = binned(darkness(img), ndl, inside, edges)

@@ -23,9 +23,11 @@ def darkness(img):
 
 
 def _renderer(mesh, **kw):
+    # exposure 1.25: the grey default material (0.8) lit face-on is paper white, so that the
+    # tone is 1 - N.L as these tests measure it
     return Renderer(mesh, "stipple", size=(SIZE, SIZE), ssaa=2, projection="orthographic",
                     set=[f"light.direction=[{LIGHT[0]}, {LIGHT[1]}, {LIGHT[2]}]", "light.ambient=0.0",
-                         "outline.enabled=false", "camera.fit=turn"], **kw)
+                         "outline.enabled=false", "camera.fit=turn", "params.exposure=1.25"], **kw)
 
 
 @pytest.fixture(scope="module")
@@ -43,9 +45,11 @@ def _components(d, inside):
 
 
 def test_ink_is_separate_round_dots(dots):
+    """Where the tone leaves the dots apart (coverage up to about 0.25); darker, they grow
+    until they merge."""
     r, d, ndl, inside = dots
-    labels, n = _components(d, inside)
-    assert n > 500
+    labels, n = _components(d, inside & (ndl > 0.75))
+    assert n > 150
     area = np.bincount(labels.ravel())[1:]
     ink = area.sum()
     assert area[area <= 4 * DOT_AREA].sum() >= 0.9 * ink, (np.percentile(area, [50, 90, 99]), DOT_AREA)
@@ -97,7 +101,7 @@ def test_ink_follows_darkness(dots):
     ink = [d[inside & (tone >= lo) & (tone < hi)].mean() for lo, hi in zip(edges[:-1], edges[1:])]
     rho = stats.spearmanr(0.5 * (edges[:-1] + edges[1:]), ink).statistic
     assert rho >= 0.9, ink
-    assert ink[-1] > 0.2 and ink[0] < 0.02, ink
+    assert ink[-1] > 0.6 and ink[0] < 0.08, ink
 
 
 def _centroids(d, inside):
@@ -185,3 +189,57 @@ def test_density_does_not_run_out_for_small_dots(sphere_mesh, engine):
         ink[size] = darkness(img)[inside & (ndl < 0.0)].mean()
     assert ink[5.0] > 0.15, ink
     assert abs(ink[3.0] - ink[5.0]) < 0.2 * ink[5.0], ink
+
+
+# --------------------------------------------------------------------------- tone and spacing
+
+
+BIG = 10.0          # dots 2.5 px wide at 256^2, so that a touching pair shows
+
+
+def _pair(mesh, style, size=256, **kw):
+    r = Renderer(mesh, style, size=(size, size), ssaa=2, projection="orthographic", params=kw.pop("params", None),
+                 set=[f"light.direction=[{LIGHT[0]}, {LIGHT[1]}, {LIGHT[2]}]", "outline.enabled=false",
+                      "camera.fit=turn"], **kw)
+    return np.asarray(r.render(azimuth=30).convert("RGB")).astype(np.float64) / 255.0
+
+
+@pytest.fixture(scope="module")
+def toned(sphere_mesh, engine):
+    """(stipple darkness, 1 - luminance of `shaded`, mask well inside) on a sphere, 256^2."""
+    st = _pair(sphere_mesh, "stipple", params={"dot_size": BIG})
+    sh = _pair(sphere_mesh, "shaded")
+    inside = ndimage.binary_erosion(np.abs(sh - 1.0).sum(-1) > 1e-3, iterations=4)
+    tone = 1.0 - sh @ np.array([0.2126, 0.7152, 0.0722])
+    return 1.0 - st.mean(-1), tone, inside
+
+
+def test_ink_tracks_the_tone_of_shaded_over_the_whole_range(toned):
+    """The ink covers 1 - luminance of the shaded reference: within 0.1 in each of 8 tone
+    bins, from the lit side (about 0.2) to the shadow (about 0.85)."""
+    d, tone, inside = toned
+    edges = np.linspace(0.0, 1.0, 9)
+    rows = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = inside & (tone >= lo) & (tone < hi)
+        if sel.sum() > 300:
+            rows.append((tone[sel].mean(), d[sel].mean()))
+    rows = np.array(rows)
+    assert len(rows) >= 4 and rows[:, 0].max() > 0.7, rows
+    assert np.all(np.abs(rows[:, 1] - rows[:, 0]) < 0.1), rows
+
+
+def test_separate_dots_keep_a_minimum_distance(toned):
+    """Where the tone leaves the dots apart (coverage below about 0.3), they keep their
+    size and do not clump into touching pairs: at most 5 % of the dots are closer than a
+    diameter to their nearest neighbour, none closer than 0.7 of one."""
+    d, tone, inside = toned
+    light = inside & (tone < 0.28)
+    xy = _centroids(d, inside)
+    xi, yi = np.round(xy).astype(int).T
+    keep = light[np.clip(yi, 0, d.shape[0] - 1), np.clip(xi, 0, d.shape[1] - 1)]
+    dist, _ = cKDTree(xy).query(xy[keep], k=2)
+    nn = dist[:, 1]
+    diameter = BIG * 256 / 1024
+    assert keep.sum() > 150
+    assert np.mean(nn < diameter) <= 0.05 and nn.min() >= 0.7 * diameter, (np.percentile(nn, [0, 1, 5, 50]), diameter)

@@ -28,8 +28,12 @@ POINTS_VERSION = 1
 #: 2.5x candidates keeps about 0.66 of the count asked for)
 _YIELD = 0.66
 MIN_POINTS, MAX_POINTS = 4096, 1 << 22
-#: the tone curve of styles/_include/points.glsl (coverage = dot_ink x darkness^gamma)
-TONE_GAMMA = 0.7
+#: nominal coverage (dot density x dot area) up to which the dots keep their size: the
+#: closest pairs of the hierarchy's prefixes start to touch at about 0.25
+#: (tests/test_stipple_dots.py); darker tones grow the dots at that density
+SEPARATE = 0.22
+#: the largest dot, as a factor on dot_size (near the limb, where the density is capped)
+MAX_GROWTH = 2.2
 #: the densest screen scale planned for, as a factor on the one at the model centre's
 #: depth (the near side of the model, perspective)
 NEAR_FACTOR = 1.4
@@ -67,12 +71,6 @@ def _point_stream(ctx, points: np.ndarray) -> VertexStream:
     return VertexStream(ctx, data, ("3f 1f", "in_position", "in_rank"))
 
 
-def _tone_peak(dot_ink: float, shadow: float) -> float:
-    """max over darkness t of coverage(t) / dot area(t), with the dot area 1 at t = 0."""
-    t = np.linspace(0.0, 1.0, 65)
-    return float(np.max(dot_ink * t ** TONE_GAMMA / (1.0 + (shadow - 1.0) * t ** TONE_GAMMA) ** 2))
-
-
 class PointsPass(PassKind):
     """Dots over the target written before (its first input, default ``out``)."""
 
@@ -81,11 +79,12 @@ class PointsPass(PassKind):
         return {
             "method": param("choice", "dots", "`dots`: round dots on the surface, drawn in screen space; `tam`: "
                             "the dot tonal art map (texture-space dots)", choices=("dots", "tam")),
-            "dot_size": param("float", 5.0, "dot diameter in pixels (at a 1024-px image height)", (0.5, 32.0)),
-            "dot_size_shadow": param("float", 1.0, "dot diameter in the darkest tone, as a factor on dot_size "
-                                     "(1 = one size; above 1, bigger dots in shadow)", (1.0, 4.0)),
-            "dot_ink": param("float", 0.4, "share of the surface the dots cover in the darkest tone (above about "
-                             "0.45 neighbouring dots start to touch)", (0.02, 0.95)),
+            "dot_size": param("float", 5.0, "dot diameter in pixels (at a 1024-px image height) in the light and "
+                              "middle tones; darker tones grow the dots until they merge", (0.5, 32.0)),
+            "dot_ink": param("float", 0.95, "the most ink any tone gets (the ink covers 1 - the luminance of the "
+                             "`shaded` reference up to this)", (0.02, 1.0)),
+            "edges": param("float", 0.6, "gain of the local contrast on the tone (0 = none): the dark side of an "
+                           "edge darker, the light side lighter, so that features stay readable", (0.0, 3.0)),
             "ink": param("color", "#101010", "ink colour"),
             "exposure": param("float", 1.0, "scales the lit intensity before it picks the tones", (0.1, 4.0)),
             "gray_threshold": param("float", 0.95, "values lighter than this become paper white", (0.0, 1.0)),
@@ -104,15 +103,15 @@ class PointsPass(PassKind):
         self.composite = ctx.program(ctx.shader_path(None, "lines.glsl"), {"LINES_COMPOSITE": 1})
 
     def needs(self) -> set[str]:
-        return set() if self.ctx.params["method"] == "tam" else {"gbuffer.light"}
+        return set() if self.ctx.params["method"] == "tam" else {"gbuffer.light", "gbuffer.color"}
 
     def plan(self, frame: Frame) -> tuple[int, float, float]:
         """(points the mesh's hierarchy should hold, dot radius in internal pixels, the
-        peak of coverage / dot area over the tones) for this frame's camera."""
+        peak of density x dot area over the tones) for this frame's camera."""
         p = self.ctx.params
         cam = frame.camera
         radius = 0.5 * frame.width_px(p["dot_size"])
-        peak = _tone_peak(p["dot_ink"], p["dot_size_shadow"])
+        peak = min(nominal_coverage(p["dot_ink"]), SEPARATE)
         scale = self.screen_scale(frame) * (1.0 if cam.orthographic else NEAR_FACTOR)
         area = float(stipple_area(frame.mesh))
         need = peak * scale * scale * area / (math.pi * radius * radius)
@@ -155,12 +154,13 @@ class PointsPass(PassKind):
         prog = self.program
         values = dict(frame.uniforms)
         values.update({
-            "gbuffer_light": 0, "u_zbuffer": 1, "u_density": density, "u_radius": radius,
-            "u_dot_size_shadow": p["dot_size_shadow"], "u_dot_ink": p["dot_ink"], "u_ink": tuple(p["ink"]),
-            "u_exposure": p["exposure"], "u_gray_threshold": p["gray_threshold"],
+            "gbuffer_light": 0, "u_zbuffer": 1, "gbuffer_color": 2, "u_density": density, "u_radius": radius,
+            "u_dot_ink": p["dot_ink"], "u_separate": SEPARATE, "u_max_growth": MAX_GROWTH, "u_edges": p["edges"],
+            "u_ink": tuple(p["ink"]), "u_exposure": p["exposure"], "u_gray_threshold": p["gray_threshold"],
         })
         frame.targets["gbuffer.light"].use(0)
         frame.targets[ZBUFFER].use(1)
+        frame.targets["gbuffer.color"].use(2)
         set_uniforms(prog, values)
         ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
         ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
@@ -173,6 +173,23 @@ class PointsPass(PassKind):
         draw_fullscreen(eng, self.composite, eng.fbo((out,)), frame.size, {},
                         {"u_under": under, "u_layer": layer})
         frame.targets[self.output] = out
+
+
+#: the overlap term of the union coverage of blue-noise discs (styles/_include/points.glsl)
+OVERLAP = 0.65
+
+
+def union_coverage(x):
+    """The share of the plane that discs of a hierarchy prefix cover at nominal coverage
+    ``x`` (density x disc area): 1 - exp(-x - OVERLAP x^2)."""
+    x = np.asarray(x, np.float64)
+    return 1.0 - np.exp(-x - OVERLAP * x * x)
+
+
+def nominal_coverage(c: float) -> float:
+    """The nominal coverage whose union covers ``c`` (the inverse of :func:`union_coverage`)."""
+    lg = -math.log(max(1.0 - c, 1e-4))
+    return (math.sqrt(1.0 + 4.0 * OVERLAP * lg) - 1.0) / (2.0 * OVERLAP)
 
 
 def stipple_area(mesh) -> float:

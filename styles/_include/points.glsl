@@ -15,20 +15,33 @@
 #if defined VERTEX_SHADER
 in vec3 in_position;
 in float in_rank;
-uniform sampler2D gbuffer_light;     // y = lit intensity, z = N.V
+uniform sampler2D gbuffer_light;     // z = N.V
+uniform sampler2D gbuffer_color;     // the shaded colour (albedo x light): the reference's tone
 uniform sampler2D u_zbuffer;         // window depth
 uniform float u_density;             // points of the whole set per model unit^2
-uniform float u_radius;              // dot radius, internal pixels, in the lightest tone
-uniform float u_dot_size_shadow;     // factor on the radius in the darkest tone
-uniform float u_dot_ink;             // coverage in the darkest tone
+uniform float u_radius;              // dot radius, internal pixels, in the light and middle tones
+uniform float u_dot_ink;             // the most coverage any tone gets
+uniform float u_separate;            // nominal coverage up to which dots keep their size and stay apart
+uniform float u_max_growth;          // the largest dot radius, as a factor on u_radius
+uniform float u_edges;               // gain of the local contrast (edge) term on the tone
 uniform float u_exposure;
 uniform float u_gray_threshold;
+uniform vec4 u_ink;
 flat out vec2 v_center;
 flat out float v_radius;
-const float TOUCH = 0.45;    // coverage at which blue-noise dots start to touch
-const float TONE_GAMMA = 0.7;
+// the share of the plane that discs of a blue-noise set cover at nominal coverage x
+// (density x disc area) is 1 - exp(-x - OVERLAP x^2) (measured on the hierarchy's sets;
+// tests/test_stipple_dots.py); its inverse gives the nominal coverage of a tone
+const float OVERLAP = 0.65;
 
 void cull() { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0; }
+
+float nominal(float c) {
+    float l = -log(max(1.0 - c, 1e-4));
+    return (sqrt(1.0 + 4.0 * OVERLAP * l) - 1.0) / (2.0 * OVERLAP);
+}
+
+float tone_at(ivec2 p) { return dot(texelFetch(gbuffer_color, p, 0).rgb, LUMA) * u_exposure; }
 
 void main() {
     vec4 view = u_view * (u_model * vec4(in_position, 1.0));
@@ -49,18 +62,33 @@ void main() {
     }
     float wz = ndc.z * 0.5 + 0.5;
     if (wz > zc + slope + 1e-5) { cull(); return; }
-    vec4 g = texelFetch(gbuffer_light, p, 0);
-    float lit = clamp(g.y * u_exposure, 0.0, 1.0);
-    if (lit >= u_gray_threshold) { cull(); return; }
-    // the tone curve: separate dots on white read lighter than their coverage
-    float dark = pow((u_gray_threshold - lit) / max(u_gray_threshold, 1e-3), TONE_GAMMA);
-    float r = u_radius * (1.0 + (u_dot_size_shadow - 1.0) * dark);
+    float lum = clamp(tone_at(p), 0.0, 1.0);
+    // features: the tone's local contrast against a ring a few dots wide, on the surface
+    // only (Secord's importance, which keeps edges: the dark side of an edge darker,
+    // the light side lighter, the mean tone of a region unchanged)
+    float ring = 0.0, nring = 0.0;
+    float rr = 3.0 * u_radius;
+    for (int i = 0; i < 8; ++i) {
+        float a = 0.7853982 * float(i);
+        ivec2 q = clamp(p + ivec2(round(rr * vec2(cos(a), sin(a)))), ivec2(0), size - 1);
+        if (texelFetch(u_zbuffer, q, 0).x < 1.0) { ring += clamp(tone_at(q), 0.0, 1.0); nring += 1.0; }
+    }
+    if (nring > 0.0) lum = clamp(lum + u_edges * (lum - ring / nring), 0.0, 1.0);
+    if (lum >= u_gray_threshold) { cull(); return; }
+    // the ink covers 1 - luminance of the shaded reference: dots of one size, apart,
+    // up to u_separate; beyond, at that density, dots that grow until they merge
+    // (coverage over the ink's own darkness: a dark grey ink covers more)
+    float x = nominal(min((1.0 - lum) / max(1.0 - dot(u_ink.rgb, LUMA), 0.05), u_dot_ink));
     float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
-    // on a slanted surface the dots come closer across the slant: cap the coverage there
-    // so that they keep the spacing they have face-on at the touching limit
-    float cosv = max(abs(g.z), 0.02);
-    float cov = min(u_dot_ink * dark, max(u_dot_ink, TOUCH) * cosv);
-    float q = cov * s * s * cosv / (u_density * 3.14159265 * r * r);
+    // on a slanted surface the points come closer across the slant (their spacing there
+    // is the face-on one x N.V): the density is capped lower so that they stay as far apart
+    float cosv = max(abs(texelFetch(gbuffer_light, p, 0).z), 0.02);
+    // (dens: the nominal coverage of the dots at u_radius; g: their growth); the dots grow
+    // up to u_max_growth x their size (blobs along the rims otherwise): beyond, more of them
+    float g = min(sqrt(x / min(x, u_separate * cosv)), u_max_growth);
+    float dens = x / (g * g);
+    float r = u_radius * g;
+    float q = dens * s * s * cosv / (u_density * 3.14159265 * u_radius * u_radius);
     if (in_rank >= q) { cull(); return; }
     v_radius = r;
     gl_Position = vec4(ndc.xy, 0.0, 1.0);
