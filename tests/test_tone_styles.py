@@ -246,7 +246,7 @@ def test_charcoal_has_no_rings(sphere_mesh, engine):
 
     size = 256
     r = Renderer(sphere_mesh, "charcoal", size=(size, size), ssaa=2, projection="orthographic", azimuth=30.0,
-                 set=["light.direction=[0.0, 0.0, 1.0]", "light.ambient=0.1", *_BW])
+                 set=["light.direction=[0.0, 0.0, 1.0]", "light.ambient=0.1", "params.white=1.0", *_BW])
     tone = lum(np.asarray(r.render().convert("RGB")).astype(float))
     cam = r.camera()
     rad = size / 2 / cam.half_height                          # the unit sphere's radius in pixels
@@ -314,3 +314,82 @@ def test_charcoal_flat_faces_are_grainy(engine):
                  azimuth=0.0, set=["light.direction=[0.3, 0.3, 1.0]"])
     a = np.asarray(r.render().convert("L")).astype(float)[50:110, 50:110]
     assert a.std() > 12
+
+
+def _streak_angle(img):
+    """The dominant orientation of the fine texture (degrees in [0, 180), image x right,
+    y up) from the structure tensor of the high-passed image, and its coherence."""
+    hp = img - ndimage.gaussian_filter(img, 3.0)
+    gx, gy = ndimage.sobel(hp, 1), -ndimage.sobel(hp, 0)
+    jxx, jyy, jxy = (gx * gx).mean(), (gy * gy).mean(), (gx * gy).mean()
+    grad = 0.5 * np.degrees(np.arctan2(2 * jxy, jxx - jyy))          # across the streaks
+    coh = np.hypot(jxx - jyy, 2 * jxy) / (jxx + jyy)
+    return (grad + 90.0) % 180.0, coh
+
+
+def _cylinder():
+    """A vertical cylinder (z up) with triangles small enough for its curvature."""
+    return from_trimesh(trimesh.creation.cylinder(radius=0.6, height=2.4, sections=96).subdivide_to_size(0.08),
+                        name="cylinder")
+
+
+def test_charcoal_streaks_follow_the_form(engine):
+    """A vertical cylinder seen from the side: its curvature runs round it, so the
+    streaks are horizontal on screen, with both camera azimuths (an object-space angle
+    of 35 degrees gave 35 degrees on one side and the mirror on the other)."""
+    cyl = _cylinder()
+    for az in (0.0, 50.0):
+        r = Renderer(cyl, "charcoal", size=(256, 256), ssaa=2, projection="orthographic", azimuth=az,
+                     elevation=0.0, set=['camera.up="z"', "light.direction=[0.0, 0.0, 1.0]", "light.ambient=0.0",
+                                         "light.intensity=0.6", "params.strokes=1.0", "params.smudge=0.0",
+                                         "params.grain=0.0", *_BW])
+        img = lum(np.asarray(r.render().convert("RGB")).astype(float))
+        ang, coh = _streak_angle(img[70:186, 100:156])
+        assert min(ang, 180.0 - ang) < 12.0 and coh > 0.3, (az, ang, coh)
+
+
+def _spacing(img, rows, cols):
+    """Pixels between streaks across them (rows): the peak of the power spectrum of the
+    columns of ``rows`` x ``cols``, averaged."""
+    a = img[rows, cols]
+    a = (a - a.mean(axis=0)) * np.hanning(a.shape[0])[:, None]
+    power = (np.abs(np.fft.rfft(a, axis=0)) ** 2).mean(axis=1)
+    k = 2 + int(np.argmax(power[2:]))
+    return a.shape[0] / k
+
+
+def test_charcoal_streak_spacing_is_a_size_on_screen(engine):
+    """The streaks' spacing in pixels doubles with the image size, and stays the same
+    when the cylinder is half as large on screen (beside a larger part, as in an
+    assembly): a size on screen, not per model unit (streaks coarser than the parts)."""
+    cyl = trimesh.creation.cylinder(radius=0.6, height=2.4, sections=96).subdivide_to_size(0.08)
+    pair = trimesh.util.concatenate([cyl, trimesh.creation.box((2.4, 2.4, 4.8)).apply_translation((3.2, 0, 0))])
+    spacing = {}
+    for name, mesh, size in (("alone", cyl, 128), ("alone", cyl, 256), ("beside", pair, 256)):
+        r = Renderer(from_trimesh(mesh, name=name), "charcoal", size=(size, size), ssaa=2, projection="orthographic",
+                     elevation=0.0, azimuth=0.0,
+                     set=['camera.up="z"', "light.direction=[0.0, 0.0, 1.0]", "light.ambient=0.0",
+                          "light.intensity=0.6", "params.strokes=1.0", "params.smudge=0.0", "params.grain=0.0",
+                          "params.stroke_width=40.0", *_BW])
+        img = lum(np.asarray(r.render().convert("RGB")).astype(float))
+        ink = np.nonzero((img < 0.8).mean(axis=0) > 0.3)[0]                # the object's columns
+        run = ink[:int(np.argmax(np.r_[np.diff(ink), 99] > 1)) + 1]        # the leftmost: the cylinder
+        c = int(run.mean())
+        w = max(size // 32, 2)
+        spacing[name, size] = _spacing(img, slice(int(0.35 * size), int(0.65 * size)), slice(c - w, c + w))
+    assert 1.6 < spacing["alone", 256] / max(spacing["alone", 128], 1) < 2.5, spacing
+    assert 0.7 < spacing["beside", 256] / max(spacing["alone", 256], 1) < 1.4, spacing
+
+
+def test_charcoal_sketch_keeps_whites_and_shadow_detail(sphere_mesh, engine):
+    """The charcoal-sketch preset on a sphere: the lit cap is bare paper, and the shadow
+    side keeps its shape instead of going solid black (contrast 2.2 with a contrast
+    operator of 3.5 put most of it under 0.2)."""
+    r, img = sphere_render(sphere_mesh, "charcoal", size=192, ssaa=2, preset="charcoal-sketch",
+                           sets=["light.ambient=0.25"])
+    ndl, inside = sphere_ndotl(r, erode=0.9)
+    m = ndimage.uniform_filter(lum(img), 7)
+    paper = lum(np.array([[[0xF3, 0xEF, 0xE4]]], float))[0, 0]
+    assert np.mean(m[inside & (ndl > 0.92)] > 0.85 * paper) > 0.8
+    shadow = m[inside & (ndl < 0.0)]
+    assert np.mean(shadow < 0.2) < 0.05, np.mean(shadow < 0.2)

@@ -21,6 +21,7 @@ PASS_KINDS: dict[str, str] = {
     "painterly": ".painterly:PainterlyPass",
     "points": ".points:PointsPass",
     "hatch": ".hatch:HatchPass",
+    "phases": ".hatch:PhasesPass",
 }
 
 ENTRY_POINT_GROUP = "npr.pass_kinds"

@@ -225,3 +225,76 @@ class HatchPass(PassKind):
             ctx.blend_func = moderngl.DEFAULT_BLENDING
             ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
         frame.targets[self.output] = under
+
+
+class PhasesPass(PassKind):
+    """The mesh rasterised again, with the hatch field's two stripe phases per corner
+    (``in_phase``; ``u_period`` model units per 2 pi of phase at level 0), through the
+    style's shader (``shader``; it gets the style's parameters and textures) into a target
+    of its own, cleared to 0 where no visible surface is drawn.  A surface texture that
+    follows the form (charcoal's streaks) reads it in the pass after."""
+
+    receives_param_uniforms = True
+
+    @classmethod
+    def param_schema(cls, spec: PassSpec) -> dict[str, Field]:
+        return {
+            "direction_smooth": param("float", 0.15, "smoothing length of the curvature directions the strokes "
+                                      "follow, in model units (the model spans 2; more = calmer strokes)",
+                                      (0.005, 2.0)),
+        }
+
+    @classmethod
+    def prepare(cls, spec: PassSpec, config, mesh) -> None:
+        hatch_stream(mesh, float(config.params["direction_smooth"]), int(config.render["seed"]))
+
+    def __init__(self, ctx: PassContext) -> None:
+        super().__init__(ctx)
+        self.program = ctx.program(ctx.shader_path(ctx.spec.shader))
+        self.active = {u: t for u, t in ctx.spec.inputs.items() if self.program.get(u, None) is not None}
+
+    def needs(self) -> set[str]:
+        return {t for t in self.active.values() if t.startswith("gbuffer.")}
+
+    def run(self, frame: Frame) -> None:
+        import moderngl
+
+        eng = self.ctx.engine
+        ctx = eng.ctx
+        seed = int(self.ctx.config.render["seed"])
+        smooth = float(self.ctx.params["direction_smooth"])
+        data = hatch_stream(frame.mesh, smooth, seed)
+        buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed),
+                                   lambda: VertexStream(ctx, data["corners"], ("3f 2f", "in_position", "in_phase")))
+        out = self.ctx.output_target(frame.size)
+        clear = eng.fbo((out,))
+        clear.use()
+        clear.viewport = (0, 0, *frame.size)
+        clear.clear(0.0, 0.0, 0.0, 0.0)
+        fbo = eng.fbo((out,), frame.targets[ZBUFFER])
+        fbo.use()
+        fbo.viewport = (0, 0, *frame.size)
+        prog = self.program
+        values = dict(frame.uniforms)
+        values.update(self.ctx.param_uniforms)
+        values["u_period"] = float(data["period"][0])
+        textures = {u: self.input(frame, t) for u, t in self.active.items()}
+        for uname, tex in self.ctx.textures.items():
+            if prog.get(uname, None) is not None:
+                textures[uname] = tex
+        for unit, (uname, tex) in enumerate(textures.items()):
+            tex.use(unit)
+            values[uname] = unit
+        set_uniforms(prog, values)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<="
+        ctx.polygon_offset = (-1.0, -4.0)
+        fbo.depth_mask = False
+        try:
+            eng.draw_triangles(buf.vao(prog), 0, buf.count // 3)
+        finally:
+            fbo.depth_mask = True
+            ctx.polygon_offset = (0.0, 0.0)
+            ctx.depth_func = "<"
+            ctx.disable(moderngl.DEPTH_TEST)
+        frame.targets[self.output] = out

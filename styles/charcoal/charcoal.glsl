@@ -17,8 +17,10 @@ uniform sampler2D gbuffer_uv;
 uniform sampler2D gbuffer_position;
 uniform sampler2D gbuffer_objnormal;
 uniform sampler2D u_streaks;
+uniform sampler2D u_streak_field;   // streaks along the form (charcoal_streaks.glsl); a = 0: not drawn
 uniform sampler2D u_paper_tex;
 uniform float u_contrast;
+uniform float u_white;
 uniform float u_smudge;
 uniform float u_grain;
 uniform float u_strokes;
@@ -71,7 +73,8 @@ void main() {
     float shadow = 1.0 - smoothstep(-0.1, 0.15, L.x);
     float rim = 1.0 - clamp(L.z, 0.0, 1.0);
     I += u_reflected * shadow * rim * rim * (1.0 - I);
-    float t = pow(I, u_contrast);
+    // lit faces keep the paper's white: intensities above u_white are bare paper
+    float t = pow(clamp(I / u_white, 0.0, 1.0), u_contrast);
 
     float c = cos(radians(u_stroke_angle)), sn = sin(radians(u_stroke_angle));
     mat2 rot = mat2(c, -sn, sn, c);          // texture x (the streaks) turned by stroke_angle
@@ -85,7 +88,10 @@ void main() {
         s = streak_at(uv, dx * u_pixel_scale, dy * u_pixel_scale, rot);
     }
 #endif
-    if (!by_uv) {
+    vec4 sf = fetch(u_streak_field, p);
+    bool by_form = !by_uv && sf.a > 0.5;
+    if (by_form) s = sf.r;
+    if (!by_uv && !by_form) {
         Tri tr = triplanar_setup(gbuffer_position, gbuffer_objnormal, p, u_stroke_scale, u_tri_sharp);
         // each plane seen from outside, not mirrored: the strokes lean the same way on
         // every side (the sign flips only where that plane's weight is ~0)
