@@ -129,3 +129,22 @@ def test_tam_second_render_is_served_from_the_disk_cache(engine, sphere_mesh, mo
     t = T.tam(tones=6, size=128, levels=4, kind="hatch", seed=0, stroke_width=1.6, max_darkness=0.9,
               cross_from=0.5, angle=0.0)
     assert t.tones == 6 and t.size == 128
+
+
+@pytest.mark.parametrize("preset", [None, "crosshatch"])
+def test_dark_tones_from_width_and_layers_not_packed_lines(sphere_mesh, preset, engine):
+    """The shadow side of a sphere at 256^2: dark (ink over 0.55) from two layers of
+    wider strokes, with lines never closer than ~3 stroke widths or 4 pixels: the white
+    between them is holes of several pixels, not a flecked grey of 1-3 px specks (lines
+    packed 2 px apart left 93-100 % of the white in such specks; now about half)."""
+    kw = {"preset": preset} if preset else {}
+    r, img = sphere_render(sphere_mesh, "hatching", size=256, ssaa=2, sets=["outline.enabled=false"], **kw)
+    ndl, inside = sphere_ndotl(r, erode=0.93)
+    d = darkness(img)
+    dark = inside & (ndl < -0.1)
+    assert d[dark].mean() > 0.55, d[dark].mean()
+    white = d < 0.5
+    lab, n = ndimage.label(white)
+    area = np.bincount(lab.ravel())
+    specks = (area[lab] <= 3) & white & dark
+    assert specks.sum() / max((white & dark).sum(), 1) < 0.7, specks.sum() / max((white & dark).sum(), 1)

@@ -9,8 +9,9 @@
 // level J = floor(log2 n) are drawn, and of the next level's new lines (half-way
 // between) the share n / 2^J - 1, where an object-space noise is below it -- so tone
 // comes from how many strokes there are, every stroke is ink, and the set changes
-// continuously with tone, distance and slant.  The second family starts where c
-// passes u_cross_from.
+// continuously with tone, distance and slant.  Lines are never closer than three
+// stroke widths: a darker tone widens them.  The second family starts where c passes
+// u_cross_from, and the two then share the darkness.
 #include "common.glsl"
 #include "surface.glsl"
 
@@ -43,19 +44,24 @@ const float TAU = 6.28318531;
 
 float dist_to(float phi, float per) { return abs(phi - per * floor(phi / per + 0.5)); }
 
-float line(float d_px) { return clamp(0.5 * u_width + 0.5 - d_px, 0.0, 1.0); }
+float line(float d_px, float w) { return clamp(0.5 * w + 0.5 - d_px, 0.0, 1.0); }
 
 // Ink of one family of lines for coverage c; g = the phase's screen gradient
-// (radians per pixel), t = the strokes' direction in object space.
+// (radians per pixel), t = the strokes' direction in object space.  The lines are never
+// closer than MIN_GAP stroke widths (nor 4 output pixels: closer, they alias into
+// stripes and a flecked grey): past the coverage that spacing gives, the strokes widen.
+const float MIN_GAP = 3.0;
 float family(float phi, float g, vec3 t, float c, float salt) {
     if (c <= 0.0) return 0.0;
-    float n = c * (TAU / g) / u_width;
+    float n_max = (TAU / g) / max(MIN_GAP * u_width, 4.0 * u_ssaa);   // lines per period at the closest
+    float n = min(c * (TAU / g) / u_width, n_max);
+    float w = max(c * (TAU / g) / max(n, 1e-6), u_width);              // the width that gives c
     float per = TAU, frac_new = n, ink = 0.0, off = 0.0;
     if (n >= 1.0) {
         float J = floor(log2(n));
         per = TAU / exp2(J);
         frac_new = n / exp2(J) - 1.0;
-        ink = line(dist_to(phi, per) / g);
+        ink = line(dist_to(phi, per) / g, w);
         off = 0.5 * per;
     }
     // the partial level: lines half-way between, where the noise lets them through
@@ -66,7 +72,7 @@ float family(float phi, float g, vec3 t, float c, float salt) {
     q -= t * dot(q, t) * (1.0 - 1.0 / 6.0);
     float k = vnoise(q + salt);
     float vis = step(k, frac_new);
-    return max(ink, vis * line(dist_to(phi - off, per) / g));
+    return max(ink, vis * line(dist_to(phi - off, per) / g, w));
 }
 
 void main() {
@@ -79,8 +85,10 @@ void main() {
     float lit = clamp(fetch(gbuffer_light, pixel()).y * u_exposure, 0.0, 1.0);
     if (lit >= u_gray_threshold) discard;
     float c = u_max_darkness * (u_gray_threshold - lit) / max(u_gray_threshold, 1e-3);
-    float c1 = min(c, u_cross_from);
-    float c2 = c > u_cross_from ? (c - u_cross_from) / max(1.0 - u_cross_from, 1e-3) : 0.0;
+    // one family up to cross_from; beyond, the crossing family, the two sharing the
+    // darkness (their union is c): dark tones from two layers of wider strokes
+    float c1 = c <= u_cross_from ? c : max(u_cross_from, 1.0 - sqrt(1.0 - c));
+    float c2 = c <= u_cross_from ? 0.0 : 1.0 - (1.0 - c) / max(1.0 - c1, 1e-3);
     float a = family(v_phase.x, g1, t1, c1, 0.0);
     float b = family(v_phase.y, g2, t2, c2, 17.0);
     float ink = 1.0 - (1.0 - a) * (1.0 - b);
