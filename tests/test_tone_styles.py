@@ -184,6 +184,18 @@ def test_gooch_warm_to_cool(sphere_mesh, engine):
     assert w[0] < 0 < w[-1]                                  # blue in shadow, warm in light
 
 
+def test_technical_balances_warm_and_cool_over_the_object(sphere_mesh, engine):
+    """A key light from near the camera lights nearly all that is seen: Gooch's blend by
+    (1 + N.L) / 2 then turned the whole sphere warm, cool only at the rim (under 15 % of
+    it).  The technical preset's balance puts the split across the middle."""
+    r, img = sphere_render(sphere_mesh, "gooch", size=128, preset="technical",
+                           sets=["light.direction=[0.2, 0.3, 1.0]", "outline.enabled=false", "params.highlight=0.0"])
+    ndl, inside = sphere_ndotl(r, erode=0.95)
+    cool = img[..., 2] > img[..., 0]
+    share = float(np.mean(cool[inside]))
+    assert 0.25 < share < 0.75, share
+
+
 def test_gooch_uses_material_colour(engine):
     m = trimesh.creation.icosphere(subdivisions=3)
     green = trimesh.visual.material.PBRMaterial(baseColorFactor=[0, 200, 0, 255])
