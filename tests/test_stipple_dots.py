@@ -243,3 +243,21 @@ def test_separate_dots_keep_a_minimum_distance(toned):
     diameter = BIG * 256 / 1024
     assert keep.sum() > 150
     assert np.mean(nn < diameter) <= 0.05 and nn.min() >= 0.7 * diameter, (np.percentile(nn, [0, 1, 5, 50]), diameter)
+
+
+def test_union_coverage_model_matches_the_hierarchy():
+    """Discs on a prefix of the hierarchy cover 1 - exp(-x - 0.65 x^2) of the plane at
+    nominal coverage x (the model the shader inverts to give a tone its dot size)."""
+    from nprcli.passes.points import nominal_coverage, union_coverage
+
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    h = point_hierarchy(v, np.array([[0, 1, 2], [0, 2, 3]]), 6000, seed=2)
+    g = (np.arange(300) + 0.5) / 300 * 0.8 + 0.1
+    grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    for frac in (0.4, 1.0):
+        pts = h.points[: int(frac * len(h.points)), :2].astype(float)
+        dist, _ = cKDTree(pts).query(grid)
+        for x in (0.3, 0.8, 1.5):
+            measured = np.mean(dist < np.sqrt(x / (np.pi * len(pts))))
+            assert abs(measured - union_coverage(x)) < 0.03, (frac, x, measured, float(union_coverage(x)))
+            assert abs(nominal_coverage(float(union_coverage(x))) - x) < 1e-6
