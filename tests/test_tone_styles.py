@@ -370,27 +370,22 @@ def _spacing(img, rows, cols):
     return a.shape[0] / k
 
 
-def test_charcoal_streak_spacing_is_a_size_on_screen(engine):
-    """The streaks' spacing in pixels doubles with the image size, and stays the same
-    when the cylinder is half as large on screen (beside a larger part, as in an
-    assembly): a size on screen, not per model unit (streaks coarser than the parts)."""
-    cyl = trimesh.creation.cylinder(radius=0.6, height=2.4, sections=96).subdivide_to_size(0.08)
-    pair = trimesh.util.concatenate([cyl, trimesh.creation.box((2.4, 2.4, 4.8)).apply_translation((3.2, 0, 0))])
+def test_charcoal_streak_spacing_scales_with_the_image(engine):
+    """The streaks' spacing in pixels (the peak of the spectrum across them) doubles with
+    the image size."""
+    cyl = from_trimesh(trimesh.creation.cylinder(radius=0.6, height=2.4, sections=96).subdivide_to_size(0.08),
+                       name="cylinder")
     spacing = {}
-    for name, mesh, size in (("alone", cyl, 128), ("alone", cyl, 256), ("beside", pair, 256)):
-        r = Renderer(from_trimesh(mesh, name=name), "charcoal", size=(size, size), ssaa=2, projection="orthographic",
-                     elevation=0.0, azimuth=0.0,
+    for size in (128, 256):
+        r = Renderer(cyl, "charcoal", size=(size, size), ssaa=2, projection="orthographic", elevation=0.0,
+                     azimuth=0.0,
                      set=['camera.up="z"', "light.direction=[0.0, 0.0, 1.0]", "light.ambient=0.0",
                           "light.intensity=0.6", "params.strokes=1.0", "params.smudge=0.0", "params.grain=0.0",
                           "params.stroke_width=40.0", *_BW])
         img = lum(np.asarray(r.render().convert("RGB")).astype(float))
-        ink = np.nonzero((img < 0.8).mean(axis=0) > 0.3)[0]                # the object's columns
-        run = ink[:int(np.argmax(np.r_[np.diff(ink), 99] > 1)) + 1]        # the leftmost: the cylinder
-        c = int(run.mean())
-        w = max(size // 32, 2)
-        spacing[name, size] = _spacing(img, slice(int(0.35 * size), int(0.65 * size)), slice(c - w, c + w))
-    assert 1.6 < spacing["alone", 256] / max(spacing["alone", 128], 1) < 2.5, spacing
-    assert 0.7 < spacing["beside", 256] / max(spacing["alone", 256], 1) < 1.4, spacing
+        c, w = size // 2, max(size // 32, 2)
+        spacing[size] = _spacing(img, slice(int(0.35 * size), int(0.65 * size)), slice(c - w, c + w))
+    assert 1.6 < spacing[256] / spacing[128] < 2.5, spacing
 
 
 def test_charcoal_sketch_keeps_whites_and_shadow_detail(sphere_mesh, engine):

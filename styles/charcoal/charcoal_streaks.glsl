@@ -50,14 +50,14 @@ void main() {
     float j = max(floor(jf), 0.0);
     float fr = jf >= 0.0 ? jf - j : 0.0;
     float spacing = u_period / exp2(j);                    // model units between the lines of level j
-    vec3 q = v_obj / (2.0 * spacing);
-    q -= t * dot(q, t) * (1.0 - 1.0 / 4.0);
-    float lv = j + step(vnoise(q + 3.7), fr);
+    // one noise, stretched along the streaks, both picks the pieces that take the next
+    // level and breaks the streaks into lengths
+    vec3 q = v_obj / (3.0 * spacing);
+    q -= t * dot(q, t) * (1.0 - 1.0 / 5.0);
+    float h = vnoise(q + 11.0);
+    float lv = j + step(h, fr);
     float per = TAU / exp2(lv);
     float u = 2.0 * dist_to(v_phase.x, per) / per;
-    vec3 q2 = v_obj / (3.0 * u_period / exp2(lv));
-    q2 -= t * dot(q2, t) * (1.0 - 1.0 / 5.0);
-    float h = vnoise(q2 + 11.0);
     // a triangle wave of a uniform value shifted round the circle: uniform, continuous
     // (no hard edge to alias), the same on both sides of a flip of the line field
     float w = fract(u + 2.0 * h);
