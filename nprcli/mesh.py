@@ -249,12 +249,10 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         inputs = _plain_inputs(*plain, object_name=p.name, where=where)
         del plain
     else:
-        import trimesh
-
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                scene = trimesh.load_scene(str(p), process=False)
+                scene = trimesh_scene(p)
         except Exception as exc:
             msg = " ".join(str(exc).split())[:160] or type(exc).__name__
             raise MeshError(f"cannot read mesh ({msg})", where,
@@ -268,6 +266,16 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
     if blob:
         _to_cache(blob, md)
     return md
+
+
+def trimesh_scene(path):
+    """The file as a ``trimesh.Scene``, unprocessed (``load_scene`` from trimesh 4.6 on)."""
+    import trimesh
+
+    load = getattr(trimesh, "load_scene", None)
+    if load is not None:
+        return load(str(path), process=False)
+    return trimesh.load(str(path), force="scene", process=False)
 
 
 def _cache_key(p: Path, sha: str, crease_angle: float, crease_length: float) -> str:

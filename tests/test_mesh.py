@@ -202,7 +202,7 @@ def test_a_mesh_file_read_once_comes_from_the_disk_cache_after(tmp_path, monkeyp
     def no_parse(*a, **k):
         raise AssertionError("parsed again")
 
-    monkeypatch.setattr(trimesh, "load_scene", no_parse)
+    monkeypatch.setattr(trimesh, "load_scene", no_parse, raising=False)  # absent before trimesh 4.6
     again = load_mesh(path)
     for k, v in _fields(first).items():
         assert np.array_equal(v, _fields(again)[k]), k

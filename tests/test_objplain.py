@@ -34,7 +34,7 @@ def sphere_text(unused: int = 0, comments: bool = False, crlf: bool = False, bla
 
 
 def trimesh_arrays(path):
-    scene = trimesh.load_scene(str(path), process=False)
+    scene = M.trimesh_scene(path)
     (g,) = scene.geometry.values()
     return np.asarray(g.vertices), np.asarray(g.faces)
 

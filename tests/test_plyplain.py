@@ -57,7 +57,7 @@ def ply_bytes(v, f, *, order="<", vtype="f4", count="u1", index="i4", normals=Fa
 
 
 def trimesh_arrays(path):
-    scene = trimesh.load_scene(str(path), process=False)
+    scene = M.trimesh_scene(path)
     (g,) = scene.geometry.values()
     return np.asarray(g.vertices), np.asarray(g.faces)
 
@@ -119,7 +119,7 @@ def test_a_plain_ply_builds_the_mesh_trimesh_builds(tmp_path, monkeypatch):
     def no_trimesh(*a, **k):
         raise AssertionError("read by trimesh")
 
-    monkeypatch.setattr(trimesh, "load_scene", no_trimesh)
+    monkeypatch.setattr(trimesh, "load_scene", no_trimesh, raising=False)  # absent before trimesh 4.6
     fast = M.load_mesh(path)
     monkeypatch.undo()
     monkeypatch.setenv("NPR_CACHE_DIR", "off")
