@@ -2,11 +2,38 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 
-from click.testing import CliRunner
+from click.testing import CliRunner, Result
 
 from nprcli.cli import cli
+
+
+class _Both(Result):
+    @property
+    def output(self) -> str:
+        return self.stdout + self.stderr
+
+
+class _Apart(CliRunner):
+    """click 8.1's runner told to keep stderr apart, whose ``output`` then still has both."""
+
+    def __init__(self):
+        super().__init__(mix_stderr=False)
+
+    def invoke(self, *args, **kwargs):
+        res = super().invoke(*args, **kwargs)
+        res.__class__ = _Both
+        return res
+
+
+def runner() -> CliRunner:
+    """A runner whose results have ``stdout`` and ``stderr`` apart and both in ``output``, as click
+    8.2 gives them; click 8.1 mixes stderr into stdout unless told (``mix_stderr``, gone in 8.2)."""
+    if "mix_stderr" in inspect.signature(CliRunner.__init__).parameters:
+        return _Apart()
+    return CliRunner()
 
 
 def run(args, cwd=None, env=None):
@@ -15,7 +42,7 @@ def run(args, cwd=None, env=None):
     if cwd is not None:
         os.chdir(cwd)
     try:
-        return CliRunner().invoke(cli, args, catch_exceptions=False, env=env)
+        return runner().invoke(cli, args, catch_exceptions=False, env=env)
     finally:
         os.chdir(old)
 

@@ -443,12 +443,11 @@ def test_a_task_is_answered_after_its_last_frame_is_written_while_the_next_rende
     submitted; the task's ``TaskDone`` follows its last written frame."""
     import threading
 
-    import tomllib
-
     from nprcli import output
     from nprcli.batch.plan import make_plan, make_tasks
     from nprcli.batch.protocol import FrameDone, TaskDone
     from nprcli.batch.worker import RenderState
+    from nprcli.config import tomllib  # tomli before Python 3.11
 
     make_meshes(tmp_path / "m", bad=False)
     m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/ball.obj", "m/brick.obj"]\nstyles = ["toon"]\n'
@@ -486,11 +485,10 @@ def test_the_next_tasks_mesh_and_its_turn_framing_are_prepared_beforehand(tmp_pa
     """``prefetch`` loads the next task's mesh, its analysis and the framing of the whole
     turn at each of its elevations on a thread: its task then fits no camera, and draws
     what a worker without the prefetch draws."""
-    import tomllib
-
     from nprcli import camera, renderer
     from nprcli.batch.plan import make_plan, make_tasks
     from nprcli.batch.worker import RenderState
+    from nprcli.config import tomllib  # tomli before Python 3.11
 
     make_meshes(tmp_path / "m", bad=False)
     m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/ball.obj", "m/brick.obj"]\nstyles = ["toon"]\n'

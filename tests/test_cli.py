@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from cliutil import runner as cli_runner
 from PIL import Image
 
 from nprcli.cli import cli
@@ -19,7 +20,7 @@ SMALL = ["--size", "96x96", "--quiet"]
 
 
 def run(args, cwd=None):
-    runner = CliRunner()
+    runner = cli_runner()          # stdout apart from stderr on click 8.1 too
     if cwd is not None:
         old = os.getcwd()
         os.chdir(cwd)

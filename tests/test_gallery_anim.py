@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from cliutil import runner
 from PIL import Image
 
 from nprcli.cli import cli
@@ -17,7 +17,7 @@ TINY = ["--size", "48x48", "--ssaa", "1"]
 
 
 def run(args):
-    return CliRunner().invoke(cli, args, catch_exceptions=False)
+    return runner().invoke(cli, args, catch_exceptions=False)
 
 
 @pytest.fixture

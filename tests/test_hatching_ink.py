@@ -147,10 +147,12 @@ def test_stripe_phases_on_a_plane_grow_along_the_field():
 
 
 def test_the_field_goes_around_a_cylinder_and_fills_flat_caps():
-    m = trimesh.creation.cylinder(radius=0.5, height=2.0, sections=64)
-    v, f = trimesh.remesh.subdivide_to_size(m.vertices, m.faces, 0.08)
-    mesh = trimesh.Trimesh(v, f)
-    n = mesh.vertex_normals
+    # a cylinder (r 0.5, height 2) with edges of about 0.08: its profile revolved (the same mesh
+    # on every trimesh: subdivide_to_size on trimesh 4.0 gave 4x the faces, unmerged)
+    r, z = np.linspace(0.0, 0.5, 8), np.linspace(-1.0, 1.0, 26)
+    profile = np.vstack([np.c_[r, np.full(8, -1.0)], np.c_[np.full(24, 0.5), z[1:-1]], np.c_[r[::-1], np.full(8, 1.0)]])
+    mesh = trimesh.creation.revolve(profile, sections=64)
+    v, f, n = mesh.vertices, mesh.faces, mesh.vertex_normals
     side = np.abs(n[:, 2]) < 0.1
     # data: the true principal direction (around) on the side, nothing on the caps
     around = np.cross([0.0, 0.0, 1.0], n)

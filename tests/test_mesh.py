@@ -30,11 +30,13 @@ def test_formats_load_and_normalise(tmp_path, ext):
 
 def test_gltf_scene_instancing_materials(tmp_path):
     a = trimesh.creation.box(extents=(1, 1, 1))
-    a.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
-        baseColorFactor=[255, 0, 0, 255], name="red"))
+    # UVs (unused): trimesh 4.0's glTF exporter drops the material of a mesh without them
+    pbr = trimesh.visual.material.PBRMaterial
+    a.visual = trimesh.visual.TextureVisuals(uv=np.zeros((len(a.vertices), 2)),
+                                             material=pbr(baseColorFactor=[255, 0, 0, 255], name="red"))
     b = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
-    b.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
-        baseColorFactor=[0, 0, 255, 255], name="blue"))
+    b.visual = trimesh.visual.TextureVisuals(uv=np.zeros((len(b.vertices), 2)),
+                                             material=pbr(baseColorFactor=[0, 0, 255, 255], name="blue"))
     scene = trimesh.Scene()
     move = trimesh.transformations.translation_matrix
     scene.add_geometry(a, geom_name="cube", node_name="cube0", transform=move((-2, 0, 0)))
@@ -385,8 +387,10 @@ def test_topology_faces_and_ids_are_derived_from_the_render_mesh(tmp_path):
     topology faces and the per-face object and material ids are derived from them on
     first use and match what the build gave each face."""
     a = trimesh.creation.box(extents=(1, 1, 1))
-    a.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
-        baseColorFactor=[255, 0, 0, 255], name="red"))
+    # UVs (unused): trimesh 4.0's glTF exporter drops the material of a mesh without them
+    pbr = trimesh.visual.material.PBRMaterial
+    a.visual = trimesh.visual.TextureVisuals(uv=np.zeros((len(a.vertices), 2)),
+                                             material=pbr(baseColorFactor=[255, 0, 0, 255], name="red"))
     b = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
     scene = trimesh.Scene()
     move = trimesh.transformations.translation_matrix

@@ -95,7 +95,7 @@ def test_ink_follows_darkness(dots):
     tone = 1.0 - np.clip(ndl, 0.0, 1.0)          # lit intensity with no ambient
     edges = np.linspace(0.0, 1.0, 11)
     ink = [d[inside & (tone >= lo) & (tone < hi)].mean() for lo, hi in zip(edges[:-1], edges[1:])]
-    rho = stats.spearmanr(0.5 * (edges[:-1] + edges[1:]), ink).statistic
+    rho = stats.spearmanr(0.5 * (edges[:-1] + edges[1:]), ink)[0]    # no .statistic in SciPy 1.9
     assert rho >= 0.9, ink
     assert ink[-1] > 0.2 and ink[0] < 0.02, ink
 
