@@ -263,18 +263,15 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         inputs = _plain_inputs(*plain, object_name=p.name, where=where)
         del plain
     else:
-        import trimesh
-
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 if text is None:
-                    scene = trimesh.load_scene(str(p), process=False, resolver=mesh_resolver(p))
+                    scene = trimesh_scene(p, resolver=mesh_resolver(p))
                 else:          # text in another encoding than UTF-8, decoded here
                     import io
 
-                    scene = trimesh.load_scene(io.StringIO(text), file_type=ext[1:], process=False,
-                                               resolver=mesh_resolver(p))
+                    scene = trimesh_scene(io.StringIO(text), file_type=ext[1:], resolver=mesh_resolver(p))
                     text = None
         except Exception as exc:
             msg = " ".join(str(exc).split())[:160] or type(exc).__name__
@@ -311,6 +308,19 @@ def _mesh_text(data: bytes, ext: str, where: str) -> str | None:
     except UnicodeDecodeError:
         return data.decode("latin-1")
     return None
+
+
+def trimesh_scene(source, **kw):
+    """The file (a path, or an open text stream with ``file_type``) as a ``trimesh.Scene``,
+    unprocessed (``load_scene`` from trimesh 4.6 on, ``load(force="scene")`` before)."""
+    import trimesh
+
+    if not hasattr(source, "read"):
+        source = str(source)
+    load = getattr(trimesh, "load_scene", None)
+    if load is not None:
+        return load(source, process=False, **kw)
+    return trimesh.load(source, force="scene", process=False, **kw)
 
 
 def _cache_key(p: Path, sha: str, crease_angle: float, crease_length: float) -> str:
