@@ -70,6 +70,8 @@ def _git(repo: Path, *args: str) -> str:
 def test_the_script_renders_the_changed_meshes_and_fails_on_a_changed_look(tmp_path):
     if shutil.which("git") is None or shutil.which("bash") is None:
         pytest.skip("git and bash run the review script")
+    if shutil.which("npr") is None:
+        pytest.skip("the review script calls the installed `npr` command (pip install .)")
     import trimesh
 
     repo = tmp_path / "assets"
