@@ -69,7 +69,9 @@ def test_depth_is_camera_z_in_the_files_units(tmp_path, ssaa, projection):
     else:                               # x = xy: z = (d - n.xy) / n_z
         z = (d_cam - xy @ n_cam[:2]) / n_cam[2]
     got = depth[row, col]
-    assert np.allclose(got, z, rtol=2e-5), np.abs(got / z - 1).max()
+    # perspective depth comes from the hyperbolic depth buffer: 4e-5 relative on an NVIDIA
+    # driver's (within 2e-5 on llvmpipe's); orthographic depth is linear
+    assert np.allclose(got, z, rtol=1e-4 if projection == "perspective" else 2e-5), np.abs(got / z - 1).max()
     # and the vertex's own depth within the plane's change over half a pixel's diagonal
     assert np.allclose(got, uvz[inside, 2], rtol=0.02)
     # the normal map: the plane's normal in camera axes, facing the viewer
