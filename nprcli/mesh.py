@@ -274,6 +274,10 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
                     scene = trimesh_scene(io.StringIO(text), file_type=ext[1:], resolver=mesh_resolver(p))
                     text = None
         except Exception as exc:
+            short = _short_vertex_line(p) if ext == ".obj" else None
+            if short is not None:      # what an older trimesh fails on without saying
+                raise MeshError(f"mesh has a vertex of fewer than three coordinates (line {short}: a 'v' line "
+                                "with two numbers?)", where, "repair the mesh: every vertex needs x, y and z") from None
             msg = " ".join(str(exc).split())[:160] or type(exc).__name__
             raise MeshError(f"cannot read mesh ({msg})", where,
                             "check that the file is a valid " + ext[1:].upper() + " file") from None
@@ -475,6 +479,18 @@ def _is_placeholder(mat, color, tex) -> bool:
         return bool(np.all(px == px[0]))
     except Exception:
         return False
+
+
+def _short_vertex_line(path: Path) -> int | None:
+    """The number of the first ``v`` line of an OBJ with fewer than three numbers, or None."""
+    try:
+        with open(path, "rb") as fh:
+            for k, line in enumerate(fh, 1):
+                if line.startswith(b"v ") and len(line.split()) < 4:
+                    return k
+    except OSError:
+        return None
+    return None
 
 
 def _check_part(v: np.ndarray, f: np.ndarray, where: str) -> None:
