@@ -124,7 +124,22 @@ class Analyses:
         if fut is None:
             self.jobs.pop(mesh, None)
             return True
-        return fut.done()
+        if fut.done():
+            return True
+        if fut.cancel():               # still queued, not started: the worker takes it
+            del self.futures[mesh]
+            self.running.discard(mesh)
+            self.jobs.pop(mesh, None)
+            return True
+        return False
 
-    def close(self) -> None:
+    def close(self, stop: bool = False) -> None:
+        """End the pool; ``stop``: the batch is interrupted, so the analyses running are
+        ended too (else the interpreter would wait for them at exit)."""
+        procs = list(getattr(self.pool, "_processes", {}).values()) if stop else []
         self.pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            try:
+                p.terminate()
+            except Exception:
+                pass

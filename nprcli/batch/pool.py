@@ -268,7 +268,7 @@ class LocalPool:
                             self._spawn(s)
         except BaseException:
             if analyses is not None:
-                analyses.close()
+                analyses.close(stop=True)
             self._shutdown(slots, graceful=False)
             raise
         if analyses is not None:
