@@ -35,18 +35,15 @@ def _init() -> None:  # pragma: no cover - runs in a pool process
         pass
 
 
-def analyse(mesh: str, specs: list[dict], style_path: list[str], elevations: list[float]) -> float:
-    """Load ``mesh`` and run every spec's per-mesh analysis, writing the caches; the
-    seconds it took.  Errors are left for the render worker, which reports them with the
-    mesh's items."""
-    import time
-
-    from .. import meshcache
+def prepare(mesh: str, specs: list[dict], style_path, elevations) -> None:
+    """Load ``mesh`` (through the mesh cache) and run every spec's per-mesh analysis
+    (``pipeline.prepare_mesh``) and the whole turn's framing at each elevation (20-100 ms
+    of numpy a mesh that need not hold up a GPU).  Errors are left for the render worker,
+    which reports them with the mesh's items.  Shared with the worker's own look-ahead."""
     from ..camera import framed
     from ..pipeline import prepare_mesh
     from ..renderer import get_mesh, resolve_config, view_camera
 
-    t0 = time.perf_counter()
     try:
         for spec in specs:
             style, cfg, _ = resolve_config(spec["style"], spec["preset"], spec["set"], spec["options"],
@@ -57,6 +54,18 @@ def analyse(mesh: str, specs: list[dict], style_path: list[str], elevations: lis
                 framed(view_camera(cfg, data, 0.0, el), data, "turn")
     except Exception:
         pass
+
+
+def analyse(mesh: str, specs: list[dict], style_path: list[str], elevations: list[float]) -> float:
+    """:func:`prepare` in a pool process, the caches written to disk before it returns;
+    the seconds it took."""
+    import time
+
+    from .. import meshcache
+
+    t0 = time.perf_counter()
+    try:
+        prepare(mesh, specs, style_path, elevations)
     finally:
         meshcache.flush()            # the entry is on disk before the worker looks for it
     return time.perf_counter() - t0

@@ -214,24 +214,10 @@ class RenderState:
         style_path = tuple(task.get("style_path") or ())
         elevations = sorted({float(it["elevation"]) for it in task["items"]})
 
-        def load() -> None:
-            from ..camera import framed
-            from ..pipeline import prepare_mesh
-            from ..renderer import get_mesh, resolve_config, view_camera
+        def load() -> None:     # every style of the task: the second's analysis not on the GPU's time
+            from .analysis import prepare
 
-            try:
-                for sid in order:     # every style of the task: the second's analysis not on the GPU's time
-                    spec = specs[sid]
-                    style, cfg, _ = resolve_config(spec["style"], spec["preset"], spec["set"], spec["options"],
-                                                   style_path)
-                    data = get_mesh(mesh, float(cfg.render["crease_angle"]), float(cfg.render["crease_length"]))
-                    prepare_mesh(style, cfg, data)
-                    # the framing of the whole turn (render_frame's over="turn"), cached on the
-                    # mesh: 20-100 ms a mesh of numpy that need not hold up the GPU
-                    for el in elevations:
-                        framed(view_camera(cfg, data, 0.0, el), data, "turn")
-            except Exception:
-                pass
+            prepare(mesh, [specs[sid] for sid in order], style_path, elevations)
 
         if self._loader is None:
             self._loader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="npr-prefetch")
