@@ -222,9 +222,14 @@ def test_a_thousand_items_load_under_a_second(tmp_path, browser, opened):
     page = opened(index)
     assert page.eval("document.querySelectorAll('button.cell').length") == 1000
     # the thumbnails in view (and a margin below) are fetched, the rest wait for a scroll
+    # (the lazy loader gives the thumbnails in view their src as it sees them: wait for that
+    # -- up to 2 s -- before decoding, as an <img> with no src yet cannot be decoded)
     in_view = page.eval("""(async () => {
-        const imgs = [...document.querySelectorAll('#grid img')].filter(i => {
+        const inView = () => [...document.querySelectorAll('#grid img')].filter(i => {
             const r = i.getBoundingClientRect(); return r.top < innerHeight && r.bottom > 0 && r.left < innerWidth; });
+        for (let k = 0; k < 100 && inView().some(i => !i.getAttribute('src')); k++)
+            await new Promise(r => setTimeout(r, 20));
+        const imgs = inView();
         await Promise.all(imgs.map(i => i.decode()));
         return imgs.length; })()""")
     fetched = page.eval("document.querySelectorAll('#grid img[src]').length")
