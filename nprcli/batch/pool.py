@@ -4,7 +4,10 @@ its task retried once; and ``--workers 0`` (render in this process).  See docs/b
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
 from collections import deque
 from typing import Callable
 
@@ -75,6 +78,22 @@ def cpu_count() -> int:
     from ..output import usable_cores
 
     return usable_cores()
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM held back while a worker's message is read and recorded: a Ctrl-C
+    or SIGTERM landing between the two would lose a finished frame (taken off the pipe, not
+    yet in the report); it is delivered as soon as the message is in."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _exit_description(code: int | None) -> str:
@@ -250,7 +269,8 @@ class LocalPool:
                     alive = True
                     try:
                         while s.conn.poll():
-                            self.dispatch(s.conn.recv(), s)   # raises a worker's WorkerFatal
+                            with _signals_held():         # a message read is a message recorded
+                                self.dispatch(s.conn.recv(), s)   # raises a worker's WorkerFatal
                     except (EOFError, OSError):
                         alive = False
                     if not alive or obj is s.proc.sentinel or not s.proc.is_alive():

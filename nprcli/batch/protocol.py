@@ -125,15 +125,16 @@ class Dispatcher:
     def __call__(self, msg: Message, worker: WorkerHooks | None = None) -> None:
         hooks = worker or _NO_HOOKS
         with self._lock:
+            # recorded first, then marked answered: an item marked answered is in the report
             if isinstance(msg, FrameDone):
-                hooks.answered(msg.item)
                 info = dict(msg.seconds)
                 if msg.warnings:
                     info["warnings"] = list(msg.warnings)
                 self.on_result(msg.item, "rendered", info)
-            elif isinstance(msg, ItemFailed):
                 hooks.answered(msg.item)
+            elif isinstance(msg, ItemFailed):
                 self.on_result(msg.item, "failed", msg.error)
+                hooks.answered(msg.item)
             elif isinstance(msg, Ready):
                 hooks.started(msg.pid)
                 if msg.max_size:
