@@ -159,6 +159,31 @@ def cluster_mesh(vertices, normals, faces, target: int):
     return lab, cv, cn, cf[np.sort(first)]
 
 
+def draw_on_surface(eng, fbo, prog, buf, blend: bool) -> None:
+    """The mesh's phase stream ``buf`` drawn with ``prog`` over the z-buffer already in
+    ``fbo`` (depth ``<=``, pulled a little toward the eye, depth not written), optionally
+    blended as premultiplied colour over what is there; GL state restored after."""
+    import moderngl
+
+    ctx = eng.ctx
+    flags = moderngl.DEPTH_TEST | (moderngl.BLEND if blend else 0)
+    ctx.enable(flags)
+    ctx.depth_func = "<="
+    ctx.polygon_offset = (-1.0, -4.0)
+    if blend:
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+    fbo.depth_mask = False
+    try:
+        eng.draw_triangles(buf.vao(prog), 0, buf.count // 3)
+    finally:
+        fbo.depth_mask = True
+        ctx.polygon_offset = (0.0, 0.0)
+        ctx.depth_func = "<"
+        if blend:
+            ctx.blend_func = moderngl.DEFAULT_BLENDING
+        ctx.disable(flags)
+
+
 class HatchPass(PassKind):
     """Strokes over the target written before (its one non-G-buffer input)."""
 
@@ -202,7 +227,6 @@ class HatchPass(PassKind):
         return {"gbuffer.light"} if self.ctx.params["direction"] == "curvature" else set()
 
     def run(self, frame: Frame) -> None:
-        import moderngl
 
         under = self.input(frame, self.under)
         p = self.ctx.params
@@ -229,19 +253,7 @@ class HatchPass(PassKind):
         })
         frame.targets["gbuffer.light"].use(0)
         set_uniforms(prog, values)
-        ctx.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        ctx.depth_func = "<="
-        ctx.polygon_offset = (-1.0, -4.0)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
-        fbo.depth_mask = False
-        try:
-            eng.draw_triangles(buf.vao(prog), 0, buf.count // 3)
-        finally:
-            fbo.depth_mask = True
-            ctx.polygon_offset = (0.0, 0.0)
-            ctx.depth_func = "<"
-            ctx.blend_func = moderngl.DEFAULT_BLENDING
-            ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        draw_on_surface(eng, fbo, prog, buf, blend=True)
         frame.targets[self.output] = under
 
 
@@ -275,7 +287,6 @@ class PhasesPass(PassKind):
         return {t for t in self.active.values() if t.startswith("gbuffer.")}
 
     def run(self, frame: Frame) -> None:
-        import moderngl
 
         eng = self.ctx.engine
         ctx = eng.ctx
@@ -304,15 +315,5 @@ class PhasesPass(PassKind):
             tex.use(unit)
             values[uname] = unit
         set_uniforms(prog, values)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<="
-        ctx.polygon_offset = (-1.0, -4.0)
-        fbo.depth_mask = False
-        try:
-            eng.draw_triangles(buf.vao(prog), 0, buf.count // 3)
-        finally:
-            fbo.depth_mask = True
-            ctx.polygon_offset = (0.0, 0.0)
-            ctx.depth_func = "<"
-            ctx.disable(moderngl.DEPTH_TEST)
+        draw_on_surface(eng, fbo, prog, buf, blend=False)
         frame.targets[self.output] = out
