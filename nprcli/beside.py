@@ -23,14 +23,15 @@ class Failed:
 class Building:
     """A :meth:`MeshData.derived` value built on a thread, started where its input is
     ready (the convex hull, while the rest of the mesh is built) and taken by the first
-    caller that needs it.  A forked process, which has no such thread, builds it itself;
-    pickling takes the value."""
-    __slots__ = ("_build", "_thread", "_box", "_pid")
+    caller that needs it (callers on two threads, the render and the mesh cache's writer,
+    wait for the same value).  A forked process, which has no such thread, builds it
+    itself; pickling takes the value."""
+    __slots__ = ("_build", "_thread", "_box", "_pid", "_lock")
 
     def __init__(self, build) -> None:
         import threading
 
-        self._build, self._box, self._pid = build, [], os.getpid()
+        self._build, self._box, self._pid, self._lock = build, [], os.getpid(), threading.Lock()
         self._thread = threading.Thread(target=self._run, name="npr-derive", daemon=True)
         self._thread.start()
 
@@ -65,7 +66,10 @@ class Forked(Building):
     __slots__ = ("_fd", "_child")
 
     def __init__(self, build, pid: int, fd: int) -> None:
+        import threading
+
         self._build, self._box, self._pid, self._thread = build, [], os.getpid(), None
+        self._lock = threading.Lock()
         self._child, self._fd = pid, fd
 
     @classmethod
@@ -130,9 +134,10 @@ class Forked(Building):
     def value(self):
         if os.getpid() != self._pid:
             return self._build()
-        if not self._box:
-            got = self._collect()
-            self._box.append(got[0] if got is not None else self._build())
+        with self._lock:
+            if not self._box:
+                got = self._collect()
+                self._box.append(got[0] if got is not None else self._build())
         return self._box[0]
 
     def __del__(self) -> None:

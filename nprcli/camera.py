@@ -411,7 +411,7 @@ def framed(cam: Camera, mesh, over=None) -> Camera:
     key = ("fit", cam.azimuth if views is None else None, cam.elevation, cam.fov, cam.projection, cam.up,
            cam.front, cam.margin, cam.aspect, views)
     if key not in cache:
-        cache[key] = fit_camera(cam, mesh.hull_points(), views)
+        cache[key] = fit_camera(cam, mesh.hull_points() if views else mesh.view_points(), views)
     f = cache[key]
     return replace(cam, distance=f.distance, half_height=f.half_height, shift=f.shift, fit=f.fit)
 

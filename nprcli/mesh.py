@@ -54,6 +54,10 @@ STRICT_UP = ("glb", "gltf")
 DEFAULT_COLOR = (0.80, 0.80, 0.80, 1.0)
 #: meshes with more vertices are framed by their convex hull's vertices
 HULL_FROM = 20000
+#: a single view of a mesh with at most this many vertices is framed by all of them while
+#: its hull is still being built (the same fit: a projection's extremes are hull vertices;
+#: a few ms where the hull's scipy import costs most of a second)
+VIEW_ALL = 400_000
 
 
 @dataclass
@@ -197,6 +201,14 @@ class MeshData:
         """Points whose projection frames the mesh (H, 3), normalised frame: the convex
         hull's vertices, or all vertices for a small or flat mesh (as cheap to project)."""
         return self.derived(("hull",), lambda: hull_points_of(self.vertices))
+
+    def view_points(self) -> np.ndarray:
+        """Points that frame one view as :meth:`hull_points` does: the hull once it is
+        built, all vertices of a mesh up to :data:`VIEW_ALL` of them while it is still
+        being built (a cold single render does not wait for it)."""
+        if isinstance(self._cache.get(("hull",)), Building) and len(self.vertices) <= VIEW_ALL:
+            return self.vertices
+        return self.hull_points()
 
     def summary(self) -> dict:
         return {
@@ -347,7 +359,9 @@ def _to_cache(blob: str, md: MeshData) -> None:
     constant = [k for k, a in arrays.items() if isinstance(a, np.ndarray) and constant_row(a) is not None]
     arrays.update({k: constant_row(arrays[k]) for k in constant})     # stored as their one row
     arrays["groups"] = np.asarray(md.material_groups(), dtype=np.int64).reshape(-1, 3)
-    arrays["hull"] = md.hull_points()        # framing needs it: no scipy import on a cache hit
+    arrays["hull"] = md.hull_points          # framing needs it: no scipy import on a cache hit
+    #                                           (taken by the writing thread: the render
+    #                                            does not wait for the hull's child)
     textures = {i: np.asarray(m.texture.convert("RGBA")) for i, m in enumerate(md.materials)
                 if m.texture is not None}
     meta = {"materials": [[m.name, [float(c) for c in m.base_color]] for m in md.materials],

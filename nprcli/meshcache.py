@@ -149,7 +149,8 @@ def store(blob: str, arrays: dict, textures: dict, meta: dict, background: bool 
     """Write the fields (as :func:`load` returns them) under ``blob``, atomically (a
     read-only or full disk is not an error), then prune the folder to its budget.  In
     the background by default: the render goes on while a large mesh is written (the
-    interpreter waits for the write at exit; :func:`flush` waits for it now)."""
+    interpreter waits for the write at exit; :func:`flush` waits for it now).  A field
+    may be a callable, called by the writer (a value still being built elsewhere)."""
     if not background:
         _store(blob, arrays, textures, meta)
         return
@@ -174,7 +175,10 @@ def _store(blob: str, arrays: dict, textures: dict, meta: dict) -> None:
     path = _file(blob)
     if path is None:
         return
-    arrays = {k: np.asarray(v) for k, v in arrays.items()}
+    try:
+        arrays = {k: np.asarray(v() if callable(v) else v) for k, v in arrays.items()}
+    except Exception:                       # a field that could not be built: not stored
+        return
     arrays.update({f"texture{i}": np.asarray(t) for i, t in textures.items()})
     arrays["meta"] = np.array(json.dumps(meta))
     try:
