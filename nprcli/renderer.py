@@ -330,7 +330,9 @@ class Renderer:
         self._prepare_mesh()
         self.timings["load"] += time.perf_counter() - t
         self._pipeline = None
+        self._ahead = None
         self.axes()     # up parallel to front: an error now, before anything renders
+        self._analyse_ahead()
 
     # -- lifetime -----------------------------------------------------------------
     def _creases(self) -> tuple[float, float]:
@@ -351,6 +353,33 @@ class Renderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def _analyse_ahead(self) -> None:
+        """Start the style's per-mesh analyses (:func:`nprcli.pipeline.prepare_mesh`: hatch
+        fields, stipple points, curvature) on a thread, beside what the first frame does
+        before it draws: the side choice, the programs and the generated textures (a tonal
+        art map).  :meth:`_analysed` waits for it before a frame is submitted; a failure
+        there is kept by the mesh (``MeshData.derived``) and raised by the frame."""
+        import threading
+
+        from .pipeline import prepare_mesh
+
+        self._analysed()
+        style, config, mesh = self.style, self.config, self.mesh
+
+        def run() -> None:
+            try:
+                prepare_mesh(style, config, mesh)
+            except Exception:
+                pass                    # the frame meets the same error and reports it
+
+        self._ahead = threading.Thread(target=run, name="npr-analysis", daemon=True)
+        self._ahead.start()
+
+    def _analysed(self) -> None:
+        if self._ahead is not None:
+            self._ahead.join()
+            self._ahead = None
 
     def _prepare_mesh(self) -> None:
         """``self.mesh``: the loaded mesh with ``render.texture`` applied and textures past
@@ -384,6 +413,7 @@ class Renderer:
         self._prepare_mesh()
         self._pipeline = None
         self.axes()
+        self._analyse_ahead()
         return self
 
     @property
@@ -447,6 +477,7 @@ class Renderer:
         """Render one view (see :meth:`camera` for the arguments)."""
         cam = self.camera(azimuth, elevation, over=over, zoom=zoom)
         pipe = self.pipeline
+        self._analysed()
         t = time.perf_counter()
         ticket = pipe.submit(self.mesh, cam, index)
         img = ticket.result()
@@ -489,8 +520,10 @@ class Renderer:
         return self._submit(self.camera(azimuth, elevation, over=over, zoom=zoom), index)
 
     def _submit(self, cam: Camera, index: int) -> "PendingResult":
+        pipe = self.pipeline
+        self._analysed()
         t = time.perf_counter()
-        ticket = self.pipeline.submit(self.mesh, cam, index)
+        ticket = pipe.submit(self.mesh, cam, index)
         ticket.finish_layers = self._layer_finish()
         return PendingResult(self, ticket, cam, index, time.perf_counter() - t)
 
