@@ -22,6 +22,18 @@ inverse of the projection onto the image plane, ``Q = S P^-1``) and its directio
 ``t1``; an apparent ridge is where ``D_{t1} q1`` (measured in the image) crosses zero
 at a maximum, with ``q1`` above a threshold (in ``1 / feature_size``).  A sphere's
 apparent ridge is its contour: ``q1`` grows without bound towards it.
+
+**Principal highlights** follow DeCarlo and Rusinkiewicz (2007), "Highlight lines for
+conveying shape": where ``n.v`` is at a maximum along the principal direction of larger
+curvature ``t_max``, i.e. where ``v . t_max`` crosses zero (the surface there turns its
+most curved direction square to the eye, as a cylinder's highlight runs along its
+length), on convex (``k_max > 0``: highlight ridges) or concave (``k_max < 0``:
+highlight valleys, in grooves) parts, kept where ``(k_max^2 - k_min^2) n.v`` is above a
+threshold in ``1 / feature_size^2`` (anisotropic, facing parts: an umbilic sphere has
+none).
+
+**Isophotes** (:func:`isophote_segments`) are level sets of ``n.v`` (lines of equal
+brightness under a light at the eye), one per asked level, on front-facing faces.
 """
 
 from __future__ import annotations
@@ -31,7 +43,8 @@ import numpy as np
 from .curvature import Curvature
 from .suggestive import Lines, ViewPoint, _make_lines
 
-__all__ = ["curvature_scale", "ridge_segments", "apparent_ridge_segments"]
+__all__ = ["curvature_scale", "ridge_segments", "apparent_ridge_segments", "principal_highlight_segments",
+           "isophote_segments"]
 
 
 def _dot(a, b):
@@ -233,3 +246,63 @@ def apparent_ridge_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curva
     seg, ks = seg[good], ks[good]
     alpha = np.clip((ks - thr) / max(thr, 1e-300), 0.0, 1.0)
     return _make_lines(seg, alpha)
+
+
+# --------------------------------------------------------------------------- highlights, isophotes
+
+def principal_highlight_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature, view: ViewPoint, *,
+                                 threshold: float = 0.04, valleys: bool = True) -> Lines:
+    """Principal highlights (DeCarlo & Rusinkiewicz 2007) seen from ``view``: see the
+    module.  ``threshold``: the ``(k_max^2 - k_min^2) n.v`` a segment end needs, in
+    ``1 / feature_size^2`` (rtsc's default 0.04); ``valleys``: also the concave kind."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    towards = view.towards(v)
+    ndotv = _dot(curv.normals, towards) if towards.ndim == 2 else curv.normals @ towards
+    k1, k2 = curv.k1, curv.k2
+    ridge = k1 > np.abs(k2)                       # convex, most curved along d1
+    valley = -k2 > np.abs(k1)                     # concave, most curved along d2
+    dirs = np.where(ridge[:, None], curv.d1, curv.d2)
+    e = _dot(dirs, towards) if towards.ndim == 2 else dirs @ towards
+    fs = float(curv.feature_size) if curv.feature_size > 0 else 1.0
+    thr = float(threshold) / (fs * fs)
+    strength = np.abs(k1 * k1 - k2 * k2) * ndotv
+    front = ndotv > 0.0
+    lines = []
+    for kind, sign in ((ridge, -1.0), (valley, 1.0)) if valleys else ((ridge, -1.0),):
+        ok = kind & front
+        face_ok = ok[f[:, 0]] & ok[f[:, 1]] & ok[f[:, 2]]
+        # n.v is at a maximum where v.t crosses zero: decreasing along t on convex parts
+        # (t turns away from the eye), increasing on concave ones
+        seg, ks = _face_lines(v, f, e, dirs, strength, face_ok, sign)
+        good = (ks > thr).any(axis=1)
+        lines.append((seg[good], ks[good]))
+    seg = np.concatenate([s for s, _ in lines])
+    ks = np.concatenate([k for _, k in lines])
+    alpha = np.clip((ks - thr) / max(thr, 1e-300), 0.0, 1.0) if thr > 0 else np.ones_like(ks)
+    return _make_lines(seg, alpha)
+
+
+def isophote_segments(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, view: ViewPoint,
+                      levels=(0.5,)) -> Lines:
+    """Isophotes of ``n.v`` seen from ``view``: for each level ``c`` in ``levels`` (in
+    (0, 1)), the curve where ``n.v = c``, on faces whose corners all face the eye;
+    ``normals`` (V, 3) unit vertex normals.  Alpha 1."""
+    from .suggestive import _lerp, _zero_crossings
+
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    n = np.asarray(normals, np.float64)
+    towards = view.towards(v)
+    ndotv = _dot(n, towards) if towards.ndim == 2 else n @ towards
+    front = ndotv > 0.0
+    face_ok = front[f[:, 0]] & front[f[:, 1]] & front[f[:, 2]]
+    parts = []
+    for c in levels:
+        lo, hi, t = _zero_crossings(f, ndotv - float(c), face_ok)
+        if len(lo):
+            parts.append(_lerp(v, lo, hi, t))
+    if not parts:
+        return Lines.empty()
+    pts = np.concatenate(parts)
+    return _make_lines(pts, np.ones(pts.shape[:2]))

@@ -23,8 +23,9 @@ from dataclasses import replace
 import numpy as np
 
 from ..config import size_scale
+from .catalog import SOURCES
 from .settings import LineSettings
-from .sources import SOURCES, LineSet, merge, view_of
+from .sources import LineSet, merge, view_of
 from .strokes import Strokes, build_strokes
 
 #: environment override of the look-ahead's process count (0 = off)

@@ -22,11 +22,8 @@ from ..geometry import features as F
 from ..geometry.creases import MIN_LENGTH, crease_chains
 from ..geometry.suggestive import ViewPoint
 from .types import (
-    APPARENT_RIDGE,
     BOUNDARY,
     CONTOUR,
-    CURVATURE_RIDGE,
-    CURVATURE_VALLEY,
     HIGHLIGHT,
     LINE_TYPES,
     MATERIAL_BORDER,
@@ -376,110 +373,3 @@ class Highlights(Suggestive):
     switch_doc = "also draw suggestive highlights (radial curvature = 0 with a negative derivative)"
     switch_default = False
     highlights = True
-
-
-class CurvatureRidges(LineSource):
-    """Ridges and valleys of curvature (Ohtake, Belyaev & Seidel 2004): where the principal
-    curvature of larger magnitude is extremal along its own direction
-    (:mod:`nprcli.geometry.ridges`); view-independent, unlike the crease ridge/valley
-    (dihedral angles of mesh edges)."""
-
-    name = "curvature_ridges"
-    types = (CURVATURE_RIDGE, CURVATURE_VALLEY)
-    switch = "curvature_ridges"
-    switch_doc = ("draw ridges and valleys of curvature (Ohtake et al. 2004): the larger principal curvature "
-                  "at a maximum along its direction")
-    switch_default = False
-
-    @classmethod
-    def own_params(cls):
-        return {
-            "ridge_threshold": param("float", 0.5, "curvature a ridge or valley needs, as a fraction of the mesh's "
-                                     "curvature scale (the 90th percentile of |k|): scale-independent", (0.0, 10.0)),
-            "ridge_sharpness": param("float", 4.0, "how strict a maximum of curvature a ridge must be (-d2k/dt2 in "
-                                     "curvature scales per radius^2; 0 keeps the ties of a cylinder or a torus)",
-                                     (0.0, 1000.0)),
-            "ridge_length": param("float", 0.3, "shortest chain of ridge or valley drawn, as a fraction of the "
-                                  "model's radius (noise makes short ones)", (0.0, 4.0)),
-            "ridge_smooth": param("int", 8, "smoothing passes over the curvature tensors for ridges and valleys",
-                                  (0, 30)),
-        }
-
-    @classmethod
-    def prepare(cls, mesh, p) -> None:
-        cls.lines(mesh, p)
-
-    @classmethod
-    def lines(cls, mesh, p):
-        """(ridges, valleys) of the mesh, once per mesh and settings."""
-        key = ("curvature-ridges", int(p.get("ridge_smooth", 8)), float(p.get("ridge_threshold", 0.5)),
-               float(p.get("ridge_sharpness", 4.0)), float(p.get("ridge_length", 0.3)))
-
-        def build():
-            from ..geometry.ridges import ridge_segments
-
-            mc = mesh_curvature(mesh, p.get("ridge_smooth", 8))
-            v, f = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
-            kw = dict(threshold=p.get("ridge_threshold", 0.5), sharpness=p.get("ridge_sharpness", 4.0),
-                      min_length=p.get("ridge_length", 0.3))
-            return ridge_segments(v, f, mc, **kw), ridge_segments(v, f, mc, valleys=True, **kw)
-        return mesh.derived(key, build)
-
-    @classmethod
-    def select(cls, mesh, view, p, types_on):
-        ridges, valleys = cls.lines(mesh, p)
-        parts = [(lines, code) for lines, code in ((ridges, CURVATURE_RIDGE), (valleys, CURVATURE_VALLEY))
-                 if types_on[code] and len(lines)]
-        if not parts:
-            return LineSet.empty()
-        return LineSet.of(np.concatenate([lines.points for lines, _ in parts]).astype(np.float64),
-                          np.concatenate([np.full(len(lines), code, np.int64) for lines, code in parts]),
-                          np.concatenate([lines.alpha.mean(axis=1) for lines, _ in parts]).astype(np.float32))
-
-
-class ApparentRidges(LineSource):
-    """Apparent ridges (Judd, Durand & Adelson 2007): where the view-dependent curvature is
-    at a maximum in the image, per view (:mod:`nprcli.geometry.ridges`)."""
-
-    name = "apparent_ridges"
-    types = (APPARENT_RIDGE,)
-    switch = "apparent_ridges"
-    switch_doc = "draw apparent ridges (Judd et al. 2007): maxima of the view-dependent curvature, per view"
-    switch_default = False
-
-    @classmethod
-    def own_params(cls):
-        return {
-            "apparent_threshold": param("float", 0.1, "view-dependent curvature an apparent ridge needs (squared, "
-                                        "in 1 / feature size^2, as in Judd et al.): higher = fewer lines",
-                                        (0.0, 100.0)),
-            "smooth": _curvature_params()["smooth"],
-        }
-
-    @classmethod
-    def prepare(cls, mesh, p) -> None:
-        mesh_curvature(mesh, p.get("smooth", 5))
-
-    @classmethod
-    def select(cls, mesh, view, p, types_on):
-        from ..geometry.ridges import apparent_ridge_segments
-
-        mc = mesh_curvature(mesh, p.get("smooth", 5))
-        lines = apparent_ridge_segments(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64),
-                                        mc, view, threshold=p.get("apparent_threshold", 0.1))
-        if not len(lines):
-            return LineSet.empty()
-        return LineSet.of(lines.points.astype(np.float64), np.full(len(lines), APPARENT_RIDGE, np.int64),
-                          lines.alpha.mean(axis=1).astype(np.float32))
-
-
-#: the sources a ``lines`` pass may list, by name
-SOURCES: dict[str, type[LineSource]] = {s.name: s for s in (
-    Creases, Boundaries, Borders, Silhouettes, Contours, Suggestive, Highlights, CurvatureRidges, ApparentRidges)}
-
-#: sources every ``lines`` pass has, listed or not, off until their switch is set
-#: (``--set params.curvature_ridges=true`` in any line style)
-OPTIONAL_SOURCES = ("curvature_ridges", "apparent_ridges")
-
-#: what a ``lines`` pass draws when its spec names no sources
-DEFAULT_SOURCES = ("creases", "boundaries", "borders", "silhouettes", "contours")

@@ -54,6 +54,11 @@ LINE_TYPES: tuple[LineType, ...] = (
              "colour of curvature valleys", "width factor of curvature ridges and valleys (0 = off)", priority=6),
     LineType(11, "apparent_ridge", "apparent-ridge", "apparent_ridge_color", "apparent_ridge_width",
              "colour of apparent ridges", "width factor of apparent ridges (0 = off)", priority=7, per_view=True),
+    LineType(12, "principal_highlight", "principal-highlight", "principal_highlight_color",
+             "principal_highlight_width", "colour of principal highlights",
+             "width factor of principal highlights (0 = off)", color="#808080", priority=8, per_view=True),
+    LineType(13, "isophote", "isophote", "isophote_color", "isophote_width", "colour of isophotes (n.v levels)",
+             "width factor of isophotes (0 = off)", color="#606060", width=0.75, priority=9, per_view=True),
 )
 
 #: size of the shaders' per-type uniform arrays (room to grow)
@@ -61,7 +66,7 @@ MAX_LINE_TYPES = 16
 
 BY_NAME: dict[str, LineType] = {t.name: t for t in LINE_TYPES}
 (SILHOUETTE, RIDGE, VALLEY, BOUNDARY, MATERIAL_BORDER, OBJECT_BORDER, CONTOUR, SUGGESTIVE, HIGHLIGHT,
- CURVATURE_RIDGE, CURVATURE_VALLEY, APPARENT_RIDGE) = (t.code for t in LINE_TYPES)
+ CURVATURE_RIDGE, CURVATURE_VALLEY, APPARENT_RIDGE, PRINCIPAL_HIGHLIGHT, ISOPHOTE) = (t.code for t in LINE_TYPES)
 assert len(LINE_TYPES) <= MAX_LINE_TYPES and all(t.code == i for i, t in enumerate(LINE_TYPES))
 
 

@@ -27,8 +27,9 @@ from ..core.targets import OUT, ZBUFFER
 from ..errors import OutputError
 from ..lines import types as T
 from ..lines.ahead import StrokeAhead, ahead_workers, mesh_bytes, view_strokes
+from ..lines.catalog import DEFAULT_SOURCES, OPTIONAL_SOURCES, SOURCES
 from ..lines.settings import LineSettings, common_params
-from ..lines.sources import DEFAULT_SOURCES, OPTIONAL_SOURCES, SOURCES, LineSet
+from ..lines.sources import LineSet
 from ..lines.strokes import Strokes, stroke_params
 
 # end points (window px), their depths, widths and arc lengths, the line type, the strength
@@ -94,8 +95,8 @@ class _SegmentBuffer:
 class LinesPass(PassKind):
     """Lines over the image written before.
 
-    Spec: ``sources`` (names of :data:`nprcli.lines.sources.SOURCES`, default
-    :data:`~nprcli.lines.sources.DEFAULT_SOURCES`), ``inputs`` (the target the lines
+    Spec: ``sources`` (names of :data:`nprcli.lines.catalog.SOURCES`, default
+    :data:`~nprcli.lines.catalog.DEFAULT_SOURCES`), ``inputs`` (the target the lines
     are drawn over, default ``out``), ``shader`` (a replacement for
     ``styles/_include/lines.glsl``).
     """
@@ -106,7 +107,7 @@ class LinesPass(PassKind):
     @classmethod
     def source_names(cls, spec: PassSpec) -> tuple[str, ...]:
         """The spec's sources, then the optional ones it does not list (off unless their
-        switch is on: :data:`~nprcli.lines.sources.OPTIONAL_SOURCES`)."""
+        switch is on: :data:`~nprcli.lines.catalog.OPTIONAL_SOURCES`)."""
         listed = tuple(spec.options.get("sources", cls.default_sources))
         return listed + tuple(n for n in OPTIONAL_SOURCES if n not in listed)
 
