@@ -38,9 +38,16 @@ def _down(mask: np.ndarray, ssaa: int) -> np.ndarray:
     """(h, w, 4) uint8 at the internal size, bottom row first -> (H, W, 4) at the output
     size, top row first."""
     if ssaa > 1:
-        h, w = mask.shape[0] // ssaa, mask.shape[1] // ssaa
-        mask = mask.reshape(h, ssaa, w, ssaa, 4).astype(np.float32).mean(axis=(1, 3))
-        mask = np.round(mask).astype(np.uint8)
+        # the box filter as ssaa^2 strided integer sums (several times faster than a
+        # float mean over a reshaped array), rounded as np.round rounds the mean: half to even
+        n = ssaa * ssaa
+        acc = np.zeros((mask.shape[0] // ssaa, mask.shape[1] // ssaa, 4), np.uint16)
+        for i in range(ssaa):
+            for j in range(ssaa):
+                acc += mask[i::ssaa, j::ssaa]
+        q, r = np.divmod(acc, n)
+        up = r > n // 2 if n % 2 else (r > n // 2) | ((r == n // 2) & ((q & 1) == 1))
+        mask = (q + up).astype(np.uint8)
     return mask[::-1]
 
 
