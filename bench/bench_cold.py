@@ -9,7 +9,10 @@ warm, for a batch and for single `npr render` commands.  Prints a table.
   bench_batch.py) x ``--styles`` x ``--views`` at ``--size``, cold with each
   ``NPR_ANALYSIS_PROCS`` value of ``--analysis`` (0 = no look-ahead pool; auto = by the
   cores), then warm;
-* single renders: `npr render MESH --style S` of the bunny at ``--size``, cold then warm.
+* single renders: `npr render MESH --style S` of the bunny at ``--size``, cold, as a new
+  mesh (the style's resources cached by an earlier render of another mesh, the bunny's
+  analyses not: the first render of a new mesh for a user who has run the style before),
+  then warm.
 
 Every time is the wall-clock time of the whole command, as a user sees it.  The cache
 folder is ``XDG_CACHE_HOME`` (npr's and Mesa's shader cache), fresh for each cold run.
@@ -95,9 +98,18 @@ def main() -> int:
                            cache)
                 warm = npr(["render", str(bunny), "--style", style, "--size", size, "-o", str(tmp / "r.png"), "-q"],
                            cache)
+                # a new mesh where the style has run before: its resources (tonal art maps,
+                # compiled shaders) cached by a render of the built-in sample, the mesh's
+                # analyses not
+                fresh = tmp / f"cache-n-{style}"
+                npr(["render", "--style", style, "--size", "64x64", "-o", str(tmp / "s.png"), "-q"], fresh)
+                new = npr(["render", str(bunny), "--style", style, "--size", size, "-o", str(tmp / "r.png"), "-q"],
+                          fresh)
                 rows.append((f"render {bunny.stem} {size}", f"{style} cold", 1, cold))
+                rows.append((f"render {bunny.stem} {size}", f"{style} new mesh", 1, new))
                 rows.append((f"render {bunny.stem} {size}", f"{style} warm", 1, warm))
                 shutil.rmtree(cache, ignore_errors=True)
+                shutil.rmtree(fresh, ignore_errors=True)
     columns = ["job", "run", "frames", "seconds", "frames/s"]
     table = [[job, run, n, round(sec, 3), round(n / sec, 2)] for job, run, n, sec in rows]
     print_header(info)
