@@ -40,7 +40,7 @@ def main() -> int:
     ap.add_argument("--workers", default="auto")
     ap.add_argument("--json", type=Path, nargs="?", const=Path("bench/results"), default=None)
     opts = ap.parse_args()
-    meshes = sorted(p for p in opts.meshes.rglob("*") if p.suffix.lower() in (".obj", ".glb", ".ply", ".stl"))
+    meshes = sorted(p.resolve() for p in opts.meshes.rglob("*") if p.suffix.lower() in (".obj", ".glb", ".ply", ".stl"))
     if not meshes:
         print(f"no meshes under {opts.meshes}", file=sys.stderr)
         return 2
