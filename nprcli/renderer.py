@@ -369,7 +369,7 @@ class Renderer:
 
         def run() -> None:
             try:
-                prepare_mesh(style, config, mesh)
+                prepare_mesh(style, config, mesh, framing=False)   # (the hull: not waited for)
             except Exception:
                 pass                    # the frame meets the same error and reports it
 

@@ -37,13 +37,15 @@ __all__ = ["Pipeline", "Engine", "prepare_mesh", "MAP_TARGETS"]
 MAP_TARGETS = ("gbuffer.depth", "gbuffer.normal", "gbuffer.ids", "gbuffer.light")
 
 
-def prepare_mesh(style: Style, config: Config, mesh) -> None:
+def prepare_mesh(style: Style, config: Config, mesh, framing: bool = True) -> None:
     """Compute, without GL, the per-mesh data a frame of ``style`` will read: the points
     that frame the mesh and what each pass kind's ``prepare`` builds (feature edges,
     curvature, hatch fields).  A batch worker runs it on a thread for the next mesh while
     the current one renders; it only fills ``mesh.derived``, so skipping it changes
-    nothing but when the work is done."""
-    mesh.hull_points()
+    nothing but when the work is done.  ``framing`` False leaves out the framing's hull
+    (a single view is framed without it)."""
+    if framing:
+        mesh.hull_points()
     for spec in style.passes:
         pass_kind(spec.kind).prepare(spec, config, mesh)
 
