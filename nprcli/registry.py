@@ -136,7 +136,7 @@ def _merge_params(own: dict[str, Field], passes: list[PassSpec]) -> tuple[dict[s
 
 
 def _shader_text(path: Path) -> str:
-    from .gl.program import SourceTable, expand
+    from .glsl import SourceTable, expand
 
     return "\n".join(t for t, _, _ in expand(path, SourceTable(), [path.parent, include_dir()]))
 

@@ -159,7 +159,7 @@ def zoomed(cam: Camera, zoom: float) -> Camera:
 def _dependency_state(path: Path) -> tuple:
     """(path, size, mtime) of the files a mesh file names (MTL, images, buffers): a cached
     mesh is reused only while they are unchanged."""
-    from .inputs import mesh_files
+    from .mesh.files import mesh_files
 
     return file_states(f for f, _ in mesh_files(path))
 
@@ -181,8 +181,8 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
 
     from .errors import PresetError
     from .fileio import read_input
-    from .inputs import NAMED_LIMIT, pillow_refusal
     from .mesh import Material, constant_row, constant_rows
+    from .mesh.files import NAMED_LIMIT, pillow_refusal
 
     where = "render.texture / --texture"
     # bounded, a regular file (a named pipe or a device is named, never waited on or read whole)

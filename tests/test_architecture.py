@@ -24,6 +24,13 @@ def test_every_module_has_a_layer():
         IG.layer_of(m)
 
 
+def test_sibling_layers_may_not_import_each_other():
+    """The model knows nothing of GL, GL nothing of meshes; a layer below may be used."""
+    g = {"nprcli.mesh": {"nprcli.gl.program", "nprcli.errors"}, "nprcli.gl.program": {"nprcli.camera"},
+         "nprcli.errors": set(), "nprcli.camera": set()}
+    assert IG.upward(g) == [("nprcli.gl.program", "nprcli.camera"), ("nprcli.mesh", "nprcli.gl.program")]
+
+
 def test_cycle_detector_finds_a_cycle():
     assert IG.cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 

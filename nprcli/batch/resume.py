@@ -2,8 +2,8 @@
 
 Every image's record (its sidecar, or a hidden ``.NAME.npr.json``) holds the
 configuration hash, the mesh's sha256 (with size and mtime), the fingerprint of every
-other file the frame read (``nprcli.inputs``), the view and the image's own sha256; see
-docs/batch.md (Resume).
+other file the frame read (``nprcli.stylefiles``, ``nprcli.mesh.files``), the view and
+the image's own sha256; see docs/batch.md (Resume).
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def _image_sha256(path: str) -> str | None:
 
 
 class _Inputs:
-    """The inputs fingerprint (``nprcli.inputs``) of each (spec, mesh), as a worker records
+    """The inputs fingerprint (``stylefiles``, ``mesh.files``) of each (spec, mesh), as a worker records
     it: the settings part once per spec, the mesh part once per mesh."""
 
     def __init__(self, plan: Plan) -> None:
@@ -83,9 +83,9 @@ class _Inputs:
         self._meshes: dict[str, str] = {}
 
     def _settings_of(self, spec_index: int) -> str | None:
-        from ..inputs import settings_fingerprint
         from ..registry import registry
         from ..renderer import resolve_config
+        from ..stylefiles import settings_fingerprint
 
         spec = self.plan.specs[spec_index]
         try:
@@ -95,7 +95,8 @@ class _Inputs:
             return None
 
     def get(self, spec_index: int, mesh: str) -> str | None:
-        from ..inputs import combine, mesh_fingerprint
+        from ..digests import combine
+        from ..mesh.files import mesh_fingerprint
 
         with self._lock:
             if spec_index not in self._settings:

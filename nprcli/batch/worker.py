@@ -260,10 +260,12 @@ class RenderState:
         self.spec_key = key
 
     def _inputs(self, mesh: str, style_path: tuple) -> str:
-        """The fingerprint of the files the current renderer reads (``nprcli.inputs``; the
+        """The fingerprint of the files the current renderer reads (``stylefiles``, ``mesh.files``; the
         settings part once per spec, the mesh part once per mesh)."""
-        from ..inputs import combine, mesh_fingerprint, settings_fingerprint
+        from ..digests import combine
+        from ..mesh.files import mesh_fingerprint
         from ..registry import registry
+        from ..stylefiles import settings_fingerprint
 
         if self._inputs_key != self.spec_key:
             r = self.renderer

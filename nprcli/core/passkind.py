@@ -145,6 +145,10 @@ class PassKind:
       pass is submitted and flushed, before any pass runs: per-view CPU work that needs
       no GPU result (the lines pass computes the view's strokes) then overlaps the
       rasterisation of the geometry instead of following it.  The default does nothing.
+    * ``referenced_styles(spec, params)`` (classmethod, optional) -- the names of the
+      styles the pass renders besides its own (a painterly pass paints another style's
+      frame), given the style's resolved parameters: their files are part of the style's
+      inputs (``stylefiles.style_files``, for ``--resume``).  The default names none.
     * ``receives_param_uniforms`` -- whether its shader gets the style's parameters as
       ``u_NAME`` uniforms; a style parameter that no such shader reads, no texture
       argument names and no kind declares is an error when the style loads.
@@ -173,6 +177,10 @@ class PassKind:
     @classmethod
     def prepare(cls, spec: PassSpec, config: "Config", mesh) -> None:
         return None
+
+    @classmethod
+    def referenced_styles(cls, spec: PassSpec, params: Mapping[str, Any]) -> tuple[str, ...]:
+        return ()
 
     def ahead(self, mesh, views: list["AheadView"]) -> None:
         return None

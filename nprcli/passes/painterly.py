@@ -163,6 +163,12 @@ class PainterlyPass(PassKind):
     def param_schema(cls, spec: PassSpec) -> dict:
         return _schema()
 
+    @classmethod
+    def referenced_styles(cls, spec: PassSpec, params) -> tuple[str, ...]:
+        """The style whose frame is painted (``reference``), unless it is the built-in paint."""
+        ref = params.get("reference")
+        return (ref,) if ref and ref != PAINT_REFERENCE else ()
+
     def __init__(self, ctx: PassContext) -> None:
         super().__init__(ctx)
         ref_name = ctx.params["reference"]

@@ -1,16 +1,10 @@
-"""Every file a render reads, and their fingerprint: what ``--resume`` compares.
-
-Besides the mesh file and the configuration, a frame depends on the style's files
-(``style.toml``, its GLSL and everything they ``#include``, the pipeline's shared
-shaders, a painterly style's reference style), on image files the configuration names
-(``render.texture``, image screens) and on the files a mesh file names (an OBJ's MTL
-libraries and their images, a glTF's buffers and images).  ``fingerprint`` hashes their
-contents (each file hashed once per size and modification time).  See docs/batch.md (Resume).
+"""The files a mesh file names (an OBJ's material libraries and their images, a glTF's
+buffers and images): where trimesh reads them from, what cannot be used and why, and
+their fingerprint for ``--resume`` (docs/batch.md).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import mmap
 import os
@@ -19,131 +13,12 @@ import stat
 import struct
 import threading
 from pathlib import Path
-from typing import Callable
 from urllib.parse import unquote
 
-from .fileio import file_sha256
-from .paths import include_dir, styles_dir
-
-#: pass kind -> the parameter naming another style its pipeline renders
-STYLE_REFERENCES = {"painterly": "reference"}
+from ..digests import fingerprint
 
 _LOCK = threading.Lock()
-_DIGESTS: dict[tuple, str] = {}
 _MESH_FILES: dict[tuple, list] = {}
-
-
-def file_digest(path: str | os.PathLike) -> str:
-    """sha256 of a file's contents ("missing" / "unreadable" when it cannot be read),
-    remembered per (path, size, modification time)."""
-    p = os.fspath(path)
-    try:
-        st = os.stat(p)
-    except OSError:
-        return "missing"
-    key = (os.path.abspath(p), st.st_size, st.st_mtime_ns, st.st_ino)
-    with _LOCK:
-        hit = _DIGESTS.get(key)
-    if hit is not None:
-        return hit
-    try:
-        digest = file_sha256(p)
-    except OSError:
-        return "unreadable"
-    with _LOCK:
-        if len(_DIGESTS) > 4096:
-            _DIGESTS.clear()
-        _DIGESTS[key] = digest
-    return digest
-
-
-def fingerprint(files: dict[str, Path]) -> str:
-    """One sha256 over ``{label: path}``: each label with its file's ``file_digest``."""
-    h = hashlib.sha256()
-    for label in sorted(files):
-        h.update(f"{label}\0{file_digest(files[label])}\n".encode("utf-8", "surrogateescape"))
-    return h.hexdigest()
-
-
-# --------------------------------------------------------------------------- styles
-
-def _glsl_closure(path: Path) -> list[Path]:
-    """``path`` and every file it includes (as the program loader resolves them)."""
-    from .errors import NprError
-    from .gl.program import SourceTable, expand
-
-    table = SourceTable()
-    try:
-        expand(path, table, [path.parent, include_dir()])
-    except NprError:
-        pass              # a broken include fails the render; the files read so far count
-    return list(table.paths) or [path.resolve()]
-
-
-def _label(path: Path, roots: list[tuple[str, Path]]) -> str:
-    """``path`` (resolved, as ``_glsl_closure`` gives it) named relative to the first of
-    ``roots`` (resolved) that holds it."""
-    for name, root in roots:
-        try:
-            return f"{name}/{path.relative_to(root).as_posix()}"
-        except ValueError:
-            continue
-    return str(path)
-
-
-def style_files(style, params: dict | None = None, lookup: Callable | None = None) -> dict[str, Path]:
-    """The files ``style`` (a registry ``Style``) renders with, ``{label: path}``: its
-    ``style.toml``, every GLSL file of its folder with what it includes, the shared include
-    and pipeline shaders, and (through ``lookup(name) -> Style``) the styles its passes
-    render, as named by ``params`` (``STYLE_REFERENCES``).  Labels do not depend on where
-    npr is installed."""
-    out: dict[str, Path] = {}
-    seen: set[str] = set()
-    shared = [("shared", styles_dir().resolve())]
-
-    def add_style(st) -> None:
-        if st.name in seen:
-            return
-        seen.add(st.name)
-        folder = Path(st.path)
-        roots = [(f"style:{st.name}", folder.resolve()), *shared]
-        out[f"style:{st.name}/style.toml"] = folder / "style.toml"
-        for glsl in sorted(folder.rglob("*.glsl")):
-            for f in _glsl_closure(glsl):
-                out[_label(f, roots)] = f
-        for spec in st.passes:
-            ref = STYLE_REFERENCES.get(spec.kind)
-            name = (params or {}).get(ref) if ref else None
-            if name and lookup is not None and st is style:
-                try:
-                    add_style(lookup(name))
-                except Exception:     # an unknown reference fails the render itself
-                    pass
-
-    add_style(style)
-    for folder in (include_dir(), styles_dir() / "_passes"):
-        for glsl in sorted(folder.glob("*.glsl")):
-            for f in _glsl_closure(glsl):
-                out[_label(f, shared)] = f
-    return out
-
-
-def config_files(config, params_schema: dict) -> dict[str, Path]:
-    """Image files a configuration names: ``render.texture`` and image screens."""
-    from .resources.screens import _builtin_name
-
-    out: dict[str, Path] = {}
-    tex = config.render.get("texture")
-    if tex:
-        out[f"file:{tex}"] = Path(tex).expanduser()
-    for name, f in params_schema.items():
-        v = config.params.get(name)
-        if f.type == "screen" and isinstance(v, str) and _builtin_name(v) is None:
-            out[f"file:{v}"] = Path(v).expanduser()
-    return out
-
-
-# --------------------------------------------------------------------------- meshes
 
 _MTLLIB = re.compile(rb"^[ \t]*mtllib[ \t]+([^\r\n]+?)[ \t]*\r?$", re.M)
 _MAP = re.compile(r"^\s*(map_\w+|bump|disp|decal|norm|refl)\s+(.+?)\s*$", re.M)
@@ -192,8 +67,8 @@ def _inside(folder: Path, path: Path) -> bool:
 
 
 def _obj_files(path: Path) -> list[tuple[Path, str]]:
-    from .errors import NprError
-    from .fileio import read_input
+    from ..errors import NprError
+    from ..fileio import read_input
 
     out: list[tuple[Path, str]] = []
     try:
@@ -221,8 +96,8 @@ def _obj_files(path: Path) -> list[tuple[Path, str]]:
 
 
 def _gltf_json(path: Path) -> dict | None:
-    from .errors import NprError
-    from .fileio import read_input
+    from ..errors import NprError
+    from ..fileio import read_input
 
     try:
         if path.suffix.lower() == ".gltf":
@@ -319,7 +194,7 @@ def mesh_resolver(path: str | os.PathLike):
     read; :func:`texture_problems` says why it is missing)."""
     import trimesh
 
-    from .fileio import read_input
+    from ..fileio import read_input
 
     class _Resolver(trimesh.resolvers.FilePathResolver):
         def get(self, name: str) -> bytes:
@@ -407,7 +282,7 @@ def _named_problem(mesh: Path, f: Path) -> str | None:
     except OSError:
         return "not found"
     if not stat.S_ISREG(st.st_mode):
-        from .fileio import file_kind
+        from ..fileio import file_kind
 
         return f"is {file_kind(st.st_mode)}, not a regular file"
     if st.st_size > NAMED_LIMIT:
@@ -439,24 +314,6 @@ def texture_problems(path: str | os.PathLike) -> list[str]:
     return problems
 
 
-def settings_fingerprint(style, config, lookup: Callable | None = None) -> str:
-    """The fingerprint of the files a style and a configuration read (``style_files``,
-    ``config_files``), whatever the mesh."""
-    return fingerprint({**style_files(style, config.params, lookup), **config_files(config, style.params)})
-
-
 def mesh_fingerprint(mesh: str | os.PathLike | None) -> str:
     """The fingerprint of the files a mesh file names (``mesh_dependency_files``)."""
     return fingerprint(mesh_dependency_files(mesh)) if mesh else ""
-
-
-def combine(settings: str, mesh: str) -> str:
-    """``inputs_fingerprint`` from its two parts (each cached by its user)."""
-    return hashlib.sha256(f"{settings}\0{mesh}".encode()).hexdigest()
-
-
-def inputs_fingerprint(style, config, mesh: str | None, lookup: Callable | None = None) -> str:
-    """The fingerprint of everything a frame of ``mesh`` in ``style`` with ``config`` reads
-    besides the mesh file and the configuration values: ``combine(settings_fingerprint,
-    mesh_fingerprint)``."""
-    return combine(settings_fingerprint(style, config, lookup), mesh_fingerprint(mesh))

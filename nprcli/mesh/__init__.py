@@ -32,12 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .beside import Building, Failed, Forked
-from .errors import MeshError
-from .fileio import file_kind, file_sha256
-from .geometry.creases import MIN_LENGTH
-from .geometry.normals import smooth_normals_with_creases, unit_face_normals
-from .geometry.weld import unique_ints, unique_rows, weld
+from ..beside import Building, Failed, Forked
+from ..errors import MeshError
+from ..fileio import file_kind, file_sha256
+from ..geometry.creases import MIN_LENGTH
+from ..geometry.normals import smooth_normals_with_creases, unit_face_normals
+from ..geometry.weld import unique_ints, unique_rows, weld
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 # formats whose up axis is a convention: (axis, why) -- the prior of camera.up = "auto",
@@ -177,14 +177,14 @@ class MeshData:
     def up_evidence(self) -> dict:
         """{axis: measures} of how the mesh rests with each signed axis up
         (:func:`nprcli.geometry.upright.evidence`; stored with the mesh in the disk cache)."""
-        from .geometry import upright
+        from ..geometry import upright
 
         return self.derived(("upright",), lambda: upright.evidence(self.vertices, self.r_indices, self.r_vertex))
 
     def up_auto(self) -> tuple[str, str]:
         """(axis, why) of camera.up = 'auto': the axis the geometry rests on, with the file
         format's convention (else +Y) as the prior it leaves only on clear evidence."""
-        from .geometry import upright
+        from ..geometry import upright
 
         convention = self.up_convention()
         prior = convention[0] if convention else "y"
@@ -212,7 +212,7 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
               crease_length: float = MIN_LENGTH) -> MeshData:
     """Load a mesh file (OBJ, PLY, STL, OFF, GLB/glTF) into :class:`MeshData` (through the
     disk cache of :mod:`nprcli.meshcache`: a file read before is not parsed again)."""
-    from . import meshcache
+    from .. import meshcache
 
     p = Path(path)
     where = str(path)
@@ -233,7 +233,7 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
                         "give a mesh file")
     if st.st_size == 0:
         raise MeshError("mesh file is empty", where, "re-export the mesh")
-    from .inputs import mesh_resolver, texture_problems  # trimesh drops these quietly: say which and why
+    from .files import mesh_resolver, texture_problems  # trimesh drops these quietly: say which and why
 
     sha = file_sha256(p)
     blob = _cache_key(p, sha, crease_angle, crease_length) if meshcache.folder() else None
@@ -244,7 +244,7 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
         return md
     plain = text = None
     if ext == ".obj":       # the plainest OBJs (scans) without trimesh or its per-line reader
-        from .objplain import read_plain_obj
+        from ..objplain import read_plain_obj
 
         data = p.read_bytes()
         plain = read_plain_obj(data)
@@ -252,7 +252,7 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
             text = _mesh_text(data, ext, where)
         del data
     elif ext == ".ply":     # binary PLY scans: positions and triangles as numpy records
-        from .plyplain import read_plain_ply
+        from ..plyplain import read_plain_ply
 
         plain = read_plain_ply(p.read_bytes())
     elif ext in (".off", ".stl"):
@@ -328,8 +328,8 @@ def trimesh_scene(source, **kw):
 
 
 def _cache_key(p: Path, sha: str, crease_angle: float, crease_length: float) -> str:
-    from . import meshcache
-    from .inputs import mesh_files
+    from .. import meshcache
+    from .files import mesh_files
 
     deps = []
     for f, role in mesh_files(p):
@@ -341,7 +341,7 @@ def _cache_key(p: Path, sha: str, crease_angle: float, crease_length: float) -> 
 
 
 def _to_cache(blob: str, md: MeshData) -> None:
-    from . import meshcache
+    from .. import meshcache
 
     arrays = {k: getattr(md, k) for k in meshcache.ARRAYS}
     constant = [k for k, a in arrays.items() if isinstance(a, np.ndarray) and constant_row(a) is not None]
@@ -386,7 +386,7 @@ def _index_problem(hit: dict, n_materials: int) -> str | None:
 
 
 def _from_cache(hit: dict | None, blob: str = "") -> MeshData | None:
-    from . import meshcache
+    from .. import meshcache
 
     if hit is None:
         return None
