@@ -52,6 +52,7 @@ def main() -> None:
     from nprcli.lines.strokes import build_strokes
     from nprcli.mesh import from_trimesh
     from nprcli.renderer import Renderer
+    from nprcli.svg import write_svg_text
 
     if args.mesh:
         tm = trimesh.load(args.mesh, force="mesh", process=False)
@@ -115,8 +116,7 @@ def main() -> None:
     cam = r.camera()
     out = Path(tempfile.mkdtemp(prefix="npr-bench-")) / "lines.svg"
     r.pipeline.render(r.mesh, cam)
-    t_svg, _ = timed(lambda: [p for p in r.pipeline.passes if hasattr(p, "write_svg")][0]
-                     .write_svg(r.mesh, cam, out))
+    t_svg, _ = timed(lambda: write_svg_text(out, r.vector_lines(cam).svg_text()))
     rows.append(("per view", f"SVG: visibility, chaining, writing ({out.stat().st_size // 1024} KiB)", t_svg))
 
     print(f"\nmesh: {args.mesh or 'built-in sample'}, Loop-subdivided {args.subdivide}x in {t_sub:.1f} s: "

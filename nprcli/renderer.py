@@ -455,6 +455,14 @@ class Renderer:
         self.timings["render"] = self.timings.get("render", 0.0) + dt
         return FrameResult(img, cam, dt, index, layers)
 
+    def vector_lines(self, camera: Camera):
+        """The visible strokes of the view ``camera`` sees as data (a
+        :class:`~nprcli.lines.vector.VectorLines`; None for a style without vector lines):
+        those of the frame just rendered when it is that view, so ``render_frame`` then
+        ``vector_lines(frame.camera)`` renders once.  ``.svg_text()`` is its SVG document,
+        which ``nprcli.svg.write_svg_text`` writes."""
+        return self.pipeline.vector_lines(self._live().mesh, camera)
+
     def layer_plan(self) -> tuple[tuple[int, ...], list[str]]:
         """With output.layers: (the line types whose masks are written, notes on those
         that cannot be: a style without lines, a type it does not draw)."""

@@ -20,7 +20,7 @@ import numpy as np
 from .errors import OutputError
 from .fileio import atomic_write_text
 
-__all__ = ["write_svg", "svg_text", "svg_polylines", "svg_stroke_widths"]
+__all__ = ["write_svg", "write_svg_text", "svg_text", "svg_polylines", "svg_stroke_widths"]
 
 SVG_NS = "http://www.w3.org/2000/svg"
 
@@ -224,9 +224,14 @@ def write_svg(
     than two points are skipped.  The file is written to a temporary file in the same
     folder and renamed over ``path`` (:mod:`nprcli.fileio`); the folder must exist.
     """
-    text = svg_text(
+    write_svg_text(path, svg_text(
         polylines, width, height, stroke=stroke, stroke_width=stroke_width, background=background, groups=groups
-    )
+    ))
+
+
+def write_svg_text(path, text: str) -> None:
+    """Write an SVG document (``svg_text``) to ``path``: a temporary file in the same
+    folder renamed over it (:mod:`nprcli.fileio`); the folder must exist."""
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():

@@ -11,7 +11,7 @@ from scipy.ndimage import distance_transform_edt
 from nprcli.geometry.features import extract_feature_edges
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
-from nprcli.svg import svg_polylines
+from nprcli.svg import svg_polylines, write_svg_text
 
 pytestmark = pytest.mark.gl   # every test here renders
 
@@ -262,7 +262,7 @@ def test_svg_polylines_match_the_png_lines(part, tmp_path, ssaa):
                  set=["params.line_width=2"], **CAM)
     frame = r.render_frame()
     path = tmp_path / "drawing.svg"
-    r.pipeline.write_svg(r.mesh, frame.camera, path)
+    write_svg_text(path, r.vector_lines(frame.camera).svg_text())
     root = ET.parse(path).getroot()
     assert root.tag.endswith("svg") and root.get("viewBox") == "0 0 192 192"
     groups = {g.get("id") for g in root.iter("{http://www.w3.org/2000/svg}g")}

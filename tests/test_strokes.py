@@ -10,7 +10,7 @@ from scipy import ndimage
 
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
-from nprcli.svg import svg_polylines, svg_stroke_widths
+from nprcli.svg import svg_polylines, svg_stroke_widths, write_svg_text
 
 pytestmark = pytest.mark.gl
 
@@ -230,7 +230,7 @@ def test_svg_has_the_widths_of_the_raster(sphere_mesh, tmp_path):
                  set=["params.weight_light=0.6", "params.line_width=8", "light.direction=[-1, 0, 0.2]"])
     frame = r.render_frame()
     path = tmp_path / "w.svg"
-    r.pipeline.write_svg(r.mesh, frame.camera, path)
+    write_svg_text(path, r.vector_lines(frame.camera).svg_text())
     assert "<path" in path.read_text()                  # varying width: filled outlines
     lines, widths = svg_polylines(path), svg_stroke_widths(path)
     assert len(lines) == len(widths) and lines

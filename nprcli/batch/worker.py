@@ -369,7 +369,8 @@ class RenderState:
                         "zoom": it.get("zoom", 1.0),
                     }
                     # the lines of the frame just submitted, before the next one replaces them
-                    svg = r.pipeline.svg_document(r.mesh, fr.camera) if self.spec_cfg["svg"] else None
+                    vector = r.vector_lines(fr.camera) if self.spec_cfg["svg"] else None
+                    svg = vector.svg_text() if vector is not None else None
                 except Exception as exc:
                     emit(ItemFailed(tid, it["id"], error_line(exc)))
                     continue

@@ -41,6 +41,12 @@ def render_cmd(mesh, output, **kw):
     _check_suffix(out)
     note_up(r, mesh, kw["quiet"])
     sidecar = bool(r.config.output["sidecar"])
+    vector = out.suffix.lower() == ".svg"
+    if vector and not r.pipeline.has_vector_output:
+        from ..errors import OutputError
+
+        raise OutputError(f"style {r.style.name!r} has no vector output", str(out),
+                          "use a line style (lines, suggestive) for .svg, or a raster format")
     check_output(out, r.config.render["size"], sidecar)
     frame = r.render_frame()
     t = time.perf_counter()
@@ -50,8 +56,8 @@ def render_cmd(mesh, output, **kw):
         meta["file"] = out.name
     if frame.layers is not None:
         _note_layers(r, kw["quiet"])
-    if out.suffix.lower() == ".svg":
-        _write_vector(r, frame, out, meta)
+    if vector:
+        _write_vector(r.vector_lines(frame.camera).svg_text(), frame, out, meta)
     else:
         write_image_and_sidecar(frame.image, out, meta, compress_level=r.config.output["compress_level"],
                                 grayscale=r.config.output["grayscale"], transparent=r.transparent,
@@ -128,25 +134,18 @@ def write_image_and_sidecar(image, out: Path, meta: dict | None, layers: dict | 
         write_together(files, stale)      # without a sidecar, an earlier one would describe this image
 
 
-def _write_vector(r, frame, out: Path, meta: dict | None) -> None:
-    """SVG output for styles that produce vector lines (and its sidecar)."""
-    from ..errors import OutputError
-    from ..fileio import staged_alongside
+def _write_vector(svg: str, frame, out: Path, meta: dict | None) -> None:
+    """The frame's vector lines as SVG (``svg``: the document), its layers and its
+    sidecar, under the folder's lock."""
+    from ..fileio import staged_alongside, write_together
     from ..locks import FolderLock
-    from ..output import json_bytes, sidecar_path
-
-    writer = getattr(r.pipeline, "write_svg", None)
-    if writer is None:
-        raise OutputError(f"style {r.style.name!r} has no vector output", str(out),
-                          "use a line style (lines, suggestive) for .svg, or a raster format")
-    from ..fileio import write_together
-    from ..output import layer_files
+    from ..output import json_bytes, layer_files, sidecar_path
+    from ..svg import write_svg_text
 
     extra, names = layer_files(out, frame.layers)
     if meta is not None and frame.layers is not None:
         meta["layers"] = names
     with FolderLock(out.parent, purpose="npr render", wait=10.0):
         with staged_alongside(sidecar_path(out), json_bytes(meta) if meta is not None else None):
-            writer(r.mesh, frame.camera, out)
+            write_svg_text(out, svg)
         write_together(extra)
-

@@ -9,7 +9,31 @@ cut points at its ends), in output pixels (y down), with their widths.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+
+@dataclass
+class VectorLines:
+    """The visible strokes of one frame as data: polylines (output pixels, y down), the
+    per-point widths (output pixels), the line type code, colour and SVG group name of
+    each, the image size and background (None: transparent).  ``svg_text`` is its SVG
+    document; the caller writes it (``nprcli.svg.write_svg_text``)."""
+
+    polylines: list
+    widths: list
+    types: list
+    colors: list
+    groups: list
+    size: tuple[int, int]
+    background: object = None
+
+    def svg_text(self) -> str:
+        from ..svg import svg_text
+
+        return svg_text(self.polylines, *self.size, stroke=self.colors, stroke_width=self.widths,
+                        background=self.background, groups=self.groups)
 
 
 def linear_depth(window_depth: np.ndarray, proj: np.ndarray, orthographic: bool) -> np.ndarray:

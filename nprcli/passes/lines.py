@@ -1,6 +1,7 @@
 """The ``lines`` pass kind: lines selected on the mesh by its sources
 (:mod:`nprcli.lines.sources`), drawn as wide antialiased screen-space capsules with
-hidden-line removal, and written as SVG polylines.  docs/styles.md (``lines``,
+hidden-line removal; the visible strokes of a frame are also given as data
+(:class:`~nprcli.lines.vector.VectorLines`, which the caller may write as SVG).  docs/styles.md (``lines``,
 ``suggestive``) tells what the parameters do.
 
 Drawing: one instance of 8 floats per segment (two model-space end points, the line
@@ -30,6 +31,7 @@ from ..lines.ahead import StrokeAhead, ahead_workers, mesh_bytes, view_strokes
 from ..lines.settings import LineSettings, common_params
 from ..lines.sources import DEFAULT_SOURCES, OPTIONAL_SOURCES, SOURCES, LineSet
 from ..lines.strokes import Strokes, stroke_params
+from ..lines.vector import VectorLines
 
 # end points (window px), their depths, widths and arc lengths, the line type, the strength
 FLOATS_PER_SEGMENT = 12
@@ -38,7 +40,7 @@ LAYOUT = ("2f 2f 2f 2f 2f 1f 1f/i", "in_a", "in_b", "in_z", "in_w", "in_s", "in_
 
 @dataclass
 class FrameLines:
-    """What the last frame drew: for SVG output and tests."""
+    """What the last frame drew: for vector output and tests."""
 
     mesh: Any
     camera: dict
@@ -360,40 +362,20 @@ class LinesPass(PassKind):
         raw = np.frombuffer(last.zbuffer.read(), dtype="f4").reshape(h, w)
         return visible_strokes(last.strokes, raw, camera, last.ssaa, last.settings.depth_bias)
 
-    def visible_polylines(self, mesh, camera) -> tuple[list[np.ndarray], list[int]]:
-        """Visible polylines (output pixels, y down) of the frame just rendered, and the
-        line type of each."""
-        polylines, _, types = self.visible_strokes(mesh, camera)
-        return polylines, types
-
     def has_frame(self, mesh, camera) -> bool:
         """Whether the frame just rendered is ``mesh`` seen by ``camera`` (its lines can be read)."""
         last = self.last
         return last is not None and last.mesh is mesh and last.camera == camera.as_dict()
 
-    def _svg_args(self, mesh, camera) -> tuple[list, dict]:
+    def vector_lines(self, mesh, camera) -> VectorLines:
+        """The visible strokes of the frame just rendered, one group per line type, with
+        the raster's widths and colours: the data of its SVG document."""
         polylines, widths, line_types = self.visible_strokes(mesh, camera)
         s = self.last.settings
         bg = self.ctx.config.render["background"]
-        return polylines, {"stroke": [s.colors[t] for t in line_types], "stroke_width": widths,
-                           "background": None if bg == "transparent" else bg,
-                           "groups": [T.LINE_TYPES[t].svg_group for t in line_types]}
-
-    def svg_document(self, mesh, camera) -> str:
-        """The SVG text ``write_svg`` writes, for the frame just rendered."""
-        from ..svg import svg_text
-
-        polylines, kw = self._svg_args(mesh, camera)
-        return svg_text(polylines, camera.width, camera.height, **kw)
-
-    def write_svg(self, mesh, camera, path) -> None:
-        """Write the visible strokes of the frame just rendered, one group per line type:
-        polylines, or filled outlines where the width varies (the same widths as the
-        raster)."""
-        from ..svg import write_svg
-
-        polylines, kw = self._svg_args(mesh, camera)
-        write_svg(path, polylines, camera.width, camera.height, **kw)
+        return VectorLines(polylines, widths, list(line_types), [s.colors[t] for t in line_types],
+                           [T.LINE_TYPES[t].svg_group for t in line_types], (camera.width, camera.height),
+                           None if bg == "transparent" else bg)
 
 
 class SuggestivePass(LinesPass):

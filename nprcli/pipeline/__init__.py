@@ -12,7 +12,7 @@ See docs/architecture.md.
 from __future__ import annotations
 
 import os
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from ..core.engine import Engine
 from ..core.frame import Frame, draw_fullscreen, frame_px, frame_uniforms
 from ..core.passkind import AheadView, PassContext, PassKind, PassSpec
 from ..core.targets import OUT
-from ..errors import OutputError, PresetError, StyleError
+from ..errors import PresetError, StyleError
 from ..passes import pass_kind
 from ..paths import styles_dir
 from ..registry import Style
@@ -30,6 +30,9 @@ from ..resources import get_generator
 from .gbuffer import GeometryPass
 from .outline import at_output, final_defines, outline_geometry, outline_passes
 from .uniforms import choice_defines, hashable, param_uniforms, resolve_arg, value_defines
+
+if TYPE_CHECKING:
+    from ..lines.vector import VectorLines
 
 __all__ = ["Pipeline", "Engine", "prepare_mesh", "MAP_TARGETS"]
 
@@ -301,34 +304,23 @@ class Pipeline:
 
     # -- vector output --------------------------------------------------------------
     def _vector_pass(self):
-        return next((p for p in self.passes if hasattr(p, "svg_document")), None)
+        return next((p for p in self.passes if hasattr(p, "vector_lines")), None)
 
     @property
     def has_vector_output(self) -> bool:
         """Whether the style draws vector lines (a ``lines`` pass): SVG output is possible."""
         return self._vector_pass() is not None
 
-    def svg_document(self, mesh, camera: Camera) -> str | None:
-        """The SVG text of the frame ``camera`` sees (None for a style without vector
-        lines): the lines of the frame just rendered when it is that one (a batch asks right
-        after submitting it), else the frame is rendered first."""
+    def vector_lines(self, mesh, camera: Camera) -> "VectorLines | None":
+        """The visible strokes of the frame ``camera`` sees, as data (None for a style
+        without vector lines): those of the frame just rendered when it is that one (a
+        render or a batch asks right after it), else the frame is rendered first."""
         p = self._vector_pass()
         if p is None:
             return None
         if not p.has_frame(mesh, camera):
             self.render(mesh, camera)
-        return p.svg_document(mesh, camera)
-
-    def write_svg(self, mesh, camera: Camera, path) -> None:
-        """Render the frame, then write its vector lines through the first pass that has
-        a ``write_svg`` (the ``lines`` pass kind)."""
-        for p in self.passes:
-            if hasattr(p, "write_svg"):
-                self.render(mesh, camera)
-                p.write_svg(mesh, camera, path)
-                return
-        raise OutputError(f"style {self.style.name!r} has no vector output", str(path),
-                          "use a line style (lines, suggestive) for .svg, or a raster format")
+        return p.vector_lines(mesh, camera)
 
 
 class PendingFrame:
