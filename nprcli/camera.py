@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -390,7 +391,16 @@ def fit_camera(cam: Camera, points: np.ndarray, azimuths=None) -> Camera:
                    shift=(float(shift[0]), float(shift[1])), fit="view" if azimuths is None else "turn")
 
 
-def resolve_axes(up: str, front: str, auto=None) -> tuple[str, str | None, str]:
+class ViewAxes(NamedTuple):
+    """The model's up and front axes a view uses, and why up is what it is ('set', or
+    'auto: ...' with the evidence)."""
+
+    up: str
+    front: str | None
+    why: str
+
+
+def resolve_axes(up: str, front: str, auto=None) -> ViewAxes:
     """(up, front, why) for camera.up / camera.front values; 'auto' up is ``auto()``'s
     (axis, why) (a mesh's :meth:`~nprcli.mesh.MeshData.up_auto`; None: +Y).  Raises
     PresetError when they are parallel."""
@@ -400,7 +410,7 @@ def resolve_axes(up: str, front: str, auto=None) -> tuple[str, str | None, str]:
         why = "auto: " + why
     front = None if front == "auto" else front
     model_rotation(up, front)
-    return up, front, why
+    return ViewAxes(up, front, why)
 
 
 def framed(cam: Camera, mesh, over=None) -> Camera:

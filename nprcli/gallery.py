@@ -169,7 +169,8 @@ def make_gallery(mesh=None, entries: list[GalleryEntry] | None = None, *, sets: 
 
     from tqdm import tqdm
 
-    from .renderer import Renderer, resolve_config
+    from .registry import resolve_config
+    from .renderer import Renderer
 
     entries = entries or gallery_entries(style_path=style_path)
     sets = dict(sets or {})

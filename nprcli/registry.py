@@ -4,7 +4,9 @@ A style is a folder holding ``style.toml`` and its GLSL, found on a search path:
 built-in ``styles/`` + ``--style-path`` + ``$NPR_STYLE_PATH`` + the ``npr.styles`` entry
 points.  Styles are discovered by folder name (two of one name are an error naming both)
 and parsed when first used; one that cannot be parsed stays listed with its error.
-docs/architecture.md describes the file format.
+docs/architecture.md describes the file format.  ``resolve_config`` layers a style's
+defaults, presets, ``--set`` and options into the validated ``Config`` of a render
+(docs/architecture.md, Configuration); ``OPTION_KEYS`` names the shortcut options.
 """
 
 from __future__ import annotations
@@ -15,9 +17,20 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
 
-from .config import SCHEMA, Field, param, read_toml, validate_layer
+from .config import (
+    SCHEMA,
+    Config,
+    Field,
+    Layer,
+    merge_layers,
+    param,
+    parse_set,
+    read_toml,
+    resolve_paths,
+    validate_layer,
+)
 from .core.passkind import COMMON_SPEC_KEYS, PassSpec
 from .core.targets import OUT, TARGET_FORMATS, uniform_name
 from .errors import NprError, PresetError, StyleError, did_you_mean
@@ -400,3 +413,67 @@ def find_preset(ref: str) -> Preset:
 
 
 __all__ = ["Style", "StyleRegistry", "registry", "load_style", "Preset", "find_preset", "list_presets", "SCHEMA"]
+
+
+# --------------------------------------------------------------------------- configuration
+
+# shortcut keyword -> (section, key) for render(**options) and the CLI
+OPTION_KEYS = {
+    "size": ("render", "size"), "ssaa": ("render", "ssaa"), "background": ("render", "background"),
+    "seed": ("render", "seed"), "crease_angle": ("render", "crease_angle"), "texture": ("render", "texture"),
+    "crease_length": ("render", "crease_length"),
+    "azimuth": ("camera", "azimuth"), "elevation": ("camera", "elevation"), "fov": ("camera", "fov"),
+    "up": ("camera", "up"), "front": ("camera", "front"), "projection": ("camera", "projection"),
+    "margin": ("camera", "margin"),
+    "compress_level": ("output", "compress_level"), "layers": ("output", "layers"),
+    "line_layers": ("output", "line_layers"),
+}
+
+
+def resolve_config(style: str | None = None, presets: Iterable[str] | str | None = None,
+                   sets: Iterable[str] | dict | None = None, options: dict | None = None,
+                   style_path: Iterable = ()) -> tuple[Any, Config, list[Layer]]:
+    """Build the layered, validated configuration.  Returns (style, config, layers)."""
+    reg = registry(tuple(style_path))
+    if isinstance(presets, str):
+        presets = [presets]
+    loaded = [find_preset(p) for p in (presets or [])]
+    set_layer = parse_set(list(sets)) if isinstance(sets, (list, tuple)) else dict(sets or {})
+    opt_layer: dict = {}
+    for k, v in (options or {}).items():
+        if v is None:
+            continue
+        if k in ("params",) and isinstance(v, dict):
+            opt_layer.setdefault("params", {}).update(v)
+        elif k in OPTION_KEYS:
+            sec, key = OPTION_KEYS[k]
+            opt_layer.setdefault(sec, {})[key] = v
+        elif k in SCHEMA and isinstance(v, dict):
+            opt_layer.setdefault(k, {}).update(v)
+        else:
+            raise PresetError(f"unknown option {k!r}", "render options",
+                              f"valid: {', '.join(sorted([*OPTION_KEYS, 'params', *SCHEMA]))}")
+    # the style: explicit > --set style= > last preset naming one > default
+    name, source = (style, "--style") if style else (set_layer.get("style"), "--set style")
+    if name is None:
+        for p in reversed(loaded):
+            if p.style:
+                name, source = p.style, str(p.path)
+                break
+    name = name or "toon"
+    try:
+        st = reg.get(name)
+    except StyleError as exc:        # named where the name came from (a preset file, --set, --style)
+        raise StyleError(exc.what, source if exc.where == "--style" else exc.where, exc.hint) from None
+    layers = [Layer(f"style {st.name!r} defaults", st.defaults)]
+    for p in loaded:
+        # a preset made for another style lends its camera/light/render values,
+        # and those of its params that this style also has
+        strict = p.style in (None, st.name)
+        data = validate_layer({k: v for k, v in p.data.items()}, str(p.path), st.params, st.name,
+                              strict_params=strict)
+        layers.append(Layer(str(p.path), resolve_paths(data, Path(p.path).resolve().parent, st.params)))
+    layers.append(Layer("--set", validate_layer({k: v for k, v in set_layer.items() if k != "style"},
+                                                "--set", st.params, st.name)))
+    layers.append(Layer("command line", validate_layer(opt_layer, "command-line options", st.params, st.name)))
+    return st, merge_layers(st.name, st.params, layers), layers

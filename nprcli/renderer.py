@@ -10,10 +10,10 @@
     with Renderer("bunny.obj", style="toon") as r:     # close() drops the pipeline and mesh
         r.render().save("bunny.png")
 
-The CLI is a thin layer over this module.
-
-Long module: the API's one class with what it resolves before a frame (configuration,
-mesh, texture and size limits); each helper is a few lines that only ``Renderer`` calls.
+The CLI is a thin layer over this module.  What a ``Renderer`` puts together lives with
+its owner: the configuration with the registry (``registry.resolve_config``), the loaded
+meshes and their textures with the mesh package (``mesh/cache.py``, ``mesh/textures.py``);
+here are the GL size limits, the view's camera and the frame loop.
 """
 
 from __future__ import annotations
@@ -21,121 +21,28 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Iterable, Iterator
 
 import numpy as np
 
 from ._version import __version__
-from .camera import Camera, camera_matrices, framed, resolve_axes, turntable_azimuths
-from .config import SCHEMA, Config, Layer, merge_layers, parse_set, resolve_paths, validate_layer
-from .errors import PresetError, StyleError
-from .fileio import file_states
-from .mesh import MeshData, from_trimesh, load_mesh
-from .registry import find_preset, registry
-
-# shortcut keyword -> (section, key) for render(**options) and the CLI
-OPTION_KEYS = {
-    "size": ("render", "size"), "ssaa": ("render", "ssaa"), "background": ("render", "background"),
-    "seed": ("render", "seed"), "crease_angle": ("render", "crease_angle"), "texture": ("render", "texture"),
-    "crease_length": ("render", "crease_length"),
-    "azimuth": ("camera", "azimuth"), "elevation": ("camera", "elevation"), "fov": ("camera", "fov"),
-    "up": ("camera", "up"), "front": ("camera", "front"), "projection": ("camera", "projection"),
-    "margin": ("camera", "margin"),
-    "compress_level": ("output", "compress_level"), "layers": ("output", "layers"),
-    "line_layers": ("output", "line_layers"),
-}
+from .camera import Camera, ViewAxes, camera_matrices, framed, resolve_axes, turntable_azimuths
+from .config import Config
+from .errors import PresetError
+from .mesh import MeshData
+from .mesh.cache import get_mesh
+from .mesh.textures import fit_textures, with_texture
+from .registry import OPTION_KEYS, registry, resolve_config  # noqa: F401 (OPTION_KEYS: the API's name)
 
 
-def resolve_config(style: str | None = None, presets: Iterable[str] | str | None = None,
-                   sets: Iterable[str] | dict | None = None, options: dict | None = None,
-                   style_path: Iterable = ()) -> tuple[Any, Config, list[Layer]]:
-    """Build the layered, validated configuration.  Returns (style, config, layers)."""
-    reg = registry(tuple(style_path))
-    if isinstance(presets, str):
-        presets = [presets]
-    loaded = [find_preset(p) for p in (presets or [])]
-    set_layer = parse_set(list(sets)) if isinstance(sets, (list, tuple)) else dict(sets or {})
-    opt_layer: dict = {}
-    for k, v in (options or {}).items():
-        if v is None:
-            continue
-        if k in ("params",) and isinstance(v, dict):
-            opt_layer.setdefault("params", {}).update(v)
-        elif k in OPTION_KEYS:
-            sec, key = OPTION_KEYS[k]
-            opt_layer.setdefault(sec, {})[key] = v
-        elif k in SCHEMA and isinstance(v, dict):
-            opt_layer.setdefault(k, {}).update(v)
-        else:
-            raise PresetError(f"unknown option {k!r}", "render options",
-                              f"valid: {', '.join(sorted([*OPTION_KEYS, 'params', *SCHEMA]))}")
-    # the style: explicit > --set style= > last preset naming one > default
-    name, source = (style, "--style") if style else (set_layer.get("style"), "--set style")
-    if name is None:
-        for p in reversed(loaded):
-            if p.style:
-                name, source = p.style, str(p.path)
-                break
-    name = name or "toon"
-    try:
-        st = reg.get(name)
-    except StyleError as exc:        # named where the name came from (a preset file, --set, --style)
-        raise StyleError(exc.what, source if exc.where == "--style" else exc.where, exc.hint) from None
-    layers = [Layer(f"style {st.name!r} defaults", st.defaults)]
-    for p in loaded:
-        # a preset made for another style lends its camera/light/render values,
-        # and those of its params that this style also has
-        strict = p.style in (None, st.name)
-        data = validate_layer({k: v for k, v in p.data.items()}, str(p.path), st.params, st.name,
-                              strict_params=strict)
-        layers.append(Layer(str(p.path), resolve_paths(data, Path(p.path).resolve().parent, st.params)))
-    layers.append(Layer("--set", validate_layer({k: v for k, v in set_layer.items() if k != "style"},
-                                                "--set", st.params, st.name)))
-    layers.append(Layer("command line", validate_layer(opt_layer, "command-line options", st.params, st.name)))
-    return st, merge_layers(st.name, st.params, layers), layers
-
-
-_MESH_CACHE: dict[tuple, MeshData] = {}
-
-
-def get_mesh(mesh, crease_angle: float = 40.0, crease_length: float = 0.08) -> MeshData:
-    """A MeshData from a path, a trimesh object, MeshData, or None (the sample); normals
-    split at creases (``crease_angle``, ``crease_length``: see render settings)."""
-    creases = dict(crease_angle=crease_angle, crease_length=crease_length)
-    if isinstance(mesh, MeshData):
-        return mesh
-    if mesh is None:
-        from .sample import sample_mesh
-
-        key = ("<sample>", crease_angle, crease_length)
-        if key not in _MESH_CACHE:
-            _MESH_CACHE[key] = sample_mesh(**creases)
-        return _MESH_CACHE[key]
-    if isinstance(mesh, (str, os.PathLike)):
-        p = Path(mesh)
-        try:
-            st = p.stat()
-            key = (str(p.resolve()), st.st_mtime_ns, st.st_size, crease_angle, crease_length, _dependency_state(p))
-        except OSError:
-            key = None
-        if key is not None and key in _MESH_CACHE:
-            return _MESH_CACHE[key]
-        md = load_mesh(p, **creases)
-        if key is not None:
-            if len(_MESH_CACHE) > 8:
-                _MESH_CACHE.clear()
-            _MESH_CACHE[key] = md
-        return md
-    return from_trimesh(mesh, **creases)
-
-
-def view_camera(config, mesh: MeshData, azimuth: float, elevation: float, notes: dict | None = None) -> Camera:
+def view_camera(config, mesh: MeshData, azimuth: float, elevation: float, notes: dict | None = None,
+                axes: ViewAxes | None = None) -> Camera:
     """The camera of one view of ``mesh`` under ``config`` (its camera section and render
-    size), before :func:`nprcli.camera.framed` fits it."""
+    size), before :func:`nprcli.camera.framed` fits it; ``axes``: camera.up / camera.front
+    resolved for ``mesh`` (:func:`~nprcli.camera.resolve_axes`), resolved here if None."""
     c = config.camera
     w, h = config.render["size"]
-    up, front, _ = resolve_axes(c["up"], c["front"], mesh.up_auto)
+    up, front, _ = axes or resolve_axes(c["up"], c["front"], mesh.up_auto)
     return Camera(azimuth=float(azimuth), elevation=float(elevation), fov=c["fov"], projection=c["projection"],
                   up=up, front=front, margin=c["margin"], width=w, height=h, notes={} if notes is None else notes)
 
@@ -154,66 +61,6 @@ def zoomed(cam: Camera, zoom: float) -> Camera:
                           f"({d:.3g} radii from its centre)", "views.distance_jitter",
                           "lower distance_jitter (or camera.fov)")
     return replace(cam, distance=d)
-
-
-def _dependency_state(path: Path) -> tuple:
-    """(path, size, mtime) of the files a mesh file names (MTL, images, buffers): a cached
-    mesh is reused only while they are unchanged."""
-    from .mesh.files import mesh_files
-
-    return file_states(f for f, _ in mesh_files(path))
-
-
-def with_texture(mesh: MeshData, texture: str) -> MeshData:
-    """``mesh`` with ``texture`` as the base colour of every material (base colour white).
-
-    A copy: the cached mesh (and its GPU buffers) stay as they were.
-    """
-    if not texture:
-        return mesh
-    if getattr(mesh, "_texture_path", None) == texture:
-        return mesh
-    import copy
-    import io
-    import warnings
-
-    from PIL import Image, UnidentifiedImageError
-
-    from .errors import PresetError
-    from .fileio import read_input
-    from .mesh import Material, constant_row, constant_rows
-    from .mesh.files import NAMED_LIMIT, pillow_refusal
-
-    where = "render.texture / --texture"
-    # bounded, a regular file (a named pipe or a device is named, never waited on or read whole)
-    data = read_input(texture, "texture file", limit=NAMED_LIMIT, error=PresetError, where=where)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", Image.DecompressionBombWarning)   # large, not too large: used
-            with Image.open(io.BytesIO(data)) as im:
-                img = im.convert("RGBA")
-    except Image.DecompressionBombError as exc:
-        raise PresetError(f"texture {texture} {pillow_refusal(exc)}", "render.texture / --texture",
-                          "downscale it: Pillow opens no image this large") from None
-    except (UnidentifiedImageError, OSError) as exc:
-        raise PresetError(f"cannot read texture {texture} ({exc})", "render.texture / --texture",
-                          "give a PNG or JPEG image") from None
-    if not mesh.has_uv:
-        raise PresetError(f"mesh {mesh.name!r} has no UVs, so a texture cannot be applied", "--texture",
-                          "use a mesh with texture coordinates")
-    out = copy.copy(mesh)
-    out.materials = [Material(m.name, (1.0, 1.0, 1.0, 1.0), img) for m in mesh.materials]
-    # the per-vertex colours hold vertex colour x material colour: take the material out
-    base = np.array([m.base_color for m in mesh.materials], np.float32)
-    colors, ids = constant_row(mesh.r_colors), constant_row(mesh.r_ids)
-    if colors is not None and ids is not None:      # one row stays one row
-        out.r_colors = constant_rows(colors[0] / np.maximum(base[int(ids[0, 1]) - 1], 1e-6),
-                                     len(mesh.r_colors))
-    else:
-        out.r_colors = mesh.r_colors / np.maximum(base[mesh.r_ids[:, 1].astype(int) - 1], 1e-6)
-    out._cache = mesh._cache      # the same geometry: derived data is shared
-    out._texture_path = texture
-    return out
 
 
 def _line_layer_codes(config) -> tuple[int, ...] | None:
@@ -253,34 +100,6 @@ def check_size(config: Config, limit: int, engine=None) -> None:
         raise PresetError(f"render.size {w}x{h} at render.ssaa {ssaa} needs {max(w, h) * ssaa}-pixel render "
                           f"targets; this OpenGL allows {limit}", ", ".join(sorted(origins)) or "render.size",
                           f"lower --size or --ssaa (at most {limit // ssaa} pixels a side at ssaa {ssaa})")
-
-
-def fit_textures(mesh: MeshData, limit: int, texture: str = "") -> tuple[MeshData, list[str]]:
-    """``mesh`` with every material texture larger than ``limit`` pixels a side downscaled
-    to fit (a copy; the geometry is shared), and one warning line per texture."""
-    from PIL import Image
-
-    from .mesh import Material
-
-    big = [i for i, m in enumerate(mesh.materials) if limit and m.texture is not None and max(m.texture.size) > limit]
-    if not big:
-        return mesh, []
-    import copy
-
-    out = copy.copy(mesh)
-    out.materials = list(mesh.materials)
-    out._cache = mesh._cache
-    lines = []
-    for i in big:
-        m = mesh.materials[i]
-        w, h = m.texture.size
-        f = limit / max(w, h)
-        size = (max(1, round(w * f)), max(1, round(h * f)))
-        out.materials[i] = Material(m.name, m.base_color, m.texture.resize(size, Image.Resampling.LANCZOS))
-        src = texture or f"material {m.name!r} of {mesh.source or mesh.name}"
-        lines.append(f"texture {src} is {w}x{h}, larger than this OpenGL allows ({limit}); "
-                     f"downscaled to {size[0]}x{size[1]}")
-    return out, lines
 
 
 @dataclass
@@ -330,7 +149,7 @@ class Renderer:
         self._prepare_mesh()
         self.timings["load"] += time.perf_counter() - t
         self._pipeline = None
-        self.axes()     # up parallel to front: an error now, before anything renders
+        self.view_axes = self._resolve_axes()     # up parallel to front: an error now, before anything renders
 
     # -- lifetime -----------------------------------------------------------------
     def _creases(self) -> tuple[float, float]:
@@ -383,7 +202,7 @@ class Renderer:
             self._base = get_mesh(self.mesh_ref, *self._creases())
         self._prepare_mesh()
         self._pipeline = None
-        self.axes()
+        self.view_axes = self._resolve_axes()
         return self
 
     @property
@@ -397,11 +216,16 @@ class Renderer:
             self.timings["compile"] = self.timings.get("compile", 0.0) + time.perf_counter() - t
         return self._pipeline
 
-    def axes(self) -> tuple[str, str | None, str]:
-        """(up, front, why): camera.up / camera.front resolved for this mesh ('auto' up follows
-        the file format, :data:`nprcli.mesh.UP_CONVENTIONS`)."""
-        c = self._live().config.camera
+    def _resolve_axes(self) -> ViewAxes:
+        c = self.config.camera
         return resolve_axes(c["up"], c["front"], self.mesh.up_auto)
+
+    def axes(self) -> ViewAxes:
+        """(up, front, why): camera.up / camera.front resolved for this mesh ('auto' up: the
+        side it stands on, the file format's convention as the prior,
+        :data:`nprcli.mesh.UP_CONVENTIONS`); resolved once per configuration and mesh
+        (``view_axes``)."""
+        return self._live().view_axes
 
     def auto_azimuth(self, elevation: float | None = None) -> tuple[float, dict]:
         """The azimuth that shows the most of the mesh at ``elevation`` (cached per mesh), and why."""
@@ -432,7 +256,7 @@ class Renderer:
         if azimuth == "auto":
             azimuth, info = self.auto_azimuth(el)
             notes["azimuth"] = {"auto": True, **info}
-        cam = view_camera(self.config, self.mesh, float(azimuth), el, notes)
+        cam = view_camera(self.config, self.mesh, float(azimuth), el, notes, self.view_axes)
         cam = framed(cam, self.mesh, "turn" if over is None and c["fit"] == "turn" else over)
         return zoomed(cam, zoom) if zoom != 1.0 else cam
 

@@ -488,10 +488,11 @@ def test_the_next_tasks_mesh_and_its_turn_framing_are_prepared_beforehand(tmp_pa
     """``prefetch`` loads the next task's mesh, its analysis and the framing of the whole
     turn at each of its elevations on a thread: its task then fits no camera, and draws
     what a worker without the prefetch draws."""
-    from nprcli import camera, renderer
+    from nprcli import camera
     from nprcli.batch.plan import make_plan, make_tasks
     from nprcli.batch.worker import RenderState
     from nprcli.config import tomllib  # tomli before Python 3.11
+    from nprcli.mesh import cache as mesh_cache
 
     make_meshes(tmp_path / "m", bad=False)
     m = manifest(tmp_path, SMALL + '[[jobs]]\nmeshes = ["m/ball.obj", "m/brick.obj"]\nstyles = ["toon"]\n'
@@ -509,7 +510,7 @@ def test_the_next_tasks_mesh_and_its_turn_framing_are_prepared_beforehand(tmp_pa
         want = render(plain)
     finally:
         plain.close()
-    renderer._MESH_CACHE.clear()                 # the mesh (and its framings) afresh
+    mesh_cache.forget()                          # the mesh (and its framings) afresh
     state = RenderState()
     try:
         state.prefetch(task.payload(plan))

@@ -423,10 +423,11 @@ def test_fps_that_is_not_a_number_is_refused(tmp_path):
 def _entry(folder: Path) -> Path:
     """The one mesh entry in the cache ``folder``; the process's meshes forgotten (as a new
     run would start)."""
-    from nprcli import meshcache, renderer
+    from nprcli import meshcache
+    from nprcli.mesh import cache
 
     meshcache.flush()
-    renderer._MESH_CACHE.clear()
+    cache.forget()
     [f] = list((folder / "meshes").glob("*.npz"))
     return f
 

@@ -41,8 +41,10 @@ def prepare(mesh: str, specs: list[dict], style_path, elevations) -> None:
     of numpy a mesh that need not hold up a GPU).  Errors are left for the render worker,
     which reports them with the mesh's items.  Shared with the worker's own look-ahead."""
     from ..camera import framed
+    from ..mesh.cache import get_mesh
     from ..pipeline import prepare_mesh
-    from ..renderer import get_mesh, resolve_config, view_camera
+    from ..registry import resolve_config
+    from ..renderer import view_camera
 
     try:
         for spec in specs:

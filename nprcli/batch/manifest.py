@@ -309,7 +309,7 @@ class Manifest:
 def parse_manifest(data: dict, source: str, base: Path, ov: Overrides) -> Manifest:
     """Check a manifest (``base``: its resolved folder) and expand its mesh globs; raises
     PresetError naming the file, the table and the key.  Nothing is rendered."""
-    from ..renderer import resolve_config
+    from ..registry import resolve_config
 
     _check_keys(data, MANIFEST_KEYS, "", source)
     defaults = _check_keys(data.get("defaults", {}), DEFAULTS_KEYS, "defaults", source)

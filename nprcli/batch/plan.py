@@ -114,7 +114,7 @@ def _resolve_specs(manifest: Manifest, ov: Overrides) -> tuple[list[Spec], list[
     """Each (job, style) resolved into a spec (equal ones shared), and its views:
     per job, a list of (label, spec index, [(elevation, azimuth), ...])."""
     from ..camera import turntable_azimuths
-    from ..renderer import resolve_config
+    from ..registry import resolve_config
 
     specs: list[Spec] = []
     spec_index: dict[str, int] = {}

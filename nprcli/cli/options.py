@@ -52,7 +52,7 @@ def note_up(r, mesh: str | None, quiet: bool) -> None:
     or not the file format's convention."""
     from ..camera import axis_label
 
-    up, _, why = r.axes()
+    up, _, why = r.view_axes
     if quiet or not why.startswith("auto: "):
         return
     convention = r.mesh.up_convention()
