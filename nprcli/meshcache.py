@@ -27,8 +27,9 @@ import numpy as np
 FORMAT = 5
 DEFAULT_BUDGET_MB = 2048
 #: the modules whose code shapes a loaded mesh (their source is part of the key)
-_BUILDERS = ("mesh/__init__.py", "mesh/files.py", "geometry/normals.py", "geometry/creases.py",
-             "geometry/components.py", "geometry/weld.py", "geometry/upright.py", "objplain.py", "plyplain.py")
+_BUILDERS = ("mesh/data.py", "mesh/load.py", "mesh/scene.py", "mesh/build.py", "mesh/files.py",
+             "geometry/normals.py", "geometry/creases.py", "geometry/components.py", "geometry/weld.py",
+             "geometry/upright.py", "objplain.py", "plyplain.py")
 ARRAYS = ("vertices", "r_vertex", "r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices", "center")
 _code: str | None = None
 

@@ -278,8 +278,10 @@ def test_a_large_mesh_builds_its_hull_beside_the_rest_with_the_same_points(monke
 
     import nprcli.beside as B
     import nprcli.mesh as M
+    from nprcli.mesh import build, data
 
-    monkeypatch.setattr(M, "HULL_FROM", 100)
+    for module in (build, data):            # the build's choice and the hull's own
+        monkeypatch.setattr(module, "HULL_FROM", 100)
     monkeypatch.setattr(B, "may_fork", lambda: forks)
     mesh = from_trimesh(trimesh.creation.icosphere(subdivisions=3))      # 642 vertices
     pending = mesh._cache[("hull",)]

@@ -9,7 +9,9 @@ import os
 from pathlib import Path
 
 from ..fileio import file_states
-from . import MeshData, from_trimesh, load_mesh
+from .data import MeshData
+from .load import load_mesh
+from .scene import from_trimesh
 
 _MESH_CACHE: dict[tuple, MeshData] = {}
 

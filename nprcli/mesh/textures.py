@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import MeshData
+from .data import MeshData
 
 
 def with_texture(mesh: MeshData, texture: str) -> MeshData:
@@ -27,7 +27,7 @@ def with_texture(mesh: MeshData, texture: str) -> MeshData:
 
     from ..errors import PresetError
     from ..fileio import read_input
-    from . import Material, constant_row, constant_rows
+    from .data import Material, constant_row, constant_rows
     from .files import NAMED_LIMIT, pillow_refusal
 
     where = "render.texture / --texture"
@@ -67,7 +67,7 @@ def fit_textures(mesh: MeshData, limit: int, texture: str = "") -> tuple[MeshDat
     to fit (a copy; the geometry is shared), and one warning line per texture."""
     from PIL import Image
 
-    from . import Material
+    from .data import Material
 
     big = [i for i, m in enumerate(mesh.materials) if limit and m.texture is not None and max(m.texture.size) > limit]
     if not big:
