@@ -38,6 +38,29 @@ def test_version_and_help():
         assert res.exit_code == 0 and "Usage" in res.output
 
 
+def test_shared_options_are_declared_once():
+    """An option the rendering commands share reads the same in each (the gallery's --size
+    names its tiles' default), and every shortcut option is one the API takes."""
+    import click
+
+    from nprcli.cli.batch import batch_cmd, gallery_cmd
+    from nprcli.cli.render import render_cmd
+    from nprcli.cli.turntable import turntable_cmd
+    from nprcli.registry import OPTION_KEYS
+
+    def helps(cmd):
+        return {p.name: (tuple(p.opts), p.help) for p in cmd.params if isinstance(p, click.Option)}
+    render = helps(render_cmd)
+    for cmd in (turntable_cmd, batch_cmd, gallery_cmd):
+        other = helps(cmd)
+        for name in set(render) & set(other) - {"size", "presets", "output"}:
+            assert other[name] == render[name], (cmd.name, name)
+    assert {"size", "ssaa", "background", "azimuth", "elevation", "up", "front", "seed"} <= set(helps(gallery_cmd))
+    shortcuts = {n for n in render if n in OPTION_KEYS}
+    assert shortcuts == {"size", "ssaa", "background", "azimuth", "elevation", "up", "front", "fov", "projection",
+                         "seed", "texture", "layers"}
+
+
 def test_render_default_sample_to_npr_out(tmp_path, engine):
     res = run(["render", "--style", "toon", *SMALL], cwd=tmp_path)
     assert res.exit_code == 0, res.output

@@ -12,15 +12,25 @@ import click
 from ..errors import PresetError
 from .options import (
     AZIMUTH_OPTION,
+    BACKEND_OPTION,
+    BACKGROUND_OPTION,
+    ELEVATION_OPTION,
     FRONT_OPTION,
+    JSON_OPTION,
+    QUIET_OPTION,
+    SEED_OPTION,
+    SETS_OPTION,
+    SSAA_OPTION,
+    STYLE_PATH_OPTION,
     UP_OPTION,
     FiniteRange,
-    _size,
     emit_json,
     mesh_label,
     progress_enabled,
     render_options,
     renderer_kwargs,
+    shortcut_options,
+    size_option,
 )
 
 
@@ -239,17 +249,16 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
 @click.option("--styles", "styles", default=None, metavar="A,B,...",
               help="Styles to show (default: every style, unless --presets is given).")
 @click.option("--presets", "presets", default=None, metavar="A,B,...", help="Presets to show, one tile each.")
-@click.option("--size", callback=_size, default=None, metavar="WxH", help="Tile (frame) size (default 256x256).")
+@size_option("Tile (frame) size (default 256x256).")
 @click.option("--columns", type=click.IntRange(1, 100), default=None, help="Tiles per row (default: about square).")
-@click.option("--set", "sets", multiple=True, metavar="SECTION.KEY=VALUE",
-              help="Override a setting in every tile (parameters apply to the styles that have them).")
-@click.option("--ssaa", type=int, default=None, help="Supersampling factor 1-4.")
-@click.option("--background", "-b", default=None, metavar="COLOR|transparent", help="Tile background.")
+@SETS_OPTION
+@SSAA_OPTION
+@BACKGROUND_OPTION
 @AZIMUTH_OPTION
-@click.option("--elevation", type=float, default=None, help="Camera elevation in degrees.")
+@ELEVATION_OPTION
 @UP_OPTION
 @FRONT_OPTION
-@click.option("--seed", type=int, default=None, help="Seed for every random choice.")
+@SEED_OPTION
 @click.option("--title/--no-title", default=True, show_default=True, help="A title line with the mesh name.")
 @click.option("--html", is_flag=True,
               help="Write a review page instead of a sheet: -o DIR gets index.html and a turntable of every "
@@ -261,16 +270,16 @@ def _dry_run(plan, shard_kn, resume, as_json, completed_items, select_shard) -> 
 @click.option("--workers", "-j", type=click.IntRange(0, 4096), default=None,
               help="--html: worker processes, as npr batch (default: as npr batch).")
 @click.option("--resume", is_flag=True, help="--html: keep the frames already rendered with these settings.")
-@click.option("--style-path", "style_path", multiple=True, type=click.Path(), help="Extra folder of styles.")
-@click.option("--backend", default=None, help="OpenGL backend: auto (default), egl or default (GLX/CGL/WGL).")
+@STYLE_PATH_OPTION
+@BACKEND_OPTION
 @click.option("--output", "-o", type=click.Path(), default=None,
               help="Output image (default npr-out/<mesh>-gallery.png); with --html a folder (default "
                    "npr-out/gallery/, or the batch's folder for reports).")
-@click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress output.")
+@JSON_OPTION
+@QUIET_OPTION
 @click.pass_context
-def gallery_cmd(ctx, inputs, styles, presets, size, columns, sets, ssaa, background, azimuth, elevation, up, front,
-                seed, title, html, frames, svg, workers, resume, style_path, backend, output, as_json, quiet):
+def gallery_cmd(ctx, inputs, styles, presets, size, columns, sets, title, html, frames, svg, workers, resume,
+                style_path, backend, output, as_json, quiet, **shortcuts):
     """A contact sheet of MESH (default: the sample) in every style or preset, labelled;
     with --html, a review page of many meshes.
 
@@ -283,14 +292,12 @@ def gallery_cmd(ctx, inputs, styles, presets, size, columns, sets, ssaa, backgro
       npr gallery --html out/batch-report.shard-*.json -o out/    # the page of a finished batch
 
     Every tile of a sheet shows the same side: --azimuth, else the one that shows the most.
+    --set applies to every tile (a parameter to the styles that have it).
     """
     from ..config import parse_set
 
     inputs = list(inputs)
-    options = {k: v for k, v in {"size": size or (256, 256), "ssaa": ssaa, "background": background,
-                                 "azimuth": azimuth, "elevation": elevation, "up": up, "front": front,
-                                 "seed": seed}.items()
-               if v is not None}
+    options = shortcut_options({**shortcuts, "size": size or (256, 256)})
     if html:
         _html_gallery(ctx, inputs, styles, presets, size, columns, sets, options, frames, svg, workers, resume,
                       tuple(style_path), backend, output, as_json, quiet)
