@@ -365,8 +365,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                      "without mtllib); empty = the mesh's own"),
     },
     "output": {
-        "compress_level": Field("int", 1, "PNG compression level (0 fastest .. 9 smallest; 1 encodes 2-3x "
-                                          "faster than 6, files 5-35 % larger: docs/performance.md)", 0, 9),
+        "compress_level": Field("int", 1, "PNG compression level (0 fastest .. 9 smallest; 1 encodes much "
+                                          "faster than 6 for somewhat larger files: docs/performance.md)", 0, 9),
         "sidecar": Field("bool", True, "write a JSON metadata sidecar beside each image"),
         "layers": Field("bool", False, "also write the frame's layers beside it: a mask per line type and the "
                                        "depth, normal, ids and N.V maps (docs/datasets.md)"),

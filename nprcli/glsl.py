@@ -118,7 +118,7 @@ def expand(path: Path, table: SourceTable, search: list[Path], stack: tuple[Path
 
     Remembered per process while none of the files read changes (size, modification
     time, inode): a batch builds a pipeline per task, and resolving every include again
-    cost ~0.1 s per pipeline on slow file systems."""
+    is a walk of the file system per pipeline."""
     if stack:
         return _expand(path, table, search, stack, roots)
     key = (os.path.abspath(path), tuple(search), None if roots is None else tuple(roots),

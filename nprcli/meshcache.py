@@ -1,7 +1,7 @@
 """Disk cache of loaded meshes: a mesh file read once is a single ``.npz`` read after.
 
-Reading a file means importing trimesh (0.5-1 s, most of a cold start), parsing and
-splitting normals (seconds on millions of faces); the result depends only on the file's
+Reading a file means importing trimesh (most of a cold start), parsing and splitting
+normals (the most of a large mesh's load); the result depends only on the file's
 bytes, the files it names (MTL, textures, glTF buffers), the crease settings and the
 code that builds it.  The key holds all four: sha256 of the mesh file and of each file it
 names, ``crease_angle``/``crease_length``, and a sha256 of the source of the modules that

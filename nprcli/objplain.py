@@ -19,8 +19,8 @@ import numpy as np
 
 #: more comment lines than this between the data: not plain enough
 MAX_COMMENTS = 1000
-#: bytes of text parsed at a time (whole lines): a 45 MB scan peaked at 3.9 times its
-#: size in temporaries when parsed at once
+#: bytes of text parsed at a time (whole lines): parsed at once, a scan's temporaries
+#: are several times its size
 CHUNK = 1 << 22
 
 _ALLOWED = b"0123456789.+-eE \r\nvf"     # no tabs: trimesh reads "f\t1 2 3" as no face

@@ -37,8 +37,8 @@ def _init() -> None:  # pragma: no cover - runs in a pool process
 
 def prepare(mesh: str, specs: list[dict], style_path, elevations) -> None:
     """Load ``mesh`` (through the mesh cache) and run every spec's per-mesh analysis
-    (``pipeline.prepare_mesh``) and the whole turn's framing at each elevation (20-100 ms
-    of numpy a mesh that need not hold up a GPU).  Errors are left for the render worker,
+    (``pipeline.prepare_mesh``) and the whole turn's framing at each elevation (numpy
+    that need not hold up a GPU).  Errors are left for the render worker,
     which reports them with the mesh's items.  Shared with the worker's own look-ahead."""
     from ..camera import framed
     from ..mesh.cache import get_mesh

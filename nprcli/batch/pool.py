@@ -29,11 +29,10 @@ CORES_PER_SOFTWARE_WORKER = 8
 
 def default_workers(devices: list | None = None) -> int:
     """``CONTEXTS_PER_GPU`` workers per device given (GPUs; :func:`gpu_workers` then keeps
-    one per ``FRAMES_PER_GPU_WORKER`` frames beyond one per GPU: on an H100 the 528-frame
-    batch took 5.05 s with one context and 3.18-3.25 s with four); without devices (a
-    software rasteriser, which already renders on every core from one process), one per
-    ``CORES_PER_SOFTWARE_WORKER`` cores: on 2 cores one worker with its frames in flight
-    beat two (docs/performance.md)."""
+    one per ``FRAMES_PER_GPU_WORKER`` frames beyond one per GPU: one context is bound by
+    its own per-frame CPU work); without devices (a software rasteriser, which already
+    renders on every core from one process), one per ``CORES_PER_SOFTWARE_WORKER`` cores
+    (docs/performance.md, bench/bench_batch.py)."""
     if devices and any(d is not None for d in devices):
         return CONTEXTS_PER_GPU * len(devices)
     return max(1, cpu_count() // CORES_PER_SOFTWARE_WORKER)
@@ -128,7 +127,7 @@ def _start_process():
 
 def prewarm(n: int) -> None:
     """Start ``n`` worker processes now, while the caller plans the batch: a worker's
-    start (interpreter, numpy, npr: 0.2-0.4 s) then overlaps the planning, and the pool
+    start (interpreter, numpy, npr) then overlaps the planning, and the pool
     takes them for its first slots.  :func:`release_warm` ends those left unused."""
     for _ in range(max(0, n) - len(_WARM)):
         try:

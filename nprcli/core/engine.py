@@ -36,9 +36,9 @@ SOFTWARE_DRAW_RUN = 1 << 16
 
 def compute_passes_wanted(software: bool, version_code: int) -> bool:
     """Whether image-space passes run as compute shaders: ``$NPR_COMPUTE_PASSES`` if set,
-    else on hardware with OpenGL 4.3 or later.  On an H100 or H200 (graphics units on a
-    small part of the chip) a 9-tap pass at 2048^2 took 1.03 ms as fragments and 0.06 ms
-    as compute; on Mesa llvmpipe compute was about 2x slower (bench/bench_gpu_passes.py)."""
+    else on hardware with OpenGL 4.3 or later: on data-centre GPUs (graphics units on a
+    small part of the chip) image-space passes run far faster as compute, on Mesa llvmpipe
+    slower (docs/performance.md, bench/bench_gpu_passes.py)."""
     from ..environment import switch
 
     asked = switch(COMPUTE_ENV)

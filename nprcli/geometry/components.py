@@ -1,7 +1,7 @@
 """Connected components of an undirected graph given as edge lists.
 
 Small graphs (the sample, CAD parts) are labelled in numpy, so a render that needs no
-other part of scipy does not pay for importing ``scipy.sparse`` (~0.13 s); large ones
+other part of scipy does not pay for importing ``scipy.sparse``; large ones
 use scipy's breadth-first search.  Both number components alike: in order of their
 lowest node.
 """

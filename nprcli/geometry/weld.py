@@ -12,8 +12,8 @@ def unique_ints(key: np.ndarray, inverse_dtype=np.int64) -> tuple[np.ndarray, np
     for render indices: made in it, not converted after).
 
     Where the values' range is at most a few times their count (group labels, vertex
-    ids) they are counted over that range instead of sorted: 5-10x faster on millions of
-    keys, and the temporaries are the range's, not a sort's (permutation, sorted copy,
+    ids) they are counted over that range instead of sorted: linear instead of a sort,
+    and the temporaries are the range's, not a sort's (permutation, sorted copy,
     flags, cumulative sums).  Other keys fall back to ``np.unique``.
     """
     key = np.asarray(key).reshape(-1)
@@ -41,9 +41,8 @@ def key_order(key: np.ndarray, bound: int, ids: np.ndarray | None = None, id_ran
     ``id_range``) as a stable argsort of the keys would, as ``dtype``.
 
     Where ``bound * id_range`` fits an int64, each key and its id are packed into one
-    value and sorted in place: the stable argsort's order, 3x faster and without its
-    int64 permutation beside the keys (half-edges of a few million faces fit); else the
-    argsort."""
+    value and sorted in place: the stable argsort's order, without its int64 permutation
+    beside the keys (half-edges of a few million faces fit); else the argsort."""
     n = len(key)
     if id_range is None:
         id_range = n if ids is None or n == 0 else int(ids[-1]) + 1

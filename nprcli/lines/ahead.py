@@ -2,15 +2,12 @@
 computes them for the views a turntable will render in worker processes.
 
 The per-view work of a line drawing -- contours, suggestive contours, chaining, smoothing,
-widths -- is numpy on the CPU, about 7-20 ms a view on a 70 k-face scan, and holds the
-GIL (threads gain little: 1.1-1.4x on two).  On a GPU host the GPU renders such a frame in
-a few milliseconds, so this work sets the rate; the views of a turntable are known
-before the first is drawn, so :class:`StrokeAhead` hands them to a pool of processes
-forked from the rendering process (sharing its mesh and per-mesh analysis), and the
-lines pass takes each view's strokes when it draws it (identical to computing them
-there: the function is deterministic).  On a 16-core H100 host it took the bunny's
-``lines`` from 64-72 to 197-280 frames/s and ``suggestive`` from 45-46 to 156-213
-(render only, 1024^2); the spawned pool it replaced was slower than none (docs/performance.md).
+widths -- is numpy on the CPU and holds the GIL (threads gain little).  On a GPU host the
+GPU renders such a frame faster than that work takes, so it sets the rate; the views of a
+turntable are known before the first is drawn, so :class:`StrokeAhead` hands them to a
+pool of processes forked from the rendering process (sharing its mesh and per-mesh
+analysis), and the lines pass takes each view's strokes when it draws it (identical to
+computing them there: the function is deterministic; docs/performance.md has its figures).
 It starts on hardware rasterisers with ``MIN_CORES`` cores for turntables of ``MIN_VIEWS``
 views or more; ``NPR_LINE_WORKERS`` overrides the count (0 = off).
 """

@@ -100,7 +100,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     wv = wv[used]
     wf = remap[wf]                              # (np.take: an int64 copy of the indices)
     del used, remap
-    # the framing's convex hull (scipy's import and qhull, ~0.7 s at 1 M faces) beside the
+    # the framing's convex hull (scipy's import and qhull: large on a large mesh) beside the
     # normals and render vertices: in a forked process, which keeps scipy.spatial out of
     # this one, or on a thread (both mostly outside the GIL)
     hull = None

@@ -26,8 +26,8 @@ _MAP = re.compile(r"^\s*(map_\w+|bump|disp|decal|norm|refl)\s+(.+?)\s*$", re.M)
 
 def _mtllibs(data) -> list[str]:
     """The ``mtllib`` names of an OBJ's bytes, in order.  The word is found by a plain
-    search and only its lines are matched (the line-anchored pattern over a whole scan of
-    a million faces took half a second; a search for the word takes milliseconds)."""
+    search and only its lines are matched (a line-anchored pattern over a whole scan is
+    far slower than a search for the word)."""
     libs, at = [], data.find(b"mtllib")
     while at >= 0:
         start = data.rfind(b"\n", 0, at) + 1

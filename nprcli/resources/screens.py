@@ -292,7 +292,7 @@ def blue_noise(size: int = BLUE_NOISE_SIZE, seed: int = 0, sigma: float = 1.5) -
     (Ulichney's 1.5 by default), so the tile wraps seamlessly; the initial minority
     pattern (10% of the cells) is drawn from ``seed``.  Thresholds are the rank order,
     ``(rank + 0.5) / size**2``.  Cached in memory and on disk; the returned array is
-    read-only.  128 is the usual size (about 0.3 s to build), 256 takes about 1 s.
+    read-only.  128 is the usual size; the build grows with the cell count.
     """
     size = _check_size(size, "blue-noise screen size", 8)
     sigma = float(sigma)
