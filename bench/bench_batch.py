@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -36,6 +35,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from benchutil import add_json_argument, header, print_header, report
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -224,28 +224,6 @@ def encode_bound(folder: Path, threads: int, level: int | None = None) -> tuple[
     return time.perf_counter() - t, len(imgs)
 
 
-def machine() -> dict:
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:
-        cores = os.cpu_count()
-    gl = {}
-    res = subprocess.run([sys.executable, "-m", "nprcli", "doctor", "--json"], capture_output=True, text=True)
-    try:
-        gl = json.loads(res.stdout).get("gl", {})
-    except ValueError:
-        pass
-    return {"cpu": cpu, "cores": cores, "gl_renderer": gl.get("renderer", "?"), "python": platform.python_version()}
-
-
 # --------------------------------------------------------------------------- main
 
 def main() -> int:
@@ -257,7 +235,7 @@ def main() -> int:
     ap.add_argument("--workers", default="1,2", help="worker counts to measure (comma list; auto = no -j)")
     ap.add_argument("--skip-ssaa1", action="store_true", help="skip the batch row at ssaa 1")
     ap.add_argument("--keep", type=Path, default=None, help="keep the outputs in this folder")
-    ap.add_argument("--json", type=Path, default=None, help="also write the results as JSON")
+    add_json_argument(ap)
     ap.add_argument("--skip-flat", action="store_true", help="skip pyrender's flat-shading runs")
     ap.add_argument("--size", type=int, default=512, help="image side in pixels")
     ap.add_argument("--tt-frames", type=int, default=36, help="frames of the turntable")
@@ -280,8 +258,8 @@ def main() -> int:
         print(f"  {job:<12} {tool:<34} {w:>2}  {frames:>4} frames  {seconds:7.2f} s  {frames / seconds:6.2f} f/s",
               flush=True)
 
-    info = machine()
-    print(f"machine: {info['cpu']}, {info['cores']} cores, GL: {info['gl_renderer']}", flush=True)
+    info = header()
+    print_header(info)
     meshes = make_meshes(opts.meshes, work / "meshes")[:opts.mesh_count]
     bunny = work / "meshes" / "bunny.obj"
 
@@ -382,18 +360,11 @@ def _threads(workers: list[str]) -> list[int]:
 
 def _table(opts, info, rows, tmp):
     print()
-    print(f"Machine: {info['cpu']}, {info['cores']} cores; GL renderer: {info['gl_renderer']}; "
-          f"Python {info['python']}; {SIZE}x{SIZE}, PNG compress level {LEVEL}")
-    print()
-    print("| job | tool | workers | frames | seconds | frames/s |")
-    print("|---|---|--:|--:|--:|--:|")
-    for r in rows:
-        print(f"| {r['job']} | {r['tool']} | {r['workers']} | {r['frames']} | {r['seconds']:.2f} | {r['fps']:.2f} |")
-    if opts.json:
-        opts.json.write_text(json.dumps({"machine": info, "rows": rows}, indent=2))
+    report("batch", ["job", "tool", "workers", "frames", "seconds", "frames/s", "note"],
+           [[r["job"], r["tool"], r["workers"], r["frames"], r["seconds"], r["fps"], r["note"]] for r in rows],
+           opts.json, info=info, notes=[f"{SIZE}x{SIZE}, PNG compress level {LEVEL}"])
     if opts.keep is None:
         shutil.rmtree(tmp, ignore_errors=True)
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -48,7 +48,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_batch import machine
+from benchutil import add_json_argument, header, print_header, report
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -333,11 +333,10 @@ def best_spread(values: list[float]) -> tuple[float, str]:
     return lo, (f"{100.0 * (hi - lo) / lo:.0f}%" if len(values) > 1 and lo > 0 else "-")
 
 
-def print_table(results: dict, rows: list, faces: dict, meshes: list[Path], sizes: list[int]) -> None:
-    print("| mesh | faces | size | tool | first frame s | s/frame steady | spread | whole command s (npr: empty cache) "
-          "| spread "
-          "| npr whole again s (cache warm) | Blender ÷ npr steady | Blender ÷ npr whole |")
-    print("|---|--:|--:|---|--:|--:|--:|--:|--:|--:|--:|--:|")
+def table_rows(results: dict, rows: list, faces: dict, meshes: list[Path], sizes: list[int]) -> list[list]:
+    """The result's rows: per mesh, size and tool the best of the runs, their spread, and
+    Blender's time over npr's (steady frames and the whole command)."""
+    out = []
     for m in meshes:
         for size in sizes:
             for key, label, _tool, _mode, _eng in rows:
@@ -348,14 +347,19 @@ def print_table(results: dict, rows: list, faces: dict, meshes: list[Path], size
                 wh, wh_sp = best_spread([x["whole_s"] for x in runs])
                 first = min(x["first_s"] for x in runs)
                 again = [x["again_s"] for x in runs if "again_s" in x]
-                again_s = f"{min(again):.2f}" if again else "-"
-                ratio_s = ratio_w = ""
+                ratio_s = ratio_w = None
                 ref = results.get((m.name, size, PAIR.get(key, "")))
                 if ref:
-                    ratio_s = f"{st / min(x['steady_s'] for x in ref):.1f}"
-                    ratio_w = f"{wh / min(x['whole_s'] for x in ref):.1f}"
-                print(f"| {m.stem} | {faces.get(m.name, 0):,} | {size}² | {label} | {first:.2f} | {st:.3f} | {st_sp} "
-                      f"| {wh:.2f} | {wh_sp} | {again_s} | {ratio_s} | {ratio_w} |")
+                    ratio_s = round(st / min(x["steady_s"] for x in ref), 1)
+                    ratio_w = round(wh / min(x["whole_s"] for x in ref), 1)
+                out.append([m.stem, faces.get(m.name, 0), f"{size}²", label, round(first, 2), round(st, 3), st_sp,
+                            round(wh, 2), wh_sp, round(min(again), 2) if again else None, ratio_s, ratio_w])
+    return out
+
+
+COLUMNS = ["mesh", "faces", "size", "tool", "first frame s", "s/frame steady", "spread",
+           "whole command s (npr: empty cache)", "spread ", "npr whole again s (cache warm)",
+           "Blender ÷ npr steady", "Blender ÷ npr whole"]
 
 
 def contact_sheet(paths: list[tuple[str, Path]], dst: Path, cell: int = 384) -> None:
@@ -389,6 +393,7 @@ def main() -> int:
     ap.add_argument("--rows", default=",".join(r[0] for r in ROWS), help="rows to run, comma-separated: " + keys)
     ap.add_argument("--blender", default=shutil.which("blender") or "/usr/bin/blender")
     ap.add_argument("--keep", type=Path, default=None, help="keep frame 0 of every row and a contact sheet here")
+    add_json_argument(ap)
     args = ap.parse_args()
 
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
@@ -406,11 +411,14 @@ def main() -> int:
     if has_blender and not shutil.which(args.blender):
         ap.error(f"Blender not found at {args.blender} (give --blender, or --rows with npr rows only)")
 
-    info = machine()
-    print(f"Machine: {info['cpu']}, {info['cores']} cores; GL renderer: {info['gl_renderer']}; "
-          f"Python {info['python']}" + (f"; {blender_version(args.blender)}" if has_blender else ""), flush=True)
-    print(f"Turntable: {args.frames} frames, elevation {ELEVATION:g}°, fov {FOV:g}°, steady state after "
-          f"{args.warmup} frames, best of {args.repeat}\n", flush=True)
+    info = header()
+    print_header(info)
+    notes = [*([blender_version(args.blender)] if has_blender else []),
+             f"turntable: {args.frames} frames, elevation {ELEVATION:g}°, fov {FOV:g}°, steady state after "
+             f"{args.warmup} frames, best of {args.repeat}"]
+    for note in notes:
+        print(f"# {note}")
+    print(flush=True)
 
     import trimesh
 
@@ -456,14 +464,13 @@ def main() -> int:
                                 args.keep.mkdir(parents=True, exist_ok=True)
                                 shutil.copy(frame0, args.keep / f"{m.stem}-{size}-{key}.png")
         print()
-        print_table(results, rows, faces, args.meshes, sizes)
         q = args.frames // 4
-        print(f"\nFraming check: bounding box (x0, y0, x1, y1) of the pixels darker than mid-grey, frame 0 "
-              f"(azimuth 0) and frame {q} (azimuth {360.0 * q / args.frames:g})\n")
-        print(f"| mesh | size | tool | frame 0 | frame {q} |")
-        print("|---|--:|---|---|---|")
-        for (mname, size, _key), (label, _p, boxes) in framing.items():
-            print(f"| {Path(mname).stem} | {size}² | {label} | {boxes[0]} | {boxes[1]} |")
+        boxes = [[Path(mname).stem, f"{size}²", label, str(b[0]), str(b[1])]
+                 for (mname, size, _key), (label, _p, b) in framing.items()]
+        framing_title = (f"Framing check: bounding box (x0, y0, x1, y1) of the pixels darker than mid-grey, "
+                         f"frame 0 (azimuth 0) and frame {q} (azimuth {360.0 * q / args.frames:g})")
+        report("blender", COLUMNS, table_rows(results, rows, faces, args.meshes, sizes), args.json, info=info,
+               notes=notes, tables={framing_title: (["mesh", "size", "tool", "frame 0", f"frame {q}"], boxes)})
         if args.keep:
             for m in args.meshes:
                 for size in sizes:

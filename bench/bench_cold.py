@@ -32,7 +32,7 @@ REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
 from bench_batch import make_meshes  # noqa: E402
-from benchutil import header, print_header, print_table, write_result  # noqa: E402
+from benchutil import add_json_argument, header, report  # noqa: E402
 
 
 def npr(args, cache: Path, env_extra: dict | None = None) -> float:
@@ -58,8 +58,7 @@ def main() -> int:
     ap.add_argument("--analysis", default="0,auto", help="NPR_ANALYSIS_PROCS values of the cold batch")
     ap.add_argument("--skip-batch", action="store_true")
     ap.add_argument("--skip-render", action="store_true")
-    ap.add_argument("--json", type=Path, nargs="?", const=Path("bench/results"), default=None,
-                    help="also write the result as JSON (a file, or a folder: default bench/results/)")
+    add_json_argument(ap)
     opts = ap.parse_args()
     info = header()
     rows = []
@@ -100,10 +99,7 @@ def main() -> int:
                 shutil.rmtree(cache, ignore_errors=True)
     columns = ["job", "run", "frames", "seconds", "frames/s"]
     table = [[job, run, n, round(sec, 3), round(n / sec, 2)] for job, run, n, sec in rows]
-    print_header(info)
-    print_table(columns, table)
-    if opts.json is not None:
-        print(f"wrote {write_result('cold', info, columns, table, opts.json)}")
+    report("cold", columns, table, opts.json, info=info)
     return 0
 
 

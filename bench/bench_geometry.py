@@ -17,23 +17,21 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from benchutil import timed
+from benchutil import add_json_argument, report, timed
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_MESH = HERE.parent.parent / "shared" / "meshes" / "stanford-bunny.obj"
-
-
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("mesh", nargs="?", default=str(DEFAULT_MESH))
     ap.add_argument("--subdivide", type=int, default=2)
+    add_json_argument(ap)
     args = ap.parse_args()
     os.environ["NPR_CACHE_DIR"] = "off"
 
@@ -124,14 +122,8 @@ def main() -> None:
         t, strokes = timed(lambda p=p: plan_strokes(rgb, p, painter=lambda c, b: c))
         rows.append((f"painterly planning 1024^2, {name} ({len(strokes)} strokes; per frame)", t))
 
-    print(f"\nmesh: {args.mesh} subdivided {args.subdivide}x -> {md.n_faces} faces, {len(md.vertices)} vertices")
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores\n")
-    w = max(len(r[0]) for r in rows)
-    print(f"| {'step':<{w}} | {'seconds':>8} |")
-    print(f"|{'-' * (w + 2)}|{'-' * 10}|")
-    for name, t in rows:
-        print(f"| {name:<{w}} | {t:>8.3f} |")
-
+    report("geometry", ["step", "seconds"], [[name, round(t, 4)] for name, t in rows], args.json,
+           notes=[f"mesh {args.mesh} subdivided {args.subdivide}x -> {md.n_faces} faces, {len(md.vertices)} vertices"])
 
 if __name__ == "__main__":
     main()

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import argparse
 import collections
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
+from benchutil import add_json_argument, report
 
 HERE = Path(__file__).resolve().parent
 BUNNY = HERE.parent.parent / "shared" / "meshes" / "stanford-bunny.obj"
@@ -146,31 +146,27 @@ def main() -> None:
     ap.add_argument("--ssaa", type=int, default=2)
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--probe", default="1024,2048,4096", help="probe sizes (comma list; empty: no probe)")
+    add_json_argument(ap)
     args = ap.parse_args()
 
     from nprcli.gl.context import get_context
 
     info = get_context(None, None).info
-    print(f"machine: {platform.node()} {platform.machine()}; GL: {info.get('GL_RENDERER')} ({info.get('GL_VERSION')})")
-    print(f"mesh: {args.mesh or 'built-in sample'}; {args.size}x{args.size} at ssaa {args.ssaa}, "
-          f"mean of {args.frames} views, ctx.finish() around each pass\n")
-    print("| style | pass | GPU ms |")
-    print("|---|---|--:|")
+    rows = []
     for style in [s.strip() for s in args.styles.split(",") if s.strip()]:
         passes, total = pass_times(args.mesh, style, args.size, args.ssaa, args.frames)
-        for label, ms in passes.items():
-            print(f"| {style} | {label} | {ms:.2f} |")
-        print(f"| {style} | **whole frame** | **{total:.2f}** |")
+        rows += [[style, label, round(ms, 3)] for label, ms in passes.items()]
+        rows.append([style, "whole frame", round(total, 3)])
     sizes = [int(s) for s in args.probe.split(",") if s.strip()]
-    if sizes:
-        rows = probe(sizes)
-        print("\n| 9-tap full-screen pass | fragment shader ms | compute shader ms | ratio |")
-        print("|---|--:|--:|--:|")
-        for size, f, c in rows:
-            print(f"| {size}x{size} | {f:.3f} | {c:.3f} | {f / c:.1f} |")
-        if not rows:
-            print("(no OpenGL 4.3 context here: no compute shaders)")
-
+    probed = [[f"{size}x{size}", round(f, 4), round(c, 4), round(f / c, 1)] for size, f, c in probe(sizes)] \
+        if sizes else []
+    notes = [f"GL {info.get('GL_VERSION')}; mesh {args.mesh or 'built-in sample'}; {args.size}x{args.size} at "
+             f"ssaa {args.ssaa}, mean of {args.frames} views, ctx.finish() around each pass"]
+    if sizes and not probed:
+        notes.append("no OpenGL 4.3 context here: no compute shaders")
+    report("gpu_passes", ["style", "pass", "GPU ms"], rows, args.json, notes=notes,
+           tables={"9-tap full-screen pass": (["size", "fragment shader ms", "compute shader ms", "ratio"], probed)}
+           if probed else None)
 
 if __name__ == "__main__":
     main()

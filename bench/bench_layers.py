@@ -25,11 +25,11 @@ and their lines in both columns).
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
+
+from benchutil import add_json_argument, report
 
 HERE = Path(__file__).resolve().parent
 SHARED = HERE.parent.parent / "shared" / "meshes"
@@ -66,6 +66,7 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=6)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--extra", action="store_true", help="also curvature ridges and apparent ridges")
+    add_json_argument(ap)
     args = ap.parse_args()
 
     from nprcli.camera import turntable_azimuths
@@ -94,19 +95,13 @@ def main() -> None:
             b.render_frame(0.0, 20.0, over="turn")
             (tp, cp, n_plain), (tl, cl, n_layers) = view_costs([(a, plain), (b, layered)], azimuths, args.repeat)
             n_files = 1 + len(b.render_frame(0.0, 20.0, over="turn").layers)
-        rows.append((name, faces, tp, tl, cp, cl, n_plain, n_layers, n_files))
+        rows.append([name, faces, round(tp * 1e3, 1), round(tl * 1e3, 1), round(tl / tp, 2), round(cp * 1e3, 1),
+                     round(cl * 1e3, 1), round(cl / cp, 2), n_plain, n_layers, n_files])
 
-    print(f"# lines at {args.size}x{args.size}, {args.views} views, best of {args.repeat}, median over views"
-          f"{' (+ curvature and apparent ridges)' if args.extra else ''}")
-    print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"GL: {Renderer(None, style='lines', size=(8, 8)).engine.info.renderer}")
-    print("| mesh | faces | plain ms | all layers ms | ratio | plain CPU ms | layers CPU ms | CPU ratio "
-          "| plain bytes | layers bytes (files) |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for name, faces, tp, tl, cp, cl, npl, nl, nf in rows:
-        print(f"| {name} | {faces:,} | {tp * 1e3:.1f} | {tl * 1e3:.1f} | {tl / tp:.2f} | {cp * 1e3:.1f} | "
-              f"{cl * 1e3:.1f} | {cl / cp:.2f} | {npl:,} | {nl:,} ({nf}) |")
-
+    report("layers", ["mesh", "faces", "plain ms", "all layers ms", "ratio", "plain CPU ms", "layers CPU ms",
+                      "CPU ratio", "plain bytes", "layers bytes", "layer files"], rows, args.json,
+           notes=[f"lines at {args.size}x{args.size}, {args.views} views, best of {args.repeat}, median over views"
+                  f"{' (+ curvature and apparent ridges)' if args.extra else ''}"])
 
 if __name__ == "__main__":
     main()

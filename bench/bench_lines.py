@@ -18,19 +18,14 @@ bunny) and prints a table:
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
-from benchutil import timed
+from benchutil import add_json_argument, report, timed
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_MESH = HERE.parent.parent / "shared" / "meshes" / "stanford-bunny.obj"
-
-
 
 
 def main() -> None:
@@ -40,15 +35,18 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--ssaa", type=int, default=2)
     ap.add_argument("--views", type=int, default=8)
+    add_json_argument(ap)
     args = ap.parse_args()
 
     import trimesh
 
     from nprcli.camera import turntable_azimuths
+    from nprcli.config import size_scale
     from nprcli.geometry.contours import piecewise_contours
     from nprcli.geometry.creases import crease_chains
     from nprcli.geometry.features import CREASE, extract_feature_edges, silhouette_edges
-    from nprcli.lines.sources import feature_edges, mesh_corner_normals, view_of
+    from nprcli.lines.settings import LineSettings
+    from nprcli.lines.sources import SOURCES, feature_edges, merge, mesh_corner_normals, view_of
     from nprcli.lines.strokes import build_strokes
     from nprcli.mesh import from_trimesh
     from nprcli.renderer import Renderer
@@ -79,6 +77,8 @@ def main() -> None:
     r = Renderer(md, "lines", size=(args.size, args.size), ssaa=args.ssaa)
     r.render_frame()
     lines_pass = r.pipeline.passes[-1]
+    params = lines_pass.ctx.params
+    sources = [SOURCES[n] for n in lines_pass.source_names(lines_pass.ctx.spec)]
     cams = [r.camera(az, over="turn") for az in turntable_azimuths(args.views)]
     sil_t, con_t, seg_t, str_t = [], [], [], []
     n_sil = n_con = n_str = 0
@@ -92,8 +92,9 @@ def main() -> None:
                                                                  view.position))
         con_t.append(t)
         n_con += len(con[0])
-        settings = lines_pass.settings(cam)
-        t, lines = timed(lambda cam=cam, settings=settings: lines_pass.select(md, cam, settings))
+        settings = LineSettings.from_params(params, sources, size_scale(r.config.render, cam.height))
+        t, lines = timed(lambda view=view, settings=settings: merge(
+            [src.select(md, view, params, settings.enabled) for src in sources if src.enabled(params)]))
         seg_t.append(t)
         t, st = timed(lambda cam=cam, lines=lines, settings=settings: build_strokes(
             lines, md, cam, size, args.ssaa * 1.0, args.ssaa, settings.widths, r.config.params,
@@ -119,15 +120,9 @@ def main() -> None:
     t_svg, _ = timed(lambda: write_svg_text(out, r.vector_lines(cam).svg_text()))
     rows.append(("per view", f"SVG: visibility, chaining, writing ({out.stat().st_size // 1024} KiB)", t_svg))
 
-    print(f"\nmesh: {args.mesh or 'built-in sample'}, Loop-subdivided {args.subdivide}x in {t_sub:.1f} s: "
-          f"{len(md.faces)} faces, {len(md.vertices)} vertices")
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; GL: {r.engine.info.renderer}\n")
-    print(f"| {'when':<9} | {'what':<52} | {'seconds':>8} |")
-    print(f"|{'-' * 11}|{'-' * 54}|{'-' * 10}|")
-    for when, what, secs in rows:
-        print(f"| {when:<9} | {what:<52} | {secs:>8.3f} |")
-    sys.stdout.flush()
-
+    report("lines", ["when", "what", "seconds"], [[w, what, round(s, 4)] for w, what, s in rows], args.json,
+           notes=[f"mesh {args.mesh or 'built-in sample'}, Loop-subdivided {args.subdivide}x in {t_sub:.1f} s: "
+                  f"{len(md.faces)} faces, {len(md.vertices)} vertices"])
 
 def _subdivide(v, f, times: int):
     import trimesh

@@ -11,9 +11,13 @@ bytes held in render targets.  On llvmpipe, GPU memory is host memory, so RSS sh
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import resource
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from benchutil import add_json_argument, report  # noqa: E402
 
 
 def rss_mb() -> float:
@@ -28,6 +32,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, default=200)
     ap.add_argument("--style", default="toon")
+    add_json_argument(ap)
     args = ap.parse_args()
 
     from nprcli.renderer import Renderer
@@ -45,15 +50,10 @@ def main() -> None:
             held = getattr(r.engine, "target_bytes", lambda: sum(
                 t.width * t.height * t.components * (4 if t.dtype == "f4" else 2 if t.dtype == "f2" else 1)
                 for t in r.engine.targets.values() if hasattr(t, "components")))()
-            rows.append((k + 1, rss_mb(), held / 2**20))
+            rows.append([k + 1, round(rss_mb()), round(held / 2**20)])
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; renderer: "
-          f"{r.engine.info.renderer}; style {args.style}\n")
-    print(f"RSS after the first frame: {start:.0f} MB; peak RSS: {peak:.0f} MB\n")
-    print("| sizes rendered | RSS MB | render targets MB |")
-    print("|---:|---:|---:|")
-    for n, rss, held in rows:
-        print(f"| {n} | {rss:.0f} | {held:.0f} |")
+    report("memory", ["sizes rendered", "RSS MB", "render targets MB"], rows, args.json,
+           notes=[f"style {args.style}; RSS after the first frame {start:.0f} MB, peak RSS {peak:.0f} MB"])
 
 
 if __name__ == "__main__":

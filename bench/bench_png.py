@@ -14,12 +14,10 @@ from __future__ import annotations
 
 import argparse
 import io
-import os
-import platform
 from pathlib import Path
 
 import numpy as np
-from benchutil import timed
+from benchutil import add_json_argument, report, timed
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_MESH = HERE.parent.parent / "shared" / "meshes" / "stanford-bunny.obj"
@@ -60,6 +58,7 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--styles", default="toon,lines,hatching,gooch,charcoal,dither")
     ap.add_argument("--repeat", type=int, default=5)
+    add_json_argument(ap)
     args = ap.parse_args()
 
     from nprcli.output import to_pil
@@ -82,13 +81,9 @@ def main() -> None:
                 if ename != "pillow level 6" and not vname.startswith("as written") and ename != "pillow level 1":
                     continue
                 t, data = timed(lambda fn=fn, arr=arr: fn(arr), repeat=args.repeat)
-                rows.append((style, vname, ename, t * 1000, len(data) / 1024))
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; "
-          f"frame {args.size}x{args.size}; mesh {args.mesh or 'sample'}\n")
-    print("| style | image | encoder | ms/frame (1 core) | KiB |")
-    print("|---|---|---|--:|--:|")
-    for style, vname, ename, ms, kib in rows:
-        print(f"| {style} | {vname} | {ename} | {ms:.1f} | {kib:.0f} |")
+                rows.append([style, vname, ename, round(t * 1000, 1), round(len(data) / 1024)])
+    report("png", ["style", "image", "encoder", "ms/frame (1 core)", "KiB"], rows, args.json,
+           notes=[f"frame {args.size}x{args.size}; mesh {args.mesh or 'sample'}"])
 
 
 if __name__ == "__main__":

@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import shutil
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from benchutil import add_json_argument, report
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
@@ -37,6 +38,7 @@ def main() -> None:
     ap.add_argument("--items", default="100,1000")
     ap.add_argument("--frames", type=int, default=8)
     ap.add_argument("--size", type=int, default=256)
+    add_json_argument(ap)
     args = ap.parse_args()
 
     from browser import Browser, browser_problem
@@ -45,12 +47,7 @@ def main() -> None:
     from nprcli.review import collect_reports, write_gallery_page
     from nprcli.review.diff import compare, read_side, write_report
 
-    print(f"# {platform.node()}: {os.cpu_count()} cores, Python {platform.python_version()}; "
-          f"{args.frames} frames of {args.size} px per item")
-    print("| items | frames | write outputs s | page, first build s | rebuild s | index.html KiB | strips MiB |"
-          " load event ms | main thread CPU ms | in-view thumbnails decoded ms | diff same s | diff one changed s |"
-          " load per core |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    rows = []
     problem = browser_problem()
     browser = Browser() if problem is None else None
     try:
@@ -60,13 +57,13 @@ def main() -> None:
                 styles = [f"style{j}" for j in range(10)]
                 meshes = [f"m/mesh{i:04d}.obj" for i in range(max(1, n // 10))]
                 t = time.perf_counter()
-                report = fake_batch(tmp / "out", meshes, styles, frames=args.frames, size=args.size)
+                batch = fake_batch(tmp / "out", meshes, styles, frames=args.frames, size=args.size)
                 t_out = time.perf_counter() - t
                 t = time.perf_counter()
-                page = write_gallery_page(collect_reports([report]), tmp / "out")
+                page = write_gallery_page(collect_reports([batch]), tmp / "out")
                 t_first = time.perf_counter() - t
                 t = time.perf_counter()
-                write_gallery_page(collect_reports([report]), tmp / "out")
+                write_gallery_page(collect_reports([batch]), tmp / "out")
                 t_again = time.perf_counter() - t
                 strips = sum(p.stat().st_size for p in (tmp / "out" / "npr-gallery").iterdir()) / 2**20
                 load = decoded = cpu = float("nan")
@@ -90,17 +87,22 @@ def main() -> None:
                 t = time.perf_counter()
                 write_report(compare(read_side(tmp / "out"), read_side(tmp / "new")), tmp / "diff")
                 t_one = time.perf_counter() - t
-                print(f"| {len(meshes) * 10} | {len(meshes) * 10 * args.frames} | {t_out:.2f} | {t_first:.2f} | "
-                      f"{t_again:.2f} | {page.bytes / 1024:.0f} | {strips:.1f} | {load:.0f} | {cpu:.0f} | "
-                      f"{decoded:.0f} | "
-                      f"{t_same:.2f} | {t_one:.2f} | {os.getloadavg()[0] / (os.cpu_count() or 1):.1f} |", flush=True)
+                def ms(v):
+                    return None if v != v else round(v)
+                rows.append([len(meshes) * 10, len(meshes) * 10 * args.frames, round(t_out, 2), round(t_first, 2),
+                             round(t_again, 2), round(page.bytes / 1024), round(strips, 1), ms(load), ms(cpu),
+                             ms(decoded), round(t_same, 2), round(t_one, 2),
+                             round(os.getloadavg()[0] / (os.cpu_count() or 1), 1)])
             finally:
                 shutil.rmtree(tmp, ignore_errors=True)
     finally:
         if browser is not None:
             browser.close()
-    if problem:
-        print(f"(no browser times: {problem})")
+    report("review", ["items", "frames", "write outputs s", "page, first build s", "rebuild s", "index.html KiB",
+                      "strips MiB", "load event ms", "main thread CPU ms", "in-view thumbnails decoded ms",
+                      "diff same s", "diff one changed s", "load per core"], rows, args.json, gl=False,
+           notes=[f"{args.frames} frames of {args.size} px per item",
+                  *([f"no browser times: {problem}"] if problem else [])])
 
 
 if __name__ == "__main__":

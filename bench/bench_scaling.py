@@ -52,7 +52,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_batch import _cluster, machine
+from bench_batch import _cluster
+from benchutil import add_json_argument, header, print_header, report
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -228,15 +229,6 @@ def cold_render(path: Path, out: Path, cache: Path) -> tuple[float, int]:
 
 # --------------------------------------------------------------------------- tables
 
-def cell(values: list[float], fmt: str = "{:.3f}") -> str:
-    """Best value, with the spread ((max - min) / min) where there are several."""
-    if not values:
-        return "-"
-    lo, hi = min(values), max(values)
-    spread = f" ±{100.0 * (hi - lo) / lo:.0f}%" if len(values) > 1 and lo > 0 else ""
-    return fmt.format(lo) + spread
-
-
 def growth(rows: list[dict], key: str) -> list[str]:
     out = ["-"]
     for prev, cur in zip(rows, rows[1:]):
@@ -248,54 +240,54 @@ def growth(rows: list[dict], key: str) -> list[str]:
     return out
 
 
-def print_tables(rows: list[dict], skip_cold: bool) -> None:
-    print("Once per mesh and per frame (in this process; load_mesh's first run with an empty cache folder):\n")
+def best(values: list[float], digits: int = 3) -> float | None:
+    """The best (smallest) of ``values``, None where there is none."""
+    return round(min(values), digits) if values else None
+
+
+def print_tables(rows: list[dict], skip_cold: bool, json_path, info: dict, note: str) -> None:
+    """The tables: once per mesh and per frame (in this process; load_mesh's first run
+    with an empty cache folder) -- the result's main table --, the whole command in a
+    fresh process, and the growth against faces."""
     head = ["faces", "made from", "render vertices", "vertex buffers MB", "load_mesh s, empty cache",
             "cache write s", "cache entry MB", "load_mesh s, cache warm", "first toon frame extra s",
             "lines analysis s", "first lines frame extra s", "toon s/frame", "lines s/frame"]
-    print("| " + " | ".join(head) + " |")
-    print("|--:|---|" + "--:|" * (len(head) - 2))
-    for r in rows:
-        cells = [f"{r['faces']:,}", r["how"], f"{r['rverts']:,}", f"{r['buffers'] / 2**20:.1f}",
-                 cell(r["load"], "{:.2f}"), cell(r["write"], "{:.2f}"), f"{r['entry'] / 2**20:.1f}",
-                 cell(r["load_warm"], "{:.2f}"), cell(r["framing"], "{:.2f}"), cell(r["analysis"], "{:.2f}"),
-                 cell(r["lines_extra"], "{:.2f}"), cell(r["toon"]), cell(r["lines"])]
-        print("| " + " | ".join(cells) + " |")
+    main = [[r["faces"], r["how"], r["rverts"], round(r["buffers"] / 2**20, 1), best(r["load"], 2),
+             best(r["write"], 2), round(r["entry"] / 2**20, 1), best(r["load_warm"], 2), best(r["framing"], 2),
+             best(r["analysis"], 2), best(r["lines_extra"], 2), best(r["toon"]), best(r["lines"])] for r in rows]
+    tables = {}
     if not skip_cold:
-        print(f"\nThe whole command `npr render MESH --style toon --size {SIZE}x{SIZE}` in a fresh process: first "
-              "with an empty cache folder, then the same command again (cache warm); peak RSS of each\n")
-        head = ["faces", "vertex buffers MB", "`npr render` s, empty cache", "`npr render` s, cache warm",
-                "peak RSS MB, empty cache", "peak RSS MB, cache warm", "RSS ÷ buffers, empty cache",
-                "extra RSS ÷ extra buffers, empty cache", "extra RSS ÷ extra 60 B/vertex buffers"]
-        print("| " + " | ".join(head) + " |")
-        print("|" + "--:|" * len(head))
+        cold_head = ["faces", "vertex buffers MB", "`npr render` s, empty cache", "`npr render` s, cache warm",
+                     "peak RSS MB, empty cache", "peak RSS MB, cache warm", "RSS ÷ buffers, empty cache",
+                     "extra RSS ÷ extra buffers, empty cache", "extra RSS ÷ extra 60 B/vertex buffers"]
+        cold = []
         rss0 = min(rows[0]["rss"])
         for i, r in enumerate(rows):
             rss = min(r["rss"])
-            marginal = "-" if i == 0 else f"{(rss - rss0) / max(r['buffers'] - rows[0]['buffers'], 1):.1f}"
-            full = "-" if i == 0 else f"{(rss - rss0) / max(r['full'] - rows[0]['full'], 1):.1f}"
-            cells = [f"{r['faces']:,}", f"{r['buffers'] / 2**20:.1f}", cell(r["cold"], "{:.2f}"),
-                     cell(r["warm"], "{:.2f}"), f"{rss / 2**20:.0f}", f"{min(r['rss_warm']) / 2**20:.0f}",
-                     f"{rss / r['buffers']:.1f}", marginal, full]
-            print("| " + " | ".join(cells) + " |")
-    print("\nGrowth against faces: (cost / previous size's cost) / (faces / previous faces); 1.0 = linear, "
-          "above = worse than linear, below = better (a fixed part, e.g. fill-bound frames)\n")
+            marginal = None if i == 0 else round((rss - rss0) / max(r["buffers"] - rows[0]["buffers"], 1), 1)
+            full = None if i == 0 else round((rss - rss0) / max(r["full"] - rows[0]["full"], 1), 1)
+            cold.append([r["faces"], round(r["buffers"] / 2**20, 1), best(r["cold"], 2), best(r["warm"], 2),
+                         round(rss / 2**20), round(min(r["rss_warm"]) / 2**20), round(rss / r["buffers"], 1),
+                         marginal, full])
+        tables[f"The whole command `npr render MESH --style toon --size {SIZE}x{SIZE}` in a fresh process: first "
+               "with an empty cache folder, then the same command again (cache warm); peak RSS of each"] = \
+            (cold_head, cold)
     keys = [("load", "load_mesh, empty cache"), ("load_warm", "load_mesh, cache warm"),
             ("analysis", "lines analysis"), ("toon", "toon frame"), ("lines", "lines frame")]
     if not skip_cold:
         keys += [("cold", "`npr render`, empty cache"), ("warm", "`npr render`, cache warm"),
                  ("rss", "peak RSS, empty cache"), ("rss_warm", "peak RSS, cache warm")]
-    print("| faces | faces ÷ previous | " + " | ".join(k[1] for k in keys) + " |")
-    print("|--:|--:|" + "--:|" * len(keys))
     cols = [growth(rows, k[0]) for k in keys]
-    for i, r in enumerate(rows):
-        fr = "-" if i == 0 else f"{r['faces'] / rows[i - 1]['faces']:.2f}"
-        print(f"| {r['faces']:,} | {fr} | " + " | ".join(c[i] for c in cols) + " |")
-    print("\n\"lines analysis\": the per-mesh builds the first `lines` frame triggered (``MeshData.derived``), "
-          "each build's own seconds, first run:\n")
-    for r in rows:
-        parts = ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["builds"].items(), key=lambda kv: -kv[1]))
-        print(f"- {r['faces']:,} faces: {parts or 'none'}")
+    grow = [[r["faces"], "-" if i == 0 else f"{r['faces'] / rows[i - 1]['faces']:.2f}", *(c[i] for c in cols)]
+            for i, r in enumerate(rows)]
+    tables["Growth against faces: (cost / previous size's cost) / (faces / previous faces); 1.0 = linear, above = "
+           "worse than linear, below = better (a fixed part, e.g. fill-bound frames)"] = \
+        (["faces", "faces ÷ previous", *(k[1] for k in keys)], grow)
+    builds = [[r["faces"], ", ".join(f"{k} {v:.2f}" for k, v in sorted(r["builds"].items(), key=lambda kv: -kv[1]))
+               or "none"] for r in rows]
+    tables["\"lines analysis\": the per-mesh builds the first `lines` frame triggered (``MeshData.derived``), "
+           "each build's own seconds, first run"] = (["faces", "builds s"], builds)
+    report("scaling", head, main, json_path, info=info, notes=[note], tables=tables)
 
 
 # --------------------------------------------------------------------------- main
@@ -309,6 +301,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=2, help="runs of load_mesh, the frame costs and the cold render")
     ap.add_argument("--skip-cold", action="store_true", help="leave out the cold `npr render` and its peak RSS")
     ap.add_argument("--keep", type=Path, default=None, help="keep the meshes and a frame of each here")
+    add_json_argument(ap)
     args = ap.parse_args()
 
     if not args.mesh.is_file():
@@ -323,11 +316,10 @@ def main() -> int:
     if not targets:
         ap.error("no sizes left (check --sizes and --max-faces)")
 
-    info = machine()
-    print(f"Machine: {info['cpu']}, {info['cores']} cores; GL renderer: {info['gl_renderer']}; "
-          f"Python {info['python']}", flush=True)
-    print(f"Source: {args.mesh.name}; frames {SIZE}x{SIZE}; best of {args.repeat} (spread = (max - min) / min)\n",
-          flush=True)
+    info = header()
+    print_header(info)
+    note = f"source {args.mesh.name}; frames {SIZE}x{SIZE}; best of {args.repeat}"
+    print(f"# {note}\n", flush=True)
 
     tmp = Path(tempfile.mkdtemp(prefix="npr-bench-scaling-"))
     fresh_cache(tmp, "cache")       # this process's: never the user's cache
@@ -399,7 +391,7 @@ def main() -> int:
                       flush=True)
             rows.append(row)
         print()
-        print_tables(rows, args.skip_cold)
+        print_tables(rows, args.skip_cold, args.json, info, note)
         if keep is not None:
             print(f"\nmeshes and frames: {keep}")
     finally:

@@ -14,13 +14,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from benchutil import add_json_argument, report  # noqa: E402
 
 
 def timed(cmd: list[str], env: dict) -> float:
@@ -34,6 +37,7 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--style", default="toon")
     ap.add_argument("--top", type=int, default=12)
+    add_json_argument(ap)
     opts = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="npr-bench-start-"))
     env = dict(os.environ)
@@ -55,18 +59,13 @@ def main() -> int:
         except ValueError:
             continue
     rows.sort(reverse=True)
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}")
-    print()
-    print("| command | median s | best s |")
-    print("|---|--:|--:|")
-    print(f"| npr render --style {opts.style} (sample, 1024x1024) | {statistics.median(npr):.3f} | {min(npr):.3f} |")
-    print(f"| python -c 'import numpy, PIL.Image, moderngl, click' | {statistics.median(bare):.3f} | {min(bare):.3f} |")
-    print()
-    print("| import (top level) | cumulative ms |")
-    print("|---|--:|")
-    for cum, name in rows[:opts.top]:
-        print(f"| {name} | {cum / 1000:.1f} |")
+    table = [[f"npr render --style {opts.style} (sample, 1024x1024)", round(statistics.median(npr), 3),
+              round(min(npr), 3)],
+             ["python -c 'import numpy, PIL.Image, moderngl, click'", round(statistics.median(bare), 3),
+              round(min(bare), 3)]]
+    imports = [[name, round(cum / 1000, 1)] for cum, name in rows[:opts.top]]
+    report("startup", ["command", "median s", "best s"], table, opts.json,
+           tables={"imports (top level)": (["import", "cumulative ms"], imports)})
     return 0
 
 

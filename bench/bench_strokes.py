@@ -15,8 +15,7 @@ fandisk from ../shared/meshes.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
+import sys
 import threading
 import time
 from pathlib import Path
@@ -24,6 +23,10 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from benchutil import add_json_argument, report  # noqa: E402
+
 SHARED = HERE.parent.parent / "shared" / "meshes"
 
 
@@ -36,6 +39,7 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=24)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--threads", default="1", help="comma-separated thread counts to time (e.g. 1,2)")
+    add_json_argument(ap)
     args = ap.parse_args()
 
     from nprcli.lines.ahead import view_strokes
@@ -70,17 +74,13 @@ def main() -> None:
                     for p in parts:
                         p.join()
                     best = min(best, (time.perf_counter() - t) / len(cams) * 1000)
-                row.append(best)
+                row.append(round(best, 2))
             rows.append(row)
             r.close()
 
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; {args.views} views at "
-          f"{args.size}x{args.size}, best of {args.repeat}\n")
-    head = " | ".join(f"ms a view, {n} thread{'s' if n > 1 else ''}" for n in threads)
-    print(f"| mesh | faces | style | {head} |")
-    print("|---|--:|---|" + "--:|" * len(threads))
-    for name, faces, style, *ms in rows:
-        print(f"| {name} | {faces:,} | {style} | " + " | ".join(f"{m:.2f}" for m in ms) + " |")
+    columns = ["mesh", "faces", "style", *(f"ms a view, {n} thread{'s' if n > 1 else ''}" for n in threads)]
+    report("strokes", columns, rows, args.json,
+           notes=[f"{args.views} views at {args.size}x{args.size}, best of {args.repeat}"])
 
 
 if __name__ == "__main__":

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from benchutil import add_json_argument, report
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_MESH = HERE.parent.parent / "shared" / "meshes" / "stanford-bunny.obj"
@@ -37,6 +38,7 @@ def main() -> None:
     ap.add_argument("--styles", default=None, help="comma-separated (default: every built-in style)")
     ap.add_argument("--warmup", type=int, default=4, help="frames rendered before timing")
     ap.add_argument("--no-cold", action="store_true", help="skip the cold `npr render` subprocess")
+    add_json_argument(ap)
     args = ap.parse_args()
 
     from nprcli.output import AsyncWriter
@@ -52,7 +54,6 @@ def main() -> None:
     for style in styles:
         if r is None:
             r = Renderer(args.mesh, style, size=size, ssaa=args.ssaa)
-            info = r.engine.info
         else:
             r.restyle(style, size=size, ssaa=args.ssaa)
         for _ in r.turntable(args.warmup):  # compile + resources + first-frame driver work, not timed
@@ -83,24 +84,19 @@ def main() -> None:
             t = time.perf_counter()
             subprocess.run(cmd, check=True, env=env)        # the same again: meshes and resources cached
             warm = time.perf_counter() - t
-        rows.append((style, args.frames / render_only, args.frames / total, 1000 * render_s / args.frames, total,
-                     cold, warm))
+        rows.append([style, round(args.frames / render_only, 2), round(args.frames / total, 2),
+                     round(1000 * render_s / args.frames, 1), round(total, 2),
+                     None if cold != cold else round(cold, 2), None if warm != warm else round(warm, 2)])
         print(f"  {style}: {args.frames / render_only:.2f} / {args.frames / total:.2f} frames/s", file=sys.stderr,
               flush=True)
         shutil.rmtree(out / style, ignore_errors=True)
 
-    print(f"\nmesh: {args.mesh or 'built-in sample'} ({r.mesh.n_faces} faces); {args.frames}-frame turntable "
-          f"at {args.size}x{args.size}, ssaa {args.ssaa}")
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores; GL: {info.renderer}")
-    print("cold render: a fresh `npr render` process with an empty cache (meshes, resources); "
-          "again: the same command once more, everything cached\n")
-    print(f"| {'style':<12} | {'render only frames/s':>20} | {'written frames/s':>16} | {'caller ms/frame':>15} "
-          f"| {'written s':>9} | {'cold render s':>13} | {'again s':>7} |")
-    print(f"|{'-' * 14}|{'-' * 21}:|{'-' * 17}:|{'-' * 16}:|{'-' * 10}:|{'-' * 14}:|{'-' * 8}:|")
-    for style, fps_r, fps, ms, total, cold, warm in rows:
-        print(f"| {style:<12} | {fps_r:>20.2f} | {fps:>16.2f} | {ms:>15.1f} | {total:>9.2f} | {cold:>13.2f} "
-              f"| {warm:>7.2f} |")
-
+    report("styles", ["style", "render only frames/s", "written frames/s", "caller ms/frame", "written s",
+                      "cold render s", "again s"], rows, args.json,
+           notes=[f"mesh {args.mesh or 'built-in sample'} ({r.mesh.n_faces} faces); {args.frames}-frame turntable "
+                  f"at {args.size}x{args.size}, ssaa {args.ssaa}",
+                  "cold render: a fresh `npr render` process with an empty cache (meshes, resources); again: the "
+                  "same command once more, everything cached"])
 
 if __name__ == "__main__":
     main()

@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import trimesh  # noqa: E402
+from benchutil import add_json_argument, report  # noqa: E402
 from figures import FIGURES, TURNS, turned  # noqa: E402
 
 from nprcli.camera import resolve_axes  # noqa: E402
@@ -56,6 +57,7 @@ def main() -> None:
     ap.add_argument("--formats", default="obj,ply,off,stl,glb")
     ap.add_argument("--verbose", "-v", action="store_true")
     ap.add_argument("--large", type=int, default=1_000_000, help="faces of the timing mesh (0: none)")
+    add_json_argument(ap)
     args = ap.parse_args()
     os.environ["NPR_CACHE_DIR"] = "off"
     formats = args.formats.split(",")
@@ -92,22 +94,26 @@ def main() -> None:
                                 print(f"      {a:>3} {ev[a]}")
                             print("      mirror", md.up_evidence()["mirror"])
             print(f"{name:<22} " + " ".join(f"{c:>3}" for c in row))
-    print(f"\n{right}/{total} upright ({100.0 * right / max(total, 1):.1f} %); columns: turns "
-          f"{', '.join(TURNS)} x formats {', '.join(formats)}")
-    print("by format: " + ", ".join(f"{f} {r}/{n}" for f, (r, n) in per_format.items()))
-    print(f"against the format's convention alone: {gained} gained, {lost} lost; "
-          f"{right}/{total - by_design} ({100.0 * right / max(total - by_design, 1):.1f} %) leaving out the "
-          f"{by_design} glTF files stored upside down (never turned over, by the specification)")
     if args.verbose:
         for w in wrong:
             print("  wrong:", *w)
+    rows = [[f, r, n, round(100.0 * r / max(n, 1), 1)] for f, (r, n) in per_format.items()]
+    rows.append(["all", right, total, round(100.0 * right / max(total, 1), 1)])
+    rows.append(["all but glTF stored upside down", right, total - by_design,
+                 round(100.0 * right / max(total - by_design, 1), 1)])
+    timing = []
     if args.large:
         big = trimesh.creation.icosphere(subdivisions=int(np.ceil(np.log(args.large / 20) / np.log(4))))
         v, f = big.vertices, big.faces
         t = time.perf_counter()
         upright.evidence(v, f)
-        print(f"\nevidence on {len(f):,} faces: {1000 * (time.perf_counter() - t):.1f} ms")
-
+        timing.append([len(f), round(1000 * (time.perf_counter() - t), 1)])
+    print()
+    report("upright", ["format", "upright", "of", "%"], rows, args.json, gl=False,
+           notes=[f"turns {', '.join(TURNS)} x formats {', '.join(formats)}",
+                  f"against the format's convention alone: {gained} gained, {lost} lost; the {by_design} glTF files "
+                  "stored upside down are never turned over (by the specification)"],
+           tables={"evidence on one large mesh": (["faces", "ms"], timing)} if timing else None)
 
 if __name__ == "__main__":
     main()

@@ -79,11 +79,16 @@ def print_header(info: dict) -> None:
 
 
 def print_table(columns: list[str], rows: list[list], right: set[int] | None = None) -> None:
-    """A Markdown table; ``right``: the columns aligned right (default every numeric one)."""
+    """A Markdown table; ``right``: the columns aligned right (default every numeric one);
+    None (not measured) is shown as ``-``."""
     if right is None:
-        right = {k for k in range(len(columns)) if rows and all(isinstance(r[k], (int, float)) for r in rows)}
+        right = {k for k in range(len(columns))
+                 if rows and all(r[k] is None or isinstance(r[k], (int, float)) for r in rows)
+                 and any(r[k] is not None for r in rows)}
 
     def cell(v):
+        if v is None:
+            return "-"
         return f"{v:.3g}" if isinstance(v, float) and abs(v) < 1000 else f"{v:,}" if isinstance(v, int) else str(v)
     print("| " + " | ".join(columns) + " |")
     print("|" + "|".join("--:" if k in right else "---" for k in range(len(columns))) + "|")
@@ -100,3 +105,35 @@ def write_result(bench: str, info: dict, columns: list[str], rows: list[list], p
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"bench": bench, **info, "columns": columns, "rows": rows}, indent=1) + "\n")
     return path
+
+
+def add_json_argument(ap) -> None:
+    """``--json [PATH]`` on an argparse parser: also write the result (a file, or a folder:
+    default bench/results/)."""
+    ap.add_argument("--json", type=Path, nargs="?", const=RESULTS, default=None,
+                    help="also write the result as JSON (a file, or a folder: default bench/results/)")
+
+
+def report(bench: str, columns: list[str], rows: list[list], json_path: Path | None = None, *,
+           gl: bool = True, info: dict | None = None, notes: list[str] = (),
+           tables: dict[str, tuple[list[str], list[list]]] | None = None) -> dict:
+    """Print a bench's result -- the header, ``notes`` (one ``#`` line each), its table and
+    any further ``tables`` ({title: (columns, rows)}) -- and, given ``json_path``
+    (``--json``), write it under bench/results/ (the further tables ride along as
+    ``tables``; ``bench/compare.py`` compares the main one).  Returns the header."""
+    info = info or header(gl)
+    print_header(info)
+    for note in notes:
+        print(f"# {note}")
+    print()
+    print_table(columns, rows)
+    for title, (cols, rws) in (tables or {}).items():
+        print(f"\n{title}\n")
+        print_table(cols, rws)
+    if json_path is not None:
+        extra = {"notes": list(notes)} if notes else {}
+        if tables:
+            extra["tables"] = {t: {"columns": c, "rows": r} for t, (c, r) in tables.items()}
+        path = write_result(bench, {**info, **extra}, columns, rows, json_path)
+        print(f"\nwrote {path}")
+    return info

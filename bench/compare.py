@@ -33,7 +33,10 @@ def main(argv: list[str]) -> int:
         print(f"compare: {argv[0]} is {old['bench']}, {argv[1]} is {new['bench']} (other columns)", file=sys.stderr)
         return 2
     cols = old["columns"]
-    text = [k for k, v in enumerate(old["rows"][0]) if not isinstance(v, (int, float))] if old["rows"] else []
+    def number(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+    # text columns (the row's key): those with no number in any row (None: not measured)
+    text = [k for k in range(len(cols)) if not any(number(r[k]) for r in old["rows"] + new["rows"])]
     nums = [k for k in range(len(cols)) if k not in text]
     key = lambda r: tuple(r[k] for k in text)  # noqa: E731
     before = {key(r): r for r in old["rows"]}
@@ -47,7 +50,7 @@ def main(argv: list[str]) -> int:
             if o is None:
                 rows.append([*key(r), cols[k], "-", r[k], "-"])
             else:
-                ratio = f"{r[k] / o[k]:.2f}x" if o[k] else "-"
+                ratio = f"{r[k] / o[k]:.2f}x" if number(o[k]) and number(r[k]) and o[k] else "-"
                 rows.append([*key(r), cols[k], o[k], r[k], ratio])
     print_table([*(cols[k] for k in text), "measure", "old", "new", "new/old"], rows)
     return 0
