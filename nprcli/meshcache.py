@@ -1,7 +1,7 @@
 """Disk cache of loaded meshes: a mesh file read once is a single ``.npz`` read after.
 
-Reading a file means importing trimesh (0.5-1 s, most of a cold start), parsing and
-splitting normals (seconds on millions of faces); the result depends only on the file's
+Reading a file means importing trimesh (most of a cold start), parsing and splitting
+normals (the most of a large mesh's load); the result depends only on the file's
 bytes, the files it names (MTL, textures, glTF buffers), the crease settings and the
 code that builds it.  The key holds all four: sha256 of the mesh file and of each file it
 names, ``crease_angle``/``crease_length``, and a sha256 of the source of the modules that
@@ -27,8 +27,9 @@ import numpy as np
 FORMAT = 5
 DEFAULT_BUDGET_MB = 2048
 #: the modules whose code shapes a loaded mesh (their source is part of the key)
-_BUILDERS = ("mesh.py", "geometry/normals.py", "geometry/creases.py", "geometry/components.py",
-             "geometry/weld.py", "geometry/upright.py", "objplain.py", "plyplain.py")
+_BUILDERS = ("mesh/data.py", "mesh/load.py", "mesh/scene.py", "mesh/build.py", "mesh/files.py",
+             "geometry/normals.py", "geometry/creases.py", "geometry/components.py", "geometry/weld.py",
+             "geometry/upright.py", "objplain.py", "plyplain.py")
 ARRAYS = ("vertices", "r_vertex", "r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices", "center")
 _code: str | None = None
 

@@ -260,10 +260,12 @@ class RenderState:
         self.spec_key = key
 
     def _inputs(self, mesh: str, style_path: tuple) -> str:
-        """The fingerprint of the files the current renderer reads (``nprcli.inputs``; the
+        """The fingerprint of the files the current renderer reads (``stylefiles``, ``mesh.files``; the
         settings part once per spec, the mesh part once per mesh)."""
-        from ..inputs import combine, mesh_fingerprint, settings_fingerprint
+        from ..digests import combine
+        from ..mesh.files import mesh_fingerprint
         from ..registry import registry
+        from ..stylefiles import settings_fingerprint
 
         if self._inputs_key != self.spec_key:
             r = self.renderer
@@ -367,7 +369,8 @@ class RenderState:
                         "zoom": it.get("zoom", 1.0),
                     }
                     # the lines of the frame just submitted, before the next one replaces them
-                    svg = r.pipeline.svg_document(r.mesh, fr.camera) if self.spec_cfg["svg"] else None
+                    vector = r.vector_lines(fr.camera) if self.spec_cfg["svg"] else None
+                    svg = vector.svg_text() if vector is not None else None
                 except Exception as exc:
                     emit(ItemFailed(tid, it["id"], error_line(exc)))
                     continue
