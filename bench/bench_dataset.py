@@ -26,7 +26,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from benchutil import header, print_header, print_table, write_result  # noqa: E402
+from benchutil import add_json_argument, header, report  # noqa: E402
 
 SHARED = HERE.parent.parent / "shared" / "meshes"
 
@@ -38,7 +38,7 @@ def main() -> int:
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--out", type=Path, default=Path("/dev/shm/npr-dataset"))
     ap.add_argument("--workers", default="auto")
-    ap.add_argument("--json", type=Path, nargs="?", const=Path("bench/results"), default=None)
+    add_json_argument(ap)
     opts = ap.parse_args()
     meshes = sorted(p.resolve() for p in opts.meshes.rglob("*") if p.suffix.lower() in (".obj", ".glb", ".ply", ".stl"))
     if not meshes:
@@ -68,9 +68,9 @@ def main() -> int:
         for f in files:
             n_files += 1
             n_bytes += os.path.getsize(os.path.join(root, f))
-    report = json.loads((out / "ds" / "batch-report.json").read_text())
+    batch = json.loads((out / "ds" / "batch-report.json").read_text())
     views = len(meshes) * opts.views
-    batch_s = report.get("seconds")
+    batch_s = batch.get("seconds")
     shutil.rmtree(out, ignore_errors=True)
     columns = ["job", "views", "seconds", "views/s", "files", "MB", "MB/view"]
     table = [[f"{len(meshes)} meshes x {opts.views} random views, lines + layers, {opts.size}^2", views,
@@ -78,10 +78,7 @@ def main() -> int:
     if isinstance(batch_s, (int, float)) and batch_s > 0:
         table.append(["(the batch itself, as its report times it)", views, round(batch_s, 2),
                       round(views / batch_s, 1), "", "", ""])
-    print_header(info)
-    print_table(columns, table)
-    if opts.json is not None:
-        print(f"wrote {write_result('dataset', info, columns, table, opts.json)}")
+    report("dataset", columns, table, opts.json, info=info)
     return 0
 
 
