@@ -22,9 +22,9 @@ from .cluster import run_dask
 from .manifest import DEFAULT_TEMPLATE, Overrides, load_manifest, shortcut_manifest
 from .plan import Item, Plan, Spec, Task, make_plan, make_tasks, parse_shard, select_shard
 from .pool import (
-    CONTEXTS_PER_GPU,
     FRAMES_PER_GPU_WORKER,
     LocalPool,
+    contexts_per_gpu,
     cpu_count,
     default_workers,
     gpu_workers,
@@ -121,14 +121,15 @@ def _run_locked(plan, items, workers, devices, resume, shard, scheduler, report,
     todo = [it for it in items if status[it.id] == "pending"]
     if scheduler is None and list(devices) == [None]:
         devices = hardware_devices(plan.backend) or devices   # one GL context per GPU
-    n_workers = default_workers(devices) if workers is None else workers
+    per_gpu = contexts_per_gpu(any(plan.specs[it.spec].layers for it in todo))
+    n_workers = default_workers(devices, per_gpu) if workers is None else workers
     asked = n_workers
     if scheduler is None:
-        n_workers = gpu_workers(n_workers, devices, len(todo))
+        n_workers = gpu_workers(n_workers, devices, len(todo), per_gpu)
         if n_workers != asked and progress and workers is not None:     # the user's count was capped
             gpus = sum(d is not None for d in devices)
             print(f"npr batch: {n_workers} of {asked} workers for {len(todo)} frames on {gpus} GPU"
-                  f"{'s' if gpus != 1 else ''} (at most {CONTEXTS_PER_GPU} GL contexts per GPU, one per "
+                  f"{'s' if gpus != 1 else ''} (at most {per_gpu} GL contexts per GPU, one per "
                   f"{FRAMES_PER_GPU_WORKER} frames)", file=sys.stderr)
     if todo and scheduler is None and n_workers == 0:
         from ..renderer import gl_size_limit

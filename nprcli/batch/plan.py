@@ -59,6 +59,7 @@ class Spec:
     size: tuple[int, int]
     sidecar: bool
     ssaa: int = 1
+    layers: bool = False    # output.layers: its frames' maps and masks are written
 
     def renderer_args(self) -> dict:
         return {"style": self.style, "preset": list(self.presets), "set": self.sets,
@@ -136,7 +137,8 @@ def _resolve_specs(manifest: Manifest, ov: Overrides) -> tuple[list[Spec], list[
                 spec_index[key] = len(specs)
                 specs.append(Spec(label=label, style=st2.name, presets=list(presets), sets=sets,
                                   options=dict(ov.options), config_hash=h, size=tuple(cfg.render["size"]),
-                                  sidecar=bool(cfg.output["sidecar"]), ssaa=int(cfg.render["ssaa"])))
+                                  sidecar=bool(cfg.output["sidecar"]), ssaa=int(cfg.render["ssaa"]),
+                                  layers=bool(cfg.output["layers"])))
             az = views.get("azimuths")
             if az is None:
                 if views.get("frames"):

@@ -27,34 +27,48 @@ def worker_devices(n_workers: int, devices: list) -> list:
 CORES_PER_SOFTWARE_WORKER = 8
 
 
-def default_workers(devices: list | None = None) -> int:
+def default_workers(devices: list | None = None, per_gpu: int | None = None) -> int:
     """``CONTEXTS_PER_GPU`` workers per device given (GPUs; :func:`gpu_workers` then keeps
     one per ``FRAMES_PER_GPU_WORKER`` frames beyond one per GPU: one context is bound by
     its own per-frame CPU work); without devices (a software rasteriser, which already
     renders on every core from one process), one per ``CORES_PER_SOFTWARE_WORKER`` cores
     (docs/performance.md, bench/bench_batch.py)."""
     if devices and any(d is not None for d in devices):
-        return CONTEXTS_PER_GPU * len(devices)
+        return (per_gpu or CONTEXTS_PER_GPU) * len(devices)
     return max(1, cpu_count() // CORES_PER_SOFTWARE_WORKER)
 
 
 #: GL contexts (worker processes) one GPU runs well at once: more time-slice it
 CONTEXTS_PER_GPU = 4
+#: the same for frames whose own CPU work outweighs the GPU's (``--layers``: every map
+#: read back, converted and encoded): more contexts keep the GPU fed (bench/bench_dataset.py;
+#: docs/performance.md), at most this many, and never more than the cores leave
+CONTEXTS_PER_GPU_LAYERS = 12
 #: frames that pay for one more worker on a GPU host (its start-up, about a second, is
 #: this many frames of one context's rate)
 FRAMES_PER_GPU_WORKER = 64
 
 
-def gpu_workers(asked: int, devices: list, frames: int) -> int:
+def contexts_per_gpu(layers: bool) -> int:
+    """GL contexts one GPU runs well at once for frames with (``layers``) or without the
+    layers' CPU work: :data:`CONTEXTS_PER_GPU_LAYERS` (less where the cores are fewer) or
+    :data:`CONTEXTS_PER_GPU`."""
+    if not layers:
+        return CONTEXTS_PER_GPU
+    return max(CONTEXTS_PER_GPU, min(CONTEXTS_PER_GPU_LAYERS, cpu_count() - 4))
+
+
+def gpu_workers(asked: int, devices: list, frames: int, per_gpu: int | None = None) -> int:
     """The workers to start for ``asked`` on the GPUs ``devices`` (ints; software or
     default devices: ``asked`` unchanged) for a batch of ``frames``: at most
-    ``CONTEXTS_PER_GPU`` per GPU, and one per ``FRAMES_PER_GPU_WORKER`` frames beyond one
-    per GPU, so that asking for more workers is never slower (docs/batch.md)."""
+    ``per_gpu`` (default ``CONTEXTS_PER_GPU``; :func:`contexts_per_gpu`) per GPU, and one
+    per ``FRAMES_PER_GPU_WORKER`` frames beyond one per GPU, so that asking for more
+    workers is never slower (docs/batch.md)."""
     gpus = [d for d in devices if d is not None]
     if asked <= 0 or not gpus:
         return asked
     by_frames = max(len(gpus), -(-int(frames) // FRAMES_PER_GPU_WORKER))
-    return max(1, min(asked, CONTEXTS_PER_GPU * len(gpus), by_frames))
+    return max(1, min(asked, (per_gpu or CONTEXTS_PER_GPU) * len(gpus), by_frames))
 
 
 def hardware_devices(backend: str | None = None) -> list[int]:
