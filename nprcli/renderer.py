@@ -175,10 +175,11 @@ class Renderer:
 
     def _analyse_ahead(self) -> None:
         """Start the style's per-mesh analyses (:func:`nprcli.pipeline.prepare_mesh`: hatch
-        fields, stipple points, curvature) on a thread, beside what the first frame does
-        before it draws: the side choice, the programs and the generated textures (a tonal
-        art map).  :meth:`_analysed` waits for it before a frame is submitted; a failure
-        there is kept by the mesh (``MeshData.derived``) and raised by the frame."""
+        fields, stipple points, curvature) and the side a default view shows on a thread,
+        beside what the first frame does before it draws: the programs and the generated
+        textures (a tonal art map).  :meth:`_analysed` waits for it before a frame's camera
+        is made; a failure there is kept by the mesh (``MeshData.derived``) and raised by
+        the frame."""
         import threading
 
         from .pipeline import prepare_mesh
@@ -186,8 +187,13 @@ class Renderer:
         self._analysed()
         style, config, mesh = self.style, self.config, self.mesh
 
+        c = config.camera
+        side = c["azimuth"] == "auto" or config.origins.get("camera.azimuth") == "default"
+
         def run() -> None:
             try:
+                if side:                # the side a default view shows (cached on the mesh)
+                    self.auto_azimuth(c["elevation"])
                 prepare_mesh(style, config, mesh, framing=False)   # (the hull: not waited for)
             except Exception:
                 pass                    # the frame meets the same error and reports it
@@ -299,9 +305,9 @@ class Renderer:
     def render_frame(self, azimuth: float | str | None = None, elevation: float | None = None,
                      index: int = 0, *, over=None, zoom: float = 1.0) -> FrameResult:
         """Render one view (see :meth:`camera` for the arguments)."""
-        cam = self.camera(azimuth, elevation, over=over, zoom=zoom)
-        pipe = self.pipeline
+        pipe = self.pipeline            # (programs, textures: beside the analyses)
         self._analysed()
+        cam = self.camera(azimuth, elevation, over=over, zoom=zoom)
         t = time.perf_counter()
         ticket = pipe.submit(self.mesh, cam, index)
         img = ticket.result()
@@ -349,6 +355,8 @@ class Renderer:
         """Start rendering one view without waiting for its pixels: ``.result()`` gives the
         ``FrameResult``.  Submit the next view before asking for this one's result and the
         GPU renders it while this one is read back (what turntables and batches do)."""
+        _ = self.pipeline               # (programs, textures: beside the analyses)
+        self._analysed()
         return self._submit(self.camera(azimuth, elevation, over=over, zoom=zoom), index)
 
     def _submit(self, cam: Camera, index: int) -> "PendingResult":
