@@ -6,7 +6,8 @@ curvature directions, smoothed, with a fallback where the surface is umbilic or 
 across it (:func:`~nprcli.geometry.stripes.stripe_phases`), as per-corner phases in an
 extra vertex stream.  Every frame the pass rasterises the mesh with that stream against
 the geometry pass's depth buffer; ``styles/_include/hatch.glsl`` draws ink strokes of
-constant screen width along the level sets, as many as the tone asks for on screen.
+constant screen width along the level sets, as many as the tone asks for on screen (its
+vertex stage, shared with charcoal's streaks, is ``styles/_include/phase_stream.glsl``).
 With ``direction`` ``uv`` or ``axes`` it draws nothing: the style's tonal-art-map pass
 does the hatching.  docs/styles.md (``hatching``) tells what the parameters do.
 """

@@ -12,24 +12,9 @@
 // continuously with tone, distance and slant.  Lines are never closer than three
 // stroke widths: a darker tone widens them.  The second family starts where c passes
 // u_cross_from, and the two then share the darkness.
-#include "common.glsl"
-#include "surface.glsl"
-
-#if defined VERTEX_SHADER
-in vec3 in_position;
-in vec2 in_phase;
-out vec2 v_phase;
-out vec3 v_obj;
-void main() {
-    v_phase = in_phase;
-    v_obj = in_position;
-    gl_Position = u_proj * (u_view * (u_model * vec4(in_position, 1.0)));
-}
-#endif
+#include "phase_stream.glsl"
 
 #if defined FRAGMENT_SHADER
-in vec2 v_phase;
-in vec3 v_obj;
 uniform sampler2D gbuffer_light;   // y = lit intensity
 uniform float u_width;             // stroke width, internal pixels
 uniform float u_period;            // model units between the lines of level 0
@@ -39,10 +24,6 @@ uniform float u_exposure;
 uniform float u_gray_threshold;
 uniform vec4 u_ink;
 out vec4 o_color;
-
-const float TAU = 6.28318531;
-
-float dist_to(float phi, float per) { return abs(phi - per * floor(phi / per + 0.5)); }
 
 float line(float d_px, float w) { return clamp(0.5 * w + 0.5 - d_px, 0.0, 1.0); }
 
@@ -80,8 +61,7 @@ void main() {
     vec2 d1 = vec2(dFdx(v_phase.x), dFdy(v_phase.x)), d2 = vec2(dFdx(v_phase.y), dFdy(v_phase.y));
     vec3 px = dFdx(v_obj), py = dFdy(v_obj);
     float g1 = max(length(d1), 1e-6), g2 = max(length(d2), 1e-6);
-    // a family's strokes run across its phase gradient: along (-dy, dx) on screen
-    vec3 t1 = normalize(-px * d1.y + py * d1.x + 1e-12), t2 = normalize(-px * d2.y + py * d2.x + 1e-12);
+    vec3 t1 = stroke_dir(d1, px, py), t2 = stroke_dir(d2, px, py);
     float lit = clamp(fetch(gbuffer_light, pixel()).y * u_exposure, 0.0, 1.0);
     if (lit >= u_gray_threshold) discard;
     float c = u_max_darkness * (u_gray_threshold - lit) / max(u_gray_threshold, 1e-3);

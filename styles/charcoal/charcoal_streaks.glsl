@@ -12,37 +12,18 @@
 //   lengths.
 // The coarsest level is the field's own period (six mean edge lengths): streaks never
 // coarser than the mesh's features, on the small parts of an assembly too.
-#include "common.glsl"
-#include "surface.glsl"
-
-#if defined VERTEX_SHADER
-in vec3 in_position;
-in vec2 in_phase;
-out vec2 v_phase;
-out vec3 v_obj;
-void main() {
-    v_phase = in_phase;
-    v_obj = in_position;
-    gl_Position = u_proj * (u_view * (u_model * vec4(in_position, 1.0)));
-}
-#endif
+#include "phase_stream.glsl"
 
 #if defined FRAGMENT_SHADER
-in vec2 v_phase;
-in vec3 v_obj;
 uniform float u_period;         // model units per 2 pi of phase at level 0
 uniform float u_stroke_width;   // streak spacing, pixels at a 1024-px height
 out vec4 o_color;
-
-const float TAU = 6.28318531;
-
-float dist_to(float phi, float per) { return abs(phi - per * floor(phi / per + 0.5)); }
 
 void main() {
     vec2 d1 = vec2(dFdx(v_phase.x), dFdy(v_phase.x));
     vec3 px = dFdx(v_obj), py = dFdy(v_obj);
     float g = max(length(d1), 1e-6);                       // radians of phase per internal pixel
-    vec3 t = normalize(-px * d1.y + py * d1.x + 1e-12);    // the streaks' direction, object space
+    vec3 t = stroke_dir(d1, px, py);                       // the streaks' direction, object space
     // (at least 3 internal pixels apart: finer, they would alias)
     float want = max(u_stroke_width * u_pixel_scale, 3.0);
     // (a line of the level every 2 x want: s has two streaks per line spacing)
