@@ -261,3 +261,38 @@ def test_union_coverage_model_matches_the_hierarchy():
             measured = np.mean(dist < np.sqrt(x / (np.pi * len(pts))))
             assert abs(measured - union_coverage(x)) < 0.03, (frac, x, measured, float(union_coverage(x)))
             assert abs(nominal_coverage(float(union_coverage(x))) - x) < 1e-6
+
+
+def _merged_marks(d, mask):
+    """(x, y, area, merged) of the ink marks (darkness > 0.5, 8-connected) inside mask:
+    merged = elongated (second-moment eccentricity over 0.6: two touching equal discs give
+    0.89, one disc about 0) and larger than 1.4x the median mark."""
+    labels, n = ndimage.label((d > 0.5) & mask, structure=np.ones((3, 3)))
+    ys, xs = np.nonzero(labels)
+    k = labels[ys, xs] - 1
+    cnt = np.bincount(k, minlength=n).astype(float)
+    mx, my = np.bincount(k, xs, n) / cnt, np.bincount(k, ys, n) / cnt
+    dx, dy = xs - mx[k], ys - my[k]
+    cxx, cyy = (np.bincount(k, a, n) / cnt + 1.0 / 12.0 for a in (dx * dx, dy * dy))
+    cxy = np.bincount(k, dx * dy, n) / cnt
+    tr, det = cxx + cyy, cxx * cyy - cxy * cxy
+    disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
+    ecc = np.sqrt(1.0 - (tr / 2 - disc) / (tr / 2 + disc))
+    return mx, my, cnt, (ecc > 0.6) & (cnt > 1.4 * np.median(cnt))
+
+
+def test_dots_do_not_touch_at_middle_tones(sphere_mesh, engine):
+    """Coverage 0.2-0.3, where the dots have grown past their light-tone size: no two
+    touch (a least distance on screen of 1.1x the sum of their radii and a pixel; the
+    dots of higher rank give way).  Before that rule, 9 % of the marks there were two or
+    more dots run together."""
+    size = 384
+    st = _pair(sphere_mesh, "stipple", size=size, params={"dot_size": 12.0})
+    sh = _pair(sphere_mesh, "shaded", size=size)
+    inside = ndimage.binary_erosion(np.abs(sh - 1.0).sum(-1) > 1e-3, iterations=4)
+    tone = 1.0 - sh @ np.array([0.2126, 0.7152, 0.0722])
+    mx, my, area, merged = _merged_marks(1.0 - st.mean(-1), inside)
+    t = tone[np.round(my).astype(int), np.round(mx).astype(int)]
+    mid = (t >= 0.2) & (t < 0.3)
+    assert mid.sum() > 100
+    assert merged[mid].sum() <= 0.02 * mid.sum(), (merged[mid].sum(), mid.sum(), np.percentile(area[mid], [50, 90]))

@@ -37,6 +37,13 @@ MAX_GROWTH = 2.2
 #: the densest screen scale planned for, as a factor on the one at the model centre's
 #: depth (the near side of the model, perspective)
 NEAR_FACTOR = 1.4
+#: the least distance between two dots' centres, over the sum of their radii, up to the
+#: coverage SPACING_TO[0] (tests/test_stipple_dots.py counts touching pairs), lapsing by
+#: SPACING_TO[1]: darker, the dots merge as the tone darkens
+SPACING, SPACING_TO = 1.1, (0.3, 0.45)
+#: and the least paper between two dots, pixels at a 1024-px height (closer, they read as
+#: one mark)
+GAP = 1.0
 
 
 def mesh_key(mesh) -> str:
@@ -103,7 +110,9 @@ class PointsPass(PassKind):
         under = [t for t in ctx.spec.inputs.values() if not t.startswith("gbuffer.")]
         self.under = under[0] if under else "out"
         self.program = ctx.program(ctx.shader_path(None, "points.glsl"))
+        self.candidates = ctx.program(ctx.shader_path(None, "points.glsl"), {"POINTS_CANDIDATES": 1})
         self.composite = ctx.program(ctx.shader_path(None, "lines.glsl"), {"LINES_COMPOSITE": 1})
+        self._grid_depth: dict[tuple[int, int], object] = {}
 
     def needs(self) -> set[str]:
         return set() if self.ctx.params["method"] == "tam" else {"gbuffer.light", "gbuffer.color"}
@@ -149,21 +158,42 @@ class PointsPass(PassKind):
         # the densest rank any point can need: the peak tone, face-on, on the near side
         near = self.screen_scale(frame) * (1.0 if frame.camera.orthographic else NEAR_FACTOR)
         draw = min(buf.count, int(math.ceil(buf.count * peak * near * near / (density * math.pi * radius ** 2))) + 1)
+        cell = max(radius, 1.0)
+        values = dict(frame.uniforms)
+        values.update({
+            "gbuffer_light": 0, "u_zbuffer": 1, "gbuffer_color": 2, "u_candidates": 3, "u_density": density,
+            "u_radius": radius, "u_dot_ink": p["dot_ink"], "u_separate": SEPARATE, "u_max_growth": MAX_GROWTH,
+            "u_edges": p["edges"], "u_ink": tuple(p["ink"]), "u_exposure": p["exposure"],
+            "u_gray_threshold": p["gray_threshold"], "u_spacing": SPACING, "u_spacing_to": SPACING_TO,
+            "u_cell": cell, "u_gap": frame.width_px(GAP),
+        })
+        frame.targets["gbuffer.light"].use(0)
+        frame.targets[ZBUFFER].use(1)
+        frame.targets["gbuffer.color"].use(2)
+        # the candidates, the lowest rank of each grid cell (nearest filtering: texelFetch)
+        grid_size = (math.ceil(frame.size[0] / cell), math.ceil(frame.size[1] / cell))
+        grid = self.ctx.target("candidates", grid_size, "rgba32f")
+        depth = self._grid_depth.get(grid_size)
+        if depth is None:
+            depth = self._grid_depth[grid_size] = ctx.depth_texture(grid_size)
+        gfbo = eng.fbo((grid,), depth)
+        gfbo.use()
+        gfbo.viewport = (0, 0, *grid_size)
+        gfbo.clear(0.0, 0.0, 0.0, 2.0, depth=1.0)
+        set_uniforms(self.candidates, values)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        try:
+            buf.vao(self.candidates).render(moderngl.POINTS, vertices=draw)
+        finally:
+            ctx.disable(moderngl.DEPTH_TEST)
         layer = self.ctx.target("layer", frame.size, "rgba8")
         fbo = eng.fbo((layer,))
         fbo.use()
         fbo.viewport = (0, 0, *frame.size)
         fbo.clear(0.0, 0.0, 0.0, 0.0)
+        grid.use(3)
         prog = self.program
-        values = dict(frame.uniforms)
-        values.update({
-            "gbuffer_light": 0, "u_zbuffer": 1, "gbuffer_color": 2, "u_density": density, "u_radius": radius,
-            "u_dot_ink": p["dot_ink"], "u_separate": SEPARATE, "u_max_growth": MAX_GROWTH, "u_edges": p["edges"],
-            "u_ink": tuple(p["ink"]), "u_exposure": p["exposure"], "u_gray_threshold": p["gray_threshold"],
-        })
-        frame.targets["gbuffer.light"].use(0)
-        frame.targets[ZBUFFER].use(1)
-        frame.targets["gbuffer.color"].use(2)
         set_uniforms(prog, values)
         ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)
         ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA

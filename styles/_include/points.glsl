@@ -10,6 +10,18 @@
 // (s = internal pixels per model unit at the point's depth, cos = N.V), so the rank
 // threshold is coverage x s^2 x cos / (u_density x dot area).
 // Fragment stage: an antialiased disc of u_radius internal pixels, premultiplied.
+//
+// A minimum distance on screen (Secord's stipples never touch): the dots that pass are
+// first written, with POINTS_CANDIDATES, to a grid of cells u_radius wide, the lowest
+// rank of each cell kept (by depth); drawing, each dot looks at the cells around it and
+// keeps its centre at least u_spacing x the sum of the two radii and u_gap from every dot of lower
+// rank: it shrinks to fit (a dot of lower rank keeps its size), and is left out where it
+// would shrink below half its size or where a dot of lower rank holds its own cell.  Of
+// any two dots the one of higher rank gives way, so no two that are drawn touch, and a
+// dot depends only on the points near it: they stay on the surface in a turntable.  The
+// rule holds up to the coverage u_spacing_to.x and lapses by u_spacing_to.y, beyond which
+// the dots merge as the tone darkens (the hierarchy's sets cannot cover more than about
+// 0.3 with discs that keep that distance).
 #include "common.glsl"
 
 #if defined VERTEX_SHADER
@@ -27,32 +39,55 @@ uniform float u_edges;               // gain of the local contrast (edge) term o
 uniform float u_exposure;
 uniform float u_gray_threshold;
 uniform vec4 u_ink;
+uniform float u_spacing;             // least centre distance over the sum of two dots' radii (0 = off)
+uniform float u_gap;                 // and the least paper between two dots, internal pixels
+uniform vec2 u_spacing_to;           // the coverage up to which the distance holds, and where it lapses
+uniform float u_cell;                // the candidates' grid cell, internal pixels
+uniform sampler2D u_candidates;      // the grid: (centre x, y, radius, rank); rank 2 = none
 flat out vec2 v_center;
 flat out float v_radius;
+#if defined POINTS_CANDIDATES
+flat out vec4 v_cand;
+#endif
 // the share of the plane that discs of a blue-noise set cover at nominal coverage x
 // (density x disc area) is 1 - exp(-x - OVERLAP x^2) (measured on the hierarchy's sets;
 // tests/test_stipple_dots.py); its inverse gives the nominal coverage of a tone
 const float OVERLAP = 0.65;
 
-void cull() { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0; }
+void cull() {
+    gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0;
+#if defined POINTS_CANDIDATES
+    v_cand = vec4(0.0);
+#endif
+}
 
 float nominal(float c) {
     float l = -log(max(1.0 - c, 1e-4));
     return (sqrt(1.0 + 4.0 * OVERLAP * l) - 1.0) / (2.0 * OVERLAP);
 }
 
+// how much of the minimum distance holds at coverage c: all of it up to u_spacing_to.x,
+// none from u_spacing_to.y
+float spacing_weight(float c) {
+    return u_spacing > 0.0 ? 1.0 - smoothstep(u_spacing_to.x, u_spacing_to.y, c) : 0.0;
+}
+const float SPACING_BOOST = 0.5;
+
 float tone_at(ivec2 p) { return dot(texelFetch(gbuffer_color, p, 0).rgb, LUMA) * u_exposure; }
 
-void main() {
+// The dot of this point, before the minimum distance: false where it is not drawn;
+// else its centre (internal pixels), radius and the ink coverage its tone asks for.
+bool dot_of(out vec2 center, out float radius, out float cover) {
+    center = vec2(0.0); radius = 0.0; cover = 0.0;
     vec4 view = u_view * (u_model * vec4(in_position, 1.0));
     vec4 clip = u_proj * view;
     vec3 ndc = clip.xyz / clip.w;
-    v_center = (ndc.xy * 0.5 + 0.5) * u_resolution;
-    ivec2 p = ivec2(floor(v_center));
+    center = (ndc.xy * 0.5 + 0.5) * u_resolution;
+    ivec2 p = ivec2(floor(center));
     ivec2 size = ivec2(u_resolution);
-    if (clip.w <= 0.0 || any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, size))) { cull(); return; }
+    if (clip.w <= 0.0 || any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, size))) return false;
     float zc = texelFetch(u_zbuffer, p, 0).x;
-    if (zc >= 1.0) { cull(); return; }
+    if (zc >= 1.0) return false;
     // the surface's depth slope around p: a point on it is within ~0.7 px of p's centre
     float slope = 0.0;
     ivec2 nb[4] = ivec2[4](ivec2(1, 0), ivec2(-1, 0), ivec2(0, 1), ivec2(0, -1));
@@ -61,7 +96,7 @@ void main() {
         if (z < 1.0) slope = max(slope, abs(z - zc));
     }
     float wz = ndc.z * 0.5 + 0.5;
-    if (wz > zc + slope + 1e-5) { cull(); return; }
+    if (wz > zc + slope + 1e-5) return false;
     float lum = clamp(tone_at(p), 0.0, 1.0);
     // features: the tone's local contrast against a ring a few dots wide, on the surface
     // only (Secord's importance, which keeps edges: the dark side of an edge darker,
@@ -74,11 +109,14 @@ void main() {
         if (texelFetch(u_zbuffer, q, 0).x < 1.0) { ring += clamp(tone_at(q), 0.0, 1.0); nring += 1.0; }
     }
     if (nring > 0.0) lum = clamp(lum + u_edges * (lum - ring / nring), 0.0, 1.0);
-    if (lum >= u_gray_threshold) { cull(); return; }
+    if (lum >= u_gray_threshold) return false;
     // the ink covers 1 - luminance of the shaded reference: dots of one size, apart,
     // up to u_separate; beyond, at that density, dots that grow until they merge
     // (coverage over the ink's own darkness: a dark grey ink covers more)
-    float x = nominal(min((1.0 - lum) / max(1.0 - dot(u_ink.rgb, LUMA), 0.05), u_dot_ink));
+    cover = min((1.0 - lum) / max(1.0 - dot(u_ink.rgb, LUMA), 0.05), u_dot_ink);
+    // (the dots that give way to keep their distance cover less: the others grow to make
+    // up for it, measured on the hierarchy's sets: tests/test_stipple_dots.py)
+    float x = nominal(cover) * (1.0 + SPACING_BOOST * spacing_weight(cover) * smoothstep(0.15, 0.3, cover));
     float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
     // on a slanted surface the points come closer across the slant (their spacing there
     // is the face-on one x N.V): the density is capped lower so that they stay as far apart
@@ -89,14 +127,63 @@ void main() {
     float dens = x / (g * g);
     float r = u_radius * g;
     float q = dens * s * s * cosv / (u_density * 3.14159265 * u_radius * u_radius);
-    if (in_rank >= q) { cull(); return; }
+    if (in_rank >= q) return false;
+    radius = r;
+    return true;
+}
+
+ivec2 grid_size() { return ivec2(ceil(u_resolution / u_cell)); }
+
+#if defined POINTS_CANDIDATES
+// a candidate into its cell of the grid: the lowest rank wins (the depth test)
+void main() {
+    vec2 c; float r, cover;
+    if (!dot_of(c, r, cover)) { cull(); return; }
+    vec2 g = vec2(grid_size());
+    vec2 cell = floor(c / u_cell) + 0.5;
+    v_center = c;
     v_radius = r;
-    gl_Position = vec4(ndc.xy, 0.0, 1.0);
+    v_cand = vec4(c, r, in_rank);
+    gl_Position = vec4(cell / g * 2.0 - 1.0, in_rank * 2.0 - 1.0, 1.0);
+    gl_PointSize = 1.0;
+}
+#else
+void main() {
+    vec2 c; float r, cover;
+    if (!dot_of(c, r, cover)) { cull(); return; }
+    float w = spacing_weight(cover);
+    if (w > 0.0) {
+        ivec2 g = grid_size();
+        ivec2 cell = ivec2(floor(c / u_cell));
+        // another candidate of lower rank holds this cell (closer than any spacing allows)
+        if (texelFetch(u_candidates, clamp(cell, ivec2(0), g - 1), 0).w != in_rank) { cull(); return; }
+        float full = r;
+        // neighbours of up to u_max_growth x u_radius
+        int reach = int(ceil((u_spacing * (r + u_max_growth * u_radius) + u_gap) / u_cell));
+        for (int j = -reach; j <= reach; ++j) {
+            for (int i = -reach; i <= reach; ++i) {
+                ivec2 q = cell + ivec2(i, j);
+                if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, g))) continue;
+                vec4 o = texelFetch(u_candidates, q, 0);
+                if (o.w >= in_rank) continue;
+                r = min(r, mix(full, (length(o.xy - c) - u_gap) / u_spacing - o.z, w));
+            }
+        }
+        if (r < 0.5 * full) { cull(); return; }
+    }
+    v_center = c;
+    v_radius = r;
+    gl_Position = vec4(c / u_resolution * 2.0 - 1.0, 0.0, 1.0);
     gl_PointSize = 2.0 * r + 2.0;
 }
 #endif
+#endif
 
-#if defined FRAGMENT_SHADER
+#if defined FRAGMENT_SHADER && defined POINTS_CANDIDATES
+flat in vec4 v_cand;
+out vec4 o_color;
+void main() { o_color = v_cand; }
+#elif defined FRAGMENT_SHADER
 flat in vec2 v_center;
 flat in float v_radius;
 uniform vec4 u_ink;
