@@ -234,3 +234,73 @@ def test_as_viewpoint_accepts_common_forms():
     assert vp.orthographic and np.allclose(vp.direction, [-1, 0, 0])
     with pytest.raises(TypeError):
         as_viewpoint({"up": (0, 1, 0)})
+
+
+# --------------------------------------------------------------------------- CAD faces
+
+
+_STEPS = ((-0.45, 0.15), (0.15, 0.15))          # (start, width) of each step down, in x
+
+
+def _stepped_block(nx=120, ny=60, seed=0):
+    """A CAD-like stepped part: three planar terraces joined by filleted steps (a convex
+    and a concave fillet each), on a jittered grid (irregular triangles, as a CAD
+    tessellation has); the terraces stay exactly planar.  Returns (trimesh, flat vertex mask)."""
+    rng = np.random.default_rng(seed)
+    xs, ys = np.meshgrid(np.linspace(-1, 1, nx), np.linspace(-0.5, 0.5, ny), indexing="ij")
+    j = rng.uniform(-0.3, 0.3, (nx, ny, 2)) * np.array([2 / nx, 1 / ny])
+    j[[0, -1], :, 0] = 0
+    j[:, [0, -1], 1] = 0
+    x, y = xs + j[..., 0], ys + j[..., 1]
+    h = np.full_like(x, 0.5)
+    for x0, w in _STEPS:
+        t = np.clip((x - x0) / w, 0, 1)
+        h -= 0.2 * (3 * t * t - 2 * t ** 3)
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    faces = np.concatenate([np.stack([a, d, c], -1).reshape(-1, 3), np.stack([a, c, b], -1).reshape(-1, 3)])
+    m = trimesh.Trimesh(np.stack([x, h, y], -1).reshape(-1, 3), faces, process=False)
+    xv = m.vertices[:, 0]
+    flat = np.ones(len(xv), bool)
+    for x0, w in _STEPS:                 # a few rings of margin: the curvature is smoothed
+        flat &= (xv < x0 - 0.08) | (xv > x0 + w + 0.08)
+    return m, flat
+
+
+def _flat_face_length(min_curvature):
+    """(suggestive length, of it on the terraces) over 27 views of the stepped block."""
+    from scipy.spatial import cKDTree
+
+    from nprcli.lines.sources import mesh_curvature
+    from nprcli.mesh import from_trimesh
+
+    tm, flat = _stepped_block()
+    mesh = from_trimesh(tm, name="stepped")
+    v, f = np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64)
+    assert len(v) == len(tm.vertices)
+    curv = mesh_curvature(mesh, 5)                 # the style's default smoothing
+    tree = cKDTree(v)
+    total = on_flat = 0.0
+    for az in range(-60, 61, 15):
+        for el in (15, 30, 50):
+            a, e = np.radians(az), np.radians(el)
+            eye = 5.0 * np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
+            lines = suggestive_segments(v, f, curv, eye, min_curvature=min_curvature)
+            if not len(lines.points):
+                continue
+            _, k = tree.query(lines.points.mean(axis=1))
+            length = np.linalg.norm(lines.points[:, 1] - lines.points[:, 0], axis=1)
+            total += length.sum()
+            on_flat += length[flat[k]].sum()
+    return total, on_flat
+
+
+def test_no_suggestive_lines_on_the_planar_faces_of_a_cad_part():
+    """The flat-face rule (min_curvature, the style's 0.3): the radial curvature's zero set
+    on a planar face is noise of the smoothed curvature; none of it is drawn, though most
+    of the part's vertices are on its planes (the rule's scale is the median curvedness of
+    the vertices that curve)."""
+    total, on_flat = _flat_face_length(0.3)
+    assert on_flat == 0.0, (on_flat, total)
+    off_total, off_flat = _flat_face_length(0.0)       # without the rule the terraces draw lines
+    assert off_flat > 0.5, (off_flat, off_total)

@@ -316,8 +316,9 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
         the lines off back faces and off the contour itself.  Default 0.
     min_curvature : float
         Dimensionless; triangles with a vertex of curvedness ``sqrt((k1² + k2²)/2)``
-        below ``min_curvature`` times the mesh's median curvedness are skipped: on a
-        nearly flat face the radial curvature's zero set is noise.  Default 0.
+        below ``min_curvature`` times the mesh's median curvedness (over the vertices
+        that curve at all) are skipped: on a nearly flat face the radial curvature's
+        zero set is noise.  Default 0.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -332,7 +333,10 @@ def suggestive_segments(vertices: np.ndarray, faces: np.ndarray, curv: Curvature
     face_mask = front[f[:, 0]] & front[f[:, 1]] & front[f[:, 2]]   # (column ops: all(axis=1) is slow)
     if min_curvature > 0:
         c = np.sqrt(0.5 * (curv.k1 ** 2 + curv.k2 ** 2))
-        curved = c >= float(min_curvature) * float(np.median(c))
+        # the median of the vertices that curve at all: a CAD part's planar faces, where
+        # most of its vertices can lie, would set it to zero
+        bent = c[c > 1e-6 * float(c.max())] if len(c) else c
+        curved = c >= float(min_curvature) * (float(np.median(bent)) if len(bent) else 0.0)
         face_mask &= curved[f[:, 0]] & curved[f[:, 1]] & curved[f[:, 2]]
     # test t = num - thr * den: positive where the derivative test passes
     test = num - thr * ndotv

@@ -330,8 +330,8 @@ def _curvature_params() -> dict[str, Field]:
                              "screen are not drawn: one line where the two meet, not a doubled or dashed pair "
                              "(0 = off)", (0.0, 50.0)),
         "min_curvature": param("float", 0.3, "no suggestive lines where the surface is flatter than this "
-                               "fraction of the mesh's median curvedness: a CAD part's nearly flat faces draw "
-                               "none, a scan keeps its folds (0 = off)", (0.0, 10.0)),
+                               "fraction of the median curvedness of the mesh's curved vertices: a CAD part's "
+                               "nearly flat faces draw none, a scan keeps its folds (0 = off)", (0.0, 10.0)),
     }
 
 
