@@ -41,6 +41,22 @@ def link_marks(marks: np.ndarray, gap: int, min_length: float, strong: float = S
     cand = marks >= weak
     if min_length <= 0 and gap <= 0:
         return cand
+    if gap <= 0:
+        # no linking: the lines are the 8-connected runs of marks (the pairs within 1.5 px
+        # below), labelled on the image in a few milliseconds
+        from scipy import ndimage
+
+        lab, n = ndimage.label(cand, structure=np.ones((3, 3), bool))
+        if n == 0:
+            return cand
+        flat = lab.ravel()
+        on = np.flatnonzero(flat)
+        k = flat[on]
+        length = np.bincount(k, minlength=n + 1)
+        held = np.bincount(k, weights=marks.ravel()[on] >= strong, minlength=n + 1) > 0
+        good = held & (length >= min_length)
+        good[0] = False
+        return good[lab]
     out = np.zeros(marks.shape, bool)
     ys, xs = np.nonzero(cand)
     n = len(ys)

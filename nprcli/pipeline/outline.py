@@ -35,8 +35,6 @@ class _LinkEdges(PassKind):
         self.output_size = output_size
 
     def run(self, frame) -> None:
-        from scipy import ndimage
-
         from ..passes.link import link_marks, read_map, write_map
 
         src = self.input(frame, "outline.edges")
@@ -50,10 +48,22 @@ class _LinkEdges(PassKind):
                 # (R: edges marked on both sides, G: on one)
                 thick = 1 if c == 1 else 2
                 core = link_marks(ch, 0, self.min_stroke * px * thick, strong=0.5, weak=0.5)
-                ch[~ndimage.binary_dilation(core, np.ones((3, 3), bool))] = 0    # with its soft fringe
+                ch[~_grown(core)] = 0                                            # with its soft fringe
         out = self.ctx.output_target(size)
         write_map(out, edges)
         frame.targets[self.output] = out
+
+
+def _grown(mask: np.ndarray) -> np.ndarray:
+    """``mask`` dilated by a 3x3 square (as scipy's binary_dilation), from its pixels: a
+    line map's few thousand, not the image's million."""
+    h, w = mask.shape
+    ys, xs = np.nonzero(mask)
+    out = np.zeros_like(mask)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            out[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)] = True
+    return out
 
 
 def at_output(outline: dict, ssaa: int) -> bool:
