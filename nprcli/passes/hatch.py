@@ -262,8 +262,9 @@ class PhasesPass(PassKind):
     """The mesh rasterised again, with the hatch field's two stripe phases per corner
     (``in_phase``; ``u_period`` model units per 2 pi of phase at level 0), through the
     style's shader (``shader``; it gets the style's parameters and textures) into a target
-    of its own, cleared to 0 where no visible surface is drawn.  A surface texture that
-    follows the form (charcoal's streaks) reads it in the pass after."""
+    of its own at the output size (``u_field_scale`` internal pixels per pixel of it),
+    cleared to 0 where no visible surface is drawn.  A surface texture that follows the
+    form (charcoal's streaks) reads it in the pass after."""
 
     receives_param_uniforms = True
 
@@ -283,6 +284,7 @@ class PhasesPass(PassKind):
         super().__init__(ctx)
         self.program = ctx.program(ctx.shader_path(ctx.spec.shader))
         self.active = {u: t for u, t in ctx.spec.inputs.items() if self.program.get(u, None) is not None}
+        self._depth: dict[tuple[int, int], object] = {}
 
     def needs(self) -> set[str]:
         return {t for t in self.active.values() if t.startswith("gbuffer.")}
@@ -296,18 +298,32 @@ class PhasesPass(PassKind):
         data = hatch_stream(frame.mesh, smooth, seed)
         buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed),
                                    lambda: VertexStream(ctx, data["corners"], ("3f 2f", "in_position", "in_phase")))
-        out = self.ctx.output_target(frame.size)
-        clear = eng.fbo((out,))
-        clear.use()
-        clear.viewport = (0, 0, *frame.size)
-        clear.clear(0.0, 0.0, 0.0, 0.0)
-        fbo = eng.fbo((out,), frame.targets[ZBUFFER])
+        # at the output size (a quarter of the fragments at 2x2 supersampling: the field is
+        # smooth at that scale) against a depth buffer of its own; supersampled, the pass
+        # after reads it at its pixel's output pixel
+        size = frame.out_size
+        out = self.ctx.output_target(size)
+        if size == frame.size:
+            clear = eng.fbo((out,))
+            clear.use()
+            clear.viewport = (0, 0, *size)
+            clear.clear(0.0, 0.0, 0.0, 0.0)
+            fbo = eng.fbo((out,), frame.targets[ZBUFFER])
+        else:
+            depth = self._depth.get(size)
+            if depth is None:
+                depth = self._depth[size] = ctx.depth_texture(size)
+            fbo = eng.fbo((out,), depth)
+            fbo.use()
+            fbo.viewport = (0, 0, *size)
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         fbo.use()
-        fbo.viewport = (0, 0, *frame.size)
+        fbo.viewport = (0, 0, *size)
         prog = self.program
         values = dict(frame.uniforms)
         values.update(self.ctx.param_uniforms)
         values["u_period"] = float(data["period"][0])
+        values["u_field_scale"] = float(frame.size[1]) / float(size[1])   # internal pixels per pixel here
         textures = {u: self.input(frame, t) for u, t in self.active.items()}
         for uname, tex in self.ctx.textures.items():
             if prog.get(uname, None) is not None:
@@ -316,5 +332,15 @@ class PhasesPass(PassKind):
             tex.use(unit)
             values[uname] = unit
         set_uniforms(prog, values)
-        draw_on_surface(eng, fbo, prog, buf, blend=False)
+        if size == frame.size:
+            draw_on_surface(eng, fbo, prog, buf, blend=False)
+        else:
+            import moderngl
+
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.depth_func = "<"
+            try:
+                eng.draw_triangles(buf.vao(prog), 0, buf.count // 3)
+            finally:
+                ctx.disable(moderngl.DEPTH_TEST)
         frame.targets[self.output] = out

@@ -2,7 +2,8 @@
 // noise it acts on is the paper.
 //   t  = I'^p, I' the lit intensity with reflected light on the shadow side
 //   n  = the paper's tooth (page space, uniform heights) dragged along the strokes
-//        on the surface (object-space streaks, uniform at every mip level), kept
+//        on the surface (streaks along the form, from the phases pass; on UVs the
+//        streak texture, uniform at every mip level), kept
 //        uniform by the exact CDF of their weighted sum
 //   c  = clamp(k (n - t) + 1/2): charcoal sits on the tooth higher than the tone;
 //        its mean over the tooth is 1 - t, so the tone is kept, only broken up
@@ -29,7 +30,6 @@ uniform float u_stroke_angle;
 uniform float u_reflected;
 uniform float u_cet_contrast;
 uniform float u_grain_scale;
-uniform float u_tri_sharp;
 uniform bool u_use_uv;
 uniform vec4 u_ink;
 uniform vec4 u_paper;
@@ -88,24 +88,12 @@ void main() {
         s = streak_at(uv, dx * u_pixel_scale, dy * u_pixel_scale, rot);
     }
 #endif
-    vec4 sf = fetch(u_streak_field, p);
-    bool by_form = !by_uv && sf.a > 0.5;
-    if (by_form) s = sf.r;
-    if (!by_uv && !by_form) {
-        Tri tr = triplanar_setup(gbuffer_position, gbuffer_objnormal, p, u_stroke_scale, u_tri_sharp);
-        // each plane seen from outside, not mirrored: the strokes lean the same way on
-        // every side (the sign flips only where that plane's weight is ~0)
-        vec3 n = fetch(gbuffer_objnormal, p).xyz;
-        vec2 flip[3] = vec2[3](vec2(n.x >= 0.0 ? -1.0 : 1.0, 1.0), vec2(1.0, n.y >= 0.0 ? -1.0 : 1.0),
-                               vec2(n.z >= 0.0 ? 1.0 : -1.0, 1.0));
-        s = 0.0;
-        float wsum = 0.0;
-        for (int i = 0; i < 3; ++i)
-            if (tr.w[i] > 0.001) {
-                s += tr.w[i] * streak_at(tr.uv[i] * flip[i], tr.dx[i] * flip[i], tr.dy[i] * flip[i], rot);
-                wsum += tr.w[i];
-            }
-        s /= max(wsum, 1e-6);
+    // the streaks along the form (the phases pass before); where it drew no surface (a
+    // pixel of the rim the output-size field missed) a middle value.  No triplanar
+    // fallback: a CPU rasteriser runs both sides of a branch, so it cost every pixel
+    if (!by_uv) {
+        vec4 sf = fetch(u_streak_field, p / max(int(u_ssaa), 1));    // (at the output size)
+        s = sf.a > 0.5 ? sf.r : 0.5;
     }
     float n = uniform_sum(g, s, u_strokes);
     float cov = clamp(u_cet_contrast * (n - t) + 0.5, 0.0, 1.0);

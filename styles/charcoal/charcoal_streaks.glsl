@@ -17,15 +17,16 @@
 #if defined FRAGMENT_SHADER
 uniform float u_period;         // model units per 2 pi of phase at level 0
 uniform float u_stroke_width;   // streak spacing, pixels at a 1024-px height
+uniform float u_field_scale;    // internal pixels per pixel of this target (it is at the output size)
 out vec4 o_color;
 
 void main() {
     vec2 d1 = vec2(dFdx(v_phase.x), dFdy(v_phase.x));
     vec3 px = dFdx(v_obj), py = dFdy(v_obj);
-    float g = max(length(d1), 1e-6);                       // radians of phase per internal pixel
+    float g = max(length(d1), 1e-6);                       // radians of phase per pixel here
     vec3 t = stroke_dir(d1, px, py);                       // the streaks' direction, object space
     // (at least 3 internal pixels apart: finer, they would alias)
-    float want = max(u_stroke_width * u_pixel_scale, 3.0);
+    float want = max(u_stroke_width * u_pixel_scale, 3.0) / u_field_scale;
     // (a line of the level every 2 x want: s has two streaks per line spacing)
     float jf = log2(TAU / (g * 2.0 * want));
     float j = max(floor(jf), 0.0);
