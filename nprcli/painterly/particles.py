@@ -19,13 +19,22 @@ MAX_PARTICLES = 400_000
 COVERAGE = 5.0
 #: Density steps per octave: framings within 2**(1/8) of each other share a set.
 _DENSITY_STEPS = 8
+#: floats per particle (see ParticleSet)
+FLOATS = 17
+#: the normal's gradients are smoothed over this many of the first layer's steps (one
+#: radius each): about the reference's blur at that layer (sigma f_sigma R, gradient over
+#: 2.5 R)
+GRADIENT_SMOOTH = 2.5
 
 
 @dataclass(frozen=True)
 class ParticleSet:
     """Particles in paint order (layer by layer, largest brush first, then a seeded
-    permutation).  ``data`` (P, 8) float32: model-space position (3), smooth normal (3),
-    layer index, a uniform random number in [0, 1) (colour jitter, fading)."""
+    permutation).  ``data`` (P, 17) float32: model-space position (3), smooth normal (3),
+    layer index, a uniform random number in [0, 1) (colour jitter, fading), and the
+    surface gradients of the normal's x, y and z (3 x 3, model units; see
+    :func:`normal_gradients`) -- the stroke's direction on the surface follows from them
+    and the light, the same in every view."""
 
     data: np.ndarray
     layer_counts: tuple
@@ -68,14 +77,65 @@ def layer_counts(area: float, px_per_unit: float, radii, f_grid: float, density:
     return counts
 
 
-def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.ndarray, counts,
-                   seed: int) -> ParticleSet:
-    """Area-weighted random points on the triangles (positions (N, 3), per-vertex normals
-    (N, 3), triangles (F, 3) indices), ``counts[i]`` for layer ``i``, deterministic for
-    ``seed``."""
+def normal_gradients(positions: np.ndarray, normals: np.ndarray, triangles: np.ndarray,
+                     smooth: float = 0.0) -> np.ndarray:
+    """Per vertex, the surface gradients of the smooth normal's three components
+    ((N, 9): d n_x, d n_y, d n_z, each a model-space vector in the tangent plane, per model
+    unit): the normals interpolated linearly over each triangle, each triangle's
+    constant gradient averaged over a vertex's triangles by area, then smoothed over
+    about ``smooth`` model units (repeated averaging with the neighbours).  The gradient
+    of ``n . l`` for any light ``l`` is ``l_x d n_x + l_y d n_y + l_z d n_z``: its level
+    sets, the isophotes of a light fixed on the model, are curves fixed on the surface.
+    Vertices split at creases share no triangle, so the smoothing stops at creases."""
     pos = np.asarray(positions, np.float64)
     nrm = np.asarray(normals, np.float64)
     tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+    nv = len(pos)
+    if len(tri) == 0 or nv == 0:
+        return np.zeros((nv, 9), np.float64)
+    p0, p1, p2 = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
+    cr = np.cross(p1 - p0, p2 - p0)
+    area2 = np.linalg.norm(cr, axis=1)                                   # twice the area
+    fn = cr / np.maximum(area2, 1e-30)[:, None]
+    # grad of the linear basis function of vertex i: N x (the edge opposite i) / 2A
+    g1 = np.cross(fn, p0 - p2) / np.maximum(area2, 1e-30)[:, None]
+    g2 = np.cross(fn, p1 - p0) / np.maximum(area2, 1e-30)[:, None]
+    n0, n1, n2 = nrm[tri[:, 0]], nrm[tri[:, 1]], nrm[tri[:, 2]]
+    # (F, 3 components, 3 space): d n_c = (n1_c - n0_c) g1 + (n2_c - n0_c) g2
+    jac = (n1 - n0)[:, :, None] * g1[:, None, :] + (n2 - n0)[:, :, None] * g2[:, None, :]
+    jac = jac.reshape(-1, 9) * area2[:, None]
+    from scipy import sparse
+
+    rows = tri.ravel()
+    cols = np.repeat(np.arange(len(tri)), 3)
+    vf = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(nv, len(tri)))
+    weight = vf @ area2
+    out = (vf @ jac) / np.maximum(weight, 1e-30)[:, None]
+    if smooth > 0.0:
+        edge = float(np.mean(np.linalg.norm(p1 - p0, axis=1)))
+        iters = int(min(160, math.ceil(2.0 * (smooth / max(edge, 1e-12)) ** 2)))
+        if iters > 0:
+            vv = (vf @ vf.T).tocsr()                                       # vertices sharing a triangle
+            deg = np.asarray(vv.sum(axis=1)).ravel()
+            avg = sparse.diags(1.0 / np.maximum(deg, 1e-30)) @ vv
+            for _ in range(iters):
+                out = 0.5 * out + 0.5 * (avg @ out)
+    # keep the gradients in the tangent plane of the vertex
+    g = out.reshape(-1, 3, 3)
+    g -= (g @ nrm[:, :, None]) * nrm[:, None, :]
+    return g.reshape(-1, 9)
+
+
+def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.ndarray, counts,
+                   seed: int, gradients: np.ndarray | None = None) -> ParticleSet:
+    """Area-weighted random points on the triangles (positions (N, 3), per-vertex normals
+    (N, 3), triangles (F, 3) indices), ``counts[i]`` for layer ``i``, deterministic for
+    ``seed``; ``gradients`` (N, 9): the normal's gradients per vertex
+    (:func:`normal_gradients`, unsmoothed where not given)."""
+    pos = np.asarray(positions, np.float64)
+    nrm = np.asarray(normals, np.float64)
+    tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+    grad = normal_gradients(pos, nrm, tri) if gradients is None else np.asarray(gradients, np.float64)
     a, b, c = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
     area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
     cdf = np.cumsum(area)
@@ -96,12 +156,14 @@ def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.nda
         p = w[:, None] * pos[t[:, 0]] + u[:, None] * pos[t[:, 1]] + v[:, None] * pos[t[:, 2]]
         nn = w[:, None] * nrm[t[:, 0]] + u[:, None] * nrm[t[:, 1]] + v[:, None] * nrm[t[:, 2]]
         nn /= np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-12)
-        d = np.empty((n, 8), np.float32)
+        gg = w[:, None] * grad[t[:, 0]] + u[:, None] * grad[t[:, 1]] + v[:, None] * grad[t[:, 2]]
+        d = np.empty((n, FLOATS), np.float32)
         d[:, 0:3], d[:, 3:6] = p, nn
         d[:, 6] = layer
         d[:, 7] = draws[:, 3]
+        d[:, 8:17] = gg
         parts.append(d[np.argsort(draws[:, 4], kind="stable")])   # the layer's paint order
-    data = np.concatenate(parts) if parts else np.zeros((0, 8), np.float32)
+    data = np.concatenate(parts) if parts else np.zeros((0, FLOATS), np.float32)
     return ParticleSet(np.ascontiguousarray(data), tuple(int(n) for n in counts))
 
 
@@ -120,7 +182,10 @@ def mesh_particles(mesh, px_per_unit: float, radii, f_grid: float, density: floa
         p = np.asarray(pos, np.float64)
         t = np.asarray(tri, np.int64).reshape(-1, 3)
         area = float(0.5 * np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]), axis=1).sum())
+        r0 = max(radii) if radii else 1.0
+        grad = mesh.derived(("painterly-normal-gradients", float(GRADIENT_SMOOTH * r0 / q)),
+                            lambda: normal_gradients(pos, nrm, tri, GRADIENT_SMOOTH * r0 / q))
         return sample_surface(pos, nrm, tri, layer_counts(area, q, radii, f_grid, density, min_length, max_length),
-                              seed)
+                              seed, grad)
 
     return mesh.derived(key, build)

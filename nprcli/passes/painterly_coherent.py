@@ -186,7 +186,16 @@ class PaintMaps:
         ref.build_mipmaps()
         field.build_mipmaps()
         view = cam.view_matrix()[:3, :3]
-        return {"clip": clip, "ids": ids, "ref": ref, "field": field, "size": size, "factor": factor,
+        to_model = (cam.view_matrix() @ cam.model_matrix())[:3, :3].T      # view -> model (rotations)
+
+        def unit(v):
+            v = np.asarray(v, np.float64)
+            return tuple(float(x) for x in v / max(float(np.linalg.norm(v)), 1e-12))
+        light_view = field_light(cam, self.ctx.config)
+        return {"light_model": unit(to_model @ light_view),
+                "up_model": unit(to_model @ (view @ np.array([0.0, 1.0, 0.0]))),
+                "side_model": unit(to_model @ (view @ np.array([0.70710678, 0.0, 0.70710678]))),
+                "clip": clip, "ids": ids, "ref": ref, "field": field, "size": size, "factor": factor,
                 "scale": scale, "ppu": ppu, "ppu_ref": px_per_unit(cam),
                 "up": tuple(float(x) for x in view @ np.array([0.0, 1.0, 0.0])),
                 "side": tuple(float(x) for x in view @ np.array([0.70710678, 0.0, 0.70710678]))}
@@ -247,8 +256,9 @@ class _GPU:
     def setup_vao(self, program):
         key = (program.glo, self.particle_vbo.glo)
         if key not in self.vaos:
-            self.vaos[key] = self.ctx.vertex_array(program, [(self.particle_vbo, "3f 3f 1f 1f", "in_pos", "in_nrm",
-                                                              "in_layer", "in_rand")])
+            self.vaos[key] = self.ctx.vertex_array(program, [(self.particle_vbo, "3f 3f 1f 1f 3f 3f 3f", "in_pos",
+                                                              "in_nrm", "in_layer", "in_rand", "in_gx", "in_gy",
+                                                              "in_gz")])
         return self.vaos[key]
 
     def stroke_vao(self, program):
@@ -419,6 +429,7 @@ class CoherentPainter:
             "u_jitter_rgb": tuple(settings.jitter_rgb), "u_cos_edge": cos_edge,
             "u_direction": 0 if settings.direction == "surface" else 1,
             "u_up_view": maps["up"], "u_side_view": maps["side"],
+            "u_light_model": maps["light_model"], "u_up_model": maps["up_model"], "u_side_model": maps["side_model"],
             "u_ppu": float(maps["ppu"]), "u_ppu_ref": float(maps["ppu_ref"]),
         }
         set_uniforms(self.setup, {**values, "u_ref": 0, "u_field": 1, "u_clip": 2, "u_ids": 3})

@@ -34,6 +34,9 @@ in vec3 in_pos;
 in vec3 in_nrm;
 in float in_layer;
 in float in_rand;
+in vec3 in_gx;                     // surface gradients of the normal's x, y, z (model units)
+in vec3 in_gy;
+in vec3 in_gz;
 
 uniform sampler2D u_ref;           // the reference, premultiplied, with mip levels
 uniform sampler2D u_field;         // (n . l_f, albedo luminance, albedo r - b, 1) x coverage, mips
@@ -59,6 +62,9 @@ uniform vec3 u_up_view;            // the model's up axis (view space): planar s
 uniform vec3 u_side_view;          // a second axis, for faces square to the first
 uniform float u_ppu;               // canvas pixels per model unit at depth 1 (ortho: anywhere)
 uniform float u_ppu_ref;           // ... at the model's centre: R pixels there = one step
+uniform vec3 u_light_model;        // the field's light, model space (fixed on the model)
+uniform vec3 u_up_model;           // the model's up axis, model space
+uniform vec3 u_side_model;         // the second axis, model space
 
 out vec4 v_p0; out vec4 v_p1; out vec4 v_p2; out vec4 v_p3; out vec4 v_p4;
 out vec4 v_p5; out vec4 v_p6; out vec4 v_p7; out vec4 v_p8;
@@ -114,6 +120,38 @@ vec2 field_dir(vec2 px, float lod, float R, vec3 n) {
     vec2 g = gradient_at(px, lod) * R;
     vec2 d = vec2(-g.y, g.x) + SECTIONS * section_dir(n);
     return length(d) > 1e-6 ? normalize(d) : vec2(0.8, 0.6);
+}
+// direction = "surface": the stroke's direction is fixed on the surface per particle --
+// along the isophote of the model-fixed light through it (from the normal's gradients,
+// smoothed on the mesh over about one step of the first layer), leaning to the planar
+// section where the shading changes little over a step -- and carried along the stroke
+// in the tangent plane of each point it reaches (the fixed direction less its normal
+// part), so the stroke is a curve on the surface that no view changes: no gradient is
+// taken in the image, whose blur would move with the view.
+vec3 particle_dir(vec3 n, float step_model) {
+    vec3 g = (u_light_model.x * in_gx + u_light_model.y * in_gy + u_light_model.z * in_gz) * step_model;
+    vec3 t = cross(n, g);
+    vec3 sec = cross(n, u_up_model);
+    if (dot(sec, sec) < 0.04) sec = cross(n, u_side_model);
+    sec = length(sec) > 1e-6 ? normalize(sec) : vec3(0.0);
+    vec3 d = t + SECTIONS * sec;
+    if (length(d) < 1e-6) d = length(sec) > 1e-6 ? sec : vec3(1.0, 0.0, 0.0);
+    return normalize(d);
+}
+// the on-screen direction of view-space tangent t at the canvas point px, depth `depth`
+vec2 screen_dir(vec3 t, vec2 px, float depth) {
+    vec2 d = t.xy;
+    if (u_ortho < 0.5) {
+        vec2 ndc = px / u_size * 2.0 - 1.0;
+        vec2 xy_over_depth = vec2((ndc.x + u_proj[2][0]) / u_proj[0][0], (ndc.y + u_proj[2][1]) / u_proj[1][1]);
+        d += xy_over_depth * t.z;
+    }
+    return length(d) > 1e-6 ? normalize(d) : vec2(0.0);
+}
+vec2 carried_dir(vec3 tv, vec3 n, vec2 px, float depth, vec2 fallback) {
+    vec3 t = tv - dot(tv, n) * n;
+    vec2 d = screen_dir(t, px, depth);
+    return dot(d, d) > 0.5 ? d : fallback;
 }
 float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
 #define PR_SIZE u_size
@@ -196,8 +234,9 @@ void main() {
     int nback_max = total - nfwd_max;
     vec4 fa = field_at(c, max(lod - 2.0, 0.0));        // the material colour under the particle
     float cos_turn = cos(u_max_turn);
-    vec2 d0 = field_dir(c, lod, R, n0);
     float step_ref = R / u_ppu_ref;                     // one step, model units on the surface
+    vec3 tv = normalize(mat3(mv) * particle_dir(normalize(in_nrm), step_ref));
+    vec2 d0 = u_direction == 0 ? carried_dir(tv, n0, c, g.w, vec2(0.8, 0.6)) : field_dir(c, lod, R, n0);
     vec2 fwd[MAX_STEPS];
     vec2 back[MAX_STEPS];
     int nf = 0, nb = 0;
@@ -214,7 +253,7 @@ void main() {
             if (k >= nmax) break;
             vec2 d = prev;
             if (k > 0) {
-                d = field_dir(p, lod, R, np);
+                d = u_direction == 0 ? carried_dir(tv, np, p, dp, prev) : field_dir(p, lod, R, np);
                 if (dot(d, prev) < 0.0) d = -d;
                 d = u_fc * d + (1.0 - u_fc) * prev;
                 d = length(d) > 1e-6 ? normalize(d) : prev;
