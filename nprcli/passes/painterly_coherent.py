@@ -285,6 +285,7 @@ class Canvas:
         self.stroke_prog = ctx.program(ctx.shader_path(ctx.spec.shader or "particle_strokes.glsl"))
         self.relief = ctx.program(ctx.shader_path("relief.glsl"))
         self.upsample = None
+        self.underpaint = None
         self.brush = eng.texture(("painterly-brush", 0), lambda: brush_texture(0))
         self.gpu = eng.shared("painterly.coherent", lambda: _GPU(eng.ctx))
 
@@ -351,6 +352,15 @@ class Canvas:
         # painted at the canvas size (the strokes' own resolution), then copied to the
         # output's blocks: the per-pixel work is not repeated factor**2 times
         painted = out if factor == 1 else self.ctx.target("painterly.painted", maps["size"], "rgba8")
+        common = {**frame.uniforms, "u_lod": lods[0], "u_cos_edge": cos_edge, "u_ppu": float(maps["ppu"])}
+        w, h = maps["size"]
+        under = self.ctx.target("painterly.under", ((w + 1) // 2, (h + 1) // 2), "rgba8")
+        if underpaint:
+            if self.underpaint is None:
+                self.underpaint = self.ctx.program(self.ctx.shader_path("relief.glsl"), {"UNDERPAINT": 1})
+            draw_fullscreen(eng, self.underpaint, eng.fbo((under,)), under.size, common,
+                            {k: v for k, v in textures.items() if k != "u_height"})
+        textures["u_under"] = under
         draw_fullscreen(eng, self.relief, eng.fbo((painted,)), maps["size"],
                         {**frame.uniforms, "u_relief": relief, "u_gloss": 0.18 * min(float(settings.relief), 1.0),
                          "u_lod": lods[0], "u_underpaint": float(settings.underpaint) if underpaint else -1.0,

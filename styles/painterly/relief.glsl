@@ -7,6 +7,7 @@
 // upper left as a canvas on a wall -- brighter where the paint faces the light, darker
 // where it turns away, a little gloss on the ridges.  `u_relief` is the slope per unit
 // height and pixel (0: flat paint).
+// The underpainting is gathered at half the canvas size first (UNDERPAINT).
 // Drawn at the canvas size; with supersampling (UPSAMPLE) a second draw copies the
 // painting to the output's u_factor x u_factor blocks.
 #include "common.glsl"
@@ -15,6 +16,57 @@ uniform sampler2D u_painted;
 uniform int u_factor;
 out vec4 o_color;
 void main() { o_color = fetch(u_painted, pixel() / u_factor); }
+#elif defined FRAGMENT_SHADER && defined UNDERPAINT
+// The underpainting at half the canvas size per axis (UNDERPAINT): the reference blurred
+// over its own part (part_ref.glsl) at the first pixel of each 2 x 2 block, where a
+// pixel of the block shows through the strokes; a = 0 where none does or there is no
+// surface; a = 0.5 where the block straddles a seam.  The blur is at the largest brush's scale (sigma >= 6 pixels), so a sample
+// per block loses nothing; the final pass takes it only where the block's first pixel
+// is on its own part and gathers the part itself beside a seam.
+uniform sampler2D canvas;
+uniform sampler2D u_clip;
+uniform sampler2D u_ref;
+#if !ONE_ID
+uniform sampler2D u_ids;
+#endif
+uniform float u_cos_edge;
+uniform float u_ppu;
+uniform float u_lod;
+out vec4 o_color;
+float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
+#define PR_SIZE size
+#define PR_COS_EDGE u_cos_edge
+#define PR_PPU(d) ppu_at(d)
+#define PR_MIP_BLUR 1
+vec2 size;
+#include "part_ref.glsl"
+void main() {
+    size = vec2(textureSize(canvas, 0));
+    ivec2 p = pixel() * 2;
+    ivec2 hi = ivec2(size) - 1;
+    float a = min(min(fetch(canvas, p).a, fetch(canvas, min(p + ivec2(1, 0), hi)).a),
+                  min(fetch(canvas, min(p + ivec2(0, 1), hi)).a, fetch(canvas, min(p + ivec2(1, 1), hi)).a));
+    vec4 g = fetch(u_clip, p);
+    o_color = vec4(0.0);
+    if (a >= 0.9 || g.w <= 0.0) return;
+#if !ONE_ID
+    vec2 ids = fetch(u_ids, p).xy;
+#else
+    vec2 ids = vec2(1.0);
+#endif
+    vec3 n0 = normalize(g.xyz);
+    vec4 r = part_ref(vec2(p) + 0.5, u_lod, n0, g.w, ids);
+    if (r.a <= 0.0) return;
+    // a = 1: every pixel of the block on the surface is on this sample's part (the
+    // final pass takes it as it is); 0.5: the block straddles a seam or a silhouette
+    float ppu = ppu_at(g.w);
+    bool whole = true;
+    for (int k = 1; k < 4; ++k) {
+        ivec2 q = min(p + ivec2(k & 1, k >> 1), hi);
+        if (fetch(u_clip, q).w > 0.0 && !pr_same(vec2(p) + 0.5, vec2(q - p), n0, g.w, ids, ppu)) whole = false;
+    }
+    o_color = vec4(r.rgb, whole ? 1.0 : 0.5);
+}
 #elif defined FRAGMENT_SHADER
 uniform sampler2D canvas;
 uniform sampler2D u_height;       // height x coverage (premultiplied, over 0)
@@ -30,6 +82,7 @@ uniform float u_underpaint;       // 0..1; < 0: no underpainting (paper under th
 uniform vec4 u_paper;             // rgb, a = 0 on a transparent background
 uniform float u_relief;
 uniform float u_gloss;
+uniform sampler2D u_under;        // the underpainting at half size (UNDERPAINT above)
 out vec4 o_color;
 float height(ivec2 p) { return fetch(u_height, p).r; }
 float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
@@ -56,7 +109,30 @@ void main() {
             r = textureLod(u_ref, (vec2(p) + 0.5) / size, u_lod);
             r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
         } else {
-            r = part_ref(vec2(p) + 0.5, u_lod, normalize(g.xyz), g.w, ids);
+            // the half-size underpainting at the nearest sample (a block's first pixel)
+            // on this pixel's own part: its block's, or beside a seam a neighbouring
+            // block's; the plain blur where none is (a part under two pixels wide)
+            ivec2 b = p / 2;
+            vec4 u0 = fetch(u_under, b);
+            r = vec4(-1.0);
+            if (u0.a > 0.75) r = vec4(u0.rgb, 1.0);          // a block all on one part
+            vec3 n0 = normalize(g.xyz);
+            float ppu = ppu_at(g.w);
+            ivec2 top = ivec2(textureSize(u_under, 0)) - 1;
+            for (int k = 0; k < 9 && r.a < 0.0; ++k) {
+                ivec2 cb = clamp(b + ivec2(k % 3 == 1 ? -1 : (k % 3 == 2 ? 1 : 0),
+                                           k / 3 == 1 ? -1 : (k / 3 == 2 ? 1 : 0)), ivec2(0), top);
+                vec4 u = fetch(u_under, cb);
+                ivec2 src = cb * 2;
+                if (u.a > 0.5 && (src == p || pr_same(vec2(p) + 0.5, vec2(src - p), n0, g.w, ids, ppu))) {
+                    r = vec4(u.rgb, 1.0);
+                    break;
+                }
+            }
+            if (r.a < 0.0) {
+                r = textureLod(u_ref, (vec2(p) + 0.5) / size, u_lod);
+                r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
+            }
         }
         if (r.a > 0.0) base = vec4(mix(u_paper.rgb, r.rgb, u_underpaint), 1.0);
     }
