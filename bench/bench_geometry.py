@@ -114,13 +114,15 @@ def main() -> None:
     rows.append(("charcoal paper tooth 256^2, uniform (once per seed)", t))
 
     from nprcli.painterly import PainterlyParams, plan_strokes
+    from nprcli.passes.painterly import _COHERENT_ONLY
     from nprcli.registry import find_preset
     from nprcli.renderer import Renderer
 
     ref = Renderer(None, "toon", size=(1024, 1024)).render_array()
     rgb = ref[..., :3].astype(np.float32) / 255.0
     for name in ("impressionist", "pointillist"):
-        p = PainterlyParams.from_mapping({**find_preset(name).data["params"], "flat_gradient": 4.0})
+        p = PainterlyParams.from_mapping({**{k: v for k, v in find_preset(name).data["params"].items()
+                                              if k not in _COHERENT_ONLY}, "flat_gradient": 4.0})
         t, strokes = timed(lambda p=p: plan_strokes(rgb, p, painter=lambda c, b: c))
         rows.append((f"painterly planning 1024^2, {name} ({len(strokes)} strokes; per frame)", t))
 

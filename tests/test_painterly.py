@@ -279,9 +279,10 @@ PAPER_STYLES = ("impressionist", "expressionist", "colorist-wash", "pointillist"
 
 def paper_style(name: str, **overrides) -> "P.PainterlyParams":
     """The shipped preset of one of the paper's styles as planner parameters."""
+    from nprcli.passes.painterly import _COHERENT_ONLY
     from nprcli.registry import find_preset
 
-    values = dict(find_preset(name).data["params"])
+    values = {k: v for k, v in find_preset(name).data["params"].items() if k not in _COHERENT_ONLY}
     values.update(overrides)
     return P.PainterlyParams.from_mapping(values)
 
@@ -300,7 +301,7 @@ def test_paper_styles():
     assert (cw.threshold, cw.opacity, cw.jitter_r, cw.jitter_g, cw.jitter_b) == (200, 0.5, 0.3, 0.3, 0.3)
     pt = paper_style("pointillist")
     assert (pt.threshold, tuple(pt.radii), pt.f_grid, pt.min_length, pt.max_length, pt.jitter_value,
-            pt.jitter_hue) == (100, (8, 4), 0.5, 0, 0, 0.4, 0.3)    # value jitter 0.4: see the preset
+            pt.jitter_hue) == (100, (8, 4), 0.5, 0, 0, 0.1, 0.04)   # the hues come from `divide`: see the preset
     assert paper_style("pointillist", seed=3).seed == 3
     with pytest.raises(PresetError):
         find_preset("cubist")

@@ -161,3 +161,49 @@ def test_the_underpainting_keeps_to_its_part(engine):
         near, far = inside & (dist > 0.5) & (dist < 4), inside & (dist > 12)
         purity = [np.median(img[m][:, ch] - img[m][:, other]) for m in (near, far)]
         assert purity[0] > 0.85 * purity[1], (sign, purity)
+
+
+def _face_labels(r, inside) -> np.ndarray:
+    """Each pixel of ``inside`` labelled by its face (the view normal rounded), -1 elsewhere."""
+    n = _normals(r)
+    key = np.round(n * 4).astype(int)
+    code = (key[..., 0] + 8) * 289 + (key[..., 1] + 8) * 17 + (key[..., 2] + 8)
+    labels = np.full(code.shape, -1)
+    for i, c in enumerate(np.unique(code[inside])):
+        sel = inside & (code == c)
+        if sel.sum() > 400:
+            labels[sel] = i
+    return labels
+
+
+def _pointillist_structure(preset_sets=(), preset="pointillist"):
+    """(mean chroma of the dots, the form's contrast): on a box seen from above at a
+    corner (three faces lit differently), the mean of max(rgb) - min(rgb) over the faces,
+    and the smallest difference of two faces' luminance blurred over a few dots, over the
+    largest spread of that blur within a face."""
+    box = from_trimesh(trimesh.creation.box(extents=(1.0, 1.0, 1.0)), name="box")
+    r = _renderer(box, preset=preset, sets=list(preset_sets), size=384, azimuth=35.0, elevation=30.0)
+    img = r.render_array()[..., :3].astype(np.float64) / 255.0
+    inside = _faces_inside(r, erode=8)
+    labels = _face_labels(r, inside)
+    chroma = float((img.max(axis=-1) - img.min(axis=-1))[labels >= 0].mean())
+    lum = ndimage.gaussian_filter(img @ np.array([0.299, 0.587, 0.114]), 6.0)
+    faces = [lum[labels == k] for k in range(labels.max() + 1)]
+    means = sorted(float(f.mean()) for f in faces)
+    gap = min(b - a for a, b in zip(means, means[1:]))
+    spread = max(float(f.std()) for f in faces)
+    return chroma, gap / max(spread, 1e-6), len(faces)
+
+
+def test_pointillist_dots_are_distinct_colours_and_the_form_reads(engine):
+    """Pointillism on a CAD-like part: dots of distinct colour (chroma well above the
+    default painterly's on a grey box) that mix in the eye to the faces' values -- blurred
+    over a few dots, the three faces of a box stand apart by several times the blur's
+    spread within a face (a value jitter of 0.4, the earlier preset, read as noise)."""
+    chroma, contrast, faces = _pointillist_structure()
+    assert faces == 3, faces
+    plain, _, _ = _pointillist_structure(preset=None)
+    assert chroma >= 0.15 and chroma >= 2.2 * plain, (chroma, plain)
+    assert contrast >= 9.0, contrast          # 12.7 when written; 6.8 with the earlier jitter
+    noisy = _pointillist_structure(["params.divide=0", "params.jitter_value=0.4", "params.jitter_hue=0.3"])[1]
+    assert noisy < 0.75 * contrast, (noisy, contrast)

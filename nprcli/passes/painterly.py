@@ -97,6 +97,9 @@ def _schema() -> dict:
                           "(0 = smooth paint)", (0.0, 1.0)),
         "dry": param("float", 0.5, "brush: how far paint runs out towards a stroke's end, leaving only its "
                      "bristle streaks (dry brush)", (0.0, 1.0)),
+        "divide": param("float", 0.0, "coherent: divisionism (Seurat) -- each stroke one of a few pure hues "
+                        "round the reference's, with the reference's value, mixing in the eye (0 = off, 1 = "
+                        "pure)", (0.0, 1.0)),
         "relief": param("float", 1.0, "brush: paint relief (impasto) -- the strokes' height field, lit from the "
                         "upper left (0 = flat)", (0.0, 4.0)),
     }
@@ -104,7 +107,7 @@ def _schema() -> dict:
 
 #: parameters the CPU planner does not read
 _COHERENT_ONLY = ("reference", "mode", "bleed", "edge_angle", "edge_stop", "density", "underpaint", "direction",
-                  "fill", "warmth", "crevice", "highlight", "bristles", "dry", "relief")
+                  "fill", "warmth", "crevice", "highlight", "bristles", "dry", "relief", "divide")
 
 
 def stroke_records(strokes, height: int, seed: int = 0) -> np.ndarray:

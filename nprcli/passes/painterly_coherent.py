@@ -80,6 +80,7 @@ class CoherentSettings:
     bristles: float
     dry: float
     relief: float
+    divide: float = 0.0
 
 
 def px_per_unit(camera) -> float:
@@ -436,7 +437,7 @@ class CoherentPainter:
             "u_fc": float(settings.f_curvature), "u_max_turn": math.radians(max(settings.max_turn, 0.0)),
             "u_min_steps": min(max_steps, int(settings.min_length)), "u_max_steps": max_steps,
             "u_opacity": float(settings.opacity), "u_jitter_hsv": tuple(settings.jitter_hsv),
-            "u_jitter_rgb": tuple(settings.jitter_rgb), "u_cos_edge": cos_edge,
+            "u_jitter_rgb": tuple(settings.jitter_rgb), "u_cos_edge": cos_edge, "u_divide": float(settings.divide),
             "u_direction": 0 if settings.direction == "surface" else 1,
             "u_up_view": maps["up"], "u_side_view": maps["side"],
             "u_light_model": maps["light_model"], "u_up_model": maps["up_model"], "u_side_model": maps["side_model"],
@@ -496,6 +497,7 @@ def settings_from(params: dict) -> CoherentSettings:
         underpaint=float(p["underpaint"]), direction=str(p["direction"]), fill=float(p["fill"]),
         warmth=float(p["warmth"]), crevice=float(p["crevice"]), highlight=float(p["highlight"]),
         bristles=float(p["bristles"]), dry=float(p["dry"]), relief=float(p["relief"]),
+        divide=float(p.get("divide", 0.0)),
     )
 
 

@@ -4,7 +4,8 @@
 // setup pass (particles_setup.glsl), the planner's from the CPU.
 //
 // The brush (docs/painterly.md, "Brushwork"): the stroke starts round where the brush
-// touches down and ends in a taper where it lifts; its edge wanders a little; bristle
+// touches down and ends in a taper where it lifts (a dab, one control point, is a round
+// dot); its edge wanders a little; bristle
 // streaks run along it (value streaks in the paint, and gaps where a bristle carried
 // little), and towards the end the paint runs out and the stroke breaks into its
 // streaks (dry brush).  Each stroke also writes its paint's height (Hertzmann 2002,
@@ -97,8 +98,9 @@ void main() {
         pos -= tang * half_w;
         along = -half_w;
     } else if (j >= nsamp) {                        // the tip, past the last point
-        pos += tang * (TIP * R + 1.0);
-        along = L + TIP * R + 1.0;
+        float tip = N >= 2 ? TIP * R + 1.0 : half_w;    // a dab is a round dot
+        pos += tang * tip;
+        along = L + tip;
     }
     // the surface under the centre line (at the end points for the caps)
     v_surf = texelFetch(u_clip, clamp(ivec2(centre), ivec2(0), ivec2(u_size) - 1), 0);
@@ -146,9 +148,11 @@ void main() {
     float lat = v_off.x;
     // the brush's width along the stroke: round where it touches down, tapering to a
     // point where it lifts (over the last radius and the tip beyond it)
+    // (a dab, L = 0, is a round dot: the brush set down and lifted in place)
+    bool dab = L <= 0.0;
     float w = 1.0;
-    if (a < 0.0) w = sqrt(max(1.0 - (a * a) / (0.85 * 0.85 * R * R), 0.0));
-    float t = clamp((a - (L - 0.3 * R)) / ((TIP + 0.3) * R), 0.0, 1.0);
+    if (a < 0.0 || dab) w = sqrt(max(1.0 - (a * a) / (0.85 * 0.85 * R * R), 0.0));
+    float t = dab ? 0.0 : clamp((a - (L - 0.3 * R)) / ((TIP + 0.3) * R), 0.0, 1.0);
     w *= pow(1.0 - t, 0.75);
     float across = clamp(0.5 + 0.5 * lat / max(w * R, 0.5), 0.0, 1.0);     // bristles converge in the tip
     vec2 tuv = vec2((a - v_misc.w) / (7.0 * R) + rnd * 13.0, across);
@@ -157,7 +161,7 @@ void main() {
     float cov = clamp(w * R - abs(lat) + 0.5, 0.0, 1.0);
     if (cov <= 0.0) discard;
     // paint runs out along the stroke: the drier clumps of bristles leave nothing
-    float load = 1.0 - u_dry * smoothstep(0.2 * L, L + TIP * R, a);
+    float load = dab ? 1.0 : 1.0 - u_dry * smoothstep(0.2 * L, L + TIP * R, a);
     float keep = smoothstep(b.b - 0.12, b.b + 0.12, load + 0.1);
     float streaks = clamp(u_bristles, 0.0, 1.0);
     cov *= mix(1.0, smoothstep(0.0, 0.3, b.r), 0.4 * streaks) * mix(1.0, keep, streaks);

@@ -56,6 +56,7 @@ uniform int u_max_steps;
 uniform float u_opacity;
 uniform vec3 u_jitter_hsv;
 uniform vec3 u_jitter_rgb;
+uniform float u_divide;            // divisionism: each stroke one of a few pure hues, its value kept
 uniform float u_cos_edge;          // a stroke stops where the normal turns by more
 uniform int u_direction;           // 0: surface field, 1: image gradient
 uniform vec3 u_up_view;            // the model's up axis (view space): planar sections
@@ -216,6 +217,29 @@ void main() {
         float e = 3.0 * 255.0 * length(col - part_ref(c, u_lod[layer - 1], n0, g.w, ids).rgb);
         fade *= smoothstep(0.5 * u_threshold, 1.5 * u_threshold, e);
         if (fade < 0.02) return;
+    }
+    // divisionism (Seurat, Signac; `divide`): each stroke takes a hue of its own from
+    // a small palette round the reference's -- its own hue (about half the strokes),
+    // the neighbours 30 degrees either side, the complement (a third of them on a grey,
+    // whose mixture so stays grey; fewer on a saturated colour) -- at a raised
+    // saturation and with the reference's luminance, so the dots are distinct colours
+    // that mix in the eye to the reference's: the form and its edges read from the
+    // values, the light's warmth and the shadow's coolness from the mixture
+    if (u_divide > 0.0) {
+        vec3 hsv = rgb2hsv(col);
+        float lum = luminance(col);
+        float pick = h1(in_rand, 11.0);
+        float comp = mix(0.32, 0.18, clamp(hsv.y / 0.3, 0.0, 1.0));   // a grey's mixture stays grey
+        float off = pick < comp ? 0.5 : (pick < comp + 0.15 ? 1.0 / 12.0 : (pick < comp + 0.3 ? -1.0 / 12.0 : 0.0));
+        float sat = max(hsv.y, 0.36);
+        vec3 pure = hsv2rgb(vec3(fract(hsv.x + off), sat, 1.0));
+        pure *= lum / max(luminance(pure), 1e-3);
+        float over = max(max(pure.r, pure.g), pure.b);
+        if (over > 1.0) {                   // too light for its hue: towards white, luminance kept
+            vec3 top = pure / over;
+            pure = mix(top, vec3(1.0), clamp((lum - luminance(top)) / max(1.0 - luminance(top), 1e-3), 0.0, 1.0));
+        }
+        col = mix(col, clamp(pure, 0.0, 1.0), u_divide);
     }
     // colour jitter (the paper's j_h, j_s, j_v, j_r, j_g, j_b), fixed per particle
     if (any(greaterThan(u_jitter_hsv, vec3(0.0)))) {
