@@ -81,12 +81,13 @@ def normal_gradients(positions: np.ndarray, normals: np.ndarray, triangles: np.n
                      smooth: float = 0.0) -> np.ndarray:
     """Per vertex, the surface gradients of the smooth normal's three components
     ((N, 9): d n_x, d n_y, d n_z, each a model-space vector in the tangent plane, per model
-    unit): the normals interpolated linearly over each triangle, each triangle's
-    constant gradient averaged over a vertex's triangles by area, then smoothed over
-    about ``smooth`` model units (repeated averaging with the neighbours).  The gradient
-    of ``n . l`` for any light ``l`` is ``l_x d n_x + l_y d n_y + l_z d n_z``: its level
-    sets, the isophotes of a light fixed on the model, are curves fixed on the surface.
-    Vertices split at creases share no triangle, so the smoothing stops at creases."""
+    unit): the normals smoothed over about ``smooth`` model units (repeated averaging
+    with the neighbours along the mesh's edges), interpolated linearly over each
+    triangle, each triangle's constant gradient averaged over a vertex's triangles by
+    area.  The gradient of ``n . l`` for any light ``l`` is
+    ``l_x d n_x + l_y d n_y + l_z d n_z``: its level sets, the isophotes of a light fixed
+    on the model, are curves fixed on the surface.  Vertices split at creases share no
+    edge, so the smoothing stops at creases."""
     pos = np.asarray(positions, np.float64)
     nrm = np.asarray(normals, np.float64)
     tri = np.asarray(triangles, np.int64).reshape(-1, 3)
@@ -94,32 +95,43 @@ def normal_gradients(positions: np.ndarray, normals: np.ndarray, triangles: np.n
     if len(tri) == 0 or nv == 0:
         return np.zeros((nv, 9), np.float64)
     p0, p1, p2 = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
-    cr = np.cross(p1 - p0, p2 - p0)
-    area2 = np.linalg.norm(cr, axis=1)                                   # twice the area
-    fn = cr / np.maximum(area2, 1e-30)[:, None]
-    # grad of the linear basis function of vertex i: N x (the edge opposite i) / 2A
-    g1 = np.cross(fn, p0 - p2) / np.maximum(area2, 1e-30)[:, None]
-    g2 = np.cross(fn, p1 - p0) / np.maximum(area2, 1e-30)[:, None]
-    n0, n1, n2 = nrm[tri[:, 0]], nrm[tri[:, 1]], nrm[tri[:, 2]]
-    # (F, 3 components, 3 space): d n_c = (n1_c - n0_c) g1 + (n2_c - n0_c) g2
-    jac = (n1 - n0)[:, :, None] * g1[:, None, :] + (n2 - n0)[:, :, None] * g2[:, None, :]
-    jac = jac.reshape(-1, 9) * area2[:, None]
-    from scipy import sparse
-
-    rows = tri.ravel()
-    cols = np.repeat(np.arange(len(tri)), 3)
-    vf = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(nv, len(tri)))
-    weight = vf @ area2
-    out = (vf @ jac) / np.maximum(weight, 1e-30)[:, None]
+    sm = nrm
     if smooth > 0.0:
         edge = float(np.mean(np.linalg.norm(p1 - p0, axis=1)))
         iters = int(min(160, math.ceil(2.0 * (smooth / max(edge, 1e-12)) ** 2)))
         if iters > 0:
-            vv = (vf @ vf.T).tocsr()                                       # vertices sharing a triangle
-            deg = np.asarray(vv.sum(axis=1)).ravel()
-            avg = sparse.diags(1.0 / np.maximum(deg, 1e-30)) @ vv
+            from scipy import sparse
+
+            a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
+            b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
+            key = np.unique(np.minimum(a, b) * nv + np.maximum(a, b))
+            lo, hi = key // nv, key % nv
+            rows, cols = np.concatenate([lo, hi]), np.concatenate([hi, lo])
+            deg = np.bincount(rows, minlength=nv).astype(np.float64)
+            w = 0.5 / np.maximum(deg, 1.0)
+            step = sparse.csr_matrix((w[rows], (rows, cols)), shape=(nv, nv))
+            keep = np.where(deg > 0, 0.5, 1.0)[:, None]
+            sm = nrm.copy()
             for _ in range(iters):
-                out = 0.5 * out + 0.5 * (avg @ out)
+                sm = keep * sm + step @ sm
+            sm /= np.maximum(np.linalg.norm(sm, axis=1, keepdims=True), 1e-12)
+    cr = np.cross(p1 - p0, p2 - p0)
+    area2 = np.linalg.norm(cr, axis=1)                                   # twice the area
+    inv = 1.0 / np.maximum(area2, 1e-30)
+    fn = cr * inv[:, None]
+    # grad of the linear basis function of vertex i: N x (the edge opposite i) / 2A
+    g1 = np.cross(fn, p0 - p2) * inv[:, None]
+    g2 = np.cross(fn, p1 - p0) * inv[:, None]
+    n0, n1, n2 = sm[tri[:, 0]], sm[tri[:, 1]], sm[tri[:, 2]]
+    # (F, 3 components, 3 space): d n_c = (n1_c - n0_c) g1 + (n2_c - n0_c) g2
+    jac = (n1 - n0)[:, :, None] * g1[:, None, :] + (n2 - n0)[:, :, None] * g2[:, None, :]
+    jac = jac.reshape(-1, 9) * area2[:, None]
+    idx = tri.ravel()
+    weight = np.bincount(idx, weights=np.repeat(area2, 3), minlength=nv)
+    out = np.empty((nv, 9), np.float64)
+    for c in range(9):
+        out[:, c] = np.bincount(idx, weights=np.repeat(jac[:, c], 3), minlength=nv)
+    out /= np.maximum(weight, 1e-30)[:, None]
     # keep the gradients in the tangent plane of the vertex
     g = out.reshape(-1, 3, 3)
     g -= (g @ nrm[:, :, None]) * nrm[:, None, :]

@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
-from scipy import ndimage
 
 from .canvas import _PAINTED, _as_canvas, new_canvas, paint_strokes
 from .params import PainterlyParams
@@ -68,6 +67,8 @@ def blur_reference(reference: np.ndarray, sigma: float, mask: np.ndarray | None 
     of ``mask``) so colours near the silhouette are the object's, not the background's;
     far outside the mask the reference itself is kept.
     """
+    from scipy import ndimage  # the planner only: not loaded for the coherent painter
+
     ref = np.asarray(reference, np.float32)
     if sigma < 0.25:
         return ref.copy()
@@ -90,6 +91,8 @@ def blur_reference(reference: np.ndarray, sigma: float, mask: np.ndarray | None 
 
 def luminance_gradient(blurred: np.ndarray) -> np.ndarray:
     """Sobel gradient ``(gx, gy)`` of the luminance, (H, W, 2) float32, per pixel."""
+    from scipy import ndimage  # the planner only: not loaded for the coherent painter
+
     lum = np.asarray(blurred, np.float32) @ _LUMA
     g = np.empty(lum.shape + (2,), np.float32)
     g[..., 0] = ndimage.sobel(lum, axis=1, mode="nearest") / 8.0
@@ -105,6 +108,8 @@ def coarse_gradient(blurred: np.ndarray, sigma: float, mask: np.ndarray | None =
     boolean ``mask`` the blur is a normalised convolution over the object, so the
     silhouette itself is no edge (strokes in flat areas do not circle the outline).
     """
+    from scipy import ndimage  # the planner only: not loaded for the coherent painter
+
     lum = np.asarray(blurred, np.float32) @ _LUMA
     m = None if mask is None else np.asarray(mask, np.float32)
     f = max(1, int(sigma // 4))
