@@ -225,8 +225,8 @@ class PainterlyPass(PassKind):
         nested = None
         if self.reference is not None:
             nested = self.reference.render_targets(frame.mesh, frame.camera, frame.index).targets["out"]
-        maps = self.last_maps = self.maps.make(frame, settings, nested)
         self.last_mode = self._mode(frame)
+        maps = self.last_maps = self.maps.make(frame, settings, nested, half=self.last_mode == "coherent")
         out = ctx.output_target(frame.size)
         if self.last_mode == "coherent":
             frame.targets[self.output] = self.coherent.paint(frame, maps, settings, out, paper, transparent, seed)

@@ -137,10 +137,12 @@ class PaintMaps:
             out.add("gbuffer.ids")
         return out
 
-    def make(self, frame: Frame, settings: CoherentSettings, nested=None) -> dict:
+    def make(self, frame: Frame, settings: CoherentSettings, nested=None, half: bool = False) -> dict:
         """Render the maps of ``frame``; ``nested``: the reference style's ``out`` (canvas
-        size, straight alpha) or None for the built-in reference.  Returns the textures
-        and the frame's scales."""
+        size, straight alpha) or None for the built-in reference; ``half``: the reference
+        and the field at half the canvas size per axis (the coherent painter reads them
+        only blurred, at mip levels of 1 and more: ``ref_bias`` levels fewer there).
+        Returns the textures and the frame's scales."""
         import moderngl
 
         ctx, eng = self.ctx, self.eng
@@ -167,8 +169,10 @@ class PaintMaps:
         scale = size_scale(self.ctx.config.render, cam.height)
         proj = cam.projection_matrix()
         ppu = float(proj[1, 1]) * size[1] / 2.0
-        ref = _mip_target(eng, ctx.target("painterly.ref", size, "rgba16f"))
-        field = _mip_target(eng, ctx.target("painterly.field", size, "rgba16f"))
+        step = 2 if half and nested is None else 1
+        ref_size = (-(-size[0] // step), -(-size[1] // step))
+        ref = _mip_target(eng, ctx.target("painterly.ref", ref_size, "rgba16f"))
+        field = _mip_target(eng, ctx.target("painterly.field", ref_size, "rgba16f"))
         program = self.reference
         textures = {"gbuffer_albedo": frame.targets["gbuffer.albedo"], "gbuffer_light": frame.targets["gbuffer.light"],
                     "u_clip": clip, "u_shape": shape}
@@ -179,11 +183,11 @@ class PaintMaps:
             textures["u_nested"] = nested
         # the curvature at about 4 and 16 pixels of a 1024-px image (whole mip levels)
         lods = tuple(float(max(0, round(math.log2(max(s * scale, 1.0))))) for s in (4.0, 16.0))
-        uniforms = {**frame.uniforms, "u_factor": factor,
+        uniforms = {**frame.uniforms, "u_factor": factor, "u_step": step,
                     "u_field_light": tuple(float(x) for x in field_light(cam, self.ctx.config)),
                     "u_fill": settings.fill, "u_warmth": settings.warmth, "u_crevice": settings.crevice,
                     "u_highlight": settings.highlight, "u_crevice_lod": lods, "u_ppu": ppu}
-        draw_fullscreen(eng, program, eng.fbo((ref, field)), size, uniforms, textures)
+        draw_fullscreen(eng, program, eng.fbo((ref, field)), ref_size, uniforms, textures)
         ref.build_mipmaps()
         field.build_mipmaps()
         view = cam.view_matrix()[:3, :3]
@@ -196,6 +200,7 @@ class PaintMaps:
         return {"light_model": unit(to_model @ light_view),
                 "up_model": unit(to_model @ (view @ np.array([0.0, 1.0, 0.0]))),
                 "side_model": unit(to_model @ (view @ np.array([0.70710678, 0.0, 0.70710678]))),
+                "ref_bias": float(math.log2(step)),
                 "clip": clip, "ids": ids, "ref": ref, "field": field, "size": size, "factor": factor,
                 "scale": scale, "ppu": ppu, "ppu_ref": px_per_unit(cam),
                 "up": tuple(float(x) for x in view @ np.array([0.0, 1.0, 0.0])),
@@ -203,8 +208,11 @@ class PaintMaps:
 
     def reference_image(self, maps: dict) -> np.ndarray:
         """The reference (level 0) as straight-alpha float32 RGBA (H, W, 4), top row first."""
-        w, h = maps["size"]
+        w, h = maps["ref"].size
         a = np.frombuffer(maps["ref"].read(), np.float16).astype(np.float32).reshape(h, w, 4)[::-1]
+        if maps.get("ref_bias", 0.0) > 0.0:             # a half-size reference, to the canvas size
+            cw, ch = maps["size"]
+            a = np.repeat(np.repeat(a, 2, axis=0), 2, axis=1)[:ch, :cw]
         out = np.zeros_like(a)
         ok = a[..., 3] > 1e-3
         out[ok, :3] = np.clip(a[ok, :3] / a[ok, 3:4], 0.0, 1.0)
@@ -324,7 +332,8 @@ class Canvas:
             "u_ortho": 1.0 if ortho else 0.0, "u_size": (float(size[0]), float(size[1])), "u_count": float(count),
             "u_cos_edge": cos_edge, "u_clip": 0, "u_ids": 1, "u_brush": 2, "u_ref": 3, "u_ppu": float(maps["ppu"]),
             "u_bleed": float(settings.bleed * maps["scale"]), "u_bristles": float(settings.bristles),
-            "u_dry": float(settings.dry), "u_clip_on": 1.0 if clip else 0.0})
+            "u_dry": float(settings.dry), "u_clip_on": 1.0 if clip else 0.0,
+            "u_ref_bias": float(maps.get("ref_bias", 0.0))})
         ctx.enable(moderngl.BLEND | moderngl.DEPTH_TEST)
         ctx.depth_func = ">"
         ctx.blend_func = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
@@ -353,7 +362,8 @@ class Canvas:
         # painted at the canvas size (the strokes' own resolution), then copied to the
         # output's blocks: the per-pixel work is not repeated factor**2 times
         painted = out if factor == 1 else self.ctx.target("painterly.painted", maps["size"], "rgba8")
-        common = {**frame.uniforms, "u_lod": lods[0], "u_cos_edge": cos_edge, "u_ppu": float(maps["ppu"])}
+        common = {**frame.uniforms, "u_lod": lods[0], "u_cos_edge": cos_edge, "u_ppu": float(maps["ppu"]),
+                  "u_ref_bias": float(maps.get("ref_bias", 0.0))}
         w, h = maps["size"]
         under = self.ctx.target("painterly.under", ((w + 1) // 2, (h + 1) // 2), "rgba8")
         if underpaint:
@@ -366,7 +376,7 @@ class Canvas:
                         {**frame.uniforms, "u_relief": relief, "u_gloss": 0.18 * min(float(settings.relief), 1.0),
                          "u_lod": lods[0], "u_underpaint": float(settings.underpaint) if underpaint else -1.0,
                          "u_paper": (*paper[:3], 0.0 if transparent else 1.0), "u_cos_edge": cos_edge,
-                         "u_ppu": float(maps["ppu"])}, textures)
+                         "u_ppu": float(maps["ppu"]), "u_ref_bias": float(maps.get("ref_bias", 0.0))}, textures)
         if factor > 1:
             if self.upsample is None:
                 self.upsample = self.ctx.program(self.ctx.shader_path("relief.glsl"), {"UPSAMPLE": 1})
@@ -442,6 +452,7 @@ class CoherentPainter:
             "u_up_view": maps["up"], "u_side_view": maps["side"],
             "u_light_model": maps["light_model"], "u_up_model": maps["up_model"], "u_side_model": maps["side_model"],
             "u_ppu": float(maps["ppu"]), "u_ppu_ref": float(maps["ppu_ref"]),
+            "u_ref_bias": float(maps.get("ref_bias", 0.0)),
         }
         set_uniforms(self.setup, {**values, "u_ref": 0, "u_field": 1, "u_clip": 2, "u_ids": 3})
 

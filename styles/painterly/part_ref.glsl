@@ -13,8 +13,15 @@
 // (pr_blur) is taken instead, and so where no tap counts.
 //
 // Needs, declared by the including shader: u_ref (premultiplied, mips), u_clip (view
-// normal, depth), u_ids (unless ONE_ID), PR_SIZE (the canvas size, vec2),
+// normal, depth), u_ids (unless ONE_ID), PR_SIZE (the canvas size, vec2), PR_REF_BIAS
+// (mip levels u_ref is coarser than the canvas: 1 at half size; 0 if not defined),
 // PR_COS_EDGE (float) and PR_PPU(depth) (canvas pixels per model unit at a depth).
+
+#ifndef PR_REF_BIAS
+#define PR_REF_BIAS 0.0
+#endif
+// u_ref's level for the blur of canvas level `lod` (a reference at half size: one fewer)
+float pr_lod(float lod) { return max(lod - PR_REF_BIAS, 0.0); }
 
 // whether the surface at c + off is the part at c (normal n0, depth d0, ids0)
 bool pr_same(vec2 c, vec2 off, vec3 n0, float d0, vec2 ids0, float ppu) {
@@ -37,7 +44,7 @@ bool pr_same(vec2 c, vec2 off, vec3 n0, float d0, vec2 ids0, float ppu) {
 // (PR_MIP_BLUR: the mip level alone -- the underpainting, where it hardly shows)
 vec4 pr_blur(vec2 c, float lod) {
 #ifdef PR_MIP_BLUR
-    vec4 m = textureLod(u_ref, c / PR_SIZE, lod);
+    vec4 m = textureLod(u_ref, c / PR_SIZE, pr_lod(lod));
     return m.a > 1e-3 ? vec4(m.rgb / m.a, 1.0) : vec4(0.0);
 #endif
     float l = max(lod - 2.0, 0.0);
@@ -45,7 +52,7 @@ vec4 pr_blur(vec2 c, float lod) {
     vec4 acc = vec4(0.0);
     for (int j = -1; j <= 1; ++j)
         for (int i = -1; i <= 1; ++i)
-            acc += float((2 - abs(i)) * (2 - abs(j))) * textureLod(u_ref, (c + vec2(float(i), float(j)) * d) / PR_SIZE, l);
+            acc += float((2 - abs(i)) * (2 - abs(j))) * textureLod(u_ref, (c + vec2(float(i), float(j)) * d) / PR_SIZE, pr_lod(l));
     return acc.a > 1e-3 ? vec4(acc.rgb / acc.a, 1.0) : vec4(0.0);
 }
 
@@ -68,7 +75,7 @@ vec4 part_ref(vec2 c, float lod, vec3 n0, float d0, vec2 ids0) {
             if (!pr_same(c, off, n0, d0, ids0, ppu)) continue;
             vec2 q = c + off;
             float w = exp(-0.5 * float(i * i + j * j));
-            vec4 r = textureLod(u_ref, q / PR_SIZE, tap);
+            vec4 r = textureLod(u_ref, q / PR_SIZE, pr_lod(tap));
             if (r.a <= 1e-3) continue;
             acc += w * r / r.a;
             wsum += w;

@@ -133,6 +133,7 @@ uniform float u_ppu;            // canvas pixels per model unit at depth 1 (orth
 uniform float u_bristles;       // strength of the bristle streaks
 uniform float u_dry;            // how soon the paint runs out along a stroke
 uniform float u_clip_on;        // 0: paint anywhere (tests, the bare brush)
+uniform float u_ref_bias;       // u_ref's mip levels coarser than the canvas
 in vec2 v_off;
 in vec4 v_surf;
 in vec2 v_centre;
@@ -171,7 +172,7 @@ void main() {
         vec4 g = texelFetch(u_clip, ivec2(gl_FragCoord.xy), 0);
         if (g.w <= 0.0) {
             if (u_bleed <= 0.0) discard;
-            float near = textureLod(u_ref, gl_FragCoord.xy / u_size, max(log2(u_bleed), 0.0)).a;
+            float near = textureLod(u_ref, gl_FragCoord.xy / u_size, max(log2(u_bleed) - u_ref_bias, 0.0)).a;
             if (near <= 0.01) discard;
         } else {
 #if !ONE_ID

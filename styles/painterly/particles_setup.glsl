@@ -63,6 +63,7 @@ uniform vec3 u_up_view;            // the model's up axis (view space): planar s
 uniform vec3 u_side_view;          // a second axis, for faces square to the first
 uniform float u_ppu;               // canvas pixels per model unit at depth 1 (ortho: anywhere)
 uniform float u_ppu_ref;           // ... at the model's centre: R pixels there = one step
+uniform float u_ref_bias;          // u_ref, u_field: mip levels coarser than the canvas (1: half size)
 uniform vec3 u_light_model;        // the field's light, model space (fixed on the model)
 uniform vec3 u_up_model;           // the model's up axis, model space
 uniform vec3 u_side_model;         // the second axis, model space
@@ -73,13 +74,13 @@ out vec4 v_color;   // rgb, a = opacity (times the fades)
 out vec4 v_misc;    // radius, control points, random, length in pixels
 out float v_keep;
 
-vec4 ref4(vec2 px, float lod) { return textureLod(u_ref, px / u_size, lod); }
+vec4 ref4(vec2 px, float lod) { return textureLod(u_ref, px / u_size, max(lod - u_ref_bias, 0.0)); }
 vec3 ref_at(vec2 px, float lod) {
     vec4 c = ref4(px, lod);
     return c.a > 1e-3 ? c.rgb / c.a : vec3(0.0);
 }
 vec4 field_at(vec2 px, float lod) {
-    vec4 f = textureLod(u_field, px / u_size, lod);
+    vec4 f = textureLod(u_field, px / u_size, max(lod - u_ref_bias, 0.0));
     return f.w > 1e-3 ? f / f.w : vec4(0.0);
 }
 float scalar_at(vec2 px, float lod) {
@@ -158,6 +159,7 @@ float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e
 #define PR_SIZE u_size
 #define PR_COS_EDGE u_cos_edge
 #define PR_PPU(d) ppu_at(d)
+#define PR_REF_BIAS u_ref_bias
 #include "part_ref.glsl"
 bool same_ids(vec2 a, vec2 b) { return all(lessThan(abs(a - b), vec2(0.5))); }
 

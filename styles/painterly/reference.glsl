@@ -1,4 +1,6 @@
-// The reference the strokes paint, at the canvas size, and the field they follow.
+// The reference the strokes paint, at the canvas size (or, for the coherent painter,
+// which reads them only blurred, half of it per axis: u_step = 2), and the field they
+// follow.
 //
 //   0: the reference, premultiplied by coverage (mip levels are built after this pass:
 //      colour / coverage at a level is the reference blurred there, never mixed with
@@ -21,6 +23,7 @@ uniform sampler2D u_shape;         // canvas size, mips: (normal xy, depth, 1) x
 uniform sampler2D u_nested;        // the reference style's rendering (straight alpha), canvas size
 #endif
 uniform int u_factor;              // internal pixels per canvas pixel
+uniform int u_step;                // canvas pixels per pixel of this pass's targets (1 or 2)
 uniform vec3 u_field_light;        // n . u_field_light: the field (view space of this frame)
 uniform float u_fill;              // lifts the shadows: value = fill + (1 - fill) * lit
 uniform float u_warmth;            // warm light, cool shadow
@@ -47,13 +50,15 @@ float curvature(vec2 uv, vec2 texel, float lod, float depth) {
 }
 
 void main() {
-    ivec2 p = pixel();
     vec2 size = vec2(textureSize(u_clip, 0));
-    vec2 uv = (vec2(p) + 0.5) / size;
+    // at u_step canvas pixels per pixel (2: half size): one canvas pixel of each block
+    // sampled, the block's coverage
+    ivec2 p = min(pixel() * u_step + u_step / 2, ivec2(size) - 1);
+    vec2 uv = (vec2(pixel()) + 0.5) * float(u_step) / size;
     vec4 g = fetch(u_clip, p);
-    float cover = textureLod(u_shape, uv, 0.0).w;
+    float cover = textureLod(u_shape, uv, log2(float(u_step))).w;
     if (g.w <= 0.0 && cover <= 0.0) { o_ref = vec4(0.0); o_field = vec4(0.0); return; }
-    cover = max(cover, g.w > 0.0 ? 1.0 / float(u_factor * u_factor) : 0.0);
+    cover = max(cover, g.w > 0.0 ? 1.0 / float(u_factor * u_factor * u_step * u_step) : 0.0);
     ivec2 q = p * u_factor + u_factor / 2;
     vec3 albedo = fetch(gbuffer_albedo, q).rgb;
     vec3 n = g.w > 0.0 ? normalize(g.xyz) : vec3(0.0, 0.0, 1.0);

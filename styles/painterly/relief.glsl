@@ -38,6 +38,8 @@ float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e
 #define PR_COS_EDGE u_cos_edge
 #define PR_PPU(d) ppu_at(d)
 #define PR_MIP_BLUR 1
+#define PR_REF_BIAS u_ref_bias
+uniform float u_ref_bias;
 vec2 size;
 #include "part_ref.glsl"
 void main() {
@@ -90,6 +92,8 @@ float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e
 #define PR_COS_EDGE u_cos_edge
 #define PR_PPU(d) ppu_at(d)
 #define PR_MIP_BLUR 1
+#define PR_REF_BIAS u_ref_bias
+uniform float u_ref_bias;
 vec2 size;
 #include "part_ref.glsl"
 void main() {
@@ -106,7 +110,7 @@ void main() {
 #endif
         vec4 r;
         if (c.a > 0.9) {        // the strokes all but cover it: the plain blur will do
-            r = textureLod(u_ref, (vec2(p) + 0.5) / size, u_lod);
+            r = textureLod(u_ref, (vec2(p) + 0.5) / size, max(u_lod - u_ref_bias, 0.0));
             r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
         } else {
             // the half-size underpainting at the nearest sample (a block's first pixel)
@@ -130,7 +134,7 @@ void main() {
                 }
             }
             if (r.a < 0.0) {
-                r = textureLod(u_ref, (vec2(p) + 0.5) / size, u_lod);
+                r = textureLod(u_ref, (vec2(p) + 0.5) / size, max(u_lod - u_ref_bias, 0.0));
                 r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
             }
         }
