@@ -207,3 +207,17 @@ def test_pointillist_dots_are_distinct_colours_and_the_form_reads(engine):
     assert contrast >= 9.0, contrast          # 12.7 when written; 6.8 with the earlier jitter
     noisy = _pointillist_structure(["params.divide=0", "params.jitter_value=0.4", "params.jitter_hue=0.3"])[1]
     assert noisy < 0.75 * contrast, (noisy, contrast)
+
+
+def test_a_scan_turntable_holds_still_at_a_large_size(engine):
+    """A noisy surface (a sphere whose vertices a scanner misplaced by 0.6 %) at 1024^2,
+    where the band-pass's 1-4 px are finest against the strokes: their shape follows
+    the surface, not a gradient of the shading taken in the image, whose blur moved with
+    the view and drew the ends of long strokes a few pixels off from frame to frame
+    (0.78 so; 0.88 when written)."""
+    m = trimesh.creation.icosphere(subdivisions=5)
+    rng = np.random.default_rng(1)
+    m.vertices = m.vertices * (1.0 + 0.006 * rng.standard_normal((len(m.vertices), 1)))
+    r = Renderer(from_trimesh(m, name="scan"), "painterly", size=(1024, 1024), seed=0, azimuth=30.0, elevation=20.0)
+    corr = motion_correlation(frame(r, 30.0, 0, "turn"), frame(r, 33.0, 1, "turn"))
+    assert corr >= 0.84, corr
