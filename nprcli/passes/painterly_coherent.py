@@ -18,6 +18,10 @@ Per frame, on the GPU and with no per-stroke work on the CPU:
    to the output (``relief.glsl``).
 
 Consecutive frames of a turn differ by the motion.
+
+Long module: the three stages share one frame's maps (their sizes, mip biases and scales)
+and the stroke record's layout, which the planner's records also follow; split, each
+part would reach into the others' private layout.
 """
 
 from __future__ import annotations
