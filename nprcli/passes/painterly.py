@@ -97,6 +97,9 @@ def _schema() -> dict:
                           "(0 = smooth paint)", (0.0, 1.0)),
         "dry": param("float", 0.5, "brush: how far paint runs out towards a stroke's end, leaving only its "
                      "bristle streaks (dry brush)", (0.0, 1.0)),
+        "divide": param("float", 0.0, "coherent: divisionism (Seurat) -- each stroke one of a few pure hues "
+                        "round the reference's, with the reference's value, mixing in the eye (0 = off, 1 = "
+                        "pure)", (0.0, 1.0)),
         "relief": param("float", 1.0, "brush: paint relief (impasto) -- the strokes' height field, lit from the "
                         "upper left (0 = flat)", (0.0, 4.0)),
     }
@@ -104,7 +107,7 @@ def _schema() -> dict:
 
 #: parameters the CPU planner does not read
 _COHERENT_ONLY = ("reference", "mode", "bleed", "edge_angle", "edge_stop", "density", "underpaint", "direction",
-                  "fill", "warmth", "crevice", "highlight", "bristles", "dry", "relief")
+                  "fill", "warmth", "crevice", "highlight", "bristles", "dry", "relief", "divide")
 
 
 def stroke_records(strokes, height: int, seed: int = 0) -> np.ndarray:
@@ -228,8 +231,8 @@ class PainterlyPass(PassKind):
         nested = None
         if self.reference is not None:
             nested = self.reference.render_targets(frame.mesh, frame.camera, frame.index).targets["out"]
-        maps = self.last_maps = self.maps.make(frame, settings, nested)
         self.last_mode = self._mode(frame)
+        maps = self.last_maps = self.maps.make(frame, settings, nested, half=self.last_mode == "coherent")
         out = ctx.output_target(frame.size)
         if self.last_mode == "coherent":
             frame.targets[self.output] = self.coherent.paint(frame, maps, settings, out, paper, transparent, seed)

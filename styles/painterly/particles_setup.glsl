@@ -34,6 +34,9 @@ in vec3 in_pos;
 in vec3 in_nrm;
 in float in_layer;
 in float in_rand;
+in vec3 in_gx;                     // surface gradients of the normal's x, y, z (model units)
+in vec3 in_gy;
+in vec3 in_gz;
 
 uniform sampler2D u_ref;           // the reference, premultiplied, with mip levels
 uniform sampler2D u_field;         // (n . l_f, albedo luminance, albedo r - b, 1) x coverage, mips
@@ -53,12 +56,17 @@ uniform int u_max_steps;
 uniform float u_opacity;
 uniform vec3 u_jitter_hsv;
 uniform vec3 u_jitter_rgb;
+uniform float u_divide;            // divisionism: each stroke one of a few pure hues, its value kept
 uniform float u_cos_edge;          // a stroke stops where the normal turns by more
 uniform int u_direction;           // 0: surface field, 1: image gradient
 uniform vec3 u_up_view;            // the model's up axis (view space): planar sections
 uniform vec3 u_side_view;          // a second axis, for faces square to the first
 uniform float u_ppu;               // canvas pixels per model unit at depth 1 (ortho: anywhere)
 uniform float u_ppu_ref;           // ... at the model's centre: R pixels there = one step
+uniform float u_ref_bias;          // u_ref, u_field: mip levels coarser than the canvas (1: half size)
+uniform vec3 u_light_model;        // the field's light, model space (fixed on the model)
+uniform vec3 u_up_model;           // the model's up axis, model space
+uniform vec3 u_side_model;         // the second axis, model space
 
 out vec4 v_p0; out vec4 v_p1; out vec4 v_p2; out vec4 v_p3; out vec4 v_p4;
 out vec4 v_p5; out vec4 v_p6; out vec4 v_p7; out vec4 v_p8;
@@ -66,13 +74,13 @@ out vec4 v_color;   // rgb, a = opacity (times the fades)
 out vec4 v_misc;    // radius, control points, random, length in pixels
 out float v_keep;
 
-vec4 ref4(vec2 px, float lod) { return textureLod(u_ref, px / u_size, lod); }
+vec4 ref4(vec2 px, float lod) { return textureLod(u_ref, px / u_size, max(lod - u_ref_bias, 0.0)); }
 vec3 ref_at(vec2 px, float lod) {
     vec4 c = ref4(px, lod);
     return c.a > 1e-3 ? c.rgb / c.a : vec3(0.0);
 }
 vec4 field_at(vec2 px, float lod) {
-    vec4 f = textureLod(u_field, px / u_size, lod);
+    vec4 f = textureLod(u_field, px / u_size, max(lod - u_ref_bias, 0.0));
     return f.w > 1e-3 ? f / f.w : vec4(0.0);
 }
 float scalar_at(vec2 px, float lod) {
@@ -115,10 +123,43 @@ vec2 field_dir(vec2 px, float lod, float R, vec3 n) {
     vec2 d = vec2(-g.y, g.x) + SECTIONS * section_dir(n);
     return length(d) > 1e-6 ? normalize(d) : vec2(0.8, 0.6);
 }
+// direction = "surface": the stroke's direction is fixed on the surface per particle --
+// along the isophote of the model-fixed light through it (from the normal's gradients,
+// smoothed on the mesh over about one step of the first layer), leaning to the planar
+// section where the shading changes little over a step -- and carried along the stroke
+// in the tangent plane of each point it reaches (the fixed direction less its normal
+// part), so the stroke is a curve on the surface that no view changes: no gradient is
+// taken in the image, whose blur would move with the view.
+vec3 particle_dir(vec3 n, float step_model) {
+    vec3 g = (u_light_model.x * in_gx + u_light_model.y * in_gy + u_light_model.z * in_gz) * step_model;
+    vec3 t = cross(n, g);
+    vec3 sec = cross(n, u_up_model);
+    if (dot(sec, sec) < 0.04) sec = cross(n, u_side_model);
+    sec = length(sec) > 1e-6 ? normalize(sec) : vec3(0.0);
+    vec3 d = t + SECTIONS * sec;
+    if (length(d) < 1e-6) d = length(sec) > 1e-6 ? sec : vec3(1.0, 0.0, 0.0);
+    return normalize(d);
+}
+// the on-screen direction of view-space tangent t at the canvas point px, depth `depth`
+vec2 screen_dir(vec3 t, vec2 px, float depth) {
+    vec2 d = t.xy;
+    if (u_ortho < 0.5) {
+        vec2 ndc = px / u_size * 2.0 - 1.0;
+        vec2 xy_over_depth = vec2((ndc.x + u_proj[2][0]) / u_proj[0][0], (ndc.y + u_proj[2][1]) / u_proj[1][1]);
+        d += xy_over_depth * t.z;
+    }
+    return length(d) > 1e-6 ? normalize(d) : vec2(0.0);
+}
+vec2 carried_dir(vec3 tv, vec3 n, vec2 px, float depth, vec2 fallback) {
+    vec3 t = tv - dot(tv, n) * n;
+    vec2 d = screen_dir(t, px, depth);
+    return dot(d, d) > 0.5 ? d : fallback;
+}
 float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
 #define PR_SIZE u_size
 #define PR_COS_EDGE u_cos_edge
 #define PR_PPU(d) ppu_at(d)
+#define PR_REF_BIAS u_ref_bias
 #include "part_ref.glsl"
 bool same_ids(vec2 a, vec2 b) { return all(lessThan(abs(a - b), vec2(0.5))); }
 
@@ -179,6 +220,29 @@ void main() {
         fade *= smoothstep(0.5 * u_threshold, 1.5 * u_threshold, e);
         if (fade < 0.02) return;
     }
+    // divisionism (Seurat, Signac; `divide`): each stroke takes a hue of its own from
+    // a small palette round the reference's -- its own hue (about half the strokes),
+    // the neighbours 30 degrees either side, the complement (a third of them on a grey,
+    // whose mixture so stays grey; fewer on a saturated colour) -- at a raised
+    // saturation and with the reference's luminance, so the dots are distinct colours
+    // that mix in the eye to the reference's: the form and its edges read from the
+    // values, the light's warmth and the shadow's coolness from the mixture
+    if (u_divide > 0.0) {
+        vec3 hsv = rgb2hsv(col);
+        float lum = luminance(col);
+        float pick = h1(in_rand, 11.0);
+        float comp = mix(0.32, 0.18, clamp(hsv.y / 0.3, 0.0, 1.0));   // a grey's mixture stays grey
+        float off = pick < comp ? 0.5 : (pick < comp + 0.15 ? 1.0 / 12.0 : (pick < comp + 0.3 ? -1.0 / 12.0 : 0.0));
+        float sat = max(hsv.y, 0.36);
+        vec3 pure = hsv2rgb(vec3(fract(hsv.x + off), sat, 1.0));
+        pure *= lum / max(luminance(pure), 1e-3);
+        float over = max(max(pure.r, pure.g), pure.b);
+        if (over > 1.0) {                   // too light for its hue: towards white, luminance kept
+            vec3 top = pure / over;
+            pure = mix(top, vec3(1.0), clamp((lum - luminance(top)) / max(1.0 - luminance(top), 1e-3), 0.0, 1.0));
+        }
+        col = mix(col, clamp(pure, 0.0, 1.0), u_divide);
+    }
     // colour jitter (the paper's j_h, j_s, j_v, j_r, j_g, j_b), fixed per particle
     if (any(greaterThan(u_jitter_hsv, vec3(0.0)))) {
         vec3 hsv = rgb2hsv(col);
@@ -196,8 +260,9 @@ void main() {
     int nback_max = total - nfwd_max;
     vec4 fa = field_at(c, max(lod - 2.0, 0.0));        // the material colour under the particle
     float cos_turn = cos(u_max_turn);
-    vec2 d0 = field_dir(c, lod, R, n0);
     float step_ref = R / u_ppu_ref;                     // one step, model units on the surface
+    vec3 tv = normalize(mat3(mv) * particle_dir(normalize(in_nrm), step_ref));
+    vec2 d0 = u_direction == 0 ? carried_dir(tv, n0, c, g.w, vec2(0.8, 0.6)) : field_dir(c, lod, R, n0);
     vec2 fwd[MAX_STEPS];
     vec2 back[MAX_STEPS];
     int nf = 0, nb = 0;
@@ -214,7 +279,7 @@ void main() {
             if (k >= nmax) break;
             vec2 d = prev;
             if (k > 0) {
-                d = field_dir(p, lod, R, np);
+                d = u_direction == 0 ? carried_dir(tv, np, p, dp, prev) : field_dir(p, lod, R, np);
                 if (dot(d, prev) < 0.0) d = -d;
                 d = u_fc * d + (1.0 - u_fc) * prev;
                 d = length(d) > 1e-6 ? normalize(d) : prev;
