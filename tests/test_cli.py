@@ -10,25 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-from cliutil import runner as cli_runner
+from cliutil import run
 from PIL import Image
 
-from nprcli.cli import cli
-
 SMALL = ["--size", "96x96", "--quiet"]
-
-
-def run(args, cwd=None):
-    runner = cli_runner()          # stdout apart from stderr on click 8.1 too
-    if cwd is not None:
-        old = os.getcwd()
-        os.chdir(cwd)
-    try:
-        return runner.invoke(cli, args, catch_exceptions=False)
-    finally:
-        if cwd is not None:
-            os.chdir(old)
 
 
 def test_version_and_help():
@@ -131,7 +116,7 @@ def _bad_files(tmp: Path) -> dict[str, tuple[Path, str]]:
 def test_bad_meshes_exit_2_with_one_line(tmp_path):
     (tmp_path / "model.xyz").write_text("1 2 3\n")
     for name, (path, needle) in _bad_files(tmp_path).items():
-        res = CliRunner().invoke(cli, ["render", str(path), "-o", str(tmp_path / f"{name}.png"), *SMALL])
+        res = run(["render", str(path), "-o", str(tmp_path / f"{name}.png"), *SMALL])
         assert res.exit_code == 2, (name, res.output)
         lines = [ln for ln in res.output.strip().splitlines() if ln]
         assert len(lines) == 1 and lines[0].startswith("Error: "), (name, res.output)

@@ -10,10 +10,9 @@ import json
 import os
 
 import pytest
-from click.testing import CliRunner
+from cliutil import run
 
 from nprcli import batch
-from nprcli.cli import cli
 from nprcli.errors import BackendError
 from nprcli.gl.devices import EGLDevice, egl_devices, parse_devices
 
@@ -73,11 +72,11 @@ def test_missing_device_is_a_clear_error_before_rendering(tmp_path):
     import trimesh
 
     trimesh.creation.box().export(str(tmp_path / "b.obj"))
-    res = CliRunner().invoke(cli, ["batch", str(tmp_path / "b.obj"), "--devices", "7", "-o", str(tmp_path / "o")])
+    res = run(["batch", str(tmp_path / "b.obj"), "--devices", "7", "-o", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert res.output.startswith("Error: EGL device 7 does not exist") and "available devices" in res.output
     assert not (tmp_path / "o").exists()
-    res = CliRunner().invoke(cli, ["batch", str(tmp_path / "b.obj"), "--devices", "0",
+    res = run(["batch", str(tmp_path / "b.obj"), "--devices", "0",
                                    "--scheduler", "tcp://127.0.0.1:1"])
     assert res.exit_code == 2 and "--devices" in res.output
 
@@ -87,7 +86,7 @@ def test_worker_renders_on_the_device_it_was_given(tmp_path):
     import trimesh
 
     trimesh.creation.icosphere(subdivisions=2).export(str(tmp_path / "ball.obj"))
-    res = CliRunner().invoke(cli, ["batch", str(tmp_path / "ball.obj"), "--devices", "0", "--frames", "2",
+    res = run(["batch", str(tmp_path / "ball.obj"), "--devices", "0", "--frames", "2",
                                    "--size", "32x32", "--ssaa", "1", "-o", str(tmp_path / "o"), "-q"])
     assert res.exit_code == 0, res.output
     rep = json.loads((tmp_path / "o" / "batch-report.json").read_text())

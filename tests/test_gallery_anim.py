@@ -8,16 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cliutil import runner
+from cliutil import run
 from PIL import Image
 
-from nprcli.cli import cli
-
 TINY = ["--size", "48x48", "--ssaa", "1"]
-
-
-def run(args):
-    return runner().invoke(cli, args, catch_exceptions=False)
 
 
 @pytest.fixture

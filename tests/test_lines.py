@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from cliutil import run
 from conftest import analytic_sphere_radius_px
 from scipy.ndimage import distance_transform_edt
 
@@ -278,15 +279,11 @@ def test_svg_polylines_match_the_png_lines(part, tmp_path, ssaa):
 
 
 def test_svg_from_the_cli_and_no_vector_output_for_raster_styles(tmp_path, engine):
-    from click.testing import CliRunner
-
-    from nprcli.cli import cli
-
     out = tmp_path / "sample.svg"
-    res = CliRunner().invoke(cli, ["render", "--style", "lines", "--size", "96x96", "-o", str(out), "-q"])
+    res = run(["render", "--style", "lines", "--size", "96x96", "-o", str(out), "-q"])
     assert res.exit_code == 0, res.output
     assert svg_polylines(out)
-    res = CliRunner().invoke(cli, ["render", "--style", "shaded", "--size", "64x64", "-o",
+    res = run(["render", "--style", "shaded", "--size", "64x64", "-o",
                                     str(tmp_path / "x.svg"), "-q"])
     assert res.exit_code == 2 and "no vector output" in res.output
 

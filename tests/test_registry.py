@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cliutil import run
 
 from nprcli.errors import StyleError
 from nprcli.registry import StyleRegistry
@@ -132,19 +133,15 @@ def test_glsl_error_in_an_include_names_that_file(tmp_path, engine):
 def test_painterly_reference_found_through_style_path(tmp_path, engine):
     """The reference style is looked up on the renderer's --style-path (it used the
     global registry and said "unknown style ... in --style")."""
-    from click.testing import CliRunner
-
-    from nprcli.cli import cli
-
     make_style(tmp_path / "mine")
     out = tmp_path / "p.png"
-    res = CliRunner().invoke(cli, ["render", "--style", "painterly", "--style-path", str(tmp_path / "mine"),
+    res = run(["render", "--style", "painterly", "--style-path", str(tmp_path / "mine"),
                                    "--set", 'params.reference="flat"', "--size", "96x96", "-o", str(out), "-q"])
     assert res.exit_code == 0, res.output
     img = np.asarray(__import__("PIL.Image", fromlist=["Image"]).open(out).convert("RGB")).astype(int)
     red = (img[..., 0] > 150) & (img[..., 1] < 110) & (img[..., 2] < 110)
     assert red.sum() > 500            # the flat red reference, painted
-    res = CliRunner().invoke(cli, ["render", "--style", "painterly", "--set", 'params.reference="nosuch"',
+    res = run(["render", "--style", "painterly", "--set", 'params.reference="nosuch"',
                                    "--size", "64x64", "-o", str(tmp_path / "q.png"), "-q"])
     assert res.exit_code == 2
     assert "unknown style 'nosuch'" in res.output and "params.reference" in res.output
@@ -156,18 +153,15 @@ def test_import_error_in_a_pass_kind_is_not_an_unknown_kind(monkeypatch, engine)
     the style file as an unknown pass kind."""
     import sys
 
-    from click.testing import CliRunner
-
     from nprcli import passes
     from nprcli import registry as R
-    from nprcli.cli import cli
 
     monkeypatch.setitem(sys.modules, "nprcli.passes.lines", None)   # importing it raises ImportError
     monkeypatch.setattr(passes, "_LOADED", {})
     monkeypatch.setattr(R, "_REGISTRIES", {})
     with pytest.raises(ImportError):
         StyleRegistry().styles["lines"]
-    res = CliRunner().invoke(cli, ["render", "--style", "lines", "--size", "32x32", "-o", "/dev/null"])
+    res = run(["render", "--style", "lines", "--size", "32x32", "-o", "/dev/null"])
     assert res.exit_code == 1
     assert "internal failure (ModuleNotFoundError" in res.output and "nprcli.passes.lines" in res.output
     assert "unknown pass kind" not in res.output
@@ -176,12 +170,8 @@ def test_import_error_in_a_pass_kind_is_not_an_unknown_kind(monkeypatch, engine)
 def test_import_error_in_a_command_is_reported(monkeypatch):
     import sys
 
-    from click.testing import CliRunner
-
-    from nprcli.cli import cli
-
     monkeypatch.setitem(sys.modules, "nprcli.cli.batch", None)
-    res = CliRunner().invoke(cli, ["batch", "--help"])
+    res = run(["batch", "--help"])
     assert res.exit_code == 1 and "internal failure (ModuleNotFoundError" in res.output
     assert "No such command" not in res.output
 
@@ -189,10 +179,7 @@ def test_import_error_in_a_command_is_reported(monkeypatch):
 def test_broken_entry_point_style_is_listed_with_its_error(monkeypatch):
     import importlib.metadata as md
 
-    from click.testing import CliRunner
-
     from nprcli import registry as R
-    from nprcli.cli import cli
 
     class BrokenEP:
         name, value = "fancy", "fancy_styles:folder"
@@ -204,7 +191,7 @@ def test_broken_entry_point_style_is_listed_with_its_error(monkeypatch):
     monkeypatch.setattr(md, "entry_points", lambda **kw: [BrokenEP()] if kw.get("group") == R.ENTRY_POINT_GROUP
                         else real(**kw))
     monkeypatch.setattr(R, "_REGISTRIES", {})
-    res = CliRunner().invoke(cli, ["styles"])
+    res = run(["styles"])
     assert res.exit_code == 0
     line = next(ln for ln in res.output.splitlines() if ln.startswith("fancy"))
     assert "BROKEN" in line and "fancy_styles" in line

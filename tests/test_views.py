@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from cliutil import run
 from PIL import Image
-from test_cli import run
 
 from nprcli.camera import AXES, axis_vector
 from nprcli.mesh import from_trimesh
