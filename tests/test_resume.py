@@ -1,0 +1,182 @@
+"""`--resume`'s record check (nprcli.batch.resume): a frame is skipped only when its record
+matches the configuration, the view, the mesh, the other inputs and the image itself; each
+part changed alone makes it render again (docs/batch.md, Resume). No rendering here: the
+records are written as a worker writes them."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from nprcli.batch import resume
+from nprcli.batch.plan import Item, Plan, Spec
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@pytest.fixture
+def done(tmp_path):
+    """A finished frame: mesh, image, svg, a layer and the record that describes them."""
+    mesh = tmp_path / "ball.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    out = tmp_path / "out" / "frame_0003.png"
+    out.parent.mkdir()
+    out.write_bytes(b"\x89PNG not really, but hashed all the same")
+    out.with_suffix(".svg").write_text("<svg/>")
+    (out.parent / "frame_0003.lines.png").write_bytes(b"layer")
+    st = mesh.stat()
+    spec = Spec(label="toon", style="toon", presets=[], sets={}, options={}, config_hash="c" * 64,
+                size=(32, 32), sidecar=True)
+    item = Item(id=0, job="j", mesh=str(mesh), mesh_label="ball", mesh_display="ball.obj", style_label="toon",
+                spec=0, frame=3, azimuth=135.0, elevation=20.0, output=str(out))
+    rec = {"config_sha256": spec.config_hash, "frame": 3, "azimuth": 135.0, "elevation": 20.0, "zoom": 1.0,
+           "file": out.name, "inputs_sha256": "i" * 64, "mesh_sha256": _sha(mesh), "mesh_size": st.st_size,
+           "mesh_mtime_ns": st.st_mtime_ns, "image_sha256": _sha(out), "svg_sha256": _sha(out.with_suffix(".svg"))}
+    full = {resume.RECORD_KEY: rec, "layers": {"lines": "frame_0003.lines.png"}}
+
+    def write(record=None, sidecar=True, **changes):
+        body = dict(full, **({resume.RECORD_KEY: dict(rec, **changes)} if record is None else record))
+        resume.record_path(out, sidecar).write_text(json.dumps(body))
+
+    write()
+    return item, spec, write
+
+
+def test_a_matching_record_is_done(done):
+    item, spec, _ = done
+    assert resume.item_done(item, spec)
+    assert resume.item_done(item, spec, inputs="i" * 64)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("config_sha256", "d" * 64),         # another configuration (a --set, a preset, a style edit)
+    ("frame", 4),                         # another frame number
+    ("azimuth", 135.01),                  # another view: --frames changes the azimuths
+    ("elevation", 20.5),                  # --elevation
+    ("zoom", 1.01),                       # a random view's distance
+    ("file", "frame_0004.png"),           # a record copied from (or written for) another image
+    ("image_sha256", "0" * 64),           # the image is not the one recorded
+    ("svg_sha256", "0" * 64),             # nor its vector lines
+])
+def test_each_changed_field_makes_the_frame_render_again(done, field, value):
+    item, spec, write = done
+    write(**{field: value})
+    assert not resume.item_done(item, spec)
+
+
+def test_view_and_frame_of_the_item_are_compared_not_just_read(done):
+    item, spec, _ = done
+    assert not resume.item_done(replace(item, frame=2), spec)
+    assert not resume.item_done(replace(item, azimuth=134.9), spec)
+    assert not resume.item_done(replace(item, elevation=-20.0), spec)
+    assert not resume.item_done(replace(item, zoom=0.9), spec)
+    assert not resume.item_done(item, replace(spec, config_hash="e" * 64))
+
+
+def test_a_record_without_a_file_field_is_still_trusted(done):
+    item, spec, write = done
+    write(file=None)
+    assert resume.item_done(item, spec)
+
+
+def test_other_inputs_changed(done):
+    item, spec, _ = done
+    assert not resume.item_done(item, spec, inputs="j" * 64)
+
+
+def test_a_missing_layer_svg_or_image_makes_it_render_again(done, tmp_path):
+    item, spec, _ = done
+    out = Path(item.output)
+    (out.parent / "frame_0003.lines.png").unlink()
+    assert not resume.item_done(item, spec)
+    (out.parent / "frame_0003.lines.png").write_bytes(b"layer")
+    assert resume.item_done(item, spec)
+    out.with_suffix(".svg").unlink()
+    assert not resume.item_done(item, spec)
+
+
+def test_a_touched_mesh_is_hashed_an_edited_one_redone(done):
+    item, spec, _ = done
+    mesh = Path(item.mesh)
+    st = mesh.stat()
+    os.utime(mesh, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))   # same bytes, new time
+    assert resume.item_done(item, spec)
+    mesh.write_text(mesh.read_text() + "# edited\n")
+    assert not resume.item_done(item, spec)
+
+
+def test_an_edited_mesh_of_the_same_size_and_time_is_trusted_by_its_stamp(done):
+    """Size and mtime unchanged: the record's stamp is trusted without hashing (the cheap path)."""
+    item, spec, write = done
+    write(mesh_sha256="0" * 64)
+    assert resume.item_done(item, spec)
+    write(mesh_sha256="0" * 64, mesh_size=1)
+    assert not resume.item_done(item, spec)
+
+
+@pytest.mark.parametrize("body", ["not json", "[]", '{"other": {}}', '{"batch": {"frame": "x"}}'])
+def test_a_broken_record_is_not_done(done, body):
+    item, spec, _ = done
+    resume.record_path(item.output, spec.sidecar).write_text(body)
+    assert not resume.item_done(item, spec)
+
+
+def test_hidden_records_when_sidecars_are_off(done):
+    item, spec, write = done
+    hidden = replace(spec, sidecar=False)
+    assert not resume.item_done(item, hidden)
+    write(sidecar=False)
+    assert resume.record_path(item.output, False).name == ".frame_0003.png.npr.json"
+    assert resume.item_done(item, hidden)
+
+
+def test_record_and_svg_paths():
+    assert resume.record_path("/a/f.png", True) == Path("/a/f.png.json")
+    assert resume.record_path("/a/f.png", False) == Path("/a/.f.png.npr.json")
+    assert resume.svg_path("/a/f.png") == Path("/a/f.svg")
+
+
+def test_config_hash_is_of_every_section_in_key_order():
+    class C:
+        def __init__(self, d):
+            self.d = d
+
+        def as_dict(self):
+            return self.d
+
+    a = resume.config_hash(C({"params": {"a": 1, "b": 2}, "output": {"x": 1}}))
+    assert a == resume.config_hash(C({"output": {"x": 1}, "params": {"b": 2, "a": 1}}))
+    assert a != resume.config_hash(C({"params": {"a": 1, "b": 3}, "output": {"x": 1}}))
+    assert len(a) == 64 and int(a, 16) >= 0
+
+
+def test_completed_items_uses_the_inputs_fingerprint(done, monkeypatch):
+    item, spec, _ = done
+    plan = Plan(source="m.toml", base=Path("."), root=Path("."), items=[item], specs=[spec], jobs=["j"])
+    monkeypatch.setattr(resume._Inputs, "get", lambda self, s, m: "i" * 64)
+    other = replace(item, id=1, frame=4)
+    assert resume.completed_items(plan, [item, other], threads=2) == {0}
+    assert resume.completed_items(plan, []) == set()
+    monkeypatch.setattr(resume._Inputs, "get", lambda self, s, m: None)
+    assert resume.completed_items(plan, [item]) == set()
+
+
+def test_clean_partials_removes_only_this_runs_temporary_files(done, tmp_path):
+    item, spec, _ = done
+    out = Path(item.output)
+    plan = Plan(source="m.toml", base=tmp_path, root=tmp_path, items=[item], specs=[spec], jobs=["j"])
+    ours = [out.parent / f".{n}.abcd1234.part" for n in (out.name, "frame_0003.svg", "frame_0003.png.json")]
+    theirs = [out.parent / ".frame_0004.png.abcd1234.part", out.parent / ".frame_0003.png.part"]
+    for p in ours + theirs:
+        p.write_bytes(b"half")
+    assert resume.clean_partials(plan, [item]) == 3
+    assert not any(p.exists() for p in ours) and all(p.exists() for p in theirs)
+    assert resume.clean_partials(plan, [item]) == 0
+    assert resume.clean_partials(plan, [replace(item, output=str(tmp_path / "gone" / "f.png"))]) == 0
