@@ -180,3 +180,74 @@ def test_clean_partials_removes_only_this_runs_temporary_files(done, tmp_path):
     assert not any(p.exists() for p in ours) and all(p.exists() for p in theirs)
     assert resume.clean_partials(plan, [item]) == 0
     assert resume.clean_partials(plan, [replace(item, output=str(tmp_path / "gone" / "f.png"))]) == 0
+
+
+def test_the_inputs_fingerprint_is_the_one_a_render_records(tmp_path):
+    """``completed_items`` compares the fingerprint a worker records (``inputs_fingerprint``):
+    the same for the same style and mesh, another for another style (its files), another when a
+    file the mesh names (its MTL) changes; a style that cannot be resolved has none."""
+    from nprcli.inputs import inputs_fingerprint
+    from nprcli.registry import registry
+    from nprcli.renderer import resolve_config
+
+    mesh = tmp_path / "ball.obj"
+    mesh.write_text("mtllib ball.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (tmp_path / "ball.mtl").write_text("newmtl a\nKd 1 0 0\n")
+    base = Spec(label="toon", style="toon", presets=[], sets={}, options={}, config_hash="c", size=(8, 8),
+                sidecar=True)
+    specs = [base, replace(base, style="hatching"), replace(base, style="no-such-style")]
+    plan = Plan(source="m.toml", base=tmp_path, root=tmp_path, items=[], specs=specs, jobs=["j"])
+    inputs = resume._Inputs(plan)
+    first = inputs.get(0, str(mesh))
+    style, config, _ = resolve_config("toon", [], {}, {}, ())
+    assert first == inputs_fingerprint(style, config, str(mesh), registry(()).get)
+    assert inputs.get(0, str(mesh)) == first
+    assert inputs.get(1, str(mesh)) not in (None, first)
+    assert inputs.get(2, str(mesh)) is None
+    (tmp_path / "ball.mtl").write_text("newmtl a\nKd 0 1 0\n")
+    assert inputs.get(0, str(mesh)) == first                  # one batch hashes each mesh's files once
+    assert resume._Inputs(plan).get(0, str(mesh)) != first    # the next one sees the edit
+
+
+def test_mesh_hashes_are_remembered_and_a_missing_mesh_has_none(tmp_path):
+    mesh = tmp_path / "m.obj"
+    mesh.write_text("v 0 0 0\n")
+    hashes = resume._MeshHashes()
+    first = _sha(mesh)
+    assert hashes.get(str(mesh)) == first
+    mesh.write_text("v 1 1 1\n")
+    assert hashes.get(str(mesh)) == first                     # hashed once per batch
+    assert hashes.get(str(tmp_path / "gone.obj")) is None
+
+
+def test_a_record_reached_through_a_link_is_not_trusted(done, tmp_path):
+    """Records have fixed names in the output folder: one that is a symbolic link (to a
+    record that would match) is not read, so the frame renders again."""
+    item, spec, _ = done
+    rec = resume.record_path(item.output, spec.sidecar)
+    elsewhere = tmp_path / "elsewhere.json"
+    rec.rename(elsewhere)
+    rec.symlink_to(elsewhere)
+    assert not resume.item_done(item, spec)
+
+
+def test_completed_items_compares_each_items_real_inputs(done):
+    """Through the inputs fingerprint ``completed_items`` computes itself: a record with
+    the right one is done, one with a stale one is not, per item and per spec."""
+    from nprcli.inputs import inputs_fingerprint
+    from nprcli.registry import registry
+    from nprcli.renderer import resolve_config
+
+    item, spec, write = done
+    style, config, _ = resolve_config("toon", [], {}, {}, ())
+    fp = inputs_fingerprint(style, config, item.mesh, registry(()).get)
+    plan = Plan(source="m.toml", base=Path("."), root=Path("."), items=[item], specs=[spec], jobs=["j"])
+    write(inputs_sha256=fp)
+    assert resume.completed_items(plan, [item]) == {0}
+    write(inputs_sha256="i" * 64)
+    assert resume.completed_items(plan, [item]) == set()
+    write(inputs_sha256=fp)
+    other = replace(spec, style="hatching")
+    plan2 = Plan(source="m.toml", base=Path("."), root=Path("."), items=[item], specs=[other, spec], jobs=["j"])
+    assert resume.completed_items(plan2, [replace(item, spec=1)]) == {0}
+    assert resume.completed_items(plan2, [replace(item, spec=0)]) == set()
