@@ -34,23 +34,27 @@ def _gl_problem() -> str | None:
 _GL_PROBLEM: str | None = None
 
 
-def pytest_collection_modifyitems(config, items):
+@pytest.fixture(autouse=True)
+def _gl_or_skip(request):
     """Tests that render (marked ``gl``, or using the ``engine`` fixture) are skipped
-    with the `npr doctor` hint on a machine where no OpenGL context can be made."""
-    gl_items = [it for it in items if it.get_closest_marker("gl") or "engine" in getattr(it, "fixturenames", ())]
-    if not gl_items:
-        return
-    problem = _gl_problem()
-    if problem:
-        skip = pytest.mark.skip(reason=f"no OpenGL context ({problem}); run `npr doctor` for what to install")
-        for it in gl_items:
-            it.add_marker(skip)
+    with the `npr doctor` hint on a machine where no OpenGL context can be made.  Asked
+    when such a test starts, not while collecting: a process that only collected (a
+    forking test runner's server) holds no GL context, which would not survive a fork."""
+    node = request.node
+    if node.get_closest_marker("gl") or "engine" in getattr(node, "fixturenames", ()):
+        problem = _gl_problem()
+        if problem:
+            pytest.skip(f"no OpenGL context ({problem}); run `npr doctor` for what to install")
 
 
 @pytest.fixture(scope="session")
 def engine():
     """The process-wide engine (one GL context, reused by every test)."""
     from nprcli.core.engine import Engine
+
+    problem = _gl_problem()
+    if problem:
+        pytest.skip(f"no OpenGL context ({problem}); run `npr doctor` for what to install")
 
     return Engine.get()
 

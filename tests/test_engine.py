@@ -81,11 +81,7 @@ STYLES = ["shaded", "toon", "gooch", "hatching", "stipple", "charcoal", "dither"
           "painterly", "lines", "suggestive"]
 
 
-@pytest.mark.slow
-def test_every_style_draws_the_same_with_its_passes_as_compute_shaders(engine, monkeypatch):
-    """Forced on here (a software rasteriser runs fragments faster, so compute is off by
-    default on it): each image-space pass that can runs as its compute twin, and every
-    style's frame, a scan-like blob and a creased part, is the very same."""
+def _compute_meshes():
     import trimesh
 
     from nprcli.mesh import from_trimesh
@@ -95,18 +91,34 @@ def test_every_style_draws_the_same_with_its_passes_as_compute_shaders(engine, m
     cyl = trimesh.creation.cylinder(radius=0.3, height=0.6, sections=32)
     cyl.apply_translation((0.3, 0.0, 0.55))
     part = trimesh.util.concatenate([trimesh.creation.box(extents=(1.6, 1.0, 0.5)), cyl])
-    meshes = [from_trimesh(blob, name="blob"), from_trimesh(part, name="part")]
-    for mesh in meshes:
-        for style in STYLES:
-            r = Renderer(mesh, style, size=(80, 72))
-            eng = r.engine
-            monkeypatch.setattr(eng, "compute_passes", False)
-            plain = r.render_array(azimuth=35)
-            monkeypatch.setattr(eng, "compute_passes", True)
-            computed = r.render_array(azimuth=35)
-            assert np.array_equal(plain, computed), (mesh.name, style)
-    used = [k for k, t in eng.twins.items() if t is not None]
-    assert len(used) >= 15 and len(used) >= 0.7 * len(eng.twins)   # most image-space programs have one
+    return [from_trimesh(blob, name="blob"), from_trimesh(part, name="part")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("style", STYLES)
+def test_every_style_draws_the_same_with_its_passes_as_compute_shaders(engine, monkeypatch, style):
+    """Forced on here (a software rasteriser runs fragments faster, so compute is off by
+    default on it): each image-space pass that can runs as its compute twin, and the
+    style's frame of a scan-like blob and of a creased part is the very same (and not blank)."""
+    for mesh in _compute_meshes():
+        r = Renderer(mesh, style, size=(80, 72))
+        eng = r.engine
+        monkeypatch.setattr(eng, "compute_passes", False)
+        plain = r.render_array(azimuth=35)
+        monkeypatch.setattr(eng, "compute_passes", True)
+        computed = r.render_array(azimuth=35)
+        assert np.array_equal(plain, computed), (mesh.name, style)
+        assert plain[..., :3].reshape(-1, 3).std(axis=0).max() > 8, (mesh.name, style)     # a picture, not blank
+
+
+@pytest.mark.slow
+def test_most_image_space_programs_have_a_compute_twin(engine, monkeypatch):
+    monkeypatch.setattr(engine, "compute_passes", True)
+    mesh = _compute_meshes()[1]
+    for style in STYLES:
+        Renderer(mesh, style, size=(24, 24)).render_array(azimuth=35)
+    used = [k for k, t in engine.twins.items() if t is not None]
+    assert len(used) >= 15 and len(used) >= 0.7 * len(engine.twins)   # most image-space programs have one
 
 
 def test_compute_twins_only_of_passes_that_can_run_so(tmp_path, monkeypatch):
