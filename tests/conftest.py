@@ -96,6 +96,16 @@ def rgba(img) -> np.ndarray:
     return np.asarray(img.convert("RGBA"))
 
 
+def alpha_mask(img) -> np.ndarray:
+    """The drawn pixels of a render on a transparent background (alpha above 0)."""
+    return rgba(img)[..., 3] > 0
+
+
+def darkness(img) -> np.ndarray:
+    """Per pixel, 0 for white paper to 1 for black ink (mean of RGB; uint8 arrays)."""
+    return 1.0 - np.asarray(img)[..., :3].mean(axis=-1) / 255.0
+
+
 def analytic_sphere_radius_px(camera) -> float:
     """Projected radius in pixels of the unit sphere seen by a perspective camera."""
     import math

@@ -5,15 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import darkness
 from scipy import ndimage
 from styles_helpers import binned, sphere_ndotl, sphere_render
 
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
-
-
-def darkness(img):
-    return 1.0 - img[..., :3].mean(axis=-1) / 255.0
 
 
 @pytest.mark.parametrize("style", ["hatching", "stipple"])

@@ -6,14 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import alpha_mask
 
 from nprcli.camera import axis_vector
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
-
-
-def _mask(img) -> np.ndarray:
-    return np.asarray(img.convert("RGBA"))[..., 3] > 0
 
 
 def _marked(up: str, front: str) -> trimesh.Trimesh:
@@ -34,7 +31,7 @@ def test_the_models_right_is_the_images_right_and_its_up_the_top(engine, up, fro
     m = from_trimesh(_marked(up, front), name="marked")
     r = Renderer(m, "shaded", size=(96, 96), ssaa=1, background="transparent", up=up, front=front,
                  azimuth=0.0, elevation=0.0, projection="orthographic")
-    a = _mask(r.render())
+    a = alpha_mask(r.render())
     ys, xs = np.nonzero(a)
     # the arm is thin: the rightmost columns hold little ink, the leftmost (the cube) much
     left, right = a[:, xs.min():xs.min() + 4].sum(), a[:, xs.max() - 3:xs.max() + 1].sum()
@@ -59,7 +56,7 @@ def test_an_asymmetric_part_is_centred_and_fills_the_margin(engine, projection, 
     size, margin = 120, 0.2
     r = Renderer(m, "shaded", size=(size, size), ssaa=1, background="transparent", projection=projection,
                  margin=margin, azimuth=azimuth, elevation=20.0, up="y")
-    mask = _mask(r.render())
+    mask = alpha_mask(r.render())
     ys, xs = np.nonzero(mask)
     w, h = xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
     assert abs(max(w, h) - (1 - margin) * size) <= 2, (w, h)

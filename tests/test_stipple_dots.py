@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import darkness
 from scipy import ndimage, stats
 from scipy.spatial import cKDTree
 from styles_helpers import LIGHT, sphere_ndotl
@@ -16,10 +17,6 @@ from nprcli.renderer import Renderer
 SIZE = 512
 DOT = 5.0                                   # the style's default dot_size (1024-px pixels)
 DOT_AREA = np.pi * (0.5 * DOT * SIZE / 1024) ** 2   # expected dot area, output pixels
-
-
-def darkness(img):
-    return 1.0 - img[..., :3].mean(axis=-1) / 255.0
 
 
 def _renderer(mesh, **kw):

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 from cliutil import run
+from conftest import alpha_mask
 from PIL import Image
 
 from nprcli.camera import AXES, axis_vector
@@ -16,10 +17,6 @@ from nprcli.renderer import Renderer
 from nprcli.views import auto_azimuth
 
 TINY = ["--size", "96x96", "--ssaa", "1", "--background", "transparent", "--style", "shaded"]
-
-
-def mask_of(img) -> np.ndarray:
-    return np.asarray(img.convert("RGBA"))[..., 3] > 0
 
 
 def extent(mask: np.ndarray) -> tuple[int, int]:
@@ -61,7 +58,7 @@ def test_auto_up_follows_the_file_format(tmp_path, engine, suffix, axis, up):
     out = tmp_path / "post.png"
     res = run(["render", str(path), "-o", str(out), *TINY, "--elevation", "0"])
     assert res.exit_code == 0, res.output
-    w, h = extent(mask_of(Image.open(out)))
+    w, h = extent(alpha_mask(Image.open(out)))
     assert h > 3 * w, (w, h)                       # the tallest extent is vertical in the image
     meta = json.loads((tmp_path / "post.png.json").read_text())
     assert meta["camera"]["up"] == up and meta["config"]["camera"]["up"] == "auto"
@@ -83,7 +80,7 @@ def test_every_up_value_turns_the_marked_end_to_the_top(engine, up):
     m = from_trimesh(marked_column(up), name=f"column{up}")
     r = Renderer(m, "shaded", size=(96, 96), ssaa=1, background="transparent", up=up, elevation=0.0,
                  azimuth=30.0, projection="orthographic")
-    a = mask_of(r.render())
+    a = alpha_mask(r.render())
     w, h = extent(a)
     assert h > 1.5 * w
     rows = np.nonzero(a.any(axis=1))[0]
@@ -101,7 +98,7 @@ def test_front_faces_azimuth_zero(engine, up, front):
     m = from_trimesh(trimesh.util.concatenate([body, nose]), name="nosed")
     r = Renderer(m, "shaded", size=(96, 96), ssaa=1, background="transparent", up=up, front=front,
                  elevation=0.0, projection="orthographic")
-    a = mask_of(r.render(azimuth=90.0))
+    a = alpha_mask(r.render(azimuth=90.0))
     cols = np.nonzero(a.any(axis=0))[0]
     left, right = a[:, cols[:4]].sum(), a[:, cols[-4:]].sum()
     assert left < right / 2, (left, right)         # the thin nose is on the left, the body's side on the right
@@ -158,7 +155,7 @@ def test_single_view_fits_the_silhouette_with_the_margin(engine, projection):
     for margin in (0.1, 0.3):
         r = Renderer(m, "shaded", size=(120, 120), ssaa=1, background="transparent", projection=projection,
                      margin=margin, azimuth=20.0)
-        a = mask_of(r.render())
+        a = alpha_mask(r.render())
         w, h = extent(a)
         assert abs(w - (1 - margin) * 120) <= 2, (margin, w)      # the long side spans 1 - margin
         ys, xs = np.nonzero(a)
@@ -172,7 +169,7 @@ def test_lines_follow_the_raster_under_a_lens_shift(engine):
     opts = dict(size=(128, 128), ssaa=1, azimuth=35.0)
     shaded = Renderer(m, "shaded", background="transparent", **opts)
     assert max(abs(s) for s in shaded.camera().shift) > 0.02    # off-centre: the shift matters here
-    mask = mask_of(shaded.render())
+    mask = alpha_mask(shaded.render())
     lines = np.asarray(Renderer(m, "lines", **opts).render().convert("L")) < 128
     from scipy.ndimage import binary_dilation, binary_erosion
 
@@ -189,10 +186,10 @@ def test_auto_azimuth_shows_nearly_the_largest_silhouette(engine):
     m = from_trimesh(L_part(), name="L")
     kw = dict(size=(128, 128), ssaa=1, background="transparent", projection="orthographic")
     fixed = Renderer(m, "shaded", set=["camera.fit=turn"], **kw)   # one scale at every azimuth
-    areas = {az: mask_of(fixed.render(azimuth=az)).sum() for az in range(0, 360, 10)}
+    areas = {az: alpha_mask(fixed.render(azimuth=az)).sum() for az in range(0, 360, 10)}
     auto = Renderer(m, "shaded", **kw).camera()
     assert auto.notes["azimuth"]["auto"] is True
-    chosen = mask_of(fixed.render(azimuth=auto.azimuth)).sum()
+    chosen = alpha_mask(fixed.render(azimuth=auto.azimuth)).sum()
     assert chosen >= 0.95 * max(areas.values()), (auto.azimuth, chosen, max(areas.values()))
     assert chosen > 1.2 * min(areas.values())      # not an end-on view of an arm
 
