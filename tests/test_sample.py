@@ -84,3 +84,52 @@ def test_the_sample_renders_the_knot_with_holes_through_it(engine):
     inner = [i for i in range(1, n + 1) if not (np.any(holes[0] == i) or np.any(holes[-1] == i)
                                                or np.any(holes[:, 0] == i) or np.any(holes[:, -1] == i))]
     assert len(inner) >= 2, n                                  # the loops' openings
+
+
+def _parts():
+    m = sample_mesh()
+    v = m.vertices * m.scale + m.center
+    return m, {name: v[np.unique(m.faces[m.face_object == i])] for i, name in enumerate(m.objects, start=1)}
+
+
+def test_the_knot_is_posed_rigidly():
+    """The pose turns and tilts the knot, it does not shear or stretch it: a rotation, and
+    the sample's knot has the very shape torus_knot makes."""
+    pose = knot_pose()
+    assert np.allclose(pose @ pose.T, np.eye(3)) and np.linalg.det(pose) == pytest.approx(1.0)
+    made = np.unique(np.round(torus_knot()[0], 9), axis=0)         # the seams' copies welded, as the mesh is
+    _, parts = _parts()
+    knot = parts["knot"]
+
+    def spread(v):   # the cloud's extent along its principal axes: the same for any rotation of it
+        return np.linalg.svd(v - v.mean(axis=0), compute_uv=False)
+
+    assert len(knot) == len(made) and np.allclose(spread(knot), spread(made), rtol=1e-6)
+
+
+def test_three_parts_in_three_materials():
+    """A knot on a stepped plinth of boxes, each part its own opaque material, colours apart."""
+    m, parts = _parts()
+    assert m.objects == ["knot", "plinth", "step"]
+    assert [mat.name for mat in m.materials] == ["knot", "plinth", "step"]
+    colours = np.array([mat.base_color for mat in m.materials])
+    assert ((colours >= 0) & (colours <= 1)).all() and (colours[:, 3] == 1).all()
+    assert min(np.abs(colours[i, :3] - colours[j, :3]).max() for i, j in [(0, 1), (0, 2), (1, 2)]) > 0.1
+    assert np.unique(m.face_material).tolist() == [1, 2, 3]
+
+
+def test_the_plinth_steps_up_centred_under_the_knot():
+    """The step stands on the plinth (its bottom is the plinth's top), narrower on both
+    axes, both centred on the origin; the plinth is a slab wider than it is thick."""
+    _, parts = _parts()
+    lo_p, hi_p = parts["plinth"].min(axis=0), parts["plinth"].max(axis=0)
+    lo_s, hi_s = parts["step"].min(axis=0), parts["step"].max(axis=0)
+    for lo, hi in ((lo_p, hi_p), (lo_s, hi_s)):
+        assert len(np.unique(np.round(np.c_[lo, hi], 9))) == 6      # a box with six distinct faces
+        assert np.allclose(lo[[0, 2]], -hi[[0, 2]])                   # centred in x and z
+    assert lo_s[1] == pytest.approx(hi_p[1]) and hi_s[1] == pytest.approx(STEP_TOP) and hi_p[1] < STEP_TOP
+    assert (hi_s[[0, 2]] < hi_p[[0, 2]]).all()                       # a step up, narrower than the plinth
+    thick = hi_p[1] - lo_p[1]
+    assert 0 < thick < 0.2 * (hi_p[0] - lo_p[0])
+    knot = parts["knot"]
+    assert (np.abs(knot[:, [0, 2]]).max(axis=0) < hi_p[[0, 2]] + 0.3).all()   # the plinth is under the knot
