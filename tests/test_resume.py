@@ -251,3 +251,53 @@ def test_completed_items_compares_each_items_real_inputs(done):
     plan2 = Plan(source="m.toml", base=Path("."), root=Path("."), items=[item], specs=[other, spec], jobs=["j"])
     assert resume.completed_items(plan2, [replace(item, spec=1)]) == {0}
     assert resume.completed_items(plan2, [replace(item, spec=0)]) == set()
+
+
+@pytest.mark.parametrize("how", ["sets", "options", "preset"])
+def test_a_texture_named_by_a_set_an_option_or_a_preset_is_an_input(tmp_path, how):
+    """The image ``render.texture`` names is one of the frame's inputs however the
+    configuration names it: editing it makes the fingerprint (so the frame) another."""
+    from PIL import Image
+
+    mesh = tmp_path / "ball.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    tex = tmp_path / "paper.png"
+    Image.new("RGB", (4, 4), (200, 10, 10)).save(tex)
+    base = Spec(label="toon", style="toon", presets=[], sets={}, options={}, config_hash="c", size=(8, 8),
+                sidecar=True)
+    if how == "sets":
+        spec = replace(base, sets={"render": {"texture": str(tex)}})
+    elif how == "options":
+        spec = replace(base, options={"texture": str(tex)})
+    else:
+        preset = tmp_path / "paper.toml"
+        preset.write_text(f'[render]\ntexture = "{tex}"\n')
+        spec = replace(base, presets=[str(preset)])
+    plan = Plan(source="m.toml", base=tmp_path, root=tmp_path, items=[], specs=[base, spec], jobs=["j"])
+    plain, textured = resume._Inputs(plan).get(0, str(mesh)), resume._Inputs(plan).get(1, str(mesh))
+    assert None not in (plain, textured) and plain != textured
+    Image.new("RGB", (4, 4), (10, 200, 10)).save(tex)
+    assert resume._Inputs(plan).get(1, str(mesh)) not in (None, textured)
+
+
+def test_a_style_found_on_the_style_path_is_fingerprinted_with_its_files(tmp_path):
+    import shutil
+
+    from nprcli.paths import styles_dir
+
+    mesh = tmp_path / "ball.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    shutil.copytree(styles_dir() / "toon", tmp_path / "mine" / "mytoon")
+    spec = Spec(label="mytoon", style="mytoon", presets=[], sets={}, options={}, config_hash="c", size=(8, 8),
+                sidecar=True)
+    plan = Plan(source="m.toml", base=tmp_path, root=tmp_path, items=[], specs=[spec], jobs=["j"],
+                style_path=(str(tmp_path / "mine"),))
+    # and so is the style a painterly spec paints from (its params.reference), found there too
+    painterly = replace(spec, label="painterly", style="painterly", sets={"params": {"reference": "mytoon"}})
+    plan = replace(plan, specs=[spec, painterly])
+    first = [resume._Inputs(plan).get(k, str(mesh)) for k in (0, 1)]
+    assert None not in first
+    toml = tmp_path / "mine" / "mytoon" / "style.toml"
+    toml.write_text(toml.read_text() + "\n# edited\n")
+    again = [resume._Inputs(plan).get(k, str(mesh)) for k in (0, 1)]
+    assert None not in again and again[0] != first[0] and again[1] != first[1]
