@@ -133,3 +133,85 @@ def test_the_plinth_steps_up_centred_under_the_knot():
     assert 0 < thick < 0.2 * (hi_p[0] - lo_p[0])
     knot = parts["knot"]
     assert (np.abs(knot[:, [0, 2]]).max(axis=0) < hi_p[[0, 2]] + 0.3).all()   # the plinth is under the knot
+
+
+def test_the_tube_is_a_closed_surface_wound_outwards():
+    """Welded at its seams, the tube is watertight, its faces wound one way, outwards (a
+    positive volume), and its volume is the tube's: its length times a ring's area (Pappus)."""
+    import trimesh
+
+    samples, sides = 240, 12
+    verts, faces, _ = torus_knot(samples=samples, sides=sides)
+    assert len(faces) == 2 * samples * sides and faces.min() == 0 and faces.max() == len(verts) - 1
+    tm = trimesh.Trimesh(verts, faces, process=True)              # merges the seams' copies
+    assert len(tm.vertices) == samples * sides
+    assert tm.is_watertight and tm.is_winding_consistent
+    length = np.linalg.norm(np.diff(_centre_curve(verts, samples, sides), axis=0, append=verts[:1]), axis=1).sum()
+    polygon = sides / 2 * np.sin(2 * np.pi / sides) * 0.28**2           # a ring's area
+    assert tm.volume == pytest.approx(length * polygon, rel=0.03)
+
+
+def test_rings_are_round_square_on_to_the_tube_and_untwisted():
+    """Each ring stands square on to the curve (its points in the plane normal to the
+    tangent), and side j of one ring runs to side j of the next along the tube, with no
+    twist jump at the seam: every lengthwise edge is about as long as the others."""
+    samples, sides = 240, 12
+    verts, _, _ = torus_knot(samples=samples, sides=sides)
+    grid = verts.reshape(samples + 1, sides + 1, 3)
+    c = grid[:-1, :-1].mean(axis=1)
+    tang = np.roll(c, -1, axis=0) - np.roll(c, 1, axis=0)
+    tang /= np.linalg.norm(tang, axis=1, keepdims=True)
+    offsets = grid[:-1, :-1] - c[:, None, :]
+    assert np.abs(np.einsum("sjk,sk->sj", offsets, tang)).max() < 0.01 * 0.28
+    along = np.linalg.norm(np.diff(grid[:, :-1], axis=0), axis=2)          # (samples, sides), seam included
+    centre_step = np.linalg.norm(np.diff(np.vstack([c, c[:1]]), axis=0), axis=1)
+    # on a curved tube the outside edges are longer than the inside ones, never more than the
+    # tube's radius of curvature allows; a twist adds a sideways part that this bound leaves out
+    assert (along < centre_step[:, None] * 1.9).all()
+    assert np.allclose(grid[-1], grid[0]) and np.allclose(grid[:, -1], grid[:, 0])   # the seams, duplicated
+
+
+def test_u_is_the_arc_length_along_the_tube_in_circumferences():
+    samples, sides = 240, 12
+    verts, _, uvs = torus_knot(samples=samples, sides=sides)
+    c = _centre_curve(verts, samples, sides)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(np.vstack([c, c[:1]]), axis=0), axis=1))])
+    u = uvs.reshape(samples + 1, sides + 1, 2)[:, 0, 0]
+    assert np.allclose(u, arc / (2 * np.pi * 0.28), rtol=0, atol=1e-9)
+
+
+def test_the_knot_has_the_handedness_of_the_pictures():
+    """A trefoil and its mirror image are different knots: the sample's is the one the
+    README's pictures show (its writhe, the Gauss linking integral of the curve with itself,
+    is negative; the mirror's is positive)."""
+    samples = 240
+    verts, _, _ = torus_knot(samples=samples, sides=12)
+    c = _centre_curve(verts, samples, 12)
+    d = np.roll(c, -1, axis=0) - c
+    m = c + 0.5 * d
+    r = m[:, None, :] - m[None, :, :]
+    dist = np.linalg.norm(r, axis=2)
+    np.fill_diagonal(dist, np.inf)
+    writhe = np.einsum("ijk,ijk->ij", np.cross(d[:, None, :], d[None, :, :]), r) / dist**3
+    writhe = writhe.sum() / (4 * np.pi)
+    assert writhe < -2.0
+
+
+def test_the_closing_twist_is_spread_evenly_with_no_jump_at_the_seam():
+    """The frame turns about the tube by the same small angle at every step, the step
+    across the seam too (a twist left at the seam shows as a kink in hatching along v)."""
+    samples = 240
+    verts, _, _ = torus_knot(samples=samples, sides=12)
+    grid = verts.reshape(samples + 1, 13, 3)[:, :-1]
+    c = grid[:-1].mean(axis=1)
+    tang = np.roll(c, -1, axis=0) - np.roll(c, 1, axis=0)
+    tang /= np.linalg.norm(tang, axis=1, keepdims=True)
+    tang, c = np.vstack([tang, tang[:1]]), np.vstack([c, c[:1]])
+    side = grid[:, 0] - c                                       # side 0 of each ring, from its centre
+    steps = []
+    for i in range(samples):
+        t = tang[i + 1]
+        p = side[i] - (side[i] @ t) * t                         # carried to the next ring's plane
+        steps.append(np.degrees(np.arctan2(np.cross(p, side[i + 1]) @ t, p @ side[i + 1])))
+    steps = np.array(steps)
+    assert np.abs(steps - np.median(steps)).max() < 0.4 and np.abs(steps).max() < 3.0
