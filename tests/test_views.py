@@ -282,3 +282,44 @@ def test_auto_azimuth_shows_a_parts_detailed_face_over_its_flat_back():
         az, info = auto_azimuth(m, "y", None, 20.0)
         seen = 0.0 if sign > 0 else 180.0              # azimuth 0 looks at the +z face
         assert _around(az, seen) < 90.0, (sign, az, info)
+
+
+def _reference_face_buffer(xy, depth, faces, res):
+    """Pixel by pixel: the nearest triangle containing the pixel's centre, -1 for none."""
+    out = np.full(res * res, -1)
+    best = np.full(res * res, np.inf)
+    cy, cx = np.mgrid[0:res, 0:res] + 0.5
+    p = np.stack([cx.ravel(), cy.ravel()], axis=1)
+    for f, (i, j, k) in enumerate(faces):
+        a, b, c = xy[i], xy[j], xy[k]
+        m = np.array([[a[0] - c[0], b[0] - c[0]], [a[1] - c[1], b[1] - c[1]]])
+        if abs(np.linalg.det(m)) < 1e-12:
+            continue
+        l0, l1 = np.linalg.solve(m, (p - c).T)
+        inside = (l0 >= 0) & (l1 >= 0) & (l0 + l1 <= 1)
+        z = l0 * depth[i] + l1 * depth[j] + (1 - l0 - l1) * depth[k]
+        take = inside & (z < best)
+        best[take], out[take] = z[take], f
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_face_buffer_is_the_nearest_triangle_over_each_pixel_centre(seed):
+    """The auto view's raster, against a brute-force one: large and tiny triangles, thin
+    one-row slivers, triangles reaching past every edge of the image, overlapping ones."""
+    from nprcli.views import face_buffer
+
+    rng = np.random.default_rng(seed)
+    res = 24
+    big = rng.uniform(-8, res + 8, (30, 3, 2))                   # past the edges too
+    small = rng.uniform(0, res, (40, 1, 2)) + rng.uniform(-1.2, 1.2, (40, 3, 2))   # under a pixel or two
+    flat = rng.uniform(0, res, (20, 1, 2)) + np.stack([rng.uniform(-9, 9, (20, 3)),
+                                                      rng.uniform(-0.6, 0.6, (20, 3))], axis=-1)
+    tris = np.concatenate([big, small, flat])
+    xy = tris.reshape(-1, 2)
+    depth = rng.uniform(0, 1, len(xy))
+    faces = np.arange(len(xy)).reshape(-1, 3)
+    got = face_buffer(xy, depth, faces, res)
+    want = _reference_face_buffer(xy, depth, faces, res)
+    assert got.shape == (res * res,) and (want >= 0).mean() > 0.5 and (want < 0).any()
+    assert (got == want).mean() > 0.999, np.flatnonzero(got != want)
