@@ -427,3 +427,21 @@ def test_svg_and_png_get_the_usual_permissions(tmp_path, engine):
         for f in (tmp_path / name, tmp_path / (name + ".json")):
             assert f.stat().st_mode & 0o777 == FILE_MODE, f
     assert b"<svg" in (tmp_path / "l.svg").read_bytes()[:200]
+
+
+def test_turntable_takes_the_output_folder_lock(tmp_path, engine):
+    """`npr turntable` locks its frames' folder as `render` and `batch` do: one held by
+    another run is refused (after a short wait), nothing written; free again, it renders."""
+    from nprcli.locks import LOCK_NAME, FolderLock
+
+    out = tmp_path / "spin"
+    args = ["turntable", "--style", "toon", *TINY, "-n", "2", "-o", str(out), "-q"]
+    with FolderLock(out, purpose="npr batch"):
+        res = run(args)
+        assert res.exit_code == 2, res.output
+        err = one_error_line(res)
+        assert f"output folder {out} is in use by pid {os.getpid()}" in err and "npr batch" in err, err
+        assert sorted(files_under(out)) == [LOCK_NAME]
+    res = run(args)
+    assert res.exit_code == 0, res.output
+    assert len(list(out.glob("*.png"))) == 2 and not (out / LOCK_NAME).exists()
