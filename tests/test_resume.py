@@ -301,3 +301,41 @@ def test_a_style_found_on_the_style_path_is_fingerprinted_with_its_files(tmp_pat
     toml.write_text(toml.read_text() + "\n# edited\n")
     again = [resume._Inputs(plan).get(k, str(mesh)) for k in (0, 1)]
     assert None not in again and again[0] != first[0] and again[1] != first[1]
+
+
+def test_config_hash_takes_numpy_values_and_paths():
+    """A resolved configuration may hold numpy numbers and arrays, sets and paths: they hash
+    as the plain values they are."""
+    import numpy as np
+
+    class C:
+        def __init__(self, d):
+            self.d = d
+
+        def as_dict(self):
+            return self.d
+
+    plain = resume.config_hash(C({"render": {"size": [64, 48], "seed": 3, "texture": "/t.png"}}))
+    numpy = resume.config_hash(C({"render": {"size": np.array([64, 48]), "seed": np.int64(3),
+                                             "texture": Path("/t.png")}}))
+    assert numpy == plain
+
+
+def test_a_record_from_before_random_views_has_zoom_one(done):
+    """Records written before the zoom was recorded describe an unzoomed view."""
+    item, spec, write = done
+    full = json.loads(resume.record_path(item.output, spec.sidecar).read_text())
+    del full[resume.RECORD_KEY]["zoom"]
+    resume.record_path(item.output, spec.sidecar).write_text(json.dumps(full))
+    assert resume.item_done(item, spec)
+    assert not resume.item_done(replace(item, zoom=1.5), spec)
+
+
+def test_clean_partials_goes_on_past_a_folder_that_is_gone(done, tmp_path):
+    item, spec, _ = done
+    out = Path(item.output)
+    gone = replace(item, id=1, output=str(tmp_path / "gone" / "frame_0000.png"))
+    plan = Plan(source="m.toml", base=tmp_path, root=tmp_path, items=[gone, item], specs=[spec], jobs=["j"])
+    part = out.parent / f".{out.name}.abcd1234.part"
+    part.write_bytes(b"half")
+    assert resume.clean_partials(plan, [gone, item]) == 1 and not part.exists()
