@@ -323,3 +323,25 @@ def test_face_buffer_is_the_nearest_triangle_over_each_pixel_centre(seed):
     want = _reference_face_buffer(xy, depth, faces, res)
     assert got.shape == (res * res,) and (want >= 0).mean() > 0.5 and (want < 0).any()
     assert (got == want).mean() > 0.999, np.flatnonzero(got != want)
+
+
+@pytest.mark.parametrize("given_normals", [False, True])
+def test_side_scores_measure_silhouette_and_visible_surface(given_normals):
+    """Of a 1.0 x 0.6 x 0.4 box (x, y, z), seen level: straight on, a silhouette of
+    1.0 x 0.6 and that much surface; from 90 degrees, 0.4 x 0.6 (and so on round the back); from 45 degrees, the
+    silhouette of the diagonal and the front and side faces' areas together.  With
+    ``front="x"`` the box is turned, so its end is what azimuth 0 shows."""
+    from nprcli.views import side_scores
+
+    box = trimesh.creation.box(extents=(1.0, 0.6, 0.4))
+    normals = box.face_normals if given_normals else None
+    az = [0.0, 45.0, 90.0, 180.0, 270.0]
+    scores = side_scores(box.vertices, box.faces, normals, "y", "z", 0.0, az, res=256)
+    (a0, s0), (a45, s45), (a90, s90) = scores[:3]
+    assert np.allclose(scores[3:], scores[[0, 2]], rtol=0.02)          # the back and the other end alike
+    assert a0 == pytest.approx(0.6, rel=0.03) and s0 == pytest.approx(0.6, rel=0.03)
+    assert a90 == pytest.approx(0.24, rel=0.03) and s90 == pytest.approx(0.24, rel=0.03)
+    assert a45 == pytest.approx((1.0 + 0.4) / np.sqrt(2) * 0.6, rel=0.03)
+    assert s45 == pytest.approx(0.6 + 0.24, rel=0.03)
+    (t0, _), = side_scores(box.vertices, box.faces, normals, "y", "x", 0.0, [0.0], res=256)
+    assert t0 == pytest.approx(0.24, rel=0.03)
