@@ -215,3 +215,21 @@ def test_the_closing_twist_is_spread_evenly_with_no_jump_at_the_seam():
         steps.append(np.degrees(np.arctan2(np.cross(p, side[i + 1]) @ t, p @ side[i + 1])))
     steps = np.array(steps)
     assert np.abs(steps - np.median(steps)).max() < 0.4 and np.abs(steps).max() < 3.0
+
+
+def test_the_knot_has_its_uvs_and_the_boxes_none():
+    m = sample_mesh()
+    assert m.name == "sample" and m.has_uv
+    obj, has_uv = m.r_ids[:, 0].astype(int), m.r_ids[:, 2]
+    assert (has_uv[obj == 1] == 1).all() and (has_uv[obj != 1] == 0).all()
+    knot_uv = m.r_uvs[obj == 1]
+    assert knot_uv[:, 0].max() > 3 and knot_uv[:, 1].min() == 0 and knot_uv[:, 1].max() == pytest.approx(1.0)
+
+
+def test_the_sample_takes_the_crease_settings():
+    """--set render.crease_angle / crease_length reach the sample as any mesh: boxes split
+    their normals at 90-degree edges under an 80-degree crease angle, not under a 100-degree one."""
+    sharp, smooth = sample_mesh(crease_angle=80.0), sample_mesh(crease_angle=100.0)
+    assert sharp.crease_angle == 80.0 and smooth.crease_angle == 100.0
+    assert len(smooth.r_positions) < len(sharp.r_positions)
+    assert sample_mesh(crease_length=0.3).crease_length == 0.3
