@@ -345,3 +345,34 @@ def test_side_scores_measure_silhouette_and_visible_surface(given_normals):
     assert s45 == pytest.approx(0.6 + 0.24, rel=0.03)
     (t0, _), = side_scores(box.vertices, box.faces, normals, "y", "x", 0.0, [0.0], res=256)
     assert t0 == pytest.approx(0.24, rel=0.03)
+
+
+def test_preference_peaks_at_three_quarters_either_way_round():
+    """A three-quarter view is liked most, straight on less, the back least; the same
+    either side of the front and for any turn of 360 degrees."""
+    from nprcli.views import PREFERENCE, preference
+
+    knots, values = np.asarray(PREFERENCE[0]), np.asarray(PREFERENCE[1])
+    assert np.allclose(preference(knots), values)
+    d = np.arange(0.0, 181.0, 7.5)
+    assert np.allclose(preference(d), preference(-d)) and np.allclose(preference(d), preference(d + 360.0))
+    assert np.allclose(preference(d), preference(d - 720.0))
+    assert preference(np.array([35.0]))[0] == values.max() and preference(np.array([180.0]))[0] == values.min()
+    assert preference(np.array([0.0]))[0] < preference(np.array([35.0]))[0]
+
+
+def test_best_azimuth_reports_the_scores_of_the_side_it_chose():
+    from nprcli.views import CANDIDATES, best_azimuth, side_scores
+
+    part = L_part()
+    az, info = best_azimuth(part.vertices * 0.4, part.faces, None, "y", "z", 20.0)
+    scores = side_scores(part.vertices * 0.4, part.faces, None, "y", "z", 20.0)
+    k = CANDIDATES.index(az)
+    assert info["candidates"] == len(CANDIDATES)
+    assert info["silhouette_area"] == round(float(scores[k, 0]), 5) > 0
+    assert info["largest_silhouette_area"] == round(float(scores[:, 0].max()), 5) >= info["silhouette_area"]
+    assert info["visible_surface"] == round(float(scores[k, 1]), 5) > 0
+    assert 0 < info["score"] <= 1.0
+    # where the model faces shifts the choice with it
+    turned, _ = best_azimuth(part.vertices * 0.4, part.faces, None, "y", "z", 20.0, front_azimuth=180.0)
+    assert turned != az
