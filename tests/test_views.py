@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from cliutil import run
+from conftest import alpha_mask
 from PIL import Image
-from test_cli import run
 
 from nprcli.camera import AXES, axis_vector
 from nprcli.mesh import from_trimesh
@@ -16,10 +17,6 @@ from nprcli.renderer import Renderer
 from nprcli.views import auto_azimuth
 
 TINY = ["--size", "96x96", "--ssaa", "1", "--background", "transparent", "--style", "shaded"]
-
-
-def mask_of(img) -> np.ndarray:
-    return np.asarray(img.convert("RGBA"))[..., 3] > 0
 
 
 def extent(mask: np.ndarray) -> tuple[int, int]:
@@ -61,7 +58,7 @@ def test_auto_up_follows_the_file_format(tmp_path, engine, suffix, axis, up):
     out = tmp_path / "post.png"
     res = run(["render", str(path), "-o", str(out), *TINY, "--elevation", "0"])
     assert res.exit_code == 0, res.output
-    w, h = extent(mask_of(Image.open(out)))
+    w, h = extent(alpha_mask(Image.open(out)))
     assert h > 3 * w, (w, h)                       # the tallest extent is vertical in the image
     meta = json.loads((tmp_path / "post.png.json").read_text())
     assert meta["camera"]["up"] == up and meta["config"]["camera"]["up"] == "auto"
@@ -83,7 +80,7 @@ def test_every_up_value_turns_the_marked_end_to_the_top(engine, up):
     m = from_trimesh(marked_column(up), name=f"column{up}")
     r = Renderer(m, "shaded", size=(96, 96), ssaa=1, background="transparent", up=up, elevation=0.0,
                  azimuth=30.0, projection="orthographic")
-    a = mask_of(r.render())
+    a = alpha_mask(r.render())
     w, h = extent(a)
     assert h > 1.5 * w
     rows = np.nonzero(a.any(axis=1))[0]
@@ -101,7 +98,7 @@ def test_front_faces_azimuth_zero(engine, up, front):
     m = from_trimesh(trimesh.util.concatenate([body, nose]), name="nosed")
     r = Renderer(m, "shaded", size=(96, 96), ssaa=1, background="transparent", up=up, front=front,
                  elevation=0.0, projection="orthographic")
-    a = mask_of(r.render(azimuth=90.0))
+    a = alpha_mask(r.render(azimuth=90.0))
     cols = np.nonzero(a.any(axis=0))[0]
     left, right = a[:, cols[:4]].sum(), a[:, cols[-4:]].sum()
     assert left < right / 2, (left, right)         # the thin nose is on the left, the body's side on the right
@@ -158,7 +155,7 @@ def test_single_view_fits_the_silhouette_with_the_margin(engine, projection):
     for margin in (0.1, 0.3):
         r = Renderer(m, "shaded", size=(120, 120), ssaa=1, background="transparent", projection=projection,
                      margin=margin, azimuth=20.0)
-        a = mask_of(r.render())
+        a = alpha_mask(r.render())
         w, h = extent(a)
         assert abs(w - (1 - margin) * 120) <= 2, (margin, w)      # the long side spans 1 - margin
         ys, xs = np.nonzero(a)
@@ -172,7 +169,7 @@ def test_lines_follow_the_raster_under_a_lens_shift(engine):
     opts = dict(size=(128, 128), ssaa=1, azimuth=35.0)
     shaded = Renderer(m, "shaded", background="transparent", **opts)
     assert max(abs(s) for s in shaded.camera().shift) > 0.02    # off-centre: the shift matters here
-    mask = mask_of(shaded.render())
+    mask = alpha_mask(shaded.render())
     lines = np.asarray(Renderer(m, "lines", **opts).render().convert("L")) < 128
     from scipy.ndimage import binary_dilation, binary_erosion
 
@@ -189,10 +186,10 @@ def test_auto_azimuth_shows_nearly_the_largest_silhouette(engine):
     m = from_trimesh(L_part(), name="L")
     kw = dict(size=(128, 128), ssaa=1, background="transparent", projection="orthographic")
     fixed = Renderer(m, "shaded", set=["camera.fit=turn"], **kw)   # one scale at every azimuth
-    areas = {az: mask_of(fixed.render(azimuth=az)).sum() for az in range(0, 360, 10)}
+    areas = {az: alpha_mask(fixed.render(azimuth=az)).sum() for az in range(0, 360, 10)}
     auto = Renderer(m, "shaded", **kw).camera()
     assert auto.notes["azimuth"]["auto"] is True
-    chosen = mask_of(fixed.render(azimuth=auto.azimuth)).sum()
+    chosen = alpha_mask(fixed.render(azimuth=auto.azimuth)).sum()
     assert chosen >= 0.95 * max(areas.values()), (auto.azimuth, chosen, max(areas.values()))
     assert chosen > 1.2 * min(areas.values())      # not an end-on view of an arm
 
@@ -285,3 +282,97 @@ def test_auto_azimuth_shows_a_parts_detailed_face_over_its_flat_back():
         az, info = auto_azimuth(m, "y", None, 20.0)
         seen = 0.0 if sign > 0 else 180.0              # azimuth 0 looks at the +z face
         assert _around(az, seen) < 90.0, (sign, az, info)
+
+
+def _reference_face_buffer(xy, depth, faces, res):
+    """Pixel by pixel: the nearest triangle containing the pixel's centre, -1 for none."""
+    out = np.full(res * res, -1)
+    best = np.full(res * res, np.inf)
+    cy, cx = np.mgrid[0:res, 0:res] + 0.5
+    p = np.stack([cx.ravel(), cy.ravel()], axis=1)
+    for f, (i, j, k) in enumerate(faces):
+        a, b, c = xy[i], xy[j], xy[k]
+        m = np.array([[a[0] - c[0], b[0] - c[0]], [a[1] - c[1], b[1] - c[1]]])
+        if abs(np.linalg.det(m)) < 1e-12:
+            continue
+        l0, l1 = np.linalg.solve(m, (p - c).T)
+        inside = (l0 >= 0) & (l1 >= 0) & (l0 + l1 <= 1)
+        z = l0 * depth[i] + l1 * depth[j] + (1 - l0 - l1) * depth[k]
+        take = inside & (z < best)
+        best[take], out[take] = z[take], f
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_face_buffer_is_the_nearest_triangle_over_each_pixel_centre(seed):
+    """The auto view's raster, against a brute-force one: large and tiny triangles, thin
+    one-row slivers, triangles reaching past every edge of the image, overlapping ones."""
+    from nprcli.views import face_buffer
+
+    rng = np.random.default_rng(seed)
+    res = 24
+    big = rng.uniform(-8, res + 8, (30, 3, 2))                   # past the edges too
+    small = rng.uniform(0, res, (40, 1, 2)) + rng.uniform(-1.2, 1.2, (40, 3, 2))   # under a pixel or two
+    flat = rng.uniform(0, res, (20, 1, 2)) + np.stack([rng.uniform(-9, 9, (20, 3)),
+                                                      rng.uniform(-0.6, 0.6, (20, 3))], axis=-1)
+    tris = np.concatenate([big, small, flat])
+    xy = tris.reshape(-1, 2)
+    depth = rng.uniform(0, 1, len(xy))
+    faces = np.arange(len(xy)).reshape(-1, 3)
+    got = face_buffer(xy, depth, faces, res)
+    want = _reference_face_buffer(xy, depth, faces, res)
+    assert got.shape == (res * res,) and (want >= 0).mean() > 0.5 and (want < 0).any()
+    assert (got == want).mean() > 0.999, np.flatnonzero(got != want)
+
+
+@pytest.mark.parametrize("given_normals", [False, True])
+def test_side_scores_measure_silhouette_and_visible_surface(given_normals):
+    """Of a 1.0 x 0.6 x 0.4 box (x, y, z), seen level: straight on, a silhouette of
+    1.0 x 0.6 and that much surface; from 90 degrees, 0.4 x 0.6 (and so on round the back); from 45 degrees, the
+    silhouette of the diagonal and the front and side faces' areas together.  With
+    ``front="x"`` the box is turned, so its end is what azimuth 0 shows."""
+    from nprcli.views import side_scores
+
+    box = trimesh.creation.box(extents=(1.0, 0.6, 0.4))
+    normals = box.face_normals if given_normals else None
+    az = [0.0, 45.0, 90.0, 180.0, 270.0]
+    scores = side_scores(box.vertices, box.faces, normals, "y", "z", 0.0, az, res=256)
+    (a0, s0), (a45, s45), (a90, s90) = scores[:3]
+    assert np.allclose(scores[3:], scores[[0, 2]], rtol=0.02)          # the back and the other end alike
+    assert a0 == pytest.approx(0.6, rel=0.03) and s0 == pytest.approx(0.6, rel=0.03)
+    assert a90 == pytest.approx(0.24, rel=0.03) and s90 == pytest.approx(0.24, rel=0.03)
+    assert a45 == pytest.approx((1.0 + 0.4) / np.sqrt(2) * 0.6, rel=0.03)
+    assert s45 == pytest.approx(0.6 + 0.24, rel=0.03)
+    (t0, _), = side_scores(box.vertices, box.faces, normals, "y", "x", 0.0, [0.0], res=256)
+    assert t0 == pytest.approx(0.24, rel=0.03)
+
+
+def test_preference_peaks_at_three_quarters_either_way_round():
+    """A three-quarter view is liked most, straight on less, the back least; the same
+    either side of the front and for any turn of 360 degrees."""
+    from nprcli.views import PREFERENCE, preference
+
+    knots, values = np.asarray(PREFERENCE[0]), np.asarray(PREFERENCE[1])
+    assert np.allclose(preference(knots), values)
+    d = np.arange(0.0, 181.0, 7.5)
+    assert np.allclose(preference(d), preference(-d)) and np.allclose(preference(d), preference(d + 360.0))
+    assert np.allclose(preference(d), preference(d - 720.0))
+    assert preference(np.array([35.0]))[0] == values.max() and preference(np.array([180.0]))[0] == values.min()
+    assert preference(np.array([0.0]))[0] < preference(np.array([35.0]))[0]
+
+
+def test_best_azimuth_reports_the_scores_of_the_side_it_chose():
+    from nprcli.views import CANDIDATES, best_azimuth, side_scores
+
+    part = L_part()
+    az, info = best_azimuth(part.vertices * 0.4, part.faces, None, "y", "z", 20.0)
+    scores = side_scores(part.vertices * 0.4, part.faces, None, "y", "z", 20.0)
+    k = CANDIDATES.index(az)
+    assert info["candidates"] == len(CANDIDATES)
+    assert info["silhouette_area"] == round(float(scores[k, 0]), 5) > 0
+    assert info["largest_silhouette_area"] == round(float(scores[:, 0].max()), 5) >= info["silhouette_area"]
+    assert info["visible_surface"] == round(float(scores[k, 1]), 5) > 0
+    assert 0 < info["score"] <= 1.0
+    # where the model faces shifts the choice with it
+    turned, _ = best_azimuth(part.vertices * 0.4, part.faces, None, "y", "z", 20.0, front_azimuth=180.0)
+    assert turned != az
