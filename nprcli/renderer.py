@@ -230,6 +230,7 @@ class Renderer:
         opts = dict(options or {})
         opts.update({k: v for k, v in shortcuts.items() if v is not None})
         self._live()
+        self._analysed()                # the last style's analyses read the settings replaced here
         self.style, self.config, self.layers = resolve_config(style, preset, set, opts, self.style_path)
         self._line_layers = _line_layer_codes(self.config)
         check_size(self.config, self.size_limit, self.engine)
