@@ -186,9 +186,9 @@ def test_the_inputs_fingerprint_is_the_one_a_render_records(tmp_path):
     """``completed_items`` compares the fingerprint a worker records (``inputs_fingerprint``):
     the same for the same style and mesh, another for another style (its files), another when a
     file the mesh names (its MTL) changes; a style that cannot be resolved has none."""
-    from nprcli.stylefiles import inputs_fingerprint
     from nprcli.registry import registry
     from nprcli.renderer import resolve_config
+    from nprcli.stylefiles import inputs_fingerprint
 
     mesh = tmp_path / "ball.obj"
     mesh.write_text("mtllib ball.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
@@ -234,9 +234,9 @@ def test_a_record_reached_through_a_link_is_not_trusted(done, tmp_path):
 def test_completed_items_compares_each_items_real_inputs(done):
     """Through the inputs fingerprint ``completed_items`` computes itself: a record with
     the right one is done, one with a stale one is not, per item and per spec."""
-    from nprcli.stylefiles import inputs_fingerprint
     from nprcli.registry import registry
     from nprcli.renderer import resolve_config
+    from nprcli.stylefiles import inputs_fingerprint
 
     item, spec, write = done
     style, config, _ = resolve_config("toon", [], {}, {}, ())
