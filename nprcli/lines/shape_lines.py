@@ -7,6 +7,8 @@ line style (:data:`nprcli.lines.catalog.OPTIONAL_SOURCES`).
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from ..config import param
@@ -73,7 +75,33 @@ class CurvatureRidges(LineSource):
                           np.concatenate([lines.alpha.mean(axis=1) for lines, _ in parts]).astype(np.float32))
 
 
-class ApparentRidges(LineSource):
+class _ViewCurvatureLines(LineSource):
+    """A per-view line of the curvature tensors (:func:`mesh_curvature`): ``segments``, a
+    function of :mod:`nprcli.geometry.ridges` taking (vertices, faces, curvature, view,
+    threshold=...), with its threshold parameter ``threshold_param``."""
+
+    segments: ClassVar[str]
+    threshold_param: ClassVar[str]
+    threshold_default: ClassVar[float]
+
+    @classmethod
+    def prepare(cls, mesh, p) -> None:
+        mesh_curvature(mesh, p.get("smooth", 5))
+
+    @classmethod
+    def select(cls, mesh, view, p, types_on):
+        from ..geometry import ridges
+
+        mc = mesh_curvature(mesh, p.get("smooth", 5))
+        lines = getattr(ridges, cls.segments)(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64),
+                                              mc, view, threshold=p.get(cls.threshold_param, cls.threshold_default))
+        if not len(lines):
+            return LineSet.empty()
+        return LineSet.of(lines.points.astype(np.float64), np.full(len(lines), cls.types[0], np.int64),
+                          lines.alpha.mean(axis=1).astype(np.float32))
+
+
+class ApparentRidges(_ViewCurvatureLines):
     """Apparent ridges (Judd, Durand & Adelson 2007): where the view-dependent curvature is
     at a maximum in the image, per view (:mod:`nprcli.geometry.ridges`)."""
 
@@ -82,6 +110,7 @@ class ApparentRidges(LineSource):
     switch = "apparent_ridges"
     switch_doc = "draw apparent ridges (Judd et al. 2007): maxima of the view-dependent curvature, per view"
     switch_default = False
+    segments, threshold_param, threshold_default = "apparent_ridge_segments", "apparent_threshold", 0.1
 
     @classmethod
     def own_params(cls):
@@ -92,24 +121,8 @@ class ApparentRidges(LineSource):
             "smooth": _curvature_params()["smooth"],
         }
 
-    @classmethod
-    def prepare(cls, mesh, p) -> None:
-        mesh_curvature(mesh, p.get("smooth", 5))
 
-    @classmethod
-    def select(cls, mesh, view, p, types_on):
-        from ..geometry.ridges import apparent_ridge_segments
-
-        mc = mesh_curvature(mesh, p.get("smooth", 5))
-        lines = apparent_ridge_segments(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64),
-                                        mc, view, threshold=p.get("apparent_threshold", 0.1))
-        if not len(lines):
-            return LineSet.empty()
-        return LineSet.of(lines.points.astype(np.float64), np.full(len(lines), APPARENT_RIDGE, np.int64),
-                          lines.alpha.mean(axis=1).astype(np.float32))
-
-
-class PrincipalHighlights(LineSource):
+class PrincipalHighlights(_ViewCurvatureLines):
     """Principal highlights (DeCarlo & Rusinkiewicz 2007): where n.v is at a maximum along
     the most curved direction, per view (:mod:`nprcli.geometry.ridges`)."""
 
@@ -119,6 +132,7 @@ class PrincipalHighlights(LineSource):
     switch_doc = ("draw principal highlights (DeCarlo & Rusinkiewicz 2007): n.v at a maximum along the most "
                   "curved direction, per view")
     switch_default = False
+    segments, threshold_param, threshold_default = "principal_highlight_segments", "highlight_threshold", 0.04
 
     @classmethod
     def own_params(cls):
@@ -127,22 +141,6 @@ class PrincipalHighlights(LineSource):
                                          "n.v in 1 / feature size^2: higher = fewer lines", (0.0, 100.0)),
             "smooth": _curvature_params()["smooth"],
         }
-
-    @classmethod
-    def prepare(cls, mesh, p) -> None:
-        mesh_curvature(mesh, p.get("smooth", 5))
-
-    @classmethod
-    def select(cls, mesh, view, p, types_on):
-        from ..geometry.ridges import principal_highlight_segments
-
-        mc = mesh_curvature(mesh, p.get("smooth", 5))
-        lines = principal_highlight_segments(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64),
-                                             mc, view, threshold=p.get("highlight_threshold", 0.04))
-        if not len(lines):
-            return LineSet.empty()
-        return LineSet.of(lines.points.astype(np.float64), np.full(len(lines), PRINCIPAL_HIGHLIGHT, np.int64),
-                          lines.alpha.mean(axis=1).astype(np.float32))
 
 
 class Isophotes(LineSource):
