@@ -16,22 +16,18 @@ uniform sampler2D u_painted;
 uniform int u_factor;
 out vec4 o_color;
 void main() { o_color = fetch(u_painted, pixel() / u_factor); }
-#elif defined FRAGMENT_SHADER && defined UNDERPAINT
-// The underpainting at half the canvas size per axis (UNDERPAINT): the reference blurred
-// over its own part (part_ref.glsl) at the first pixel of each 2 x 2 block, where a
-// pixel of the block shows through the strokes; a = 0 where none does or there is no
-// surface; a = 0.5 where the block straddles a seam.  The blur is at the largest brush's scale (sigma >= 6 pixels), so a sample
-// per block loses nothing; the final pass takes it only where the block's first pixel
-// is on its own part and gathers the part itself beside a seam.
+#elif defined FRAGMENT_SHADER
+// Both programs below gather the reference over the pixel's part (part_ref.glsl).
 uniform sampler2D canvas;
-uniform sampler2D u_clip;
-uniform sampler2D u_ref;
+uniform sampler2D u_clip;         // canvas size: view normal, depth
+uniform sampler2D u_ref;          // premultiplied reference with mips
 #if !ONE_ID
-uniform sampler2D u_ids;
+uniform sampler2D u_ids;          // canvas size: object, material
 #endif
-uniform float u_cos_edge;
-uniform float u_ppu;
-uniform float u_lod;
+uniform float u_cos_edge;         // creases: where the normal turns by more
+uniform float u_ppu;              // canvas pixels per model unit at depth 1 (ortho: anywhere)
+uniform float u_lod;              // the underpainting's blur
+uniform float u_ref_bias;
 out vec4 o_color;
 float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
 #define PR_SIZE size
@@ -39,9 +35,15 @@ float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e
 #define PR_PPU(d) ppu_at(d)
 #define PR_MIP_BLUR 1
 #define PR_REF_BIAS u_ref_bias
-uniform float u_ref_bias;
 vec2 size;
 #include "part_ref.glsl"
+#if defined UNDERPAINT
+// The underpainting at half the canvas size per axis (UNDERPAINT): the reference blurred
+// over its own part (part_ref.glsl) at the first pixel of each 2 x 2 block, where a
+// pixel of the block shows through the strokes; a = 0 where none does or there is no
+// surface; a = 0.5 where the block straddles a seam.  The blur is at the largest brush's scale (sigma >= 6 pixels), so a sample
+// per block loses nothing; the final pass takes it only where the block's first pixel
+// is on its own part and gathers the part itself beside a seam.
 void main() {
     size = vec2(textureSize(canvas, 0));
     ivec2 p = pixel() * 2;
@@ -69,33 +71,14 @@ void main() {
     }
     o_color = vec4(r.rgb, whole ? 1.0 : 0.5);
 }
-#elif defined FRAGMENT_SHADER
-uniform sampler2D canvas;
+#else
 uniform sampler2D u_height;       // height x coverage (premultiplied, over 0)
-uniform sampler2D u_clip;         // canvas size: view normal, depth
-uniform sampler2D u_ref;          // premultiplied reference with mips
-#if !ONE_ID
-uniform sampler2D u_ids;          // canvas size: object, material
-#endif
-uniform float u_cos_edge;         // creases: where the normal turns by more
-uniform float u_ppu;              // canvas pixels per model unit at depth 1 (ortho: anywhere)
-uniform float u_lod;              // the underpainting's blur
 uniform float u_underpaint;       // 0..1; < 0: no underpainting (paper under the strokes)
 uniform vec4 u_paper;             // rgb, a = 0 on a transparent background
 uniform float u_relief;
 uniform float u_gloss;
 uniform sampler2D u_under;        // the underpainting at half size (UNDERPAINT above)
-out vec4 o_color;
 float height(ivec2 p) { return fetch(u_height, p).r; }
-float ppu_at(float depth) { return u_ortho > 0.5 ? u_ppu : u_ppu / max(depth, 1e-3); }
-#define PR_SIZE size
-#define PR_COS_EDGE u_cos_edge
-#define PR_PPU(d) ppu_at(d)
-#define PR_MIP_BLUR 1
-#define PR_REF_BIAS u_ref_bias
-uniform float u_ref_bias;
-vec2 size;
-#include "part_ref.glsl"
 void main() {
     ivec2 p = pixel();
     size = vec2(textureSize(canvas, 0));
@@ -156,4 +139,5 @@ void main() {
     }
     o_color = vec4(clamp(rgb, 0.0, 1.0), pm.a);
 }
+#endif
 #endif
