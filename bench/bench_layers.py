@@ -67,9 +67,15 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--extra", action="store_true", help="also curvature ridges and apparent ridges")
     add_json_argument(ap)
+    ap.add_argument("--plain-heap", action="store_true",
+                    help="leave the C heap as it is (the CLI and batch workers keep freed frame buffers)")
     args = ap.parse_args()
 
     from nprcli.camera import turntable_azimuths
+    from nprcli.heap import keep_freed_memory
+
+    if not args.plain_heap:
+        keep_freed_memory()
     from nprcli.output import image_bytes, layer_files
     from nprcli.renderer import Renderer
 

@@ -27,7 +27,7 @@ END = "<!-- import-graph:end -->"
 #: GL knows nothing of meshes.
 LAYERS: list[tuple[str, tuple[str, ...], tuple[str, ...] | None]] = [
     ("base", ("nprcli._version", "nprcli.errors", "nprcli.paths", "nprcli.fileio", "nprcli.environment",
-              "nprcli.beside", "nprcli.locks", "nprcli.digests", "nprcli.templates"), ()),
+              "nprcli.heap", "nprcli.beside", "nprcli.locks", "nprcli.digests", "nprcli.templates"), ()),
     ("io", ("nprcli.glsl", "nprcli.svg", "nprcli.output"), ("base",)),
     ("textures", ("nprcli.resources",), ("base",)),
     ("config", ("nprcli.config",), ("base", "textures")),

@@ -38,6 +38,9 @@ def _dask_render(task: dict) -> list[Message]:
     global _DASK_GL
     with _DASK_LOCK:
         if _DASK_GL is None:
+            from ..heap import keep_freed_memory
+
+            keep_freed_memory()     # a worker process that renders frames (nprcli/heap.py)
             _DASK_GL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="npr-gl")
     stop = _stop_check(task.get("stop_event"))
     if stop is not None and stop():

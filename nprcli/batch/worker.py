@@ -405,7 +405,10 @@ def worker_main(conn, index: int, device, cfg: dict) -> None:  # pragma: no cove
     (answering ``TaskDone``) until ``Stop``."""
     import signal
 
+    from ..heap import keep_freed_memory
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent decides when to stop
+    keep_freed_memory()
     if device is not None:
         os.environ["NPR_EGL_DEVICE"] = str(device)
     if cfg.get("lp_threads") and "LP_NUM_THREADS" not in os.environ:

@@ -112,6 +112,9 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
 
 def main(argv=None) -> None:
+    from ..heap import keep_freed_memory
+
+    keep_freed_memory()     # frame buffers reused from frame to frame (nprcli/heap.py)
     try:
         cli.main(args=argv, prog_name="npr", standalone_mode=True)
     except SystemExit:
