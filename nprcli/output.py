@@ -8,6 +8,7 @@ overlaps the rendering of the next frame.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import threading
@@ -122,10 +123,22 @@ def layer_path(image: Path, name: str, array: np.ndarray) -> Path:
     return image.with_name(f"{image.stem}.{name}{'.png' if mask else '.npy'}")
 
 
+@functools.lru_cache(maxsize=8)
+def _blank_png(h: int, w: int, compress_level: int) -> bytes:
+    return _grey_png(np.zeros((h, w), np.uint8), compress_level)
+
+
 def grey_png(array: np.ndarray, compress_level: int = 1) -> bytes:
     """An 8-bit grey PNG of ``array`` (H, W) uint8, unfiltered: a line mask is mostly
     zeros, which zlib packs as well without PNG's row filters, at a quarter of Pillow's
-    time (its adaptive filtering is most of it)."""
+    time (its adaptive filtering is most of it).  A mask with no ink (a line type the
+    view does not show: most of a frame's) is the same file every time, made once."""
+    if not array.any():
+        return _blank_png(*array.shape, int(compress_level))
+    return _grey_png(array, compress_level)
+
+
+def _grey_png(array: np.ndarray, compress_level: int) -> bytes:
     import struct
     import zlib
 
