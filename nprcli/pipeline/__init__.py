@@ -38,6 +38,10 @@ __all__ = ["Pipeline", "Engine", "prepare_mesh", "MAP_TARGETS"]
 
 #: the G-buffer targets read back as maps with ``--layers`` (nprcli/pipeline/layers.py)
 MAP_TARGETS = ("gbuffer.depth", "gbuffer.normal", "gbuffer.ids", "gbuffer.light")
+#: what styles/_passes/maps.glsl writes, in its outputs' order: (G-buffer target, the
+#: converted target's format, the channels read back, their type)
+MAP_READS = (("gbuffer.depth", "r32f", 1, "f4"), ("gbuffer.normal", "rgba16f", 3, "f2"),
+             ("gbuffer.light", "r16f", 1, "f2"), ("gbuffer.ids", "rg32f", 2, "f4"))
 
 
 def prepare_mesh(style: Style, config: Config, mesh, framing: bool = True) -> None:
@@ -126,6 +130,11 @@ class Pipeline:
             needs |= set(self.map_targets)
         elif self.layers:
             self.map_geometry = GeometryPass(engine, list(self.map_targets))
+        # on a GPU the maps are converted to the files' conventions there
+        # (styles/_passes/maps.glsl: one cheap draw for the CPU's flips and sign bits); a
+        # software rasteriser converts them faster on the CPU (layers.finish takes either)
+        self.maps_on_gpu = self.layers and not engine.info.software
+        self.maps_program = None
         self.geometry = GeometryPass(engine, sorted(needs))
         self.gbuffer_targets = self.geometry.targets
 
@@ -240,8 +249,25 @@ class Pipeline:
             maps = Frame(camera=cam, size=size, ssaa=1, uniforms=self.frame_uniforms(cam, size, 1, frame.index),
                          mesh=frame.mesh, mesh_gpu=frame.mesh_gpu, index=frame.index)
             self.map_geometry.run(maps)
-        for t in self.map_targets:
-            read(t, maps.targets[t])
+        if not self.maps_on_gpu:
+            for t in self.map_targets:
+                read(t, maps.targets[t])
+            return reads
+        # one draw converts them (rows flipped, the normal's axes), then each is read with
+        # only the channels its file holds
+        if self.maps_program is None:
+            self.maps_program = eng.program(passes_dir() / "maps.glsl",
+                                            {"IDS": 1} if "gbuffer.ids" in self.map_targets else {})
+        w, h = maps.camera.width, maps.camera.height
+        drawn = [m for m in MAP_READS if m[0] in self.map_targets]
+        fbo = eng.fbo(tuple(eng.target("maps." + t, (w, h), fmt) for t, fmt, _, _ in drawn))
+        names = {"gbuffer.depth": "u_depth", "gbuffer.normal": "u_normal", "gbuffer.light": "u_light",
+                 "gbuffer.ids": "u_ids"}
+        draw_fullscreen(eng, self.maps_program, fbo, (w, h), {}, {names[t]: maps.targets[t] for t, *_ in drawn})
+        for i, (t, _, n, dtype) in enumerate(drawn):
+            pbo = eng.pack_buffer(w * h * n * {"f2": 2, "f4": 4}[dtype])
+            fbo.read_into(pbo, components=n, attachment=i, dtype=dtype, alignment=1)
+            reads[t] = (pbo, (w, h), n, dtype)
         return reads
 
     def render_targets(self, mesh, camera: Camera, frame_index: int = 0, resolve: bool = False) -> Frame:
@@ -336,8 +362,10 @@ class PendingFrame:
 
     def layers(self) -> dict | None:
         """The frame's raw layers (``--layers``; None without): {("lines", codes): (H, W, 4)
-        uint8 masks at the internal size, "gbuffer.depth": (H, W) float32, ...}, as GL
-        stores them (bottom row first); :func:`nprcli.pipeline.layers.finish` names them."""
+        uint8 masks at the internal size as GL stores them (bottom row first),
+        "gbuffer.depth": (H, W, 1) float32, ...: the G-buffer's maps as GL stores them, or
+        on a GPU converted by styles/_passes/maps.glsl (top row first; :data:`MAP_READS`)};
+        :func:`nprcli.pipeline.layers.finish` names them."""
         if self._layers is None and self.layer_reads is not None:
             out = {}
             for key, (pbo, (w, h), comps, dtype) in self.layer_reads.items():

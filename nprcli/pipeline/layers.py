@@ -70,29 +70,39 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
                 m = planes[k]
                 out[name] = m if name not in out else np.maximum(out[name], m)
     # (the targets are cleared to 0: the background is 0 in every map already)
-    depth = raw["gbuffer.depth"][::-1, :, 0]
+    if raw["gbuffer.normal"].shape[-1] == 3:
+        # converted on the GPU (styles/_passes/maps.glsl): top row first, OpenCV axes
+        h, w = raw["gbuffer.depth"].shape[:2]
+        depth = raw["gbuffer.depth"].reshape(h, w)
+        out["normal"] = raw["gbuffer.normal"]
+        ndotv = raw["gbuffer.light"].reshape(h, w)
+        ids = raw.get("gbuffer.ids")
+    else:
+        # as GL stores them (bottom row first, every channel), converted here: GL -> OpenCV
+        # axes, y and z negated, as sign bits (float16 arithmetic is slow in numpy), and
+        # kept 0 on the background (copied as uint16 a channel at a time: numpy copies
+        # float16, and 3 of 4 channels at once, several times slower)
+        depth = raw["gbuffer.depth"][::-1, :, 0]
+        h, w = depth.shape
+        src = raw["gbuffer.normal"].view(np.uint16)[::-1]
+        n = np.empty(src.shape[:2] + (3,), np.uint16)
+        sign = np.left_shift((depth > 0.0).view(np.uint8), 15, dtype=np.uint16)
+        n[..., 0] = src[..., 0]
+        np.bitwise_xor(src[..., 1], sign, out=n[..., 1])
+        np.bitwise_xor(src[..., 2], sign, out=n[..., 2])
+        out["normal"] = n.view(np.float16)
+        ndotv = np.ascontiguousarray(raw["gbuffer.light"].view(np.uint16)[::-1, :, 2]).view(np.float16)
+        ids = raw["gbuffer.ids"][::-1, :, :2] if "gbuffer.ids" in raw else None
     out["depth"] = np.multiply(depth, np.float32(scale), dtype=np.float32)
-    # GL -> OpenCV axes: y and z negated, as sign bits (float16 arithmetic is slow in
-    # numpy), and kept 0 on the background
-    # (copied as uint16 a channel at a time: numpy copies float16, and 3 of 4 channels
-    # at once, several times slower)
-    src = raw["gbuffer.normal"].view(np.uint16)[::-1]
-    n = np.empty(src.shape[:2] + (3,), np.uint16)
-    sign = np.left_shift((depth > 0.0).view(np.uint8), 15, dtype=np.uint16)
-    n[..., 0] = src[..., 0]
-    np.bitwise_xor(src[..., 1], sign, out=n[..., 1])
-    np.bitwise_xor(src[..., 2], sign, out=n[..., 2])
-    out["normal"] = n.view(np.float16)
-    if "gbuffer.ids" in raw:
-        ids = raw["gbuffer.ids"][::-1, :, :2]
+    if ids is not None:
         top = float(ids.max(initial=0.0))
         out["ids"] = ids.astype(np.uint16 if top < 65536 else np.int32)     # exact integers in float32
     else:                       # a mesh of one object and one material: 1 on it, 0 off it
-        ids = np.empty(depth.shape + (2,), np.uint16)
+        ids = np.empty((h, w, 2), np.uint16)
         ids[..., 0] = depth > 0.0
         ids[..., 1] = ids[..., 0]
         out["ids"] = ids
-    out["ndotv"] = np.ascontiguousarray(raw["gbuffer.light"].view(np.uint16)[::-1, :, 2]).view(np.float16)
+    out["ndotv"] = ndotv
     return out
 
 

@@ -1,0 +1,35 @@
+"""The layers' maps come out the same whether the GPU converts them (styles/_passes/
+maps.glsl, on hardware) or the CPU does (software rasterisers): the same bits, on a mesh
+of one id and on an assembly, with and without supersampling."""
+
+import numpy as np
+import pytest
+
+from conftest import write_mesh
+from nprcli.renderer import Renderer
+
+
+def _layers(mesh, ssaa: int, on_gpu: bool) -> dict:
+    r = Renderer(mesh, "lines", set=["output.layers=true"], options={"size": (96, 72), "ssaa": ssaa})
+    r.pipeline.maps_on_gpu = on_gpu
+    return r.render_frame(35.0, 20.0).layers
+
+
+@pytest.mark.parametrize("ssaa", [1, 2])
+@pytest.mark.parametrize("parts", [1, 2])
+def test_maps_converted_on_the_gpu_equal_the_cpu_conversion(tmp_path, ssaa, parts):
+    import trimesh
+
+    shapes = [trimesh.creation.icosphere(subdivisions=2, radius=0.6)]
+    if parts == 2:
+        shapes.append(trimesh.creation.box(extents=(0.5, 1.2, 0.4)).apply_translation((0.8, 0.0, 0.0)))
+    path = write_mesh(trimesh.Scene(shapes) if parts == 2 else shapes[0], tmp_path / "m.glb")
+    cpu, gpu = _layers(path, ssaa, False), _layers(path, ssaa, True)
+    assert cpu.keys() == gpu.keys()
+    for name in cpu:
+        assert cpu[name].dtype == gpu[name].dtype and cpu[name].shape == gpu[name].shape, name
+        assert cpu[name].tobytes() == gpu[name].tobytes(), name
+    depth = cpu["depth"]
+    assert 0.1 < (depth > 0).mean() < 0.9                   # the mesh is there, and the background
+    assert np.all(cpu["normal"][depth > 0][:, 2] < 0)       # OpenCV axes: visible normals face -z
+    assert cpu["ids"][..., 0].max() == parts
