@@ -107,9 +107,12 @@ def darkness(img) -> np.ndarray:
 
 
 def analytic_sphere_radius_px(camera) -> float:
-    """Projected radius in pixels of the unit sphere seen by a perspective camera."""
+    """Projected radius in pixels of the unit sphere seen by ``camera`` (perspective or
+    orthographic)."""
     import math
 
+    if camera.orthographic:
+        return camera.height / 2.0 / camera._fit()[1]
     d = float(np.linalg.norm(camera.eye()))
     half = math.radians(camera.fov) / 2.0
     return math.tan(math.asin(1.0 / d)) / math.tan(half) * camera.height / 2.0

@@ -334,3 +334,69 @@ def test_no_valid_face_gives_no_edges(case):
          "only collapsed": np.array([[0, 0, 1], [1, 2, 2]])}[case]
     fe = extract_feature_edges(v, f, None, None, 30.0)
     assert len(fe.edges) == 0 and len(fe.kind) == 0 and fe.face_normals.shape == (len(f), 3)
+
+
+# ------------------------------------------------------------------ piecewise contours
+
+
+def _unit_square():
+    """Two triangles on [0,1]^2 (z = 0) sharing the diagonal 0-2."""
+    v = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], float)
+    return v, np.array([(0, 1, 2), (0, 2, 3)])
+
+
+def _normals_with_ndotv(g):
+    """Unit normals whose n.v is ``g`` for the orthographic view along -z."""
+    g = np.asarray(g, float)
+    return np.c_[np.sqrt(1.0 - g**2), np.zeros(len(g)), g]
+
+
+def _segment_set(segs):
+    return {tuple(sorted(tuple(np.round(p, 12) + 0.0) for p in s)) for s in segs}
+
+
+def test_piecewise_contours_cross_an_edge_at_the_interpolated_zero():
+    """Inside faces the contour crosses each edge where n.v, linear between its ends,
+    is zero (not at the edge's midpoint): n.v = 0.6 and -0.2 at the ends of edge 0-1
+    put the crossing at 3/4 of it."""
+    from nprcli.geometry.contours import CornerField, piecewise_contours, split_edges
+
+    v, f = _unit_square()
+    g = [0.6, -0.2, -0.4, 0.2]
+    field = CornerField.of(_normals_with_ndotv(g), f, np.arange(4))
+    fe = extract_feature_edges(v, f)
+    split = split_edges(fe, f, field)
+    assert len(split.edges) == 0                       # one smooth patch
+    segs, ids = piecewise_contours(v, f, field, split, fe, None, orthographic=True, direction=(0, 0, -1))
+    assert np.all(ids == -1)
+    # edge 0-1: t = 0.6 / 0.8; edge 0-2: t = 0.6 / 1.0; edge 2-3: t = -0.4 / -0.6
+    assert _segment_set(segs) == _segment_set([[(0.75, 0, 0), (0.6, 0.6, 0)], [(0.6, 0.6, 0), (1 / 3, 1, 0)]])
+
+
+def test_piecewise_contours_run_on_a_split_edge_between_its_sides_crossings():
+    """Across a split edge (each face has its own corner normals on the diagonal) the
+    contour runs on the edge where one side faces the eye and the other does not; its
+    pieces end where each side's n.v crosses zero on the edge, which is where that
+    side's smooth piece arrives."""
+    from nprcli.geometry.contours import CornerField, piecewise_contours, split_edges
+
+    v, f = _unit_square()
+    # render vertices 0..3 on the topology vertices 0..3; 4 and 5 are face 2's own
+    # copies of vertices 0 and 2
+    g = [0.6, 0.3, -0.2, -0.2, -0.4, 0.4]
+    index = np.array([(0, 1, 2), (4, 5, 3)])
+    field = CornerField.of(_normals_with_ndotv(g), index, np.array([0, 1, 2, 3, 0, 2]))
+    fe = extract_feature_edges(v, f)
+    split = split_edges(fe, f, field)
+    diagonal = [i for i, e in enumerate(fe.edges.tolist()) if sorted(e) == [0, 2]]
+    assert split.edges.tolist() == diagonal
+    segs, ids = piecewise_contours(v, f, field, split, fe, None, orthographic=True, direction=(0, 0, -1))
+    on = ids >= 0
+    assert set(ids[on].tolist()) == set(diagonal)
+    # face 1 crosses the diagonal at t = 0.6 / 0.8, face 2 at t = 0.4 / 0.8: the sides
+    # disagree on [0, 1/2] and [3/4, 1] and agree (both front) between
+    assert _segment_set(segs[on]) == _segment_set([[(0, 0, 0), (0.5, 0.5, 0)], [(0.75, 0.75, 0), (1, 1, 0)]])
+    # smooth pieces: face 1 from the diagonal's 3/4 to edge 1-2 at t = 0.3 / 0.5;
+    # face 2 from the diagonal's 1/2 to edge 2-3 at t = 0.4 / 0.6
+    assert _segment_set(segs[~on]) == _segment_set([[(0.75, 0.75, 0), (1, 0.6, 0)],
+                                                    [(0.5, 0.5, 0), (1 / 3, 1, 0)]])

@@ -176,14 +176,80 @@ def test_per_type_colours_and_switches():
     assert g2.sum() == 0
 
 
-def test_smooth_contours_follow_the_analytic_silhouette(sphere_mesh):
-    for sets in ([], ["params.smooth_contours=true"]):
-        r, img = render(sphere_mesh, size=160, sets=sets, azimuth=17.0, elevation=12.0)
-        ys, xs = np.nonzero(ink_mask(img))
-        d = np.hypot(xs + 0.5 - 80, ys + 0.5 - 80)
-        expected = analytic_sphere_radius_px(r.camera())
-        assert np.abs(d - expected).max() < 2.5
-        assert len(xs) > 2 * np.pi * expected  # closed, no gaps
+@pytest.mark.parametrize("projection", ["perspective", "orthographic"])
+@pytest.mark.parametrize("smooth", [True, False])
+def test_smooth_contours_follow_the_analytic_silhouette(sphere_mesh, smooth, projection):
+    """The outline of a sphere -- smooth contours (the default) or mesh silhouette edges,
+    in either projection -- is the analytic circle: centred on it within a fraction of a
+    pixel, no ink a line's half width off it, and ink all the way round."""
+    sets = [] if smooth else ["params.smooth_contours=false"]
+    r, img = render(sphere_mesh, size=160, sets=sets, azimuth=17.0, elevation=12.0, projection=projection)
+    assert r.config.params["smooth_contours"] is smooth and r.camera().projection == projection
+    ys, xs = np.nonzero(ink_mask(img))
+    d = np.hypot(xs + 0.5 - 80, ys + 0.5 - 80)
+    expected = analytic_sphere_radius_px(r.camera())
+    assert np.abs(d - expected).max() < 1.5
+    assert abs(np.mean(d - expected)) < 0.25
+    assert len(xs) > 2 * np.pi * expected  # closed, no gaps
+    az = np.floor((np.arctan2(ys + 0.5 - 80, xs + 0.5 - 80) + np.pi) / (2 * np.pi) * 96) % 96
+    assert len(np.unique(az)) == 96
+
+
+def lidded_box():
+    """A unit cube whose top is an object of its own: its four edges are creases and
+    object borders at once, the other eight creases only."""
+    box = trimesh.creation.box()
+    lid = box.face_normals[:, 1] > 0.5
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.Trimesh(box.vertices, box.faces[lid]), node_name="lid", geom_name="lid")
+    scene.add_geometry(trimesh.Trimesh(box.vertices, box.faces[~lid]), node_name="body", geom_name="body")
+    return from_trimesh(scene, name="lidded")
+
+
+@pytest.mark.parametrize("border", [False, True])
+def test_contour_pieces_on_crease_and_border_edges_are_kept_when_creases_are_off(monkeypatch, border):
+    """With creases (and borders) off, the outline of a box still runs along its edges:
+    the contour's pieces on crease and border edges are drawn, whole, as contour lines
+    (with borders on, an edge that is both is drawn once, as a border)."""
+    import nprcli.passes.lines as PL
+    from nprcli.geometry import features as F
+    from nprcli.lines.sources import feature_edges, view_of
+    from nprcli.lines.types import CONTOUR, MATERIAL_BORDER, OBJECT_BORDER
+
+    seen = []
+    real = PL.view_strokes
+    monkeypatch.setattr(PL, "view_strokes", lambda *a, **k: seen.append(real(*a, **k)) or seen[-1])
+    mesh = lidded_box()
+    # unsmoothed strokes: the smoothing moves a closed outline's blunt corners (turns under
+    # strokes.CORNER), which on a box are the ends of whole edges
+    r, img = render(mesh, size=128, sets=["params.crease=false", f"params.border={str(border).lower()}",
+                                          "params.smoothing=0"])
+    _, lines, _ = seen[-1]
+    fe = feature_edges(mesh, 40.0)
+    view = view_of(r.camera())
+    sil = F.silhouette_edges(fe, None, view.position, view.orthographic, view.direction)
+    assert len(sil) == 6                                     # the hexagon outline
+    on_border = (fe.kind[sil] & F.OBJECT) != 0
+    assert np.all((fe.kind[sil] & F.CREASE) != 0) and 0 < on_border.sum() < 6
+    drawn = lines.edges >= 0
+    assert sorted(lines.edges[drawn & (lines.types == CONTOUR)].tolist()) == sorted(
+        sil[~on_border if border else slice(None)].tolist())
+    if border:
+        borders = np.isin(lines.types, (MATERIAL_BORDER, OBJECT_BORDER))
+        assert set(sil[on_border].tolist()) <= set(lines.edges[borders].tolist())
+    # each contour piece on an edge is the whole edge
+    on_edge = drawn & (lines.types == CONTOUR)
+    v = np.asarray(mesh.vertices, np.float64)
+    ends = v[fe.edges[lines.edges[on_edge]]]
+    pieces = lines.segments[on_edge]
+    np.testing.assert_allclose(np.linalg.norm(pieces[:, 0] - pieces[:, 1], axis=1),
+                               np.linalg.norm(ends[:, 0] - ends[:, 1], axis=1), rtol=1e-9)
+    # and in the frame: ink along the whole outline
+    t = np.linspace(0.1, 0.9, 17)[:, None]
+    pts = np.concatenate([v[a] * (1 - t) + v[b] * t for a, b in fe.edges[sil]])
+    px = np.round(project(r, pts) - 0.5).astype(int)
+    near = distance_transform_edt(~ink_mask(img)) <= 1.5
+    assert near[px[:, 1], px[:, 0]].all()
 
 
 # ------------------------------------------------------------------ width
