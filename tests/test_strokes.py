@@ -66,6 +66,42 @@ def test_noisy_scans_draw_their_outline_and_nothing_inside(noisy_meshes, which, 
     assert near_ink[rim].mean() > 0.9
 
 
+def _crease_ink(mesh, sets=()):
+    """The lines frame of ``mesh`` with ridges red and valleys blue: (those pixels, the frame)."""
+    r = Renderer(mesh, "lines", size=(256, 256), ssaa=1, elevation=30.0, azimuth=20.0,
+                 set=['params.ridge_color="#ff0000"', 'params.valley_color="#0000ff"', *sets])
+    img = r.render_array()
+    rgb = img[..., :3].astype(int)
+    return np.abs(rgb[..., 0] - rgb[..., 2]) > 100, img
+
+
+def test_the_crease_length_filter_leaves_a_scan_no_creases_and_keeps_a_long_shallow_one():
+    """In a rendered lines frame: a noisy sphere -- dozens of edges sharper than the crease
+    angle, in short zig-zag chains -- draws no ridge or valley (they are drawn when the
+    length filter is off), while the side edges of a hexagonal prism -- 60 degrees,
+    under the sharp angle, so creases for their length -- are drawn, and go with a
+    filter longer than they are."""
+    scan = from_trimesh(noisy(trimesh.creation.icosphere(subdivisions=5), 0.0035), name="noisy-sphere-35")
+    from nprcli.geometry import features as F
+
+    fe = F.extract_feature_edges(scan.vertices, scan.faces, crease_angle=40.0)
+    assert ((fe.kind & F.CREASE) != 0).sum() > 30                # candidates the filter must drop
+    ink, img = _crease_ink(scan)
+    assert ink.sum() == 0
+    assert (img[..., :3].min(axis=-1) < 128).sum() > 500          # the outline is drawn
+    unfiltered, _ = _crease_ink(scan, ["params.crease_length=0"])
+    assert unfiltered.sum() > 30
+    prism = from_trimesh(trimesh.creation.cylinder(0.5, 1.0, sections=6), name="hex-prism")
+
+    def side_edges(sets=()):
+        ink, _ = _crease_ink(prism, sets)
+        # red runs across each row between the caps, where only side edges pass
+        return int(np.median([ndimage.label(row)[1] for row in ink[100:156]]))
+
+    assert side_edges() == 3                          # the visible side edges (two on the outline)
+    assert side_edges(["params.crease_length=2"]) == 0
+
+
 def test_noise_free_creases_are_all_found():
     """The crease decision keeps every edge of a box and the steps of a part."""
     from nprcli.geometry import features as F
