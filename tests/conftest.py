@@ -92,6 +92,20 @@ def sphere_mesh():
     return from_trimesh(trimesh.creation.icosphere(subdivisions=5), name="sphere")
 
 
+def drawn_fraction(img) -> float:
+    """The share of an image's pixels (PIL image, array, or PNG path) unlike its most
+    common colour, the background: 0 for a blank image.  Tests that compare two renders
+    for equality check it too, so two blank frames cannot pass."""
+    if isinstance(img, (str, Path)):
+        from PIL import Image
+
+        img = Image.open(img)
+    a = np.asarray(img)
+    flat = a.reshape(-1, a.shape[-1]) if a.ndim == 3 else a.reshape(-1, 1)
+    _, counts = np.unique(flat, axis=0, return_counts=True)
+    return float(1.0 - counts.max() / len(flat))
+
+
 def rgba(img) -> np.ndarray:
     return np.asarray(img.convert("RGBA"))
 

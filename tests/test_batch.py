@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import run
+from conftest import drawn_fraction
 from PIL import Image
 
 from nprcli import batch
@@ -242,6 +243,7 @@ def test_shortcut_form_matches_turntable_frames(tmp_path, engine):
     assert run(["turntable", str(tmp_path / "m" / "sub" / "ring.obj"), "--frames", "3", "--style", "shaded",
                 "--size", "32x32", "--ssaa", "1", "-o", str(tt), "-q"]).exit_code == 0
     for k in range(3):
+        assert drawn_fraction(tt / f"frame_{k:04d}.png") > 0.03
         assert np.array_equal(np.asarray(Image.open(tt / f"frame_{k:04d}.png")),
                               np.asarray(Image.open(out / "ring" / "shaded" / f"frame_{k:04d}.png")))
     # a worker process renders frames in flight across a change of style, with the next
@@ -252,6 +254,7 @@ def test_shortcut_form_matches_turntable_frames(tmp_path, engine):
                "-j", "1", "-q"])
     assert res.exit_code == 0, res.output
     for name in names:
+        assert drawn_fraction(out / name) > 0.03, name
         assert np.array_equal(np.asarray(Image.open(out / name)), np.asarray(Image.open(out1 / name))), name
         rec = json.loads(Path(str(out1 / name) + ".json").read_text())
         assert rec["style"] == name.split("/")[1] and rec["file"] == name.split("/")[2]
@@ -437,6 +440,7 @@ def test_dask_cluster_renders_the_same_images_as_local_workers(tmp_path, engine)
     remote = [p.relative_to(tmp_path / "dask") for p in images(tmp_path / "dask")]
     assert local == remote and len(local) == 12
     for p in local:
+        assert drawn_fraction(tmp_path / "local" / p) > 0.03, p
         assert np.array_equal(np.asarray(Image.open(tmp_path / "local" / p)),
                               np.asarray(Image.open(tmp_path / "dask" / p))), p
 
@@ -520,6 +524,7 @@ def test_the_next_tasks_mesh_and_its_turn_framing_are_prepared_beforehand(tmp_pa
     finally:
         state.close()
     assert all(np.array_equal(a, b) for a, b in zip(want, got)) and len(got) == 4
+    assert all(drawn_fraction(a) > 0.03 for a in want)
 
 
 @pytest.mark.slow
@@ -577,4 +582,4 @@ def test_meshes_are_analysed_ahead_in_a_pool_and_draw_the_same(tmp_path, engine,
                          for p in images(tmp_path / f"out{procs}")}
     assert frames["1"].keys() == frames["0"].keys() and len(frames["1"]) == 4
     for k, a in frames["1"].items():
-        assert np.array_equal(a, frames["0"][k]), k
+        assert np.array_equal(a, frames["0"][k]) and drawn_fraction(a) > 0.03, k

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import run
+from conftest import drawn_fraction
 from PIL import Image
 
 SMALL = ["--size", "96x96", "--quiet"]
@@ -81,7 +82,7 @@ def test_same_inputs_give_identical_bytes(tmp_path, sphere_path, engine):
     a, b = tmp_path / "a.png", tmp_path / "b.png"
     for out in (a, b):
         assert run(["render", str(sphere_path), "-o", str(out), *SMALL]).exit_code == 0
-    assert a.read_bytes() == b.read_bytes()
+    assert a.read_bytes() == b.read_bytes() and drawn_fraction(a) > 0.1
 
 
 def test_turntable_frames_and_frame0_equals_render(tmp_path, sphere_path, engine):
@@ -98,6 +99,7 @@ def test_turntable_frames_and_frame0_equals_render(tmp_path, sphere_path, engine
     run(["render", str(sphere_path), "--azimuth", "10", "--set", "camera.fit=turn", "-o", str(single), *SMALL,
          "--style", "toon"])
     assert np.array_equal(np.asarray(Image.open(single)), np.asarray(Image.open(frames[0])))
+    assert drawn_fraction(single) > 0.1
 
 
 def test_turntable_frames_differ_for_asymmetric_mesh(tmp_path, engine):

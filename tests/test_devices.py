@@ -81,14 +81,44 @@ def test_missing_device_is_a_clear_error_before_rendering(tmp_path):
     assert res.exit_code == 2 and "--devices" in res.output
 
 
+#: run at the start of every Python process (a ``sitecustomize`` on PYTHONPATH): logs the
+#: EGL device each GL context of the process is created on
+_LOG_CONTEXTS = """
+import json, os
+import moderngl
+
+_create = moderngl.create_context
+
+def create_context(*args, **kwargs):
+    ctx = _create(*args, **kwargs)
+    with open(os.environ["NPR_TEST_CONTEXT_LOG"], "a") as f:
+        f.write(json.dumps({"pid": os.getpid(), "backend": kwargs.get("backend"),
+                            "device_index": kwargs.get("device_index")}) + "\\n")
+    return ctx
+
+moderngl.create_context = create_context
+"""
+
+
 @pytest.mark.gl
-def test_worker_renders_on_the_device_it_was_given(tmp_path):
+def test_worker_renders_on_the_device_it_was_given(tmp_path, monkeypatch):
+    """The worker process makes its GL context on the EGL device it was given (seen by
+    logging every context a process creates), renders its frames there and says so."""
     import trimesh
 
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(_LOG_CONTEXTS)
+    log = tmp_path / "contexts.jsonl"
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), *filter(None, [os.environ.get("PYTHONPATH")])]))
+    monkeypatch.setenv("NPR_TEST_CONTEXT_LOG", str(log))
     trimesh.creation.icosphere(subdivisions=2).export(str(tmp_path / "ball.obj"))
     res = run(["batch", str(tmp_path / "ball.obj"), "--devices", "0", "--frames", "2",
                                    "--size", "32x32", "--ssaa", "1", "-o", str(tmp_path / "o"), "-q"])
     assert res.exit_code == 0, res.output
+    made = [json.loads(line) for line in log.read_text().splitlines()]
+    workers = [m for m in made if m["pid"] != os.getpid()]
+    assert workers and all(m["backend"] == "egl" and m["device_index"] == 0 for m in workers), made
     rep = json.loads((tmp_path / "o" / "batch-report.json").read_text())
     assert rep["workers"] == 1 and rep["devices"] == [0] and rep["rendered"] == 2
     for k in range(2):

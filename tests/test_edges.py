@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import drawn_fraction
 from scipy.ndimage import distance_transform_edt
 
 from nprcli.mesh import from_trimesh
@@ -197,7 +198,7 @@ def test_one_id_mesh_skips_the_id_target_with_the_same_outline(overlapping, touc
     fast = r.render_array(azimuth=20)
     r._pipeline = Pipeline(r.engine, r.style, r.config, one_id=False)
     assert "gbuffer.ids" in r.pipeline.gbuffer_targets
-    assert np.array_equal(fast, r.render_array(azimuth=20))
+    assert np.array_equal(fast, r.render_array(azimuth=20)) and drawn_fraction(fast) > 0.1
     two = Renderer(touching_boxes, "toon", size=(96, 96))
     assert "gbuffer.ids" in two.pipeline.gbuffer_targets
 
@@ -213,7 +214,7 @@ def test_edges_render_only_the_targets_their_parameters_read(overlapping, touchi
     lean = r.render_array(azimuth=20)
     r._pipeline = Pipeline(r.engine, r.style, r.config, one_id=False)
     assert r.pipeline.gbuffer_targets == ["gbuffer.normal", "gbuffer.ids"]
-    assert np.array_equal(lean, r.render_array(azimuth=20))
+    assert np.array_equal(lean, r.render_array(azimuth=20)) and drawn_fraction(lean) > 0.02
     assert "gbuffer.ids" in Renderer(touching_boxes, "edges", size=(96, 96)).pipeline.gbuffer_targets
     shaded = Renderer(overlapping, "edges", size=(96, 96), set=["params.shading=0.5"])
     assert "gbuffer.color" in shaded.pipeline.gbuffer_targets

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import drawn_fraction
 
 from nprcli.renderer import Renderer
 
@@ -34,7 +35,7 @@ def test_close_releases_the_targets_and_rendering_goes_on(engine, sphere_mesh):
         assert engine.target_bytes() > 0
     assert engine.target_bytes() == 0
     again = Renderer(sphere_mesh, "toon", size=(64, 64)).render_array()
-    assert np.array_equal(first, again)
+    assert np.array_equal(first, again) and drawn_fraction(first) > 0.1
 
 
 @pytest.mark.parametrize("style", ["toon", "hatching"])

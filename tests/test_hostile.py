@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import one_error_line, run
+from conftest import drawn_fraction
 
 TINY = ["--size", "16x16", "--ssaa", "1"]
 
@@ -469,6 +470,7 @@ def test_a_forged_mesh_entry_is_not_drawn_and_is_rebuilt_once(tmp_path, monkeypa
     said = _warnings(res)
     assert len(said) == 1 and str(entry) in said[0] and "signature" in said[0] and "rebuilt" in said[0], res.output
     assert (tmp_path / "again.png").read_bytes() == (tmp_path / "ball.png").read_bytes()
+    assert drawn_fraction(tmp_path / "again.png") > 0.02
     assert _entry(folder) == entry
     res = run(["render", str(tmp_path / "ball.obj"), *TINY, "--style", "toon", "-o", str(tmp_path / "third.png")])
     assert res.exit_code == 0 and not _warnings(res), res.output                    # rewritten: valid again

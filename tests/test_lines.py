@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 from cliutil import run
-from conftest import analytic_sphere_radius_px
+from conftest import analytic_sphere_radius_px, drawn_fraction
 from scipy.ndimage import distance_transform_edt
 
 from nprcli.geometry.features import extract_feature_edges
@@ -449,6 +449,7 @@ def test_view_independent_lines_are_chained_once_per_mesh(monkeypatch):
     r = Renderer(from_trimesh(box_and_cylinder(), name="part-b"), "lines", size=(96, 96))
     fresh = [fr.image for fr in r.turntable(4)]
     assert all(np.array_equal(a, b) for a, b in zip(remembered, fresh))
+    assert all(drawn_fraction(a) > 0.02 for a in remembered)
     types = len(np.unique(r.pipeline.passes[-1].last.lines.types))
     assert len(calls) == 4 * types and per_view < len(calls)  # the static types chained once
     assert min(img.min() for img in fresh) < 64

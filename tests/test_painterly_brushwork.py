@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 from coherence import band_energy, frame, gbuffer_depth, motion_correlation
+from conftest import drawn_fraction
 from scipy import ndimage
 
 from nprcli.mesh import from_trimesh
@@ -141,7 +142,7 @@ def test_same_seed_same_painting(box, engine):
     a = _renderer(box, seed=7).render_array()
     b = _renderer(box, seed=7).render_array()
     c = _renderer(box, seed=8).render_array()
-    assert np.array_equal(a, b)
+    assert np.array_equal(a, b) and drawn_fraction(a) > 0.1
     assert np.abs(a.astype(int) - c.astype(int)).mean() > 1.0
 
 

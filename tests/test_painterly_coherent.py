@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import drawn_fraction
 from scipy import ndimage
 
 from nprcli.mesh import from_trimesh
@@ -153,7 +154,7 @@ def test_coherent_painting_is_deterministic(sphere, engine):
     a = _renderer(sphere, sets, seed=5).render_frame(30.0, None, 0, over="turn").image
     b = _renderer(sphere, sets, seed=5).render_frame(30.0, None, 0, over="turn").image
     c = _renderer(sphere, sets, seed=6).render_frame(30.0, None, 0, over="turn").image
-    assert np.array_equal(a, b)
+    assert np.array_equal(a, b) and drawn_fraction(a) > 0.1
     assert not np.array_equal(a, c)
 
 

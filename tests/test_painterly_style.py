@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import drawn_fraction
 
 from nprcli.errors import StyleError
 from nprcli.renderer import Renderer
@@ -22,7 +23,7 @@ def test_deterministic_with_seed(engine):
     a, sa, _ = _render(seed=3)
     b, sb, _ = _render(seed=3)
     c, sc, _ = _render(seed=4)
-    assert np.array_equal(a, b) and len(sa) == len(sb)
+    assert np.array_equal(a, b) and len(sa) == len(sb) and drawn_fraction(a) > 0.1
     assert not np.array_equal(a, c)
 
 
@@ -59,8 +60,50 @@ def test_paper_presets_render_differently(engine):
     assert np.all(s_pt.counts == 1)   # dabs
 
 
+def _two_colour_boxes():
+    """A red box beside a blue one (two objects, two materials)."""
+    import trimesh
+
+    from nprcli.mesh import from_trimesh
+
+    scene = trimesh.Scene()
+    for name, rgb, x in (("red", (220, 40, 30), -0.5), ("blue", (30, 60, 220), 0.5)):
+        box = trimesh.creation.box(extents=(1.0, 1.6, 1.0))
+        box.apply_translation((x, 0.0, 0.0))
+        # UVs (unused): trimesh's glTF path drops the material of a mesh without them
+        box.visual = trimesh.visual.TextureVisuals(
+            uv=np.zeros((len(box.vertices), 2)),
+            material=trimesh.visual.material.PBRMaterial(baseColorFactor=[*rgb, 255], name=name))
+        scene.add_geometry(box, node_name=name)
+    return from_trimesh(scene, name="two-colours")
+
+
 def test_reference_style_is_configurable_and_checked(engine):
-    _, s, r = _render(["params.reference=\"shaded\""])
-    assert r.pipeline.passes[0].reference.style.name == "shaded" and len(s) > 0
+    """The strokes take their colours from the reference style's frame: over a red and a
+    blue box, each painted half has the colour of that half in the reference style
+    rendered on its own -- shaded, and gooch (whose cool-to-warm blend gives other
+    colours), so the painting follows the style named, not the material."""
+    mesh = _two_colour_boxes()
+    cam = dict(azimuth=0.0, elevation=10.0)
+    half = SIZE[0] // 2
+    painted = {}
+    for ref in ("shaded", "gooch"):
+        r = Renderer(mesh, "painterly", size=SIZE, seed=0, **cam,
+                     set=['params.mode="planner"', f'params.reference="{ref}"', "outline.enabled=false"])
+        img = r.render_array()
+        assert r.pipeline.passes[0].reference.style.name == ref and len(r.pipeline.passes[0].strokes) > 0
+        alone = Renderer(mesh, ref, size=SIZE, background="transparent", **cam).render_array()
+        inside = alone[..., 3] > 250
+        for side, cols in (("red", slice(0, half)), ("blue", slice(half, None))):
+            m = np.zeros_like(inside)
+            m[:, cols] = inside[:, cols]
+            want = np.median(alone[m][:, :3], axis=0)
+            got = np.median(img[m][:, :3].astype(float), axis=0)
+            assert np.abs(got - want).max() <= 12, (ref, side, got, want)
+            painted[ref, side] = got
+        assert painted[ref, "red"][0] > painted[ref, "red"][2] + 60
+        assert painted[ref, "blue"][2] > painted[ref, "blue"][0] + 40
+    for side in ("red", "blue"):                    # the two references really differ
+        assert np.abs(painted["shaded", side] - painted["gooch", side]).max() > 40
     with pytest.raises(StyleError):
         _render(["params.reference=\"painterly\""])

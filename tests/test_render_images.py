@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import analytic_sphere_radius_px, rgba
+from conftest import analytic_sphere_radius_px, drawn_fraction, rgba
 
 from nprcli.renderer import Renderer
 
@@ -74,7 +74,7 @@ def test_identical_renders_are_identical(engine):
     r = Renderer(None, "toon", size=(160, 120))
     a = r.render_array()
     b = r.render_array()
-    assert np.array_equal(a, b)
+    assert np.array_equal(a, b) and drawn_fraction(a) > 0.1
     r2 = Renderer(None, "toon", size=(160, 120))
     assert np.array_equal(a, r2.render_array())
 
@@ -90,10 +90,18 @@ def test_shaded_darkness_follows_light(engine, sphere_mesh):
 
 
 def test_non_square_frame_fits_sphere(engine, sphere_mesh):
+    """In a wide or a tall frame the sphere is a disk, centred, whose diameter is
+    ``1 - margin`` of the frame's shorter side (the fit's promise), inside the frame."""
     for size in [(200, 100), (100, 200)]:
         r = Renderer(sphere_mesh, "shaded", size=size, ssaa=1, background="transparent")
         a = rgba(r.render())[..., 3]
         assert a[0, :].max() == 0 and a[-1, :].max() == 0 and a[:, 0].max() == 0 and a[:, -1].max() == 0
+        ys, xs = np.nonzero(a > 0)
+        span = (1.0 - r.camera().margin) * min(size)
+        for lo, hi, n in ((xs.min(), xs.max(), size[0]), (ys.min(), ys.max(), size[1])):
+            assert abs(hi + 1 - lo - span) <= 1.0                 # fills the shorter side as promised
+            assert abs((lo + hi + 1) / 2 - n / 2) <= 1.0          # centred
+        assert abs(len(xs) / (np.pi * span**2 / 4) - 1) < 0.03    # a disk, filled
 
 
 def test_orthographic_and_z_up(engine):

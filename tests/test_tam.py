@@ -341,6 +341,38 @@ def test_cached(tmp_path, monkeypatch):
     assert tam(**dict(kw, seed=8)).levels[0] is not first.levels[0]
 
 
+@pytest.mark.gl
+def test_a_second_render_is_served_from_the_disk_cache(tmp_path, monkeypatch, engine, sphere_mesh):
+    """A hatching frame builds its TAM once and stores it; a later render whose process
+    holds neither the arrays nor the uploaded textures (a new process, as a batch
+    worker is) reads the stored file -- the builder is not called -- and draws the same
+    frame."""
+    import nprcli.resources.tam as T
+    from nprcli.renderer import Renderer
+
+    built, read = [], []
+    real_build, real_read = T._build, cache._read
+    monkeypatch.setattr(T, "_build", lambda *a, **k: built.append(1) or real_build(*a, **k))
+    monkeypatch.setattr(cache, "_read", lambda *a, **k: read.append(a[0]) or real_read(*a, **k))
+
+    def frame():
+        r = Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1, seed=9173, set=["params.tam_size=64"])
+        return r.render_array()
+
+    first = frame()
+    assert built == [1] and list((tmp_path / "cache").glob("tam-*.npz"))
+    assert (first[..., :3] < 128).any() and (first[..., :3] > 200).any()      # hatched, not blank
+    # forget the arrays and the textures made of them, as a fresh process would
+    cache.clear_memory()
+    for key in [k for k in engine.textures if k[0] == "tam"]:
+        engine.textures.pop(key).release()
+    read.clear()
+    monkeypatch.setattr(T, "_build", lambda *a, **k: pytest.fail("the TAM was built again although stored"))
+    second = frame()
+    assert [p.name for p in read] and all(p.name.startswith("tam-") for p in read)
+    assert np.array_equal(first, second)
+
+
 def test_bad_parameters():
     with pytest.raises(PresetError):
         generate_tam(kind="crayon")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import drawn_fraction
 from scipy import ndimage, stats
 from styles_helpers import binned, sphere_ndotl, sphere_render
 
@@ -119,7 +120,7 @@ def test_space_auto_is_object_in_a_turn_and_screen_in_a_still(engine):
         explicit = _slab_ink(160, ['params.screen="white-noise"', f'params.space="{space}"'], fit=fit)
         other = _slab_ink(160, ['params.screen="white-noise"',
                                 f'params.space="{"screen" if space == "object" else "object"}"'], fit=fit)
-        assert np.array_equal(auto, explicit), fit
+        assert np.array_equal(auto, explicit) and drawn_fraction(auto) > 0.05, fit
         assert not np.array_equal(auto, other), fit
 
 

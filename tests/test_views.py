@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 from cliutil import run
-from conftest import alpha_mask
+from conftest import alpha_mask, drawn_fraction
 from PIL import Image
 
 from nprcli.camera import AXES, axis_vector
@@ -233,7 +233,7 @@ def test_render_result_displays_in_a_notebook(engine, sphere_mesh):
 
     img = nprcli.render(sphere_mesh, "shaded", size=(40, 40), ssaa=1)
     png = img._repr_png_()                       # what Jupyter calls to show it
-    assert np.array_equal(np.asarray(Image.open(io.BytesIO(png))), np.asarray(img))
+    assert np.array_equal(np.asarray(Image.open(io.BytesIO(png))), np.asarray(img)) and drawn_fraction(img) > 0.1
 
 
 def _around(a: float, b: float) -> float:
