@@ -297,6 +297,7 @@ def _images(folder: Path) -> dict[str, int]:
 @pytest.mark.slow
 def test_ctrl_c_on_a_dask_batch_stops_the_tasks_on_the_workers(tmp_path, monkeypatch, engine):
     distributed = pytest.importorskip("distributed")
+    n_frames = 400
     import trimesh
 
     (tmp_path / "m").mkdir()
@@ -307,25 +308,34 @@ def test_ctrl_c_on_a_dask_batch_stops_the_tasks_on_the_workers(tmp_path, monkeyp
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
                                   host="127.0.0.1") as cluster:
         env = dict(os.environ, NPR_BATCH_RENDER="batch_faults:slow_render")
+        # 400 frames of at least 0.15 s: a minute of work, so the batch cannot end before
+        # the signal however loaded the machine is; the signal goes once the worker has
+        # written its first frame (it is rendering), not after some count of frames
         proc = subprocess.Popen([sys.executable, "-m", "nprcli", "batch", str(tmp_path / "m" / "ball.obj"),
-                                 "--style", "toon", "--frames", "60", *TINY, "-o", str(root), "-q",
+                                 "--style", "toon", "--frames", str(n_frames), *TINY, "-o", str(root), "-q",
                                  "--scheduler", cluster.scheduler_address], env=env, cwd=tmp_path,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        deadline = time.time() + 60
-        while len(_images(root)) < 3:
-            assert proc.poll() is None and time.time() < deadline, "the batch ended before it was interrupted"
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGINT)
-        err = proc.communicate(timeout=60)[1].decode()
+        try:
+            deadline = time.time() + 120
+            while not _images(root):
+                assert proc.poll() is None, "the batch ended before it was interrupted"
+                assert time.time() < deadline, "no frame was written within 120 s"
+                time.sleep(0.02)
+            proc.send_signal(signal.SIGINT)
+            err = proc.communicate(timeout=60)[1].decode()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
         assert proc.returncode == 130, err
         after = _images(root)
         time.sleep(1.0)                                   # several frame times: a running task would write on
         assert _images(root) == after
     assert "Warning: the connection to the Dask scheduler" in err and "neither authenticated nor encrypted" in err
     rep = report(root)
-    assert rep["interrupted"] is True and 3 <= len(after) < 60
+    assert rep["interrupted"] is True and 1 <= len(after) < n_frames
     done = {r["output"] for r in rep["results"] if r["status"] == "rendered"}
-    assert done == set(after) and rep["rendered"] == len(after) and rep["pending"] == 60 - len(after)
+    assert done == set(after) and rep["rendered"] == len(after) and rep["pending"] == n_frames - len(after)
 
 
 # --------------------------------------------------------------------------- options checked early
