@@ -71,16 +71,120 @@ def _no_gl_errors(request):
         assert err == "GL_NO_ERROR", f"{request.node.nodeid} left a GL error: {err}"
 
 
-def write_mesh(trimesh_obj, path: Path) -> Path:
-    trimesh_obj.export(str(path))
+# --------------------------------------------------------------------------- render sizes
+# The sizes the tests share, as CLI arguments (a test that measures its image picks its
+# own size and says so).
+
+
+def size_args(width: int, height: int | None = None, ssaa: int | None = 1) -> list[str]:
+    """``--size WxH`` (square unless ``height``) and ``--ssaa`` (left out when None)."""
+    out = ["--size", f"{width}x{height or width}"]
+    return out if ssaa is None else [*out, "--ssaa", str(ssaa)]
+
+
+#: frames that only have to exist and be valid images (output plumbing, hostile input)
+TINY_PX = 16
+TINY = size_args(TINY_PX)
+#: frames with a figure to compare or count (batches, turntables, devices)
+SMALL_PX = 32
+SMALL_ARGS = size_args(SMALL_PX)
+
+
+# --------------------------------------------------------------------------- meshes
+# One writer for the mesh files the CLI tests read, and the shapes the suite shares.
+
+
+def write_mesh(mesh, path, **kw) -> Path:
+    """Write ``mesh`` (a trimesh mesh or scene) to ``path`` in the format its suffix
+    names, making its folders; ``kw`` go to trimesh's exporter."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mesh.export(str(path), **kw)
     return path
+
+
+def ball(subdivisions: int = 2):
+    """The unit icosphere."""
+    import trimesh
+
+    return trimesh.creation.icosphere(subdivisions=subdivisions)
+
+
+def brick():
+    """A flat box, 1 x 0.6 x 0.4."""
+    import trimesh
+
+    return trimesh.creation.box(extents=(1.0, 0.6, 0.4))
+
+
+def ring():
+    """A coarse torus (24 x 12 sections) that lies flat."""
+    import trimesh
+
+    return trimesh.creation.torus(1.0, 0.35, major_sections=24, minor_sections=12)
+
+
+def box_and_cylinder():
+    """A box with a cylinder standing on it: flat faces, ridges, a valley ring at the
+    cylinder's foot, a smooth side with silhouettes."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(1.6, 0.5, 1.0))
+    cyl = trimesh.creation.cylinder(radius=0.3, height=0.6, sections=48)
+    cyl.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
+    cyl.apply_translation((0.3, 0.25 + 0.3, 0.0))
+    return trimesh.util.concatenate([box, cyl])
+
+
+def step_block():
+    """An L-shaped profile (a tall block beside a low one) extruded along z: ridges and
+    one valley where the low block's top meets the tall block's side."""
+    import trimesh
+
+    poly = np.array([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)], float)
+    n = len(poly)
+    v = np.vstack([np.c_[poly, np.full(n, -0.5)], np.c_[poly, np.full(n, 0.5)]])
+    cap = np.array([(3, 4, 5), (3, 5, 0), (3, 0, 1), (3, 1, 2)])  # fan from the reflex corner
+    faces = [cap + n, cap[:, ::-1]]
+    for i in range(n):
+        j = (i + 1) % n
+        faces.append([(i, j, j + n), (i, j + n, i + n)])
+    return trimesh.Trimesh(v, np.vstack(faces), process=False)
+
+
+def two_colour_boxes():
+    """Two unit cubes side by side, their front faces flush (no crease between them): a
+    red object and a blue one (MeshData "pair")."""
+    import trimesh
+
+    from nprcli.mesh import from_trimesh
+
+    scene = trimesh.Scene()
+    for name, x, rgb in (("left", -0.5, (230, 40, 30)), ("right", 0.5, (30, 60, 230))):
+        b = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+        b.apply_translation((x, 0.0, 0.0))
+        b.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+            baseColorFactor=[*rgb, 255], name=name))
+        scene.add_geometry(b, node_name=name, geom_name=name)
+    return from_trimesh(scene, name="pair")
+
+
+def quad_obj(folder: Path, name: str = "quad", texture: str | None = None) -> Path:
+    """A square facing +z with UVs; with ``texture``, an MTL naming that image."""
+    folder.mkdir(parents=True, exist_ok=True)
+    head = ""
+    if texture is not None:
+        (folder / f"{name}.mtl").write_text(f"newmtl m\nKd 1 1 1\nmap_Kd {texture}\n")
+        head = f"mtllib {name}.mtl\nusemtl m\n"
+    p = folder / f"{name}.obj"
+    p.write_text(head + "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                 "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    return p
 
 
 @pytest.fixture
 def sphere_path(tmp_path):
-    import trimesh
-
-    return write_mesh(trimesh.creation.icosphere(subdivisions=4), tmp_path / "sphere.obj")
+    return write_mesh(ball(4), tmp_path / "sphere.obj")
 
 
 @pytest.fixture(scope="session")

@@ -19,23 +19,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import run
-from conftest import drawn_fraction
+from conftest import SMALL_ARGS, SMALL_PX, ball, brick, drawn_fraction, ring, write_mesh
 from PIL import Image
 
 from nprcli import batch
 
 HERE = Path(__file__).resolve().parent     # batch_faults.py: render functions workers import
-SMALL = '[defaults]\nrender = { size = [32, 32], ssaa = 1 }\n'
+SMALL = f'[defaults]\nrender = {{ size = [{SMALL_PX}, {SMALL_PX}], ssaa = 1 }}\n'
 
 
 def make_meshes(folder: Path, bad: bool = True) -> Path:
-    import trimesh
-
     folder.mkdir(parents=True, exist_ok=True)
-    trimesh.creation.icosphere(subdivisions=2).export(str(folder / "ball.obj"))
-    trimesh.creation.box(extents=(1.0, 0.6, 0.4)).export(str(folder / "brick.obj"))
+    write_mesh(ball(2), folder / "ball.obj")
+    write_mesh(brick(), folder / "brick.obj")
     (folder / "sub").mkdir(exist_ok=True)
-    trimesh.creation.torus(1.0, 0.35, major_sections=24, minor_sections=12).export(str(folder / "sub" / "ring.obj"))
+    write_mesh(ring(), folder / "sub" / "ring.obj")
     if bad:
         (folder / "broken.obj").write_bytes(b"v 0 0 0\nthis is not a mesh\x00\x01\x02")
     return folder
@@ -119,7 +117,7 @@ def test_plan_expands_globs_labels_views_and_templates(tmp_path):
     import trimesh
 
     (tmp_path / "m2").mkdir()
-    trimesh.creation.box().export(str(tmp_path / "m2" / "ball.obj"))   # same stem as m/ball.obj
+    write_mesh(trimesh.creation.box(), tmp_path / "m2" / "ball.obj")   # same stem as m/ball.obj
     preset = tmp_path / "looks" / "mine.toml"
     preset.parent.mkdir()
     preset.write_text('style = "toon"\n[params]\nbands = 4\n')
@@ -233,7 +231,7 @@ def test_shortcut_form_matches_turntable_frames(tmp_path, engine):
     make_meshes(tmp_path / "m", bad=False)
     out = tmp_path / "o"
     res = run(["batch", str(tmp_path / "m" / "ball.obj"), str(tmp_path / "m" / "sub" / "ring.obj"),
-               "--style", "toon,shaded", "--frames", "3", "--size", "32x32", "--ssaa", "1", "-o", str(out),
+               "--style", "toon,shaded", "--frames", "3", *SMALL_ARGS, "-o", str(out),
                "-j", "0", "-q"])
     assert res.exit_code == 0, res.output
     names = sorted(p.relative_to(out).as_posix() for p in images(out))
@@ -241,7 +239,7 @@ def test_shortcut_form_matches_turntable_frames(tmp_path, engine):
                            for k in range(3))
     tt = tmp_path / "tt"
     assert run(["turntable", str(tmp_path / "m" / "sub" / "ring.obj"), "--frames", "3", "--style", "shaded",
-                "--size", "32x32", "--ssaa", "1", "-o", str(tt), "-q"]).exit_code == 0
+                *SMALL_ARGS, "-o", str(tt), "-q"]).exit_code == 0
     for k in range(3):
         assert drawn_fraction(tt / f"frame_{k:04d}.png") > 0.03
         assert np.array_equal(np.asarray(Image.open(tt / f"frame_{k:04d}.png")),
@@ -250,7 +248,7 @@ def test_shortcut_form_matches_turntable_frames(tmp_path, engine):
     # mesh loading meanwhile: the same pixels, each frame under its own style's record
     out1 = tmp_path / "o1"
     res = run(["batch", str(tmp_path / "m" / "ball.obj"), str(tmp_path / "m" / "sub" / "ring.obj"),
-               "--style", "toon,shaded", "--frames", "3", "--size", "32x32", "--ssaa", "1", "-o", str(out1),
+               "--style", "toon,shaded", "--frames", "3", *SMALL_ARGS, "-o", str(out1),
                "-j", "1", "-q"])
     assert res.exit_code == 0, res.output
     for name in names:
@@ -564,7 +562,7 @@ def test_meshes_are_analysed_ahead_in_a_pool_and_draw_the_same(tmp_path, engine,
     make_meshes(tmp_path / "m", bad=False)
     import trimesh
 
-    trimesh.creation.capsule(height=1.0, radius=0.4).export(str(tmp_path / "m" / "pill.obj"))
+    write_mesh(trimesh.creation.capsule(height=1.0, radius=0.4), tmp_path / "m" / "pill.obj")
     body = SMALL + ('[[jobs]]\nmeshes = ["m/**/*.obj"]\nstyles = ["hatching"]\n'
                     'views = { azimuths = [30] }\noutput = "{out}/{mesh}/{style}/f{frame}.png"\n')
     frames = {}

@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import write_mesh
 
 from nprcli.camera import Camera, camera_matrices, project_points
 
@@ -26,7 +27,7 @@ def blobs(tmp_path, up: str = "y"):
         s.apply_translation(c)
         parts.append(s)
     path = tmp_path / "blobs.obj"
-    trimesh.util.concatenate(parts).export(str(path))
+    write_mesh(trimesh.util.concatenate(parts), path)
     return path, centres
 
 

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import run
-from conftest import drawn_fraction
+from conftest import drawn_fraction, size_args
 from PIL import Image
 
-SMALL = ["--size", "96x96", "--quiet"]
+SMALL = [*size_args(96, ssaa=None), "--quiet"]
 
 
 def test_version_and_help():

@@ -11,6 +11,7 @@ import os
 
 import pytest
 from cliutil import run
+from conftest import SMALL_ARGS, ball, write_mesh
 
 from nprcli import batch
 from nprcli.errors import BackendError
@@ -71,7 +72,7 @@ def test_workers_on_gpus_are_capped_so_that_more_is_never_slower():
 def test_missing_device_is_a_clear_error_before_rendering(tmp_path):
     import trimesh
 
-    trimesh.creation.box().export(str(tmp_path / "b.obj"))
+    write_mesh(trimesh.creation.box(), tmp_path / "b.obj")
     res = run(["batch", str(tmp_path / "b.obj"), "--devices", "7", "-o", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert res.output.startswith("Error: EGL device 7 does not exist") and "available devices" in res.output
@@ -104,7 +105,6 @@ moderngl.create_context = create_context
 def test_worker_renders_on_the_device_it_was_given(tmp_path, monkeypatch):
     """The worker process makes its GL context on the EGL device it was given (seen by
     logging every context a process creates), renders its frames there and says so."""
-    import trimesh
 
     hook = tmp_path / "hook"
     hook.mkdir()
@@ -112,9 +112,9 @@ def test_worker_renders_on_the_device_it_was_given(tmp_path, monkeypatch):
     log = tmp_path / "contexts.jsonl"
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), *filter(None, [os.environ.get("PYTHONPATH")])]))
     monkeypatch.setenv("NPR_TEST_CONTEXT_LOG", str(log))
-    trimesh.creation.icosphere(subdivisions=2).export(str(tmp_path / "ball.obj"))
+    write_mesh(ball(2), tmp_path / "ball.obj")
     res = run(["batch", str(tmp_path / "ball.obj"), "--devices", "0", "--frames", "2",
-                                   "--size", "32x32", "--ssaa", "1", "-o", str(tmp_path / "o"), "-q"])
+                                   *SMALL_ARGS, "-o", str(tmp_path / "o"), "-q"])
     assert res.exit_code == 0, res.output
     made = [json.loads(line) for line in log.read_text().splitlines()]
     workers = [m for m in made if m["pid"] != os.getpid()]

@@ -9,17 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import run
+from conftest import ring, size_args, write_mesh
 from PIL import Image
 
-TINY = ["--size", "48x48", "--ssaa", "1"]
+TINY = size_args(48)
 
 
 @pytest.fixture
 def ring_path(tmp_path):
-    import trimesh
-
     p = tmp_path / "ring.obj"
-    trimesh.creation.torus(1.0, 0.35, major_sections=24, minor_sections=12).export(str(p))
+    write_mesh(ring(), p)
     return p
 
 

@@ -14,22 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import one_error_line, run
-from conftest import drawn_fraction
-
-TINY = ["--size", "16x16", "--ssaa", "1"]
-
-
-def ball(path: Path) -> Path:
-    import trimesh
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    trimesh.creation.icosphere(subdivisions=1).export(str(path))
-    return path
+from conftest import SMALL_ARGS, TINY, ball, drawn_fraction, quad_obj, write_mesh
 
 
 def pack(folder: Path) -> Path:
     """A downloaded model pack: a mesh and a manifest whose folder is the output root."""
-    ball(folder / "ball.obj")
+    write_mesh(ball(1), folder / "ball.obj")
     (folder / "jobs.toml").write_text('[[jobs]]\nmeshes = ["ball.obj"]\nstyles = ["toon"]\n'
                                       'render = { size = [16, 16], ssaa = 1 }\n')
     return folder / "jobs.toml"
@@ -203,7 +193,7 @@ def test_tables_nested_past_any_setting_are_one_line_naming_the_file_or_key(tmp_
 
 
 def test_a_preset_with_an_unknown_style_or_bad_syntax_is_named(tmp_path):
-    ball(tmp_path / "m.obj")
+    write_mesh(ball(1), tmp_path / "m.obj")
     (tmp_path / "typo.toml").write_text('style = "tooon"\n')
     (tmp_path / "broken.toml").write_text('style = "toon"\n[camera\nfov = 30\n')
     res = run(["render", "--preset", str(tmp_path / "typo.toml"), "-o", str(tmp_path / "x.png")])
@@ -221,19 +211,6 @@ def test_a_preset_with_an_unknown_style_or_bad_syntax_is_named(tmp_path):
 # --------------------------------------------------------------------------- textures
 
 
-def quad(folder: Path, mtl: str | None = None) -> Path:
-    """A square with UVs facing +z; with ``mtl``, an MTL file of that text beside it."""
-    folder.mkdir(parents=True, exist_ok=True)
-    head = ""
-    if mtl is not None:
-        (folder / "quad.mtl").write_text(mtl)
-        head = "mtllib quad.mtl\nusemtl m\n"
-    p = folder / "quad.obj"
-    p.write_text(head + "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
-                 "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
-    return p
-
-
 @pytest.fixture
 def small_pillow_limit(monkeypatch):
     """Pillow's decompression-bomb limit at 1000 pixels: a 64 x 64 image is 'too large'."""
@@ -246,7 +223,7 @@ def test_a_texture_larger_than_pillow_opens_is_one_line_naming_it(tmp_path, smal
     from PIL import Image
 
     Image.new("RGB", (64, 64), (200, 30, 30)).save(tmp_path / "big.png")
-    res = run(["render", str(quad(tmp_path / "m")), "--texture", str(tmp_path / "big.png"), *TINY,
+    res = run(["render", str(quad_obj(tmp_path / "m")), "--texture", str(tmp_path / "big.png"), *TINY,
                "-o", str(tmp_path / "x.png")])
     assert res.exit_code == 2, res.output
     err = one_error_line(res)
@@ -261,7 +238,7 @@ def test_a_texture_that_is_a_pipe_or_a_device_is_named_not_waited_on(tmp_path, k
         os.mkfifo(tex)
     else:
         tex.symlink_to("/dev/zero")
-    res = run(["render", str(quad(tmp_path / "m")), "--texture", str(tex), *TINY, "-o", str(tmp_path / "x.png")])
+    res = run(["render", str(quad_obj(tmp_path / "m")), "--texture", str(tex), *TINY, "-o", str(tmp_path / "x.png")])
     assert res.exit_code == 2, res.output
     err = one_error_line(res)
     assert f"texture file {tex}" in err and ("named pipe" if kind == "fifo" else "character device") in err, err
@@ -274,7 +251,7 @@ def test_a_glb_whose_embedded_texture_pillow_refuses_says_so(tmp_path, small_pil
     m = trimesh.creation.box()
     uv = (m.vertices[:, :2] + 0.5).clip(0, 1)
     m.visual = trimesh.visual.TextureVisuals(uv=uv, image=Image.new("RGB", (64, 64), (200, 30, 30)))
-    m.export(str(tmp_path / "box.glb"))
+    write_mesh(m, tmp_path / "box.glb")
     res = run(["render", str(tmp_path / "box.glb"), *TINY, "-o", str(tmp_path / "x.png")])
     assert res.exit_code == 0, res.output
     warned = [ln for ln in res.output.splitlines() if ln.startswith("Warning: ")]
@@ -292,7 +269,7 @@ def test_a_file_an_mtl_names_outside_the_mesh_folder_or_not_a_file_is_named(tmp_
     tex.parent.mkdir()
     Image.new("RGB", (4, 4), (220, 20, 20)).save(tex)
     name = {"outside": "../textures/red.png", "absolute": str(tex), "fifo-mtl": "red.png"}[case]
-    mesh = quad(tmp_path / "m", f"newmtl m\nKd 1 1 1\nmap_Kd {name}\n")
+    mesh = quad_obj(tmp_path / "m", texture=name)
     if case == "fifo-mtl":
         (tmp_path / "m" / "quad.mtl").unlink()
         os.mkfifo(tmp_path / "m" / "quad.mtl")
@@ -321,7 +298,7 @@ def test_sidecars_off_over_an_earlier_render_leave_no_sidecar_describing_the_new
         res = run([*args, *off, "-q", "--set", "light.ambient=0.9"])
         assert res.exit_code == 0, res.output
         assert not sidecar.exists(), sidecar
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     args = ["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(out / "b"), "-j", "0",
             "-q"]
     frame = out / "b" / "ball" / "toon" / "frame_0000.png"
@@ -337,7 +314,7 @@ def test_a_report_folder_that_cannot_be_written_is_found_before_rendering(tmp_pa
 
     from nprcli import fileio
 
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     ro = tmp_path / "ro"
     ro.mkdir()
     real_open, real_unlink = os.open, os.unlink
@@ -371,7 +348,7 @@ def test_a_light_direction_of_huge_numbers_is_the_direction_it_says(tmp_path, en
 
     def image(direction):
         out = tmp_path / f"{len(direction)}.png"
-        res = run(["render", "--style", "toon", "--size", "32x32", "--ssaa", "1", "-o", str(out), "-q",
+        res = run(["render", "--style", "toon", *SMALL_ARGS, "-o", str(out), "-q",
                    "--set", f"light.direction={direction}"])
         assert res.exit_code == 0, res.output
         return np.asarray(Image.open(out).convert("RGB"), np.int16)
@@ -405,7 +382,7 @@ def test_unit_vectors_neither_overflow_nor_underflow():
 
 @pytest.mark.parametrize("option", [["--scheduler-timeout", "nan"], ["--scheduler-timeout", "inf"]])
 def test_a_timeout_that_is_not_a_number_is_refused(tmp_path, option):
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     res = run(["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", "-o", str(tmp_path / "out"),
                "--scheduler", str(tmp_path / "sched.json"), *option])
     assert res.exit_code == 2, res.output
@@ -452,12 +429,12 @@ def test_a_forged_mesh_entry_is_not_drawn_and_is_rebuilt_once(tmp_path, monkeypa
 
     folder = tmp_path / "cache"
     monkeypatch.setenv("NPR_CACHE_DIR", str(folder))
-    trimesh.creation.box().export(str(tmp_path / "box.obj"))
+    write_mesh(trimesh.creation.box(), tmp_path / "box.obj")
     args = [*TINY, "--style", "toon", "-q"]
     assert run(["render", str(tmp_path / "box.obj"), *args, "-o", str(tmp_path / "box.png")]).exit_code == 0
     _, box = _arrays(_entry(folder))
     _entry(folder).unlink()
-    ball(tmp_path / "ball.obj")
+    write_mesh(ball(1), tmp_path / "ball.obj")
     assert run(["render", str(tmp_path / "ball.obj"), *args, "-o", str(tmp_path / "ball.png")]).exit_code == 0
     entry = _entry(folder)
     blob, _ = _arrays(entry)
@@ -481,7 +458,7 @@ def test_a_mesh_entry_with_indices_out_of_range_is_a_miss_not_an_index_error(tmp
 
     folder = tmp_path / "cache"
     monkeypatch.setenv("NPR_CACHE_DIR", str(folder))
-    ball(tmp_path / "ball.obj")
+    write_mesh(ball(1), tmp_path / "ball.obj")
     out = [*TINY, "--style", "toon", "-o", str(tmp_path / "x.png")]
     assert run(["render", str(tmp_path / "ball.obj"), *out, "-q"]).exit_code == 0
     before = (tmp_path / "x.png").read_bytes()
@@ -589,7 +566,7 @@ def test_sigterm_to_a_batch_of_two_workers_reports_every_finished_frame(tmp_path
     import sys
     import time
 
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     root = tmp_path / "out"
     here = str(Path(__file__).resolve().parent)
     env = dict(os.environ, NPR_BATCH_RENDER="batch_faults:slow_render", NPR_TEST_RENDER_DELAY="0.03",

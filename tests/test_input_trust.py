@@ -19,24 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import one_error_line, run
+from conftest import TINY, ball, quad_obj, write_mesh
 from PIL import Image
 
 HERE = Path(__file__).resolve().parent
-TINY = ["--size", "16x16", "--ssaa", "1"]
 FRONT = ["--azimuth", "0", "--elevation", "0", "--set", "light.direction=[0, 0, 1]", "--set", "light.ambient=1.0"]
-
-
-def quad_obj(folder: Path, name: str = "quad", texture: str | None = None) -> Path:
-    """A square facing +z with UVs; with ``texture``, an MTL naming that image."""
-    folder.mkdir(parents=True, exist_ok=True)
-    head = ""
-    if texture is not None:
-        (folder / f"{name}.mtl").write_text(f"newmtl m\nKd 1 1 1\nmap_Kd {texture}\n")
-        head = f"mtllib {name}.mtl\nusemtl m\n"
-    p = folder / f"{name}.obj"
-    p.write_text(head + "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
-                 "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
-    return p
 
 
 def solid(path: Path, rgb, size=(4, 4)) -> Path:
@@ -71,7 +58,7 @@ def test_resume_rerenders_when_the_image_is_not_the_one_its_record_describes(tmp
     import trimesh
 
     (tmp_path / "m").mkdir()
-    trimesh.creation.box(extents=(1.0, 0.5, 0.3)).export(str(tmp_path / "m" / "brick.obj"))
+    write_mesh(trimesh.creation.box(extents=(1.0, 0.5, 0.3)), tmp_path / "m" / "brick.obj")
     root = tmp_path / "out"
     args = ["batch", str(tmp_path / "m" / "brick.obj"), "--style", "toon", "--frames", "3", *TINY, "-o", str(root),
             "-j", "0", "-q"]
@@ -200,7 +187,7 @@ def test_texture_problems_are_named_and_a_pbr_texture_without_factor_is_drawn(tm
     uv = np.random.default_rng(0).random((len(box.vertices), 2))
     box.visual = trimesh.visual.TextureVisuals(uv=uv, material=trimesh.visual.material.PBRMaterial(
         baseColorTexture=Image.new("RGB", (4, 4), (0, 0, 255))))
-    box.export(str(tmp_path / "box.glb"))
+    write_mesh(box, tmp_path / "box.glb")
     res = run(["render", str(tmp_path / "box.glb"), "--style", "shaded", *TINY, *FRONT, "-o", str(tmp_path / "g.png")])
     assert res.exit_code == 0 and "Warning" not in res.output
     assert close(tmp_path / "g.png", [0, 0, 255])
@@ -225,13 +212,11 @@ def test_preset_paths_are_relative_to_the_preset_folder(tmp_path, engine):
 
 
 def test_mesh_globs_survive_symlink_loops_and_count_a_file_once(tmp_path):
-    import trimesh
-
     from nprcli import batch
 
     m = tmp_path / "models"
     (m / "deep").mkdir(parents=True)
-    trimesh.creation.icosphere(subdivisions=1).export(str(m / "ball.obj"))
+    write_mesh(ball(1), m / "ball.obj")
     (m / "loop").symlink_to("..")                 # models/loop -> the folder above models
     (m / "deep" / "back").symlink_to("../..")     # a second loop
     (m / "deep" / "alias.obj").symlink_to("../ball.obj")
@@ -298,10 +283,9 @@ def _images(folder: Path) -> dict[str, int]:
 def test_ctrl_c_on_a_dask_batch_stops_the_tasks_on_the_workers(tmp_path, monkeypatch, engine):
     distributed = pytest.importorskip("distributed")
     n_frames = 400
-    import trimesh
 
     (tmp_path / "m").mkdir()
-    trimesh.creation.icosphere(subdivisions=1).export(str(tmp_path / "m" / "ball.obj"))
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     root = tmp_path / "out"
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(HERE), *filter(None, [os.environ.get("PYTHONPATH")])]))
     monkeypatch.setenv("NPR_TEST_RENDER_DELAY", "0.15")

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 from cliutil import one_error_line, run
+from conftest import write_mesh
 from PIL import Image
 
 pytestmark = pytest.mark.gl
@@ -32,7 +33,7 @@ def tilted_plane(tmp_path, n: int = 6):
             k = i * n + j
             faces += [[k, k + 1, k + n + 1], [k, k + n + 1, k + n]]
     path = tmp_path / "plane.obj"
-    trimesh.Trimesh(verts, faces, process=False).export(str(path))
+    write_mesh(trimesh.Trimesh(verts, faces, process=False), path)
     return path, c, nrm
 
 
@@ -89,7 +90,7 @@ def test_line_masks_cover_the_drawn_lines(tmp_path):
     import trimesh
 
     box = tmp_path / "box.obj"
-    trimesh.creation.box((2.0, 1.0, 1.5)).export(str(box))
+    write_mesh(trimesh.creation.box((2.0, 1.0, 1.5)), box)
     out = tmp_path / "o" / "box.png"
     res = run(["render", str(box), "--style", "lines", "--size", "128x96", "--layers", "--quiet", "-o", str(out)])
     assert res.exit_code == 0, res.output
@@ -116,7 +117,7 @@ def test_line_layers_by_name_and_unknown_names(tmp_path):
     import trimesh
 
     box = tmp_path / "box.obj"
-    trimesh.creation.box((2.0, 1.0, 1.5)).export(str(box))
+    write_mesh(trimesh.creation.box((2.0, 1.0, 1.5)), box)
     out = tmp_path / "box.png"
     res = run(["render", str(box), "--style", "lines", "--size", "64x64", "--layers", "--quiet", "-o", str(out),
                "--set", "output.line_layers=ridge,suggestive"])
@@ -156,7 +157,7 @@ def test_batch_manifest_layers_and_resume(tmp_path):
     import trimesh
 
     (tmp_path / "m").mkdir()
-    trimesh.creation.box((2.0, 1.0, 1.5)).export(str(tmp_path / "m" / "box.obj"))
+    write_mesh(trimesh.creation.box((2.0, 1.0, 1.5)), tmp_path / "m" / "box.obj")
     m = tmp_path / "m.toml"
     m.write_text('[defaults]\nlayers = true\nrender = { size = [48, 48] }\n'
                  '[[jobs]]\nmeshes = ["m/*.obj"]\nstyles = ["lines", "toon"]\nviews = { frames = 2 }\n')
@@ -220,7 +221,7 @@ def test_masks_of_a_supersampled_frame_and_an_svg(tmp_path):
     import trimesh
 
     box = tmp_path / "box.obj"
-    trimesh.creation.box((2.0, 1.0, 1.5)).export(str(box))
+    write_mesh(trimesh.creation.box((2.0, 1.0, 1.5)), box)
     out = tmp_path / "box.png"
     res = run(["render", str(box), "--style", "lines", "--size", "80x60", "--ssaa", "2", "--layers", "--quiet",
                "-o", str(out)])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 from cliutil import run
-from conftest import analytic_sphere_radius_px, drawn_fraction
+from conftest import analytic_sphere_radius_px, box_and_cylinder, drawn_fraction, step_block
 from scipy.ndimage import distance_transform_edt
 
 from nprcli.geometry.features import extract_feature_edges
@@ -18,30 +18,6 @@ pytestmark = pytest.mark.gl   # every test here renders
 
 CAM = dict(azimuth=30.0, elevation=25.0)
 LUMA = np.array([0.3, 0.59, 0.11])
-
-
-def box_and_cylinder():
-    """A box with a cylinder standing on it: flat faces, ridges, a valley ring at the
-    cylinder's foot, a smooth side with silhouettes."""
-    box = trimesh.creation.box(extents=(1.6, 0.5, 1.0))
-    cyl = trimesh.creation.cylinder(radius=0.3, height=0.6, sections=48)
-    cyl.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
-    cyl.apply_translation((0.3, 0.25 + 0.3, 0.0))
-    return trimesh.util.concatenate([box, cyl])
-
-
-def step_block():
-    """An L-shaped profile (a tall block beside a low one) extruded along z: ridges and
-    one valley where the low block's top meets the tall block's side."""
-    poly = np.array([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)], float)
-    n = len(poly)
-    v = np.vstack([np.c_[poly, np.full(n, -0.5)], np.c_[poly, np.full(n, 0.5)]])
-    cap = np.array([(3, 4, 5), (3, 5, 0), (3, 0, 1), (3, 1, 2)])  # fan from the reflex corner
-    faces = [cap + n, cap[:, ::-1]]
-    for i in range(n):
-        j = (i + 1) % n
-        faces.append([(i, j, j + n), (i, j + n, i + n)])
-    return trimesh.Trimesh(v, np.vstack(faces), process=False)
 
 
 @pytest.fixture(scope="module")

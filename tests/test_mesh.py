@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 import trimesh
+from conftest import ball, write_mesh
 
 from nprcli.errors import MeshError
 from nprcli.mesh import from_trimesh, load_mesh
@@ -18,7 +19,7 @@ def test_formats_load_and_normalise(tmp_path, ext):
     m = trimesh.creation.box(extents=(2.0, 4.0, 6.0))
     m.apply_translation((10.0, -5.0, 3.0))
     path = tmp_path / f"box.{ext}"
-    m.export(str(path))
+    write_mesh(m, path)
     md = load_mesh(path)
     assert md.n_faces == 12
     assert np.allclose(np.linalg.norm(md.vertices, axis=1).max(), 1.0)
@@ -43,7 +44,7 @@ def test_gltf_scene_instancing_materials(tmp_path):
     scene.add_geometry(a, geom_name="cube", node_name="cube1", transform=move((2, 0, 0)))
     scene.add_geometry(b, geom_name="ball", node_name="ball")
     path = tmp_path / "scene.glb"
-    scene.export(str(path))
+    write_mesh(scene, path)
     md = load_mesh(path)
     assert len(md.objects) == 3                     # instances kept apart
     assert md.n_faces == 12 * 2 + len(b.faces)
@@ -113,7 +114,7 @@ def test_texture_and_uvs_from_obj(tmp_path):
     tex = Image.new("RGB", (8, 8), (0, 255, 0))
     m.visual = trimesh.visual.TextureVisuals(uv=uv, image=tex)
     path = tmp_path / "tex.obj"
-    m.export(str(path))
+    write_mesh(m, path)
     md = load_mesh(path)
     assert md.has_uv
     assert md.materials[0].texture is not None
@@ -476,7 +477,7 @@ def test_render_arrays_that_do_not_vary_are_one_row_in_memory_and_in_the_cache(t
 
     monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / "cache"))
     path = tmp_path / "ball.ply"
-    trimesh.creation.icosphere(subdivisions=3).export(path)
+    write_mesh(ball(3), path)
     md = load_mesh(path)
     n = len(md.r_positions)
     for k, row in (("r_uvs", [0, 0]), ("r_colors", md.materials[0].base_color), ("r_ids", [1, 1, 0])):

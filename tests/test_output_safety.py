@@ -16,11 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import one_error_line, run
+from conftest import TINY, ball, brick, write_mesh
 from PIL import Image
 
 from nprcli.errors import OutputError
-
-TINY = ["--size", "16x16", "--ssaa", "1"]
 
 
 def files_under(folder: Path) -> dict[str, bytes]:
@@ -32,22 +31,6 @@ def sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def ball(path: Path) -> Path:
-    import trimesh
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    trimesh.creation.icosphere(subdivisions=1).export(str(path))
-    return path
-
-
-def brick(path: Path) -> Path:
-    import trimesh
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    trimesh.creation.box(extents=(1.0, 0.6, 0.4)).export(str(path))
-    return path
-
-
 # --------------------------------------------------------------------------- containment
 
 
@@ -55,8 +38,8 @@ def test_mesh_file_names_cannot_steer_batch_outputs(tmp_path, engine):
     """A mesh named ``~.obj`` or ``...obj`` (stem ``..``) writes below -o, nowhere else."""
     models, home, root = tmp_path / "models", tmp_path / "home", tmp_path / "work" / "out"
     home.mkdir()
-    ball(models / "~.obj")
-    brick(models / "...obj")
+    write_mesh(ball(1), models / "~.obj")
+    write_mesh(brick(), models / "...obj")
     res = run(["batch", str(models / "~.obj"), str(models / "...obj"), "--style", "shaded", *TINY,
                "-o", str(root), "-j", "0", "-q"], env={"HOME": str(home)})
     assert res.exit_code == 0, res.output
@@ -80,7 +63,7 @@ ESCAPES = [
 @pytest.mark.parametrize("line,value", ESCAPES)
 def test_a_template_that_leaves_the_root_is_refused_before_rendering(tmp_path, line, value):
     root, victim = tmp_path / "root", tmp_path / "victim" / "holiday.png"
-    ball(root / "m" / "ball.obj")
+    write_mesh(ball(1), root / "m" / "ball.obj")
     victim.parent.mkdir()
     victim.write_bytes(b"someone else's picture")
     (root / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m/ball.obj"]\n{line}\n'
@@ -95,7 +78,7 @@ def test_a_template_that_leaves_the_root_is_refused_before_rendering(tmp_path, l
 
 @pytest.mark.parametrize("line", ['output = "/tmp/x/{mesh}.png"', 'output = "~/{mesh}.png"'])
 def test_an_absolute_or_home_template_is_refused(tmp_path, line):
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     (tmp_path / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m/ball.obj"]\n{line}\n')
     before = files_under(tmp_path)
     res = run(["batch", str(tmp_path / "jobs.toml"), "--dry-run"])
@@ -111,7 +94,7 @@ def test_an_absolute_or_home_template_is_refused(tmp_path, line):
     ("{mesh}/{frame:.>5}.png", "fills with '.'"),
 ])
 def test_a_format_spec_that_makes_odd_names_is_refused(tmp_path, template, needle):
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     (tmp_path / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m/ball.obj"]\noutput = "{template}"\n'
                                         'styles = ["toon"]\nviews = { azimuths = [0, 90] }\n')
     before = files_under(tmp_path)
@@ -125,7 +108,7 @@ def test_a_format_spec_that_makes_odd_names_is_refused(tmp_path, template, needl
 def test_labels_and_job_names_become_one_path_component(tmp_path):
     from nprcli import batch
 
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     (tmp_path / "jobs.toml").write_text(
         '[[jobs]]\nname = "../../etc"\nmeshes = ["m/ball.obj"]\noutput = "{job}/{style}/{mesh}.png"\n'
         'styles = [{ name = "../../up", style = "toon" }, { name = "~root", style = "shaded" }]\n')
@@ -182,7 +165,7 @@ def test_turntable_pattern_with_a_folder_writes_one_file_per_frame(tmp_path, eng
 def test_a_second_writer_is_refused_and_a_lock_left_by_a_killed_run_is_taken_over(tmp_path, engine):
     from nprcli.locks import LOCK_NAME, FolderLock
 
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     root = tmp_path / "out"
     args = ["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(root), "-j", "0", "-q"]
     with FolderLock(root, purpose="npr batch"):         # another run holds the root
@@ -210,7 +193,7 @@ def test_a_second_writer_is_refused_and_a_lock_left_by_a_killed_run_is_taken_ove
 def test_a_root_inside_or_above_a_root_in_use_is_refused(tmp_path, engine):
     from nprcli.locks import FolderLock
 
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     root = tmp_path / "n"
 
     def batch(out, *extra):
@@ -244,7 +227,7 @@ def test_a_root_inside_or_above_a_root_in_use_is_refused(tmp_path, engine):
 def test_shards_of_another_count_are_refused(tmp_path, engine):
     from nprcli.locks import LOCK_NAME, FolderLock
 
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     root = tmp_path / "out"
     args = ["batch", str(tmp_path / "m" / "ball.obj"), "--style", "toon", *TINY, "-o", str(root), "-j", "0", "-q"]
     with FolderLock(root, shared=True, tree=True), FolderLock(root, name=f"{LOCK_NAME}.shard-1-of-2"):
@@ -309,8 +292,8 @@ def _full_disk(monkeypatch, matches):
 
 def test_disk_full_fails_the_items_with_their_path_keeps_earlier_frames_and_the_report_is_true(
         tmp_path, monkeypatch, engine):
-    ball(tmp_path / "m" / "ball.obj")
-    brick(tmp_path / "m" / "brick.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
+    write_mesh(brick(), tmp_path / "m" / "brick.obj")
     root = tmp_path / "out"
     args = ["batch", str(tmp_path / "m" / "ball.obj"), str(tmp_path / "m" / "brick.obj"), "--style", "toon",
             "--frames", "2", *TINY, "-o", str(root), "-j", "0", "-q"]
@@ -356,7 +339,7 @@ def test_disk_full_in_npr_render_names_the_file_and_keeps_the_previous_pair(tmp_
 def test_a_full_or_read_only_root_is_found_before_rendering(tmp_path, monkeypatch, engine):
     from nprcli import fileio
 
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     root = tmp_path / "out"
     root.mkdir()
     (root / "batch-report.json").write_text('{"earlier": true}')
@@ -389,7 +372,7 @@ def test_names_longer_than_the_filesystem_allows_are_refused_before_rendering(tm
     from nprcli.fileio import name_max
 
     limit = name_max(tmp_path)
-    ball(tmp_path / "m" / "ball.obj")
+    write_mesh(ball(1), tmp_path / "m" / "ball.obj")
     long = "x" * (limit - 8)                       # fits, but its sidecar (+5) ... and ".png" do not
     (tmp_path / "jobs.toml").write_text(f'[[jobs]]\nmeshes = ["m/ball.obj"]\noutput = "{long}{{frame}}.png"\n')
     res = run(["batch", str(tmp_path / "jobs.toml"), "-j", "0", "-q"])

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 from coherence import band_energy, frame, gbuffer_depth, motion_correlation
-from conftest import drawn_fraction
+from conftest import drawn_fraction, two_colour_boxes
 from scipy import ndimage
 
 from nprcli.mesh import from_trimesh
@@ -89,26 +89,13 @@ def test_strokes_vary_on_a_grey_sphere(sphere, engine):
     assert np.percentile(lum, 95) - np.percentile(lum, 5) > 60
 
 
-def _two_parts():
-    """Two boxes side by side, their front faces flush (no crease between them): a red
-    object and a blue one."""
-    scene = trimesh.Scene()
-    for name, x, rgb in (("left", -0.5, (230, 40, 30)), ("right", 0.5, (30, 60, 230))):
-        b = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
-        b.apply_translation((x, 0.0, 0.0))
-        b.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
-            baseColorFactor=[*rgb, 255], name=name))
-        scene.add_geometry(b, node_name=name, geom_name=name)
-    return from_trimesh(scene, name="pair")
-
-
 @pytest.mark.parametrize("mode", ["coherent", "planner"])
 @pytest.mark.parametrize("preset", [None, "expressionist"])
 def test_no_paint_crosses_from_one_part_to_the_other(mode, preset, engine):
     """Seen square on, the two front faces are one plane; only the parts' ids tell them
     apart, and no stroke of one part's colour lands on the other's -- broad brushes (8
     and 4 px at this size), so a stroke that strayed would show well past the seam."""
-    r = _renderer(_two_parts(), sets=[f'params.mode="{mode}"', "params.radii=[52.0, 26.0]"], preset=preset,
+    r = _renderer(two_colour_boxes(), sets=[f'params.mode="{mode}"', "params.radii=[52.0, 26.0]"], preset=preset,
                   azimuth=0.0, elevation=0.0)
     img = r.render_array()[..., :3].astype(np.float64)
     inside = ndimage.binary_erosion(gbuffer_depth(r) > 0, iterations=3)
@@ -150,7 +137,7 @@ def test_the_underpainting_keeps_to_its_part(engine):
     """Between strokes the canvas shows the reference blurred at the largest brush's
     scale -- over each part's own surface: beside the seam of the two boxes it is as red
     (or blue) as far from it, not the purple a blur across the seam would give."""
-    r = _renderer(_two_parts(), sets=["params.density=0.05", "params.radii=[52.0, 26.0]"], azimuth=0.0,
+    r = _renderer(two_colour_boxes(), sets=["params.density=0.05", "params.radii=[52.0, 26.0]"], azimuth=0.0,
                   elevation=0.0)
     img = r.render_array()[..., :3].astype(np.float64)
     inside = ndimage.binary_erosion(gbuffer_depth(r) > 0, iterations=3)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import drawn_fraction
+from conftest import drawn_fraction, two_colour_boxes
 
 from nprcli.errors import StyleError
 from nprcli.renderer import Renderer
@@ -60,30 +60,12 @@ def test_paper_presets_render_differently(engine):
     assert np.all(s_pt.counts == 1)   # dabs
 
 
-def _two_colour_boxes():
-    """A red box beside a blue one (two objects, two materials)."""
-    import trimesh
-
-    from nprcli.mesh import from_trimesh
-
-    scene = trimesh.Scene()
-    for name, rgb, x in (("red", (220, 40, 30), -0.5), ("blue", (30, 60, 220), 0.5)):
-        box = trimesh.creation.box(extents=(1.0, 1.6, 1.0))
-        box.apply_translation((x, 0.0, 0.0))
-        # UVs (unused): trimesh's glTF path drops the material of a mesh without them
-        box.visual = trimesh.visual.TextureVisuals(
-            uv=np.zeros((len(box.vertices), 2)),
-            material=trimesh.visual.material.PBRMaterial(baseColorFactor=[*rgb, 255], name=name))
-        scene.add_geometry(box, node_name=name)
-    return from_trimesh(scene, name="two-colours")
-
-
 def test_reference_style_is_configurable_and_checked(engine):
     """The strokes take their colours from the reference style's frame: over a red and a
     blue box, each painted half has the colour of that half in the reference style
     rendered on its own -- shaded, and gooch (whose cool-to-warm blend gives other
     colours), so the painting follows the style named, not the material."""
-    mesh = _two_colour_boxes()
+    mesh = two_colour_boxes()
     cam = dict(azimuth=0.0, elevation=10.0)
     half = SIZE[0] // 2
     painted = {}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import write_mesh
 
 from nprcli import mesh as M
 from nprcli.errors import MeshError
@@ -81,7 +82,7 @@ def test_plain_binary_ply_gives_what_trimesh_gives(tmp_path, variant):
 def test_trimesh_export_is_read_plainly(tmp_path):
     s = trimesh.creation.icosphere(subdivisions=3)
     path = tmp_path / "e.ply"
-    s.export(path)
+    write_mesh(s, path)
     got = read_plain_ply(path.read_bytes())
     tv, tf = trimesh_arrays(path)
     assert got is not None and np.array_equal(got[0], tv) and np.array_equal(got[1], tf)
@@ -99,7 +100,7 @@ def test_anything_else_is_left_to_trimesh(tmp_path, variant):
         data = ply_bytes(v, f)[:-5]
     elif variant.get("ascii"):
         path = tmp_path / "a.ply"
-        trimesh.Trimesh(v, f).export(path, encoding="ascii")
+        write_mesh(trimesh.Trimesh(v, f), path, encoding="ascii")
         data = path.read_bytes()
     elif variant.get("bad_index"):
         g = f.copy()

@@ -11,17 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import one_error_line, run
+from conftest import ball, brick, write_mesh
 
 from nprcli import batch
 
 
 def meshes(folder: Path, names=("ball", "brick")) -> None:
-    import trimesh
-
-    folder.mkdir(parents=True, exist_ok=True)
     for n in names:
-        (trimesh.creation.icosphere(subdivisions=2) if n == "ball" else
-         trimesh.creation.box(extents=(1.0, 0.6, 0.4))).export(str(folder / f"{n}.obj"))
+        write_mesh(ball(2) if n == "ball" else brick(), folder / f"{n}.obj")
 
 
 def plan_of(tmp_path: Path, views: str, globs: str = '"m/*.obj"'):

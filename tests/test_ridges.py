@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import write_mesh
 
 from nprcli.geometry.curvature import compute_curvature
 from nprcli.geometry.ridges import (
@@ -120,7 +121,7 @@ def test_new_line_types_by_name_in_any_line_style(tmp_path):
     from cliutil import one_error_line, run
 
     path = tmp_path / "ell.obj"
-    ellipsoid().export(str(path))
+    write_mesh(ellipsoid(), path)
     for style in ("lines", "suggestive"):
         out = tmp_path / f"{style}.png"
         res = run(["render", str(path), "--style", style, "--size", "96x96", "--layers", "--quiet", "-o", str(out),
@@ -230,7 +231,7 @@ def test_principal_highlights_and_isophotes_by_name_in_a_render(tmp_path):
     from PIL import Image
 
     path = tmp_path / "tube.obj"
-    tube().export(str(path))
+    write_mesh(tube(), path)
     out = tmp_path / "t.png"
     res = run(["render", str(path), "--style", "lines", "--size", "96x96", "--layers", "--quiet", "-o", str(out),
                "--up", "z", "--front", "x", "--azimuth", "0", "--elevation", "0",

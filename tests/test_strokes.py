@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import box_and_cylinder
 from scipy import ndimage
 
 from nprcli.mesh import from_trimesh
@@ -119,14 +120,6 @@ def test_noise_free_creases_are_all_found():
 
 
 # ------------------------------------------------------------------ the silhouette style
-
-
-def box_and_cylinder():
-    box = trimesh.creation.box(extents=(1.6, 0.5, 1.0))
-    cyl = trimesh.creation.cylinder(radius=0.3, height=0.6, sections=48)
-    cyl.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))
-    cyl.apply_translation((0.3, 0.55, 0.0))
-    return trimesh.util.concatenate([box, cyl])
 
 
 @pytest.mark.parametrize("make", [trimesh.creation.box, box_and_cylinder])

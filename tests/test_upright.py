@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 import trimesh
 from cliutil import run
+from conftest import size_args, write_mesh
 from figures import FIGURES, TURNS, turned
 from PIL import Image
 
 from nprcli.geometry import upright
 from nprcli.mesh import from_trimesh, load_mesh
 
-TINY = ["--size", "64x64", "--ssaa", "1", "--style", "shaded", "--background", "transparent"]
+TINY = [*size_args(64), "--style", "shaded", "--background", "transparent"]
 
 
 def up_of(path) -> str:
@@ -28,7 +29,7 @@ def test_objects_stand_upright_whichever_axis_their_file_has_up(tmp_path, name, 
     mesh = FIGURES[name]()
     for up in TURNS:
         path = tmp_path / f"{name}_{up.replace('-', 'n')}.{fmt}"
-        turned(mesh, up).export(str(path))
+        write_mesh(turned(mesh, up), path)
         assert up_of(path) == up, (name, up, fmt, load_mesh(path).up_auto()[1])
 
 
@@ -37,17 +38,17 @@ def test_furniture_and_vessels_stand_on_their_legs_and_feet(tmp_path, name):
     """They rest as surely on a flat top, back or rim: legs and flat feet win over those."""
     for up in ("y", "z", "x", "-y"):
         path = tmp_path / f"{name}_{up.replace('-', 'n')}.ply"
-        turned(FIGURES[name](), up).export(str(path))
+        write_mesh(turned(FIGURES[name](), up), path)
         assert up_of(path) == up, (name, up)
 
 
 def test_stl_keeps_its_z_convention_unless_the_geometry_clearly_disagrees(tmp_path):
     z_up = tmp_path / "bust_z.stl"
-    turned(FIGURES["bust"](), "z").export(str(z_up))
+    write_mesh(turned(FIGURES["bust"](), "z"), z_up)
     assert load_mesh(z_up).up_auto() == ("z", "STL files are +Z up by the 3D-printing and CAD convention; "
                                               "it stands on a flat base")
     y_up = tmp_path / "bust_y.stl"
-    FIGURES["bust"]().export(str(y_up))
+    write_mesh(FIGURES["bust"](), y_up)
     axis, why = load_mesh(y_up).up_auto()
     assert axis == "y" and "+Z up" in why and "tips over" in why
 
@@ -55,11 +56,11 @@ def test_stl_keeps_its_z_convention_unless_the_geometry_clearly_disagrees(tmp_pa
 def test_gltf_keeps_its_specified_y_unless_turned_a_quarter_onto_a_clear_base(tmp_path):
     # a Z-up bust exported as glTF stands up: its cut base is unmistakable
     bust = tmp_path / "bust_z.glb"
-    turned(FIGURES["bust"](), "z").export(str(bust))
+    write_mesh(turned(FIGURES["bust"](), "z"), bust)
     assert up_of(bust) == "z"
     # an upside-down one is never turned over: glTF says +Y
     flipped = tmp_path / "bust_ny.glb"
-    turned(FIGURES["bust"](), "-y").export(str(flipped))
+    write_mesh(turned(FIGURES["bust"](), "-y"), flipped)
     assert up_of(flipped) == "y"
     # an asymmetric finned block with a gear below tips over on +Y, and could stand on the
     # end of its block: as a glTF it keeps +Y, as an OBJ it stands
@@ -75,7 +76,7 @@ def test_gltf_keeps_its_specified_y_unless_turned_a_quarter_onto_a_clear_base(tm
     gear.apply_translation((0.62, -0.5, 0.25))
     parts.append(gear)
     engine = trimesh.util.concatenate(parts)
-    engine.export(str(tmp_path / "engine.glb"))
+    write_mesh(engine, tmp_path / "engine.glb")
     assert up_of(tmp_path / "engine.glb") == "y"
 
 
@@ -115,7 +116,7 @@ def _figure(path):
 
 def test_render_says_what_it_chose_and_why_and_an_explicit_axis_wins(tmp_path, engine):
     path = tmp_path / "statue.ply"
-    turned(FIGURES["figure"](), "z").export(str(path))
+    write_mesh(turned(FIGURES["figure"](), "z"), path)
     out = tmp_path / "s.png"
     res = run(["render", str(path), "-o", str(out), *TINY, "--elevation", "0", "--azimuth", "0"])
     assert res.exit_code == 0, res.output
@@ -136,7 +137,7 @@ def test_render_says_what_it_chose_and_why_and_an_explicit_axis_wins(tmp_path, e
 
 def test_stl_read_as_y_up_says_so(tmp_path, engine):
     path = tmp_path / "bust.stl"
-    FIGURES["bust"]().export(str(path))
+    write_mesh(FIGURES["bust"](), path)
     res = run(["render", str(path), "-o", str(tmp_path / "b.png"), *TINY])
     said = [ln for ln in res.stderr.splitlines() if not ln.startswith("wrote ")]
     assert len(said) == 1 and said[0].startswith("bust.stl: +Y taken as up (") and "--up z keeps +Z up" in said[0]
@@ -144,7 +145,7 @@ def test_stl_read_as_y_up_says_so(tmp_path, engine):
 
 def test_the_choice_is_stored_with_the_mesh_in_the_disk_cache(tmp_path, monkeypatch):
     path = tmp_path / "lamp.obj"
-    turned(FIGURES["lamp"](), "z").export(str(path))
+    write_mesh(turned(FIGURES["lamp"](), "z"), path)
     first = load_mesh(path)
     assert first.up_auto()[0] == "z"
     from nprcli import meshcache
@@ -159,7 +160,7 @@ def test_batch_and_the_python_api_take_the_same_auto(tmp_path, engine):
     from nprcli.renderer import Renderer
 
     path = tmp_path / "vase.off"
-    turned(FIGURES["vase"](), "x").export(str(path))
+    write_mesh(turned(FIGURES["vase"](), "x"), path)
     assert Renderer(str(path), "shaded", size=(32, 32)).camera().up == "x"
     manifest = tmp_path / "jobs.toml"
     manifest.write_text('[[jobs]]\nmeshes = ["vase.off"]\nstyles = ["shaded"]\nrender = {size = [32, 32]}\n')
@@ -175,7 +176,7 @@ def test_gltf_of_a_symmetric_object_lying_on_its_side_stands_up(tmp_path, name, 
     plane (left to right, a chair is symmetric), so that side is never its up, and the
     quarter turn onto its legs or foot is taken even in a glTF."""
     path = tmp_path / f"{name}.glb"
-    turned(FIGURES[name](), up).export(str(path))
+    write_mesh(turned(FIGURES[name](), up), path)
     assert up_of(path) == up, load_mesh(path).up_auto()
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 from cliutil import run
-from conftest import alpha_mask, drawn_fraction
+from conftest import alpha_mask, drawn_fraction, size_args, write_mesh
 from PIL import Image
 
 from nprcli.camera import AXES, axis_vector
@@ -16,7 +16,7 @@ from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
 from nprcli.views import auto_azimuth
 
-TINY = ["--size", "96x96", "--ssaa", "1", "--background", "transparent", "--style", "shaded"]
+TINY = [*size_args(96), "--background", "transparent", "--style", "shaded"]
 
 
 def extent(mask: np.ndarray) -> tuple[int, int]:
@@ -54,7 +54,7 @@ def L_part() -> trimesh.Trimesh:
 @pytest.mark.parametrize("suffix, axis, up", [(".stl", "z", "z"), (".obj", "y", "y"), (".glb", "y", "y")])
 def test_auto_up_follows_the_file_format(tmp_path, engine, suffix, axis, up):
     path = tmp_path / f"post{suffix}"
-    box_along(axis).export(str(path))
+    write_mesh(box_along(axis), path)
     out = tmp_path / "post.png"
     res = run(["render", str(path), "-o", str(out), *TINY, "--elevation", "0"])
     assert res.exit_code == 0, res.output
@@ -196,7 +196,7 @@ def test_auto_azimuth_shows_nearly_the_largest_silhouette(engine):
 
 def test_render_json_reports_the_view_and_turntables_start_at_zero(tmp_path, engine):
     path = tmp_path / "part.stl"
-    trimesh.util.concatenate([box_along("z"), trimesh.creation.box(extents=(1.0, 0.2, 0.2))]).export(str(path))
+    write_mesh(trimesh.util.concatenate([box_along("z"), trimesh.creation.box(extents=(1.0, 0.2, 0.2))]), path)
     res = run(["render", str(path), "-o", str(tmp_path / "p.png"), *TINY, "--json", "-q"])
     cam = json.loads(res.stdout)["camera"]
     assert cam["up"] == "z" and cam["front"] == "-y" and cam["chosen"]["azimuth"]["auto"] is True
