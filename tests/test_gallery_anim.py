@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from cliutil import run
-from conftest import ring, size_args, write_mesh
+from conftest import drawn_fraction, ring, size_args, write_mesh
 from PIL import Image
 
 TINY = size_args(48)
@@ -42,7 +42,7 @@ def test_gallery_tiles_are_the_styles_renders_with_labels(tmp_path, ring_path, e
         x, y, w, h = t["box"]
         r.restyle(t["style"], preset=[t["preset"]] if t["preset"] else None, options={"size": (48, 48), "ssaa": 1})
         expect = np.asarray(r.render().convert("RGBA"))
-        assert np.array_equal(sheet[y:y + h, x:x + w], expect), t["label"]
+        assert np.array_equal(sheet[y:y + h, x:x + w], expect) and drawn_fraction(expect) > 0.05, t["label"]
         strip = sheet[y + h + 2: y + h + 20, x: x + w, :3]               # the label below the tile
         assert (strip.min(axis=-1) < 100).sum() > 15, t["label"]
     # the cartoon preset (outlines, highlight) is not the plain toon default
