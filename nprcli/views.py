@@ -125,19 +125,78 @@ def side_scores(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarra
 
 
 def auto_azimuth(mesh, up: str, front: str | None, elevation: float) -> tuple[float, dict]:
-    """:func:`best_azimuth` of a MeshData, cached on it (a gallery restyles, the side stays).
-    The front it prefers is ``front`` where one is given, else the one the shape shows
-    (:func:`nprcli.geometry.upright.evidence`), else the axis's natural front."""
+    """:func:`best_azimuth` of a MeshData, cached on it (a gallery restyles, the side stays)
+    and in the resource cache folder (the next process that renders this geometry from
+    this elevation does not choose again).  The front it prefers is ``front`` where one is
+    given, else the one the shape shows (:func:`nprcli.geometry.upright.evidence`), else
+    the axis's natural front."""
     cache = mesh._cache.setdefault("views", {})
     key = ("azimuth", up, front, float(elevation))
     if key not in cache:
+        cache[key] = _stored_side(mesh, up, front, float(elevation))
+    return cache[key]
+
+
+def _stored_side(mesh, up: str, front: str | None, elevation: float) -> tuple[float, dict]:
+    import json
+
+    from .resources.cache import cached_arrays, layout
+
+    def build() -> dict:
         toward, why = front_azimuth(mesh, up, front)
         # the normals of the faces the clustering keeps only, not the topology's, and
         # the render faces through r_vertex: no (F,3) topology faces made for this
         az, info = best_azimuth(mesh.vertices, mesh.r_indices, None, up, front, elevation,
                                 vertex_of=mesh.r_vertex, front_azimuth=toward)
-        cache[key] = az, {**info, "front": why}
-    return cache[key]
+        text = json.dumps({"azimuth": az, "info": {**info, "front": why}})
+        return {"choice": np.frombuffer(text.encode("utf-8"), np.uint8)}
+
+    params = {"geometry": _geometry_digest(mesh), "up": up, "front": front, "elevation": elevation,
+              "code": _code_digest()}
+    stored = cached_arrays("view-side", params, build, memory=False, check=layout({"choice": ("u", (None,))}))
+    try:
+        choice = json.loads(bytes(stored["choice"]).decode("utf-8"))
+        return float(choice["azimuth"]), dict(choice["info"])
+    except (ValueError, KeyError, TypeError):       # not what build() writes: choose again
+        data = build()
+        choice = json.loads(bytes(data["choice"]).decode("utf-8"))
+        return float(choice["azimuth"]), dict(choice["info"])
+
+
+def _geometry_digest(mesh) -> str:
+    """sha256 of what the side choice reads: the normalised vertices, the render faces and
+    their vertex map, and the up evidence's front cues (a few ms on a scan)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for a in (mesh.vertices, mesh.r_indices, mesh.r_vertex):
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(memoryview(a).cast("B"))
+    h.update(repr(sorted(mesh.up_evidence()["front"].items())).encode())
+    return h.hexdigest()
+
+
+_CODE: str | None = None
+
+
+def _code_digest() -> str:
+    """sha256 of the code that chooses (this module, the camera's conventions, the up
+    evidence): a changed rule is a new entry, never a stale choice."""
+    global _CODE
+    if _CODE is None:
+        import hashlib
+        from pathlib import Path
+
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent
+        for rel in ("views.py", "camera.py", "geometry/upright.py"):
+            try:
+                h.update((root / rel).read_bytes())
+            except OSError:
+                h.update(rel.encode())
+        _CODE = h.hexdigest()
+    return _CODE
 
 
 def front_azimuth(mesh, up: str, front: str | None) -> tuple[float, str]:

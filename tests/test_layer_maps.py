@@ -4,8 +4,8 @@ of one id and on an assembly, with and without supersampling."""
 
 import numpy as np
 import pytest
-
 from conftest import write_mesh
+
 from nprcli.renderer import Renderer
 
 
