@@ -3,11 +3,13 @@
 
     python bench/bench_startup.py [--runs 5] [--style toon]
 
-Prints the median and best wall-clock seconds of the command (interpreter start,
-imports, GL context, sample mesh, shader compile, render, PNG write), the same for a
-bare ``python -c "import numpy, PIL.Image, moderngl, click"`` (the floor any tool
-built on these pays), and the imports that cost most (``python -X importtime``,
-cumulative microseconds, top level only).
+Prints the median and best wall-clock seconds and the median CPU seconds (user + system)
+of the command (interpreter start, imports, GL context, sample mesh, shader compile,
+render, PNG write), the same for a bare ``python -c "import numpy, PIL.Image, moderngl,
+click"`` (the floor any tool built on these pays), the two run alternately, and the
+imports that cost most (``python -X importtime``, cumulative microseconds, top level
+only).  The package's modules are byte-compiled first, as an install does (a source
+checkout run with ``PYTHONDONTWRITEBYTECODE`` would otherwise compile them every run).
 """
 
 from __future__ import annotations
@@ -26,10 +28,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchutil import add_json_argument, report  # noqa: E402
 
 
-def timed(cmd: list[str], env: dict) -> float:
+def timed(cmd: list[str], env: dict) -> tuple[float, float]:
+    """(wall s, CPU s of the child: user + system)."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> int:
@@ -43,9 +51,16 @@ def main() -> int:
     env = dict(os.environ)
     out = str(tmp / "s.png")
     cmd = [sys.executable, "-m", "nprcli", "render", "--style", opts.style, "-o", out, "-q"]
+    import compileall
+
+    import nprcli
+
+    compileall.compile_dir(str(Path(nprcli.__file__).parent), quiet=1)     # as an install does
     timed(cmd, env)                 # resource caches and the OS file cache warm, as for a user
-    npr = [timed(cmd, env) for _ in range(opts.runs)]
-    bare = [timed([sys.executable, "-c", "import numpy, PIL.Image, moderngl, click"], env) for _ in range(opts.runs)]
+    npr, bare = [], []
+    for _ in range(opts.runs):      # alternated: a machine's load falls on both alike
+        npr.append(timed(cmd, env))
+        bare.append(timed([sys.executable, "-c", "import numpy, PIL.Image, moderngl, click"], env))
     res = subprocess.run([sys.executable, "-X", "importtime", *cmd[1:]], env=env, capture_output=True, text=True)
     rows = []
     for line in res.stderr.splitlines():
@@ -59,12 +74,16 @@ def main() -> int:
         except ValueError:
             continue
     rows.sort(reverse=True)
-    table = [[f"npr render --style {opts.style} (sample, 1024x1024)", round(statistics.median(npr), 3),
-              round(min(npr), 3)],
-             ["python -c 'import numpy, PIL.Image, moderngl, click'", round(statistics.median(bare), 3),
-              round(min(bare), 3)]]
+    def row(name, runs):
+        walls, cpus = [w for w, _ in runs], [c for _, c in runs]
+        return [name, round(statistics.median(walls), 3), round(min(walls), 3), round(statistics.median(cpus), 3)]
+
+    table = [row(f"npr render --style {opts.style} (sample, 1024x1024)", npr),
+             row("python -c 'import numpy, PIL.Image, moderngl, click'", bare)]
+    table.append(["ratio", round(table[0][1] / table[1][1], 2), round(table[0][2] / table[1][2], 2),
+                  round(table[0][3] / max(table[1][3], 1e-9), 2)])
     imports = [[name, round(cum / 1000, 1)] for cum, name in rows[:opts.top]]
-    report("startup", ["command", "median s", "best s"], table, opts.json,
+    report("startup", ["command", "median s", "best s", "median CPU s"], table, opts.json,
            tables={"imports (top level)": (["import", "cumulative ms"], imports)})
     return 0
 

@@ -18,7 +18,6 @@ keeps its own allocator settings.  Only on glibc; a ``MALLOC_MMAP_THRESHOLD_`` o
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 import sys
 
@@ -40,7 +39,7 @@ def keep_freed_memory() -> bool:
         return False
     _done = True
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc = ctypes.CDLL(None)        # the process's own symbols: libc's, without a library search
         mallopt = libc.mallopt
         if not hasattr(libc, "gnu_get_libc_version"):    # glibc only: musl has no such thresholds
             return False

@@ -63,6 +63,18 @@ def mesh_key(path: Path, sha256: str, deps: list, crease_angle: float, crease_le
                       sort_keys=True)
 
 
+def sample_key(crease_angle: float, crease_length: float) -> str:
+    """The key blob of the built-in sample (``nprcli/sample.py`` builds it: its source is
+    part of the key, as the builders' is)."""
+    root = Path(__file__).resolve().parent
+    try:
+        src = hashlib.sha256((root / "sample.py").read_bytes()).hexdigest()
+    except OSError:
+        src = "sample.py"
+    return json.dumps({"v": FORMAT, "sample": src, "crease": [float(crease_angle), float(crease_length)],
+                       "code": _code_digest()}, sort_keys=True)
+
+
 def _file(blob: str) -> Path | None:
     base = folder()
     return None if base is None else base / f"{hashlib.sha256(blob.encode()).hexdigest()[:24]}.npz"

@@ -23,11 +23,9 @@ def get_mesh(mesh, crease_angle: float = 40.0, crease_length: float = 0.08) -> M
     if isinstance(mesh, MeshData):
         return mesh
     if mesh is None:
-        from ..sample import sample_mesh
-
         key = ("<sample>", crease_angle, crease_length)
         if key not in _MESH_CACHE:
-            _MESH_CACHE[key] = sample_mesh(**creases)
+            _MESH_CACHE[key] = _sample(crease_angle, crease_length)
         return _MESH_CACHE[key]
     if isinstance(mesh, (str, os.PathLike)):
         p = Path(mesh)
@@ -45,6 +43,24 @@ def get_mesh(mesh, crease_angle: float = 40.0, crease_length: float = 0.08) -> M
             _MESH_CACHE[key] = md
         return md
     return from_trimesh(mesh, **creases)
+
+
+def _sample(crease_angle: float, crease_length: float) -> MeshData:
+    """The built-in sample, from the disk cache where it is there (its build -- weld,
+    creases, the up evidence -- is most of a first render's own work), else built and
+    stored as a mesh file's would be."""
+    from .. import meshcache
+    from ..sample import SAMPLE_NAME, sample_mesh
+    from .load import _from_cache, _to_cache
+
+    blob = meshcache.sample_key(crease_angle, crease_length) if meshcache.folder() else None
+    md = _from_cache(meshcache.load(blob), blob) if blob else None
+    if md is None:
+        md = sample_mesh(crease_angle=crease_angle, crease_length=crease_length)
+        if blob:
+            _to_cache(blob, md)
+    md.name, md.source, md.sha256 = SAMPLE_NAME, None, None
+    return md
 
 
 def _dependency_state(path: Path) -> tuple:
