@@ -196,10 +196,7 @@ def test_contour_pieces_on_crease_and_border_edges_are_kept_when_creases_are_off
     real = PL.view_strokes
     monkeypatch.setattr(PL, "view_strokes", lambda *a, **k: seen.append(real(*a, **k)) or seen[-1])
     mesh = lidded_box()
-    # unsmoothed strokes: the smoothing moves a closed outline's blunt corners (turns under
-    # strokes.CORNER), which on a box are the ends of whole edges
-    r, img = render(mesh, size=128, sets=["params.crease=false", f"params.border={str(border).lower()}",
-                                          "params.smoothing=0"])
+    r, img = render(mesh, size=128, sets=["params.crease=false", f"params.border={str(border).lower()}"])
     _, lines, _ = seen[-1]
     fe = feature_edges(mesh, 40.0)
     view = view_of(r.camera())

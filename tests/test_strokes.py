@@ -348,3 +348,53 @@ def test_ink_lit_creases_stay_full_black():
     ink = box_edge_ink(r, md, gray(r), ts=(0.3, 0.4, 0.5, 0.6, 0.7))
     assert len(ink) == 9
     assert ink[:, :5].max() < 0.4, ink                # a one-pixel line: grey 0.5 and more without
+
+
+def _outline_strokes(monkeypatch, md, sets):
+    """A 128-px lines frame of ``md`` (default smoothing) with its strokes, in output pixels
+    (x right, y down), and the mesh's vertices projected the same way."""
+    import nprcli.passes.lines as PL
+
+    seen = []
+    real = PL.view_strokes
+    monkeypatch.setattr(PL, "view_strokes", lambda *a, **k: seen.append(real(*a, **k)) or seen[-1])
+    r = Renderer(md, "lines", size=(128, 128), ssaa=1, elevation=25.0, azimuth=30.0, set=list(sets))
+    img = gray(r)
+    strokes = seen[-1][2]
+    assert r.config.params["smoothing"] == 2 and len(strokes)
+    cam = r.camera()
+    mvp = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+    clip = np.c_[md.vertices, np.ones(len(md.vertices))] @ mvp.T
+    win = (clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * np.array([cam.width, cam.height])
+    flip = np.array([1.0, -1.0]), np.array([0.0, cam.height])
+    return r, img, strokes.points * flip[0] + flip[1], win * flip[0] + flip[1]
+
+
+@pytest.mark.parametrize("shape", ["cube", "hex-prism"])
+def test_smoothing_keeps_the_corners_of_long_straight_edges(monkeypatch, shape):
+    """The stroke smoothing is for the jaggies of a dense contour: the outline of a box
+    with creases off (a hexagon whose corners turn under 60 degrees) and the cap of a
+    hexagonal prism whose side edges are no creases (crease_length=2) keep every point
+    on a corner of the mesh, within a pixel -- the smoothing once rounded them off by 12
+    pixels, and shrank the prism's cap behind its body."""
+    if shape == "cube":
+        md, sets = from_trimesh(trimesh.creation.box(), name="cube"), ["params.crease=false"]
+    else:
+        md = from_trimesh(trimesh.creation.cylinder(0.5, 1.0, sections=6), name="hex-prism")
+        sets = ["params.crease_length=2"]
+    r, img, pts, corners = _outline_strokes(monkeypatch, md, sets)
+    d = np.linalg.norm(pts[:, None] - corners[None], axis=-1).min(axis=1)
+    assert d.max() < 1.0, d.round(2)
+    if shape == "hex-prism":
+        # ink along all six edges of the cap that faces the eye
+        v = np.asarray(md.vertices, np.float64)
+        cap_z = v[:, 2].max() if r.camera().eye_in_model()[2] > 0 else v[:, 2].min()
+        ring = np.flatnonzero(np.isclose(v[:, 2], cap_z) & (np.linalg.norm(v[:, :2], axis=1) > 0.1))
+        assert len(ring) == 6
+        order = ring[np.argsort(np.arctan2(v[ring, 1], v[ring, 0]))]
+        t = np.linspace(0.1, 0.9, 9)[:, None]
+        c = corners[order]
+        samples = np.concatenate([c[k] * (1 - t) + c[(k + 1) % 6] * t for k in range(6)])
+        near = ndimage.distance_transform_edt(img >= 0.5) <= 1.5
+        ij = np.round(samples - 0.5).astype(int)
+        assert near[ij[:, 1], ij[:, 0]].all()

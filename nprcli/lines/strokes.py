@@ -25,6 +25,19 @@ from .types import LINE_TYPES
 
 #: corners sharper than this (degrees of turn) are kept by the smoothing
 CORNER = 60.0
+#: a run of points turning one way between two straight ones (each turning under
+#: :data:`STRAIGHT` degrees) that turns at least this many degrees in all is a corner
+#: too: a machined part's edges meeting at a shallow angle, or rounded into a fillet or an
+#: arc between straight runs.  A jaggy of a tessellated contour is never alone -- a point
+#: off the line turns its neighbours the other way by half as much
+CORNER_ALONE = 8.0
+STRAIGHT = 0.5
+#: the smoothing is for the jaggies of a dense mesh's contour, segments a few pixels long
+#: (pixels at a 1024-px height): a point between segments up to ``SMOOTH_SHORT`` long is
+#: smoothed fully, one next to a segment ``SMOOTH_LONG`` or longer not at all (a long
+#: segment is the mesh's geometry: its ends stay), linearly between
+SMOOTH_SHORT = 16.0
+SMOOTH_LONG = 32.0
 #: thinnest taper, as a fraction of the stroke's width
 TAPER_MIN = 0.08
 #: chained segment sets remembered per mesh (most recently used): the view-independent
@@ -143,29 +156,66 @@ def _neighbours(offsets: np.ndarray, closed: np.ndarray, n: int):
     return prev, nxt
 
 
-def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int,
+            px: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``iterations`` Laplacian passes (each point to half itself, a quarter each
+    neighbour) over window points ``p`` and depths ``z``.  Corners stay where they are:
+    turns of :data:`CORNER` or more, turns of :data:`CORNER_ALONE` or more between
+    straight neighbours, and the ends of long segments (a point's step is weighted by
+    its longer segment, full up to :data:`SMOOTH_SHORT` ``* px``, none from
+    :data:`SMOOTH_LONG` ``* px``).  So a pass moves a point at most a quarter of its
+    longer segment, under ``SMOOTH_LONG / 4`` pixels, and the straight edges of a part
+    and their corners not at all; ``px``: internal pixels per pixel at a 1024-px height."""
     if iterations <= 0 or len(p) < 3:
         return p, z
     prev, nxt = _neighbours(offsets, closed, len(p))
-    fixed = np.zeros(len(p), bool)
-    ends = np.concatenate([offsets[:-1][~closed], offsets[1:][~closed] - 1])
-    fixed[ends] = True
     d0, d1 = p - np.take(p, prev, axis=0), np.take(p, nxt, axis=0) - p
     l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
     cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
-    fixed |= cos < np.cos(np.radians(CORNER))                   # corners stay where they are
-    keep = np.flatnonzero(fixed)
+    turn = np.where((l0 > 0) & (l1 > 0), np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))), 0.0)
+    weight = np.clip((SMOOTH_LONG * px - np.maximum(l0, l1)) / ((SMOOTH_LONG - SMOOTH_SHORT) * px), 0.0, 1.0)
+    weight[turn >= CORNER] = 0.0
+    weight[_turning_runs(d0, d1, turn, offsets)] = 0.0
+    weight[offsets[:-1][~closed]] = 0.0                           # open ends stay
+    weight[offsets[1:][~closed] - 1] = 0.0
+    keep = np.flatnonzero(weight == 0.0)
+    part = np.flatnonzero((weight > 0.0) & (weight < 1.0))
+    w_part = weight[part][:, None]
     last, first = offsets[1:][closed] - 1, offsets[:-1][closed]
     for _ in range(iterations):
-        # every point averaged, then the fixed ones put back (fewer gathers than averaging
-        # only the moving ones)
+        # every point averaged, then the fixed ones put back and the partly weighted ones
+        # moved their share (fewer gathers than averaging only the moving ones)
         p_new = 0.5 * p + 0.25 * (np.take(p, prev, axis=0) + np.take(p, nxt, axis=0))
         z_new = 0.5 * z + 0.25 * (z[prev] + z[nxt])
         p_new[keep], z_new[keep] = p[keep], z[keep]
+        if len(part):
+            p_new[part] = p[part] + w_part * (p_new[part] - p[part])
+            z_new[part] = z[part] + w_part[:, 0] * (z_new[part] - z[part])
         p_new[last] = p_new[first]                              # closed strokes stay closed
         z_new[last] = z_new[first]
         p, z = p_new, z_new
     return p, z
+
+
+def _turning_runs(d0, d1, turn, offsets) -> np.ndarray:
+    """(M,) bool: the points of runs turning one way between two straight points of the
+    same stroke (turning under :data:`STRAIGHT` degrees, or its open ends) that turn
+    :data:`CORNER_ALONE` degrees or more in all."""
+    side = np.sign(d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]) * (turn >= STRAIGHT)
+    start = np.r_[True, side[1:] != side[:-1]]
+    start[offsets[:-1]] = True
+    run = np.cumsum(start) - 1
+    first = np.flatnonzero(start)
+    last = np.r_[first[1:], len(turn)] - 1
+    total = np.bincount(run, weights=turn, minlength=len(first))
+    n = len(turn)
+    before, after = first - 1, last + 1
+    stroke = np.searchsorted(offsets, np.arange(n), side="right") - 1
+    bounded = (before >= 0) & (after < n)
+    b, a = np.clip(before, 0, n - 1), np.clip(after, 0, n - 1)
+    bounded &= (side[b] == 0) & (side[a] == 0) & (stroke[b] == stroke[first]) & (stroke[a] == stroke[first])
+    corner = bounded & (side[first] != 0) & (total >= CORNER_ALONE)
+    return corner[run]
 
 
 def _arc(p, offsets):
@@ -266,7 +316,7 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     if not len(types):
         return Strokes.empty()
 
-    win, depth = _smooth(win, depth, offsets, closed, int(params["smoothing"]))
+    win, depth = _smooth(win, depth, offsets, closed, int(params["smoothing"]), px)
     stroke_of = np.repeat(np.arange(len(types)), np.diff(offsets))
     base = np.asarray(widths, np.float64)[types] * ssaa
     w = base[stroke_of].copy()
