@@ -4,7 +4,8 @@ Select -> chain -> shade, after Freestyle.  The merged segments of a frame
 (:class:`~nprcli.lines.sources.LineSet`) are chained per line type where they share end
 points (in model space, so chains follow the surface), projected to window pixels,
 dropped where shorter than ``min_stroke``, smoothed (``smoothing`` passes of a
-Laplacian that keeps corners), and given a width per point: the type's width times a
+Laplacian that keeps corners and the ends of long segments: it is for the jaggies of a
+dense contour, not the edges of a part), and given a width per point: the type's width times a
 taper towards the ends (``taper``), a depth factor (nearer is heavier,
 ``weight_depth``), a light factor (heavier on the shadow side, ``weight_light``) and a
 curvature factor (heavier where the stroke bends, ``weight_curvature``).  The raster
@@ -55,7 +56,8 @@ def stroke_params() -> dict[str, Field]:
         "weight_light": param("float", 0.0, "lines heavier on the shadow side, thinner where lit: width x "
                               "(1 - k N.L) (0 = off)", (0.0, 0.95)),
         "weight_curvature": param("float", 0.0, "lines heavier where they bend (0 = off)", (0.0, 3.0)),
-        "smoothing": param("int", 2, "smoothing passes over the chained strokes on screen (corners are kept)",
+        "smoothing": param("int", 2, "smoothing passes over the chained strokes on screen (corners and long "
+                           "segments are kept)",
                            (0, 20)),
         "min_stroke": param("float", 3.0, "strokes shorter than this many pixels are not drawn", (0.0, 100.0)),
         "min_width": param("float", 0.0, "no stroke thinner than this many pixels (and one output pixel) but "
