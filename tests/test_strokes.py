@@ -398,3 +398,44 @@ def test_smoothing_keeps_the_corners_of_long_straight_edges(monkeypatch, shape):
         near = ndimage.distance_transform_edt(img >= 0.5) <= 1.5
         ij = np.round(samples - 0.5).astype(int)
         assert near[ij[:, 1], ij[:, 0]].all()
+
+
+def _rounded_square(start: int) -> np.ndarray:
+    """A closed 40-px square outline of 4-px segments whose corners are fillets of three
+    30-degree turns (no turn reaches strokes.CORNER), starting at point ``start``."""
+    pts, p, heading = [], np.zeros(2), 0.0
+    for _ in range(4):
+        for _ in range(10):
+            pts.append(p.copy())
+            p = p + 4.0 * np.array([np.cos(heading), np.sin(heading)])
+        for _ in range(3):
+            heading += np.pi / 6
+            pts.append(p.copy())
+            p = p + 4.0 * np.array([np.cos(heading), np.sin(heading)])
+    pts = np.roll(np.array(pts), -start, axis=0)
+    return np.vstack([pts, pts[:1]])
+
+
+@pytest.mark.parametrize("start", [0, 11, 12])
+def test_smoothing_keeps_fillets_between_straight_runs_and_smooths_jaggies(start):
+    """A part's fillet between straight runs is its geometry, wherever the closed chain
+    starts (11, 12: inside one); the zig-zag of a tessellated contour is smoothed as a
+    plain Laplacian does."""
+    from nprcli.lines.strokes import _smooth
+
+    p = _rounded_square(start)
+    closed, offsets = np.array([True]), np.array([0, len(p)])
+    q, _ = _smooth(p, np.zeros(len(p)), offsets, closed, 3)
+    np.testing.assert_allclose(q, p, atol=1e-9)
+    # a noisy circle of 3-px segments: every point moves as in a plain Laplacian, and the
+    # jaggies go
+    t = np.linspace(0.0, 2 * np.pi, 210)[:-1]
+    r = 100.0 + np.random.default_rng(3).normal(0.0, 0.3, len(t))
+    c = np.c_[r * np.cos(t), r * np.sin(t)]
+    plain = c.copy()
+    for _ in range(2):
+        plain = 0.5 * plain + 0.25 * (np.roll(plain, 1, axis=0) + np.roll(plain, -1, axis=0))
+    c = np.vstack([c, c[:1]])
+    q, _ = _smooth(c, np.zeros(len(c)), np.array([0, len(c)]), closed, 2)
+    np.testing.assert_allclose(q[:-1], plain, atol=1e-9)
+    assert np.std(np.linalg.norm(q, axis=1)) < 0.6 * np.std(r)

@@ -177,7 +177,7 @@ def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int,
     turn = np.where((l0 > 0) & (l1 > 0), np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))), 0.0)
     weight = np.clip((SMOOTH_LONG * px - np.maximum(l0, l1)) / ((SMOOTH_LONG - SMOOTH_SHORT) * px), 0.0, 1.0)
     weight[turn >= CORNER] = 0.0
-    weight[_turning_runs(d0, d1, turn, offsets)] = 0.0
+    weight[_turning_runs(d0, d1, turn, prev, nxt, offsets, closed)] = 0.0
     weight[offsets[:-1][~closed]] = 0.0                           # open ends stay
     weight[offsets[1:][~closed] - 1] = 0.0
     keep = np.flatnonzero(weight == 0.0)
@@ -199,25 +199,34 @@ def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int,
     return p, z
 
 
-def _turning_runs(d0, d1, turn, offsets) -> np.ndarray:
-    """(M,) bool: the points of runs turning one way between two straight points of the
-    same stroke (turning under :data:`STRAIGHT` degrees, or its open ends) that turn
-    :data:`CORNER_ALONE` degrees or more in all."""
-    side = np.sign(d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]) * (turn >= STRAIGHT)
+def _turning_runs(d0, d1, turn, prev, nxt, offsets, closed) -> np.ndarray:
+    """(M,) bool: the points of runs turning one way between two straight points
+    (turning under :data:`STRAIGHT` degrees; an open end is straight) that turn
+    :data:`CORNER_ALONE` degrees or more in all.  ``d0``, ``d1``: each point's incoming
+    and outgoing segment, ``turn`` its turn in degrees, ``prev``/``nxt`` its neighbours
+    (:func:`_neighbours`)."""
+    cross = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
+    side = np.where(turn >= STRAIGHT, np.where(cross >= 0.0, 1, -1), 0)
     start = np.r_[True, side[1:] != side[:-1]]
     start[offsets[:-1]] = True
     run = np.cumsum(start) - 1
     first = np.flatnonzero(start)
     last = np.r_[first[1:], len(turn)] - 1
     total = np.bincount(run, weights=turn, minlength=len(first))
-    n = len(turn)
-    before, after = first - 1, last + 1
-    stroke = np.searchsorted(offsets, np.arange(n), side="right") - 1
-    bounded = (before >= 0) & (after < n)
-    b, a = np.clip(before, 0, n - 1), np.clip(after, 0, n - 1)
-    bounded &= (side[b] == 0) & (side[a] == 0) & (stroke[b] == stroke[first]) & (stroke[a] == stroke[first])
-    corner = bounded & (side[first] != 0) & (total >= CORNER_ALONE)
-    return corner[run]
+    before, after = prev[first], nxt[last]
+    # a closed stroke that starts inside a run: its first and last runs are one (its last
+    # point repeats the first, turn and all)
+    s0, e = offsets[:-1][closed], offsets[1:][closed] - 1
+    wrap = side[s0] != 0
+    ra, rb = run[s0[wrap]], run[e[wrap]]
+    two = ra != rb
+    ra, rb = ra[two], rb[two]
+    total[ra] += total[rb] - turn[e[wrap][two]]
+    before[ra] = before[rb]
+    alias = np.arange(len(first))
+    alias[rb] = ra
+    corner = (side[first] != 0) & (side[before] == 0) & (side[after] == 0) & (total >= CORNER_ALONE)
+    return corner[alias[run]]
 
 
 def _arc(p, offsets):
