@@ -30,7 +30,8 @@ CORNER = 60.0
 #: :data:`STRAIGHT` degrees) that turns at least this many degrees in all is a corner
 #: too: a machined part's edges meeting at a shallow angle, or rounded into a fillet or an
 #: arc between straight runs.  A jaggy of a tessellated contour is never alone -- a point
-#: off the line turns its neighbours the other way by half as much
+#: off the line turns its neighbours the other way by half as much.  A projection keeps
+#: straight lines straight, so such a corner is one in every view of a turntable
 CORNER_ALONE = 8.0
 STRAIGHT = 0.5
 #: the smoothing is for the jaggies of a dense mesh's contour, segments a few pixels long
