@@ -4,7 +4,8 @@ Select -> chain -> shade, after Freestyle.  The merged segments of a frame
 (:class:`~nprcli.lines.sources.LineSet`) are chained per line type where they share end
 points (in model space, so chains follow the surface), projected to window pixels,
 dropped where shorter than ``min_stroke``, smoothed (``smoothing`` passes of a
-Laplacian that keeps corners), and given a width per point: the type's width times a
+Laplacian that keeps corners and the ends of long segments: it is for the jaggies of a
+dense contour, not the edges of a part), and given a width per point: the type's width times a
 taper towards the ends (``taper``), a depth factor (nearer is heavier,
 ``weight_depth``), a light factor (heavier on the shadow side, ``weight_light``) and a
 curvature factor (heavier where the stroke bends, ``weight_curvature``).  The raster
@@ -25,6 +26,20 @@ from .types import LINE_TYPES
 
 #: corners sharper than this (degrees of turn) are kept by the smoothing
 CORNER = 60.0
+#: a run of points turning one way between two straight ones (each turning under
+#: :data:`STRAIGHT` degrees) that turns at least this many degrees in all is a corner
+#: too: a machined part's edges meeting at a shallow angle, or rounded into a fillet or an
+#: arc between straight runs.  A jaggy of a tessellated contour is never alone -- a point
+#: off the line turns its neighbours the other way by half as much.  A projection keeps
+#: straight lines straight, so such a corner is one in every view of a turntable
+CORNER_ALONE = 8.0
+STRAIGHT = 0.5
+#: the smoothing is for the jaggies of a dense mesh's contour, segments a few pixels long
+#: (pixels at a 1024-px height): a point between segments up to ``SMOOTH_SHORT`` long is
+#: smoothed fully, one next to a segment ``SMOOTH_LONG`` or longer not at all (a long
+#: segment is the mesh's geometry: its ends stay), linearly between
+SMOOTH_SHORT = 16.0
+SMOOTH_LONG = 32.0
 #: thinnest taper, as a fraction of the stroke's width
 TAPER_MIN = 0.08
 #: chained segment sets remembered per mesh (most recently used): the view-independent
@@ -42,7 +57,8 @@ def stroke_params() -> dict[str, Field]:
         "weight_light": param("float", 0.0, "lines heavier on the shadow side, thinner where lit: width x "
                               "(1 - k N.L) (0 = off)", (0.0, 0.95)),
         "weight_curvature": param("float", 0.0, "lines heavier where they bend (0 = off)", (0.0, 3.0)),
-        "smoothing": param("int", 2, "smoothing passes over the chained strokes on screen (corners are kept)",
+        "smoothing": param("int", 2, "smoothing passes over the chained strokes on screen (corners and long "
+                           "segments are kept)",
                            (0, 20)),
         "min_stroke": param("float", 3.0, "strokes shorter than this many pixels are not drawn", (0.0, 100.0)),
         "min_width": param("float", 0.0, "no stroke thinner than this many pixels (and one output pixel) but "
@@ -143,29 +159,75 @@ def _neighbours(offsets: np.ndarray, closed: np.ndarray, n: int):
     return prev, nxt
 
 
-def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+def _smooth(p: np.ndarray, z: np.ndarray, offsets, closed, iterations: int,
+            px: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """``iterations`` Laplacian passes (each point to half itself, a quarter each
+    neighbour) over window points ``p`` and depths ``z``.  Corners stay where they are:
+    turns of :data:`CORNER` or more, turns of :data:`CORNER_ALONE` or more between
+    straight neighbours, and the ends of long segments (a point's step is weighted by
+    its longer segment, full up to :data:`SMOOTH_SHORT` ``* px``, none from
+    :data:`SMOOTH_LONG` ``* px``).  So a pass moves a point at most a quarter of its
+    longer segment, under ``SMOOTH_LONG / 4`` pixels, and the straight edges of a part
+    and their corners not at all; ``px``: internal pixels per pixel at a 1024-px height."""
     if iterations <= 0 or len(p) < 3:
         return p, z
     prev, nxt = _neighbours(offsets, closed, len(p))
-    fixed = np.zeros(len(p), bool)
-    ends = np.concatenate([offsets[:-1][~closed], offsets[1:][~closed] - 1])
-    fixed[ends] = True
     d0, d1 = p - np.take(p, prev, axis=0), np.take(p, nxt, axis=0) - p
     l0, l1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
     cos = np.einsum("ij,ij->i", d0, d1) / np.maximum(l0 * l1, 1e-12)
-    fixed |= cos < np.cos(np.radians(CORNER))                   # corners stay where they are
-    keep = np.flatnonzero(fixed)
+    turn = np.where((l0 > 0) & (l1 > 0), np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))), 0.0)
+    weight = np.clip((SMOOTH_LONG * px - np.maximum(l0, l1)) / ((SMOOTH_LONG - SMOOTH_SHORT) * px), 0.0, 1.0)
+    weight[turn >= CORNER] = 0.0
+    weight[_turning_runs(d0, d1, turn, prev, nxt, offsets, closed)] = 0.0
+    weight[offsets[:-1][~closed]] = 0.0                           # open ends stay
+    weight[offsets[1:][~closed] - 1] = 0.0
+    keep = np.flatnonzero(weight == 0.0)
+    part = np.flatnonzero((weight > 0.0) & (weight < 1.0))
+    w_part = weight[part][:, None]
     last, first = offsets[1:][closed] - 1, offsets[:-1][closed]
     for _ in range(iterations):
-        # every point averaged, then the fixed ones put back (fewer gathers than averaging
-        # only the moving ones)
+        # every point averaged, then the fixed ones put back and the partly weighted ones
+        # moved their share (fewer gathers than averaging only the moving ones)
         p_new = 0.5 * p + 0.25 * (np.take(p, prev, axis=0) + np.take(p, nxt, axis=0))
         z_new = 0.5 * z + 0.25 * (z[prev] + z[nxt])
         p_new[keep], z_new[keep] = p[keep], z[keep]
+        if len(part):
+            p_new[part] = p[part] + w_part * (p_new[part] - p[part])
+            z_new[part] = z[part] + w_part[:, 0] * (z_new[part] - z[part])
         p_new[last] = p_new[first]                              # closed strokes stay closed
         z_new[last] = z_new[first]
         p, z = p_new, z_new
     return p, z
+
+
+def _turning_runs(d0, d1, turn, prev, nxt, offsets, closed) -> np.ndarray:
+    """(M,) bool: the points of runs turning one way between two straight points
+    (turning under :data:`STRAIGHT` degrees; an open end is straight) that turn
+    :data:`CORNER_ALONE` degrees or more in all.  ``d0``, ``d1``: each point's incoming
+    and outgoing segment, ``turn`` its turn in degrees, ``prev``/``nxt`` its neighbours
+    (:func:`_neighbours`)."""
+    cross = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
+    side = np.where(turn >= STRAIGHT, np.where(cross >= 0.0, 1, -1), 0)
+    start = np.r_[True, side[1:] != side[:-1]]
+    start[offsets[:-1]] = True
+    run = np.cumsum(start) - 1
+    first = np.flatnonzero(start)
+    last = np.r_[first[1:], len(turn)] - 1
+    total = np.bincount(run, weights=turn, minlength=len(first))
+    before, after = prev[first], nxt[last]
+    # a closed stroke that starts inside a run: its first and last runs are one (its last
+    # point repeats the first, turn and all)
+    s0, e = offsets[:-1][closed], offsets[1:][closed] - 1
+    wrap = side[s0] != 0
+    ra, rb = run[s0[wrap]], run[e[wrap]]
+    two = ra != rb
+    ra, rb = ra[two], rb[two]
+    total[ra] += total[rb] - turn[e[wrap][two]]
+    before[ra] = before[rb]
+    alias = np.arange(len(first))
+    alias[rb] = ra
+    corner = (side[first] != 0) & (side[before] == 0) & (side[after] == 0) & (total >= CORNER_ALONE)
+    return corner[alias[run]]
 
 
 def _arc(p, offsets):
@@ -266,7 +328,7 @@ def build_strokes(lines, mesh, camera, size: tuple[int, int], px: float, ssaa: i
     if not len(types):
         return Strokes.empty()
 
-    win, depth = _smooth(win, depth, offsets, closed, int(params["smoothing"]))
+    win, depth = _smooth(win, depth, offsets, closed, int(params["smoothing"]), px)
     stroke_of = np.repeat(np.arange(len(types)), np.diff(offsets))
     base = np.asarray(widths, np.float64)[types] * ssaa
     w = base[stroke_of].copy()
