@@ -192,7 +192,9 @@ def test_long_fairly_straight_strokes(sphere, preset, engine):
 
 
 def test_radii_are_pixels_at_1024(sphere, engine):
-    for size, absolute, expect in ((256, False, 4.0), (512, False, 8.0), (256, True, 16.0)):
+    # the largest radius, 16 px at a 1024-px height: 2 px at 128 and 4 at 256 (twice the
+    # height, twice the radius), 16 at 128 with output-pixel sizes
+    for size, absolute, expect in ((128, False, 2.0), (256, False, 4.0), (128, True, 16.0)):
         sets = ['render.pixel_sizes="absolute"'] if absolute else []
         r = _renderer(sphere, sets, size=size)
         r.render_frame(30.0, None, 0, over="turn")
