@@ -6,21 +6,29 @@ from __future__ import annotations
 import ast
 
 import importgraph as IG
+import pytest
 
 MAX_LINES = 500
 LONG_MARK = "Long module:"    # a module over MAX_LINES says why, in its docstring, after this
 
 
-def test_import_graph_has_no_cycle():
-    assert IG.cycles(IG.graph()) == []
+@pytest.fixture(scope="module")
+def graph():
+    """The package's import graph, parsed once for the tests that read it (every module's
+    source: most of a second each time)."""
+    return IG.graph()
 
 
-def test_imports_point_down_the_layers():
-    assert IG.upward(IG.graph()) == []
+def test_import_graph_has_no_cycle(graph):
+    assert IG.cycles(graph) == []
 
 
-def test_every_module_has_a_layer():
-    for m in IG.graph():
+def test_imports_point_down_the_layers(graph):
+    assert IG.upward(graph) == []
+
+
+def test_every_module_has_a_layer(graph):
+    for m in graph:
         IG.layer_of(m)
 
 
@@ -35,9 +43,9 @@ def test_cycle_detector_finds_a_cycle():
     assert IG.cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
-def test_architecture_doc_shows_the_current_graph():
+def test_architecture_doc_shows_the_current_graph(graph):
     text = IG.DOC.read_text(encoding="utf-8")
-    assert IG.doc_section(IG.graph()) in text, "run `python tests/importgraph.py --write`"
+    assert IG.doc_section(graph) in text, "run `python tests/importgraph.py --write`"
 
 
 def test_long_modules_say_why():
