@@ -56,17 +56,34 @@ def run(cmd, cwd, env, timeout=600):
     return res.stdout
 
 
+def _pip_with_python_option() -> bool:
+    """Whether this interpreter has a pip that installs into another one (``--python``)."""
+    try:
+        from pip import __version__
+    except ImportError:
+        return False
+    major, minor = (int(x) for x in __version__.split(".")[:2])
+    return (major, minor) >= (22, 3)
+
+
 def smoke(wheel: Path, work: Path) -> dict:
     wheel = wheel.resolve()
     env_dir, here = work / "venv", work / "elsewhere"
     here.mkdir(parents=True, exist_ok=True)
-    venv.EnvBuilder(with_pip=True, clear=True).create(env_dir)
+    # The environment gets no pip of its own: this interpreter's pip installs into it
+    # (``--python``, pip 22.3 on), which spares a copy of pip being installed and compiled
+    # there; and no bytecode is compiled at install (``--no-compile``: a few thousand files
+    # of numpy and scipy, of which the commands below import a part).  Where this pip is
+    # older or missing, the environment's own pip does it.
+    outer = _pip_with_python_option()
+    venv.EnvBuilder(with_pip=not outer, clear=True).create(env_dir)
     bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
     python = bindir / ("python.exe" if os.name == "nt" else "python")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
     env["PATH"] = str(bindir) + os.pathsep + env.get("PATH", "")
     env["NPR_CACHE_DIR"] = str(work / "cache")
-    run([python, "-m", "pip", "install", "--quiet", "--disable-pip-version-check", str(wheel)], here, env, 1200)
+    pip = [sys.executable, "-m", "pip", "--python", str(python)] if outer else [python, "-m", "pip"]
+    run([*pip, "install", "--quiet", "--disable-pip-version-check", "--no-compile", str(wheel)], here, env, 1200)
     npr = [str(bindir / ("npr.exe" if os.name == "nt" else "npr"))]
     version = run(npr + ["--version"], here, env).strip()
     styles = run(npr + ["styles"], here, env)
