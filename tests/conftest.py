@@ -113,3 +113,16 @@ def analytic_sphere_radius_px(camera) -> float:
     d = float(np.linalg.norm(camera.eye()))
     half = math.radians(camera.fov) / 2.0
     return math.tan(math.asin(1.0 / d)) / math.tan(half) * camera.height / 2.0
+
+
+def pytest_collection_modifyitems(config, items):
+    """The packaging tests that build and install the wheel run first: the longest test
+    (the wheel installed alone in a fresh environment, rendering every style) then
+    overlaps the rest of the suite on the other workers instead of ending it late (the
+    workers take the collection in contiguous halves, in this order)."""
+    def first(item) -> int:
+        if item.path.name != "test_packaging.py" or "dist" not in getattr(item, "fixturenames", ()):
+            return 2
+        return 0 if item.name == "test_wheel_alone_installs_and_renders" else 1
+
+    items[:] = sorted(items, key=first)     # stable: the rest keep their order
