@@ -581,6 +581,7 @@ def test_a_key_file_others_can_read_is_replaced(tmp_path, monkeypatch):
 # --------------------------------------------------------------------------- stopped runs
 
 
+@pytest.mark.slow      # a batch process and its two workers, stopped by signals
 def test_sigterm_to_a_batch_of_two_workers_reports_every_finished_frame(tmp_path, engine):
     import signal
     import subprocess
