@@ -151,17 +151,19 @@ def prewarm(n: int) -> None:
 
 
 def release_warm() -> None:
-    """End the prewarmed workers no pool took (the batch failed before, or needed fewer)."""
+    """End the prewarmed workers no pool took (the batch failed before, or needed fewer).
+    Such a worker holds nothing yet (no task, no GL context: it is importing, or waiting
+    for its slot), so it is stopped at once: waiting for it to see the end of its pipe
+    kept a batch that failed on its manifest half a second longer, and its imports ran on."""
     while _WARM:
         p, conn = _WARM.pop()
         try:
             conn.close()        # a worker waiting for its slot sees the end of its pipe and exits
         except OSError:
             pass
-        p.join(timeout=0.5)
         if p.is_alive():
             p.terminate()
-            p.join(timeout=5)
+        p.join(timeout=5)
 
 
 class _Slot(WorkerHooks):
