@@ -12,7 +12,16 @@ import pytest
 
 @pytest.fixture(scope="session", autouse=True)
 def _isolated_cache(tmp_path_factory):
-    os.environ["NPR_CACHE_DIR"] = str(tmp_path_factory.mktemp("npr-cache"))
+    """One disk cache for the run, fresh, shared by its worker processes (as a batch's
+    workers share one): the sphere's hatch phases, a tonal art map or a point hierarchy
+    that one worker built, the other loads instead of building it again. Writes are
+    atomic and entries signed (nprcli/resources/cache.py); the tests that need a cold or
+    a broken cache set their own."""
+    base = tmp_path_factory.getbasetemp()
+    run = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base   # xdist: <run>/popen-gwN
+    folder = run / "npr-cache-shared"
+    folder.mkdir(exist_ok=True)
+    os.environ["NPR_CACHE_DIR"] = str(folder)
     yield
 
 
