@@ -12,7 +12,16 @@ import pytest
 
 @pytest.fixture(scope="session", autouse=True)
 def _isolated_cache(tmp_path_factory):
-    os.environ["NPR_CACHE_DIR"] = str(tmp_path_factory.mktemp("npr-cache"))
+    """One disk cache for the run, fresh, shared by its worker processes (as a batch's
+    workers share one): the sphere's hatch phases, a tonal art map or a point hierarchy
+    that one worker built, the other loads instead of building it again. Writes are
+    atomic and entries signed (nprcli/resources/cache.py); the tests that need a cold or
+    a broken cache set their own."""
+    base = tmp_path_factory.getbasetemp()
+    run = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base   # xdist: <run>/popen-gwN
+    folder = run / "npr-cache-shared"
+    folder.mkdir(exist_ok=True)
+    os.environ["NPR_CACHE_DIR"] = str(folder)
     yield
 
 
@@ -234,3 +243,16 @@ def analytic_sphere_radius_px(camera) -> float:
     d = float(np.linalg.norm(camera.eye()))
     half = math.radians(camera.fov) / 2.0
     return math.tan(math.asin(1.0 / d)) / math.tan(half) * camera.height / 2.0
+
+
+def pytest_collection_modifyitems(config, items):
+    """The packaging tests that build and install the wheel run first: the longest test
+    (the wheel installed alone in a fresh environment, rendering every style) then
+    overlaps the rest of the suite on the other workers instead of ending it late (the
+    workers take the collection in contiguous halves, in this order)."""
+    def first(item) -> int:
+        if item.path.name != "test_packaging.py" or "dist" not in getattr(item, "fixturenames", ()):
+            return 2
+        return 0 if item.name == "test_wheel_alone_installs_and_renders" else 1
+
+    items[:] = sorted(items, key=first)     # stable: the rest keep their order
