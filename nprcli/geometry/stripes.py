@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["HatchField", "hatch_field", "stripe_phases", "corner_phases", "tangent_frames", "taubin_smooth"]
+__all__ = ["HatchField", "crease_borders", "hatch_field", "stripe_phases", "corner_phases", "tangent_frames",
+           "taubin_smooth"]
 
 
 @dataclass
@@ -86,8 +87,81 @@ def _lumped_mass(v, f):
     return np.maximum(np.bincount(f.ravel(), np.repeat(fa / 3.0, 3), len(v)), 1e-12)
 
 
+#: how firmly the field is held to a feature line it meets (x the data term's weight of
+#: a fully confident curvature direction)
+BORDER_WEIGHT = 1.0
+
+
+def crease_borders(vertices, normals, faces, topo, topo_faces):
+    """Where a crease-split mesh (vertices (V, 3), normals (V, 3), faces (F, 3); ``topo``
+    (V,): each vertex's vertex of the welded mesh with faces ``topo_faces``) is cut by a
+    feature line: per vertex, the line's tangent (V, 3), a weight (V,) in [0, 1] -- 1
+    along a crease or at a square corner of two, towards 0 at a corner of creases that
+    meet at 45 degrees (no direction is square to both), 0 off the creases -- and the
+    chain (V,) of the line it lies on between two corners (-1 at corners and off the
+    creases).  A crease edge: one face on this side, two on the welded mesh (the mesh's
+    own open boundaries are not feature lines).
+    """
+    v = np.asarray(vertices, np.float64)
+    n = _unit(np.asarray(normals, np.float64))
+    f = np.asarray(faces, np.int64)
+    tv = np.asarray(topo, np.int64)
+    nv = len(v)
+    tangent = np.zeros((nv, 3))
+    weight = np.zeros(nv)
+
+    def edge_counts(ff, m):      # each face edge (3F, 2), sorted, and how many faces share it
+        ee = np.sort(np.concatenate([ff[:, [0, 1]], ff[:, [1, 2]], ff[:, [2, 0]]]), axis=1)
+        _, inv, cnt = np.unique(ee[:, 0] * m + ee[:, 1], return_inverse=True, return_counts=True)
+        return ee, cnt[inv.reshape(-1)]
+
+    e, c = edge_counts(f, nv)
+    e = e[c == 1]
+    if not len(e):
+        return tangent, weight, np.full(nv, -1)
+    tf = np.asarray(topo_faces, np.int64)
+    mt = int(max(tv.max(), tf.max())) + 1
+    te, tc = edge_counts(tf, mt)
+    shared = np.unique(te[tc >= 2, 0] * mt + te[tc >= 2, 1])
+    ek = np.sort(tv[e], axis=1)
+    e = e[np.isin(ek[:, 0] * mt + ek[:, 1], shared)]
+    if not len(e):
+        return tangent, weight, np.full(nv, -1)
+    t1, t2 = tangent_frames(n)
+    d = v[e[:, 1]] - v[e[:, 0]]
+    ends = np.concatenate([e[:, 0], e[:, 1]])
+    dd = np.concatenate([d, d])
+    # the edge's angle in each end's frame, as exp(4i angle): sign-free and the same for
+    # the edge and its perpendicular, so a square corner agrees with itself
+    th = np.arctan2(np.einsum("ij,ij->i", dd, t2[ends]), np.einsum("ij,ij->i", dd, t1[ends]))
+
+    def mean_of(q):
+        return np.bincount(ends, q.real, nv) + 1j * np.bincount(ends, q.imag, nv)
+    s4 = mean_of(np.exp(4j * th))
+    k = np.bincount(ends, None, nv)
+    m = np.abs(s4) / np.maximum(k, 1)
+    # a corner: not two crease edges, or two that turn by more than about 25 degrees
+    s2 = mean_of(np.exp(2j * th))
+    corner = (k != 2) | (np.abs(s2) < 0.9 * np.maximum(k, 1))
+    # along a line, its own direction (exp(2i angle): "along" means the same thing at
+    # every vertex of the line); at a corner, one of the two square directions
+    ang = np.where(corner, 0.25 * np.angle(s4), 0.5 * np.angle(s2))
+    tangent = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
+    weight = np.where(k > 0, m ** 4, 0.0)
+    # the feature lines as chains from corner to corner (a corner: not two crease edges, or
+    # two that are not in line): the field takes one side of each chain's choice
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    keep = ~corner[e[:, 0]] & ~corner[e[:, 1]]
+    g = sparse.coo_matrix((np.ones(int(keep.sum())), (e[keep, 0], e[keep, 1])), shape=(nv, nv))
+    _, chain = connected_components(g, directed=False)
+    return tangent, weight, np.where((k > 0) & ~corner, chain, -1)
+
+
 def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0),
-                smooth: float = 0.1, fallback: float = 0.02) -> HatchField:
+                smooth: float = 0.1, fallback: float = 0.02, borders=None,
+                border_weight: float = BORDER_WEIGHT) -> HatchField:
     """Smooth the line field ``directions`` (V, 3; any sign) with confidences
     ``weights`` (V,) in [0, 1] over the mesh (vertices (V, 3), normals (V, 3), faces
     (F, 3)).
@@ -100,6 +174,17 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     (about the x axis where the normal is along ``up``): umbilic and flat parts take
     their surroundings' directions, or the rings where nothing says otherwise.  One
     sparse solve.
+
+    ``borders`` (optional): ``(tangents (V, 3), weights (V,), chains (V,))``, the
+    direction of the feature line a vertex lies on, how clearly it has one and which
+    line it is (:func:`crease_borders`).  The field is then solved twice: the first
+    solution picks, for each line, its direction or its perpendicular (whichever it is
+    nearer over the line: the strokes run along the border or square to it, the
+    crossing strokes the other way), and the
+    second holds the field to that with ``border_weight`` x the weight -- each face
+    bounded by creases (which cut the smoothness term: the mesh is split there) gets a
+    smooth field that meets its borders square, and the interior's curvature takes over
+    within about ``smooth`` of them.
     """
     from scipy import sparse
 
@@ -132,18 +217,56 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     alpha = 1.0 / max(float(smooth), 1e-6) ** 2
     data = alpha * mass * (w + fallback)
     rhs = alpha * mass * (w * doubled(_unit(np.asarray(directions, np.float64))) + fallback * doubled(_unit(ring)))
-    diag = np.bincount(i, cw, nv) + np.bincount(j, cw, nv) + data
-    vals = np.concatenate([-cw * r, -cw * np.conj(r), diag.astype(np.complex128)])
+    off = np.concatenate([-cw * r, -cw * np.conj(r)])
     rows = np.concatenate([i, j, np.arange(nv)])
     cols = np.concatenate([j, i, np.arange(nv)])
-    # the Hermitian system as a real symmetric one of twice the size, [[A, -B], [B, A]]:
-    # SuperLU factors that in a fraction of a second where the complex one takes many
-    a, b = vals.real, vals.imag
-    L = sparse.coo_matrix((np.concatenate([a, -b, b, a]),
-                           (np.concatenate([rows, rows, rows + nv, rows + nv]),
-                            np.concatenate([cols, cols + nv, cols, cols + nv]))), shape=(2 * nv, 2 * nv)).tocsc()
-    xy = _factor(L).solve(np.concatenate([rhs.real, rhs.imag]))
-    z = xy[:nv] + 1j * xy[nv:]
+    lap = np.bincount(i, cw, nv) + np.bincount(j, cw, nv)
+
+    def solve(data, rhs):
+        vals = np.concatenate([off, (lap + data).astype(np.complex128)])
+        # the Hermitian system as a real symmetric one of twice the size, [[A, -B], [B, A]]:
+        # SuperLU factors that in a fraction of a second where the complex one takes many
+        a, b = vals.real, vals.imag
+        L = sparse.coo_matrix((np.concatenate([a, -b, b, a]),
+                               (np.concatenate([rows, rows, rows + nv, rows + nv]),
+                                np.concatenate([cols, cols + nv, cols, cols + nv]))), shape=(2 * nv, 2 * nv)).tocsc()
+        xy = _factor(L).solve(np.concatenate([rhs.real, rhs.imag]))
+        return xy[:nv] + 1j * xy[nv:]
+
+    z = solve(data, rhs)
+    if borders is not None:
+        bt, bw, chain = borders
+        bw = np.clip(np.asarray(bw, np.float64), 0.0, 1.0)
+        chain = np.asarray(chain, np.int64)
+        if (bw > 0.0).any():
+            zb = doubled(_unit(np.asarray(bt, np.float64)))
+            # along the border (zb) or square to it (-zb in the doubled angle): the nearer,
+            # by the vote of its whole chain (one side per chain: a choice that flipped
+            # along a line would put a singular point on it); corners choose alone
+            vote = np.real(np.conj(zb) * z) * mass * bw
+            on = chain >= 0
+            if on.any():
+                tally = np.bincount(chain[on], vote[on])
+                spread = np.bincount(chain[on], np.abs(vote[on]))
+                # a line the field crosses at every angle (a round cap's rim under one
+                # direction) says nothing: held, it would wrap the field round the cap
+                clear = np.clip((np.abs(tally) / np.maximum(spread, 1e-300) - 0.5) / 0.4, 0.0, 1.0)
+                bw = np.where(on, bw * clear[np.maximum(chain, 0)], bw)
+                vote = np.where(on, tally[np.maximum(chain, 0)], vote)
+            zb = np.where(vote >= 0.0, zb, -zb)
+            hold = alpha * mass * float(border_weight) * bw
+            # the rings are the last resort: a part with feature lines takes its
+            # directions from them (and its curvature) alone
+            from scipy.sparse.csgraph import connected_components
+
+            _, part = connected_components(sparse.coo_matrix((np.ones(len(i)), (i, j)), shape=(nv, nv)),
+                                           directed=False)
+            lined = np.bincount(part, bw * mass, part.max() + 1) > 0.01 * np.bincount(part, mass * (bw > 0))
+            lined = lined[part]
+            ring_w = np.where(lined, 0.0, fallback)
+            z = solve(alpha * mass * (w + ring_w) + hold,
+                      alpha * mass * (w * doubled(_unit(np.asarray(directions, np.float64)))
+                                      + ring_w * doubled(_unit(ring))) + hold * zb)
     ang = 0.5 * np.angle(z)
     d = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
     return HatchField(vertices=v, normals=n, faces=f, direction=d, confidence=w)

@@ -23,13 +23,13 @@ from ..config import Field, param
 from ..core.frame import Frame, VertexStream, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
-from ..geometry.stripes import corner_phases, hatch_field, stripe_phases
+from ..geometry.stripes import corner_phases, crease_borders, hatch_field, stripe_phases
 from ..geometry.weld import unique_rows
 from ..resources.cache import cached_arrays, layout
 from .points import mesh_key
 
 #: bump when the phases change for the same mesh and parameters (disk cache key)
-PHASES_VERSION = 2
+PHASES_VERSION = 3
 CURVATURE_SMOOTH = 2
 #: Taubin smoothing rounds before the curvature is taken (the form, not the scan noise)
 FORM_ROUNDS = 20
@@ -91,19 +91,27 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     # at creases the welded mesh's curvature is not this side's: no confidence there
     agree = np.einsum("ij,ij->i", hnrm, np.asarray(mesh.vertex_normals, np.float64)[htopo])
     conf = np.where(agree > math.cos(math.radians(20.0)), conf, 0.0)
+    # the form's curvature is taken after smoothing, which rounds creases: next to one, a
+    # flat CAD face borrows the rounded edge's curvature.  The hatch mesh's own normals
+    # (split there) say how curved the face is: no more confidence than they bear out
+    conf *= np.clip(normal_turn(hpos, hnrm, hfaces) / np.maximum(np.maximum(np.abs(k1), np.abs(k2)), 1e-9), 0.0, 1.0)
     # the solves run on a clustered copy of large meshes (the fields are smooth on the
     # scale of the smoothing length and the stripe period), then carried to every vertex
+    # the feature lines the hatch mesh is cut along: the field meets them square
+    bt, bw, chain = crease_borders(hpos, hnrm, hfaces, htopo, mesh.faces)
     lab = None
     spos, snrm, sfaces, sd, sconf = hpos, hnrm, hfaces, d, conf
     if nh > MAX_SOLVE:
         lab, spos, snrm, sfaces = cluster_mesh(hpos, hnrm, hfaces, CLUSTERED)
-        best = np.full(len(spos), -1.0)
         pick = np.zeros(len(spos), np.int64)
         order = np.argsort(conf, kind="stable")           # the most confident member wins
-        best[lab[order]] = conf[order]
         pick[lab[order]] = order
         sd, sconf = d[pick], np.bincount(lab, conf, len(spos)) / np.maximum(np.bincount(lab, None, len(spos)), 1)
-    field = hatch_field(spos, snrm, sfaces, sd, sconf, smooth=smooth)
+        order = np.argsort(bw, kind="stable")             # and the clearest border member
+        pick[lab[order]] = order
+        bt, bw, chain = bt[pick], bw[pick], chain[pick]
+    field = hatch_field(spos, snrm, sfaces, sd, sconf, smooth=smooth,
+                        borders=(bt, bw, chain) if bw.any() else None)
     e = np.linalg.norm(spos[sfaces[:, 1]] - spos[sfaces[:, 0]], axis=1)
     period = float(max(0.08, EDGES_PER_PERIOD * float(np.mean(e))))
     freq = 2.0 * math.pi / period
@@ -134,6 +142,22 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
         for col, grad in layers:
             layer(col, grad)
     return {"corners": out, "period": np.array([period])}
+
+
+def normal_turn(vertices, normals, faces) -> np.ndarray:
+    """Per vertex (V,): the largest turn of the normal per unit length along its edges
+    (|n_j - n_i| / |x_j - x_i|, 1 / model units) -- about the larger principal curvature
+    where the normals are smooth, 0 on a flat face whatever its borders."""
+    v = np.asarray(vertices, np.float64)
+    n = np.asarray(normals, np.float64)
+    f = np.asarray(faces, np.int64)
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    k = np.linalg.norm(n[j] - n[i], axis=1) / np.maximum(np.linalg.norm(v[j] - v[i], axis=1), 1e-12)
+    out = np.zeros(len(v))
+    np.maximum.at(out, i, k)
+    np.maximum.at(out, j, k)
+    return out
 
 
 def cluster_mesh(vertices, normals, faces, target: int):
