@@ -213,3 +213,93 @@ def test_the_ink_paths_render_no_tonal_art_map_targets(engine, box_mesh, style, 
     tonal = Renderer(box_mesh, style, size=(64, 64), set=[tam])
     tonal.render()
     assert tam_only <= set(tonal.pipeline.gbuffer_targets)
+
+
+# --------------------------------------------------------------------------- CAD faces
+
+def _grid(o, u, v, h=0.05):
+    o, u, v = map(np.asarray, (o, u, v))
+    nu, nv = int(round(np.linalg.norm(u) / h)), int(round(np.linalg.norm(v) / h))
+    a, b = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="ij")
+    p = o + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
+    idx = np.arange(len(p)).reshape(nu + 1, nv + 1)
+    q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    return p, np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+
+
+#: the stepped part's turn about the up axis: its edges are not along the model's axes
+STEP_TURN = np.radians(25.0)
+
+
+def _stepped_part():
+    """A two-step block (an L profile in x, y extruded along z, treads at y = 0.4 and 0.8),
+    turned by STEP_TURN about y, in faces of 0.05 model units."""
+    z0, z = -0.6, np.array([0.0, 0.0, 1.2])
+    rects = [((0, 0, z0), (2, 0, 0), (0, 0.4, 0)), ((0, 0.4, z0), (1, 0, 0), (0, 0.4, 0)),
+             ((0, 0, -z0), (2, 0, 0), (0, 0.4, 0)), ((0, 0.4, -z0), (1, 0, 0), (0, 0.4, 0)),
+             ((0, 0, z0), (2, 0, 0), z), ((2, 0, z0), (0, 0.4, 0), z), ((1, 0.4, z0), (1, 0, 0), z),
+             ((1, 0.4, z0), (0, 0.4, 0), z), ((0, 0.8, z0), (1, 0, 0), z), ((0, 0, z0), (0, 0.8, 0), z)]
+    parts = [_grid(*r) for r in rects]
+    offs = np.cumsum([0] + [len(p) for p, _ in parts])
+    m = trimesh.Trimesh(np.vstack([p for p, _ in parts]), np.vstack([f + o for (_, f), o in zip(parts, offs)]))
+    m.merge_vertices()
+    trimesh.repair.fix_normals(m)
+    c, s = np.cos(STEP_TURN), np.sin(STEP_TURN)
+    m.apply_transform(np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]]))
+    return m
+
+
+def test_strokes_on_cad_faces_follow_their_edges_and_dark_faces_are_not_packed(engine):
+    """A stepped part turned so that its edges are not along the model's axes, at 1024^2
+    (ssaa 2): on its upper tread (flat, lit to a light tone) the strokes run along the
+    tread's edges or square to them, not along the fallback's axis (a third of the inked
+    pixels within 5 degrees before, the rest 25-35 degrees off); on its shadowed front
+    face the strongest stroke frequencies are at periods of at least 3 stroke widths (the
+    next level's half-way lines packed them 2.8 widths apart: 4.5 px for 1.6 px strokes)."""
+    tm = _stepped_part()
+    mesh = from_trimesh(tm, name="stepped")
+    size, az, el = 1024, 30.0, 35.0
+    r = Renderer(mesh, "hatching", size=(size, size), ssaa=2, projection="orthographic", background="white",
+                 set=[LIGHT, "outline.enabled=false"], azimuth=az, elevation=el)
+    d = 1.0 - np.asarray(r.render().convert("L")).astype(np.float64) / 255.0
+    cam = r.camera(az, el)
+    lo, hi = tm.vertices.min(0), tm.vertices.max(0)
+    centre = (lo + hi) / 2
+    radius = np.linalg.norm(tm.vertices - centre, axis=1).max()
+    c, s = np.cos(STEP_TURN), np.sin(STEP_TURN)
+    turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+    def model(p):                      # the part's own coordinates -> the normalised mesh's
+        return (np.asarray(p, np.float64) @ turn.T - centre) / radius
+
+    m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+
+    def px(q):
+        h = np.c_[q, np.ones(len(q))] @ m.T
+        ndc = h[:, :2] / h[:, 3:]
+        return np.stack([(ndc[:, 0] + 1) / 2 * size, (1 - ndc[:, 1]) / 2 * size], -1)
+
+    tread = model([[0, 0.8, -0.6], [1, 0.8, -0.6], [1, 0.8, 0.6], [0, 0.8, 0.6]])
+    face = _face_mask(cam, tread, d.shape)
+    mid = tread.mean(0)
+    edges = []
+    for a, b in ((0, 1), (0, 3)):      # the tread's two edge directions on screen
+        p = px(np.array([mid, mid + 0.01 * (tread[b] - tread[a])]))
+        edges.append(np.arctan2(p[1, 1] - p[0, 1], p[1, 0] - p[0, 0]))
+    ang, _ = _orientation(d)
+    inked = face & (d > 0.5)
+    assert inked.sum() > 1000, inked.sum()
+    off = np.min([np.abs(np.angle(np.exp(2j * (ang[inked] - e)))) / 2 for e in edges], axis=0)
+    assert np.mean(off < np.radians(5.0)) > 0.9, np.degrees(np.percentile(off, [25, 50, 75]))
+
+    front = _face_mask(cam, model([[0, 0, 0.6], [2, 0, 0.6], [2, 0.4, 0.6], [0, 0.4, 0.6]]), d.shape)
+    assert d[front].mean() > 0.4, d[front].mean()            # dark: the test is of dark tones
+    ys, xs = np.nonzero(front)
+    patch = ((d - d[front].mean()) * front)[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
+    power = np.abs(np.fft.fft2(patch, s=(256, 256))) ** 2
+    fy, fx = np.meshgrid(np.fft.fftfreq(256), np.fft.fftfreq(256), indexing="ij")
+    freq = np.hypot(fx, fy)
+    power[freq < 1 / 40] = 0.0                                # the face's outline and slow shading
+    period = 1.0 / freq[power >= 0.2 * power.max()].max()     # px, of the finest strong frequency
+    width = 1.6 * size / 1024
+    assert period >= 3.0 * width, (period, width)
