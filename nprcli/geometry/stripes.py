@@ -92,7 +92,7 @@ def _lumped_mass(v, f):
 BORDER_WEIGHT = 1.0
 
 
-def crease_borders(vertices, normals, faces, topo, topo_faces):
+def crease_borders(vertices, normals, faces, topo, topo_faces, min_length: float = 0.0):
     """Where a crease-split mesh (vertices (V, 3), normals (V, 3), faces (F, 3); ``topo``
     (V,): each vertex's vertex of the welded mesh with faces ``topo_faces``) is cut by a
     feature line: per vertex, the line's tangent (V, 3), a weight (V,) in [0, 1] -- 1
@@ -100,7 +100,8 @@ def crease_borders(vertices, normals, faces, topo, topo_faces):
     meet at 45 degrees (no direction is square to both), 0 off the creases -- and the
     chain (V,) of the line it lies on between two corners (-1 at corners and off the
     creases).  A crease edge: one face on this side, two on the welded mesh (the mesh's
-    own open boundaries are not feature lines).
+    own open boundaries are not feature lines).  Lines shorter than ``min_length`` (model
+    units, with the edges to their end corners) weigh 0, as do corners on no longer line.
     """
     v = np.asarray(vertices, np.float64)
     n = _unit(np.asarray(normals, np.float64))
@@ -156,7 +157,18 @@ def crease_borders(vertices, normals, faces, topo, topo_faces):
     keep = ~corner[e[:, 0]] & ~corner[e[:, 1]]
     g = sparse.coo_matrix((np.ones(int(keep.sum())), (e[keep, 0], e[keep, 1])), shape=(nv, nv))
     _, chain = connected_components(g, directed=False)
-    return tangent, weight, np.where((k > 0) & ~corner, chain, -1)
+    chain = np.where((k > 0) & ~corner, chain, -1)
+    # a line's length: its edges and those to its end corners.  Shorter than min_length
+    # (a scan's stray sharp spot, a chamfer's facet) it bounds no face: let go, with the
+    # corners that touch no line kept
+    own = np.maximum(chain[e[:, 0]], chain[e[:, 1]])
+    length = np.bincount(own[own >= 0], np.linalg.norm(d, axis=1)[own >= 0], int(chain.max()) + 1)
+    long_ = np.append(length >= float(min_length), False)          # index -1: no line
+    held = np.zeros(nv, bool)
+    held[e[long_[own], 0]] = True
+    held[e[long_[own], 1]] = True
+    weight = np.where(held, weight, 0.0)
+    return tangent, weight, np.where(held, chain, -1)
 
 
 def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0),

@@ -37,6 +37,8 @@ FORM_ROUNDS = 20
 CONFIDENT = 1.0
 #: stroke lines one base period apart are at least this many mean edge lengths apart
 EDGES_PER_PERIOD = 6.0
+#: feature lines shorter than this many smoothing lengths do not steer the field
+BORDER_LENGTH = 2.0
 #: meshes with more vertices are solved on a clustered copy of about CLUSTERED vertices
 MAX_SOLVE, CLUSTERED = 80_000, 40_000
 
@@ -98,7 +100,7 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     # the solves run on a clustered copy of large meshes (the fields are smooth on the
     # scale of the smoothing length and the stripe period), then carried to every vertex
     # the feature lines the hatch mesh is cut along: the field meets them square
-    bt, bw, chain = crease_borders(hpos, hnrm, hfaces, htopo, mesh.faces)
+    bt, bw, chain = crease_borders(hpos, hnrm, hfaces, htopo, mesh.faces, min_length=BORDER_LENGTH * smooth)
     lab = None
     spos, snrm, sfaces, sd, sconf = hpos, hnrm, hfaces, d, conf
     if nh > MAX_SOLVE:
