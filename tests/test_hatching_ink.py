@@ -249,13 +249,10 @@ def _stepped_part():
     return m
 
 
-def test_strokes_on_cad_faces_follow_their_edges_and_dark_faces_are_not_packed(engine):
-    """A stepped part turned so that its edges are not along the model's axes, at 1024^2
-    (ssaa 2): on its upper tread (flat, lit to a light tone) the strokes run along the
-    tread's edges or square to them, not along the fallback's axis (a third of the inked
-    pixels within 5 degrees before, the rest 25-35 degrees off); on its shadowed front
-    face the strongest stroke frequencies are at periods of at least 3 stroke widths (the
-    next level's half-way lines packed them 2.8 widths apart: 4.5 px for 1.6 px strokes)."""
+@pytest.fixture(scope="module")
+def stepped_render(engine):
+    """The stepped part hatched at 1024^2 (ssaa 2, orthographic): (darkness (H, W), camera,
+    the part's coordinates -> the normalised mesh's, model -> pixel)."""
     tm = _stepped_part()
     mesh = from_trimesh(tm, name="stepped")
     size, az, el = 1024, 30.0, 35.0
@@ -269,7 +266,7 @@ def test_strokes_on_cad_faces_follow_their_edges_and_dark_faces_are_not_packed(e
     c, s = np.cos(STEP_TURN), np.sin(STEP_TURN)
     turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
-    def model(p):                      # the part's own coordinates -> the normalised mesh's
+    def model(p):
         return (np.asarray(p, np.float64) @ turn.T - centre) / radius
 
     m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
@@ -278,7 +275,14 @@ def test_strokes_on_cad_faces_follow_their_edges_and_dark_faces_are_not_packed(e
         h = np.c_[q, np.ones(len(q))] @ m.T
         ndc = h[:, :2] / h[:, 3:]
         return np.stack([(ndc[:, 0] + 1) / 2 * size, (1 - ndc[:, 1]) / 2 * size], -1)
+    return d, cam, model, px
 
+
+def test_strokes_on_a_flat_cad_face_follow_its_edges(stepped_render):
+    """On the stepped part's upper tread (flat, lit to a light tone) the strokes run along
+    the tread's edges or square to them, not along the fallback's axis (a third of the
+    inked pixels within 5 degrees of an edge direction before, the rest 25-35 off)."""
+    d, cam, model, px = stepped_render
     tread = model([[0, 0.8, -0.6], [1, 0.8, -0.6], [1, 0.8, 0.6], [0, 0.8, 0.6]])
     face = _face_mask(cam, tread, d.shape)
     mid = tread.mean(0)
@@ -292,6 +296,12 @@ def test_strokes_on_cad_faces_follow_their_edges_and_dark_faces_are_not_packed(e
     off = np.min([np.abs(np.angle(np.exp(2j * (ang[inked] - e)))) / 2 for e in edges], axis=0)
     assert np.mean(off < np.radians(5.0)) > 0.9, np.degrees(np.percentile(off, [25, 50, 75]))
 
+
+def test_a_dark_cad_face_is_not_packed_lines(stepped_render):
+    """On the stepped part's shadowed front face the strongest stroke frequencies are at
+    periods of at least 3 stroke widths (the next level's half-way lines packed them 2.8
+    widths apart before: 4.5 px for 1.6 px strokes at 1024^2)."""
+    d, cam, model, px = stepped_render
     front = _face_mask(cam, model([[0, 0, 0.6], [2, 0, 0.6], [2, 0.4, 0.6], [0, 0.4, 0.6]]), d.shape)
     assert d[front].mean() > 0.4, d[front].mean()            # dark: the test is of dark tones
     ys, xs = np.nonzero(front)
@@ -301,5 +311,5 @@ def test_strokes_on_cad_faces_follow_their_edges_and_dark_faces_are_not_packed(e
     freq = np.hypot(fx, fy)
     power[freq < 1 / 40] = 0.0                                # the face's outline and slow shading
     period = 1.0 / freq[power >= 0.2 * power.max()].max()     # px, of the finest strong frequency
-    width = 1.6 * size / 1024
+    width = 1.6 * d.shape[0] / 1024
     assert period >= 3.0 * width, (period, width)

@@ -28,21 +28,16 @@ out vec4 o_color;
 float line(float d_px, float w) { return clamp(0.5 * w + 0.5 - d_px, 0.0, 1.0); }
 
 // Ink of one family of lines for coverage c; g = the phase's screen gradient
-// (radians per pixel), t = the strokes' direction in object space.  A whole level's
-// lines are never closer than MIN_GAP stroke widths (nor 4 output pixels: closer, they
-// alias into stripes and a flecked grey), and the next level's lines, half-way between,
-// come in only where that spacing is 3/4 of it or more (so never closer than three
-// widths; the cap grows continuously with the on-screen period): past the coverage that
-// spacing gives, the strokes widen.
-const float MIN_GAP = 4.0;
+// (radians per pixel), t = the strokes' direction in object space.  There are never
+// more lines per period than MIN_GAP stroke widths (nor 8 output pixels) each allow:
+// then a whole level's lines are at least that far apart and the next level's, half-way
+// between, half of it -- never closer than three widths (nor 4 pixels: closer, they
+// alias into stripes and a flecked grey).  Past the coverage that gives, the strokes
+// widen, so dark tones come from wider strokes and the second family, not packing.
+const float MIN_GAP = 6.0;
 float family(float phi, float g, vec3 t, float c, float salt) {
     if (c <= 0.0) return 0.0;
-    float r = (TAU / g) / max(MIN_GAP * u_width, 4.0 * u_ssaa);       // lines per period at the closest
-    float n_max = r;
-    if (r >= 1.0) {
-        float L = floor(log2(r));
-        n_max = exp2(L) * (1.0 + smoothstep(0.5, 1.0, r / exp2(L) - 1.0));
-    }
+    float n_max = (TAU / g) / max(MIN_GAP * u_width, 8.0 * u_ssaa);   // lines per period at the most
     float n = min(c * (TAU / g) / u_width, n_max);
     float w = max(c * (TAU / g) / max(n, 1e-6), u_width);              // the width that gives c
     float per = TAU, frac_new = n, ink = 0.0, off = 0.0;
