@@ -281,8 +281,11 @@ def test_charcoal_has_no_rings(sphere_mesh, engine):
 
 def test_charcoal_strokes_stick_to_the_surface_paper_to_the_page(engine):
     """A slab turned by 6 degrees: the streaks move with the surface, the paper's tooth
-    stays where it was on the page."""
-    box = from_trimesh(trimesh.creation.box(extents=(1.6, 1.6, 0.2)), name="slab")
+    stays where it was on the page.  The slab stands turned by 30 degrees in its plane:
+    its streaks follow its edges, and along the turn's motion they would not tell."""
+    slab = trimesh.creation.box(extents=(1.6, 1.6, 0.2))
+    slab.apply_transform(trimesh.transformations.rotation_matrix(np.radians(30.0), [0.0, 0.0, 1.0]))
+    box = from_trimesh(slab, name="slab")
 
     def frame(azimuth, strokes):
         r = Renderer(box, "charcoal", size=(200, 200), ssaa=1, projection="orthographic", azimuth=azimuth,

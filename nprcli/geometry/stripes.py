@@ -162,8 +162,9 @@ def crease_borders(vertices, normals, faces, topo, topo_faces, min_length: float
     # (a scan's stray sharp spot, a chamfer's facet) it bounds no face: let go, with the
     # corners that touch no line kept
     own = np.maximum(chain[e[:, 0]], chain[e[:, 1]])
-    length = np.bincount(own[own >= 0], np.linalg.norm(d, axis=1)[own >= 0], int(chain.max()) + 1)
-    long_ = np.append(length >= float(min_length), False)          # index -1: no line
+    alone = own < 0                          # an edge from corner to corner: a line of its own
+    own[alone] = int(chain.max()) + 1 + np.arange(int(alone.sum()))
+    long_ = np.bincount(own, np.linalg.norm(d, axis=1), int(own.max()) + 1) >= float(min_length)
     held = np.zeros(nv, bool)
     held[e[long_[own], 0]] = True
     held[e[long_[own], 1]] = True

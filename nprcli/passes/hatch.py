@@ -96,7 +96,9 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     # the form's curvature is taken after smoothing, which rounds creases: next to one, a
     # flat CAD face borrows the rounded edge's curvature.  The hatch mesh's own normals
     # (split there) say how curved the face is: no more confidence than they bear out
-    conf *= np.clip(normal_turn(hpos, hnrm, hfaces) / np.maximum(np.maximum(np.abs(k1), np.abs(k2)), 1e-9), 0.0, 1.0)
+    # (half of it or more counts as all: scans and smooth parts keep theirs)
+    kmax = np.maximum(np.maximum(np.abs(k1), np.abs(k2)), 1e-9)
+    conf *= np.clip(2.0 * normal_turn(hpos, hnrm, hfaces) / kmax, 0.0, 1.0)
     # the solves run on a clustered copy of large meshes (the fields are smooth on the
     # scale of the smoothing length and the stripe period), then carried to every vertex
     # the feature lines the hatch mesh is cut along: the field meets them square
