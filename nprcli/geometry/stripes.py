@@ -4,7 +4,8 @@
    direction of larger |curvature| (strokes around the form, as in Hertzmann & Zorin
    2000), weighted by how anisotropic the curvature is, smoothed as a symmetric tensor
    field (sign-free) over the mesh, with a fixed fallback (horizontal rings about the
-   up axis) where the surface is umbilic or flat and nothing nearby says otherwise.
+   up axis) where the surface is umbilic or flat and nothing nearby says otherwise; on
+   CAD parts held along or square to the feature lines (:func:`crease_borders`).
 2. :func:`stripe_phases`: Knöppel, Crane, Pinkall & Schröder 2015, "Stripe patterns on
    surfaces": a complex phase per vertex whose gradient follows a line field with a
    given frequency (the smallest eigenvector of the connection energy, by inverse

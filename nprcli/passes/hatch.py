@@ -2,7 +2,8 @@
 
 Per mesh (once; kept on the mesh and in the disk cache): a line field of principal
 curvature directions, smoothed, with a fallback where the surface is umbilic or flat
-(:func:`nprcli.geometry.stripes.hatch_field`), and two stripe phase fields along it and
+(:func:`nprcli.geometry.stripes.hatch_field`), held along or square to the feature lines
+the hatch mesh is split at (:func:`~nprcli.geometry.stripes.crease_borders`), and two stripe phase fields along it and
 across it (:func:`~nprcli.geometry.stripes.stripe_phases`), as per-corner phases in an
 extra vertex stream.  Every frame the pass rasterises the mesh with that stream against
 the geometry pass's depth buffer; ``styles/_include/hatch.glsl`` draws ink strokes of
@@ -220,8 +221,9 @@ class HatchPass(PassKind):
     def param_schema(cls, spec: PassSpec) -> dict[str, Field]:
         return {
             "direction": param("choice", "curvature", "stroke direction: `curvature` follows the principal "
-                               "curvature directions (smoothed); `uv` the mesh's UVs (tonal art map; object "
-                               "axes where it has none); `axes` object-space axes (tonal art map, triplanar)",
+                               "curvature directions (smoothed; along or square to a CAD part's feature "
+                               "lines); `uv` the mesh's UVs (tonal art map; object axes where it has none); "
+                               "`axes` object-space axes (tonal art map, triplanar)",
                                choices=("curvature", "uv", "axes")),
             "direction_smooth": param("float", 0.15, "smoothing length of the curvature directions, in model "
                                       "units (the model spans 2; more = calmer strokes)", (0.005, 2.0)),
