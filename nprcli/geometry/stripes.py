@@ -93,16 +93,16 @@ def _lumped_mass(v, f):
 BORDER_WEIGHT = 1.0
 
 
-def crease_borders(vertices, normals, faces, topo, topo_faces, min_length: float = 0.0):
+def crease_borders(vertices, normals, faces, topo, min_length: float = 0.0):
     """Where a crease-split mesh (vertices (V, 3), normals (V, 3), faces (F, 3); ``topo``
-    (V,): each vertex's vertex of the welded mesh with faces ``topo_faces``) is cut by a
-    feature line: per vertex, the line's tangent (V, 3), a weight (V,) in [0, 1] -- 1
-    along a crease or at a square corner of two, towards 0 at a corner of creases that
-    meet at 45 degrees (no direction is square to both), 0 off the creases -- and the
-    chain (V,) of the line it lies on between two corners (-1 at corners and off the
-    creases).  A crease edge: one face on this side, two on the welded mesh (the mesh's
-    own open boundaries are not feature lines).  Lines shorter than ``min_length`` (model
-    units, with the edges to their end corners) weigh 0, as do corners on no longer line.
+    (V,): each vertex's vertex of the welded mesh) is cut by a feature line: per vertex,
+    the line's tangent (V, 3), a weight (V,) in [0, 1] -- 1 along a crease or at a square
+    corner of two, towards 0 at a corner of creases that meet at 45 degrees (no direction
+    is square to both), 0 off the creases -- and the chain (V,) of the line it lies on
+    between two corners (-1 at corners and off the creases).  A crease edge: a boundary
+    edge here whose welded edge is one twice, once on each side (the mesh's own open
+    boundaries are not feature lines).  Lines shorter than ``min_length`` (model units,
+    with the edges to their end corners) weigh 0, as do corners on no longer line.
     """
     v = np.asarray(vertices, np.float64)
     n = _unit(np.asarray(normals, np.float64))
@@ -112,21 +112,22 @@ def crease_borders(vertices, normals, faces, topo, topo_faces, min_length: float
     tangent = np.zeros((nv, 3))
     weight = np.zeros(nv)
 
-    def edge_counts(ff, m):      # each face edge (3F, 2), sorted, and how many faces share it
-        ee = np.sort(np.concatenate([ff[:, [0, 1]], ff[:, [1, 2]], ff[:, [2, 0]]]), axis=1)
-        _, inv, cnt = np.unique(ee[:, 0] * m + ee[:, 1], return_inverse=True, return_counts=True)
-        return ee, cnt[inv.reshape(-1)]
-
-    e, c = edge_counts(f, nv)
-    e = e[c == 1]
-    if not len(e):
-        return tangent, weight, np.full(nv, -1)
-    tf = np.asarray(topo_faces, np.int64)
-    mt = int(max(tv.max(), tf.max())) + 1
-    te, tc = edge_counts(tf, mt)
-    shared = np.unique(te[tc >= 2, 0] * mt + te[tc >= 2, 1])
-    ek = np.sort(tv[e], axis=1)
-    e = e[np.isin(ek[:, 0] * mt + ek[:, 1], shared)]
+    # the boundary edges of this mesh: seen once among the faces' sorted edges
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    key = e[:, 0] * nv + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    lone = np.ones(len(ks), bool)
+    lone[1:] &= ks[1:] != ks[:-1]
+    lone[:-1] &= ks[:-1] != ks[1:]
+    e = e[order[lone]]
+    # of them, the creases: a welded edge that is a boundary edge here on both of its
+    # sides (twice), where an open boundary of the mesh is one once
+    mt = int(tv.max()) + 1
+    te = np.sort(tv[e], axis=1)
+    tk = te[:, 0] * mt + te[:, 1]
+    _, inv, cnt = np.unique(tk, return_inverse=True, return_counts=True)
+    e = e[cnt[inv.reshape(-1)] >= 2]
     if not len(e):
         return tangent, weight, np.full(nv, -1)
     t1, t2 = tangent_frames(n)

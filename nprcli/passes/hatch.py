@@ -103,7 +103,7 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     # the solves run on a clustered copy of large meshes (the fields are smooth on the
     # scale of the smoothing length and the stripe period), then carried to every vertex
     # the feature lines the hatch mesh is cut along: the field meets them square
-    bt, bw, chain = crease_borders(hpos, hnrm, hfaces, htopo, mesh.faces, min_length=BORDER_LENGTH * smooth)
+    bt, bw, chain = crease_borders(hpos, hnrm, hfaces, htopo, min_length=BORDER_LENGTH * smooth)
     lab = None
     spos, snrm, sfaces, sd, sconf = hpos, hnrm, hfaces, d, conf
     if nh > MAX_SOLVE:
