@@ -143,9 +143,10 @@ def crease_borders(vertices, normals, faces, topo, min_length: float = 0.0):
     s4 = mean_of(np.exp(4j * th))
     k = np.bincount(ends, None, nv)
     m = np.abs(s4) / np.maximum(k, 1)
-    # a corner: not two crease edges, or two that turn by more than about 25 degrees
+    # a corner: not two crease edges, or two that turn by more than about 40 degrees (a
+    # coarse circle's turns, 22-36 degrees on 10-16 sides, keep it one line)
     s2 = mean_of(np.exp(2j * th))
-    corner = (k != 2) | (np.abs(s2) < 0.9 * np.maximum(k, 1))
+    corner = (k != 2) | (np.abs(s2) < 0.75 * np.maximum(k, 1))
     # along a line, its own direction (exp(2i angle): "along" means the same thing at
     # every vertex of the line); at a corner, one of the two square directions
     ang = np.where(corner, 0.25 * np.angle(s4), 0.5 * np.angle(s2))
