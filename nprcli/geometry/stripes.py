@@ -88,6 +88,8 @@ def _lumped_mass(v, f):
     return np.maximum(np.bincount(f.ravel(), np.repeat(fa / 3.0, 3), len(v)), 1e-12)
 
 
+#: feature lines steer a part of the mesh whose area is at most their length^2 / LINED
+LINED = 0.5
 #: how firmly the field is held to a feature line it meets (x the data term's weight of
 #: a fully confident curvature direction)
 BORDER_WEIGHT = 1.0
@@ -99,7 +101,8 @@ def crease_borders(vertices, normals, faces, topo, min_length: float = 0.0):
     the line's tangent (V, 3), a weight (V,) in [0, 1] -- 1 along a crease or at a square
     corner of two, towards 0 at a corner of creases that meet at 45 degrees (no direction
     is square to both), 0 off the creases -- and the chain (V,) of the line it lies on
-    between two corners (-1 at corners and off the creases).  A crease edge: a boundary
+    between two corners (-1 at corners and off the creases), and its share (V,) of the
+    held lines' length (model units).  A crease edge: a boundary
     edge here whose welded edge is one twice, once on each side (the mesh's own open
     boundaries are not feature lines).  Lines shorter than ``min_length`` (model units,
     with the edges to their end corners) weigh 0, as do corners on no longer line.
@@ -129,7 +132,7 @@ def crease_borders(vertices, normals, faces, topo, min_length: float = 0.0):
     _, inv, cnt = np.unique(tk, return_inverse=True, return_counts=True)
     e = e[cnt[inv.reshape(-1)] >= 2]
     if not len(e):
-        return tangent, weight, np.full(nv, -1)
+        return tangent, weight, np.full(nv, -1), np.zeros(nv)
     t1, t2 = tangent_frames(n)
     d = v[e[:, 1]] - v[e[:, 0]]
     ends = np.concatenate([e[:, 0], e[:, 1]])
@@ -172,7 +175,10 @@ def crease_borders(vertices, normals, faces, topo, min_length: float = 0.0):
     held[e[long_[own], 0]] = True
     held[e[long_[own], 1]] = True
     weight = np.where(held, weight, 0.0)
-    return tangent, weight, np.where(held, chain, -1)
+    # each vertex's share of the held lines' length: half of each held edge at each end
+    el = np.linalg.norm(d, axis=1) * long_[own]
+    share = 0.5 * (np.bincount(e[:, 0], el, nv) + np.bincount(e[:, 1], el, nv))
+    return tangent, weight, np.where(held, chain, -1), share
 
 
 def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0),
@@ -191,9 +197,10 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     their surroundings' directions, or the rings where nothing says otherwise.  One
     sparse solve.
 
-    ``borders`` (optional): ``(tangents (V, 3), weights (V,), chains (V,))``, the
-    direction of the feature line a vertex lies on, how clearly it has one and which
-    line it is (:func:`crease_borders`).  The field is then solved twice: the first
+    ``borders`` (optional): ``(tangents (V, 3), weights (V,), chains (V,), lengths (V,))``,
+    the direction of the feature line a vertex lies on, how clearly it has one, which line
+    it is and its share of the lines' length (:func:`crease_borders`); they steer the
+    parts of the mesh they bound (length^2 >= LINED x area).  The field is then solved twice: the first
     solution picks, for each line, its direction or its perpendicular (whichever it is
     nearer over the line: the strokes run along the border or square to it, the
     crossing strokes the other way), and the
@@ -251,7 +258,7 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
 
     z = solve(data, rhs)
     if borders is not None:
-        bt, bw, chain = borders
+        bt, bw, chain, blen = borders
         bw = np.clip(np.asarray(bw, np.float64), 0.0, 1.0)
         chain = np.asarray(chain, np.int64)
         if (bw > 0.0).any():
@@ -270,15 +277,20 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
                 bw = np.where(on, bw * clear[np.maximum(chain, 0)], bw)
                 vote = np.where(on, tally[np.maximum(chain, 0)], vote)
             zb = np.where(vote >= 0.0, zb, -zb)
-            hold = alpha * mass * float(border_weight) * bw
-            # the rings are the last resort: a part with feature lines takes its
-            # directions from them (and its curvature) alone
+            # the lines steer the parts (the mesh's connected pieces; creases cut it) they
+            # bound: held length^2 at least LINED x the part's area (a CAD face 16, a
+            # scan's stray crease far less, and its part is left to its curvature)
             from scipy.sparse.csgraph import connected_components
 
             _, part = connected_components(sparse.coo_matrix((np.ones(len(i)), (i, j)), shape=(nv, nv)),
                                            directed=False)
-            lined = np.bincount(part, bw * mass, part.max() + 1) > 0.01 * np.bincount(part, mass * (bw > 0))
-            lined = lined[part]
+            held_len = np.bincount(part, np.asarray(blen, np.float64) * (bw > 0.0), part.max() + 1)
+            lined = (held_len ** 2 >= LINED * np.bincount(part, mass, part.max() + 1))[part]
+            bw = np.where(lined, bw, 0.0)
+        if (bw > 0.0).any():
+            hold = alpha * mass * float(border_weight) * bw
+            # the rings are the last resort: a part with feature lines takes its
+            # directions from them (and its curvature) alone
             ring_w = np.where(lined, 0.0, fallback)
             z = solve(alpha * mass * (w + ring_w) + hold,
                       alpha * mass * (w * doubled(_unit(np.asarray(directions, np.float64)))

@@ -103,7 +103,7 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     # the solves run on a clustered copy of large meshes (the fields are smooth on the
     # scale of the smoothing length and the stripe period), then carried to every vertex
     # the feature lines the hatch mesh is cut along: the field meets them square
-    bt, bw, chain = crease_borders(hpos, hnrm, hfaces, htopo, min_length=BORDER_LENGTH * smooth)
+    borders = crease_borders(hpos, hnrm, hfaces, htopo, min_length=BORDER_LENGTH * smooth)
     lab = None
     spos, snrm, sfaces, sd, sconf = hpos, hnrm, hfaces, d, conf
     if nh > MAX_SOLVE:
@@ -112,11 +112,12 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
         order = np.argsort(conf, kind="stable")           # the most confident member wins
         pick[lab[order]] = order
         sd, sconf = d[pick], np.bincount(lab, conf, len(spos)) / np.maximum(np.bincount(lab, None, len(spos)), 1)
-        order = np.argsort(bw, kind="stable")             # and the clearest border member
+        order = np.argsort(borders[1], kind="stable")     # and the clearest border member
         pick[lab[order]] = order
-        bt, bw, chain = bt[pick], bw[pick], chain[pick]
+        share = np.bincount(lab, borders[3], len(spos))   # (the cluster's share of the length)
+        borders = (borders[0][pick], borders[1][pick], borders[2][pick], share)
     field = hatch_field(spos, snrm, sfaces, sd, sconf, smooth=smooth,
-                        borders=(bt, bw, chain) if bw.any() else None)
+                        borders=borders if borders[1].any() else None)
     e = np.linalg.norm(spos[sfaces[:, 1]] - spos[sfaces[:, 0]], axis=1)
     period = float(max(0.08, EDGES_PER_PERIOD * float(np.mean(e))))
     freq = 2.0 * math.pi / period
