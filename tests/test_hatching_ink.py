@@ -313,3 +313,47 @@ def test_a_dark_cad_face_is_not_packed_lines(stepped_render):
     period = 1.0 / freq[power >= 0.2 * power.max()].max()     # px, of the finest strong frequency
     width = 1.6 * d.shape[0] / 1024
     assert period >= 3.0 * width, (period, width)
+
+
+def _field_with_borders(tm, name, data=None):
+    """The hatch field of ``tm`` with its feature lines, from the curvature-like ``data``
+    ((directions, weights) of the hatch mesh's normals) or none: the borders and the
+    rings alone."""
+    from nprcli.geometry.stripes import crease_borders
+    from nprcli.passes.hatch import hatch_mesh
+
+    mesh = from_trimesh(tm, name=name)
+    v, n, f, topo = hatch_mesh(mesh)
+    d, w = data(n) if data else (np.tile([1.0, 0.0, 0.0], (len(v), 1)), np.zeros(len(v)))
+    return v, n, hatch_field(v, n, f, d, w, smooth=0.15, borders=crease_borders(v, n, f, topo, min_length=0.3))
+
+
+def test_the_field_on_a_flat_cad_face_runs_along_its_borders():
+    """The stepped part's treads: the field along their edges (the rings alone run 25
+    degrees off them)."""
+    tm = _stepped_part()
+    v, n, field = _field_with_borders(tm, "stepped")
+    top = n[:, 1] > 0.99
+    edge = np.array([np.cos(STEP_TURN), 0.0, -np.sin(STEP_TURN)])
+    off = np.degrees(np.arccos(np.clip(np.abs(field.direction[top] @ edge), 0.0, 1.0)))
+    off = np.minimum(off, 90.0 - off)
+    assert top.sum() > 500 and off.max() < 1.0, np.percentile(off, [50, 90, 100])
+
+
+def test_a_round_caps_rim_does_not_wind_the_field_round_it():
+    """A cylinder's flat cap: its rim is one feature line the field meets at every angle,
+    so it holds nothing (held, the field would circle the cap round two singular points);
+    the cap keeps one direction and the side, its data going around, still goes around."""
+    r, z = np.linspace(0.0, 0.5, 8), np.linspace(-1.0, 1.0, 26)
+    profile = np.vstack([np.c_[r, np.full(8, -1.0)], np.c_[np.full(24, 0.5), z[1:-1]], np.c_[r[::-1], np.full(8, 1.0)]])
+    tm = trimesh.creation.revolve(profile, sections=64)
+
+    def around(n):
+        on_side = np.abs(n[:, 2]) < 0.1
+        return np.where(on_side[:, None], np.cross([0.0, 0.0, 1.0], n), [1.0, 0.0, 0.0]), on_side.astype(float)
+    v, n, field = _field_with_borders(tm, "cylinder", around)
+    cap = np.abs(n[:, 2]) > 0.99
+    d = field.direction[cap]
+    assert np.abs(np.mean(np.exp(2j * np.arctan2(d[:, 1], d[:, 0])))) > 0.95
+    side = np.abs(n[:, 2]) < 0.1
+    assert np.all(np.abs(field.direction[side, 2]) < 0.05)

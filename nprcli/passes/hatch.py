@@ -69,23 +69,27 @@ def form_curvature(mesh, rounds: int = FORM_ROUNDS):
     return mesh.derived(("form-curvature", int(rounds)), build)
 
 
-def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
+def hatch_mesh(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The mesh the field is solved on: render vertices merged across UV, colour and
+    material splits, kept apart across creases (one per topology vertex and normal) --
+    (positions (H, 3), normals (H, 3), faces (F, 3) into them, topology vertex (H,))."""
     rf = np.asarray(mesh.r_indices, np.int64)
     topo = np.empty(len(mesh.r_positions), np.int64)
     topo[rf.ravel()] = np.asarray(mesh.faces, np.int64).ravel()
     rn = np.asarray(mesh.r_normals, np.float64)
-    # hatch vertices: render vertices merged across UV, colour and material splits, kept
-    # apart across creases (one per topology vertex and normal)
     qn = np.round(rn * 4096).astype(np.int64)
     _, hv = unique_rows(np.column_stack([topo, qn]))
     hv = np.asarray(hv).reshape(-1)
     nh = int(hv.max()) + 1
     first = np.zeros(nh, np.int64)
     first[hv] = np.arange(len(hv))
-    hpos = np.asarray(mesh.r_positions, np.float64)[first]
-    hnrm = rn[first]
-    htopo = topo[first]
-    hfaces = hv[rf]
+    return np.asarray(mesh.r_positions, np.float64)[first], rn[first], hv[rf], topo[first]
+
+
+def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
+    rf = np.asarray(mesh.r_indices, np.int64)
+    hpos, hnrm, hfaces, htopo = hatch_mesh(mesh)
+    nh = len(hpos)
     curv = form_curvature(mesh)
     k1, k2 = curv.k1[htopo], curv.k2[htopo]
     d = np.where((np.abs(k1) >= np.abs(k2))[:, None], curv.d1[htopo], curv.d2[htopo])
