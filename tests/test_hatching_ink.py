@@ -213,3 +213,147 @@ def test_the_ink_paths_render_no_tonal_art_map_targets(engine, box_mesh, style, 
     tonal = Renderer(box_mesh, style, size=(64, 64), set=[tam])
     tonal.render()
     assert tam_only <= set(tonal.pipeline.gbuffer_targets)
+
+
+# --------------------------------------------------------------------------- CAD faces
+
+def _grid(o, u, v, h=0.05):
+    o, u, v = map(np.asarray, (o, u, v))
+    nu, nv = int(round(np.linalg.norm(u) / h)), int(round(np.linalg.norm(v) / h))
+    a, b = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="ij")
+    p = o + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
+    idx = np.arange(len(p)).reshape(nu + 1, nv + 1)
+    q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    return p, np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+
+
+#: the stepped part's turn about the up axis: its edges are not along the model's axes
+STEP_TURN = np.radians(25.0)
+
+
+def _stepped_part():
+    """A two-step block (an L profile in x, y extruded along z, treads at y = 0.4 and 0.8),
+    turned by STEP_TURN about y, in faces of 0.05 model units."""
+    z0, z = -0.6, np.array([0.0, 0.0, 1.2])
+    rects = [((0, 0, z0), (2, 0, 0), (0, 0.4, 0)), ((0, 0.4, z0), (1, 0, 0), (0, 0.4, 0)),
+             ((0, 0, -z0), (2, 0, 0), (0, 0.4, 0)), ((0, 0.4, -z0), (1, 0, 0), (0, 0.4, 0)),
+             ((0, 0, z0), (2, 0, 0), z), ((2, 0, z0), (0, 0.4, 0), z), ((1, 0.4, z0), (1, 0, 0), z),
+             ((1, 0.4, z0), (0, 0.4, 0), z), ((0, 0.8, z0), (1, 0, 0), z), ((0, 0, z0), (0, 0.8, 0), z)]
+    parts = [_grid(*r) for r in rects]
+    offs = np.cumsum([0] + [len(p) for p, _ in parts])
+    m = trimesh.Trimesh(np.vstack([p for p, _ in parts]), np.vstack([f + o for (_, f), o in zip(parts, offs)]))
+    m.merge_vertices()
+    trimesh.repair.fix_normals(m)
+    c, s = np.cos(STEP_TURN), np.sin(STEP_TURN)
+    m.apply_transform(np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]]))
+    return m
+
+
+@pytest.fixture(scope="module")
+def stepped_render(engine):
+    """The stepped part hatched at 1024^2 (ssaa 2, orthographic): (darkness (H, W), camera,
+    the part's coordinates -> the normalised mesh's, model -> pixel)."""
+    tm = _stepped_part()
+    mesh = from_trimesh(tm, name="stepped")
+    size, az, el = 1024, 30.0, 35.0
+    r = Renderer(mesh, "hatching", size=(size, size), ssaa=2, projection="orthographic", background="white",
+                 set=[LIGHT, "outline.enabled=false"], azimuth=az, elevation=el)
+    d = 1.0 - np.asarray(r.render().convert("L")).astype(np.float64) / 255.0
+    cam = r.camera(az, el)
+    lo, hi = tm.vertices.min(0), tm.vertices.max(0)
+    centre = (lo + hi) / 2
+    radius = np.linalg.norm(tm.vertices - centre, axis=1).max()
+    c, s = np.cos(STEP_TURN), np.sin(STEP_TURN)
+    turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+    def model(p):
+        return (np.asarray(p, np.float64) @ turn.T - centre) / radius
+
+    m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+
+    def px(q):
+        h = np.c_[q, np.ones(len(q))] @ m.T
+        ndc = h[:, :2] / h[:, 3:]
+        return np.stack([(ndc[:, 0] + 1) / 2 * size, (1 - ndc[:, 1]) / 2 * size], -1)
+    return d, cam, model, px
+
+
+def test_strokes_on_a_flat_cad_face_follow_its_edges(stepped_render):
+    """On the stepped part's upper tread (flat, lit to a light tone) the strokes run along
+    the tread's edges or square to them, not along the fallback's axis (a third of the
+    inked pixels within 5 degrees of an edge direction before, the rest 25-35 off)."""
+    d, cam, model, px = stepped_render
+    tread = model([[0, 0.8, -0.6], [1, 0.8, -0.6], [1, 0.8, 0.6], [0, 0.8, 0.6]])
+    face = _face_mask(cam, tread, d.shape)
+    mid = tread.mean(0)
+    edges = []
+    for a, b in ((0, 1), (0, 3)):      # the tread's two edge directions on screen
+        p = px(np.array([mid, mid + 0.01 * (tread[b] - tread[a])]))
+        edges.append(np.arctan2(p[1, 1] - p[0, 1], p[1, 0] - p[0, 0]))
+    ang, _ = _orientation(d)
+    inked = face & (d > 0.5)
+    assert inked.sum() > 1000, inked.sum()
+    off = np.min([np.abs(np.angle(np.exp(2j * (ang[inked] - e)))) / 2 for e in edges], axis=0)
+    assert np.mean(off < np.radians(5.0)) > 0.9, np.degrees(np.percentile(off, [25, 50, 75]))
+
+
+def test_a_dark_cad_face_is_not_packed_lines(stepped_render):
+    """On the stepped part's shadowed front face the strongest stroke frequencies are at
+    periods of at least 3 stroke widths (the next level's half-way lines packed them 2.8
+    widths apart before: 4.5 px for 1.6 px strokes at 1024^2)."""
+    d, cam, model, px = stepped_render
+    front = _face_mask(cam, model([[0, 0, 0.6], [2, 0, 0.6], [2, 0.4, 0.6], [0, 0.4, 0.6]]), d.shape)
+    assert d[front].mean() > 0.4, d[front].mean()            # dark: the test is of dark tones
+    ys, xs = np.nonzero(front)
+    patch = ((d - d[front].mean()) * front)[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
+    power = np.abs(np.fft.fft2(patch, s=(256, 256))) ** 2
+    fy, fx = np.meshgrid(np.fft.fftfreq(256), np.fft.fftfreq(256), indexing="ij")
+    freq = np.hypot(fx, fy)
+    power[freq < 1 / 40] = 0.0                                # the face's outline and slow shading
+    period = 1.0 / freq[power >= 0.2 * power.max()].max()     # px, of the finest strong frequency
+    width = 1.6 * d.shape[0] / 1024
+    assert period >= 3.0 * width, (period, width)
+
+
+def _field_with_borders(tm, name, data=None):
+    """The hatch field of ``tm`` with its feature lines, from the curvature-like ``data``
+    ((directions, weights) of the hatch mesh's normals) or none: the borders and the
+    rings alone."""
+    from nprcli.geometry.stripes import crease_borders
+    from nprcli.passes.hatch import hatch_mesh
+
+    mesh = from_trimesh(tm, name=name)
+    v, n, f, topo = hatch_mesh(mesh)
+    d, w = data(n) if data else (np.tile([1.0, 0.0, 0.0], (len(v), 1)), np.zeros(len(v)))
+    return v, n, hatch_field(v, n, f, d, w, smooth=0.15, borders=crease_borders(v, n, f, topo, min_length=0.3))
+
+
+def test_the_field_on_a_flat_cad_face_runs_along_its_borders():
+    """The stepped part's treads: the field along their edges (the rings alone run 25
+    degrees off them)."""
+    tm = _stepped_part()
+    v, n, field = _field_with_borders(tm, "stepped")
+    top = n[:, 1] > 0.99
+    edge = np.array([np.cos(STEP_TURN), 0.0, -np.sin(STEP_TURN)])
+    off = np.degrees(np.arccos(np.clip(np.abs(field.direction[top] @ edge), 0.0, 1.0)))
+    off = np.minimum(off, 90.0 - off)
+    assert top.sum() > 500 and off.max() < 1.0, np.percentile(off, [50, 90, 100])
+
+
+def test_a_round_caps_rim_does_not_wind_the_field_round_it():
+    """A cylinder's flat cap: its rim is one feature line the field meets at every angle,
+    so it holds nothing (held, the field would circle the cap round two singular points);
+    the cap keeps one direction and the side, its data going around, still goes around."""
+    r, z = np.linspace(0.0, 0.5, 8), np.linspace(-1.0, 1.0, 26)
+    profile = np.vstack([np.c_[r, np.full(8, -1.0)], np.c_[np.full(24, 0.5), z[1:-1]], np.c_[r[::-1], np.full(8, 1.0)]])
+    tm = trimesh.creation.revolve(profile, sections=64)
+
+    def around(n):
+        on_side = np.abs(n[:, 2]) < 0.1
+        return np.where(on_side[:, None], np.cross([0.0, 0.0, 1.0], n), [1.0, 0.0, 0.0]), on_side.astype(float)
+    v, n, field = _field_with_borders(tm, "cylinder", around)
+    cap = np.abs(n[:, 2]) > 0.99
+    d = field.direction[cap]
+    assert np.abs(np.mean(np.exp(2j * np.arctan2(d[:, 1], d[:, 0])))) > 0.95
+    side = np.abs(n[:, 2]) < 0.1
+    assert np.all(np.abs(field.direction[side, 2]) < 0.05)

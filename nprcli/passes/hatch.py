@@ -2,7 +2,8 @@
 
 Per mesh (once; kept on the mesh and in the disk cache): a line field of principal
 curvature directions, smoothed, with a fallback where the surface is umbilic or flat
-(:func:`nprcli.geometry.stripes.hatch_field`), and two stripe phase fields along it and
+(:func:`nprcli.geometry.stripes.hatch_field`), held along or square to the feature lines
+the hatch mesh is split at (:func:`~nprcli.geometry.stripes.crease_borders`), and two stripe phase fields along it and
 across it (:func:`~nprcli.geometry.stripes.stripe_phases`), as per-corner phases in an
 extra vertex stream.  Every frame the pass rasterises the mesh with that stream against
 the geometry pass's depth buffer; ``styles/_include/hatch.glsl`` draws ink strokes of
@@ -23,13 +24,13 @@ from ..config import Field, param
 from ..core.frame import Frame, VertexStream, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
-from ..geometry.stripes import corner_phases, hatch_field, stripe_phases
+from ..geometry.stripes import corner_phases, crease_borders, hatch_field, stripe_phases
 from ..geometry.weld import unique_rows
 from ..resources.cache import cached_arrays, layout
 from .points import mesh_key
 
 #: bump when the phases change for the same mesh and parameters (disk cache key)
-PHASES_VERSION = 2
+PHASES_VERSION = 3
 CURVATURE_SMOOTH = 2
 #: Taubin smoothing rounds before the curvature is taken (the form, not the scan noise)
 FORM_ROUNDS = 20
@@ -37,6 +38,8 @@ FORM_ROUNDS = 20
 CONFIDENT = 1.0
 #: stroke lines one base period apart are at least this many mean edge lengths apart
 EDGES_PER_PERIOD = 6.0
+#: feature lines shorter than this many smoothing lengths do not steer the field
+BORDER_LENGTH = 2.0
 #: meshes with more vertices are solved on a clustered copy of about CLUSTERED vertices
 MAX_SOLVE, CLUSTERED = 80_000, 40_000
 
@@ -66,23 +69,27 @@ def form_curvature(mesh, rounds: int = FORM_ROUNDS):
     return mesh.derived(("form-curvature", int(rounds)), build)
 
 
-def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
+def hatch_mesh(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The mesh the field is solved on: render vertices merged across UV, colour and
+    material splits, kept apart across creases (one per topology vertex and normal) --
+    (positions (H, 3), normals (H, 3), faces (F, 3) into them, topology vertex (H,))."""
     rf = np.asarray(mesh.r_indices, np.int64)
     topo = np.empty(len(mesh.r_positions), np.int64)
     topo[rf.ravel()] = np.asarray(mesh.faces, np.int64).ravel()
     rn = np.asarray(mesh.r_normals, np.float64)
-    # hatch vertices: render vertices merged across UV, colour and material splits, kept
-    # apart across creases (one per topology vertex and normal)
     qn = np.round(rn * 4096).astype(np.int64)
     _, hv = unique_rows(np.column_stack([topo, qn]))
     hv = np.asarray(hv).reshape(-1)
     nh = int(hv.max()) + 1
     first = np.zeros(nh, np.int64)
     first[hv] = np.arange(len(hv))
-    hpos = np.asarray(mesh.r_positions, np.float64)[first]
-    hnrm = rn[first]
-    htopo = topo[first]
-    hfaces = hv[rf]
+    return np.asarray(mesh.r_positions, np.float64)[first], rn[first], hv[rf], topo[first]
+
+
+def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
+    rf = np.asarray(mesh.r_indices, np.int64)
+    hpos, hnrm, hfaces, htopo = hatch_mesh(mesh)
+    nh = len(hpos)
     curv = form_curvature(mesh)
     k1, k2 = curv.k1[htopo], curv.k2[htopo]
     d = np.where((np.abs(k1) >= np.abs(k2))[:, None], curv.d1[htopo], curv.d2[htopo])
@@ -91,19 +98,30 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     # at creases the welded mesh's curvature is not this side's: no confidence there
     agree = np.einsum("ij,ij->i", hnrm, np.asarray(mesh.vertex_normals, np.float64)[htopo])
     conf = np.where(agree > math.cos(math.radians(20.0)), conf, 0.0)
+    # the form's curvature is taken after smoothing, which rounds creases: next to one, a
+    # flat CAD face borrows the rounded edge's curvature.  The hatch mesh's own normals
+    # (split there) say how curved the face is: no more confidence than they bear out
+    # (half of it or more counts as all: scans and smooth parts keep theirs)
+    kmax = np.maximum(np.maximum(np.abs(k1), np.abs(k2)), 1e-9)
+    conf *= np.clip(2.0 * normal_turn(hpos, hnrm, hfaces) / kmax, 0.0, 1.0)
     # the solves run on a clustered copy of large meshes (the fields are smooth on the
     # scale of the smoothing length and the stripe period), then carried to every vertex
+    # the feature lines the hatch mesh is cut along: the field meets them square
+    borders = crease_borders(hpos, hnrm, hfaces, htopo, min_length=BORDER_LENGTH * smooth)
     lab = None
     spos, snrm, sfaces, sd, sconf = hpos, hnrm, hfaces, d, conf
     if nh > MAX_SOLVE:
         lab, spos, snrm, sfaces = cluster_mesh(hpos, hnrm, hfaces, CLUSTERED)
-        best = np.full(len(spos), -1.0)
         pick = np.zeros(len(spos), np.int64)
         order = np.argsort(conf, kind="stable")           # the most confident member wins
-        best[lab[order]] = conf[order]
         pick[lab[order]] = order
         sd, sconf = d[pick], np.bincount(lab, conf, len(spos)) / np.maximum(np.bincount(lab, None, len(spos)), 1)
-    field = hatch_field(spos, snrm, sfaces, sd, sconf, smooth=smooth)
+        order = np.argsort(borders[1], kind="stable")     # and the clearest border member
+        pick[lab[order]] = order
+        share = np.bincount(lab, borders[3], len(spos))   # (the cluster's share of the length)
+        borders = (borders[0][pick], borders[1][pick], borders[2][pick], share)
+    field = hatch_field(spos, snrm, sfaces, sd, sconf, smooth=smooth,
+                        borders=borders if borders[1].any() else None)
     e = np.linalg.norm(spos[sfaces[:, 1]] - spos[sfaces[:, 0]], axis=1)
     period = float(max(0.08, EDGES_PER_PERIOD * float(np.mean(e))))
     freq = 2.0 * math.pi / period
@@ -134,6 +152,22 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
         for col, grad in layers:
             layer(col, grad)
     return {"corners": out, "period": np.array([period])}
+
+
+def normal_turn(vertices, normals, faces) -> np.ndarray:
+    """Per vertex (V,): the largest turn of the normal per unit length along its edges
+    (|n_j - n_i| / |x_j - x_i|, 1 / model units) -- about the larger principal curvature
+    where the normals are smooth, 0 on a flat face whatever its borders."""
+    v = np.asarray(vertices, np.float64)
+    n = np.asarray(normals, np.float64)
+    f = np.asarray(faces, np.int64)
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    k = np.linalg.norm(n[j] - n[i], axis=1) / np.maximum(np.linalg.norm(v[j] - v[i], axis=1), 1e-12)
+    out = np.zeros(len(v))
+    np.maximum.at(out, i, k)
+    np.maximum.at(out, j, k)
+    return out
 
 
 def cluster_mesh(vertices, normals, faces, target: int):
@@ -192,8 +226,9 @@ class HatchPass(PassKind):
     def param_schema(cls, spec: PassSpec) -> dict[str, Field]:
         return {
             "direction": param("choice", "curvature", "stroke direction: `curvature` follows the principal "
-                               "curvature directions (smoothed); `uv` the mesh's UVs (tonal art map; object "
-                               "axes where it has none); `axes` object-space axes (tonal art map, triplanar)",
+                               "curvature directions (smoothed; along or square to a CAD part's feature "
+                               "lines); `uv` the mesh's UVs (tonal art map; object axes where it has none); "
+                               "`axes` object-space axes (tonal art map, triplanar)",
                                choices=("curvature", "uv", "axes")),
             "direction_smooth": param("float", 0.15, "smoothing length of the curvature directions, in model "
                                       "units (the model spans 2; more = calmer strokes)", (0.005, 2.0)),
