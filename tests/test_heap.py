@@ -1,5 +1,6 @@
 """nprcli/heap.py: a frame loop's arrays reuse freed pages instead of faulting in new ones."""
 
+import os
 import subprocess
 import sys
 
@@ -21,9 +22,11 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
 
 
-def _faults(keep: bool) -> int:
+def _faults(keep: bool, **env) -> int:
+    # glibc's own variables out (Dask, imported by other tests, sets MALLOC_TRIM_THRESHOLD_)
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
     out = subprocess.run([sys.executable, "-c", LOOP, "1" if keep else "0"], capture_output=True, text=True,
-                         check=True, timeout=60)
+                         check=True, timeout=60, env={**clean, **env})
     return int(out.stdout.split()[-1])
 
 
@@ -33,3 +36,5 @@ def test_freed_frame_buffers_are_reused_without_page_faults():
     # 40 frames of 17 MB (4,352 pages) come back as fresh pages without the setting
     assert plain > 40_000, plain
     assert kept < plain / 10, (kept, plain)
+    # a threshold the user (or Dask) set is theirs: left as it is
+    assert _faults(True, MALLOC_TRIM_THRESHOLD_="65536") > plain / 2
