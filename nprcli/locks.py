@@ -286,9 +286,16 @@ class FolderLock:
                     continue
                 raise self._busy() from None
             except OSError as exc:
-                os.close(fd)
                 if exc.errno in _NO_FLOCK:
+                    # the empty file just opened is no pid file: without it the pid file can be made
+                    if self._same(fd) and os.fstat(fd).st_size == 0:
+                        try:
+                            os.unlink(self.path)
+                        except OSError:
+                            pass
+                    os.close(fd)
                     return self._acquire_pidfile(deadline)
+                os.close(fd)
                 raise write_error(exc, self.path, "lock") from None
             if not self._same(fd):     # removed by the holder that released it: lock the new one
                 os.close(fd)

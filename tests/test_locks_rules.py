@@ -1,0 +1,351 @@
+"""The output-folder lock's rules (nprcli.locks, docs/security.md), without rendering:
+one writer per folder, shards together, a killed run's lock taken over, the nesting of
+trees, the registry of trees in use, and the pid-file fallback where there is no flock."""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import json
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from nprcli import locks
+from nprcli.errors import OutputError
+from nprcli.locks import LOCK_NAME, FolderLock, registered_trees, shards_in_use
+
+
+@pytest.fixture(autouse=True)
+def _own_registry(tmp_path, monkeypatch):
+    """Each test its own registry of trees in use."""
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "run"))
+    (tmp_path / "run").mkdir(mode=0o700)
+
+
+def _note(folder) -> dict:
+    return json.loads((folder / LOCK_NAME).read_text())
+
+
+def _hold(path):
+    """An open file holding a flock on ``path`` (as another run would)."""
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    return fd
+
+
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+# ------------------------------------------------------------------------- one writer
+
+def test_a_lock_notes_its_holder_and_is_gone_when_released(tmp_path):
+    out = tmp_path / "a" / "b"
+    with FolderLock(out, purpose="npr batch", tree=True) as lock:
+        assert lock.fd is not None and out.is_dir()
+        note = _note(out)
+        assert note["pid"] == os.getpid() and note["host"] == socket.gethostname()
+        assert note["purpose"] == "npr batch" and note["tree"] is True
+        assert time.strptime(note["since"], "%Y-%m-%d %H:%M:%S")
+    assert lock.fd is None and not (out / LOCK_NAME).exists()
+    lock.release()                                              # twice: nothing more to do
+
+
+def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
+    with FolderLock(tmp_path, purpose="npr render"):
+        since = _note(tmp_path)["since"]
+        with pytest.raises(OutputError) as e:
+            FolderLock(tmp_path).acquire()
+        assert e.value.what == (f"output folder {tmp_path} is in use by pid {os.getpid()} on "
+                                f"{socket.gethostname()} (npr render, since {since})")
+        assert e.value.where == str(tmp_path / LOCK_NAME)
+        with pytest.raises(OutputError):
+            FolderLock(tmp_path, shared=True).acquire()         # a shard does not join a single run
+    assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_a_busy_lock_is_waited_for(tmp_path):
+    first = FolderLock(tmp_path).acquire()
+    threading.Timer(0.3, first.release).start()
+    t0 = time.monotonic()
+    with FolderLock(tmp_path, wait=5.0):
+        assert 0.2 < time.monotonic() - t0 < 4.0
+    first = FolderLock(tmp_path).acquire()
+    t0 = time.monotonic()
+    with pytest.raises(OutputError):
+        FolderLock(tmp_path, wait=0.3).acquire()
+    assert time.monotonic() - t0 >= 0.3
+    first.release()
+
+
+def test_a_killed_runs_lock_file_is_taken_over(tmp_path):
+    (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": _dead_pid(), "host": "elsewhere", "purpose": "x"}))
+    with FolderLock(tmp_path, purpose="npr render"):
+        assert _note(tmp_path)["purpose"] == "npr render"       # its note replaced, not appended to
+    assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_shards_share_the_folder_and_the_last_one_removes_the_lock(tmp_path):
+    a = FolderLock(tmp_path, shared=True, purpose="shard a").acquire()
+    b = FolderLock(tmp_path, shared=True, purpose="shard b").acquire()
+    assert _note(tmp_path)["purpose"] == "shard a"              # the first shard's note stays
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path).acquire()
+    assert "(shard a" in e.value.what
+    a.release()
+    assert (tmp_path / LOCK_NAME).exists()                      # b still holds it
+    b.release()
+    assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_release_leaves_a_lock_file_that_is_no_longer_its_own(tmp_path):
+    lock = FolderLock(tmp_path).acquire()
+    os.unlink(tmp_path / LOCK_NAME)
+    (tmp_path / LOCK_NAME).write_text("{}")                     # another run's, made since
+    lock.release()
+    assert (tmp_path / LOCK_NAME).read_text() == "{}"
+
+
+def test_a_lock_file_removed_under_a_waiting_run_is_made_afresh(tmp_path):
+    """The holder removes the file as it lets go: the run that was waiting on the old file
+    locks the new one, so two runs never hold two files of the same name."""
+    first = FolderLock(tmp_path).acquire()
+    threading.Timer(0.2, first.release).start()
+    with FolderLock(tmp_path, wait=5.0) as second:
+        assert second._same(second.fd)
+        with pytest.raises(OutputError):
+            FolderLock(tmp_path).acquire()
+
+
+def test_a_folder_that_cannot_be_made_is_an_output_error(tmp_path):
+    (tmp_path / "file").write_text("")
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path / "file" / "out").acquire()
+    assert "create the output folder" in e.value.what
+
+
+# ------------------------------------------------------------------------- trees
+
+def test_a_folder_inside_a_tree_in_use_is_refused(tmp_path):
+    with FolderLock(tmp_path / "root", purpose="npr batch", tree=True):
+        for inner in (tmp_path / "root" / "x", tmp_path / "root" / "x" / "y"):
+            with pytest.raises(OutputError) as e:
+                FolderLock(inner).acquire()
+            assert e.value.what.startswith(f"output folder {inner} lies inside {tmp_path / 'root'}, which pid ")
+            assert "npr batch" in e.value.what and e.value.where == str(tmp_path / "root" / LOCK_NAME)
+            assert not (inner / LOCK_NAME).exists()                  # let go again
+        with FolderLock(tmp_path / "beside"):
+            pass
+        with FolderLock(tmp_path / "root" / "x", name=f"{LOCK_NAME}.shard-1-of-2"):
+            pass                                                    # another name: not checked
+
+
+def test_a_folder_inside_a_plain_lock_is_free(tmp_path):
+    with FolderLock(tmp_path / "root", purpose="npr render"):
+        with FolderLock(tmp_path / "root" / "x", tree=True):
+            pass
+
+
+def test_a_tree_above_a_tree_in_use_is_refused(tmp_path):
+    inner = tmp_path / "root" / "x"
+    with FolderLock(inner, purpose="npr batch", tree=True):
+        with pytest.raises(OutputError) as e:
+            FolderLock(tmp_path / "root", tree=True).acquire()
+        assert e.value.what.startswith(f"output folder {tmp_path / 'root'} holds {inner}, which pid ")
+        with FolderLock(tmp_path / "root"):                        # not a tree: only its own folder
+            pass
+        with FolderLock(tmp_path / "other", tree=True):
+            pass
+    with FolderLock(tmp_path / "root", tree=True):                  # released: registered no more
+        pass
+
+
+def test_a_tree_lock_is_registered_while_held(tmp_path):
+    reg = tmp_path / "run" / "npr-locks"
+    with FolderLock(tmp_path / "root", tree=True):
+        assert registered_trees(reg) == [(tmp_path / "root").resolve()]
+        with FolderLock(tmp_path / "root2", tree=True, shared=True), \
+                FolderLock(tmp_path / "root2", tree=True, shared=True):
+            assert len(registered_trees(reg)) == 2
+        assert registered_trees(reg) == [(tmp_path / "root").resolve()]
+    assert registered_trees(reg) == [] and os.listdir(reg) == []
+
+
+def test_registered_trees_forgets_entries_no_one_holds(tmp_path):
+    reg = tmp_path / "reg"
+    reg.mkdir()
+    (reg / "dead").write_text(str(tmp_path / "old"))
+    (reg / "empty").write_text("")
+    held = _hold(reg / "live")
+    os.pwrite(held, str(tmp_path / "new").encode(), 0)
+    empty_held = _hold(reg / "empty")
+    (reg / "sub").mkdir()
+    try:
+        assert registered_trees(reg) == [tmp_path / "new"]
+        assert sorted(os.listdir(reg)) == ["empty", "live", "sub"]
+        assert registered_trees(reg, skip="live") == []
+    finally:
+        os.close(held)
+        os.close(empty_held)
+    assert registered_trees(tmp_path / "missing") == []
+
+
+def test_shards_of_another_count_are_those_held(tmp_path):
+    held = [_hold(tmp_path / f"{LOCK_NAME}.shard-{k}") for k in ("1-of-2", "2-of-3", "1-of-3")]
+    (tmp_path / f"{LOCK_NAME}.shard-3-of-4").write_text("")      # a killed shard's: not held
+    (tmp_path / "other-1-of-5").write_text("")
+    try:
+        assert shards_in_use(tmp_path, 2) == [f"{LOCK_NAME}.shard-1-of-3", f"{LOCK_NAME}.shard-2-of-3"]
+        assert shards_in_use(tmp_path, 3) == [f"{LOCK_NAME}.shard-1-of-2"]
+        assert shards_in_use(tmp_path, 12) == [f"{LOCK_NAME}.shard-1-of-2", f"{LOCK_NAME}.shard-1-of-3",
+                                               f"{LOCK_NAME}.shard-2-of-3"]
+    finally:
+        for fd in held:
+            os.close(fd)
+    assert shards_in_use(tmp_path, 2) == [] and shards_in_use(tmp_path / "missing", 2) == []
+
+
+# ------------------------------------------------------------------------- the pieces
+
+def test_the_registry_is_private(tmp_path, monkeypatch):
+    run = tmp_path / "run"
+    assert locks._registry() == run / "npr-locks"
+    assert (run / "npr-locks").stat().st_mode & 0o777 == 0o700
+    monkeypatch.setattr(locks.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    os.chmod(run / "npr-locks", 0o777)                            # writable by others: not used
+    assert locks._registry() == tmp_path / "tmp" / f"npr-locks-{os.getuid()}"
+    monkeypatch.delenv("XDG_RUNTIME_DIR")
+    assert locks._registry() == tmp_path / "tmp" / f"npr-locks-{os.getuid()}"
+    (tmp_path / "tmp" / f"npr-locks-{os.getuid()}").rmdir()
+    (tmp_path / "tmp" / f"npr-locks-{os.getuid()}").write_text("")  # not a folder
+    assert locks._registry() is None
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "none" / "deeper"))   # cannot be made
+    assert locks._registry() is None
+
+
+def test_holder_text(tmp_path):
+    p = tmp_path / LOCK_NAME
+    for note, text in (({"pid": 7, "host": "h"}, "pid 7 on h"),
+                       ({"pid": 7, "host": "h", "purpose": "npr batch"}, "pid 7 on h (npr batch)"),
+                       ({"pid": 7, "host": "h", "purpose": "npr batch", "since": "then"},
+                        "pid 7 on h (npr batch, since then)"),
+                       ({"pid": 7, "host": "h", "since": "then"}, "pid 7 on h"),
+                       ({"host": "h"}, "another process"), ([1, 2], "another process")):
+        p.write_text(json.dumps(note))
+        assert locks._holder(p) == text, note
+    for raw in (b"not json", b"\xff\xfe", b""):
+        p.write_bytes(raw)
+        assert locks._lock_info(p) == {} and locks._holder(p) == "another process"
+    p.write_text(json.dumps({"pid": 1, "host": "h", "pad": "x" * (1 << 16)}))   # too long to be a note
+    assert locks._lock_info(p) == {}
+    p.unlink()
+    os.symlink(tmp_path / "elsewhere", p)
+    (tmp_path / "elsewhere").write_text(json.dumps({"pid": 1, "host": "h"}))
+    assert locks._lock_info(p) == {}                                 # never through a link
+    assert locks._lock_info(tmp_path / "missing") == {}
+
+
+def test_pid_alive():
+    assert locks._pid_alive(os.getpid())
+    assert not locks._pid_alive(_dead_pid())
+
+
+def test_open_plain_opens_regular_files_only(tmp_path):
+    (tmp_path / "f").write_text("x")
+    fd = locks._open_plain(tmp_path / "f")
+    assert fd is not None and os.read(fd, 1) == b"x"
+    os.close(fd)
+    os.symlink(tmp_path / "f", tmp_path / "link")
+    os.mkfifo(tmp_path / "pipe")
+    for p in ("link", "pipe", "missing", "."):
+        assert locks._open_plain(tmp_path / p) is None, p
+
+
+def test_held_sees_another_files_lock_and_lets_go(tmp_path):
+    (tmp_path / "f").write_text("")
+    mine = os.open(tmp_path / "f", os.O_RDONLY)
+    assert not locks._held(mine)
+    other = _hold(tmp_path / "f")                               # the probe let go: this one gets it
+    assert locks._held(mine)
+    os.close(other)
+    os.close(mine)
+
+
+def test_tree_holder(tmp_path):
+    assert locks._tree_holder(tmp_path) is None                 # no lock file
+    (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": 3, "host": "h", "tree": True}))
+    assert locks._tree_holder(tmp_path) is None                 # not held
+    fd = _hold(tmp_path / LOCK_NAME)
+    try:
+        assert locks._tree_holder(tmp_path) == "pid 3 on h"
+        (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": 3, "host": "h"}))
+        assert locks._tree_holder(tmp_path) == "pid 3 on h"     # an older note: a tree
+        (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": 3, "host": "h", "tree": False}))
+        assert locks._tree_holder(tmp_path) is None
+    finally:
+        os.close(fd)
+
+
+# ------------------------------------------------------------------------- without flock
+
+@pytest.fixture
+def no_flock(monkeypatch):
+    """A filesystem without flock: every flock fails with ENOLCK."""
+    def flock(fd, op):
+        raise OSError(errno.ENOLCK, "No locks available")
+    monkeypatch.setattr(locks.fcntl, "flock", flock)
+
+
+def test_without_flock_an_exclusive_lock_is_a_pid_file(tmp_path, no_flock):
+    lock = FolderLock(tmp_path, purpose="npr render").acquire()
+    assert _note(tmp_path)["pid"] == os.getpid() and _note(tmp_path)["purpose"] == "npr render"
+    t0 = time.monotonic()
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path, wait=0.2).acquire()                # its process lives: busy
+    assert time.monotonic() - t0 >= 0.2
+    assert e.value.what.startswith(f"output folder {tmp_path} is in use by pid {os.getpid()}")
+    lock.release()
+    assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_without_flock_a_dead_processs_pid_file_is_stale(tmp_path, no_flock):
+    host = socket.gethostname()
+    (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": _dead_pid(), "host": host}))
+    with FolderLock(tmp_path, purpose="mine"):
+        assert _note(tmp_path)["purpose"] == "mine"
+    for note in ({"pid": _dead_pid(), "host": "elsewhere"},     # another host's: cannot tell
+                 {"pid": "x", "host": host}, {"host": host}):
+        (tmp_path / LOCK_NAME).write_text(json.dumps(note))
+        with pytest.raises(OutputError):
+            FolderLock(tmp_path).acquire()
+
+
+def test_without_flock_a_pid_file_freed_while_waiting_is_taken(tmp_path, no_flock):
+    (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname()}))
+    threading.Timer(0.2, os.unlink, [tmp_path / LOCK_NAME]).start()
+    with FolderLock(tmp_path, wait=5.0, purpose="second"):
+        assert _note(tmp_path)["purpose"] == "second"
+
+
+def test_without_flock_shards_hold_no_pid_file(tmp_path, no_flock):
+    with FolderLock(tmp_path, shared=True) as a, FolderLock(tmp_path, shared=True):
+        assert a.fd is None
+        assert not (tmp_path / LOCK_NAME).exists()
+
+
+def test_another_flock_failure_is_an_output_error(tmp_path, monkeypatch):
+    def flock(fd, op):
+        raise OSError(errno.EIO, "Input/output error")
+    monkeypatch.setattr(locks.fcntl, "flock", flock)
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path).acquire()
+    assert e.value.what.startswith(f"cannot lock {tmp_path / LOCK_NAME}")
