@@ -221,6 +221,22 @@ def test_vertex_ndotv_per_render_vertex():
     assert np.all(np.isfinite(g)) and np.allclose(g[field.vertex == 0], 0.0)
 
 
+def test_vertex_ndotv_follows_the_render_to_topology_map():
+    """n.v of render vertex r is taken at the position of its topology vertex
+    ``vertex[r]``, whatever their order, and with vertices no render vertex uses."""
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]])          # the last one unused
+    eye = np.array([0.0, 0.0, 2.0])
+    normals = np.array([[0, 0, 1.0], [0, 0, 1.0], [0, 0, 1.0]])
+    ident = CornerField(normals, np.array([[0, 1, 2]]), np.arange(3), True)
+    w = eye - v[:3]
+    want = w[:, 2] / np.linalg.norm(w, axis=1)
+    assert np.allclose(_vertex_ndotv(v, ident, eye, False, None), want)
+    perm = np.array([2, 0, 1])
+    shuffled = CornerField(normals, np.array([[1, 2, 0]]), perm, False)   # render r on topology perm[r]
+    assert np.allclose(_vertex_ndotv(v[:3], shuffled, eye, False, None), want[perm])
+    assert np.allclose(_vertex_ndotv(v, shuffled, eye, False, None), want[perm])
+
+
 def test_nothing_faces_away_nothing_drawn():
     """A flat square seen face on has no contour."""
     tm = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]])

@@ -142,6 +142,8 @@ def test_a_folder_inside_a_tree_in_use_is_refused(tmp_path):
             assert e.value.what.startswith(f"output folder {inner} lies inside {tmp_path / 'root'}, which pid ")
             assert "npr batch" in e.value.what and e.value.where == str(tmp_path / "root" / LOCK_NAME)
             assert not (inner / LOCK_NAME).exists()                  # let go again
+            assert e.value.hint == ("one run's output folder may not lie inside or above another's: wait "
+                                    "for that run to finish or write somewhere else (-o)")
         with FolderLock(tmp_path / "beside"):
             pass
         with FolderLock(tmp_path / "root" / "x", name=f"{LOCK_NAME}.shard-1-of-2"):
@@ -201,6 +203,7 @@ def test_registered_trees_forgets_entries_no_one_holds(tmp_path):
 def test_shards_of_another_count_are_those_held(tmp_path):
     held = [_hold(tmp_path / f"{LOCK_NAME}.shard-{k}") for k in ("1-of-2", "2-of-3", "1-of-3")]
     (tmp_path / f"{LOCK_NAME}.shard-3-of-4").write_text("")      # a killed shard's: not held
+    os.symlink(tmp_path / "x", tmp_path / f"{LOCK_NAME}.shard-0-of-9")   # not a lock file: passed over
     (tmp_path / "other-1-of-5").write_text("")
     try:
         assert shards_in_use(tmp_path, 2) == [f"{LOCK_NAME}.shard-1-of-3", f"{LOCK_NAME}.shard-2-of-3"]
@@ -254,9 +257,27 @@ def test_holder_text(tmp_path):
     assert locks._lock_info(tmp_path / "missing") == {}
 
 
-def test_pid_alive():
+def test_pid_alive_asks_without_signalling(monkeypatch):
     assert locks._pid_alive(os.getpid())
     assert not locks._pid_alive(_dead_pid())
+    # a live process that a signal would end is left running
+    child = subprocess.Popen([sys.executable, "-c", "import signal, time\n"
+                              "for s in (signal.SIGHUP, signal.SIGINT, signal.SIGTERM):\n"
+                              "    signal.signal(s, signal.SIG_DFL)\n"
+                              "print('ready', flush=True)\ntime.sleep(30)"], stdout=subprocess.PIPE)
+    try:
+        assert child.stdout.readline() == b"ready\n"
+        assert locks._pid_alive(child.pid)
+        time.sleep(0.2)
+        assert child.poll() is None
+    finally:
+        child.kill()
+        child.wait()
+
+    def not_ours(pid, sig):
+        raise PermissionError(1, "Operation not permitted")
+    monkeypatch.setattr(locks.os, "kill", not_ours)
+    assert locks._pid_alive(12345)                              # another user's process: alive
 
 
 def test_open_plain_opens_regular_files_only(tmp_path):
@@ -305,8 +326,13 @@ def no_flock(monkeypatch):
     monkeypatch.setattr(locks.fcntl, "flock", flock)
 
 
-def test_without_flock_an_exclusive_lock_is_a_pid_file(tmp_path, no_flock):
+def test_without_flock_an_exclusive_lock_is_a_pid_file(tmp_path, no_flock, monkeypatch):
+    from nprcli.fileio import FILE_MODE
+
+    (tmp_path / "cwd").mkdir()
+    monkeypatch.chdir(tmp_path / "cwd")
     lock = FolderLock(tmp_path, purpose="npr render").acquire()
+    assert (tmp_path / LOCK_NAME).stat().st_mode & 0o777 == FILE_MODE
     assert _note(tmp_path)["pid"] == os.getpid() and _note(tmp_path)["purpose"] == "npr render"
     t0 = time.monotonic()
     with pytest.raises(OutputError) as e:
@@ -315,6 +341,7 @@ def test_without_flock_an_exclusive_lock_is_a_pid_file(tmp_path, no_flock):
     assert e.value.what.startswith(f"output folder {tmp_path} is in use by pid {os.getpid()}")
     lock.release()
     assert not (tmp_path / LOCK_NAME).exists()
+    assert os.listdir(tmp_path / "cwd") == []                   # nothing written elsewhere
 
 
 def test_without_flock_a_dead_processs_pid_file_is_stale(tmp_path, no_flock):
@@ -332,8 +359,33 @@ def test_without_flock_a_dead_processs_pid_file_is_stale(tmp_path, no_flock):
 def test_without_flock_a_pid_file_freed_while_waiting_is_taken(tmp_path, no_flock):
     (tmp_path / LOCK_NAME).write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname()}))
     threading.Timer(0.2, os.unlink, [tmp_path / LOCK_NAME]).start()
+    t0 = time.monotonic()
     with FolderLock(tmp_path, wait=5.0, purpose="second"):
+        assert time.monotonic() - t0 < 0.9                      # retried often, not once a second
         assert _note(tmp_path)["purpose"] == "second"
+
+
+def test_without_flock_a_pid_file_that_cannot_be_made_names_it(tmp_path, no_flock, monkeypatch):
+    real_open = os.open
+
+    def full(path, flags, *mode):
+        if flags & os.O_EXCL and not flags & getattr(os, "O_CLOEXEC", 0):    # the pid file's create
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_open(path, flags, *mode)
+    monkeypatch.setattr(locks.os, "open", full)
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path).acquire()
+    assert e.value.what.startswith(f"cannot create the lock file {tmp_path / LOCK_NAME} (")
+    assert "space" in e.value.what
+
+
+def test_without_flock_nothing_is_held(tmp_path, no_flock):
+    (tmp_path / "f").write_text("")
+    fd = os.open(tmp_path / "f", os.O_RDONLY)
+    try:
+        assert not locks._held(fd)                              # no flock: no holder to see
+    finally:
+        os.close(fd)
 
 
 def test_without_flock_shards_hold_no_pid_file(tmp_path, no_flock):
@@ -349,3 +401,64 @@ def test_another_flock_failure_is_an_output_error(tmp_path, monkeypatch):
     with pytest.raises(OutputError) as e:
         FolderLock(tmp_path).acquire()
     assert e.value.what.startswith(f"cannot lock {tmp_path / LOCK_NAME}")
+
+
+# ------------------------------------------------------------------------- registry entries
+
+def _entry(root):
+    import hashlib
+
+    return hashlib.sha256(str(root.resolve()).encode()).hexdigest()[:32]
+
+
+def test_a_registry_entry_is_private_and_never_a_link(tmp_path):
+    reg = locks._registry()
+    root = tmp_path / "root"
+    with FolderLock(root, tree=True):
+        assert (reg / _entry(root)).stat().st_mode & 0o777 == 0o600
+    (tmp_path / "target").write_text("keep")
+    os.symlink(tmp_path / "target", reg / _entry(root))          # planted where the entry goes
+    with FolderLock(root, tree=True):
+        pass
+    assert (tmp_path / "target").read_text() == "keep"
+
+
+def test_a_registry_entry_being_looked_at_is_waited_for(tmp_path):
+    """Another run holds the entry while it checks whether it is stale: registering waits
+    for it (briefly, retrying often) instead of going without."""
+    reg = locks._registry()
+    root = tmp_path / "root"
+    fd = _hold(reg / _entry(root))
+    threading.Timer(0.2, os.close, [fd]).start()
+    t0 = time.monotonic()
+    with FolderLock(root, tree=True):
+        assert time.monotonic() - t0 < 0.8
+        assert registered_trees(reg) == [root.resolve()]
+
+
+def test_a_registry_entry_held_too_long_is_gone_without(tmp_path):
+    """After a second the tree goes unregistered; its lock file still keeps runs out of it."""
+    reg = locks._registry()
+    root = tmp_path / "root"
+    fd = _hold(reg / _entry(root))
+    try:
+        t0 = time.monotonic()
+        with FolderLock(root, tree=True) as lock:
+            assert 0.9 <= time.monotonic() - t0 < 1.8
+            assert lock._entry is None
+            with pytest.raises(OutputError):
+                FolderLock(root / "x").acquire()
+    finally:
+        os.close(fd)
+
+
+def test_a_registry_without_flock_leaves_the_tree_unregistered(tmp_path, monkeypatch):
+    real = fcntl.flock
+
+    def flock(fd, op):
+        if op == fcntl.LOCK_SH | fcntl.LOCK_NB:                 # the registry's shared hold fails
+            raise OSError(errno.ENOLCK, "No locks available")
+        return real(fd, op)
+    monkeypatch.setattr(locks.fcntl, "flock", flock)
+    with FolderLock(tmp_path / "root", tree=True) as lock:
+        assert lock._entry is None and lock.fd is not None
