@@ -67,6 +67,8 @@ def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
         assert e.value.what == (f"output folder {tmp_path} is in use by pid {os.getpid()} on "
                                 f"{socket.gethostname()} (npr render, since {since})")
         assert e.value.where == str(tmp_path / LOCK_NAME)
+        assert e.value.hint == ("wait for that run to finish or write somewhere else (-o); a lock left by a "
+                                "killed run is taken over by the next run")
         with pytest.raises(OutputError):
             FolderLock(tmp_path, shared=True).acquire()         # a shard does not join a single run
     assert not (tmp_path / LOCK_NAME).exists()
