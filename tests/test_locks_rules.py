@@ -247,6 +247,9 @@ def test_holder_text(tmp_path):
                        ({"host": "h"}, "another process"), ([1, 2], "another process")):
         p.write_text(json.dumps(note))
         assert locks._holder(p) == text, note
+    for raw in (b"[1, 2]", b"7", b'"pid"'):                         # JSON, but not a note
+        p.write_bytes(raw)
+        assert locks._lock_info(p) == {}
     for raw in (b"not json", b"\xff\xfe", b""):
         p.write_bytes(raw)
         assert locks._lock_info(p) == {} and locks._holder(p) == "another process"
