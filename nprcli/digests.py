@@ -51,6 +51,26 @@ def fingerprint(files: dict[str, Path]) -> str:
     return h.hexdigest()
 
 
+_SOURCES: dict[tuple[str, ...], str] = {}
+
+
+def source_digest(modules: tuple[str, ...]) -> str:
+    """sha256 of the package's own source files ``modules`` (paths under ``nprcli/``, in
+    order; a missing one counts by its name), once per process: the key part that makes
+    a changed rule a new cache entry, never a stale one."""
+    hit = _SOURCES.get(modules)
+    if hit is None:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent
+        for rel in modules:
+            try:
+                h.update((root / rel).read_bytes())
+            except OSError:
+                h.update(rel.encode())
+        hit = _SOURCES[modules] = h.hexdigest()
+    return hit
+
+
 def combine(settings: str, mesh: str) -> str:
     """``inputs_fingerprint`` from its two parts (each cached by its user)."""
     return hashlib.sha256(f"{settings}\0{mesh}".encode()).hexdigest()

@@ -31,21 +31,10 @@ _BUILDERS = ("mesh/data.py", "mesh/load.py", "mesh/scene.py", "mesh/build.py", "
              "geometry/normals.py", "geometry/creases.py", "geometry/components.py", "geometry/weld.py",
              "geometry/upright.py", "objplain.py", "plyplain.py")
 ARRAYS = ("vertices", "r_vertex", "r_positions", "r_normals", "r_uvs", "r_colors", "r_ids", "r_indices", "center")
-_code: str | None = None
-
-
 def _code_digest() -> str:
-    global _code
-    if _code is None:
-        h = hashlib.sha256()
-        root = Path(__file__).resolve().parent
-        for rel in _BUILDERS:
-            try:
-                h.update((root / rel).read_bytes())
-            except OSError:
-                h.update(rel.encode())
-        _code = h.hexdigest()
-    return _code
+    from .digests import source_digest
+
+    return source_digest(_BUILDERS)
 
 
 def folder() -> Path | None:
@@ -66,13 +55,11 @@ def mesh_key(path: Path, sha256: str, deps: list, crease_angle: float, crease_le
 def sample_key(crease_angle: float, crease_length: float) -> str:
     """The key blob of the built-in sample (``nprcli/sample.py`` builds it: its source is
     part of the key, as the builders' is)."""
-    root = Path(__file__).resolve().parent
-    try:
-        src = hashlib.sha256((root / "sample.py").read_bytes()).hexdigest()
-    except OSError:
-        src = "sample.py"
-    return json.dumps({"v": FORMAT, "sample": src, "crease": [float(crease_angle), float(crease_length)],
-                       "code": _code_digest()}, sort_keys=True)
+    from .digests import source_digest
+
+    return json.dumps({"v": FORMAT, "sample": source_digest(("sample.py",)),
+                       "crease": [float(crease_angle), float(crease_length)], "code": _code_digest()},
+                      sort_keys=True)
 
 
 def _file(blob: str) -> Path | None:

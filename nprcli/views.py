@@ -177,26 +177,12 @@ def _geometry_digest(mesh) -> str:
     return h.hexdigest()
 
 
-_CODE: str | None = None
-
-
 def _code_digest() -> str:
     """sha256 of the code that chooses (this module, the camera's conventions, the up
     evidence): a changed rule is a new entry, never a stale choice."""
-    global _CODE
-    if _CODE is None:
-        import hashlib
-        from pathlib import Path
+    from .digests import source_digest
 
-        h = hashlib.sha256()
-        root = Path(__file__).resolve().parent
-        for rel in ("views.py", "camera.py", "geometry/upright.py"):
-            try:
-                h.update((root / rel).read_bytes())
-            except OSError:
-                h.update(rel.encode())
-        _CODE = h.hexdigest()
-    return _CODE
+    return source_digest(("views.py", "camera.py", "geometry/upright.py"))
 
 
 def front_azimuth(mesh, up: str, front: str | None) -> tuple[float, str]:
