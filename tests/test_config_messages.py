@@ -90,6 +90,9 @@ def test_colour_lists_past_one_are_0_to_255():
     with pytest.raises(Invalid) as e:
         parse_color("not-a-colour-name")
     assert "a CSS name" in str(e.value)
+    for odd in (3.5, [1, 2], {"r": 1}):                 # neither a name nor a list of 3 or 4
+        with pytest.raises(Invalid, match="a CSS name"):
+            parse_color(odd)
     assert "a CSS name" in SCHEMA["outline"]["color"].allowed()
 
 
