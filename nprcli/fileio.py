@@ -326,6 +326,9 @@ def open_own_file(path: str | os.PathLike, what: str = "file") -> int:
                 raise _not_own(path, what, kind) from None
             raise write_error(exc, path, f"open the {what}") from None
         st = os.fstat(fd)
+        if stat.S_ISREG(st.st_mode) and st.st_nlink == 0:
+            os.close(fd)         # removed between the open and this look (a lock released): again
+            continue
         problem = None
         if not stat.S_ISREG(st.st_mode):
             problem = file_kind(st.st_mode)

@@ -467,3 +467,31 @@ def test_a_registry_without_flock_leaves_the_tree_unregistered(tmp_path, monkeyp
     monkeypatch.setattr(locks.fcntl, "flock", flock)
     with FolderLock(tmp_path / "root", tree=True) as lock:
         assert lock._entry is None and lock.fd is not None
+
+
+def test_a_lock_file_removed_between_its_open_and_its_check_is_opened_again(tmp_path, monkeypatch):
+    # a holder releasing the lock unlinks its file: a writer that had just opened it sees
+    # a regular file with no links -- removed meanwhile, not a planted hard link
+    import os as _os
+
+    from nprcli import fileio
+
+    target = tmp_path / ".npr-lock"
+    target.write_bytes(b"")
+    real = _os.fstat
+    calls = []
+
+    def racing(fd):
+        st = real(fd)
+        if not calls:
+            calls.append(fd)
+            _os.unlink(target)          # the release lands here
+            return real(fd)
+        return st
+
+    monkeypatch.setattr(fileio.os, "fstat", racing)
+    fd = fileio.open_own_file(target, "lock file")
+    try:
+        assert calls and target.exists() and _os.fstat(fd).st_nlink == 1
+    finally:
+        _os.close(fd)
