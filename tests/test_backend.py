@@ -193,6 +193,7 @@ def test_fragment_path_where_gl_stops_below_4_3(monkeypatch):
     assert compute_passes_wanted(False, 430)
 
 
+@pytest.mark.slow
 @pytest.mark.gl
 def test_renders_on_a_gl_4_1_context(tmp_path):
     """Mesa capped at OpenGL 4.1 / GLSL 4.10, as on a Mac: the fragment path renders."""

@@ -66,6 +66,7 @@ def _git(repo: Path, *args: str) -> str:
     return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout
 
 
+@pytest.mark.slow
 @pytest.mark.gl
 def test_the_script_renders_the_changed_meshes_and_fails_on_a_changed_look(tmp_path):
     if shutil.which("git") is None or shutil.which("bash") is None:

@@ -184,6 +184,7 @@ def test_bad_preset_file_names_file_and_key(tmp_path, engine):
     assert res.exit_code == 2 and "TOML" in res.output
 
 
+@pytest.mark.slow
 def test_subprocess_exit_codes_and_no_traceback(tmp_path):
     env = dict(os.environ)
     res = subprocess.run([sys.executable, "-m", "nprcli", "render", str(tmp_path / "missing.obj")],

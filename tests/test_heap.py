@@ -30,6 +30,7 @@ def _faults(keep: bool, **env) -> int:
     return int(out.stdout.split()[-1])
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's thresholds")
 def test_freed_frame_buffers_are_reused_without_page_faults():
     plain, kept = _faults(False), _faults(True)

@@ -34,6 +34,7 @@ def _report(out: Path) -> dict:
     return json.loads((out / "diff.json").read_text())
 
 
+@pytest.mark.slow
 def test_identical_folders_exit_0_as_a_process(tmp_path):
     a = _folder(tmp_path / "a")
     b = tmp_path / "b"
@@ -252,6 +253,7 @@ def test_ssim_matches_scikit_image():
 NASTY = 'x <img src=y onerror="window.pwned=2">&amp;\'#1?</script><script>window.pwned=1</script>'
 
 
+@pytest.mark.slow
 def test_report_page_in_a_browser(tmp_path):
     """The report from a file:// URL: every image decodes, no console error, failing frames
     first, names shown as text, the filter and "failing only" hide what they should, and

@@ -82,6 +82,7 @@ def test_the_page_escapes_every_name(tmp_path):
     assert json.loads(data)["rows"][0]["path"] == mesh
 
 
+@pytest.mark.slow
 def test_page_in_a_browser(tmp_path, opened):
     mesh = f"models/{NASTY}.obj"
     meshes = [mesh, "models/sphere.obj", "models/cube.obj"]
@@ -157,6 +158,7 @@ def test_page_in_a_browser(tmp_path, opened):
     assert page.console == []
 
 
+@pytest.mark.slow
 def test_screenshot_shows_the_grid(tmp_path, opened):
     """Measured on the screenshot: each thumbnail is drawn where the page lays it out and
     looks like the frame it stands for; the failed item is drawn in its red tint."""
@@ -191,6 +193,7 @@ def test_screenshot_shows_the_grid(tmp_path, opened):
     assert (top.sum(axis=2) < 200).mean() > 0.002
 
 
+@pytest.mark.slow
 def test_a_thousand_items_load_under_a_second(tmp_path, browser, opened):
     """1,000 items (100 meshes x 10 styles): the page loads in under a second, and only
     the thumbnails in view are fetched (lazy loading).

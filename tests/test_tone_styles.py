@@ -344,8 +344,8 @@ def _streak_angle(img):
 
 
 def _cylinder():
-    """A vertical cylinder (z up) with triangles small enough for its curvature."""
-    return from_trimesh(trimesh.creation.cylinder(radius=0.6, height=2.4, sections=96).subdivide_to_size(0.08),
+    """A vertical cylinder (z up) with triangles small enough for its curvature (17 k faces)."""
+    return from_trimesh(trimesh.creation.cylinder(radius=0.6, height=2.4, sections=96).subdivide_to_size(0.16),
                         name="cylinder")
 
 
@@ -377,8 +377,7 @@ def _spacing(img, rows, cols):
 def test_charcoal_streak_spacing_scales_with_the_image(engine):
     """The streaks' spacing in pixels (the peak of the spectrum across them) doubles with
     the image size."""
-    cyl = from_trimesh(trimesh.creation.cylinder(radius=0.6, height=2.4, sections=96).subdivide_to_size(0.08),
-                       name="cylinder")
+    cyl = _cylinder()
     spacing = {}
     for size in (128, 256):
         r = Renderer(cyl, "charcoal", size=(size, size), ssaa=2, projection="orthographic", elevation=0.0,
