@@ -161,6 +161,7 @@ def test_bad_meshes_exit_2_with_one_line(tmp_path):
     (["--background", "notacolour"], "background"),
     (["--ssaa", "9"], "ssaa"),
     (["-o", "out.xyz"], "unsupported output format"),
+    (["-o", "."], "output path is a folder: ."),
 ])
 def test_bad_options_exit_2(tmp_path, args, needle, engine):
     res = run(["render", *args, "--size", "32x32", "--quiet"] if "--size" not in args else ["render", *args],

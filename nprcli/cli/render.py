@@ -87,6 +87,10 @@ def _check_suffix(out: Path) -> None:
     from ..output import IMAGE_FORMATS
 
     if out.suffix.lower() not in IMAGE_FORMATS and out.suffix.lower() != ".svg":
+        if out.is_dir():
+            raise OutputError(f"output path is a folder: {out}", str(out),
+                              f"give a file name, e.g. -o {out / 'render.png'}; npr turntable writes its frames "
+                              "into a folder")
         raise OutputError(f"unsupported output format {out.suffix or '(none)'!r}", str(out),
                           f"use one of {', '.join(sorted([*IMAGE_FORMATS, '.svg']))}")
 
