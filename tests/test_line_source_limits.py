@@ -11,10 +11,11 @@ from conftest import ball
 import nprcli.lines.sources as S
 from nprcli.geometry import features as F
 from nprcli.geometry.suggestive import ViewPoint
-from nprcli.lines.types import LINE_TYPES, MATERIAL_BORDER, OBJECT_BORDER
+from nprcli.lines.types import LINE_TYPES, MATERIAL_BORDER, OBJECT_BORDER, RIDGE, SILHOUETTE
 from nprcli.mesh import from_trimesh
 
 ALL_ON = (True,) * len(LINE_TYPES)
+FRONT = ViewPoint(position=(0.0, 0.0, 5.0), direction=(0.0, 0.0, -1.0), orthographic=True)
 
 
 def test_the_default_crease_angle_is_forty_degrees():
@@ -78,3 +79,41 @@ def test_an_edge_of_two_borders_lists_its_types_in_the_sources_order_however_man
     ls = S.Borders.select(mesh, ViewPoint(position=(0.0, 0.0, 5.0)), {}, ALL_ON)
     assert ls.edges.tolist() == np.repeat(both, 2).tolist()
     assert ls.types.tolist() == [MATERIAL_BORDER, OBJECT_BORDER] * len(both)
+
+
+def ridge_strip():
+    """A long roof, 10 x 2: a straight ridge whose sides fall steeply (edges at about 50
+    degrees) along its middle tenth only, gently (6 degrees) elsewhere."""
+    xs = np.linspace(0.0, 10.0, 21)
+    s = np.where(np.abs(xs - 5.0) <= 0.5, 0.5, 0.05)
+    n = len(xs)
+    v = np.concatenate([np.c_[xs, np.zeros(n), np.zeros(n)], np.c_[xs, np.ones(n), -s],
+                        np.c_[xs, -np.ones(n), -s]])
+    f = []
+    for i in range(n - 1):
+        r0, r1, a0, a1, b0, b1 = i, i + 1, n + i, n + i + 1, 2 * n + i, 2 * n + i + 1
+        f += [(r0, r1, a0), (r1, a1, a0), (r0, b0, r1), (r1, b0, b1)]
+    return trimesh.Trimesh(v, np.array(f), process=False)
+
+
+def test_crease_chains_are_measured_over_crease_edges_only():
+    """The steep part of the ridge is a chain about 0.2 of the model's radius long; the
+    ridge runs on straight, but not as a crease: at crease_length 0.5 nothing is drawn."""
+    mesh = from_trimesh(ridge_strip())
+    fe = S.feature_edges(mesh, 40.0)
+    candidates = np.flatnonzero(fe.kind & F.CREASE)
+    assert len(candidates) == 9 and np.abs(fe.dihedral[candidates]).max() < 70
+    every = S.Creases.select(mesh, FRONT, {"crease_length": 0.1}, ALL_ON)
+    assert every.edges.tolist() == candidates.tolist()
+    assert len(S.Creases.select(mesh, FRONT, {"crease_length": 0.5}, ALL_ON)) == 0
+
+
+# ------------------------------------------------------------------ merge
+
+
+def test_merge_keeps_the_first_mesh_edge_once_too():
+    seg = np.zeros((2, 2, 3))
+    a = S.LineSet.of(seg, [RIDGE, RIDGE], edges=[0, 1])
+    b = S.LineSet.of(seg, [SILHOUETTE, SILHOUETTE], edges=[0, 1])
+    m = S.merge([a, b])
+    assert sorted(zip(m.edges.tolist(), m.types.tolist())) == [(0, SILHOUETTE), (1, SILHOUETTE)]
