@@ -11,7 +11,7 @@ from conftest import ball
 import nprcli.lines.sources as S
 from nprcli.geometry import features as F
 from nprcli.geometry.suggestive import ViewPoint
-from nprcli.lines.types import LINE_TYPES, MATERIAL_BORDER, OBJECT_BORDER, RIDGE, SILHOUETTE
+from nprcli.lines.types import LINE_TYPES, MATERIAL_BORDER, OBJECT_BORDER, RIDGE, SILHOUETTE, VALLEY
 from nprcli.mesh import from_trimesh
 
 ALL_ON = (True,) * len(LINE_TYPES)
@@ -117,3 +117,18 @@ def test_merge_keeps_the_first_mesh_edge_once_too():
     b = S.LineSet.of(seg, [SILHOUETTE, SILHOUETTE], edges=[0, 1])
     m = S.merge([a, b])
     assert sorted(zip(m.edges.tolist(), m.types.tolist())) == [(0, SILHOUETTE), (1, SILHOUETTE)]
+
+
+# ------------------------------------------------------------------ LineSet
+
+
+def test_lineset_of_gives_the_dtypes_of_an_empty_set_whatever_it_is_given():
+    """A LineSet's arrays have one dtype each, those of ``LineSet.empty``, whatever
+    dtypes its maker hands over, so that the sets of a view concatenate to the same arrays
+    whichever sources produced them."""
+    e = S.LineSet.empty()
+    ls = S.LineSet.of(np.zeros((3, 2, 3), np.float32), np.array([RIDGE, VALLEY, RIDGE], np.uint8),
+                      strength=np.ones(3, np.float64), edges=np.array([4, 5, 6], np.int32))
+    for name in ("segments", "types", "strength", "edges"):
+        assert getattr(ls, name).dtype == getattr(e, name).dtype, name
+    assert ls.types.tolist() == [RIDGE, VALLEY, RIDGE] and ls.edges.tolist() == [4, 5, 6]
