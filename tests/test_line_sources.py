@@ -414,8 +414,8 @@ def test_edge_source_results_are_kept_per_parameters_and_types_on():
 
 
 def _fold(angle_deg: float, size: float):
-    """A flat square sheet of side 4 with a short fold of ``angle_deg`` along a ridge
-    ``size`` long in its middle: one small crease chain."""
+    """A flat square sheet of side 4 (a 9 x 9 grid) whose centre vertex is raised into a
+    small tent, ``size * tan(angle_deg / 2)`` high: a few short crease edges round it."""
     n = 9
     xs = np.linspace(-2, 2, n)
     v = np.array([(x, y, 0.0) for y in xs for x in xs])
@@ -431,7 +431,7 @@ def _fold(angle_deg: float, size: float):
 
 
 def test_short_crease_chains_are_dropped_unless_crease_length_is_zero():
-    # a small tent in a flat sheet: edges bent about 50 degrees, chains 0.5 long
+    # a small tent in a flat sheet: crease edges under 70 degrees, in chains far shorter than 2 radii
     mesh = from_trimesh(_fold(100.0, 0.5))
     p = defaults(S.Creases)
     fe = S.feature_edges(mesh, 40.0)
@@ -459,7 +459,7 @@ def test_borders_are_edges_between_objects_or_materials_once_per_type():
     fe = S.feature_edges(mesh, 40.0)
     obj, mat = np.flatnonzero(fe.kind & F.OBJECT), np.flatnonzero(fe.kind & F.MATERIAL)
     assert len(obj) == 4 and obj.tolist() == mat.tolist()       # the square between the boxes is both
-    # each edge once per type, in the mesh's edge order (the object border first: listed first)
+    # each edge once per type, in the mesh's edge order (the material border first: its bit is listed first)
     assert ls.edges.tolist() == np.repeat(obj, 2).tolist()
     assert ls.types.tolist() == [MATERIAL_BORDER, OBJECT_BORDER] * 4
     np.testing.assert_allclose(ls.segments[:, :, 0], 0.0, atol=1e-9)   # on the shared face
