@@ -233,6 +233,43 @@ def test_particles_are_seeded_area_weighted_and_shared_by_nearby_framings():
     assert None not in where and where == sorted(where)
 
 
+def test_normal_smoothing_is_scipys_sparse_product_bit_for_bit():
+    """The normals' smoothing (normal_gradients) without scipy's import gives the bits of
+    the CSR product it replaced: per row the neighbours in increasing index, each term
+    added in turn; on a random triangle soup (vertex degrees from 0 to a dozen and more),
+    with tiny and signed-zero terms."""
+    from scipy import sparse
+
+    from nprcli.painterly.particles import _smoothed
+
+    rng = np.random.default_rng(5)
+    nv = 80
+    tri = np.array([rng.choice(nv - 1, 3, replace=False) for _ in range(220)], np.int64)   # vertex 79: on no edge
+    nrm = rng.standard_normal((nv, 3))
+    nrm[::7] *= 1e-300
+    nrm[3] = -0.0
+    a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
+    b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
+    key = np.unique(np.minimum(a, b) * nv + np.maximum(a, b))
+    lo, hi = key // nv, key % nv
+    rows, cols = np.concatenate([lo, hi]), np.concatenate([hi, lo])
+    deg = np.bincount(rows, minlength=nv).astype(np.float64)
+    assert deg.min() == 0 and deg.max() >= 12 and len(np.unique(deg)) >= 8
+    step = sparse.csr_matrix((0.5 / np.maximum(deg, 1.0)[rows], (rows, cols)), shape=(nv, nv))
+    keep = np.where(deg > 0, 0.5, 1.0)[:, None]
+    want = nrm.copy()
+    for _ in range(9):
+        want = keep * want + step @ want
+    import sys
+    from unittest import mock
+
+    with mock.patch.dict(sys.modules, {"scipy.sparse": None}):       # the numpy form
+        del sys.modules["scipy.sparse"]
+        got = _smoothed(nrm, tri, 9)
+    np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+    np.testing.assert_array_equal(_smoothed(nrm, tri, 9, sparse_from=0).view(np.int64), want.view(np.int64))
+
+
 def test_hidden_surface_does_not_thin_the_strokes(engine):
     """Particles are spread over the whole surface; a mesh with much of it hidden (a box
     inside a box, an engine's inner parts) gets more of them, measured on its first

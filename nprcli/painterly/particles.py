@@ -9,6 +9,7 @@ so the same surface point carries the same stroke in every frame of a turn.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,20 +101,7 @@ def normal_gradients(positions: np.ndarray, normals: np.ndarray, triangles: np.n
         edge = float(np.mean(np.linalg.norm(p1 - p0, axis=1)))
         iters = int(min(160, math.ceil(2.0 * (smooth / max(edge, 1e-12)) ** 2)))
         if iters > 0:
-            from scipy import sparse
-
-            a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
-            b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
-            key = np.unique(np.minimum(a, b) * nv + np.maximum(a, b))
-            lo, hi = key // nv, key % nv
-            rows, cols = np.concatenate([lo, hi]), np.concatenate([hi, lo])
-            deg = np.bincount(rows, minlength=nv).astype(np.float64)
-            w = 0.5 / np.maximum(deg, 1.0)
-            step = sparse.csr_matrix((w[rows], (rows, cols)), shape=(nv, nv))
-            keep = np.where(deg > 0, 0.5, 1.0)[:, None]
-            sm = nrm.copy()
-            for _ in range(iters):
-                sm = keep * sm + step @ sm
+            sm = _smoothed(nrm, tri, iters)
             sm /= np.maximum(np.linalg.norm(sm, axis=1, keepdims=True), 1e-12)
     cr = np.cross(p1 - p0, p2 - p0)
     area2 = np.linalg.norm(cr, axis=1)                                   # twice the area
@@ -136,6 +124,74 @@ def normal_gradients(positions: np.ndarray, normals: np.ndarray, triangles: np.n
     g = out.reshape(-1, 3, 3)
     g -= (g @ nrm[:, :, None]) * nrm[:, None, :]
     return g.reshape(-1, 9)
+
+
+#: vertex-iterations of the smoothing past which scipy's sparse product is used: its
+#: import (about 0.3 s on a 2-core VM, most of it array-API and f2py modules) costs more
+#: than the numpy form below up to about there; both give the same bits
+_SPARSE_FROM = 6_000_000
+
+
+def _smoothed(nrm: np.ndarray, tri: np.ndarray, iters: int, sparse_from: int = _SPARSE_FROM) -> np.ndarray:
+    """``iters`` steps of ``x <- keep x + W x`` on the normals ``nrm`` (N, 3): ``W`` the
+    mesh's edge adjacency, each row scaled by ``0.5 / degree`` (``keep`` 0.5; a vertex on
+    no edge keeps its normal).  The same arithmetic, in the same order, as the CSR
+    product ``scipy.sparse.csr_matrix((w[rows], (rows, cols))) @ x`` (per row, the
+    neighbours in increasing index, each term ``w * x`` added in turn to 0), so the
+    result is bit for bit that; without scipy's import where the mesh is small enough
+    (``nv * iters`` up to ``sparse_from``) and scipy.sparse is not imported already."""
+    nv = len(nrm)
+    a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
+    b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
+    key = np.sort(np.minimum(a, b) * nv + np.maximum(a, b))
+    key = key[np.concatenate([[True], key[1:] != key[:-1]])]     # np.unique's (a sort: 20x its hash here)
+    lo, hi = key // nv, key % nv
+    rows, cols = np.concatenate([lo, hi]), np.concatenate([hi, lo])
+    deg = np.bincount(rows, minlength=nv)
+    w = 0.5 / np.maximum(deg, 1).astype(np.float64)
+    keep = np.where(deg > 0, 0.5, 1.0)
+    x = np.asarray(nrm, np.float64)
+    if nv * iters > sparse_from or "scipy.sparse" in sys.modules:
+        from scipy import sparse
+
+        step = sparse.csr_matrix((w[rows], (rows, cols)), shape=(nv, nv))
+        x = x.copy()
+        for _ in range(iters):
+            x = keep[:, None] * x + step @ x
+        return x
+    # the vertices grouped by degree: a group of degree d is a (d, n) block of neighbour
+    # indices, slot k holding each of its vertices' k-th neighbour (the mesh's own
+    # vertex order kept within it: the gathers stay mostly local)
+    nbr = cols[np.argsort(rows * nv + cols)]            # (distinct keys)
+    start = np.cumsum(deg) - deg
+    groups, idx, wts, off = [], [], [], 0
+    for d in np.flatnonzero(np.bincount(deg)):
+        if d == 0:
+            continue
+        r = np.flatnonzero(deg == d)
+        c = nbr[start[r][None, :] + np.arange(d)[:, None]]
+        idx.append(c.ravel())
+        wts.append(np.broadcast_to(w[r], c.shape).ravel())
+        groups.append((r, int(d), off))
+        off += c.size
+    idx = np.concatenate(idx) if idx else np.zeros(0, np.int64)
+    wts = np.concatenate(wts) if wts else np.zeros(0)
+    xt = np.ascontiguousarray(x.T)                       # (3, N)
+    prod = np.empty((3, len(idx)))
+    y = np.empty_like(xt)
+    for _ in range(iters):
+        np.take(xt, idx, axis=1, out=prod)
+        prod *= wts
+        y[:] = 0.0
+        for r, d, o in groups:
+            blk = prod[:, o:o + d * len(r)].reshape(3, d, len(r))
+            acc = np.zeros((3, len(r)))
+            for k in range(d):
+                acc += blk[:, k]
+            y[:, r] = acc
+        xt *= keep
+        xt += y
+    return np.ascontiguousarray(xt.T)
 
 
 def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.ndarray, counts,
