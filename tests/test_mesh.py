@@ -303,6 +303,26 @@ def test_a_large_mesh_builds_its_hull_beside_the_rest_with_the_same_points(monke
             mesh.hull_points()
 
 
+def test_a_file_read_with_the_cache_off_builds_its_hull_only_when_asked(monkeypatch, tmp_path):
+    """The hull is built beside the mesh for the cache's writer; with the cache off a
+    single view never asks for it (``view_points``: all vertices), so none is started --
+    a framing over views builds it when it asks, the same points."""
+    import nprcli.mesh as M
+    from nprcli.mesh import build, data
+
+    for module in (build, data):
+        monkeypatch.setattr(module, "HULL_FROM", 100)
+    path = write_mesh(ball(3), tmp_path / "ball.obj")                   # 642 vertices
+    monkeypatch.setenv("NPR_CACHE_DIR", "off")
+    mesh = load_mesh(path)
+    assert ("hull",) not in mesh._cache
+    assert mesh.view_points() is not None and ("hull",) not in mesh._cache
+    got = mesh.hull_points()
+    assert np.array_equal(got, M.hull_points_of(mesh.vertices)) and 100 < len(got) <= len(mesh.vertices)
+    monkeypatch.setenv("NPR_CACHE_DIR", str(tmp_path / "cache"))
+    assert ("hull",) in load_mesh(path)._cache                           # started for the writer
+
+
 def test_a_forked_build_that_fails_or_is_left_is_built_here_or_reaped(monkeypatch):
     """A forked build whose child dies or raises is built in this process instead; a
     value of many pipe-fulls arrives whole; one nobody collects has its child stopped and

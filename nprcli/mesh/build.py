@@ -14,7 +14,7 @@ from ..errors import MeshError
 from ..geometry.creases import MIN_LENGTH
 from ..geometry.normals import smooth_normals_with_creases, unit_face_normals
 from ..geometry.weld import unique_ints, unique_rows, weld
-from .data import HULL_FROM, MeshData, _is_same_id, _rows, constant_rows, hull_points_of
+from .data import HULL_FROM, VIEW_ALL, MeshData, _is_same_id, _rows, constant_rows, hull_points_of
 
 
 def _radius(verts: np.ndarray, center: np.ndarray) -> tuple[float, float]:
@@ -43,11 +43,13 @@ def build_mesh_data(verts, faces, uvs, colors, face_object, face_material, mater
 
 
 def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_length=MIN_LENGTH,
-           where="mesh") -> MeshData:
+           where="mesh", hull_ahead: bool = True) -> MeshData:
     """:func:`build_mesh_data` of ``inputs`` (its arguments by name), which it empties: a
     caller that holds no other reference to the arrays lets the build free the source
     vertices after the weld, and the source faces too where no UVs or colours need them
-    (80 MB at two million faces)."""
+    (80 MB at two million faces).  ``hull_ahead`` False: the framing's hull is not
+    started beside the build (unless a single view needs it: past ``VIEW_ALL``
+    vertices) but made where it is first asked for."""
     verts, faces, uvs, colors, face_object, face_material, materials, objects, uv_mask = (
         inputs.pop(k) for k in ("verts", "faces", "uvs", "colors", "face_object", "face_material",
                                 "materials", "objects", "uv_mask"))
@@ -104,7 +106,7 @@ def _build(inputs: dict, *, name, source, sha256, crease_angle=40.0, crease_leng
     # normals and render vertices: in a forked process, which keeps scipy.spatial out of
     # this one, or on a thread (both mostly outside the GIL)
     hull = None
-    if len(wv) > HULL_FROM:
+    if len(wv) > HULL_FROM and (hull_ahead or len(wv) > VIEW_ALL):     # (past VIEW_ALL one view needs it)
         hull = Forked.start(functools.partial(hull_points_of, wv))
 
     labels, group_normals = smooth_normals_with_creases(wv, wf, fn, face_object, crease_angle, crease_length)

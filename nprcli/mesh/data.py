@@ -189,8 +189,10 @@ class MeshData:
     def view_points(self) -> np.ndarray:
         """Points that frame one view as :meth:`hull_points` does: the hull once it is
         built, all vertices of a mesh up to :data:`VIEW_ALL` of them while it is still
-        being built (a cold single render does not wait for it)."""
-        if isinstance(self._cache.get(("hull",)), Building) and len(self.vertices) <= VIEW_ALL:
+        being built or not started (a cold single render does not wait for it, nor build
+        it)."""
+        hull = self._cache.get(("hull",))
+        if (hull is None or isinstance(hull, Building)) and len(self.vertices) <= VIEW_ALL:
             return self.vertices
         return self.hull_points()
 

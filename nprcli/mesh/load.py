@@ -95,8 +95,12 @@ def load_mesh(path: str | os.PathLike, *, crease_angle: float = 40.0,
                             "check that the file is a valid " + ext[1:].upper() + " file") from None
         inputs = _scene_inputs(scene, where)
         del scene                 # the reader's own copies (PLY's raw elements) go before the build
-    # the build is handed the only references to its inputs, so it drops each when done
-    md = _build(inputs, **meta)
+    # the build is handed the only references to its inputs, so it drops each when done.
+    # The hull is built beside it where the cache's writer will take it; with the cache
+    # off a single view never asks for it (MeshData.view_points), and a framing over
+    # several views builds it when it does -- no child process spending half a CPU-second
+    # (scipy.spatial's import) beside a cold single render on a 2-core machine
+    md = _build(inputs, hull_ahead=blob is not None, **meta)
     md.format = ext[1:]
     md.warnings = texture_problems(p)
     if blob:
