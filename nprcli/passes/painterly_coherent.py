@@ -96,11 +96,12 @@ def px_per_unit(camera) -> float:
 
 
 def _mip_target(eng, tex):
-    """``tex`` (an engine target) with its mip chain allocated and trilinear filtering."""
+    """``tex`` (an engine target) with trilinear filtering; its mip chain is allocated by
+    the first ``build_mipmaps`` after level 0 is drawn (not before: on llvmpipe a build
+    of the empty chain cost as much as the real one, on the first frame)."""
     import moderngl
 
     if getattr(tex, "_npr_mips", False) is False:
-        tex.build_mipmaps()
         tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = False
         tex._npr_mips = True
