@@ -192,7 +192,10 @@ class PaintMaps:
                     "u_field_light": tuple(float(x) for x in field_light(cam, self.ctx.config)),
                     "u_fill": settings.fill, "u_warmth": settings.warmth, "u_crevice": settings.crevice,
                     "u_highlight": settings.highlight, "u_crevice_lod": lods, "u_ppu": ppu}
-        draw_fullscreen(eng, program, eng.fbo((ref, field)), ref_size, uniforms, textures)
+        fbo = eng.fbo((ref, field))
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0)          # the shader discards off the object
+        draw_fullscreen(eng, program, fbo, ref_size, uniforms, textures)
         ref.build_mipmaps()
         field.build_mipmaps()
         view = cam.view_matrix()[:3, :3]
@@ -374,10 +377,19 @@ class Canvas:
         if underpaint:
             if self.underpaint is None:
                 self.underpaint = self.ctx.program(self.ctx.shader_path("relief.glsl"), {"UNDERPAINT": 1})
-            draw_fullscreen(eng, self.underpaint, eng.fbo((under,)), under.size, common,
+            fbo = eng.fbo((under,))
+            fbo.use()
+            fbo.clear(0.0, 0.0, 0.0, 0.0)      # the shader discards where it gathers nothing
+            draw_fullscreen(eng, self.underpaint, fbo, under.size, common,
                             {k: v for k, v in textures.items() if k != "u_height"})
         textures["u_under"] = under
-        draw_fullscreen(eng, self.relief, eng.fbo((painted,)), maps["size"],
+        # the paper as the shader writes it where there is neither paint nor
+        # underpainting (it discards there)
+        fbo = eng.fbo((painted,))
+        fbo.use()
+        fbo.clear(*(tuple(min(max(float(c), 0.0), 1.0) for c in paper[:3]) + (1.0,) if not transparent
+                    else (0.0, 0.0, 0.0, 0.0)))
+        draw_fullscreen(eng, self.relief, fbo, maps["size"],
                         {**frame.uniforms, "u_relief": relief, "u_gloss": 0.18 * min(float(settings.relief), 1.0),
                          "u_lod": lods[0], "u_underpaint": float(settings.underpaint) if underpaint else -1.0,
                          "u_paper": (*paper[:3], 0.0 if transparent else 1.0), "u_cos_edge": cos_edge,

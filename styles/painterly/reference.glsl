@@ -57,7 +57,8 @@ void main() {
     vec2 uv = (vec2(pixel()) + 0.5) * float(u_step) / size;
     vec4 g = fetch(u_clip, p);
     float cover = textureLod(u_shape, uv, log2(float(u_step))).w;
-    if (g.w <= 0.0 && cover <= 0.0) { o_ref = vec4(0.0); o_field = vec4(0.0); return; }
+    // off the object: left as cleared (0); a discard lets llvmpipe skip whole blocks
+    if (g.w <= 0.0 && cover <= 0.0) discard;
     cover = max(cover, g.w > 0.0 ? 1.0 / float(u_factor * u_factor * u_step * u_step) : 0.0);
     ivec2 q = p * u_factor + u_factor / 2;
     vec3 albedo = fetch(gbuffer_albedo, q).rgb;

@@ -52,7 +52,9 @@ void main() {
                   min(fetch(canvas, min(p + ivec2(0, 1), hi)).a, fetch(canvas, min(p + ivec2(1, 1), hi)).a));
     vec4 g = fetch(u_clip, p);
     o_color = vec4(0.0);
-    if (a >= 0.9 || g.w <= 0.0) return;
+    // nothing to gather: left as cleared (0).  A discard, not a return: llvmpipe runs
+    // every branch, but skips the rest for a block whose fragments are all discarded
+    if (a >= 0.9 || g.w <= 0.0) discard;
 #if !ONE_ID
     vec2 ids = fetch(u_ids, p).xy;
 #else
@@ -85,23 +87,23 @@ void main() {
     vec4 c = fetch(canvas, p);
     vec4 base = vec4(u_paper.rgb * u_paper.a, u_paper.a);
     vec4 g = fetch(u_clip, p);
+    // no paint and no underpainting: the paper, as the target is cleared (a discard:
+    // llvmpipe skips the rest for blocks all of paper -- most of the background)
+    if (c.a <= 0.0 && (u_underpaint < 0.0 || g.w <= 0.0)) discard;
     if (u_underpaint >= 0.0 && c.a < 0.999 && g.w > 0.0) {
 #if !ONE_ID
         vec2 ids = fetch(u_ids, p).xy;
 #else
         vec2 ids = vec2(1.0);
 #endif
-        vec4 r;
-        if (c.a > 0.9) {        // the strokes all but cover it: the plain blur will do
-            r = textureLod(u_ref, (vec2(p) + 0.5) / size, max(u_lod - u_ref_bias, 0.0));
-            r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
-        } else {
-            // the half-size underpainting at the nearest sample (a block's first pixel)
-            // on this pixel's own part: its block's, or beside a seam a neighbouring
-            // block's; the plain blur where none is (a part under two pixels wide)
+        // where the strokes all but cover it the plain blur will do; else the half-size
+        // underpainting at the nearest sample (a block's first pixel) on this pixel's own
+        // part: its block's, or beside a seam a neighbouring block's; the plain blur
+        // where none is (a part under two pixels wide)
+        vec4 r = vec4(-1.0);
+        if (c.a <= 0.9) {
             ivec2 b = p / 2;
             vec4 u0 = fetch(u_under, b);
-            r = vec4(-1.0);
             if (u0.a > 0.75) r = vec4(u0.rgb, 1.0);          // a block all on one part
             vec3 n0 = normalize(g.xyz);
             float ppu = ppu_at(g.w);
@@ -116,10 +118,10 @@ void main() {
                     break;
                 }
             }
-            if (r.a < 0.0) {
-                r = textureLod(u_ref, (vec2(p) + 0.5) / size, max(u_lod - u_ref_bias, 0.0));
-                r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
-            }
+        }
+        if (r.a < 0.0) {        // (one sample for both: llvmpipe samples every branch)
+            r = textureLod(u_ref, (vec2(p) + 0.5) / size, max(u_lod - u_ref_bias, 0.0));
+            r = r.a > 1e-3 ? vec4(r.rgb / r.a, 1.0) : vec4(0.0);
         }
         if (r.a > 0.0) base = vec4(mix(u_paper.rgb, r.rgb, u_underpaint), 1.0);
     }
