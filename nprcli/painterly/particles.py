@@ -159,36 +159,19 @@ def _smoothed(nrm: np.ndarray, tri: np.ndarray, iters: int, sparse_from: int = _
         for _ in range(iters):
             x = keep[:, None] * x + step @ x
         return x
-    # the vertices grouped by degree: a group of degree d is a (d, n) block of neighbour
-    # indices, slot k holding each of its vertices' k-th neighbour (the mesh's own
-    # vertex order kept within it: the gathers stay mostly local)
-    nbr = cols[np.argsort(rows * nv + cols)]            # (distinct keys)
-    start = np.cumsum(deg) - deg
-    groups, idx, wts, off = [], [], [], 0
-    for d in np.flatnonzero(np.bincount(deg)):
-        if d == 0:
-            continue
-        r = np.flatnonzero(deg == d)
-        c = nbr[start[r][None, :] + np.arange(d)[:, None]]
-        idx.append(c.ravel())
-        wts.append(np.broadcast_to(w[r], c.shape).ravel())
-        groups.append((r, int(d), off))
-        off += c.size
-    idx = np.concatenate(idx) if idx else np.zeros(0, np.int64)
-    wts = np.concatenate(wts) if wts else np.zeros(0)
+    # the entries by row, then column (the CSR's order); np.bincount adds each row's
+    # terms one after the other from 0, as the CSR product does
+    order = np.argsort(rows * nv + cols)                # (distinct keys)
+    rows, cols = rows[order], cols[order]
+    ws = w[rows]
     xt = np.ascontiguousarray(x.T)                       # (3, N)
-    prod = np.empty((3, len(idx)))
+    term = np.empty(len(cols))
     y = np.empty_like(xt)
     for _ in range(iters):
-        np.take(xt, idx, axis=1, out=prod)
-        prod *= wts
-        y[:] = 0.0
-        for r, d, o in groups:
-            blk = prod[:, o:o + d * len(r)].reshape(3, d, len(r))
-            acc = np.zeros((3, len(r)))
-            for k in range(d):
-                acc += blk[:, k]
-            y[:, r] = acc
+        for c in range(3):
+            np.take(xt[c], cols, out=term)
+            term *= ws
+            y[c] = np.bincount(rows, weights=term, minlength=nv)
         xt *= keep
         xt += y
     return np.ascontiguousarray(xt.T)
