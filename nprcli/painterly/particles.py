@@ -9,6 +9,7 @@ so the same surface point carries the same stroke in every frame of a turn.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,20 +101,7 @@ def normal_gradients(positions: np.ndarray, normals: np.ndarray, triangles: np.n
         edge = float(np.mean(np.linalg.norm(p1 - p0, axis=1)))
         iters = int(min(160, math.ceil(2.0 * (smooth / max(edge, 1e-12)) ** 2)))
         if iters > 0:
-            from scipy import sparse
-
-            a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
-            b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
-            key = np.unique(np.minimum(a, b) * nv + np.maximum(a, b))
-            lo, hi = key // nv, key % nv
-            rows, cols = np.concatenate([lo, hi]), np.concatenate([hi, lo])
-            deg = np.bincount(rows, minlength=nv).astype(np.float64)
-            w = 0.5 / np.maximum(deg, 1.0)
-            step = sparse.csr_matrix((w[rows], (rows, cols)), shape=(nv, nv))
-            keep = np.where(deg > 0, 0.5, 1.0)[:, None]
-            sm = nrm.copy()
-            for _ in range(iters):
-                sm = keep * sm + step @ sm
+            sm = _smoothed(nrm, tri, iters)
             sm /= np.maximum(np.linalg.norm(sm, axis=1, keepdims=True), 1e-12)
     cr = np.cross(p1 - p0, p2 - p0)
     area2 = np.linalg.norm(cr, axis=1)                                   # twice the area
@@ -136,6 +124,57 @@ def normal_gradients(positions: np.ndarray, normals: np.ndarray, triangles: np.n
     g = out.reshape(-1, 3, 3)
     g -= (g @ nrm[:, :, None]) * nrm[:, None, :]
     return g.reshape(-1, 9)
+
+
+#: vertex-iterations of the smoothing past which scipy's sparse product is used: its
+#: import (about 0.3 s on a 2-core VM, most of it array-API and f2py modules) costs more
+#: than the numpy form below up to about there; both give the same bits
+_SPARSE_FROM = 6_000_000
+
+
+def _smoothed(nrm: np.ndarray, tri: np.ndarray, iters: int, sparse_from: int = _SPARSE_FROM) -> np.ndarray:
+    """``iters`` steps of ``x <- keep x + W x`` on the normals ``nrm`` (N, 3): ``W`` the
+    mesh's edge adjacency, each row scaled by ``0.5 / degree`` (``keep`` 0.5; a vertex on
+    no edge keeps its normal).  The same arithmetic, in the same order, as the CSR
+    product ``scipy.sparse.csr_matrix((w[rows], (rows, cols))) @ x`` (per row, the
+    neighbours in increasing index, each term ``w * x`` added in turn to 0), so the
+    result is bit for bit that; without scipy's import where the mesh is small enough
+    (``nv * iters`` up to ``sparse_from``) and scipy.sparse is not imported already."""
+    nv = len(nrm)
+    a = np.concatenate([tri[:, 0], tri[:, 1], tri[:, 2]])
+    b = np.concatenate([tri[:, 1], tri[:, 2], tri[:, 0]])
+    key = np.sort(np.minimum(a, b) * nv + np.maximum(a, b))
+    key = key[np.concatenate([[True], key[1:] != key[:-1]])]     # np.unique's (a sort: 20x its hash here)
+    lo, hi = key // nv, key % nv
+    rows, cols = np.concatenate([lo, hi]), np.concatenate([hi, lo])
+    deg = np.bincount(rows, minlength=nv)
+    w = 0.5 / np.maximum(deg, 1).astype(np.float64)
+    keep = np.where(deg > 0, 0.5, 1.0)
+    x = np.asarray(nrm, np.float64)
+    if nv * iters > sparse_from or "scipy.sparse" in sys.modules:
+        from scipy import sparse
+
+        step = sparse.csr_matrix((w[rows], (rows, cols)), shape=(nv, nv))
+        x = x.copy()
+        for _ in range(iters):
+            x = keep[:, None] * x + step @ x
+        return x
+    # the entries by row, then column (the CSR's order); np.bincount adds each row's
+    # terms one after the other from 0, as the CSR product does
+    order = np.argsort(rows * nv + cols)                # (distinct keys)
+    rows, cols = rows[order], cols[order]
+    ws = w[rows]
+    xt = np.ascontiguousarray(x.T)                       # (3, N)
+    term = np.empty(len(cols))
+    y = np.empty_like(xt)
+    for _ in range(iters):
+        for c in range(3):
+            np.take(xt[c], cols, out=term)
+            term *= ws
+            y[c] = np.bincount(rows, weights=term, minlength=nv)
+        xt *= keep
+        xt += y
+    return np.ascontiguousarray(xt.T)
 
 
 def sample_surface(positions: np.ndarray, normals: np.ndarray, triangles: np.ndarray, counts,
