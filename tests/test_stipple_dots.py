@@ -243,7 +243,7 @@ def test_separate_dots_keep_a_minimum_distance(toned):
 
 
 def test_union_coverage_model_matches_the_hierarchy():
-    """Discs on a prefix of the hierarchy cover 1 - exp(-x - 0.65 x^2) of the plane at
+    """Discs on a prefix of the hierarchy cover 1 - exp(-x - 0.8 x^2) of the plane at
     nominal coverage x (the model the shader inverts to give a tone its dot size)."""
     from nprcli.passes.points import nominal_coverage, union_coverage
 

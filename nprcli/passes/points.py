@@ -23,7 +23,7 @@ from ..geometry.samples import point_hierarchy
 from ..resources.cache import cached_arrays, layout
 
 #: bump when the point sets change for the same mesh and parameters (disk cache key)
-POINTS_VERSION = 1
+POINTS_VERSION = 2
 #: points of a hierarchy asked for per point it holds (a maximal Poisson set from
 #: 2.5x candidates keeps about 0.66 of the count asked for)
 _YIELD = 0.66
@@ -209,7 +209,7 @@ class PointsPass(PassKind):
 
 
 #: the overlap term of the union coverage of blue-noise discs (styles/_include/points.glsl)
-OVERLAP = 0.65
+OVERLAP = 0.8
 
 
 def union_coverage(x):

@@ -52,7 +52,7 @@ flat out vec4 v_cand;
 // the share of the plane that discs of a blue-noise set cover at nominal coverage x
 // (density x disc area) is 1 - exp(-x - OVERLAP x^2) (measured on the hierarchy's sets;
 // tests/test_stipple_dots.py); its inverse gives the nominal coverage of a tone
-const float OVERLAP = 0.65;
+const float OVERLAP = 0.8;
 
 void cull() {
     gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0;
