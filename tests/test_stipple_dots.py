@@ -293,3 +293,22 @@ def test_dots_do_not_touch_at_middle_tones(sphere_mesh, engine):
     mid = (t >= 0.2) & (t < 0.3)
     assert mid.sum() > 100
     assert merged[mid].sum() <= 0.02 * mid.sum(), (merged[mid].sum(), mid.sum(), np.percentile(area[mid], [50, 90]))
+
+
+def test_dots_do_not_touch_up_to_half_ink(sphere_mesh, engine):
+    """Coverage 0.3-0.5, where the dots have grown to half again their size: still no two
+    touch.  The hierarchy's prefixes keep their points far enough apart for the least
+    distance to hold there (a relaxed hierarchy); on the dart-thrown one it lapsed by a
+    coverage of 0.45, and 40-50 % of the marks from 0.375 to 0.5 were dots run together."""
+    size = 256
+    st = _pair(sphere_mesh, "stipple", size=size, params={"dot_size": 16.0})
+    sh = _pair(sphere_mesh, "shaded", size=size)
+    inside = ndimage.binary_erosion(np.abs(sh - 1.0).sum(-1) > 1e-3, iterations=4)
+    tone = 1.0 - sh @ np.array([0.2126, 0.7152, 0.0722])
+    mx, my, area, merged = _merged_marks(1.0 - st.mean(-1), inside)
+    t = tone[np.round(my).astype(int), np.round(mx).astype(int)]
+    rows = []
+    for lo, hi in ((0.3, 0.375), (0.375, 0.5)):
+        sel = (t >= lo) & (t < hi)
+        rows.append((lo, int(merged[sel].sum()), int(sel.sum())))
+    assert all(n > 40 and m <= 0.05 * n for _, m, n in rows), rows

@@ -39,8 +39,10 @@ MAX_GROWTH = 2.2
 NEAR_FACTOR = 1.4
 #: the least distance between two dots' centres, over the sum of their radii, up to the
 #: coverage SPACING_TO[0] (tests/test_stipple_dots.py counts touching pairs), lapsing by
-#: SPACING_TO[1]: darker, the dots merge as the tone darkens
-SPACING, SPACING_TO = 1.1, (0.3, 0.45)
+#: SPACING_TO[1]: darker, the dots merge as the tone darkens (the relaxed hierarchy keeps
+#: most of its points that far apart up to a coverage of 0.5; the dart-thrown one before
+#: it, only to 0.3)
+SPACING, SPACING_TO = 1.1, (0.5, 0.6)
 #: and the least paper between two dots, pixels at a 1024-px height (closer, they read as
 #: one mark)
 GAP = 1.0

@@ -16,12 +16,12 @@
 // rank of each cell kept (by depth); drawing, each dot looks at the cells around it and
 // keeps its centre at least u_spacing x the sum of the two radii and u_gap from every dot of lower
 // rank: it shrinks to fit (a dot of lower rank keeps its size), and is left out where it
-// would shrink below half its size or where a dot of lower rank holds its own cell.  Of
-// any two dots the one of higher rank gives way, so no two that are drawn touch, and a
-// dot depends only on the points near it: they stay on the surface in a turntable.  The
-// rule holds up to the coverage u_spacing_to.x and lapses by u_spacing_to.y, beyond which
-// the dots merge as the tone darkens (the hierarchy's sets cannot cover more than about
-// 0.3 with discs that keep that distance).
+// would shrink below 0.35 of its size or where a dot of lower rank holds its own cell.
+// Of any two dots the one of higher rank gives way, so no two that are drawn touch, and
+// a dot depends only on the points near it: they stay on the surface in a turntable.
+// The rule holds up to the coverage u_spacing_to.x (0.5: the relaxed hierarchy's points
+// are far enough apart for most dots to keep that distance there) and lapses by
+// u_spacing_to.y, beyond which the dots merge as the tone darkens.
 #include "common.glsl"
 
 #if defined VERTEX_SHADER
@@ -71,7 +71,7 @@ float nominal(float c) {
 float spacing_weight(float c) {
     return u_spacing > 0.0 ? 1.0 - smoothstep(u_spacing_to.x, u_spacing_to.y, c) : 0.0;
 }
-const float SPACING_BOOST = 0.5;
+const float SPACING_BOOST = 1.4;
 
 float tone_at(ivec2 p) { return dot(texelFetch(gbuffer_color, p, 0).rgb, LUMA) * u_exposure; }
 
@@ -114,9 +114,11 @@ bool dot_of(out vec2 center, out float radius, out float cover) {
     // up to u_separate; beyond, at that density, dots that grow until they merge
     // (coverage over the ink's own darkness: a dark grey ink covers more)
     cover = min((1.0 - lum) / max(1.0 - dot(u_ink.rgb, LUMA), 0.05), u_dot_ink);
-    // (the dots that give way to keep their distance cover less: the others grow to make
-    // up for it, measured on the hierarchy's sets: tests/test_stipple_dots.py)
-    float x = nominal(cover) * (1.0 + SPACING_BOOST * spacing_weight(cover) * smoothstep(0.15, 0.3, cover));
+    // (the dots that give way or shrink to keep their distance cover less, more so the
+    // darker: the others grow to make up for it, up to 2.4x the nominal coverage at 0.45,
+    // measured on the hierarchy's sets: tests/test_stipple_dots.py)
+    float held = spacing_weight(cover) * smoothstep(0.2, 0.45, cover);
+    float x = nominal(cover) * (1.0 + SPACING_BOOST * held);
     float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
     // on a slanted surface the points come closer across the slant (their spacing there
     // is the face-on one x N.V): the density is capped lower so that they stay as far apart
@@ -169,7 +171,7 @@ void main() {
                 r = min(r, mix(full, (length(o.xy - c) - u_gap) / u_spacing - o.z, w));
             }
         }
-        if (r < 0.5 * full) { cull(); return; }
+        if (r < 0.35 * full) { cull(); return; }
     }
     v_center = c;
     v_radius = r;
