@@ -46,6 +46,9 @@ SPACING, SPACING_TO = 1.1, (0.5, 0.6)
 #: and the least paper between two dots, pixels at a 1024-px height (closer, they read as
 #: one mark)
 GAP = 1.0
+#: rounds over the candidates' grid that bound the radii the dots keep (even: each dot is
+#: drawn at a lower bound, so that no two touch)
+RESOLVE_ROUNDS = 2
 
 
 def mesh_key(mesh) -> str:
@@ -113,6 +116,7 @@ class PointsPass(PassKind):
         self.under = under[0] if under else "out"
         self.program = ctx.program(ctx.shader_path(None, "points.glsl"))
         self.candidates = ctx.program(ctx.shader_path(None, "points.glsl"), {"POINTS_CANDIDATES": 1})
+        self.resolve = ctx.program(ctx.shader_path(None, "points.glsl"), {"POINTS_RESOLVE": 1})
         self.composite = ctx.program(ctx.shader_path(None, "lines.glsl"), {"LINES_COMPOSITE": 1})
         self._grid_depth: dict[tuple[int, int], object] = {}
 
@@ -163,7 +167,8 @@ class PointsPass(PassKind):
         cell = max(radius, 1.0)
         values = dict(frame.uniforms)
         values.update({
-            "gbuffer_light": 0, "u_zbuffer": 1, "gbuffer_color": 2, "u_candidates": 3, "u_density": density,
+            "gbuffer_light": 0, "u_zbuffer": 1, "gbuffer_color": 2, "u_candidates": 3, "u_radii": 4,
+            "u_density": density,
             "u_radius": radius, "u_dot_ink": p["dot_ink"], "u_separate": SEPARATE, "u_max_growth": MAX_GROWTH,
             "u_edges": p["edges"], "u_ink": tuple(p["ink"]), "u_exposure": p["exposure"],
             "u_gray_threshold": p["gray_threshold"], "u_spacing": SPACING, "u_spacing_to": SPACING_TO,
@@ -175,10 +180,11 @@ class PointsPass(PassKind):
         # the candidates, the lowest rank of each grid cell (nearest filtering: texelFetch)
         grid_size = (math.ceil(frame.size[0] / cell), math.ceil(frame.size[1] / cell))
         grid = self.ctx.target("candidates", grid_size, "rgba32f")
+        bounds = [self.ctx.target(f"radii{i}", grid_size, "rg32f") for i in range(2)]
         depth = self._grid_depth.get(grid_size)
         if depth is None:
             depth = self._grid_depth[grid_size] = ctx.depth_texture(grid_size)
-        gfbo = eng.fbo((grid,), depth)
+        gfbo = eng.fbo((grid, bounds[0]), depth)
         gfbo.use()
         gfbo.viewport = (0, 0, *grid_size)
         gfbo.clear(0.0, 0.0, 0.0, 2.0, depth=1.0)
@@ -189,12 +195,24 @@ class PointsPass(PassKind):
             buf.vao(self.candidates).render(moderngl.POINTS, vertices=draw)
         finally:
             ctx.disable(moderngl.DEPTH_TEST)
+        # the radii the dots keep, bounded from both sides in turn (RESOLVE_ROUNDS rounds over
+        # the grid; the draw takes one more): the closer to the radii they would keep taken
+        # one by one in rank order, the fewer give way to dots that are left out themselves
+        for i in range(RESOLVE_ROUNDS):
+            src, dst = bounds[i % 2], bounds[(i + 1) % 2]
+            draw_fullscreen(eng, self.resolve, eng.fbo((dst,)), grid_size, values,
+                            {"u_candidates": grid, "u_radii": src})
+        radii = bounds[RESOLVE_ROUNDS % 2]
         layer = self.ctx.target("layer", frame.size, "rgba8")
         fbo = eng.fbo((layer,))
         fbo.use()
         fbo.viewport = (0, 0, *frame.size)
         fbo.clear(0.0, 0.0, 0.0, 0.0)
+        frame.targets["gbuffer.light"].use(0)       # (the rounds bound their own textures)
+        frame.targets[ZBUFFER].use(1)
+        frame.targets["gbuffer.color"].use(2)
         grid.use(3)
+        radii.use(4)
         prog = self.program
         set_uniforms(prog, values)
         ctx.enable(moderngl.BLEND | moderngl.PROGRAM_POINT_SIZE)

@@ -19,10 +19,66 @@
 // would shrink below 0.35 of its size or where a dot of lower rank holds its own cell.
 // Of any two dots the one of higher rank gives way, so no two that are drawn touch, and
 // a dot depends only on the points near it: they stay on the surface in a turntable.
+// A dot gives way to the radius its neighbour is drawn at, not its full one: taken one by
+// one in rank order, that is a chain; POINTS_RESOLVE rounds over the grid bound it from
+// below (against full radii), above (against those bounds), below again, ..., and the
+// dots are drawn at a lower bound, so that no two touch (fewer give way to dots that
+// shrink or are left out themselves).
 // The rule holds up to the coverage u_spacing_to.x (0.5: the relaxed hierarchy's points
 // are far enough apart for most dots to keep that distance there) and lapses by
 // u_spacing_to.y, beyond which the dots merge as the tone darkens.
 #include "common.glsl"
+
+uniform float u_spacing;             // least centre distance over the sum of two dots' radii (0 = off)
+uniform float u_gap;                 // and the least paper between two dots, internal pixels
+uniform float u_cell;                // the candidates' grid cell, internal pixels
+uniform float u_radius;              // dot radius, internal pixels, in the light and middle tones
+uniform float u_max_growth;          // the largest dot radius, as a factor on u_radius
+uniform sampler2D u_candidates;      // the grid: (centre x, y, radius, rank); rank 2 = none
+uniform sampler2D u_radii;           // per cell: (a bound on the radius its dot is drawn at, weight of the rule)
+
+ivec2 grid_size() { return ivec2(ceil(u_resolution / u_cell)); }
+
+// The radius a dot at c of this rank and full radius keeps (0: left out) where the rule
+// holds with weight w, against the dots of lower rank near it drawn at most at the
+// radii of u_radii.  It does not grow as those bounds grow: with upper bounds it is a
+// lower bound of the radius the dots would keep taken one by one in rank order, and the
+// other way round.
+float kept_radius(vec2 c, float rank, float full, float w) {
+    if (w <= 0.0) return full;
+    ivec2 g = grid_size();
+    ivec2 cell = ivec2(floor(c / u_cell));
+    float r = full;
+    // neighbours of up to u_max_growth x u_radius
+    int reach = int(ceil((u_spacing * (full + u_max_growth * u_radius) + u_gap) / u_cell));
+    for (int j = -reach; j <= reach; ++j) {
+        for (int i = -reach; i <= reach; ++i) {
+            ivec2 q = cell + ivec2(i, j);
+            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, g))) continue;
+            vec4 o = texelFetch(u_candidates, q, 0);
+            if (o.w >= rank) continue;
+            float other = texelFetch(u_radii, q, 0).x;
+            r = min(r, mix(full, (length(o.xy - c) - u_gap) / u_spacing - other, w));
+        }
+    }
+    return r < 0.35 * full ? 0.0 : r;
+}
+
+#if defined POINTS_RESOLVE
+// one round over the grid: each cell's dot's kept radius against the bounds of the
+// round before (the first round's are the full radii)
+#include "fullscreen_vs.glsl"
+#if defined FRAGMENT_SHADER
+out vec4 o_color;
+void main() {
+    ivec2 p = pixel();
+    vec4 a = texelFetch(u_candidates, p, 0);
+    vec4 b = texelFetch(u_radii, p, 0);
+    o_color = a.w < 2.0 ? vec4(kept_radius(a.xy, a.w, a.z, b.y), b.y, 0.0, 0.0) : vec4(0.0);
+}
+#endif
+
+#else  // the dots and their candidates
 
 #if defined VERTEX_SHADER
 in vec3 in_position;
@@ -31,23 +87,18 @@ uniform sampler2D gbuffer_light;     // z = N.V
 uniform sampler2D gbuffer_color;     // the shaded colour (albedo x light): the reference's tone
 uniform sampler2D u_zbuffer;         // window depth
 uniform float u_density;             // points of the whole set per model unit^2
-uniform float u_radius;              // dot radius, internal pixels, in the light and middle tones
 uniform float u_dot_ink;             // the most coverage any tone gets
 uniform float u_separate;            // nominal coverage up to which dots keep their size and stay apart
-uniform float u_max_growth;          // the largest dot radius, as a factor on u_radius
 uniform float u_edges;               // gain of the local contrast (edge) term on the tone
 uniform float u_exposure;
 uniform float u_gray_threshold;
 uniform vec4 u_ink;
-uniform float u_spacing;             // least centre distance over the sum of two dots' radii (0 = off)
-uniform float u_gap;                 // and the least paper between two dots, internal pixels
 uniform vec2 u_spacing_to;           // the coverage up to which the distance holds, and where it lapses
-uniform float u_cell;                // the candidates' grid cell, internal pixels
-uniform sampler2D u_candidates;      // the grid: (centre x, y, radius, rank); rank 2 = none
 flat out vec2 v_center;
 flat out float v_radius;
 #if defined POINTS_CANDIDATES
 flat out vec4 v_cand;
+flat out float v_weight;
 #endif
 // the share of the plane that discs of a blue-noise set cover at nominal coverage x
 // (density x disc area) is 1 - exp(-x - OVERLAP x^2) (measured on the hierarchy's sets;
@@ -57,7 +108,7 @@ const float OVERLAP = 0.8;
 void cull() {
     gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0;
 #if defined POINTS_CANDIDATES
-    v_cand = vec4(0.0);
+    v_cand = vec4(0.0); v_weight = 0.0;
 #endif
 }
 
@@ -134,8 +185,6 @@ bool dot_of(out vec2 center, out float radius, out float cover) {
     return true;
 }
 
-ivec2 grid_size() { return ivec2(ceil(u_resolution / u_cell)); }
-
 #if defined POINTS_CANDIDATES
 // a candidate into its cell of the grid: the lowest rank wins (the depth test)
 void main() {
@@ -146,6 +195,7 @@ void main() {
     v_center = c;
     v_radius = r;
     v_cand = vec4(c, r, in_rank);
+    v_weight = spacing_weight(cover);
     gl_Position = vec4(cell / g * 2.0 - 1.0, in_rank * 2.0 - 1.0, 1.0);
     gl_PointSize = 1.0;
 }
@@ -159,19 +209,8 @@ void main() {
         ivec2 cell = ivec2(floor(c / u_cell));
         // another candidate of lower rank holds this cell (closer than any spacing allows)
         if (texelFetch(u_candidates, clamp(cell, ivec2(0), g - 1), 0).w != in_rank) { cull(); return; }
-        float full = r;
-        // neighbours of up to u_max_growth x u_radius
-        int reach = int(ceil((u_spacing * (r + u_max_growth * u_radius) + u_gap) / u_cell));
-        for (int j = -reach; j <= reach; ++j) {
-            for (int i = -reach; i <= reach; ++i) {
-                ivec2 q = cell + ivec2(i, j);
-                if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, g))) continue;
-                vec4 o = texelFetch(u_candidates, q, 0);
-                if (o.w >= in_rank) continue;
-                r = min(r, mix(full, (length(o.xy - c) - u_gap) / u_spacing - o.z, w));
-            }
-        }
-        if (r < 0.35 * full) { cull(); return; }
+        r = kept_radius(c, in_rank, r, w);
+        if (r <= 0.0) { cull(); return; }
     }
     v_center = c;
     v_radius = r;
@@ -183,8 +222,10 @@ void main() {
 
 #if defined FRAGMENT_SHADER && defined POINTS_CANDIDATES
 flat in vec4 v_cand;
-out vec4 o_color;
-void main() { o_color = v_cand; }
+flat in float v_weight;
+layout(location = 0) out vec4 o_color;
+layout(location = 1) out vec4 o_radius;     // the first bound: the full radius
+void main() { o_color = v_cand; o_radius = vec4(v_cand.z, v_weight, 0.0, 0.0); }
 #elif defined FRAGMENT_SHADER
 flat in vec2 v_center;
 flat in float v_radius;
@@ -197,3 +238,4 @@ void main() {
     o_color = vec4(u_ink.rgb * a, a);
 }
 #endif
+#endif  // POINTS_RESOLVE
