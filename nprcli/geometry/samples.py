@@ -18,6 +18,8 @@ __all__ = ["PointHierarchy", "point_hierarchy", "poisson_subset", "surface_sampl
 
 #: maximal Poisson-disk sets in the plane hold about this many points per r^2
 POISSON_PACKING = 0.68
+#: points per chunk of the relaxation's (points, neighbours, 3) temporaries
+_CHUNK = 1 << 16
 
 
 @dataclass
@@ -163,13 +165,17 @@ class _Surface:
         self.k = int(min(6, len(f)))
 
     def project(self, p: np.ndarray, face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        near = self.tree.query(p, k=self.k)[1].reshape(len(p), -1)
-        cand = np.concatenate([face[:, None], near], axis=1)
-        q = _closest_on_triangles(p[:, None, :], self.a[cand], self.b[cand], self.c[cand])
-        d = np.einsum("ijk,ijk->ij", q - p[:, None, :], q - p[:, None, :])
-        best = np.argmin(d, axis=1)
-        rows = np.arange(len(p))
-        return q[rows, best], cand[rows, best]
+        out, out_face = np.empty_like(p), np.empty_like(face)
+        for s in range(0, len(p), _CHUNK):         # in chunks: (n, k, 3) temporaries otherwise
+            pc, fc = p[s:s + _CHUNK], face[s:s + _CHUNK]
+            near = self.tree.query(pc, k=self.k)[1].reshape(len(pc), -1)
+            cand = np.concatenate([fc[:, None], near], axis=1)
+            q = _closest_on_triangles(pc[:, None, :], self.a[cand], self.b[cand], self.c[cand])
+            d = np.einsum("ijk,ijk->ij", q - pc[:, None, :], q - pc[:, None, :])
+            best = np.argmin(np.where(np.isfinite(d), d, np.inf), axis=1)
+            rows = np.arange(len(pc))
+            out[s:s + _CHUNK], out_face[s:s + _CHUNK] = q[rows, best], cand[rows, best]
+        return out, out_face
 
 
 def _relax(pts: np.ndarray, face: np.ndarray, held, surface: _Surface, spacing: float,
@@ -206,10 +212,13 @@ def _relax(pts: np.ndarray, face: np.ndarray, held, surface: _Surface, spacing: 
     for _ in range(iterations):
         disp = np.zeros_like(p)
         for j, q, same in lists:
-            diff = p[:, None, :] - (p if q is None else q)[j]
-            d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-            push = np.where(same, np.maximum(h - d, 0.0) / np.maximum(d, 1e-12 * h), 0.0)
-            disp += 0.5 * np.einsum("ij,ijk->ik", push, diff)
+            src = p if q is None else q
+            for s in range(0, len(p), _CHUNK):
+                sl = slice(s, s + _CHUNK)
+                diff = p[sl, None, :] - src[j[sl]]
+                d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+                push = np.where(same[sl], np.maximum(h - d, 0.0) / np.maximum(d, 1e-12 * h), 0.0)
+                disp[sl] += 0.5 * np.einsum("ij,ijk->ik", push, diff)
         disp -= np.einsum("ij,ij->i", disp, n)[:, None] * n
         step = np.linalg.norm(disp, axis=1)
         disp *= (np.minimum(step, 0.5 * h) / np.maximum(step, 1e-12 * h))[:, None]
@@ -264,11 +273,17 @@ def point_hierarchy(vertices: np.ndarray, faces: np.ndarray, count: int, seed: i
         if len(pts):
             # only the candidates in the holes the held points leave can be added
             held = cKDTree(pts, balanced_tree=False, compact_nodes=False)
-            k = int(min(3, len(pts)))
-            d, j = held.query(cp, k=k, distance_upper_bound=r)
-            d, j = d.reshape(len(cp), k), np.minimum(j.reshape(len(cp), k), len(pts) - 1)
-            near = (d < r) & (np.einsum("ik,ijk->ij", fn[cf], fn[face[j]]) > -0.5)
-            free = ~near.any(axis=1)
+            d, j = held.query(cp, distance_upper_bound=r)
+            j = np.minimum(j, len(pts) - 1)
+            free = d >= r
+            # the nearest on the other side of a thin sheet: the next ones decide
+            other = np.flatnonzero(~free & (np.einsum("ij,ij->i", fn[cf], fn[face[j]]) <= -0.5))
+            if len(other):
+                k = int(min(4, len(pts)))
+                d, j = held.query(cp[other], k=k, distance_upper_bound=r)
+                d, j = d.reshape(len(other), k), np.minimum(j.reshape(len(other), k), len(pts) - 1)
+                near = (d < r) & (np.einsum("ik,ijk->ij", fn[cf[other]], fn[face[j]]) > -0.5)
+                free[other] = ~near.any(axis=1)
             cp, cf = cp[free], cf[free]
         sel = np.flatnonzero(_greedy_mis(len(cp), _conflicts(cp, fn[cf], r), rng.random(len(cp))))
         new, new_face = cp[sel], cf[sel]
