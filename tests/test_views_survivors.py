@@ -5,11 +5,13 @@ No GL; each test well under a second."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import trimesh
 
+from nprcli import views
 from nprcli.mesh import from_trimesh
-from nprcli.views import auto_azimuth, front_azimuth
+from nprcli.views import CANDIDATES, auto_azimuth, best_azimuth, front_azimuth, side_scores
 
 
 def _box_mesh():
@@ -69,3 +71,69 @@ def test_front_azimuth_follows_the_shapes_cue(axis, azimuth, label):
     az, why = front_azimuth(_Cued([axis, "head"]), "y", None)
     assert az == pytest.approx(azimuth) and 0.0 <= az < 360.0
     assert why == f"{label}, by its head"
+
+
+# best_azimuth: what it passes on, which sides are candidates, what it reports
+
+
+def _scores(area, surface):
+    """A stand-in for side_scores: these silhouette and surface areas, whatever the view."""
+    return lambda *args, **kw: np.column_stack([np.asarray(area, float), np.asarray(surface, float)])
+
+
+def test_best_azimuth_keeps_a_side_exactly_near_the_largest(monkeypatch):
+    """A side whose silhouette is exactly 25 % (:data:`NEAR`) under the largest is still a
+    candidate, and wins here on surface seen and preference."""
+    monkeypatch.setattr(views, "side_scores", _scores([1.0, 0.75], [0.1, 1.0]))
+    az, info = best_azimuth(None, None, None, "y", None, 20.0, azimuths=(180.0, 40.0))
+    assert az == 40.0 and info["silhouette_area"] == 0.75
+
+
+@pytest.mark.parametrize("largest", [0.5, 2.0])
+def test_best_azimuth_scores_relative_to_the_largest(monkeypatch, largest):
+    """The score is silhouette / the largest x surface / the largest x preference, to four
+    places, whatever the areas' scale (no floor under a small one)."""
+    from nprcli.views import preference
+
+    monkeypatch.setattr(views, "side_scores", _scores(np.array([1.0, 0.87654321]) * largest,
+                                                      np.array([0.1, 1.0]) * largest * 0.7))
+    az, info = best_azimuth(None, None, None, "y", None, 20.0, azimuths=(180.0, 40.0))
+    assert az == 40.0
+    assert info["score"] == round(0.87654321 * float(preference(np.array([40.0]))[0]), 4)
+
+
+def test_best_azimuth_prefers_around_the_convention_front_by_default(monkeypatch):
+    monkeypatch.setattr(views, "side_scores", _scores([1.0, 1.0, 1.0], [1.0, 1.0, 1.0]))
+    assert best_azimuth(None, None, None, "y", None, 20.0, azimuths=(0.0, 30.0, 40.0)) == \
+        best_azimuth(None, None, None, "y", None, 20.0, azimuths=(0.0, 30.0, 40.0), front_azimuth=0.0)
+
+
+def _part():
+    """An L of two boxes: no two sides alike."""
+    a = trimesh.creation.box(extents=(0.9, 0.3, 0.3))
+    b = trimesh.creation.box(extents=(0.3, 0.6, 0.3))
+    b.apply_translation((0.3, 0.45, 0.0))
+    return trimesh.util.concatenate([a, b])
+
+
+def test_best_azimuth_scores_the_normals_and_front_it_is_given():
+    """Given face normals are the ones the surface seen is measured with, and a set front
+    turns the model before the sides are scored."""
+    part = _part()
+    tilted = np.tile([0.0, 1.0, 0.0], (len(part.faces), 1))
+    for normals, front in ((None, "x"), (tilted, None), (tilted, "-x")):
+        az, info = best_azimuth(part.vertices, part.faces, normals, "y", front, 20.0)
+        k = CANDIDATES.index(az)
+        want = side_scores(part.vertices, part.faces, normals, "y", front, 20.0)
+        assert info["silhouette_area"] == round(float(want[k, 0]), 5)
+        assert info["visible_surface"] == round(float(want[k, 1]), 5)
+    assert best_azimuth(part.vertices, part.faces, tilted, "y", None, 20.0)[1] != \
+        best_azimuth(part.vertices, part.faces, None, "y", None, 20.0)[1]
+
+
+def test_best_azimuth_scores_only_the_azimuths_it_is_given():
+    part = _part()
+    az, info = best_azimuth(part.vertices, part.faces, None, "y", None, 20.0, azimuths=(0.0, 90.0))
+    assert az in (0.0, 90.0) and info["candidates"] == 2
+    want = side_scores(part.vertices, part.faces, None, "y", None, 20.0, [az])
+    assert info["silhouette_area"] == round(float(want[0, 0]), 5)
