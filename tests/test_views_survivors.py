@@ -11,7 +11,7 @@ import trimesh
 
 from nprcli import views
 from nprcli.mesh import from_trimesh
-from nprcli.views import CANDIDATES, auto_azimuth, best_azimuth, front_azimuth, side_scores
+from nprcli.views import CANDIDATES, auto_azimuth, best_azimuth, face_buffer, front_azimuth, side_scores
 
 
 def _box_mesh():
@@ -137,3 +137,63 @@ def test_best_azimuth_scores_only_the_azimuths_it_is_given():
     assert az in (0.0, 90.0) and info["candidates"] == 2
     want = side_scores(part.vertices, part.faces, None, "y", None, 20.0, [az])
     assert info["silhouette_area"] == round(float(want[0, 0]), 5)
+
+
+# face_buffer: a pixel is a triangle's when its centre is in the closed triangle
+
+
+def _exact_cover(corners, res):
+    """The pixels (row * res + column) whose centres lie in the closed triangle, in exact
+    arithmetic."""
+    from fractions import Fraction
+
+    p = [(Fraction(float(x)), Fraction(float(y))) for x, y in corners]
+    out = set()
+    for row in range(res):
+        for col in range(res):
+            c = (Fraction(2 * col + 1, 2), Fraction(2 * row + 1, 2))
+            s = [(b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+                 for a, b in ((p[0], p[1]), (p[1], p[2]), (p[2], p[0]))]
+            if all(v >= 0 for v in s) or all(v <= 0 for v in s):
+                out.add(row * res + col)
+    return out
+
+
+def _drawn(corners, res=12):
+    ids = face_buffer(np.asarray(corners, np.float64), np.zeros(3), np.array([[0, 1, 2]]), res)
+    assert set(np.unique(ids)) <= {-1, 0}
+    return set(np.flatnonzero(ids == 0).tolist())
+
+
+@pytest.mark.parametrize("corners", [
+    [(5.5, 2.5 + 1e-12), (2.0, 7.0), (9.0, 7.3)],      # lowest corner a hair above row 2's centre
+    [(5.5, 8.5 - 1e-12), (2.0, 3.0), (9.0, 3.4)],      # highest corner a hair below row 8's centre
+    [(5.5, 0.5 - 1e-12), (1.0, -3.0), (10.0, -2.5)],   # wholly below row 0's centre
+    [(4.0, 2.0), (3.0, 6.0), (3.0, 2.0)],              # a barycentric plane of slope exactly 1
+    [(4.1, 6.3), (1.2, 2.5), (8.7, 2.5)],              # a horizontal edge on row 2's centres
+    [(3.5, 1.2), (3.5, 8.7), (9.1, 5.3)],              # a vertical left edge on column 3's centres
+    [(8.5, 1.2), (8.5, 8.7), (2.1, 5.3)],              # a vertical right edge on column 8's centres
+])
+def test_face_buffer_covers_exactly_the_centres_in_the_triangle(corners):
+    """Corners a hair past a pixel's centre do not reach it; edges through centres take them."""
+    assert _drawn(corners) == _exact_cover(corners, 12)
+
+
+def test_face_buffer_draws_no_centre_outside_a_triangle_and_warns_of_nothing():
+    """A horizontal edge on a row of centres, where rounding puts the row just outside:
+    the row may lose its edge pixels, never gain pixels past the triangle's end."""
+    import warnings
+
+    corners = [(0.4, 4.5), (8.76, 4.5), (2.108, 1.334)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        drawn = _drawn(corners)
+    exact = _exact_cover(corners, 12)
+    assert drawn <= exact and len(drawn) >= len(exact) - 9
+
+
+def test_face_buffer_draws_no_triangle_of_next_to_no_area():
+    """A triangle whose doubled area is 1e-12 pixels squared, along a row of centres."""
+    height = 2.0 ** -40
+    corners = [(1e-12 / height, 0.5), (0.0, 0.5 + height), (0.0, 0.5)]
+    assert _drawn(corners) == set()
