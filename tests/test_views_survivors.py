@@ -39,6 +39,15 @@ def test_auto_azimuth_keeps_a_set_front():
     assert info["front"] == "+X, as set"
 
 
+def test_auto_azimuth_scores_the_model_turned_to_a_set_front():
+    """With a front set, the side is chosen with the model turned to it: the choice and
+    scores are best_azimuth's for that front."""
+    m = _box_mesh()
+    az, info = auto_azimuth(m, "y", "x", 20.0)
+    want, scores = best_azimuth(m.vertices, m.r_indices, None, "y", "x", 20.0, vertex_of=m.r_vertex)
+    assert (az, {k: v for k, v in info.items() if k != "front"}) == (want, scores)
+
+
 # front_azimuth: the front the shape shows, in the orbit's azimuths
 
 
