@@ -6,6 +6,7 @@ resolution and the framing cache.  No rendering."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -156,6 +157,32 @@ def test_look_at_straight_along_up_uses_the_side_given():
         assert ndc(m, np.zeros(3))[2] == pytest.approx(-3.0)
 
 
+def test_look_at_straight_along_another_up_axis_still_makes_a_frame():
+    """Looking along an ``up`` other than +y, with no side given: some right axis across
+    the view, the frame orthonormal and looking at the target."""
+    for up in ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]):
+        up = np.array(up)
+        for e in (2.0 * up, -2.0 * up):
+            m = look_at(e, np.zeros(3), up)
+            assert np.all(np.isfinite(m)) and np.allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3))
+            assert np.linalg.det(m[:3, :3]) == pytest.approx(1.0)
+            assert ndc(m, np.zeros(3)) == pytest.approx([0, 0, -2.0])
+
+
+def test_a_view_from_straight_above_or_below_turns_with_its_azimuth():
+    """At elevation +-90 the camera keeps the right axis of the views just below the pole
+    (orbit_side), so a turn seen from the pole still turns."""
+    for az in (0.0, 90.0, 200.0):
+        for el in (90.0, -90.0):
+            cam = Camera(azimuth=az, elevation=el, distance=3.0)
+            v = cam.view_matrix()
+            assert v[0, :3] == pytest.approx(orbit_side(az), abs=1e-12)
+            assert np.allclose(v[:3, :3] @ v[:3, :3].T, np.eye(3))
+            assert ndc(v, [0, 0, 0]) == pytest.approx([0, 0, -3.0])
+            near = Camera(azimuth=az, elevation=math.copysign(89.999, el), distance=3.0).view_matrix()
+            assert v[:3, :3] == pytest.approx(near[:3, :3], abs=1e-4)
+
+
 def test_the_side_is_the_same_at_every_elevation():
     for az in (0.0, 35.0, 90.0, 200.0):
         side = orbit_side(az)
@@ -295,6 +322,28 @@ def test_camera_matrices_agree_with_the_render_matrices(projection):
         assert np.linalg.norm(eye - center) == pytest.approx(3.2 * scale)
 
 
+def test_camera_matrices_default_to_the_normalised_frame():
+    """Without a centre and scale the file's coordinates are npr's normalised ones."""
+    cam = Camera(azimuth=40, elevation=10, distance=3.5, width=120, height=90)
+    m = camera_matrices(cam)
+    assert m == camera_matrices(cam, (0.0, 0.0, 0.0), 1.0)
+    assert np.linalg.norm(m["position"]) == pytest.approx(3.5)
+    assert np.asarray(m["gl_world_to_camera"]) == pytest.approx(cam.view_matrix() @ cam.model_matrix())
+
+
+def test_k_is_the_intrinsic_matrix_as_opencv_applies_it():
+    """K's last row is (0, 0, 1): ``K @ (x, y, z)`` divided by its third element is the
+    pixel, as cv2.projectPoints computes it."""
+    cam = Camera(azimuth=25, elevation=30, width=160, height=100, distance=3.2, shift=(0.05, -0.1))
+    m = camera_matrices(cam, (1.0, 2.0, 3.0), 2.0)
+    k, w2c = np.asarray(m["K"]), np.asarray(m["world_to_camera"])
+    assert k[2].tolist() == [0.0, 0.0, 1.0] and k[0, 1] == 0.0 and k[1, 0] == 0.0
+    pts = np.array([1.0, 2.0, 3.0]) + np.random.default_rng(4).uniform(-1, 1, size=(10, 3))
+    for p, (u, v, _) in zip(pts, project_points(m, pts)):
+        q = k @ (w2c @ np.append(p, 1.0))[:3]
+        assert q[:2] / q[2] == pytest.approx([u, v], abs=1e-9)
+
+
 # ------------------------------------------------------------------------- the fit
 
 def test_smallest_fitting_finds_the_root_of_a_decreasing_function():
@@ -314,6 +363,66 @@ def test_smallest_fitting_finds_the_root_of_a_decreasing_function():
     assert got == pytest.approx(2.0, rel=1e-11)
 
 
+def counted(g):
+    """``g`` and the list of the points it was evaluated at."""
+    seen = []
+
+    def f(d):
+        seen.append(d)
+        return g(d)
+    return f, seen
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])
+@pytest.mark.parametrize("r", [1e-3, 1.0, 1e4])
+def test_smallest_fitting_converges_in_fewer_steps_than_bisection(r, scale):
+    """Convex and concave decreasing functions, roots from 1e-3 to 1e4, any scale of g:
+    the root to 1e-12 of d in fewer evaluations than bisection's 40 (two of them have
+    roots no float hits exactly, so only the tolerance ends the search)."""
+    shapes = ((lambda d: r / d - 1.0, r), (lambda d: (r / d) ** 3 - 1.0, r), (lambda d: 1.0 - (d / r) ** 2, r),
+              (lambda d: 2.0 - (d / r) ** 2, r * math.sqrt(2.0)), (lambda d: 3.0 - math.exp(d / r), r * math.log(3.0)),
+              (lambda d: 2.0 - math.sqrt(4.0 * d / r), r))
+    for shape, root in shapes:
+        g = lambda d, shape=shape: scale * shape(d)                            # noqa: E731
+        f, seen = counted(g)
+        lo, hi = r / 4.0, r * 5.0
+        got = _smallest_fitting(f, lo, g(lo), hi, g(hi))
+        assert got == pytest.approx(root, rel=1e-11) and g(got) <= 0
+        assert len(seen) < 40
+
+
+def test_smallest_fitting_returns_an_exact_answer_as_it_is():
+    """Where g is exactly 0 (at lo, or where a step lands) that d is the smallest that fits."""
+    f, seen = counted(lambda d: 2.0 - d)
+    assert _smallest_fitting(f, 2.0, 0.0, 8.0, -6.0) == 2.0 and seen == []
+    f, seen = counted(lambda d: 5.0 - d)
+    assert _smallest_fitting(f, 0.5, 4.5, 64.0, -59.0) == 5.0 and seen == [5.0]
+
+
+@pytest.mark.parametrize("g,lo,hi", [(lambda d: 3.0 / d - 1.0, 0.1, 1000.0),
+                                     (lambda d: (1005.0 / d) ** 3 - 1.0, 1000.0, 1010.0),
+                                     (lambda d: 1.0 - (d / 2.0) ** 2, 1.0, 50.0)])
+def test_narrowed_is_called_each_time_the_bracket_has_shrunk_100_fold(g, lo, hi):
+    """Replaying the steps: ``narrowed(lo, hi)`` comes exactly when the bracket has become
+    narrower than a hundredth of what it was at the last call (or at the start)."""
+    events = []
+
+    def f(d):
+        v = g(d)
+        events.append(("g", d, v))
+        return v
+    _smallest_fitting(f, lo, g(lo), hi, g(hi), lambda a, b: events.append(("narrowed", a, b)))
+    a, b, width, calls = lo, hi, hi - lo, 0
+    for kind, x, y in events:
+        if kind == "narrowed":
+            assert (x, y) == (a, b) and b - a < 0.01 * width
+            width, calls = b - a, calls + 1
+        else:
+            assert not b - a < 0.01 * width                                     # a call was due first
+            a, b = (x, b) if y > 0 else (a, x)
+    assert calls >= 1
+
+
 def test_outermost_candidates_keep_every_extreme_in_the_bracket():
     rng = np.random.default_rng(7)
     cam = Camera(azimuth=20, elevation=15, fov=35)
@@ -325,6 +434,40 @@ def test_outermost_candidates_keep_every_extreme_in_the_bracket():
     assert kept.shape[0] == 3 and 0 < kept.shape[1] < suw.shape[1] * suw.shape[2] // 20
     for d in np.linspace(lo, hi, 7):
         assert _extents(cam, kept, d) == pytest.approx(_extents(cam, suw.reshape(3, -1), d), abs=0, rel=0)
+
+
+def test_outermost_candidates_near_the_points():
+    """A bracket just in front of the nearest points (closer than a unit to them): still
+    every extreme kept."""
+    rng = np.random.default_rng(8)
+    cam = Camera(azimuth=20, elevation=15, fov=35)
+    pts = rng.normal(size=(3000, 3))
+    pts /= np.linalg.norm(pts, axis=1).max()
+    suw = _projected(cam, pts, [0.0, 60.0])
+    nearest = float(suw[2].max())
+    for lo, hi in ((nearest + 0.01, nearest + 0.05), (nearest + 0.05, nearest + 0.5), (nearest + 0.2, nearest + 3)):
+        kept = _outermost_candidates(suw, lo, hi)
+        for d in np.linspace(lo, hi, 9):
+            assert _extents(cam, kept, d) == pytest.approx(_extents(cam, suw.reshape(3, -1), d), abs=0, rel=0)
+
+
+def test_outermost_candidates_keep_an_extreme_on_the_axis_and_drop_the_middle():
+    """A silhouette on one side of the view axis, its outermost point on the axis (x = 0 at
+    every distance) is kept; the point nearest the eye, in the middle of the view, can never
+    be outermost and is dropped."""
+    cam = Camera(fov=35)
+    for sign in (1.0, -1.0):
+        #                 on the axis  left  top   bottom
+        suw = np.array([[0.0, -1.0, -0.5, -0.5],
+                        [0.1, 0.0, 1.0, -1.0],
+                        [0.0, 0.0, 0.0, 0.0]])[:, None, :] * np.array([sign, 1.0, 1.0])[:, None, None]
+        kept = _outermost_candidates(suw, 2.0, 3.0)
+        for d in (2.0, 2.5, 3.0):
+            assert _extents(cam, kept, d) == _extents(cam, suw.reshape(3, -1), d)
+    suw = np.array([[1.0, -1.0, 0.0, 0.0, 0.0],
+                    [0.0, 0.0, 1.0, -1.0, 0.0],
+                    [0.0, 0.0, 0.0, 0.0, 0.9]])[:, None, :]
+    assert _outermost_candidates(suw, 1.5, 3.0).tolist() == suw[:, 0, :4].tolist()
 
 
 @pytest.mark.parametrize("projection", ["perspective", "orthographic"])
@@ -358,6 +501,71 @@ def test_a_point_cloud_farther_than_the_sphere_fit_still_fits():
     p = got.projection_matrix() @ got.view_matrix()
     q = np.array([ndc(p, x) for x in pts])
     assert np.abs(q[:, :2]).max() == pytest.approx(1.0, rel=1e-6)
+
+
+def framing(cam, pts):
+    """NDC (x0, x1, y0, y1) box of ``pts`` (the normalised model frame) under ``cam``."""
+    p = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+    q = np.array([ndc(p, x) for x in pts])
+    return q[:, 0].min(), q[:, 0].max(), q[:, 1].min(), q[:, 1].max()
+
+
+@pytest.mark.parametrize("projection", ["perspective", "orthographic"])
+def test_points_on_the_view_axis_get_a_finite_fit(projection):
+    """A silhouette of no size (points along the view axis: a needle seen end on) still
+    gives a finite camera, not a division by zero."""
+    pts = np.array([[0.0, 0.0, z] for z in (-0.8, -0.2, 0.4)])
+    got = fit_camera(Camera(azimuth=0, elevation=0, projection=projection), pts)
+    assert all(math.isfinite(v) for v in (got.distance, *got.shift))
+    assert got.half_height is None or 0 < got.half_height < 1e-3
+    assert got.distance > 0.4
+
+
+def test_a_margin_past_half_the_frame():
+    """margin 0.7: the silhouette's box spans 0.3 of the frame along its tighter axis."""
+    rng = np.random.default_rng(12)
+    pts = rng.normal(size=(200, 3)) * (0.5, 0.3, 0.4)
+    pts /= np.linalg.norm(pts, axis=1).max()
+    for margin in (0.7, 0.95):
+        got = fit_camera(Camera(azimuth=10, elevation=20, margin=margin, width=90, height=60), pts)
+        x0, x1, y0, y1 = framing(got, pts)
+        assert max(x1 - x0, y1 - y0) == pytest.approx(2 * (1 - margin), rel=1e-6)
+
+
+def test_points_beyond_the_unit_sphere_are_framed_too():
+    """Points outside the unit sphere (where the sphere's distance does not hold them):
+    the fit grows its bracket until they fit."""
+    rng = np.random.default_rng(13)
+    pts = rng.normal(size=(200, 3))
+    pts *= 3.0 / np.linalg.norm(pts, axis=1).max()
+    for azimuths in (None, (0.0, 120.0, 240.0)):
+        cam = Camera(azimuth=0, elevation=15, margin=0.1)
+        got = fit_camera(cam, pts, azimuths)
+        assert got.distance > cam._fit()[0]
+        for az in azimuths or (0.0,):
+            x0, x1, y0, y1 = framing(replace(got, azimuth=az), pts)
+            assert max(x1 - x0, y1 - y0) <= 2 * 0.9 * (1 + 1e-9)
+        if azimuths is None:
+            assert max(x1 - x0, y1 - y0) == pytest.approx(2 * 0.9, rel=1e-6)
+
+
+def test_points_all_behind_the_centre_are_framed():
+    """A shape entirely on the far side of the model's centre (every point farther from the
+    eye than the centre): framed with the margin like any other."""
+    rng = np.random.default_rng(14)
+    pts = rng.normal(size=(200, 3)) * 0.15 + (0.1, 0.0, -0.6)
+    cam = Camera(azimuth=0, elevation=0, margin=0.1)
+    got = fit_camera(cam, pts)
+    x0, x1, y0, y1 = framing(got, pts)
+    assert max(x1 - x0, y1 - y0) == pytest.approx(2 * 0.9, rel=1e-6)
+
+
+def test_the_eye_stays_in_front_of_a_point_aimed_at_it():
+    """A needle pointing at the eye never fills the frame: the eye stops just in front of
+    its tip, never inside or behind it."""
+    pts = np.array([[0.0, 0.0, 0.9], [0.01, 0.01, -0.9], [-0.01, -0.01, -0.9], [0.01, -0.01, -0.9]])
+    got = fit_camera(Camera(azimuth=0, elevation=0), pts)
+    assert 0.9 < got.distance < 0.91
 
 
 def test_a_turn_fit_frames_every_view():
@@ -412,6 +620,38 @@ def test_framed_fits_the_mesh_once_per_view():
     assert wide.distance != a.distance
     other = framed(Camera(azimuth=30, width=64, height=64, margin=0.3), mesh)
     assert other.distance > a.distance
+
+
+def test_framed_fits_a_turn_once_for_all_its_azimuths():
+    from nprcli.mesh import from_trimesh
+
+    mesh = from_trimesh(trimesh.creation.box(extents=(1.0, 0.4, 0.2)))
+    for az in (0.0, 35.0, 200.0):
+        framed(Camera(azimuth=az, width=64, height=64), mesh, "turn")
+    assert len(mesh._cache["views"]) == 1
+
+
+def test_framing_one_view_does_not_wait_for_the_hull():
+    """While the mesh's convex hull is still being built, one view frames its vertices (the
+    same extremes) instead of waiting; a turn waits for the hull."""
+    import threading
+
+    from nprcli.beside import Building
+    from nprcli.mesh import from_trimesh
+
+    mesh = from_trimesh(trimesh.creation.icosphere(subdivisions=2))
+    hull = mesh.hull_points()
+    go = threading.Event()
+    mesh._cache[("hull",)] = building = Building(lambda: (go.wait(10), hull)[1])
+    try:
+        cam = Camera(azimuth=30, width=64, height=64)
+        got = framed(cam, mesh)
+        assert mesh._cache[("hull",)] is building and not go.is_set()
+        assert got.distance == fit_camera(cam, mesh.vertices).distance
+    finally:
+        go.set()
+    assert framed(cam, mesh, "turn").distance == fit_camera(cam, hull, TURN).distance
+    assert mesh._cache[("hull",)] is not building
 
 
 def test_turntable_azimuths():
