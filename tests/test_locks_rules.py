@@ -152,6 +152,18 @@ def test_a_folder_inside_a_tree_in_use_is_refused(tmp_path):
             pass                                                    # another name: not checked
 
 
+def test_a_folder_inside_a_registered_tree_is_refused_without_its_lock_file(tmp_path):
+    """The registry of trees in use catches a folder inside a tree whose lock file the walk
+    up cannot see (removed under it, or unreadable)."""
+    with FolderLock(tmp_path / "root", purpose="npr batch", tree=True):
+        os.unlink(tmp_path / "root" / LOCK_NAME)
+        inner = tmp_path / "root" / "x"
+        for tree in (False, True):
+            with pytest.raises(OutputError) as e:
+                FolderLock(inner, tree=tree).acquire()
+            assert e.value.what.startswith(f"output folder {inner} lies inside {tmp_path / 'root'}, which ")
+
+
 def test_a_folder_inside_a_plain_lock_is_free(tmp_path):
     with FolderLock(tmp_path / "root", purpose="npr render"):
         with FolderLock(tmp_path / "root" / "x", tree=True):
@@ -235,6 +247,26 @@ def test_the_registry_is_private(tmp_path, monkeypatch):
     assert locks._registry() is None
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "none" / "deeper"))   # cannot be made
     assert locks._registry() is None
+
+
+def test_the_registry_falls_back_past_a_runtime_folder_it_cannot_make(tmp_path, monkeypatch):
+    """An XDG_RUNTIME_DIR where no folder can be made: the temporary folder's; one that
+    others may pass through but not write to is still private."""
+    monkeypatch.setattr(locks.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "none" / "deeper"))
+    fallback = tmp_path / "tmp" / f"npr-locks-{os.getuid()}"
+    assert locks._registry() == fallback
+    os.chmod(fallback, 0o711)
+    assert locks._registry() == fallback
+
+
+def test_entering_a_held_lock_keeps_it(tmp_path):
+    lock = FolderLock(tmp_path / "o").acquire()
+    fd = lock.fd
+    with lock as same:
+        assert same is lock and lock.fd == fd
+    assert lock.fd is None
 
 
 def test_holder_text(tmp_path):
