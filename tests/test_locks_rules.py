@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -212,6 +213,33 @@ def test_registered_trees_forgets_entries_no_one_holds(tmp_path):
         os.close(held)
         os.close(empty_held)
     assert registered_trees(tmp_path / "missing") == []
+
+
+def test_registered_trees_reads_past_its_skip_and_what_is_no_entry(tmp_path):
+    """Every held entry but ``skip`` is listed, whatever sorts before it: the skipped one,
+    a folder or a link in the registry (not entries), an entry that is not UTF-8."""
+    reg = tmp_path / "reg"
+    reg.mkdir()
+    (reg / "0-folder").mkdir()
+    os.symlink(tmp_path / "elsewhere", reg / "1-link")
+    fds = [_hold(reg / name) for name in ("2-own", "3-bytes", "4-other")]
+    os.pwrite(fds[0], str(tmp_path / "own").encode(), 0)
+    os.pwrite(fds[1], b"/tree-\xff", 0)
+    os.pwrite(fds[2], str(tmp_path / "other").encode(), 0)
+    try:
+        assert registered_trees(reg, skip="2-own") == [Path("/tree-\ufffd"), tmp_path / "other"]
+    finally:
+        for fd in fds:
+            os.close(fd)
+
+
+def test_a_lock_by_default_refuses_at_once_naming_npr(tmp_path):
+    with FolderLock(tmp_path):
+        assert _note(tmp_path)["purpose"] == "npr"
+        start = time.monotonic()
+        with pytest.raises(OutputError):
+            FolderLock(tmp_path).acquire()
+        assert time.monotonic() - start < 0.5
 
 
 def test_shards_of_another_count_are_those_held(tmp_path):
