@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -152,6 +153,18 @@ def test_a_folder_inside_a_tree_in_use_is_refused(tmp_path):
             pass                                                    # another name: not checked
 
 
+def test_a_folder_inside_a_registered_tree_is_refused_without_its_lock_file(tmp_path):
+    """The registry of trees in use catches a folder inside a tree whose lock file the walk
+    up cannot see (removed under it, or unreadable)."""
+    with FolderLock(tmp_path / "root", purpose="npr batch", tree=True):
+        os.unlink(tmp_path / "root" / LOCK_NAME)
+        inner = tmp_path / "root" / "x"
+        for tree in (False, True):
+            with pytest.raises(OutputError) as e:
+                FolderLock(inner, tree=tree).acquire()
+            assert e.value.what.startswith(f"output folder {inner} lies inside {tmp_path / 'root'}, which ")
+
+
 def test_a_folder_inside_a_plain_lock_is_free(tmp_path):
     with FolderLock(tmp_path / "root", purpose="npr render"):
         with FolderLock(tmp_path / "root" / "x", tree=True):
@@ -202,6 +215,33 @@ def test_registered_trees_forgets_entries_no_one_holds(tmp_path):
     assert registered_trees(tmp_path / "missing") == []
 
 
+def test_registered_trees_reads_past_its_skip_and_what_is_no_entry(tmp_path):
+    """Every held entry but ``skip`` is listed, whatever sorts before it: the skipped one,
+    a folder or a link in the registry (not entries), an entry that is not UTF-8."""
+    reg = tmp_path / "reg"
+    reg.mkdir()
+    (reg / "0-folder").mkdir()
+    os.symlink(tmp_path / "elsewhere", reg / "1-link")
+    fds = [_hold(reg / name) for name in ("2-own", "3-bytes", "4-other")]
+    os.pwrite(fds[0], str(tmp_path / "own").encode(), 0)
+    os.pwrite(fds[1], b"/tree-\xff", 0)
+    os.pwrite(fds[2], str(tmp_path / "other").encode(), 0)
+    try:
+        assert registered_trees(reg, skip="2-own") == [Path("/tree-\ufffd"), tmp_path / "other"]
+    finally:
+        for fd in fds:
+            os.close(fd)
+
+
+def test_a_lock_by_default_refuses_at_once_naming_npr(tmp_path):
+    with FolderLock(tmp_path):
+        assert _note(tmp_path)["purpose"] == "npr"
+        start = time.monotonic()
+        with pytest.raises(OutputError):
+            FolderLock(tmp_path).acquire()
+        assert time.monotonic() - start < 0.5
+
+
 def test_shards_of_another_count_are_those_held(tmp_path):
     held = [_hold(tmp_path / f"{LOCK_NAME}.shard-{k}") for k in ("1-of-2", "2-of-3", "1-of-3")]
     (tmp_path / f"{LOCK_NAME}.shard-3-of-4").write_text("")      # a killed shard's: not held
@@ -235,6 +275,26 @@ def test_the_registry_is_private(tmp_path, monkeypatch):
     assert locks._registry() is None
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "none" / "deeper"))   # cannot be made
     assert locks._registry() is None
+
+
+def test_the_registry_falls_back_past_a_runtime_folder_it_cannot_make(tmp_path, monkeypatch):
+    """An XDG_RUNTIME_DIR where no folder can be made: the temporary folder's; one that
+    others may pass through but not write to is still private."""
+    monkeypatch.setattr(locks.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "none" / "deeper"))
+    fallback = tmp_path / "tmp" / f"npr-locks-{os.getuid()}"
+    assert locks._registry() == fallback
+    os.chmod(fallback, 0o711)
+    assert locks._registry() == fallback
+
+
+def test_entering_a_held_lock_keeps_it(tmp_path):
+    lock = FolderLock(tmp_path / "o").acquire()
+    fd = lock.fd
+    with lock as same:
+        assert same is lock and lock.fd == fd
+    assert lock.fd is None
 
 
 def test_holder_text(tmp_path):
