@@ -1,0 +1,48 @@
+"""The output-folder lock (nprcli.locks, docs/security.md) against files that change under
+it: a link planted at the lock file's name between two of its opens."""
+
+from __future__ import annotations
+
+import errno
+import os
+
+import pytest
+
+from nprcli import locks
+from nprcli.errors import OutputError
+from nprcli.locks import LOCK_NAME, FolderLock
+
+
+@pytest.fixture(autouse=True)
+def _own_registry(tmp_path, monkeypatch):
+    """Each test its own registry of trees in use."""
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "run"))
+    (tmp_path / "run").mkdir(mode=0o700)
+
+
+@pytest.fixture
+def no_flock(monkeypatch):
+    """A filesystem without flock: every flock fails with ENOLCK."""
+    def flock(fd, op):
+        raise OSError(errno.ENOLCK, "No locks available")
+    monkeypatch.setattr(locks.fcntl, "flock", flock)
+
+
+def test_without_flock_a_link_planted_at_the_pid_file_is_refused_by_name(tmp_path, no_flock, monkeypatch):
+    """The pid file's create finds a link another user planted after the lock file's first
+    open: the run is refused naming the lock file and the link, and the file the link points
+    to is neither followed nor written."""
+    target = tmp_path / "target"
+    target.write_text("keep")
+    path = tmp_path / LOCK_NAME
+    real_open = os.open
+
+    def planting(p, flags, *mode):
+        if flags & os.O_EXCL and not flags & getattr(os, "O_CLOEXEC", 0) and not os.path.lexists(path):
+            os.symlink(target, path)                # lands between acquire's open and the create
+        return real_open(p, flags, *mode)
+    monkeypatch.setattr(locks.os, "open", planting)
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path).acquire()
+    assert e.value.what == f"lock file {path} is a symbolic link, not a file npr made"
+    assert target.read_text() == "keep" and os.path.islink(path)
