@@ -46,3 +46,38 @@ def test_without_flock_a_link_planted_at_the_pid_file_is_refused_by_name(tmp_pat
         FolderLock(tmp_path).acquire()
     assert e.value.what == f"lock file {path} is a symbolic link, not a file npr made"
     assert target.read_text() == "keep" and os.path.islink(path)
+
+
+def _entry(root):
+    import hashlib
+
+    return hashlib.sha256(str(root.resolve()).encode()).hexdigest()[:32]
+
+
+@pytest.mark.parametrize("replaced", [False, True])
+def test_a_registry_entry_removed_between_its_open_and_its_check_is_opened_again(tmp_path, monkeypatch, replaced):
+    """Another run removes the entry as stale (and a third may make it afresh) between this
+    run's open and its look at the name: the file this run opened is no longer the entry,
+    so it opens the name again and registers there, where later runs look."""
+    reg = locks._registry()
+    root = tmp_path / "root"
+    root.mkdir()
+    entry = reg / _entry(root)
+    real_lstat = os.lstat
+    raced = []
+
+    def racing(p, *a, **k):
+        if os.fspath(p) == os.fspath(entry) and not raced:
+            raced.append(p)
+            os.unlink(entry)
+            if replaced:
+                entry.write_bytes(b"")
+        return real_lstat(p, *a, **k)
+    monkeypatch.setattr(locks.os, "lstat", racing)
+    with FolderLock(root, tree=True) as lock:
+        assert raced and lock._entry is not None and lock._entry[1] == entry
+        assert locks.registered_trees(reg) == [root.resolve()]
+        with pytest.raises(OutputError):
+            FolderLock(root / "x").acquire()
+        monkeypatch.setattr(locks.os, "lstat", real_lstat)
+    assert os.listdir(reg) == []
