@@ -81,3 +81,25 @@ def test_a_registry_entry_removed_between_its_open_and_its_check_is_opened_again
             FolderLock(root / "x").acquire()
         monkeypatch.setattr(locks.os, "lstat", real_lstat)
     assert os.listdir(reg) == []
+
+
+def test_a_folder_inside_a_tree_whose_lock_file_was_removed_is_still_refused(tmp_path):
+    """Someone removes a running tree's ``.npr-lock`` by hand: the folders inside it are no
+    longer seen through the lock file, but the registry still names the tree."""
+    root = (tmp_path / "root").resolve()
+    inner = root / "x"
+    with FolderLock(root, purpose="npr batch", tree=True):
+        os.unlink(root / LOCK_NAME)
+        with pytest.raises(OutputError) as e:
+            FolderLock(inner).acquire()
+        assert e.value.what == f"output folder {inner} lies inside {root}, which another process is writing"
+        assert e.value.where == str(root / LOCK_NAME)
+        assert not (inner / LOCK_NAME).exists()
+
+
+def test_a_lock_already_acquired_is_entered_without_locking_again(tmp_path):
+    lock = FolderLock(tmp_path).acquire()
+    fd = lock.fd
+    with lock as entered:                       # not a second flock of its own folder
+        assert entered is lock and lock.fd == fd
+    assert lock.fd is None and not (tmp_path / LOCK_NAME).exists()
