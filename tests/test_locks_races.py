@@ -103,3 +103,15 @@ def test_a_lock_already_acquired_is_entered_without_locking_again(tmp_path):
     with lock as entered:                       # not a second flock of its own folder
         assert entered is lock and lock.fd == fd
     assert lock.fd is None and not (tmp_path / LOCK_NAME).exists()
+
+
+def test_the_registry_falls_back_to_the_temporary_folder_and_takes_a_folder_only_others_can_read(
+        tmp_path, monkeypatch):
+    monkeypatch.setattr(locks.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    run = tmp_path / "run" / "npr-locks"
+    assert locks._registry() == run
+    os.chmod(run, 0o755)                        # readable and searchable by others, writable by no one else
+    assert locks._registry() == run
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "none" / "deeper"))   # cannot be made: the next
+    assert locks._registry() == tmp_path / "tmp" / f"npr-locks-{os.getuid()}"
