@@ -115,3 +115,31 @@ def test_the_registry_falls_back_to_the_temporary_folder_and_takes_a_folder_only
     assert locks._registry() == run
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "none" / "deeper"))   # cannot be made: the next
     assert locks._registry() == tmp_path / "tmp" / f"npr-locks-{os.getuid()}"
+
+
+def _hold(path):
+    """An open file holding a flock on ``path`` (as another run would)."""
+    import fcntl
+
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    return fd
+
+
+def test_registered_trees_skips_only_the_entry_named_and_reads_any_bytes(tmp_path):
+    """The run's own entry is passed over, not the ones after it, and so is a name that is
+    no regular file; an entry that is not UTF-8 (another program's, or damaged) is read with
+    replacement characters, not an error."""
+    reg = tmp_path / "reg"
+    reg.mkdir()
+    (reg / "0").mkdir()                         # sorted first: not an entry, the rest still read
+    held = [_hold(reg / name) for name in ("a", "b", "c")]
+    os.pwrite(held[0], b"/a", 0)
+    os.pwrite(held[1], b"/b", 0)
+    os.pwrite(held[2], b"/c\xff", 0)
+    try:
+        assert locks.registered_trees(reg, skip="a") == [locks.Path("/b"), locks.Path("/c\ufffd")]
+        assert locks.registered_trees(reg, skip="b") == [locks.Path("/a"), locks.Path("/c\ufffd")]
+    finally:
+        for fd in held:
+            os.close(fd)
