@@ -143,3 +143,29 @@ def test_registered_trees_skips_only_the_entry_named_and_reads_any_bytes(tmp_pat
     finally:
         for fd in held:
             os.close(fd)
+
+
+def test_a_lock_file_removed_as_it_is_locked_is_made_afresh(tmp_path, monkeypatch):
+    """The holder lets go and removes the file just as this run's flock lands on it: this
+    run locks the file now at the name, so a third run is refused, not given another file."""
+    real = locks.fcntl.flock
+    removed = []
+
+    def flock(fd, op):
+        real(fd, op)
+        if not removed and op & locks.fcntl.LOCK_EX:
+            removed.append(fd)
+            os.unlink(tmp_path / LOCK_NAME)
+    monkeypatch.setattr(locks.fcntl, "flock", flock)
+    with FolderLock(tmp_path) as lock:
+        assert removed and lock._same(lock.fd)
+        monkeypatch.setattr(locks.fcntl, "flock", real)
+        with pytest.raises(OutputError):
+            FolderLock(tmp_path).acquire()
+
+
+def test_the_default_purpose_is_npr(tmp_path):
+    import json
+
+    with FolderLock(tmp_path):
+        assert json.loads((tmp_path / LOCK_NAME).read_text())["purpose"] == "npr"
