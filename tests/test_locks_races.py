@@ -169,3 +169,16 @@ def test_the_default_purpose_is_npr(tmp_path):
 
     with FolderLock(tmp_path):
         assert json.loads((tmp_path / LOCK_NAME).read_text())["purpose"] == "npr"
+
+
+def test_refusals_name_the_folder_and_the_lock_file(tmp_path):
+    (tmp_path / "file").write_text("")
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path / "file" / "out").acquire()
+    assert e.value.what.startswith(f"cannot create the output folder {tmp_path / 'file' / 'out'} (")
+    (tmp_path / "target").write_text("keep")
+    os.symlink(tmp_path / "target", tmp_path / LOCK_NAME)
+    with pytest.raises(OutputError) as e:
+        FolderLock(tmp_path).acquire()
+    assert e.value.what == f"lock file {tmp_path / LOCK_NAME} is a symbolic link, not a file npr made"
+    assert (tmp_path / "target").read_text() == "keep"
