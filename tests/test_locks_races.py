@@ -182,3 +182,14 @@ def test_refusals_name_the_folder_and_the_lock_file(tmp_path):
         FolderLock(tmp_path).acquire()
     assert e.value.what == f"lock file {tmp_path / LOCK_NAME} is a symbolic link, not a file npr made"
     assert (tmp_path / "target").read_text() == "keep"
+
+
+def test_a_busy_lock_is_retried_often(tmp_path):
+    import threading
+    import time
+
+    first = FolderLock(tmp_path).acquire()
+    threading.Timer(0.2, first.release).start()
+    t0 = time.monotonic()
+    with FolderLock(tmp_path, wait=5.0):
+        assert time.monotonic() - t0 < 0.9                      # not once a second
