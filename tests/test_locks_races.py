@@ -193,3 +193,13 @@ def test_a_busy_lock_is_retried_often(tmp_path):
     t0 = time.monotonic()
     with FolderLock(tmp_path, wait=5.0):
         assert time.monotonic() - t0 < 0.9                      # not once a second
+
+
+def test_a_busy_lock_is_refused_at_once_by_default(tmp_path):
+    import time
+
+    with FolderLock(tmp_path):
+        t0 = time.monotonic()
+        with pytest.raises(OutputError):
+            FolderLock(tmp_path).acquire()
+        assert time.monotonic() - t0 < 0.5                      # no wait unless asked for
