@@ -412,10 +412,14 @@ def test_svg_and_png_get_the_usual_permissions(tmp_path, engine):
     assert b"<svg" in (tmp_path / "l.svg").read_bytes()[:200]
 
 
-def test_turntable_takes_the_output_folder_lock(tmp_path, engine):
+def test_turntable_takes_the_output_folder_lock(tmp_path, engine, monkeypatch):
     """`npr turntable` locks its frames' folder as `render` and `batch` do: one held by
-    another run is refused (after a short wait), nothing written; free again, it renders."""
+    another run is refused (after a short wait, 2 s, cut short here), nothing written;
+    free again, it renders."""
     from nprcli.locks import LOCK_NAME, FolderLock
+
+    init = FolderLock.__init__
+    monkeypatch.setattr(FolderLock, "__init__", lambda self, *a, **k: init(self, *a, **{**k, "wait": 0.1}))
 
     out = tmp_path / "spin"
     args = ["turntable", "--style", "toon", *TINY, "-n", "2", "-o", str(out), "-q"]

@@ -109,6 +109,7 @@ def test_no_paint_crosses_from_one_part_to_the_other(mode, preset, engine):
     assert blue[left].sum() == 0 and red[right].sum() == 0, (blue[left].sum(), red[right].sum())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", [None, "expressionist", "pointillist"])
 def test_turntable_frames_hold_still(sphere, preset, engine):
     """Frames 3 degrees apart, of a turn and as single views at successive azimuths:
@@ -197,6 +198,7 @@ def test_pointillist_dots_are_distinct_colours_and_the_form_reads(engine):
     assert noisy < 0.75 * contrast, (noisy, contrast)
 
 
+@pytest.mark.slow
 def test_a_scan_turntable_holds_still_at_a_large_size(engine):
     """A noisy surface (a sphere whose vertices a scanner misplaced by 0.6 %) at 1024^2,
     where the band-pass's 1-4 px are finest against the strokes: their shape follows
