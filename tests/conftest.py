@@ -256,3 +256,16 @@ def pytest_collection_modifyitems(config, items):
         return 0 if item.name == "test_wheel_alone_installs_and_renders" else 1
 
     items[:] = sorted(items, key=first)     # stable: the rest keep their order
+
+
+@pytest.fixture
+def no_flock(monkeypatch):
+    """A filesystem without flock (some network filesystems): every flock fails with ENOLCK,
+    so the locks fall back to pid files (tests/test_locks_rules.py, test_locks_races.py)."""
+    import errno
+
+    from nprcli import locks
+
+    def flock(fd, op):
+        raise OSError(errno.ENOLCK, "No locks available")
+    monkeypatch.setattr(locks.fcntl, "flock", flock)

@@ -3,7 +3,6 @@ it: a link planted at the lock file's name between two of its opens."""
 
 from __future__ import annotations
 
-import errno
 import os
 
 import pytest
@@ -18,14 +17,6 @@ def _own_registry(tmp_path, monkeypatch):
     """Each test its own registry of trees in use."""
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path / "run"))
     (tmp_path / "run").mkdir(mode=0o700)
-
-
-@pytest.fixture
-def no_flock(monkeypatch):
-    """A filesystem without flock: every flock fails with ENOLCK."""
-    def flock(fd, op):
-        raise OSError(errno.ENOLCK, "No locks available")
-    monkeypatch.setattr(locks.fcntl, "flock", flock)
 
 
 def test_without_flock_a_link_planted_at_the_pid_file_is_refused_by_name(tmp_path, no_flock, monkeypatch):

@@ -383,14 +383,6 @@ def test_tree_holder(tmp_path):
 
 # ------------------------------------------------------------------------- without flock
 
-@pytest.fixture
-def no_flock(monkeypatch):
-    """A filesystem without flock: every flock fails with ENOLCK."""
-    def flock(fd, op):
-        raise OSError(errno.ENOLCK, "No locks available")
-    monkeypatch.setattr(locks.fcntl, "flock", flock)
-
-
 def test_without_flock_an_exclusive_lock_is_a_pid_file(tmp_path, no_flock, monkeypatch):
     from nprcli.fileio import FILE_MODE
 
