@@ -278,18 +278,23 @@ def _merged_marks(d, mask):
     return mx, my, cnt, (ecc > 0.6) & (cnt > 1.4 * np.median(cnt))
 
 
+def _marks_by_tone(mesh, size: int, dot_size: float):
+    """The stipple marks of ``mesh`` at ``size``: (the tone of ``shaded`` under each mark,
+    its area, whether it is dots run together)."""
+    st = _pair(mesh, "stipple", size=size, params={"dot_size": dot_size})
+    sh = _pair(mesh, "shaded", size=size)
+    inside = ndimage.binary_erosion(np.abs(sh - 1.0).sum(-1) > 1e-3, iterations=4)
+    tone = 1.0 - sh @ np.array([0.2126, 0.7152, 0.0722])
+    mx, my, area, merged = _merged_marks(1.0 - st.mean(-1), inside)
+    return tone[np.round(my).astype(int), np.round(mx).astype(int)], area, merged
+
+
 def test_dots_do_not_touch_at_middle_tones(sphere_mesh, engine):
     """Coverage 0.2-0.3, where the dots have grown past their light-tone size: no two
     touch (a least distance on screen of 1.1x the sum of their radii and a pixel; the
     dots of higher rank give way).  Before that rule, 9 % of the marks there were two or
     more dots run together."""
-    size = 384
-    st = _pair(sphere_mesh, "stipple", size=size, params={"dot_size": 12.0})
-    sh = _pair(sphere_mesh, "shaded", size=size)
-    inside = ndimage.binary_erosion(np.abs(sh - 1.0).sum(-1) > 1e-3, iterations=4)
-    tone = 1.0 - sh @ np.array([0.2126, 0.7152, 0.0722])
-    mx, my, area, merged = _merged_marks(1.0 - st.mean(-1), inside)
-    t = tone[np.round(my).astype(int), np.round(mx).astype(int)]
+    t, area, merged = _marks_by_tone(sphere_mesh, 384, 12.0)
     mid = (t >= 0.2) & (t < 0.3)
     assert mid.sum() > 100
     assert merged[mid].sum() <= 0.02 * mid.sum(), (merged[mid].sum(), mid.sum(), np.percentile(area[mid], [50, 90]))
@@ -302,13 +307,7 @@ def test_dots_do_not_touch_up_to_half_ink(sphere_mesh, engine):
     coverage of 0.45, and 40-50 % of the marks from 0.375 to 0.5 were dots run together.
     A few marks out of some 70 a bin are allowed: rasterisers differ in the dots' edge
     pixels (1 of 71 merged on llvmpipe, 4 of 77 on an NVIDIA GPU; 15 of 34 before)."""
-    size = 256
-    st = _pair(sphere_mesh, "stipple", size=size, params={"dot_size": 16.0})
-    sh = _pair(sphere_mesh, "shaded", size=size)
-    inside = ndimage.binary_erosion(np.abs(sh - 1.0).sum(-1) > 1e-3, iterations=4)
-    tone = 1.0 - sh @ np.array([0.2126, 0.7152, 0.0722])
-    mx, my, area, merged = _merged_marks(1.0 - st.mean(-1), inside)
-    t = tone[np.round(my).astype(int), np.round(mx).astype(int)]
+    t, _, merged = _marks_by_tone(sphere_mesh, 256, 16.0)
     rows = []
     for lo, hi in ((0.3, 0.375), (0.375, 0.5)):
         sel = (t >= lo) & (t < hi)
