@@ -298,6 +298,11 @@ def test_ctrl_c_on_a_dask_batch_stops_the_tasks_on_the_workers(tmp_path, monkeyp
         proc = subprocess.Popen([sys.executable, "-m", "nprcli", "batch", str(tmp_path / "m" / "ball.obj"),
                                  "--style", "toon", "--frames", str(n_frames), *TINY, "-o", str(root), "-q",
                                  "--scheduler", cluster.scheduler_address], env=env, cwd=tmp_path,
+                                # Ctrl-C's default action in the batch, whatever this process
+                                # inherited: a suite started in the background by a
+                                # non-interactive shell runs with SIGINT ignored, and so would
+                                # the batch (it would render all 400 frames)
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:
             deadline = time.time() + 120
