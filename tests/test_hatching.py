@@ -116,7 +116,8 @@ def test_tam_second_render_is_served_from_the_disk_cache(engine, sphere_mesh, mo
     from nprcli.resources import cache
     from nprcli.resources import tam as T
 
-    Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1, set=["params.tam_size=128"]).render()
+    Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1,
+             set=["params.tam_size=128", "params.direction=axes"]).render()
     cache.clear_memory()
 
     def not_again(*a, **k):
@@ -126,6 +127,23 @@ def test_tam_second_render_is_served_from_the_disk_cache(engine, sphere_mesh, mo
     t = T.tam(tones=6, size=128, levels=4, kind="hatch", seed=0, stroke_width=1.6, max_darkness=0.9,
               cross_from=0.5, angle=0.0)
     assert t.tones == 6 and t.size == 128
+
+
+@pytest.mark.parametrize("direction, made", [("curvature", []), ("axes", ["u_tam_a", "u_tam_b"])])
+def test_a_texture_no_pass_samples_is_never_made(sphere_mesh, engine, monkeypatch, direction, made):
+    """Hatching along the curvature draws its strokes from the phase stream: its tonal art
+    maps (seconds of CPU on a cold cache) are made only where ``direction`` samples them."""
+    from nprcli.resources import tam as T
+
+    built = []
+    real = T._build
+    monkeypatch.setattr(T, "_build", lambda *a, **k: built.append(1) or real(*a, **k))
+    r = Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1,
+                 set=["params.tam_size=64", "render.seed=7731", f"params.direction={direction}"])
+    r.render()
+    assert sorted(r.pipeline.style_textures.made()) == made
+    assert list(r.pipeline.style_textures) == ["u_tam_a", "u_tam_b"]     # named, made or not
+    assert (len(built) > 0) == bool(made)     # (a seed no other test uses: not on disk already)
 
 
 @pytest.mark.parametrize("preset", [None, "crosshatch"])

@@ -343,7 +343,8 @@ def test_cached(tmp_path, monkeypatch):
 
 @pytest.mark.gl
 def test_a_second_render_is_served_from_the_disk_cache(tmp_path, monkeypatch, engine, sphere_mesh):
-    """A hatching frame builds its TAM once and stores it; a later render whose process
+    """A hatching frame that samples its TAM (``direction = "axes"``: the curvature
+    default draws strokes without one) builds it once and stores it; a later render whose process
     holds neither the arrays nor the uploaded textures (a new process, as a batch
     worker is) reads the stored file -- the builder is not called -- and draws the same
     frame."""
@@ -356,7 +357,8 @@ def test_a_second_render_is_served_from_the_disk_cache(tmp_path, monkeypatch, en
     monkeypatch.setattr(cache, "_read", lambda *a, **k: read.append(a[0]) or real_read(*a, **k))
 
     def frame():
-        r = Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1, seed=9173, set=["params.tam_size=64"])
+        r = Renderer(sphere_mesh, "hatching", size=(64, 64), ssaa=1, seed=9173,
+                     set=["params.tam_size=64", "params.direction=axes"])
         return r.render_array()
 
     first = frame()

@@ -55,9 +55,9 @@ class FullscreenPass(PassKind):
         values.update(ctx.param_uniforms)
         values.update(self.extra_uniforms)
         textures = {uname: self.input(frame, target) for uname, target in self.active_inputs.items()}
-        for uname, tex in ctx.textures.items():
+        for uname in ctx.textures:           # (made on first use: only those it samples)
             if self.program.get(uname, None) is not None:
-                textures[uname] = tex
+                textures[uname] = ctx.textures[uname]
         out = ctx.output_target(size)
         if any(tex is out for tex in textures.values()):
             out = ctx.output_target(size, alternate=True)   # never read and write one texture

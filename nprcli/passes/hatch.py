@@ -360,9 +360,9 @@ class PhasesPass(PassKind):
         values["u_period"] = float(data["period"][0])
         values["u_field_scale"] = float(frame.size[1]) / float(size[1])   # internal pixels per pixel here
         textures = {u: self.input(frame, t) for u, t in self.active.items()}
-        for uname, tex in self.ctx.textures.items():
+        for uname in self.ctx.textures:      # (made on first use: only those it samples)
             if prog.get(uname, None) is not None:
-                textures[uname] = tex
+                textures[uname] = self.ctx.textures[uname]
         for unit, (uname, tex) in enumerate(textures.items()):
             tex.use(unit)
             values[uname] = unit

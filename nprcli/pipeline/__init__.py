@@ -12,6 +12,7 @@ See docs/architecture.md.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
@@ -155,9 +156,13 @@ class Pipeline:
     def _nested(self, style: Style, config: Config) -> "Pipeline":
         return Pipeline(self.engine, style, config, self.lookup_style, self.one_id)
 
-    def _textures(self) -> dict[str, Any]:
+    def _textures(self) -> "StyleTextures":
+        """The style's generated textures by sampler name, each made (or taken from the
+        engine's cache) when a pass first asks for it: a pass binds only the samplers its
+        program uses, so a texture no compiled variant samples is never made (hatching's
+        tonal art maps with ``direction = "curvature"``, about 1.7 CPU-s cold)."""
         style, config, engine = self.style, self.config, self.engine
-        out: dict[str, Any] = {}
+        makers: dict[str, Callable[[], Any]] = {}
         for uname, tspec in style.textures.items():
             gen_name = tspec["generator"]
             try:
@@ -174,8 +179,8 @@ class Pipeline:
                 except (ValueError, TypeError, OSError) as exc:
                     raise PresetError(f"cannot build texture {gen_name!r}: {exc}", f"style {style.name!r}",
                                       "check the style's parameters") from None
-            out[uname] = engine.texture(key, make)
-        return out
+            makers[uname] = lambda key=key, make=make: engine.texture(key, make)
+        return StyleTextures(makers)
 
     # -- frames ---------------------------------------------------------------------
     def frame_uniforms(self, camera: Camera, size: tuple[int, int], ssaa: int, frame_index: int) -> dict:
@@ -385,3 +390,28 @@ class PendingFrame:
             self._engine.release_pack_buffer(self._pbo)
             self._pbo = None
         return self._image
+
+
+class StyleTextures(Mapping):
+    """A style's textures by sampler name, made on first look-up (``Pipeline._textures``):
+    iterating names makes nothing; ``textures[name]`` makes that one."""
+
+    def __init__(self, makers: dict[str, Callable[[], Any]]) -> None:
+        self._makers = makers
+        self._made: dict[str, Any] = {}
+
+    def __getitem__(self, name: str) -> Any:
+        tex = self._made.get(name)
+        if tex is None:
+            tex = self._made[name] = self._makers[name]()
+        return tex
+
+    def __iter__(self):
+        return iter(self._makers)
+
+    def __len__(self) -> int:
+        return len(self._makers)
+
+    def made(self) -> list[str]:
+        """The names made so far."""
+        return list(self._made)
