@@ -9,7 +9,8 @@ import pytest
 import trimesh
 from scipy import ndimage
 
-from nprcli.geometry.stripes import corner_phases, hatch_field, stripe_phases
+from nprcli.geometry.phases import corner_phases, stripe_phases
+from nprcli.geometry.stripes import hatch_field
 from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
 
@@ -144,6 +145,84 @@ def test_stripe_phases_on_a_plane_grow_along_the_field():
     b = np.stack([ph[:, 1] - ph[:, 0], ph[:, 2] - ph[:, 0]], -1)
     g = np.linalg.solve(a, b[..., None])[..., 0]
     assert np.allclose(g[:, 0], freq, rtol=1e-3) and np.allclose(g[:, 1], 0.0, atol=1e-3 * freq)
+
+
+def _grid_plane(n):
+    xs, ys = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n), indexing="ij")
+    v = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], -1)
+    idx = np.arange(xs.size).reshape(xs.shape)
+    a0, a1, a2, a3 = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    return v, np.concatenate([np.stack([a0, a1, a2], -1), np.stack([a0, a2, a3], -1)])
+
+
+def _phase_gradients(v, f, ph):
+    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
+    a = np.stack([e1[:, :2], e2[:, :2]], 1)
+    b = np.stack([ph[:, 1] - ph[:, 0], ph[:, 2] - ph[:, 0]], -1)
+    return np.linalg.solve(a, b[..., None])[..., 0]
+
+
+def test_stripe_phases_of_a_large_part_from_its_clusters_match_the_full_solve(monkeypatch):
+    """A part of more than COARSE_FROM vertices is solved on its clusters, its phases carried
+    to each vertex along the field and relaxed: on a plane whose field is the distance to a
+    point (its stripes concentric rings), the phase grows at the frequency along the field
+    on all but a few faces -- as the full solve's does -- and a small part beside it, an
+    unused vertex and a vertex field of any sign change nothing."""
+    import nprcli.geometry.phases as S
+
+    v, f = _grid_plane(121)                          # 14,641 vertices in one part
+    assert len(v) > S.COARSE_FROM
+    c = np.array([-3.0, 0.5, 0.0])
+    radial = (v - c) / np.linalg.norm(v - c, axis=1, keepdims=True)
+    sign = np.where(np.random.default_rng(5).random(len(v)) < 0.5, -1.0, 1.0)[:, None]
+    freq = 2 * np.pi / 0.1
+    # a small part (a 21^2 patch, solved as it is) and a vertex on no face
+    v2, f2 = _grid_plane(21)
+    v_all = np.vstack([v, v2 * 0.2 + [3.0, 0.0, 0.0], [[9.0, 9.0, 9.0]]])
+    f_all = np.vstack([f, f2 + len(v)])
+    grad = np.vstack([radial * sign, np.tile([0.0, 1.0, 0.0], (len(v2), 1)), [[1.0, 0.0, 0.0]]])
+
+    def fit(psi):
+        assert np.isfinite(psi).all()
+        ph = corner_phases(v_all, f_all, grad, psi, freq)
+        g = _phase_gradients(v_all, f_all, ph)
+        # each face's expected gradient: freq along the field at its first corner's sign
+        want = freq * grad[f_all[:, 0], :2]
+        err = np.linalg.norm(g - want, axis=1) / freq
+        return err[: len(f)], err[len(f):]
+
+    big, small = fit(stripe_phases(v_all, f_all, grad, freq))
+    monkeypatch.setattr(S, "COARSE_FROM", 10 ** 9)
+    big_full, small_full = fit(stripe_phases(v_all, f_all, grad, freq))
+    assert np.mean(big_full > 0.05) < 0.01
+    assert np.mean(big > 0.05) < 0.01, np.mean(big > 0.05)      # the rings, cluster seams joined
+    assert np.median(big) < 0.01
+    assert np.mean(small > 0.05) < 0.01 and np.mean(small_full > 0.05) < 0.01
+
+
+def test_stripe_phases_from_clusters_are_relaxed_to_the_fine_field(monkeypatch):
+    """Where the field varies from vertex to vertex (a scan's), the clusters' averaged field
+    is not the vertices': the relaxation brings the carried phases to the fine field's
+    stripe energy (of unit phases, what is drawn) -- no more than the full solve's."""
+    import nprcli.geometry.phases as S
+
+    v, f = _grid_plane(121)
+    c = np.array([-2.0, 0.5, 0.0])
+    ang = np.arctan2(*(v - c)[:, 1::-1].T) + np.random.default_rng(11).normal(0.0, 0.15, len(v))
+    grad = np.stack([np.cos(ang), np.sin(ang), np.zeros(len(v))], -1)
+    freq = 2 * np.pi / 0.1
+    A, _ = S._stripe_system(v, f, grad, freq)
+
+    def energy(psi):
+        u = psi / np.abs(psi)
+        z = np.empty(2 * len(v))
+        z[0::2], z[1::2] = u.real, u.imag
+        return float(z @ (A @ z))
+
+    coarse = energy(stripe_phases(v, f, grad, freq))
+    monkeypatch.setattr(S, "COARSE_FROM", 10 ** 9)
+    full = energy(stripe_phases(v, f, grad, freq))
+    assert coarse < 1.1 * full, (coarse, full)
 
 
 def test_the_field_goes_around_a_cylinder_and_fills_flat_caps():

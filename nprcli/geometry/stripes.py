@@ -1,4 +1,4 @@
-"""Hatching directions that follow the form, and stripe phases along them.
+"""Hatching directions that follow the form.
 
 1. :func:`hatch_field`: a smooth line field per vertex -- the principal curvature
    direction of larger |curvature| (strokes around the form, as in Hertzmann & Zorin
@@ -6,11 +6,7 @@
    field (sign-free) over the mesh, with a fixed fallback (horizontal rings about the
    up axis) where the surface is umbilic or flat and nothing nearby says otherwise; on
    CAD parts held along or square to the feature lines (:func:`crease_borders`).
-2. :func:`stripe_phases`: Knöppel, Crane, Pinkall & Schröder 2015, "Stripe patterns on
-   surfaces": a complex phase per vertex whose gradient follows a line field with a
-   given frequency (the smallest eigenvector of the connection energy, by inverse
-   iteration), turned into per-corner phases that are linear in each triangle and agree
-   across edges up to whole periods.  Stripes (level sets) run along the strokes.
+2. The stripe phases along it are :mod:`nprcli.geometry.phases`.
 
 docs/styles.md (``hatching``) tells how the renderer draws strokes from the phases.
 """
@@ -21,8 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["HatchField", "crease_borders", "hatch_field", "stripe_phases", "corner_phases", "tangent_frames",
-           "taubin_smooth"]
+__all__ = ["HatchField", "crease_borders", "hatch_field", "tangent_frames", "taubin_smooth"]
 
 
 @dataclass
@@ -332,77 +327,3 @@ def _edges(faces):
     e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     opp = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
     return e, opp
-
-
-def stripe_phases(vertices, faces, grad_dir, frequency: float, iterations: int = 20,
-                  seed: int = 0) -> np.ndarray:
-    """Complex phases psi (V,) whose argument grows at ``frequency`` radians per model
-    unit along the line field ``grad_dir`` (V, 3; any sign): its level sets run across
-    ``grad_dir``.  Every connected part gets its own lowest-energy solution."""
-    from scipy import sparse
-
-    v = np.asarray(vertices, np.float64)
-    f = np.asarray(faces, np.int64)
-    x = _unit(np.asarray(grad_dir, np.float64))
-    nv = len(v)
-    edges, w = _cotan_edges(v, f)
-    i, j = edges[:, 0], edges[:, 1]
-    e = v[j] - v[i]
-    s = np.sign(np.einsum("ij,ij->i", x[i], x[j]))
-    s[s == 0] = 1.0
-    om = 0.5 * frequency * (np.einsum("ij,ij->i", x[i], e) + s * np.einsum("ij,ij->i", x[j], e))
-    co, si = np.cos(om), np.sin(om)
-    # |S psi_j - R psi_i|^2 with R the rotation by om, S = I or conj (s < 0)
-    # -S R = -[[c, -s], [s*sg, c*sg]] (rows of S R), entries at (j, i)
-    sr = np.stack([np.stack([co, -si], -1), np.stack([s * si, s * co], -1)], 1)  # (E, 2, 2)
-    rows, cols, vals = [], [], []
-    for p in range(2):
-        for q in range(2):
-            rows += [2 * j + p, 2 * i + q]
-            cols += [2 * i + q, 2 * j + p]
-            vals += [-w * sr[:, p, q], -w * sr[:, p, q]]
-    diag = np.bincount(i, w, nv) + np.bincount(j, w, nv)
-    rows.append(np.arange(2 * nv))
-    cols.append(np.arange(2 * nv))
-    vals.append(np.repeat(diag, 2))
-    A = sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(2 * nv, 2 * nv)).tocsc()
-    mass = np.repeat(_lumped_mass(v, f), 2)
-    shift = float(frequency) ** 2 * 1e-3
-    solve = _factor((A + sparse.diags(shift * mass)).tocsc()).solve
-    rng = np.random.default_rng([int(seed), 0x57A1])
-    z = rng.normal(size=2 * nv)
-    for _ in range(int(iterations)):
-        z = solve(mass * z)
-        z /= np.sqrt(np.sum(mass * z * z))
-    return z[0::2] + 1j * z[1::2]
-
-
-def corner_phases(vertices, faces, grad_dir, psi, frequency: float) -> np.ndarray:
-    """Per-corner phases (F, 3): linear in each triangle, equal to arg psi at its first
-    corner, stepping along each edge by the field's phase change corrected to reach the
-    neighbour's arg psi; two triangles agree along their shared edge up to whole periods
-    (except the few around a singularity of the pattern)."""
-    v = np.asarray(vertices, np.float64)
-    f = np.asarray(faces, np.int64)
-    x = _unit(np.asarray(grad_dir, np.float64))
-    out = np.empty((len(f), 3))
-    for s in range(0, len(f), 1 << 16):           # in chunks of faces: small temporaries
-        fc = f[s:s + (1 << 16)]
-        o = out[s:s + (1 << 16)]
-        va = fc[:, 0]
-        pa = np.take(psi, va)
-        xa = np.take(x, va, axis=0)
-        pos_a = np.take(v, va, axis=0)
-        o[:, 0] = np.angle(pa)
-        for k in (1, 2):
-            vb = fc[:, k]
-            xb = np.take(x, vb, axis=0)
-            sb = np.sign(np.einsum("ij,ij->i", xa, xb))
-            sb[sb == 0] = 1.0
-            psib = np.take(psi, vb)
-            pb = np.where(sb > 0, psib, np.conj(psib))
-            e = np.take(v, vb, axis=0) - pos_a
-            om = 0.5 * frequency * (np.einsum("ij,ij->i", xa, e) + sb * np.einsum("ij,ij->i", xb, e))
-            o[:, k] = o[:, 0] + om + np.angle(pb * np.conj(pa) * np.exp(-1j * om))
-    return out

@@ -4,7 +4,7 @@ Per mesh (once; kept on the mesh and in the disk cache): a line field of princip
 curvature directions, smoothed, with a fallback where the surface is umbilic or flat
 (:func:`nprcli.geometry.stripes.hatch_field`), held along or square to the feature lines
 the hatch mesh is split at (:func:`~nprcli.geometry.stripes.crease_borders`), and two stripe phase fields along it and
-across it (:func:`~nprcli.geometry.stripes.stripe_phases`), as per-corner phases in an
+across it (:func:`~nprcli.geometry.phases.stripe_phases`), as per-corner phases in an
 extra vertex stream.  Every frame the pass rasterises the mesh with that stream against
 the geometry pass's depth buffer; ``styles/_include/hatch.glsl`` draws ink strokes of
 constant screen width along the level sets, as many as the tone asks for on screen (its
@@ -24,13 +24,14 @@ from ..config import Field, param
 from ..core.frame import Frame, VertexStream, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
-from ..geometry.stripes import corner_phases, crease_borders, hatch_field, stripe_phases
+from ..geometry.phases import cluster_mesh, corner_phases, stripe_phases
+from ..geometry.stripes import crease_borders, hatch_field
 from ..geometry.weld import unique_rows
 from ..resources.cache import cached_arrays, layout
 from .points import mesh_key
 
 #: bump when the phases change for the same mesh and parameters (disk cache key)
-PHASES_VERSION = 3
+PHASES_VERSION = 4
 CURVATURE_SMOOTH = 2
 #: Taubin smoothing rounds before the curvature is taken (the form, not the scan noise)
 FORM_ROUNDS = 20
@@ -168,30 +169,6 @@ def normal_turn(vertices, normals, faces) -> np.ndarray:
     np.maximum.at(out, i, k)
     np.maximum.at(out, j, k)
     return out
-
-
-def cluster_mesh(vertices, normals, faces, target: int):
-    """Vertex clustering to about ``target`` vertices on a grid, apart by normal octant
-    (so the sides of a crease or a thin sheet stay apart): (label per vertex (V,),
-    vertices (C, 3), normals (C, 3), faces (G, 3))."""
-    v = np.asarray(vertices, np.float64)
-    n = np.asarray(normals, np.float64)
-    f = np.asarray(faces, np.int64)
-    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum()
-    cell = math.sqrt(area / max(target, 1))
-    key = np.column_stack([np.floor(v / cell).astype(np.int64), (n > 0).astype(np.int64) @ np.array([1, 2, 4])])
-    _, lab = unique_rows(key)
-    lab = np.asarray(lab).reshape(-1)
-    c = int(lab.max()) + 1
-    cnt = np.bincount(lab, None, c)[:, None]
-    cv = np.stack([np.bincount(lab, v[:, k], c) for k in range(3)], -1) / cnt
-    cn = np.stack([np.bincount(lab, n[:, k], c) for k in range(3)], -1)
-    cn /= np.maximum(np.linalg.norm(cn, axis=1, keepdims=True), 1e-12)
-    cf = lab[f]
-    keep = (cf[:, 0] != cf[:, 1]) & (cf[:, 1] != cf[:, 2]) & (cf[:, 2] != cf[:, 0])
-    cf = cf[keep]
-    _, first = np.unique(np.sort(cf, axis=1), axis=0, return_index=True)
-    return lab, cv, cn, cf[np.sort(first)]
 
 
 def draw_on_surface(eng, fbo, prog, buf, blend: bool) -> None:
