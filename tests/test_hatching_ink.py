@@ -225,6 +225,27 @@ def test_stripe_phases_from_clusters_are_relaxed_to_the_fine_field(monkeypatch):
     assert coarse < 1.1 * full, (coarse, full)
 
 
+def test_the_field_of_a_large_part_by_two_levels_is_the_full_solve(monkeypatch):
+    """A part of more than COARSE_FROM vertices gets its field from the clusters' solve and
+    a few preconditioned steps on the vertices: the same field as the full factorisation's,
+    to a small fraction of a degree (where it has a direction), on a bumpy sheet with noisy,
+    partly trusted data."""
+    import nprcli.geometry.stripes as S
+
+    v, f = _grid_plane(121)
+    rng = np.random.default_rng(3)
+    v[:, 2] = 0.1 * np.sin(3 * v[:, 0]) * np.cos(2 * v[:, 1])
+    n = trimesh.Trimesh(v, f, process=False).vertex_normals
+    ang = 1.2 * v[:, 0] + rng.normal(0.0, 0.3, len(v))
+    d = np.stack([np.cos(ang), np.sin(ang), np.zeros(len(v))], -1)
+    w = np.clip(0.5 + 0.5 * np.sin(4 * v[:, 1]), 0.0, 1.0) * (rng.random(len(v)) < 0.7)
+    two = hatch_field(v, n, f, d, w).direction
+    monkeypatch.setattr(S, "COARSE_FROM", 10 ** 9)
+    full = hatch_field(v, n, f, d, w).direction
+    err = np.degrees(np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", two, full)), 0.0, 1.0)))
+    assert np.percentile(err, 99) < 0.1 and np.median(err) < 0.01, (np.median(err), np.percentile(err, 99))
+
+
 def test_the_field_goes_around_a_cylinder_and_fills_flat_caps():
     # a cylinder (r 0.5, height 2) with edges of about 0.08: its profile revolved (the same mesh
     # on every trimesh: subdivide_to_size on trimesh 4.0 gave 4x the faces, unmerged)

@@ -4,7 +4,8 @@ patterns on surfaces".
 :func:`stripe_phases` gives a complex phase per vertex whose gradient follows a line field
 (:func:`nprcli.geometry.stripes.hatch_field`) at a given frequency -- the smallest
 eigenvector of the connection energy, by inverse iteration on a sparse factorisation; a
-part of more than COARSE_FROM vertices is solved on its clusters (:func:`cluster_mesh`)
+part of more than COARSE_FROM vertices is solved on its clusters
+(:func:`~nprcli.geometry.clusters.cluster_mesh`)
 and relaxed on its vertices --; :func:`corner_phases` turns them into per-corner phases
 that are linear in each triangle and agree across edges up to whole periods.  Stripes
 (level sets) run along the strokes.
@@ -14,9 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .stripes import _cotan_edges, _factor, _lumped_mass, _unit
+from .clusters import big_parts, cluster_mesh
+from .stripes import COARSE_FROM, COARSE_MIN, _cotan_edges, _factor, _lumped_mass, _unit
 
-__all__ = ["cluster_mesh", "corner_phases", "stripe_phases"]
+__all__ = ["corner_phases", "stripe_phases"]
 
 
 def _stripe_system(v, f, x, frequency: float):
@@ -50,9 +52,6 @@ def _stripe_system(v, f, x, frequency: float):
     return A, np.repeat(_lumped_mass(v, f), 2)
 
 
-#: meshes with more vertices get their stripe phases from a clustered copy of about a
-#: quarter of them (never fewer than COARSE_MIN), relaxed on the mesh itself
-COARSE_FROM, COARSE_MIN = 12_000, 6_000
 #: relaxation sweeps of the carried phases on the full mesh
 RELAX_SWEEPS = 5
 
@@ -75,12 +74,7 @@ def stripe_phases(vertices, faces, grad_dir, frequency: float, iterations: int =
     x = _unit(np.asarray(grad_dir, np.float64))
     nv = len(v)
     if nv > COARSE_FROM:
-        from scipy import sparse
-        from scipy.sparse.csgraph import connected_components
-
-        ring = sparse.coo_matrix((np.ones(3 * len(f)), (f.ravel(), np.roll(f, 1, axis=1).ravel())), shape=(nv, nv))
-        _, part = connected_components(ring, directed=False)
-        big = np.bincount(part)[part] > COARSE_FROM
+        part, big = big_parts(nv, f, COARSE_FROM)
         if big.any():
             return _stripe_phases_coarse(v, f, x, frequency, iterations, seed, part, big)
     A, mass = _stripe_system(v, f, x, frequency)
@@ -144,42 +138,6 @@ def _stripe_phases_coarse(v, f, x, frequency: float, iterations: int, seed: int,
         a = np.abs(pull)
         psi = np.where(big & (a > 1e-9 * np.maximum(d, 1e-300)), pull / np.maximum(a, 1e-300), psi)
     return psi
-
-
-def cluster_mesh(vertices, normals, faces, target: int, parts=None, keep=None):
-    """Vertex clustering to about ``target`` vertices on a grid, apart by normal octant
-    (so the sides of a crease or a thin sheet stay apart) and by ``parts`` (V,; labels a
-    cluster does not cross) where given; the vertices ``keep`` (V,) marks are clusters of
-    their own (``target`` counts the others): (label per vertex (V,), vertices (C, 3),
-    normals (C, 3), faces (G, 3))."""
-    from .weld import unique_rows
-
-    v = np.asarray(vertices, np.float64)
-    n = np.asarray(normals, np.float64)
-    f = np.asarray(faces, np.int64)
-    fa = f if keep is None else f[~np.asarray(keep)[f].any(axis=1)]
-    area = 0.5 * np.linalg.norm(np.cross(v[fa[:, 1]] - v[fa[:, 0]], v[fa[:, 2]] - v[fa[:, 0]]), axis=1).sum()
-    cell = float(np.sqrt(area / max(target, 1)))
-    grid = np.floor(v / max(cell, 1e-300)).astype(np.int64)
-    extra = []
-    if keep is not None:
-        keep = np.asarray(keep, bool)
-        grid[keep] = np.column_stack([np.nonzero(keep)[0], np.zeros((int(keep.sum()), 2), np.int64)])
-        extra.append(keep.astype(np.int64))
-    if parts is not None:
-        extra.append(np.asarray(parts, np.int64))
-    key = np.column_stack([grid, (n > 0).astype(np.int64) @ np.array([1, 2, 4])] + extra)
-    _, lab = unique_rows(key)
-    lab = np.asarray(lab).reshape(-1)
-    c = int(lab.max()) + 1
-    cnt = np.bincount(lab, None, c)[:, None]
-    cv = np.stack([np.bincount(lab, v[:, k], c) for k in range(3)], -1) / cnt
-    cn = np.stack([np.bincount(lab, n[:, k], c) for k in range(3)], -1)
-    cn /= np.maximum(np.linalg.norm(cn, axis=1, keepdims=True), 1e-12)
-    cf = lab[f]
-    cf = cf[(cf[:, 0] != cf[:, 1]) & (cf[:, 1] != cf[:, 2]) & (cf[:, 2] != cf[:, 0])]
-    _, first = np.unique(np.sort(cf, axis=1), axis=0, return_index=True)
-    return lab, cv, cn, cf[np.sort(first)]
 
 
 def corner_phases(vertices, faces, grad_dir, psi, frequency: float) -> np.ndarray:

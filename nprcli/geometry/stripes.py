@@ -240,8 +240,16 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     cols = np.concatenate([j, i, np.arange(nv)])
     lap = np.bincount(i, cw, nv) + np.bincount(j, cw, nv)
 
+    coarse = []              # the two-level solve's prolongation (made once, for both solves)
+
     def solve(data, rhs):
         vals = np.concatenate([off, (lap + data).astype(np.complex128)])
+        if nv > COARSE_FROM:
+            if not coarse:
+                coarse.append(_prolongation(v, n, f, t1, t2))
+            if coarse[0] is not None:
+                return _two_level_solve(sparse.coo_matrix((vals, (rows, cols)), shape=(nv, nv)).tocsr(), rhs,
+                                        coarse[0])
         # the Hermitian system as a real symmetric one of twice the size, [[A, -B], [B, A]]:
         # SuperLU factors that in a fraction of a second where the complex one takes many
         a, b = vals.real, vals.imag
@@ -293,6 +301,69 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     ang = 0.5 * np.angle(z)
     d = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2
     return HatchField(vertices=v, normals=n, faces=f, direction=d, confidence=w)
+
+
+#: parts with more vertices are solved on clusters of about a quarter of them (never fewer
+#: than COARSE_MIN): the field by a two-level solve, the stripe phases by relaxation
+COARSE_FROM, COARSE_MIN = 12_000, 6_000
+#: the field's two-level solve: conjugate-gradient steps after the coarse solve, at most
+FIELD_STEPS, FIELD_RTOL = 20, 1e-7
+
+
+def _prolongation(v, n, f, t1, t2):
+    """(V, C) complex: a doubled-angle field on the clusters of the mesh's large parts
+    (:func:`~nprcli.geometry.clusters.cluster_mesh`; every vertex of a smaller part its
+    own) carried into each vertex's frame -- None where no part is large."""
+    from scipy import sparse
+
+    from .clusters import big_parts, cluster_mesh
+
+    part, big = big_parts(len(v), f, COARSE_FROM)
+    if not big.any():
+        return None
+    lab, _, cn, _ = cluster_mesh(v, n, f, max(COARSE_MIN, int(big.sum()) // 4), part, ~big)
+    c1, _ = tangent_frames(cn)
+    p = np.exp(2j * _frame_angle(cn[lab], c1[lab], n, t1, t2))
+    return sparse.csr_matrix((p, (np.arange(len(v)), lab)), shape=(len(v), len(cn)))
+
+
+def _frame_angle(n_from, t1_from, n_to, t1_to, t2_to) -> np.ndarray:
+    """The angle, in the frames (t1_to, t2_to) at the normals n_to, of the tangents t1_from
+    at the normals n_from carried over by the rotation taking n_from to n_to (rows paired)."""
+    axis = np.cross(n_from, n_to)
+    s = np.linalg.norm(axis, axis=1)
+    c = np.einsum("ij,ij->i", n_from, n_to)
+    k = axis / np.maximum(s, 1e-300)[:, None]
+    t = t1_from
+    rot = t * c[:, None] + np.cross(k, t) * s[:, None] + k * np.einsum("ij,ij->i", k, t)[:, None] * (1 - c)[:, None]
+    return np.arctan2(np.einsum("ij,ij->i", rot, t2_to), np.einsum("ij,ij->i", rot, t1_to))
+
+
+def _two_level_solve(A, b, P):
+    """``A^-1 b`` for the sparse Hermitian positive definite ``A`` (V, V), approximately:
+    the exact solution on the coarse space ``P`` (its Galerkin operator ``P^H A P``,
+    factored: the field's smooth part), then at most FIELD_STEPS conjugate-gradient steps
+    preconditioned by Jacobi plus that coarse solve (the detail the clusters miss)."""
+    from scipy import sparse
+    from scipy.sparse.linalg import LinearOperator, cg
+
+    nc = P.shape[1]
+    Ac = (P.conj().T @ A @ P).tocoo()
+    lu = _factor(sparse.coo_matrix((np.concatenate([Ac.data.real, -Ac.data.imag, Ac.data.imag, Ac.data.real]),
+                                    (np.concatenate([Ac.row, Ac.row, Ac.row + nc, Ac.row + nc]),
+                                     np.concatenate([Ac.col, Ac.col + nc, Ac.col, Ac.col + nc]))),
+                                   shape=(2 * nc, 2 * nc)).tocsc())
+    PH = P.conj().T.tocsr()
+    dinv = 1.0 / A.diagonal().real
+
+    def on_clusters(r):
+        rc = PH @ r
+        xy = lu.solve(np.concatenate([rc.real, rc.imag]))
+        return P @ (xy[:nc] + 1j * xy[nc:])
+
+    x, _ = cg(A, b, x0=on_clusters(b), rtol=FIELD_RTOL, maxiter=FIELD_STEPS,
+              M=LinearOperator(A.shape, matvec=lambda r: dinv * r + on_clusters(r), dtype=np.complex128))
+    return x
 
 
 def _factor(A):

@@ -24,7 +24,8 @@ from ..config import Field, param
 from ..core.frame import Frame, VertexStream, set_uniforms
 from ..core.passkind import PassContext, PassKind, PassSpec
 from ..core.targets import ZBUFFER
-from ..geometry.phases import cluster_mesh, corner_phases, stripe_phases
+from ..geometry.clusters import cluster_mesh
+from ..geometry.phases import corner_phases, stripe_phases
 from ..geometry.stripes import crease_borders, hatch_field
 from ..geometry.weld import unique_rows
 from ..resources.cache import cached_arrays, layout
