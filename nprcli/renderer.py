@@ -190,13 +190,24 @@ class Renderer:
         c = config.camera
         side = c["azimuth"] == "auto" or config.origins.get("camera.azimuth") == "default"
 
-        def run() -> None:
+        def choose_side() -> None:  # the side a default view shows (cached on the mesh)
             try:
-                if side:                # the side a default view shows (cached on the mesh)
-                    self.auto_azimuth(c["elevation"])
+                self.auto_azimuth(c["elevation"])
+            except Exception:
+                pass
+
+        def run() -> None:
+            # the side's rasters beside the style's analyses (each holds one core for a
+            # while: hatching's solves, the stripe phases' two layers)
+            chooser = threading.Thread(target=choose_side, name="npr-side", daemon=True) if side else None
+            if chooser is not None:
+                chooser.start()
+            try:
                 prepare_mesh(style, config, mesh, framing=False)   # (the hull: not waited for)
             except Exception:
                 pass                    # the frame meets the same error and reports it
+            if chooser is not None:
+                chooser.join()
 
         self._ahead = threading.Thread(target=run, name="npr-analysis", daemon=True)
         self._ahead.start()
