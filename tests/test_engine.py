@@ -191,3 +191,18 @@ def test_attributes_held_as_one_row_draw_as_their_full_arrays(engine, sphere_mes
             assert gpu.vbo.size == len(md.r_positions) * per_vertex
     assert np.array_equal(images[0], images[1])
     assert (images[0][..., 3] > 0).mean() > 0.3
+
+
+def test_only_large_targets_are_probed_before_a_render(engine, monkeypatch):
+    """A size the driver may not hold is tried with one widest-format target before
+    anything renders; a 1024^2 frame at ssaa 2 (2048^2 targets, 64 MB of page faults on
+    llvmpipe) is not probed, a 2896^2 one is, once."""
+    made = []
+    real = engine.ctx.texture
+    monkeypatch.setattr(engine.ctx, "texture", lambda size, *a, **k: made.append(tuple(size)) or real(size, *a, **k))
+    engine.check_target_size((2048, 2048))
+    engine.check_target_size((1000, 4000))
+    assert made == []
+    engine.check_target_size((2896, 2896))
+    engine.check_target_size((2896, 2896))
+    assert made == [(2896, 2896)]

@@ -20,6 +20,8 @@ from ..gl.program import ProgramSource, build_program, compute_twin_source
 from .meshgpu import MeshGPU
 from .targets import TARGET_FORMATS, ZBUFFER
 
+#: targets of up to this many pixels are not probed before a render (check_target_size)
+PROBE_FROM = 2048 * 2048
 #: bytes of render targets kept alive between frames (at least 3x one frame's use)
 TARGET_BUDGET = 512 * 1024 * 1024
 
@@ -185,8 +187,11 @@ class Engine:
     def check_target_size(self, size: tuple[int, int]) -> None:
         """Allocate, and release, one target of the widest format (rgba32f) at ``size``: a
         size this driver cannot hold (its memory per target can be less than its size limit
-        says) is a PresetError naming render.size before anything renders.  Once per size."""
-        if size in self._sizes_ok:
+        says) is a PresetError naming render.size before anything renders.  Once per size;
+        not for sizes of up to PROBE_FROM pixels (a 2048x2048 target: 64 MB, 70 ms of
+        llvmpipe's page faults in every cold 1024^2 render at ssaa 2), which every driver
+        that reports them as within its limit holds."""
+        if size in self._sizes_ok or size[0] * size[1] <= PROBE_FROM:
             return
         import moderngl
 
