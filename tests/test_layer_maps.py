@@ -9,9 +9,11 @@ from conftest import write_mesh
 from nprcli.renderer import Renderer
 
 
-def _layers(mesh, ssaa: int, on_gpu: bool) -> dict:
-    r = Renderer(mesh, "lines", set=["output.layers=true"], options={"size": (96, 72), "ssaa": ssaa})
+def _layers(mesh, ssaa: int, on_gpu: bool, shading: float = 0.0, source: str = "gbuffer.ndotv") -> dict:
+    r = Renderer(mesh, "lines", set=["output.layers=true", f"params.fill_shading={shading}"],
+                 options={"size": (96, 72), "ssaa": ssaa})
     r.pipeline.maps_on_gpu = on_gpu
+    assert source in r.pipeline.map_targets
     return r.render_frame(35.0, 20.0).layers
 
 
@@ -33,3 +35,16 @@ def test_maps_converted_on_the_gpu_equal_the_cpu_conversion(tmp_path, ssaa, part
     assert 0.1 < (depth > 0).mean() < 0.9                   # the mesh is there, and the background
     assert np.all(cpu["normal"][depth > 0][:, 2] < 0)       # OpenCV axes: visible normals face -z
     assert cpu["ids"][..., 0].max() == parts
+
+
+@pytest.mark.parametrize("on_gpu", [False, True])
+def test_ndotv_from_its_own_target_equals_the_light_targets(tmp_path, on_gpu):
+    """N.V is read from gbuffer.light where the frame draws that target (a shaded fill)
+    and from gbuffer.ndotv, one half-float channel, where it does not: the same bits."""
+    import trimesh
+
+    path = write_mesh(trimesh.creation.icosphere(subdivisions=3, radius=0.6), tmp_path / "m.glb")
+    own = _layers(path, 1, on_gpu, 0.0, "gbuffer.ndotv")["ndotv"]
+    light = _layers(path, 1, on_gpu, 0.5, "gbuffer.light")["ndotv"]
+    assert own.dtype == light.dtype == np.float16 and (own != 0).mean() > 0.2
+    assert own.tobytes() == light.tobytes()

@@ -18,6 +18,7 @@ GBUFFER: dict[str, tuple[str, str]] = {
     "gbuffer.normal": ("rgba16f", "view-space unit normal, facing the viewer; w = linear depth (0 = background)"),
     "gbuffer.depth": ("r32f", "linear view depth, in bounding-sphere radii (0 = background)"),
     "gbuffer.light": ("rgba16f", "x = N.L, y = lit intensity (ambient + diffuse, 0..1), z = N.V, w = N.H"),
+    "gbuffer.ndotv": ("r16f", "N.V of the shaded normal (the z of gbuffer.light, alone)"),
     "gbuffer.ids": ("rg32f", "object id, material id (1-based; 0 = background)"),
     "gbuffer.uv": ("rgba32f", "mesh UV; z = 1 where the mesh has UVs"),
     "gbuffer.position": ("rgba32f", "object-space position (unit-sphere model space); w = coverage"),

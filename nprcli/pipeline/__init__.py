@@ -37,12 +37,14 @@ if TYPE_CHECKING:
 
 __all__ = ["Pipeline", "Engine", "prepare_mesh", "MAP_TARGETS"]
 
-#: the G-buffer targets read back as maps with ``--layers`` (nprcli/pipeline/layers.py)
-MAP_TARGETS = ("gbuffer.depth", "gbuffer.normal", "gbuffer.ids", "gbuffer.light")
+#: the G-buffer targets read back as maps with ``--layers`` (nprcli/pipeline/layers.py);
+#: N.V comes from ``gbuffer.ndotv`` (one half-float channel), or from ``gbuffer.light``'s z
+#: where the frame's passes draw that target anyway: the same bits
+MAP_TARGETS = ("gbuffer.depth", "gbuffer.normal", "gbuffer.ids", "gbuffer.ndotv")
 #: what styles/_passes/maps.glsl writes, in its outputs' order: (G-buffer target, the
 #: converted target's format, the channels read back, their type)
 MAP_READS = (("gbuffer.depth", "r32f", 1, "f4"), ("gbuffer.normal", "rgba16f", 3, "f2"),
-             ("gbuffer.light", "r16f", 1, "f2"), ("gbuffer.ids", "rg32f", 2, "f4"))
+             ("gbuffer.ndotv", "r16f", 1, "f2"), ("gbuffer.ids", "rg32f", 2, "f4"))
 
 
 def prepare_mesh(style: Style, config: Config, mesh, framing: bool = True) -> None:
@@ -125,8 +127,12 @@ class Pipeline:
         # the frame's own geometry pass where it is not supersampled, else one more
         self.layers = bool(config.output.get("layers", False))
         self.map_geometry = None
-        # a mesh of one object and one material: its ids map is its coverage (no target)
-        self.map_targets = tuple(t for t in MAP_TARGETS if not (one_id and t == "gbuffer.ids"))
+        # a mesh of one object and one material: its ids map is its coverage (no target);
+        # N.V from gbuffer.light where the frame draws it, else its own target (on
+        # llvmpipe a four-half-float attachment costs 2.3 CPU ms a 512^2 view, one 0.8)
+        ndotv = "gbuffer.light" if ssaa == 1 and "gbuffer.light" in needs else "gbuffer.ndotv"
+        self.map_targets = tuple(ndotv if t == "gbuffer.ndotv" else t for t in MAP_TARGETS
+                                 if not (one_id and t == "gbuffer.ids"))
         if self.layers and ssaa == 1:
             needs |= set(self.map_targets)
         elif self.layers:
@@ -260,15 +266,18 @@ class Pipeline:
             return reads
         # one draw converts them (rows flipped, the normal's axes), then each is read with
         # only the channels its file holds
+        light = "gbuffer.light" in self.map_targets
         if self.maps_program is None:
             self.maps_program = eng.program(passes_dir() / "maps.glsl",
-                                            {"IDS": 1} if "gbuffer.ids" in self.map_targets else {})
+                                            {**({"IDS": 1} if "gbuffer.ids" in self.map_targets else {}),
+                                             **({"NDOTV_IN_LIGHT": 1} if light else {})})
         w, h = maps.camera.width, maps.camera.height
-        drawn = [m for m in MAP_READS if m[0] in self.map_targets]
+        drawn = [m for m in MAP_READS if m[0] in self.map_targets or (light and m[0] == "gbuffer.ndotv")]
         fbo = eng.fbo(tuple(eng.target("maps." + t, (w, h), fmt) for t, fmt, _, _ in drawn))
-        names = {"gbuffer.depth": "u_depth", "gbuffer.normal": "u_normal", "gbuffer.light": "u_light",
+        names = {"gbuffer.depth": "u_depth", "gbuffer.normal": "u_normal", "gbuffer.ndotv": "u_ndotv",
                  "gbuffer.ids": "u_ids"}
-        draw_fullscreen(eng, self.maps_program, fbo, (w, h), {}, {names[t]: maps.targets[t] for t, *_ in drawn})
+        source = {t: maps.targets["gbuffer.light" if light and t == "gbuffer.ndotv" else t] for t, *_ in drawn}
+        draw_fullscreen(eng, self.maps_program, fbo, (w, h), {}, {names[t]: source[t] for t, *_ in drawn})
         for i, (t, _, n, dtype) in enumerate(drawn):
             pbo = eng.pack_buffer(w * h * n * {"f2": 2, "f4": 4}[dtype])
             fbo.read_into(pbo, components=n, attachment=i, dtype=dtype, alignment=1)
@@ -368,7 +377,8 @@ class PendingFrame:
     def layers(self) -> dict | None:
         """The frame's raw layers (``--layers``; None without): {("lines", codes): (H, W, 4)
         uint8 masks at the internal size as GL stores them (bottom row first),
-        "gbuffer.depth": (H, W, 1) float32, ...: the G-buffer's maps as GL stores them, or
+        "gbuffer.depth": (H, W, 1) float32, ...: the G-buffer's maps as GL stores them (N.V
+        as "gbuffer.ndotv", or "gbuffer.light" where the frame drew that), or
         on a GPU converted by styles/_passes/maps.glsl (top row first; :data:`MAP_READS`)};
         :func:`nprcli.pipeline.layers.finish` names them."""
         if self._layers is None and self.layer_reads is not None:

@@ -75,7 +75,7 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
         h, w = raw["gbuffer.depth"].shape[:2]
         depth = raw["gbuffer.depth"].reshape(h, w)
         out["normal"] = raw["gbuffer.normal"]
-        ndotv = raw["gbuffer.light"].reshape(h, w)
+        ndotv = raw["gbuffer.ndotv"].reshape(h, w)
         ids = raw.get("gbuffer.ids")
     else:
         # as GL stores them (bottom row first, every channel), converted here: GL -> OpenCV
@@ -91,7 +91,9 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
         np.bitwise_xor(src[..., 1], sign, out=n[..., 1])
         np.bitwise_xor(src[..., 2], sign, out=n[..., 2])
         out["normal"] = n.view(np.float16)
-        ndotv = np.ascontiguousarray(raw["gbuffer.light"].view(np.uint16)[::-1, :, 2]).view(np.float16)
+        # N.V: its own target, or gbuffer.light's z where the frame drew that
+        nv = raw["gbuffer.ndotv"][..., 0] if "gbuffer.ndotv" in raw else raw["gbuffer.light"][..., 2]
+        ndotv = np.ascontiguousarray(nv.view(np.uint16)[::-1]).view(np.float16)
         ids = raw["gbuffer.ids"][::-1, :, :2] if "gbuffer.ids" in raw else None
     out["depth"] = np.multiply(depth, np.float32(scale), dtype=np.float32)
     if ids is not None:

@@ -59,6 +59,9 @@ layout(location = OUT_DEPTH) out vec4 o_depth;
 #ifdef OUT_LIGHT
 layout(location = OUT_LIGHT) out vec4 o_light;
 #endif
+#ifdef OUT_NDOTV
+layout(location = OUT_NDOTV) out vec4 o_ndotv;
+#endif
 #ifdef OUT_IDS
 layout(location = OUT_IDS) out vec4 o_ids;
 #endif
@@ -98,6 +101,9 @@ void main() {
 #endif
 #ifdef OUT_LIGHT
     o_light = vec4(ndl, lit, ndv, ndh);
+#endif
+#ifdef OUT_NDOTV
+    o_ndotv = vec4(ndv, 0.0, 0.0, 1.0);
 #endif
 #ifdef OUT_IDS
     o_ids = vec4(v_ids.xy, 0.0, 1.0);

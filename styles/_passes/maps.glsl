@@ -8,7 +8,7 @@
 #if defined FRAGMENT_SHADER
 uniform sampler2D u_depth;
 uniform sampler2D u_normal;
-uniform sampler2D u_light;
+uniform sampler2D u_ndotv;      // gbuffer.ndotv, or gbuffer.light (NDOTV_IN_LIGHT: its z)
 layout(location = 0) out float o_depth;
 layout(location = 1) out vec4 o_normal;
 layout(location = 2) out float o_ndotv;
@@ -23,7 +23,11 @@ void main() {
     vec4 n = texelFetch(u_normal, p, 0);
     o_depth = d;
     o_normal = d > 0.0 ? vec4(n.x, -n.y, -n.z, 0.0) : vec4(n.xyz, 0.0);
-    o_ndotv = texelFetch(u_light, p, 0).z;
+#ifdef NDOTV_IN_LIGHT
+    o_ndotv = texelFetch(u_ndotv, p, 0).z;
+#else
+    o_ndotv = texelFetch(u_ndotv, p, 0).r;
+#endif
 #ifdef IDS
     o_ids = texelFetch(u_ids, p, 0).rg;
 #endif
