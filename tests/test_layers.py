@@ -238,3 +238,55 @@ def test_masks_of_a_supersampled_frame_and_an_svg(tmp_path):
     meta = json.loads((tmp_path / "box.svg.json").read_text())
     assert all((tmp_path / f).is_file() for f in meta["layers"].values())
     assert "box.line-ridge.png" in meta["layers"].values()
+
+
+@pytest.mark.parametrize("mesh", ["box", "open", "sample"])
+@pytest.mark.parametrize("ssaa", [1, 2])
+def test_masks_of_types_without_a_segment_are_blank_without_being_drawn(tmp_path, monkeypatch, mesh, ssaa):
+    """A line type the style draws but the view has no segment of gets a blank mask that
+    is neither drawn nor read back; every mask is the same as when all are drawn."""
+    import trimesh
+
+    from nprcli import Renderer
+    from nprcli.lines.types import LINE_TYPES
+    from nprcli.passes.lines import LinesPass
+
+    path = None
+    if mesh == "box":
+        path = write_mesh(trimesh.creation.box((2.0, 1.0, 1.5)), tmp_path / "box.obj")
+    elif mesh == "open":                    # a cylinder without caps: boundaries
+        tube = trimesh.creation.cylinder(0.5, 1.5, sections=24)
+        side = np.abs(tube.face_normals[:, 2]) < 0.5
+        path = write_mesh(trimesh.Trimesh(tube.vertices, tube.faces[side]), tmp_path / "open.obj")
+
+    def frame():
+        r = Renderer(path, style="lines", size=(96, 80), ssaa=ssaa, layers=True, azimuth=30, elevation=25)
+        ticket = r.pipeline.submit(r.mesh, r.camera(), 0)
+        ticket.result()
+        raw = dict(ticket.layers())
+        ticket._layers = None
+        ticket.layer_reads = None
+        return raw, r.render_frame().layers
+
+    raw, layers = frame()
+    blank = [c for key, arr in raw.items() if isinstance(key, tuple) and arr is None for c in key[1]]
+    drawn = [c for key, arr in raw.items() if isinstance(key, tuple) and arr is not None for c in key[1]]
+    names = {code: f"line-{t.name}" for code, t in enumerate(LINE_TYPES)}
+    assert blank and drawn and not set(blank) & set(drawn)
+    assert len([k for k in raw if isinstance(k, tuple) and raw[k] is not None]) == -(-len(drawn) // 4)
+    for c in blank:
+        m = layers[names[c]]
+        assert m.dtype == np.uint8 and m.shape == (80, 96) and not m.any()
+    assert any(layers[names[c]].any() for c in drawn)
+    if mesh == "open":
+        assert layers["line-boundary"].any()
+
+    # every type drawn, even those the style does not draw, the ridges in the fourth
+    # attachment (codes backwards): the same masks
+    monkeypatch.setattr(LinesPass, "mask_types", staticmethod(lambda s, t: (list(range(len(LINE_TYPES)))[::-1], ())))
+    raw_all, layers_all = frame()
+    assert not [k for k, arr in raw_all.items() if arr is None]
+    assert [k[1] for k in raw_all if isinstance(k, tuple)][3] == (1, 0)
+    assert list(layers_all) == list(layers)
+    for name in layers:
+        assert layers_all[name].tobytes() == layers[name].tobytes(), name

@@ -46,7 +46,8 @@ class Frame:
     overlay_ok: bool = False
     overlay: Any = None
     #: None, or (``--layers``) what the passes leave for the frame's layers: the lines
-    #: passes put ``"lines"``: [(type codes, rgba8 texture of their masks, one a channel)]
+    #: passes put ``"lines"``: [(type codes, rgba8 texture of their masks, one a channel)],
+    #: the texture None for types the frame draws no segment of (their masks are blank)
     layers: dict | None = None
 
     def width_px(self, size: float, minimum: float = 1.0) -> float:

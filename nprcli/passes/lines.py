@@ -244,11 +244,14 @@ class LinesPass(PassKind):
         layer = self.ctx.target("layer", frame.size, "rgba8")
         prog, masks = self.program, []
         if frame.layers is not None:
-            # --layers: the masks in the same draw, four line types an attachment
-            codes = [c for c in range(len(T.LINE_TYPES)) if s.enabled[c]]
+            # --layers: the masks in the same draw, four line types an attachment -- only
+            # the types with a segment in the view: the others' masks are blank, known
+            # without drawing or reading them (most of a frame's: a CAD part has no
+            # boundary, a scan no border)
+            codes, blank = self.mask_types(s, data[:, 10])
             groups = [tuple(codes[k:k + 4]) for k in range(0, len(codes), 4)]
             masks = [(g, self.ctx.target(f"mask{j}", frame.size, "rgba8")) for j, g in enumerate(groups)]
-            frame.layers.setdefault("lines", []).extend(masks)
+            frame.layers.setdefault("lines", []).extend(masks + ([(blank, None)] if blank else []))
             if masks:
                 prog = self._mask_program(len(masks))
         fbo = eng.fbo((layer, *(t for _, t in masks)))
@@ -270,7 +273,8 @@ class LinesPass(PassKind):
                 "u_peel": 1,
             })
             if masks:
-                values["u_mask_types"] = [g + (-1,) * (4 - len(g)) for g, _ in masks] + [(-1,) * 4] * (3 - len(masks))
+                types = [g + (-1,) * (4 - len(g)) for g, _ in masks]
+                values["u_mask_types"] = types[0] if len(types) == 1 else types   # (an array of one is its element)
             self._draw(prog, buf, zbuf, values, n, peel)
         if frame.overlay_ok and self.output == OUT:
             # the frame's resolve composites the layer over `under`: no full-screen pass here
@@ -306,6 +310,14 @@ class LinesPass(PassKind):
         """The line type codes this pass draws (a source on, a width above 0): its layers."""
         s = LineSettings.from_params(self.ctx.params, [SOURCES[n] for n in self.source_names(self.ctx.spec)])
         return tuple(c for c in range(len(T.LINE_TYPES)) if s.enabled[c])
+
+    @staticmethod
+    def mask_types(s: LineSettings, segment_types: np.ndarray) -> tuple[list[int], tuple[int, ...]]:
+        """(the types whose masks are drawn, those left blank) of the types ``s`` draws,
+        from the line type of each segment in the view."""
+        seen = set(np.unique(segment_types).astype(int).tolist())
+        on = [c for c in range(len(T.LINE_TYPES)) if s.enabled[c]]
+        return [c for c in on if c in seen], tuple(c for c in on if c not in seen)
 
     def _mask_program(self, count: int):
         """The capsules' program that also writes ``count`` mask attachments (``--layers``;

@@ -252,7 +252,10 @@ class Pipeline:
             reads[key] = (pbo, (w, h), tex.components, tex.dtype)
 
         for codes, tex in frame.layers.get("lines", []):
-            read(("lines", codes), tex)
+            if tex is None:
+                reads[("lines", codes)] = None          # blank: nothing drawn, nothing to read
+            else:
+                read(("lines", codes), tex)
         maps = frame
         if self.map_geometry is not None:
             cam = frame.camera
@@ -376,14 +379,19 @@ class PendingFrame:
 
     def layers(self) -> dict | None:
         """The frame's raw layers (``--layers``; None without): {("lines", codes): (H, W, 4)
-        uint8 masks at the internal size as GL stores them (bottom row first),
+        uint8 masks at the internal size as GL stores them (bottom row first; None: the
+        types ``codes`` have no segment in the view, blank masks),
         "gbuffer.depth": (H, W, 1) float32, ...: the G-buffer's maps as GL stores them (N.V
         as "gbuffer.ndotv", or "gbuffer.light" where the frame drew that), or
         on a GPU converted by styles/_passes/maps.glsl (top row first; :data:`MAP_READS`)};
         :func:`nprcli.pipeline.layers.finish` names them."""
         if self._layers is None and self.layer_reads is not None:
             out = {}
-            for key, (pbo, (w, h), comps, dtype) in self.layer_reads.items():
+            for key, read in self.layer_reads.items():
+                if read is None:
+                    out[key] = None
+                    continue
+                pbo, (w, h), comps, dtype = read
                 arr = np.empty((h, w, comps), {"f1": np.uint8, "f2": np.float16, "f4": np.float32}[dtype])
                 pbo.read_into(arr)
                 self._engine.release_pack_buffer(pbo)

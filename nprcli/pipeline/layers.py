@@ -54,21 +54,27 @@ def _down(mask: np.ndarray, ssaa: int) -> np.ndarray:
 def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = None) -> dict[str, np.ndarray]:
     """Named layers from :meth:`nprcli.pipeline.PendingFrame.layers`' ``raw``: the line
     masks of ``codes`` (None: every type drawn) and the maps."""
-    out: dict[str, np.ndarray] = {}
+    masks: dict[int, np.ndarray | None] = {}         # None: blank (no segment of the type drawn)
     for key, arr in raw.items():
         if isinstance(key, tuple) and key[0] == "lines":
-            planes = None
+            down = None
             for k, code in enumerate(key[1]):
                 if codes is not None and code not in codes:
                     continue
-                if planes is None:
+                if arr is None:
+                    masks.setdefault(code, None)
+                    continue
+                if down is None:
                     down = _down(arr, ssaa)
-                    planes = np.empty((4,) + down.shape[:2], np.uint8)
-                    for j in range(4):              # a channel at a time: faster than one strided copy
-                        planes[j] = down[..., j]
-                name = line_layer_name(code)
-                m = planes[k]
-                out[name] = m if name not in out else np.maximum(out[name], m)
+                m = np.empty(down.shape[:2], np.uint8)
+                m[...] = down[..., k]           # a channel at a time: faster than one strided copy
+                masks[code] = m if masks.get(code) is None else np.maximum(masks[code], m)
+    out: dict[str, np.ndarray] = {}
+    shape = raw["gbuffer.depth"].shape[:2]
+    # in the types' order (as asked, else as drawn: by code)
+    for code in [c for c in codes if c in masks] if codes is not None else sorted(masks):
+        m = masks[code]
+        out[line_layer_name(code)] = np.zeros(shape, np.uint8) if m is None else m
     # (the targets are cleared to 0: the background is 0 in every map already)
     if raw["gbuffer.normal"].shape[-1] == 3:
         # converted on the GPU (styles/_passes/maps.glsl): top row first, OpenCV axes

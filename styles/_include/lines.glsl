@@ -16,9 +16,10 @@
 //   (none)           the capsules
 //   LINES_COMPOSITE  full screen: the premultiplied line layer over the
 //                    straight-alpha image under it
-// LINES_MASKS = n (1..3; --layers): the capsules also write n mask attachments,
-// channel k of mask j the coverage of line type u_mask_types[j][k], whatever its
-// colour -- the frame's lines and their masks in one draw.
+// LINES_MASKS = n (1..4: up to the 14 line types, four an attachment; --layers): the
+// capsules also write n mask attachments, channel k of mask j the coverage of line
+// type u_mask_types[j][k], whatever its colour -- the frame's lines and their masks
+// in one draw.
 #include "common.glsl"
 
 #if defined LINES_COMPOSITE
@@ -95,7 +96,7 @@ uniform float u_depth_bias;      // relative depth tolerance
 uniform int u_hidden_layers;     // hidden lines behind at most this many front-facing surfaces (0 = any)
 uniform sampler2D u_peel;        // linear depth of the second front-facing layer (peel.glsl; 0 = none)
 #if defined LINES_MASKS
-uniform ivec4 u_mask_types[3];   // the line type of each mask channel (-1: none)
+uniform ivec4 u_mask_types[LINES_MASKS];   // the line type of each mask channel (-1: none)
 layout(location = 0) out vec4 o_color;
 layout(location = 1) out vec4 o_mask0;
 #if LINES_MASKS > 1
@@ -103,6 +104,9 @@ layout(location = 2) out vec4 o_mask1;
 #endif
 #if LINES_MASKS > 2
 layout(location = 3) out vec4 o_mask2;
+#endif
+#if LINES_MASKS > 3
+layout(location = 4) out vec4 o_mask3;
 #endif
 #else
 out vec4 o_color;
@@ -186,6 +190,9 @@ void main() {
 #endif
 #if LINES_MASKS > 2
     o_mask2 = vec4(equal(ivec4(v_type), u_mask_types[2])) * mcov;
+#endif
+#if LINES_MASKS > 3
+    o_mask3 = vec4(equal(ivec4(v_type), u_mask_types[3])) * mcov;
 #endif
 #else
     if (cov <= 0.0) discard;
