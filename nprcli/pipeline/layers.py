@@ -106,10 +106,10 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
         top = float(ids.max(initial=0.0))
         out["ids"] = ids.astype(np.uint16 if top < 65536 else np.int32)     # exact integers in float32
     else:                       # a mesh of one object and one material: 1 on it, 0 off it
-        ids = np.empty((h, w, 2), np.uint16)
-        ids[..., 0] = depth > 0.0
-        ids[..., 1] = ids[..., 0]
-        out["ids"] = ids
+        # (both channels at once: the coverage times 0x00010001 is the pair (1, 1) in
+        # either byte order)
+        cover = (depth > 0.0).view(np.uint8)
+        out["ids"] = np.multiply(cover, np.uint32(0x00010001), dtype=np.uint32).view(np.uint16).reshape(h, w, 2)
     out["ndotv"] = ndotv
     return out
 
