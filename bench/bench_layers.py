@@ -11,7 +11,8 @@ turn (the per-mesh analysis done before timing) and prints a table: per view, th
 - ``plain``: the frame rendered and read back, and its PNG encoded;
 - ``layers``: the same with ``layers = true``: the frame, a mask per line type, the depth,
   normal, ids and N.V maps read back and converted, and every file encoded (PNG masks,
-  ``.npy`` maps) -- what a batch worker does before writing;
+  ``.npy`` maps: a header and the array's memory, which the writers write unjoined) --
+  what a batch worker does before writing;
 - the ratios, and the bytes of one view's files.
 
 Wall time and the process's CPU time (llvmpipe rasterises on this process's threads) are
@@ -76,6 +77,7 @@ def main() -> None:
 
     if not args.plain_heap:
         keep_freed_memory()
+    from nprcli.fileio import Chunks
     from nprcli.output import image_bytes, layer_files
     from nprcli.renderer import Renderer
 
@@ -89,7 +91,8 @@ def main() -> None:
 
     def layered(fr):
         files, _ = layer_files(out, fr.layers, 1)
-        return len(image_bytes(fr.image, out, compress_level=1)) + sum(len(b) for _, b in files)
+        return len(image_bytes(fr.image, out, compress_level=1)) + sum(
+            b.nbytes if isinstance(b, Chunks) else len(b) for _, b in files)
 
     rows = []
     for mesh in meshes:

@@ -143,12 +143,31 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     _place(tmp, path)
 
 
-def _write_all(fh, data: bytes) -> None:
+class Chunks(tuple):
+    """A file's contents as the buffers that make it, in order (bytes, memoryviews):
+    written one after another, never joined into one bytes object -- a layer's map is
+    an ``.npy`` header and the array's own memory, 0.5-2 MB a map that a join would copy."""
+
+    __slots__ = ()
+
+    @property
+    def nbytes(self) -> int:
+        return sum(memoryview(part).nbytes for part in self)
+
+    def __bytes__(self) -> bytes:
+        return b"".join(self)
+
+
+def _write_all(fh, data: bytes | Chunks) -> None:
     """Write ``data`` to the open file ``fh`` (the one place bytes reach the disk)."""
-    fh.write(data)
+    if isinstance(data, Chunks):
+        for part in data:
+            fh.write(part)
+    else:
+        fh.write(data)
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+def atomic_write_bytes(path: str | os.PathLike, data: bytes | Chunks) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -163,7 +182,7 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 class Staged:
     """A file written to its temporary name and not yet renamed into place."""
 
-    def __init__(self, path: str | os.PathLike, data: bytes) -> None:
+    def __init__(self, path: str | os.PathLike, data: bytes | Chunks) -> None:
         self.path = Path(path)
         self.tmp: str | None = _make_temp(self.path)
         try:
@@ -236,7 +255,7 @@ def file_states(files: Iterable[str | os.PathLike]) -> tuple:
 
 
 @contextmanager
-def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[None]:
+def staged_alongside(path: str | os.PathLike, data: bytes | Chunks | None) -> Iterator[None]:
     """Stage ``data`` for ``path``, run the block (which writes the file it belongs with),
     then rename it into place; if the block fails, the staged file is removed and ``path``
     stays as it was.  Staging first means a full disk replaces neither file.  ``data``
@@ -255,7 +274,8 @@ def staged_alongside(path: str | os.PathLike, data: bytes | None) -> Iterator[No
         remove_file(path, "remove the earlier")
 
 
-def write_together(files: Iterable[tuple[str | os.PathLike, bytes]], stale: Iterable[str | os.PathLike] = ()) -> None:
+def write_together(files: Iterable[tuple[str | os.PathLike, bytes | Chunks]],
+                   stale: Iterable[str | os.PathLike] = ()) -> None:
     """Write several files that belong together: all are written to temporary files
     first (a full disk fails here, replacing none), then renamed in the given order; then
     the ``stale`` files (companions an earlier run wrote that no longer belong, such as a

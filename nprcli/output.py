@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import OutputError
-from .fileio import atomic_path, atomic_write_bytes
+from .fileio import Chunks, atomic_path, atomic_write_bytes
 
 IMAGE_FORMATS = {".png": "PNG", ".webp": "WEBP", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF",
                  ".tiff": "TIFF", ".bmp": "BMP"}
@@ -154,22 +154,29 @@ def _grey_png(array: np.ndarray, compress_level: int) -> bytes:
             + chunk(b"IEND", b""))
 
 
-def layer_bytes(array: np.ndarray, compress_level: int = 1) -> bytes:
-    """A layer's file: an 8-bit grey PNG for a mask, an ``.npy`` for a map."""
+@functools.lru_cache(maxsize=32)
+def _npy_header(descr: str, shape: tuple[int, ...]) -> bytes:
     import io
 
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": descr, "fortran_order": False, "shape": shape})
+    return buf.getvalue()
+
+
+def layer_bytes(array: np.ndarray, compress_level: int = 1) -> bytes | Chunks:
+    """A layer's file: an 8-bit grey PNG for a mask, an ``.npy`` for a map -- what
+    np.save writes, as :class:`~nprcli.fileio.Chunks`: its header (the same for every
+    frame of a size, made once) and the array's memory, not copied."""
     if array.ndim == 2 and array.dtype == np.uint8:
         return grey_png(array, compress_level)
-    # what np.save writes, with one copy of the data instead of three
     array = np.ascontiguousarray(array)
-    buf = io.BytesIO()
-    np.lib.format.write_array_header_1_0(buf, np.lib.format.header_data_from_array_1_0(array))
-    return b"".join((buf.getvalue(), memoryview(array).cast("B")))
+    header = _npy_header(np.lib.format.dtype_to_descr(array.dtype), array.shape)
+    return Chunks((header, memoryview(array).cast("B")))
 
 
 def layer_files(image: Path, layers: dict | None, compress_level: int = 1) -> tuple[list, dict]:
-    """([(path, bytes)], {name: file name}) of a frame's layers, to write with the frame
-    and list in its sidecar."""
+    """([(path, bytes or Chunks)], {name: file name}) of a frame's layers, to write with
+    the frame (:func:`nprcli.fileio.write_together` takes both) and list in its sidecar."""
     files, names = [], {}
     for name, arr in (layers or {}).items():
         p = layer_path(image, name, arr)
