@@ -1,6 +1,8 @@
 """The layers' maps come out the same whether the GPU converts them (styles/_passes/
 maps.glsl, on hardware) or the CPU does (software rasterisers): the same bits, on a mesh
-of one id and on an assembly, with and without supersampling."""
+of one id and on an assembly, with and without supersampling.  Each path is forced with
+its way of reading back too: through pixel-pack buffers (hardware) or at once into
+arrays (software), so the masks come through both."""
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ def _layers(mesh, ssaa: int, on_gpu: bool, shading: float = 0.0, source: str = "
     r = Renderer(mesh, "lines", set=["output.layers=true", f"params.fill_shading={shading}"],
                  options={"size": (96, 72), "ssaa": ssaa})
     r.pipeline.maps_on_gpu = on_gpu
+    r.pipeline.layers_read_now = not on_gpu
     assert source in r.pipeline.map_targets
     return r.render_frame(35.0, 20.0).layers
 

@@ -47,6 +47,10 @@ MAP_READS = (("gbuffer.depth", "r32f", 1, "f4"), ("gbuffer.normal", "rgba16f", 3
              ("gbuffer.ndotv", "r16f", 1, "f2"), ("gbuffer.ids", "rg32f", 2, "f4"))
 
 
+#: moderngl's texture dtypes as numpy's
+_DTYPES = {"f1": np.uint8, "f2": np.float16, "f4": np.float32}
+
+
 def prepare_mesh(style: Style, config: Config, mesh, framing: bool = True) -> None:
     """Compute, without GL, the per-mesh data a frame of ``style`` will read: the points
     that frame the mesh and what each pass kind's ``prepare`` builds (feature edges,
@@ -141,6 +145,9 @@ class Pipeline:
         # (styles/_passes/maps.glsl: one cheap draw for the CPU's flips and sign bits); a
         # software rasteriser converts them faster on the CPU (layers.finish takes either)
         self.maps_on_gpu = self.layers and not engine.info.software
+        # a software rasteriser's reads wait for it anyway: read the layers at once into
+        # arrays, not through pixel-pack buffers (a second copy)
+        self.layers_read_now = bool(engine.info.software)
         self.maps_program = None
         self.geometry = GeometryPass(engine, sorted(needs))
         self.gbuffer_targets = self.geometry.targets
@@ -240,12 +247,20 @@ class Pipeline:
 
     def _layer_reads(self, frame: Frame) -> dict:
         """Queue the read-back of the frame's layers (line masks, G-buffer maps) into
-        pixel-pack buffers: {key: (buffer, size, components, dtype)}."""
+        pixel-pack buffers: {key: (buffer, size, components, dtype)}; on a software
+        rasteriser read now, into arrays: {key: array} (a read into a buffer waits for the
+        rasteriser there too, and its copy out of the buffer is a second copy)."""
         eng = self.engine
         reads = {}
+        now = self.layers_read_now
 
         def read(key, tex) -> None:
             w, h = tex.size
+            if now:
+                arr = np.empty((h, w, tex.components), _DTYPES[tex.dtype])
+                tex.read_into(arr, alignment=1)
+                reads[key] = arr
+                return
             nbytes = w * h * tex.components * {"f1": 1, "f2": 2, "f4": 4}[tex.dtype]
             pbo = eng.pack_buffer(nbytes)
             tex.read_into(pbo, alignment=1)
@@ -388,11 +403,11 @@ class PendingFrame:
         if self._layers is None and self.layer_reads is not None:
             out = {}
             for key, read in self.layer_reads.items():
-                if read is None:
-                    out[key] = None
+                if read is None or isinstance(read, np.ndarray):
+                    out[key] = read                 # blank, or read already (software)
                     continue
                 pbo, (w, h), comps, dtype = read
-                arr = np.empty((h, w, comps), {"f1": np.uint8, "f2": np.float16, "f4": np.float32}[dtype])
+                arr = np.empty((h, w, comps), _DTYPES[dtype])
                 pbo.read_into(arr)
                 self._engine.release_pack_buffer(pbo)
                 out[key] = arr
