@@ -138,6 +138,56 @@ def grey_png(array: np.ndarray, compress_level: int = 1) -> bytes:
     return _grey_png(array, compress_level)
 
 
+#: runs of at least this many blank rows are not compressed but stitched in, made once
+ZERO_RUN_ROWS = 8
+
+
+@functools.lru_cache(maxsize=64)
+def _zeros_deflated(nbytes: int, level: int) -> bytes:
+    """``nbytes`` zero bytes as raw deflate blocks ending on a byte boundary (a sync
+    flush), to be stitched between other such blocks."""
+    import zlib
+
+    c = zlib.compressobj(level, zlib.DEFLATED, -15)
+    return c.compress(bytes(nbytes)) + c.flush(zlib.Z_SYNC_FLUSH)
+
+
+def _deflate_rows(rows: np.ndarray, level: int) -> bytes:
+    """The zlib stream of ``rows`` ((H, W + 1) uint8, C order), the same bytes once
+    inflated as ``zlib.compress(rows)`` gives: the rows with ink compressed, and each run
+    of ``ZERO_RUN_ROWS`` blank rows or more stitched in from made-once blocks of zeros
+    (zlib spends about a nanosecond a byte even on zeros, and a mask's ink is on a third
+    of its rows; its file grows by about 4 %).  Every part ends on a byte boundary, so
+    the parts follow one another as deflate blocks; the Adler-32 of a zero run is
+    computed, not scanned."""
+    import struct
+    import zlib
+
+    h, row = rows.shape
+    blank = ~rows.any(axis=1)
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], blank, [False])).view(np.int8)))
+    starts, stops = edges[0::2], edges[1::2]               # the runs of blank rows
+    long = stops - starts >= ZERO_RUN_ROWS
+    parts, adler, pos = [b"\x78\x01"], 1, 0
+    for start, stop in zip([*starts[long].tolist(), h], [*stops[long].tolist(), h]):
+        if start > pos:
+            seg = rows[pos:start]
+            c = zlib.compressobj(level, zlib.DEFLATED, -15)
+            parts += (c.compress(seg), c.flush(zlib.Z_SYNC_FLUSH))
+            adler = zlib.adler32(seg, adler)
+        n, bit = stop - start, 0
+        while n >> bit:                                     # the run as blocks of 2^k rows
+            if (n >> bit) & 1:
+                parts.append(_zeros_deflated(row << bit, level))
+            bit += 1
+        a, b = adler & 0xFFFF, adler >> 16                  # zeros leave a; b grows by a a byte
+        adler = ((b + (stop - start) * row * a) % 65521) << 16 | a
+        pos = stop
+    parts.append(zlib.compressobj(level, zlib.DEFLATED, -15).flush())      # the final (empty) block
+    parts.append(struct.pack(">I", adler))
+    return b"".join(parts)
+
+
 def _grey_png(array: np.ndarray, compress_level: int) -> bytes:
     import struct
     import zlib
@@ -150,7 +200,7 @@ def _grey_png(array: np.ndarray, compress_level: int) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(rows.tobytes(), max(0, min(9, int(compress_level)))))
+            + chunk(b"IDAT", _deflate_rows(rows, max(0, min(9, int(compress_level)))))
             + chunk(b"IEND", b""))
 
 

@@ -24,6 +24,45 @@ def test_masks_decode_to_their_pixels_blank_or_not():
         assert np.array_equal(np.asarray(png), arr)
 
 
+def _png_rows(png: bytes) -> bytes:
+    """The inflated IDAT of a one-IDAT PNG (zlib checks the stream's Adler-32)."""
+    import zlib
+
+    at = png.index(b"IDAT")
+    n = int.from_bytes(png[at - 4:at], "big")
+    return zlib.decompress(png[at + 4:at + 4 + n])
+
+
+@pytest.mark.parametrize("level", [0, 1, 6, 9])
+def test_masks_with_runs_of_blank_rows_decode_exactly(level):
+    """Runs of blank rows are stitched in from blocks made once: the file decodes to the
+    mask (Pillow) and its stream to the rows zlib would compress, its checksum right,
+    wherever the runs fall (first and last rows, one row short of a run, one row)."""
+    from nprcli.output import ZERO_RUN_ROWS
+
+    rng = np.random.default_rng(level)
+    k = ZERO_RUN_ROWS
+    masks = [np.full((3, 4), 200, np.uint8), np.eye(1, dtype=np.uint8)]
+    for h, w in [(k, 5), (k + 1, 5), (3 * k, 1), (70, 33), (257, 64), (513, 512)]:
+        for _ in range(4):
+            m = np.zeros((h, w), np.uint8)
+            for _ in range(rng.integers(1, 5)):
+                r0 = int(rng.integers(0, h))
+                r1 = min(h, r0 + int(rng.integers(1, 2 * k)))
+                m[r0:r1] = rng.integers(1, 256, (r1 - r0, w)) * (rng.random((r1 - r0, w)) < 0.3)
+            m[int(rng.integers(0, h)), int(rng.integers(0, w))] = 255
+            masks.append(m)
+    edge = np.zeros((4 * k, 9), np.uint8)
+    edge[0, 0] = edge[-1, -1] = edge[k + 1, 3] = 7      # ink on the first, last and a lone row
+    masks.append(edge)
+    for m in masks:
+        png = grey_png(m, level)
+        assert np.array_equal(np.asarray(Image.open(io.BytesIO(png))), m)
+        rows = np.zeros((m.shape[0], m.shape[1] + 1), np.uint8)
+        rows[:, 1:] = m
+        assert _png_rows(png) == rows.tobytes()
+
+
 def test_a_map_is_an_npy_of_its_values():
     depth = np.linspace(0, 3, 35, dtype=np.float32).reshape(5, 7)
     back = np.load(io.BytesIO(bytes(layer_bytes(depth))))
