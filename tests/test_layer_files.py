@@ -131,3 +131,23 @@ def test_a_streamed_write_that_fails_part_way_replaces_no_file(tmp_path, monkeyp
     assert writes == [8, header, depth.nbytes]              # the header written, then the array, unjoined
     assert sorted(os.listdir(tmp_path)) == ["f.depth.npy", "f.png"]
     assert (tmp_path / "f.png").read_bytes() == (tmp_path / "f.depth.npy").read_bytes() == b"before"
+
+
+@pytest.mark.parametrize("ssaa", [1, 2, 3, 4])
+def test_the_masks_box_filter_is_the_rounded_mean_of_each_block(ssaa):
+    """The masks' box filter (integer sums, a pixel's channels as the lanes of one
+    uint64, the mean from a table) is np.round of the block's mean, half to even --
+    exact halves included -- with the rows flipped."""
+    from nprcli.pipeline.layers import _down
+
+    rng = np.random.default_rng(ssaa)
+    h, w = 7, 5
+    mask = rng.integers(0, 256, (h * ssaa, w * ssaa, 4)).astype(np.uint8)
+    mask[: 2 * ssaa] = 255                                    # the largest sums
+    mask[2 * ssaa: 3 * ssaa] = rng.integers(0, 2, (ssaa, w * ssaa, 4)) * 255    # halves where n is even
+    mean = mask.reshape(h, ssaa, w, ssaa, 4).astype(np.float64).mean(axis=(1, 3))
+    got = _down(mask, ssaa)
+    assert got.dtype == np.uint8 and got.shape == (h, w, 4)
+    assert np.array_equal(got, np.round(mean).astype(np.uint8)[::-1])
+    if ssaa in (2, 4):
+        assert (mean % 1 == 0.5).any()                         # the test has exact halves
