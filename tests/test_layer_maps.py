@@ -1,6 +1,7 @@
-"""The layers' maps come out the same whether the GPU converts them (styles/_passes/
-maps.glsl, on hardware) or the CPU does (software rasterisers): the same bits, on a mesh
-of one id and on an assembly, with and without supersampling.  Each path is forced with
+"""The layers' maps and masks come out the same whether the GPU converts them
+(styles/_passes/maps.glsl and masks.glsl, on hardware: the masks split a type a target,
+box-filtered and flipped there) or the CPU does (software rasterisers): the same bits, on
+a mesh of one id and on an assembly, with and without supersampling.  Each path is forced with
 its way of reading back too: through pixel-pack buffers (hardware) or at once into
 arrays (software), so the masks come through both."""
 
@@ -30,7 +31,8 @@ def test_maps_converted_on_the_gpu_equal_the_cpu_conversion(tmp_path, ssaa, part
         shapes.append(trimesh.creation.box(extents=(0.5, 1.2, 0.4)).apply_translation((0.8, 0.0, 0.0)))
     path = write_mesh(trimesh.Scene(shapes) if parts == 2 else shapes[0], tmp_path / "m.glb")
     cpu, gpu = _layers(path, ssaa, False), _layers(path, ssaa, True)
-    assert cpu.keys() == gpu.keys()
+    assert list(cpu) == list(gpu)
+    assert cpu["line-contour"].max() > 200 and (cpu["line-contour"] % 255 != 0).any()      # inked, antialiased
     for name in cpu:
         assert cpu[name].dtype == gpu[name].dtype and cpu[name].shape == gpu[name].shape, name
         assert cpu[name].tobytes() == gpu[name].tobytes(), name

@@ -141,9 +141,10 @@ class Pipeline:
             needs |= set(self.map_targets)
         elif self.layers:
             self.map_geometry = GeometryPass(engine, list(self.map_targets))
-        # on a GPU the maps are converted to the files' conventions there
-        # (styles/_passes/maps.glsl: one cheap draw for the CPU's flips and sign bits); a
-        # software rasteriser converts them faster on the CPU (layers.finish takes either)
+        # on a GPU the maps and masks are converted to the files' conventions there
+        # (styles/_passes/maps.glsl and masks.glsl: cheap draws for the CPU's flips, sign
+        # bits and the masks' split and box filter); a software rasteriser converts them
+        # faster on the CPU (layers.finish takes either)
         self.maps_on_gpu = self.layers and not engine.info.software
         # a software rasteriser's reads wait for it anyway: read the layers at once into
         # arrays, not through pixel-pack buffers (a second copy)
@@ -269,6 +270,8 @@ class Pipeline:
         for codes, tex in frame.layers.get("lines", []):
             if tex is None:
                 reads[("lines", codes)] = None          # blank: nothing drawn, nothing to read
+            elif self.maps_on_gpu:
+                self._split_masks(codes, tex, frame.ssaa, reads)
             else:
                 read(("lines", codes), tex)
         maps = frame
@@ -301,6 +304,23 @@ class Pipeline:
             fbo.read_into(pbo, components=n, attachment=i, dtype=dtype, alignment=1)
             reads[t] = (pbo, (w, h), n, dtype)
         return reads
+
+    def _split_masks(self, codes: tuple[int, ...], tex, ssaa: int, reads: dict) -> None:
+        """On a GPU: one draw (styles/_passes/masks.glsl) box-filters the mask attachment
+        of the line types ``codes`` to the output size, a target a type, rows flipped;
+        each is read back as its file's pixels, {("mask", code): read} (the CPU's split
+        and filter of the whole attachment, done there)."""
+        eng = self.engine
+        programs = self.__dict__.setdefault("_masks_programs", {})
+        if ssaa not in programs:
+            programs[ssaa] = eng.program(passes_dir() / "masks.glsl", {"SSAA": int(ssaa)})
+        w, h = tex.size[0] // ssaa, tex.size[1] // ssaa
+        fbo = eng.fbo(tuple(eng.target(f"masks.{k}", (w, h), "r8") for k in range(4)))
+        draw_fullscreen(eng, programs[ssaa], fbo, (w, h), {}, {"u_mask": tex})
+        for k, code in enumerate(codes):
+            pbo = eng.pack_buffer(w * h)
+            fbo.read_into(pbo, components=1, attachment=k, dtype="f1", alignment=1)
+            reads[("mask", code)] = (pbo, (w, h), 1, "f1")
 
     def render_targets(self, mesh, camera: Camera, frame_index: int = 0, resolve: bool = False) -> Frame:
         """Run the geometry pass, the style's passes and the outline, and return the
@@ -395,7 +415,8 @@ class PendingFrame:
     def layers(self) -> dict | None:
         """The frame's raw layers (``--layers``; None without): {("lines", codes): (H, W, 4)
         uint8 masks at the internal size as GL stores them (bottom row first; None: the
-        types ``codes`` have no segment in the view, blank masks),
+        types ``codes`` have no segment in the view, blank masks), or on a GPU
+        ("mask", code): (H, W, 1) uint8 at the output size, filtered, top row first,
         "gbuffer.depth": (H, W, 1) float32, ...: the G-buffer's maps as GL stores them (N.V
         as "gbuffer.ndotv", or "gbuffer.light" where the frame drew that), or
         on a GPU converted by styles/_passes/maps.glsl (top row first; :data:`MAP_READS`)};

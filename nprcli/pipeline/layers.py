@@ -71,7 +71,12 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
     masks of ``codes`` (None: every type drawn) and the maps."""
     masks: dict[int, np.ndarray | None] = {}         # None: blank (no segment of the type drawn)
     for key, arr in raw.items():
-        if isinstance(key, tuple) and key[0] == "lines":
+        if isinstance(key, tuple) and key[0] == "mask":          # split and filtered on the GPU
+            code = key[1]
+            if codes is None or code in codes:
+                m = arr.reshape(arr.shape[:2])
+                masks[code] = m if masks.get(code) is None else np.maximum(masks[code], m)
+        elif isinstance(key, tuple) and key[0] == "lines":
             down = None
             for k, code in enumerate(key[1]):
                 if codes is not None and code not in codes:
