@@ -290,3 +290,24 @@ def test_masks_of_types_without_a_segment_are_blank_without_being_drawn(tmp_path
     assert list(layers_all) == list(layers)
     for name in layers:
         assert layers_all[name].tobytes() == layers[name].tobytes(), name
+
+
+def test_the_files_of_blank_masks_are_written_and_listed(tmp_path):
+    """A type the style draws but the view does not show still has its file: a blank
+    mask, listed in the sidecar with the others."""
+    import trimesh
+
+    box = tmp_path / "box.obj"
+    write_mesh(trimesh.creation.box((2.0, 1.0, 1.5)), box)
+    out = tmp_path / "box.png"
+    res = run(["render", str(box), "--style", "lines", "--size", "64x48", "--layers", "--quiet", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    names = json.loads((tmp_path / "box.png.json").read_text())["layers"]
+    lines = [n for n in names if n.startswith("line-")]
+    assert {"line-boundary", "line-material", "line-object", "line-ridge", "line-contour"} <= set(lines)
+    for n in ("line-boundary", "line-material", "line-object"):
+        mask = np.asarray(Image.open(tmp_path / names[n]))
+        assert mask.shape == (48, 64) and mask.dtype == np.uint8 and not mask.any()
+    assert np.asarray(Image.open(tmp_path / names["line-ridge"])).any()
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "box.obj") == sorted(
+        ["box.png", "box.png.json", *names.values()])
