@@ -87,7 +87,7 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
                 if down is None:
                     down = _down(arr, ssaa)
                 m = np.empty(down.shape[:2], np.uint8)
-                m[...] = down[..., k]           # a channel at a time: faster than one strided copy
+                m[...] = down[..., k]           # the type's channel of the attachment
                 masks[code] = m if masks.get(code) is None else np.maximum(masks[code], m)
     out: dict[str, np.ndarray] = {}
     shape = raw["gbuffer.depth"].shape[:2]
@@ -96,6 +96,7 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
         m = masks[code]
         out[line_layer_name(code)] = np.zeros(shape, np.uint8) if m is None else m
     # (the targets are cleared to 0: the background is 0 in every map already)
+    cover = None                # where the mesh is, as uint8 0/1
     if raw["gbuffer.normal"].shape[-1] == 3:
         # converted on the GPU (styles/_passes/maps.glsl): top row first, OpenCV axes
         h, w = raw["gbuffer.depth"].shape[:2]
@@ -112,7 +113,8 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
         h, w = depth.shape
         src = raw["gbuffer.normal"].view(np.uint16)[::-1]
         n = np.empty(src.shape[:2] + (3,), np.uint16)
-        sign = np.left_shift((depth > 0.0).view(np.uint8), 15, dtype=np.uint16)
+        cover = (depth > 0.0).view(np.uint8)
+        sign = np.left_shift(cover, 15, dtype=np.uint16)
         n[..., 0] = src[..., 0]
         np.bitwise_xor(src[..., 1], sign, out=n[..., 1])
         np.bitwise_xor(src[..., 2], sign, out=n[..., 2])
@@ -128,7 +130,7 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
     else:                       # a mesh of one object and one material: 1 on it, 0 off it
         # (both channels at once: the coverage times 0x00010001 is the pair (1, 1) in
         # either byte order)
-        cover = (depth > 0.0).view(np.uint8)
+        cover = (depth > 0.0).view(np.uint8) if cover is None else cover
         out["ids"] = np.multiply(cover, np.uint32(0x00010001), dtype=np.uint32).view(np.uint16).reshape(h, w, 2)
     out["ndotv"] = ndotv
     return out
