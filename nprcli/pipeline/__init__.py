@@ -150,6 +150,7 @@ class Pipeline:
         # arrays, not through pixel-pack buffers (a second copy)
         self.layers_read_now = bool(engine.info.software)
         self.maps_program = None
+        self.masks_programs: dict[int, Any] = {}        # styles/_passes/masks.glsl by ssaa
         self.geometry = GeometryPass(engine, sorted(needs))
         self.gbuffer_targets = self.geometry.targets
 
@@ -311,7 +312,7 @@ class Pipeline:
         each is read back as its file's pixels, {("mask", code): read} (the CPU's split
         and filter of the whole attachment, done there)."""
         eng = self.engine
-        programs = self.__dict__.setdefault("_masks_programs", {})
+        programs = self.masks_programs
         if ssaa not in programs:
             programs[ssaa] = eng.program(passes_dir() / "masks.glsl", {"SSAA": int(ssaa)})
         w, h = tex.size[0] // ssaa, tex.size[1] // ssaa
