@@ -1,9 +1,9 @@
 """The layers' maps and masks come out the same whether the GPU converts them
 (styles/_passes/maps.glsl and masks.glsl, on hardware: the masks split a type a target,
 box-filtered and flipped there) or the CPU does (software rasterisers): the same bits, on
-a mesh of one id and on an assembly, with and without supersampling.  Each path is forced with
-its way of reading back too: through pixel-pack buffers (hardware) or at once into
-arrays (software), so the masks come through both."""
+a mesh of one id and on an assembly, with and without supersampling.  Each path is
+forced with its way of reading back too: through pixel-pack buffers (hardware) or at
+once into arrays (software)."""
 
 import numpy as np
 import pytest

@@ -261,6 +261,8 @@ def test_masks_of_types_without_a_segment_are_blank_without_being_drawn(tmp_path
 
     def frame():
         r = Renderer(path, style="lines", size=(96, 80), ssaa=ssaa, layers=True, azimuth=30, elevation=25)
+        # the CPU's conversion, on any GL: its raw layers are the mask attachments themselves
+        r.pipeline.maps_on_gpu = False
         ticket = r.pipeline.submit(r.mesh, r.camera(), 0)
         ticket.result()
         raw = dict(ticket.layers())
