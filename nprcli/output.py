@@ -131,8 +131,12 @@ def _blank_png(h: int, w: int, compress_level: int) -> bytes:
 def grey_png(array: np.ndarray, compress_level: int = 1) -> bytes:
     """An 8-bit grey PNG of ``array`` (H, W) uint8, unfiltered: a line mask is mostly
     zeros, which zlib packs as well without PNG's row filters, at a quarter of Pillow's
-    time (its adaptive filtering is most of it).  A mask with no ink (a line type the
-    view does not show: most of a frame's) is the same file every time, made once."""
+    time (its adaptive filtering is most of it), and with zlib's run-length strategy
+    (matches one byte back only): a mask is runs of zeros and of a few coverage values,
+    which that packs smaller than the default strategy does even at level 9, and faster
+    (the mean of 55 masks at 512^2: 2,745 B in 0.27 CPU ms, against 4,213 B in 0.30 ms
+    at level 1 and 2,969 B in 6.5 ms at 9).  A mask with no ink (a line type the view
+    does not show: most of a frame's) is the same file every time, made once."""
     if not array.any():
         return _blank_png(*array.shape, int(compress_level))
     return _grey_png(array, compress_level)
@@ -144,22 +148,22 @@ ZERO_RUN_ROWS = 8
 
 @functools.lru_cache(maxsize=64)
 def _zeros_deflated(nbytes: int, level: int) -> bytes:
-    """``nbytes`` zero bytes as raw deflate blocks ending on a byte boundary (a sync
-    flush), to be stitched between other such blocks."""
+    """``nbytes`` zero bytes as raw deflate blocks (zlib's run-length strategy) ending on a
+    byte boundary (a sync flush), to be stitched between other such blocks."""
     import zlib
 
-    c = zlib.compressobj(level, zlib.DEFLATED, -15)
+    c = zlib.compressobj(level, zlib.DEFLATED, -15, 8, zlib.Z_RLE)
     return c.compress(bytes(nbytes)) + c.flush(zlib.Z_SYNC_FLUSH)
 
 
 def _deflate_rows(rows: np.ndarray, level: int) -> bytes:
     """The zlib stream of ``rows`` ((H, W + 1) uint8, C order), the same bytes once
-    inflated as ``zlib.compress(rows)`` gives: the rows with ink compressed, and each run
-    of ``ZERO_RUN_ROWS`` blank rows or more stitched in from made-once blocks of zeros
-    (zlib spends about a nanosecond a byte even on zeros, and a mask's ink is on a third
-    of its rows; its file grows by about 4 %).  Every part ends on a byte boundary, so
-    the parts follow one another as deflate blocks; the Adler-32 of a zero run is
-    computed, not scanned."""
+    inflated as ``zlib.compress(rows)`` gives: the rows with ink compressed (run-length
+    strategy, :func:`grey_png`), and each run of ``ZERO_RUN_ROWS`` blank rows or more
+    stitched in from made-once blocks of zeros (zlib spends about a nanosecond a byte
+    even on zeros, and a mask's ink is on a third of its rows).  Every part ends on a
+    byte boundary, so the parts follow one another as deflate blocks; the Adler-32 of a
+    zero run is computed, not scanned."""
     import struct
     import zlib
 
@@ -172,7 +176,7 @@ def _deflate_rows(rows: np.ndarray, level: int) -> bytes:
     for start, stop in zip([*starts[long].tolist(), h], [*stops[long].tolist(), h]):
         if start > pos:
             seg = rows[pos:start]
-            c = zlib.compressobj(level, zlib.DEFLATED, -15)
+            c = zlib.compressobj(level, zlib.DEFLATED, -15, 8, zlib.Z_RLE)
             parts += (c.compress(seg), c.flush(zlib.Z_SYNC_FLUSH))
             adler = zlib.adler32(seg, adler)
         n, bit = stop - start, 0
