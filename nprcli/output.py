@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import OutputError
-from .fileio import atomic_path, atomic_write_bytes
+from .fileio import Chunks, atomic_path, atomic_write_bytes
 
 IMAGE_FORMATS = {".png": "PNG", ".webp": "WEBP", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF",
                  ".tiff": "TIFF", ".bmp": "BMP"}
@@ -131,11 +131,65 @@ def _blank_png(h: int, w: int, compress_level: int) -> bytes:
 def grey_png(array: np.ndarray, compress_level: int = 1) -> bytes:
     """An 8-bit grey PNG of ``array`` (H, W) uint8, unfiltered: a line mask is mostly
     zeros, which zlib packs as well without PNG's row filters, at a quarter of Pillow's
-    time (its adaptive filtering is most of it).  A mask with no ink (a line type the
-    view does not show: most of a frame's) is the same file every time, made once."""
+    time (its adaptive filtering is most of it), and with zlib's run-length strategy
+    (matches one byte back only): a mask is runs of zeros and of a few coverage values,
+    which that packs smaller than the default strategy does even at level 9, and faster
+    (the mean of 55 masks at 512^2: 2,745 B in 0.27 CPU ms, against 4,213 B in 0.30 ms
+    at level 1 and 2,969 B in 6.5 ms at 9).  A mask with no ink (a line type the view
+    does not show: most of a frame's) is the same file every time, made once."""
     if not array.any():
         return _blank_png(*array.shape, int(compress_level))
     return _grey_png(array, compress_level)
+
+
+#: runs of at least this many blank rows are not compressed but stitched in, made once
+ZERO_RUN_ROWS = 8
+
+
+@functools.lru_cache(maxsize=64)
+def _zeros_deflated(nbytes: int, level: int) -> bytes:
+    """``nbytes`` zero bytes as raw deflate blocks (zlib's run-length strategy) ending on a
+    byte boundary (a sync flush), to be stitched between other such blocks."""
+    import zlib
+
+    c = zlib.compressobj(level, zlib.DEFLATED, -15, 8, zlib.Z_RLE)
+    return c.compress(bytes(nbytes)) + c.flush(zlib.Z_SYNC_FLUSH)
+
+
+def _deflate_rows(rows: np.ndarray, level: int) -> bytes:
+    """The zlib stream of ``rows`` ((H, W + 1) uint8, C order), the same bytes once
+    inflated as ``zlib.compress(rows)`` gives: the rows with ink compressed (run-length
+    strategy, :func:`grey_png`), and each run of ``ZERO_RUN_ROWS`` blank rows or more
+    stitched in from made-once blocks of zeros (zlib spends about a nanosecond a byte
+    even on zeros, and a mask's ink is on a third of its rows).  Every part ends on a
+    byte boundary, so the parts follow one another as deflate blocks; the Adler-32 of a
+    zero run is computed, not scanned."""
+    import struct
+    import zlib
+
+    h, row = rows.shape
+    blank = ~rows.any(axis=1)
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], blank, [False])).view(np.int8)))
+    starts, stops = edges[0::2], edges[1::2]               # the runs of blank rows
+    long = stops - starts >= ZERO_RUN_ROWS
+    parts, adler, pos = [b"\x78\x01"], 1, 0
+    for start, stop in zip([*starts[long].tolist(), h], [*stops[long].tolist(), h]):
+        if start > pos:
+            seg = rows[pos:start]
+            c = zlib.compressobj(level, zlib.DEFLATED, -15, 8, zlib.Z_RLE)
+            parts += (c.compress(seg), c.flush(zlib.Z_SYNC_FLUSH))
+            adler = zlib.adler32(seg, adler)
+        n, bit = stop - start, 0
+        while n >> bit:                                     # the run as blocks of 2^k rows
+            if (n >> bit) & 1:
+                parts.append(_zeros_deflated(row << bit, level))
+            bit += 1
+        a, b = adler & 0xFFFF, adler >> 16                  # zeros leave a; b grows by a a byte
+        adler = ((b + (stop - start) * row * a) % 65521) << 16 | a
+        pos = stop
+    parts.append(zlib.compressobj(level, zlib.DEFLATED, -15).flush())      # the final (empty) block
+    parts.append(struct.pack(">I", adler))
+    return b"".join(parts)
 
 
 def _grey_png(array: np.ndarray, compress_level: int) -> bytes:
@@ -150,26 +204,33 @@ def _grey_png(array: np.ndarray, compress_level: int) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(rows.tobytes(), max(0, min(9, int(compress_level)))))
+            + chunk(b"IDAT", _deflate_rows(rows, max(0, min(9, int(compress_level)))))
             + chunk(b"IEND", b""))
 
 
-def layer_bytes(array: np.ndarray, compress_level: int = 1) -> bytes:
-    """A layer's file: an 8-bit grey PNG for a mask, an ``.npy`` for a map."""
+@functools.lru_cache(maxsize=32)
+def _npy_header(descr: str, shape: tuple[int, ...]) -> bytes:
     import io
 
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": descr, "fortran_order": False, "shape": shape})
+    return buf.getvalue()
+
+
+def layer_bytes(array: np.ndarray, compress_level: int = 1) -> bytes | Chunks:
+    """A layer's file: an 8-bit grey PNG for a mask, an ``.npy`` for a map -- what
+    np.save writes, as :class:`~nprcli.fileio.Chunks`: its header (the same for every
+    frame of a size, made once) and the array's memory, not copied."""
     if array.ndim == 2 and array.dtype == np.uint8:
         return grey_png(array, compress_level)
-    # what np.save writes, with one copy of the data instead of three
     array = np.ascontiguousarray(array)
-    buf = io.BytesIO()
-    np.lib.format.write_array_header_1_0(buf, np.lib.format.header_data_from_array_1_0(array))
-    return b"".join((buf.getvalue(), memoryview(array).cast("B")))
+    header = _npy_header(np.lib.format.dtype_to_descr(array.dtype), array.shape)
+    return Chunks((header, memoryview(array).cast("B")))
 
 
 def layer_files(image: Path, layers: dict | None, compress_level: int = 1) -> tuple[list, dict]:
-    """([(path, bytes)], {name: file name}) of a frame's layers, to write with the frame
-    and list in its sidecar."""
+    """([(path, bytes or Chunks)], {name: file name}) of a frame's layers, to write with
+    the frame (:func:`nprcli.fileio.write_together` takes both) and list in its sidecar."""
     files, names = [], {}
     for name, arr in (layers or {}).items():
         p = layer_path(image, name, arr)

@@ -37,12 +37,18 @@ if TYPE_CHECKING:
 
 __all__ = ["Pipeline", "Engine", "prepare_mesh", "MAP_TARGETS"]
 
-#: the G-buffer targets read back as maps with ``--layers`` (nprcli/pipeline/layers.py)
-MAP_TARGETS = ("gbuffer.depth", "gbuffer.normal", "gbuffer.ids", "gbuffer.light")
+#: the G-buffer targets read back as maps with ``--layers`` (nprcli/pipeline/layers.py);
+#: N.V comes from ``gbuffer.ndotv`` (one half-float channel), or from ``gbuffer.light``'s z
+#: where the frame's passes draw that target anyway: the same bits
+MAP_TARGETS = ("gbuffer.depth", "gbuffer.normal", "gbuffer.ids", "gbuffer.ndotv")
 #: what styles/_passes/maps.glsl writes, in its outputs' order: (G-buffer target, the
 #: converted target's format, the channels read back, their type)
 MAP_READS = (("gbuffer.depth", "r32f", 1, "f4"), ("gbuffer.normal", "rgba16f", 3, "f2"),
-             ("gbuffer.light", "r16f", 1, "f2"), ("gbuffer.ids", "rg32f", 2, "f4"))
+             ("gbuffer.ndotv", "r16f", 1, "f2"), ("gbuffer.ids", "rg32f", 2, "f4"))
+
+
+#: moderngl's texture dtypes as numpy's
+_DTYPES = {"f1": np.uint8, "f2": np.float16, "f4": np.float32}
 
 
 def prepare_mesh(style: Style, config: Config, mesh, framing: bool = True) -> None:
@@ -125,17 +131,26 @@ class Pipeline:
         # the frame's own geometry pass where it is not supersampled, else one more
         self.layers = bool(config.output.get("layers", False))
         self.map_geometry = None
-        # a mesh of one object and one material: its ids map is its coverage (no target)
-        self.map_targets = tuple(t for t in MAP_TARGETS if not (one_id and t == "gbuffer.ids"))
+        # a mesh of one object and one material: its ids map is its coverage (no target);
+        # N.V from gbuffer.light where the frame draws it, else its own target (on
+        # llvmpipe a four-half-float attachment costs 2.3 CPU ms a 512^2 view, one 0.8)
+        ndotv = "gbuffer.light" if ssaa == 1 and "gbuffer.light" in needs else "gbuffer.ndotv"
+        self.map_targets = tuple(ndotv if t == "gbuffer.ndotv" else t for t in MAP_TARGETS
+                                 if not (one_id and t == "gbuffer.ids"))
         if self.layers and ssaa == 1:
             needs |= set(self.map_targets)
         elif self.layers:
             self.map_geometry = GeometryPass(engine, list(self.map_targets))
-        # on a GPU the maps are converted to the files' conventions there
-        # (styles/_passes/maps.glsl: one cheap draw for the CPU's flips and sign bits); a
-        # software rasteriser converts them faster on the CPU (layers.finish takes either)
+        # on a GPU the maps and masks are converted to the files' conventions there
+        # (styles/_passes/maps.glsl and masks.glsl: cheap draws for the CPU's flips, sign
+        # bits and the masks' split and box filter); a software rasteriser converts them
+        # faster on the CPU (layers.finish takes either)
         self.maps_on_gpu = self.layers and not engine.info.software
+        # a software rasteriser's reads wait for it anyway: read the layers at once into
+        # arrays, not through pixel-pack buffers (a second copy)
+        self.layers_read_now = bool(engine.info.software)
         self.maps_program = None
+        self.masks_programs: dict[int, Any] = {}        # styles/_passes/masks.glsl by ssaa
         self.geometry = GeometryPass(engine, sorted(needs))
         self.gbuffer_targets = self.geometry.targets
 
@@ -234,19 +249,32 @@ class Pipeline:
 
     def _layer_reads(self, frame: Frame) -> dict:
         """Queue the read-back of the frame's layers (line masks, G-buffer maps) into
-        pixel-pack buffers: {key: (buffer, size, components, dtype)}."""
+        pixel-pack buffers: {key: (buffer, size, components, dtype)}; on a software
+        rasteriser read now, into arrays: {key: array} (a read into a buffer waits for the
+        rasteriser there too, and its copy out of the buffer is a second copy)."""
         eng = self.engine
         reads = {}
+        now = self.layers_read_now
 
         def read(key, tex) -> None:
             w, h = tex.size
+            if now:
+                arr = np.empty((h, w, tex.components), _DTYPES[tex.dtype])
+                tex.read_into(arr, alignment=1)
+                reads[key] = arr
+                return
             nbytes = w * h * tex.components * {"f1": 1, "f2": 2, "f4": 4}[tex.dtype]
             pbo = eng.pack_buffer(nbytes)
             tex.read_into(pbo, alignment=1)
             reads[key] = (pbo, (w, h), tex.components, tex.dtype)
 
         for codes, tex in frame.layers.get("lines", []):
-            read(("lines", codes), tex)
+            if tex is None:
+                reads[("lines", codes)] = None          # blank: nothing drawn, nothing to read
+            elif self.maps_on_gpu:
+                self._split_masks(codes, tex, frame.ssaa, reads)
+            else:
+                read(("lines", codes), tex)
         maps = frame
         if self.map_geometry is not None:
             cam = frame.camera
@@ -260,20 +288,40 @@ class Pipeline:
             return reads
         # one draw converts them (rows flipped, the normal's axes), then each is read with
         # only the channels its file holds
+        light = "gbuffer.light" in self.map_targets
         if self.maps_program is None:
             self.maps_program = eng.program(passes_dir() / "maps.glsl",
-                                            {"IDS": 1} if "gbuffer.ids" in self.map_targets else {})
+                                            {**({"IDS": 1} if "gbuffer.ids" in self.map_targets else {}),
+                                             **({"NDOTV_IN_LIGHT": 1} if light else {})})
         w, h = maps.camera.width, maps.camera.height
-        drawn = [m for m in MAP_READS if m[0] in self.map_targets]
+        drawn = [m for m in MAP_READS if m[0] in self.map_targets or (light and m[0] == "gbuffer.ndotv")]
         fbo = eng.fbo(tuple(eng.target("maps." + t, (w, h), fmt) for t, fmt, _, _ in drawn))
-        names = {"gbuffer.depth": "u_depth", "gbuffer.normal": "u_normal", "gbuffer.light": "u_light",
+        names = {"gbuffer.depth": "u_depth", "gbuffer.normal": "u_normal", "gbuffer.ndotv": "u_ndotv",
                  "gbuffer.ids": "u_ids"}
-        draw_fullscreen(eng, self.maps_program, fbo, (w, h), {}, {names[t]: maps.targets[t] for t, *_ in drawn})
+        source = {t: maps.targets["gbuffer.light" if light and t == "gbuffer.ndotv" else t] for t, *_ in drawn}
+        draw_fullscreen(eng, self.maps_program, fbo, (w, h), {}, {names[t]: source[t] for t, *_ in drawn})
         for i, (t, _, n, dtype) in enumerate(drawn):
             pbo = eng.pack_buffer(w * h * n * {"f2": 2, "f4": 4}[dtype])
             fbo.read_into(pbo, components=n, attachment=i, dtype=dtype, alignment=1)
             reads[t] = (pbo, (w, h), n, dtype)
         return reads
+
+    def _split_masks(self, codes: tuple[int, ...], tex, ssaa: int, reads: dict) -> None:
+        """On a GPU: one draw (styles/_passes/masks.glsl) box-filters the mask attachment
+        of the line types ``codes`` to the output size, a target a type, rows flipped;
+        each is read back as its file's pixels, {("mask", code): read} (the CPU's split
+        and filter of the whole attachment, done there)."""
+        eng = self.engine
+        programs = self.masks_programs
+        if ssaa not in programs:
+            programs[ssaa] = eng.program(passes_dir() / "masks.glsl", {"SSAA": int(ssaa)})
+        w, h = tex.size[0] // ssaa, tex.size[1] // ssaa
+        fbo = eng.fbo(tuple(eng.target(f"masks.{k}", (w, h), "r8") for k in range(4)))
+        draw_fullscreen(eng, programs[ssaa], fbo, (w, h), {}, {"u_mask": tex})
+        for k, code in enumerate(codes):
+            pbo = eng.pack_buffer(w * h)
+            fbo.read_into(pbo, components=1, attachment=k, dtype="f1", alignment=1)
+            reads[("mask", code)] = (pbo, (w, h), 1, "f1")
 
     def render_targets(self, mesh, camera: Camera, frame_index: int = 0, resolve: bool = False) -> Frame:
         """Run the geometry pass, the style's passes and the outline, and return the
@@ -367,14 +415,21 @@ class PendingFrame:
 
     def layers(self) -> dict | None:
         """The frame's raw layers (``--layers``; None without): {("lines", codes): (H, W, 4)
-        uint8 masks at the internal size as GL stores them (bottom row first),
-        "gbuffer.depth": (H, W, 1) float32, ...: the G-buffer's maps as GL stores them, or
+        uint8 masks at the internal size as GL stores them (bottom row first; None: the
+        types ``codes`` have no segment in the view, blank masks), or on a GPU
+        ("mask", code): (H, W, 1) uint8 at the output size, filtered, top row first,
+        "gbuffer.depth": (H, W, 1) float32, ...: the G-buffer's maps as GL stores them (N.V
+        as "gbuffer.ndotv", or "gbuffer.light" where the frame drew that), or
         on a GPU converted by styles/_passes/maps.glsl (top row first; :data:`MAP_READS`)};
         :func:`nprcli.pipeline.layers.finish` names them."""
         if self._layers is None and self.layer_reads is not None:
             out = {}
-            for key, (pbo, (w, h), comps, dtype) in self.layer_reads.items():
-                arr = np.empty((h, w, comps), {"f1": np.uint8, "f2": np.float16, "f4": np.float32}[dtype])
+            for key, read in self.layer_reads.items():
+                if read is None or isinstance(read, np.ndarray):
+                    out[key] = read                 # blank, or read already (software)
+                    continue
+                pbo, (w, h), comps, dtype = read
+                arr = np.empty((h, w, comps), _DTYPES[dtype])
                 pbo.read_into(arr)
                 self._engine.release_pack_buffer(pbo)
                 out[key] = arr

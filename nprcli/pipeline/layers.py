@@ -20,6 +20,8 @@ lines like the frame.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..lines.types import LINE_TYPES, parse_type_names
@@ -34,48 +36,73 @@ def line_layer_name(code: int) -> str:
     return f"line-{LINE_TYPES[code].name}"
 
 
+@functools.lru_cache(maxsize=4)
+def _mean_table(n: int) -> np.ndarray:
+    """The mean of ``n`` uint8 values from their sum, rounded as np.round rounds it (half
+    to even; an exact half needs an even ``n``, where the division is exact)."""
+    return np.round(np.arange(n * 255 + 1) / n).astype(np.uint8)
+
+
 def _down(mask: np.ndarray, ssaa: int) -> np.ndarray:
     """(h, w, 4) uint8 at the internal size, bottom row first -> (H, W, 4) at the output
     size, top row first."""
     if ssaa > 1:
-        # the box filter as ssaa^2 strided integer sums (several times faster than a
-        # float mean over a reshaped array), rounded as np.round rounds the mean: half to even
-        n = ssaa * ssaa
-        acc = np.zeros((mask.shape[0] // ssaa, mask.shape[1] // ssaa, 4), np.uint16)
-        for i in range(ssaa):
-            for j in range(ssaa):
-                acc += mask[i::ssaa, j::ssaa]
-        q, r = np.divmod(acc, n)
-        up = r > n // 2 if n % 2 else (r > n // 2) | ((r == n // 2) & ((q & 1) == 1))
-        mask = (q + up).astype(np.uint8)
+        # the box filter as integer sums: each block's rows added whole (contiguous
+        # runs), then its columns with a pixel's four channels as the lanes of one uint64
+        # (16 bits a lane hold a sum of up to 16 x 255: no carry between lanes), the mean
+        # from a table -- 3-7x the strided sums of each sample (a 512^2 view at ssaa 2:
+        # 7.5 -> 2.1 ms)
+        s = ssaa
+        h, w = mask.shape[0] // s, mask.shape[1] // s
+        rows = np.ascontiguousarray(mask[:h * s, :w * s]).reshape(h, s, w * s * 4)
+        acc = np.add(rows[:, 0], rows[:, 1], dtype=np.uint16)
+        for i in range(2, s):
+            acc += rows[:, i]
+        px = acc.view(np.uint64).reshape(h, w, s)
+        total = px[:, :, 0] + px[:, :, 1]
+        for j in range(2, s):
+            total += px[:, :, j]
+        mask = np.take(_mean_table(s * s), total.view(np.uint16).reshape(h, w, 4))
     return mask[::-1]
 
 
 def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = None) -> dict[str, np.ndarray]:
     """Named layers from :meth:`nprcli.pipeline.PendingFrame.layers`' ``raw``: the line
     masks of ``codes`` (None: every type drawn) and the maps."""
-    out: dict[str, np.ndarray] = {}
+    masks: dict[int, np.ndarray | None] = {}         # None: blank (no segment of the type drawn)
     for key, arr in raw.items():
-        if isinstance(key, tuple) and key[0] == "lines":
-            planes = None
+        if isinstance(key, tuple) and key[0] == "mask":          # split and filtered on the GPU
+            code = key[1]
+            if codes is None or code in codes:
+                m = arr.reshape(arr.shape[:2])
+                masks[code] = m if masks.get(code) is None else np.maximum(masks[code], m)
+        elif isinstance(key, tuple) and key[0] == "lines":
+            down = None
             for k, code in enumerate(key[1]):
                 if codes is not None and code not in codes:
                     continue
-                if planes is None:
+                if arr is None:
+                    masks.setdefault(code, None)
+                    continue
+                if down is None:
                     down = _down(arr, ssaa)
-                    planes = np.empty((4,) + down.shape[:2], np.uint8)
-                    for j in range(4):              # a channel at a time: faster than one strided copy
-                        planes[j] = down[..., j]
-                name = line_layer_name(code)
-                m = planes[k]
-                out[name] = m if name not in out else np.maximum(out[name], m)
+                m = np.empty(down.shape[:2], np.uint8)
+                m[...] = down[..., k]           # the type's channel of the attachment
+                masks[code] = m if masks.get(code) is None else np.maximum(masks[code], m)
+    out: dict[str, np.ndarray] = {}
+    shape = raw["gbuffer.depth"].shape[:2]
+    # in the types' order (as asked, else as drawn: by code)
+    for code in [c for c in codes if c in masks] if codes is not None else sorted(masks):
+        m = masks[code]
+        out[line_layer_name(code)] = np.zeros(shape, np.uint8) if m is None else m
     # (the targets are cleared to 0: the background is 0 in every map already)
+    cover = None                # where the mesh is, as uint8 0/1
     if raw["gbuffer.normal"].shape[-1] == 3:
         # converted on the GPU (styles/_passes/maps.glsl): top row first, OpenCV axes
         h, w = raw["gbuffer.depth"].shape[:2]
         depth = raw["gbuffer.depth"].reshape(h, w)
         out["normal"] = raw["gbuffer.normal"]
-        ndotv = raw["gbuffer.light"].reshape(h, w)
+        ndotv = raw["gbuffer.ndotv"].reshape(h, w)
         ids = raw.get("gbuffer.ids")
     else:
         # as GL stores them (bottom row first, every channel), converted here: GL -> OpenCV
@@ -86,22 +113,25 @@ def finish(raw: dict, ssaa: int, scale: float, codes: tuple[int, ...] | None = N
         h, w = depth.shape
         src = raw["gbuffer.normal"].view(np.uint16)[::-1]
         n = np.empty(src.shape[:2] + (3,), np.uint16)
-        sign = np.left_shift((depth > 0.0).view(np.uint8), 15, dtype=np.uint16)
+        cover = (depth > 0.0).view(np.uint8)
+        sign = np.left_shift(cover, 15, dtype=np.uint16)
         n[..., 0] = src[..., 0]
         np.bitwise_xor(src[..., 1], sign, out=n[..., 1])
         np.bitwise_xor(src[..., 2], sign, out=n[..., 2])
         out["normal"] = n.view(np.float16)
-        ndotv = np.ascontiguousarray(raw["gbuffer.light"].view(np.uint16)[::-1, :, 2]).view(np.float16)
+        # N.V: its own target, or gbuffer.light's z where the frame drew that
+        nv = raw["gbuffer.ndotv"][..., 0] if "gbuffer.ndotv" in raw else raw["gbuffer.light"][..., 2]
+        ndotv = np.ascontiguousarray(nv.view(np.uint16)[::-1]).view(np.float16)
         ids = raw["gbuffer.ids"][::-1, :, :2] if "gbuffer.ids" in raw else None
     out["depth"] = np.multiply(depth, np.float32(scale), dtype=np.float32)
     if ids is not None:
         top = float(ids.max(initial=0.0))
         out["ids"] = ids.astype(np.uint16 if top < 65536 else np.int32)     # exact integers in float32
     else:                       # a mesh of one object and one material: 1 on it, 0 off it
-        ids = np.empty((h, w, 2), np.uint16)
-        ids[..., 0] = depth > 0.0
-        ids[..., 1] = ids[..., 0]
-        out["ids"] = ids
+        # (both channels at once: the coverage times 0x00010001 is the pair (1, 1) in
+        # either byte order)
+        cover = (depth > 0.0).view(np.uint8) if cover is None else cover
+        out["ids"] = np.multiply(cover, np.uint32(0x00010001), dtype=np.uint32).view(np.uint16).reshape(h, w, 2)
     out["ndotv"] = ndotv
     return out
 
