@@ -77,7 +77,10 @@ def main() -> None:
 
     if not args.plain_heap:
         keep_freed_memory()
-    from nprcli.fileio import Chunks
+    try:
+        from nprcli.fileio import Chunks
+    except ImportError:     # an earlier npr (compared against): its files are bytes
+        Chunks = ()
     from nprcli.output import image_bytes, layer_files
     from nprcli.renderer import Renderer
 
