@@ -74,6 +74,30 @@ def test_a_lit_box_face_has_one_stroke_direction(engine, box_mesh, direction):
     assert agree > 0.9, agree
 
 
+
+def test_a_small_image_is_the_large_one_drawn_smaller(engine, box_mesh):
+    """The box's front face at one tone (one stroke family) at 256^2 and at 176^2, where
+    6-px strokes are 1.5 and 1.03 output pixels: the same tone and as many strokes across
+    the face (ink-paper edges per face pixel x image size).  A spacing floor in pixels
+    (8) spaced the small image's strokes wider and made it bolder than the large one: a
+    0.55 ratio of strokes and 0.69 of the tone, 0.98 and 0.96 without it."""
+    s = 1.0 / np.linalg.norm([0.8, 0.5, 0.6])
+    front = np.array([[-0.8, -0.5, 0.6], [0.8, -0.5, 0.6], [0.8, 0.5, 0.6], [-0.8, 0.5, 0.6]]) * s
+    tone, strokes = [], []
+    for size in (256, 176):
+        r, img = _render(box_mesh, size, "light.direction=[-0.9, 0.3, 0.2]", "params.stroke_width=6",
+                         "params.cross_from=1", azimuth=20.0, elevation=25.0)
+        d = 1.0 - img[..., :3].mean(axis=-1)
+        face = _face_mask(r.camera(20.0, 25.0), front, d.shape)
+        ink = d > 0.5
+        edges = ((ink[:, 1:] != ink[:, :-1]) & face[:, 1:] & face[:, :-1]).sum() \
+            + ((ink[1:] != ink[:-1]) & face[1:] & face[:-1]).sum()
+        tone.append(d[face].mean())
+        strokes.append(edges / face.sum() * size)
+    assert tone[0] > 0.3, tone                      # a mid tone: the spacing is at its closest
+    assert strokes[1] / strokes[0] > 0.85, strokes
+    assert tone[1] / tone[0] > 0.85, tone
+
 def test_strokes_on_a_torus_follow_its_principal_direction(engine, torus_mesh):
     # one stroke family (no cross-hatching), so that the image has one orientation
     r, img = _render(torus_mesh, 384, "params.cross_from=1", "params.stroke_width=4", ssaa=1,

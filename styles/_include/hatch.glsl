@@ -29,15 +29,18 @@ float line(float d_px, float w) { return clamp(0.5 * w + 0.5 - d_px, 0.0, 1.0); 
 
 // Ink of one family of lines for coverage c; g = the phase's screen gradient
 // (radians per pixel), t = the strokes' direction in object space.  There are never
-// more lines per period than MIN_GAP stroke widths (nor 8 output pixels) each allow:
-// then a whole level's lines are at least that far apart and the next level's, half-way
-// between, half of it -- never closer than three widths (nor 4 pixels: closer, they
-// alias into stripes and a flecked grey).  Past the coverage that gives, the strokes
-// widen, so dark tones come from wider strokes and the second family, not packing.
+// more lines per period than MIN_GAP stroke widths each allow: then a whole level's
+// lines are at least that far apart and the next level's, half-way between, half of it
+// -- never closer than three widths (closer, they alias into stripes and a flecked grey;
+// the width is at least one output pixel, so that is 3 pixels or more).  The gap scales
+// with the width and so with the image: a floor in pixels spaced a small image's lines
+// wider than a large one's at the same tone and widened its strokes to make up the
+// tone (bars at 360-512 px).  Past the coverage that gives, the strokes widen, so dark
+// tones come from wider strokes and the second family, not packing.
 const float MIN_GAP = 6.0;
 float family(float phi, float g, vec3 t, float c, float salt) {
     if (c <= 0.0) return 0.0;
-    float n_max = (TAU / g) / max(MIN_GAP * u_width, 8.0 * u_ssaa);   // lines per period at the most
+    float n_max = (TAU / g) / (MIN_GAP * u_width);                   // lines per period at the most
     float n = min(c * (TAU / g) / u_width, n_max);
     float w = max(c * (TAU / g) / max(n, 1e-6), u_width);              // the width that gives c
     float per = TAU, frac_new = n, ink = 0.0, off = 0.0;
