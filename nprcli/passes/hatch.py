@@ -86,8 +86,10 @@ def hatch_mesh(mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return np.asarray(mesh.r_positions, np.float64)[first], rn[first], hv[rf], topo[first]
 
 
-def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
-    rf = np.asarray(mesh.r_indices, np.int64)
+def solve_field(mesh, smooth: float):
+    """The line field the strokes follow, on the hatch mesh (:func:`hatch_mesh`) or, for a
+    large mesh, a clustered copy of it: (field, the hatch mesh's (positions, normals,
+    faces), the cluster of each hatch vertex (None: solved on the hatch mesh itself))."""
     hpos, hnrm, hfaces, htopo = hatch_mesh(mesh)
     nh = len(hpos)
     curv = form_curvature(mesh)
@@ -122,6 +124,13 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
         borders = (borders[0][pick], borders[1][pick], borders[2][pick], share)
     field = hatch_field(spos, snrm, sfaces, sd, sconf, smooth=smooth,
                         borders=borders if borders[1].any() else None)
+    return field, (hpos, hnrm, hfaces), lab
+
+
+def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
+    rf = np.asarray(mesh.r_indices, np.int64)
+    field, (hpos, hnrm, hfaces), lab = solve_field(mesh, smooth)
+    spos, sfaces = field.vertices, field.faces
     e = np.linalg.norm(spos[sfaces[:, 1]] - spos[sfaces[:, 0]], axis=1)
     period = float(max(0.08, EDGES_PER_PERIOD * float(np.mean(e))))
     freq = 2.0 * math.pi / period
