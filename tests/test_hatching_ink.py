@@ -381,3 +381,76 @@ def test_a_round_caps_rim_does_not_wind_the_field_round_it():
     assert np.abs(np.mean(np.exp(2j * np.arctan2(d[:, 1], d[:, 0])))) > 0.95
     side = np.abs(n[:, 2]) < 0.1
     assert np.all(np.abs(field.direction[side, 2]) < 0.05)
+
+
+def _slab(h=0.05, wave=0.1, fold=2.0, x0=-0.2):
+    """A slab whose top (z over [-1, 1]^2, flat bottom at z = -0.6) folds along y = 0,
+    deeper towards x = 1: a crease where the fold turns by more than 40 degrees, fading
+    out inside the top about a third of the way in; the top on a gentle wave (curvature
+    directions that wander, about half trusted)."""
+    n = int(round(2 / h))
+    t = np.linspace(-1, 1, n + 1)
+    a, b = np.meshgrid(t, t, indexing="ij")
+
+    def top(x, y):
+        k = fold * np.clip((x - x0) / (1 - x0), 0, 1)
+        return -0.5 * k * np.abs(y) + wave * np.sin(1.7 * x + 0.3) * np.cos(1.3 * y + 0.5)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    quads = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+    sheets = [np.stack([a, b, top(a, b)], -1), np.stack([a, b, np.full_like(a, -0.6)], -1)]
+    up = (a + 1) / 2
+    for fixed in (-1.0, 1.0):
+        for x, y in ((np.full_like(b, fixed), b), (b, np.full_like(b, fixed))):
+            sheets.append(np.stack([x, y, -0.6 + up * (top(x, y) + 0.6)], -1))
+    m = trimesh.Trimesh(np.vstack([s.reshape(-1, 3) for s in sheets]),
+                        np.vstack([quads + k * (n + 1) ** 2 for k in range(len(sheets))]))
+    m.merge_vertices()
+    m.update_faces(m.nondegenerate_faces())
+    m.remove_unreferenced_vertices()
+    trimesh.repair.fix_normals(m)
+    return m
+
+
+def _stripe_singularities(v, f, x, psi, freq):
+    """Per face, the stripe pattern's index (Knöppel et al. 2015): the winding of the
+    phase psi (V,) against the phase the field x (V, 3; any sign) asks for."""
+    x = x / np.linalg.norm(x, axis=1, keepdims=True)
+    sign = [np.ones(len(f))] + [np.where(np.einsum("ij,ij->i", x[f[:, 0]], x[f[:, k]]) < 0, -1.0, 1.0)
+                                for k in (1, 2)]
+    xs = [x[f[:, k]] * sign[k][:, None] for k in range(3)]
+    ps = [np.where(sign[k] > 0, psi[f[:, k]], np.conj(psi[f[:, k]])) for k in range(3)]
+    total = np.zeros(len(f))
+    for k in range(3):
+        a, b = k, (k + 1) % 3
+        e = v[f[:, b]] - v[f[:, a]]
+        om = 0.5 * freq * (np.einsum("ij,ij->i", xs[a], e) + np.einsum("ij,ij->i", xs[b], e))
+        total += om + np.angle(ps[b] * np.conj(ps[a]) * np.exp(-1j * om))
+    return np.round(total / (2 * np.pi)).astype(int)
+
+
+def test_a_crease_fading_into_a_wavy_face_leaves_the_stripes_without_singular_points():
+    """The slab's top, bounded by creases, with a crease that fades out inside it: its
+    field follows the borders where the wave's curvature directions wander, so neither
+    stripe pattern has a singular point within 0.4 of the crease's end (following them,
+    the field turned faster than the stripes can: 4 and 3 there, like the hooked stroke
+    where a crease fades into fandisk's front face)."""
+    from nprcli.geometry.stripes import crease_borders
+    from nprcli.passes.hatch import EDGES_PER_PERIOD, hatch_mesh, solve_field
+
+    mesh = from_trimesh(_slab(), name="slab")
+    field, _, _ = solve_field(mesh, 0.15)
+    v, f = field.vertices, field.faces
+    hv, hn, hf, topo = hatch_mesh(mesh)
+    bt, bw, chain, _ = crease_borders(hv, hn, hf, topo)
+    inside = (np.abs(hv[:, 0]) < np.abs(hv[:, 0]).max() - 0.05) & (hn[:, 2] > 0.3)    # the top, off its rim
+    fold = (bw > 0) & (np.abs(hv[:, 1]) < 1e-6) & inside
+    end = hv[fold][np.argmin(hv[fold, 0])]
+    assert fold.sum() > 20 and end[0] > hv[:, 0].min() + 0.5, (fold.sum(), end)   # it ends inside the top
+    freq = 2 * np.pi / max(0.08, EDGES_PER_PERIOD * np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1).mean())
+    near = np.linalg.norm(v[f].mean(1) - end, axis=1) < 0.4
+    found = []
+    for col, grad in ((3, np.cross(field.normals, field.direction)), (4, field.direction)):
+        psi = stripe_phases(v, f, grad, freq, seed=col)
+        found.append(int(np.count_nonzero(_stripe_singularities(v, f, grad, psi, freq)[near])))
+    assert found == [0, 0], found

@@ -93,6 +93,9 @@ LINED = 0.5
 #: how firmly the field is held to a feature line it meets (x the data term's weight of
 #: a fully confident curvature direction)
 BORDER_WEIGHT = 1.0
+#: on a part its feature lines steer, a curvature direction's weight is scaled by the
+#: coherence of the directions about it (0-1) to this power
+COHERENCE_POWER = 2.0
 
 
 def crease_borders(vertices, normals, faces, topo, min_length: float = 0.0):
@@ -207,7 +210,10 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
     second holds the field to that with ``border_weight`` x the weight -- each face
     bounded by creases (which cut the smoothness term: the mesh is split there) gets a
     smooth field that meets its borders square, and the interior's curvature takes over
-    within about ``smooth`` of them.
+    within about ``smooth`` of them where its directions agree over the smoothing length
+    (the first solution's magnitude over what it would be had they all agreed, to the
+    power COHERENCE_POWER, scales their weight there): where they wander, the borders'
+    directions carry across the face.
     """
     from scipy import sparse
 
@@ -292,8 +298,19 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
             # the rings are the last resort: a part with feature lines takes its
             # directions from them (and its curvature) alone
             ring_w = np.where(lined, 0.0, fallback)
-            z = solve(alpha * mass * (w + ring_w) + hold,
-                      alpha * mass * (w * doubled(_unit(np.asarray(directions, np.float64)))
+            # and its curvature only where the directions agree over the smoothing length:
+            # a gently curved CAD face's principal directions wander (near-umbilic, or a
+            # saddle's), and a field that follows them turns faster than the stripes can,
+            # so the stripe pattern gets singular points in the face (a hooked one where
+            # a crease fades into fandisk's front face).  Coherence: |z| of the first
+            # solve over what it would be were all the directions about it one (the same
+            # solve without the connection; 1 where they agree, towards 0 where they cancel)
+            agree = sparse.coo_matrix((np.concatenate([-cw, -cw, lap + data]), (rows, cols)),
+                                      shape=(nv, nv)).tocsc()
+            coherence = np.clip(np.abs(z) / np.maximum(_factor(agree).solve(data), 1e-300), 0.0, 1.0)
+            wl = np.where(lined, w * coherence ** COHERENCE_POWER, w)
+            z = solve(alpha * mass * (wl + ring_w) + hold,
+                      alpha * mass * (wl * doubled(_unit(np.asarray(directions, np.float64)))
                                       + ring_w * doubled(_unit(ring))) + hold * zb)
     ang = 0.5 * np.angle(z)
     d = np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2

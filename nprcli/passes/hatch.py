@@ -30,7 +30,7 @@ from ..resources.cache import cached_arrays, layout
 from .points import mesh_key
 
 #: bump when the phases change for the same mesh and parameters (disk cache key)
-PHASES_VERSION = 3
+PHASES_VERSION = 4
 CURVATURE_SMOOTH = 2
 #: Taubin smoothing rounds before the curvature is taken (the form, not the scan noise)
 FORM_ROUNDS = 20
