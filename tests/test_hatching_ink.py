@@ -150,6 +150,46 @@ def _face_mask(cam, corners, shape):
     return ndimage.binary_erosion(inside, iterations=6)
 
 
+
+def _quad_mask(cam, corners, shape, erode=2):
+    """The pixels of a quad (model corners (4, 3)) on screen, eroded, and its corners in pixels."""
+    m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+    c = np.c_[corners, np.ones(len(corners))] @ m.T
+    ndc = c[:, :2] / c[:, 3:]
+    h, w = shape
+    px = np.stack([(ndc[:, 0] + 1) / 2 * w, (1 - ndc[:, 1]) / 2 * h], -1)
+    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+    inside = np.ones(shape, bool)
+    area = sum(px[k, 0] * px[(k + 1) % 4, 1] - px[(k + 1) % 4, 0] * px[k, 1] for k in range(4))
+    for k in range(4):
+        a, b = px[k], px[(k + 1) % 4]
+        inside &= ((b[0] - a[0]) * (ys - a[1]) - (b[1] - a[1]) * (xs - a[0])) * np.sign(area) > 0
+    return ndimage.binary_erosion(inside, iterations=erode), px
+
+
+def test_a_narrow_dark_strip_gets_strokes_not_one_fat_one(engine):
+    """A thin plate's narrow front face (about 12 px tall at 256^2), in shadow: strokes
+    along it, each at most a fifth of its width (and never under the base width), with
+    paper between -- not one stroke widened to the tone until it fills the strip (a
+    solid bar before: 0.77 ink, strokes 39 px 'wide' by area over edge; now 0.56 and 2.9)."""
+    ext = np.array([2.0, 0.12, 1.0])
+    v, f = trimesh.remesh.subdivide_to_size(trimesh.creation.box(ext).vertices, trimesh.creation.box(ext).faces, 0.04)
+    r, img = _render(from_trimesh(trimesh.Trimesh(v, f), name="plate"), 256, "light.direction=[0.3, 0.8, -0.5]",
+                     "params.cross_from=1", azimuth=20.0, elevation=15.0)
+    d = 1.0 - img[..., :3].mean(axis=-1)
+    x, y = 1.0, ext[1] / 2
+    front = np.array([[-x, -y, 0.5], [x, -y, 0.5], [x, y, 0.5], [-x, y, 0.5]]) / np.linalg.norm(ext / 2)
+    face, px = _quad_mask(r.camera(20.0, 15.0), front, d.shape)
+    strip = np.linalg.norm(px[3] - px[0])                       # the strip's width on screen
+    ink = d > 0.5
+    edges = ((ink[:, 1:] != ink[:, :-1]) & face[:, 1:] & face[:, :-1]).sum() \
+        + ((ink[1:] != ink[:-1]) & face[1:] & face[:-1]).sum()
+    width = 2 * (ink & face).sum() / max(edges, 1)              # ink area over half its outline
+    assert 8.0 < strip < 14.0 and face.sum() > 1000, (strip, face.sum())
+    assert d[face].mean() > 0.4, d[face].mean()                 # dark, still
+    assert width < strip / 3.0, (width, strip)
+    assert np.mean(~ink[face]) > 0.25, np.mean(~ink[face])
+
 # --------------------------------------------------------------------------- field and phases
 
 

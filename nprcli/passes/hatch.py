@@ -30,7 +30,7 @@ from ..resources.cache import cached_arrays, layout
 from .points import mesh_key
 
 #: bump when the phases change for the same mesh and parameters (disk cache key)
-PHASES_VERSION = 4
+PHASES_VERSION = 5
 CURVATURE_SMOOTH = 2
 #: Taubin smoothing rounds before the curvature is taken (the form, not the scan noise)
 FORM_ROUNDS = 20
@@ -40,19 +40,23 @@ CONFIDENT = 1.0
 EDGES_PER_PERIOD = 6.0
 #: feature lines shorter than this many smoothing lengths do not steer the field
 BORDER_LENGTH = 2.0
+#: a face's width is measured up to this many base periods from its borders (wider ones
+#: are all alike: no stroke is that wide)
+ROOM_PERIODS = 5.0
 #: meshes with more vertices are solved on a clustered copy of about CLUSTERED vertices
 MAX_SOLVE, CLUSTERED = 80_000, 40_000
 
 
 def hatch_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
-    """Per render corner (3 F rows): position and the two phases (along the strokes'
-    normal and across it) -- {"corners": (3F, 5) float32, "period": (1,) model units}."""
+    """Per render corner (3 F rows): position, the width of the face it lies on (model
+    units; :func:`face_room`) and the two phases (along the strokes' normal and across it)
+    -- {"corners": (3F, 6) float32, "period": (1,) model units}."""
     def build():
         key = {"mesh": mesh_key(mesh), "smooth": float(smooth), "seed": int(seed), "v": PHASES_VERSION}
         def verify(a):      # a corner per face corner
             return None if len(a["corners"]) == 3 * mesh.n_faces else f"{len(a['corners'])} corners"
         return cached_arrays("hatch-phases", key, lambda: _build_stream(mesh, smooth, seed), memory=False,
-                             check=layout({"corners": ("f", (None, 5)), "period": ("f", (1,))}), verify=verify)
+                             check=layout({"corners": ("f", (None, 6)), "period": ("f", (1,))}), verify=verify)
     return mesh.derived(("hatch-phases", float(smooth), int(seed)), build)
 
 
@@ -135,11 +139,12 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
     period = float(max(0.08, EDGES_PER_PERIOD * float(np.mean(e))))
     freq = 2.0 * math.pi / period
     across = np.cross(field.normals, field.direction)
-    out = np.empty((len(rf) * 3, 5), np.float32)
+    out = np.empty((len(rf) * 3, 6), np.float32)
     out[:, :3] = np.asarray(mesh.r_positions, np.float32)[rf.ravel()]
+    out[:, 3] = face_room(hpos, hfaces, ROOM_PERIODS * period)[hfaces].ravel()
 
     def layer(col: int, grad: np.ndarray) -> None:
-        psi = stripe_phases(spos, sfaces, grad, freq, seed=seed + col)
+        psi = stripe_phases(spos, sfaces, grad, freq, seed=seed + col - 1)
         if lab is not None:
             # each vertex: its cluster's phase, carried along the field to where it is
             g = grad[lab] - hnrm * np.einsum("ij,ij->i", grad[lab], hnrm)[:, None]
@@ -150,7 +155,7 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
 
     # the two layers' stripe phases are independent: on two threads where there are two
     # cores (SuperLU's factorisation, most of each, runs without the interpreter lock)
-    layers = ((3, across), (4, field.direction))
+    layers = ((4, across), (5, field.direction))
     if (os.cpu_count() or 1) > 1:
         from concurrent.futures import ThreadPoolExecutor
 
@@ -161,6 +166,40 @@ def _build_stream(mesh, smooth: float, seed: int) -> dict[str, np.ndarray]:
         for col, grad in layers:
             layer(col, grad)
     return {"corners": out, "period": np.array([period])}
+
+
+def face_room(vertices, faces, reach: float) -> np.ndarray:
+    """Per vertex (V,): about how wide the face it lies on is there (model units), at
+    most 2 ``reach``: twice the largest distance from the face's borders (the mesh's
+    boundary edges; the hatch mesh is cut at its creases) of the vertices within about
+    ``reach`` of it -- a narrow strip's width across it, a large face 2 ``reach``, as is a
+    face whose vertices all lie on its borders."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import dijkstra
+
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    nv = len(v)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    u, cnt = np.unique(e[:, 0] * nv + e[:, 1], return_counts=True)
+    edges = np.stack([u // nv, u % nv], -1)
+    rim = np.unique(edges[cnt == 1])
+    if not len(rim):
+        return np.full(nv, 2.0 * reach)
+    length = np.maximum(np.linalg.norm(v[edges[:, 1]] - v[edges[:, 0]], axis=1), 1e-12)
+    g = sparse.coo_matrix((length, (edges[:, 0], edges[:, 1])), shape=(nv, nv)).tocsr()
+    dist = np.minimum(dijkstra(g, directed=False, indices=rim, limit=reach, min_only=True), reach)
+    # the largest distance nearby: rings of neighbours, as many as span about reach
+    adj = (g + g.T).tocsr()
+    rings = int(min(32, max(1, math.ceil(reach / float(np.median(length))))))
+    has = np.diff(adj.indptr) > 0
+    start = adj.indptr[:-1][has]
+    for _ in range(rings):
+        near = np.maximum.reduceat(dist[adj.indices], start) if len(start) else dist[has]
+        dist[has] = np.maximum(dist[has], near)
+    # a face with no vertex inside its borders (a coarse export's two triangles) says
+    # nothing of its width: taken as wide
+    return 2.0 * np.where(dist > 0.0, dist, reach)
 
 
 def normal_turn(vertices, normals, faces) -> np.ndarray:
@@ -284,7 +323,7 @@ class HatchPass(PassKind):
         smooth = float(p["direction_smooth"])
         data = hatch_stream(frame.mesh, smooth, seed)
         buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed),
-                                   lambda: VertexStream(ctx, data["corners"], ("3f 2f", "in_position", "in_phase")))
+                                   lambda: VertexStream(ctx, data["corners"], ("4f 2f", "in_position", "in_phase")))
         # strokes are drawn into the target under them: it is not read while drawn
         fbo = eng.fbo((under,), frame.targets[ZBUFFER])
         fbo.use()
@@ -341,7 +380,7 @@ class PhasesPass(PassKind):
         smooth = float(self.ctx.params["direction_smooth"])
         data = hatch_stream(frame.mesh, smooth, seed)
         buf = frame.mesh_gpu.extra(("hatch-phases", smooth, seed),
-                                   lambda: VertexStream(ctx, data["corners"], ("3f 2f", "in_position", "in_phase")))
+                                   lambda: VertexStream(ctx, data["corners"], ("4f 2f", "in_position", "in_phase")))
         # at the output size (a quarter of the fragments at 2x2 supersampling: the field is
         # smooth at that scale) against a depth buffer of its own; supersampled, the pass
         # after reads it at its pixel's output pixel

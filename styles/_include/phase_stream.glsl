@@ -2,25 +2,29 @@
 // nprcli/passes/hatch.py): the vertex stage both the `hatch` pass (hatch.glsl) and the
 // `phases` pass (charcoal's streaks, charcoal_streaks.glsl) draw with, and what their
 // fragment stages share: the phases and the object-space position, interpolated, the
-// distance to the nearest line of a level, and a family's stroke direction.
+// width of the face there (model units, in_position.w: nprcli.passes.hatch.face_room),
+// the distance to the nearest line of a level, and a family's stroke direction.
 #include "common.glsl"
 #include "surface.glsl"
 
 #if defined VERTEX_SHADER
-in vec3 in_position;
+in vec4 in_position;     // xyz, and w: the face's width
 in vec2 in_phase;
 out vec2 v_phase;
 out vec3 v_obj;
+out float v_room;
 void main() {
     v_phase = in_phase;
-    v_obj = in_position;
-    gl_Position = u_proj * (u_view * (u_model * vec4(in_position, 1.0)));
+    v_obj = in_position.xyz;
+    v_room = in_position.w;
+    gl_Position = u_proj * (u_view * (u_model * vec4(in_position.xyz, 1.0)));
 }
 #endif
 
 #if defined FRAGMENT_SHADER
 in vec2 v_phase;
 in vec3 v_obj;
+in float v_room;
 
 const float TAU = 6.28318531;
 
