@@ -304,11 +304,15 @@ def hatch_field(vertices, normals, faces, directions, weights, up=(0.0, 1.0, 0.0
             # so the stripe pattern gets singular points in the face (a hooked one where
             # a crease fades into fandisk's front face).  Coherence: |z| of the first
             # solve over what it would be were all the directions about it one (the same
-            # solve without the connection; 1 where they agree, towards 0 where they cancel)
-            agree = sparse.coo_matrix((np.concatenate([-cw, -cw, lap + data]), (rows, cols)),
-                                      shape=(nv, nv)).tocsc()
-            coherence = np.clip(np.abs(z) / np.maximum(_factor(agree).solve(data), 1e-300), 0.0, 1.0)
-            wl = np.where(lined, w * coherence ** COHERENCE_POWER, w)
+            # solve without the connection; 1 where they agree, towards 0 where they cancel),
+            # on the lined parts alone (the parts are apart in the system: creases cut it)
+            wl = w.copy()
+            on = np.nonzero(lined)[0]
+            if len(on):
+                agree = sparse.coo_matrix((np.concatenate([-cw, -cw, lap + data]), (rows, cols)),
+                                          shape=(nv, nv)).tocsr()[on][:, on].tocsc()
+                coherence = np.clip(np.abs(z[on]) / np.maximum(_factor(agree).solve(data[on]), 1e-300), 0.0, 1.0)
+                wl[on] = w[on] * coherence ** COHERENCE_POWER
             z = solve(alpha * mass * (wl + ring_w) + hold,
                       alpha * mass * (wl * doubled(_unit(np.asarray(directions, np.float64)))
                                       + ring_w * doubled(_unit(ring))) + hold * zb)
