@@ -75,6 +75,30 @@ def test_a_lit_box_face_has_one_stroke_direction(engine, box_mesh, direction):
     assert agree > 0.9, agree
 
 
+
+def test_a_small_image_is_the_large_one_drawn_smaller(engine, box_mesh):
+    """The box's front face at one tone (one stroke family) at 256^2 and at 176^2, where
+    6-px strokes are 1.5 and 1.03 output pixels: the same tone and as many strokes across
+    the face (ink-paper edges per face pixel x image size).  A spacing floor in pixels
+    (8) spaced the small image's strokes wider and made it bolder than the large one: a
+    0.55 ratio of strokes and 0.69 of the tone, 0.98 and 0.96 without it."""
+    s = 1.0 / np.linalg.norm([0.8, 0.5, 0.6])
+    front = np.array([[-0.8, -0.5, 0.6], [0.8, -0.5, 0.6], [0.8, 0.5, 0.6], [-0.8, 0.5, 0.6]]) * s
+    tone, strokes = [], []
+    for size in (256, 176):
+        r, img = _render(box_mesh, size, "light.direction=[-0.9, 0.3, 0.2]", "params.stroke_width=6",
+                         "params.cross_from=1", azimuth=20.0, elevation=25.0)
+        d = 1.0 - img[..., :3].mean(axis=-1)
+        face = _face_mask(r.camera(20.0, 25.0), front, d.shape)
+        ink = d > 0.5
+        edges = ((ink[:, 1:] != ink[:, :-1]) & face[:, 1:] & face[:, :-1]).sum() \
+            + ((ink[1:] != ink[:-1]) & face[1:] & face[:-1]).sum()
+        tone.append(d[face].mean())
+        strokes.append(edges / face.sum() * size)
+    assert tone[0] > 0.3, tone                      # a mid tone: the spacing is at its closest
+    assert strokes[1] / strokes[0] > 0.85, strokes
+    assert tone[1] / tone[0] > 0.85, tone
+
 def test_strokes_on_a_torus_follow_its_principal_direction(engine, torus_mesh):
     # one stroke family (no cross-hatching), so that the image has one orientation
     r, img = _render(torus_mesh, 384, "params.cross_from=1", "params.stroke_width=4", ssaa=1,
@@ -126,6 +150,46 @@ def _face_mask(cam, corners, shape):
         inside &= cross * np.sign(area) > 0
     return ndimage.binary_erosion(inside, iterations=6)
 
+
+
+def _quad_mask(cam, corners, shape, erode=2):
+    """The pixels of a quad (model corners (4, 3)) on screen, eroded, and its corners in pixels."""
+    m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
+    c = np.c_[corners, np.ones(len(corners))] @ m.T
+    ndc = c[:, :2] / c[:, 3:]
+    h, w = shape
+    px = np.stack([(ndc[:, 0] + 1) / 2 * w, (1 - ndc[:, 1]) / 2 * h], -1)
+    ys, xs = np.mgrid[0:h, 0:w] + 0.5
+    inside = np.ones(shape, bool)
+    area = sum(px[k, 0] * px[(k + 1) % 4, 1] - px[(k + 1) % 4, 0] * px[k, 1] for k in range(4))
+    for k in range(4):
+        a, b = px[k], px[(k + 1) % 4]
+        inside &= ((b[0] - a[0]) * (ys - a[1]) - (b[1] - a[1]) * (xs - a[0])) * np.sign(area) > 0
+    return ndimage.binary_erosion(inside, iterations=erode), px
+
+
+def test_a_narrow_dark_strip_gets_strokes_not_one_fat_one(engine):
+    """A thin plate's narrow front face (about 12 px tall at 256^2), in shadow: strokes
+    along it, each at most a fifth of its width (and never under the base width), with
+    paper between -- not one stroke widened to the tone until it fills the strip (a
+    solid bar before: 0.77 ink, strokes 39 px 'wide' by area over edge; now 0.56 and 2.9)."""
+    ext = np.array([2.0, 0.12, 1.0])
+    v, f = trimesh.remesh.subdivide_to_size(trimesh.creation.box(ext).vertices, trimesh.creation.box(ext).faces, 0.04)
+    r, img = _render(from_trimesh(trimesh.Trimesh(v, f), name="plate"), 256, "light.direction=[0.3, 0.8, -0.5]",
+                     "params.cross_from=1", azimuth=20.0, elevation=15.0)
+    d = 1.0 - img[..., :3].mean(axis=-1)
+    x, y = 1.0, ext[1] / 2
+    front = np.array([[-x, -y, 0.5], [x, -y, 0.5], [x, y, 0.5], [-x, y, 0.5]]) / np.linalg.norm(ext / 2)
+    face, px = _quad_mask(r.camera(20.0, 15.0), front, d.shape)
+    strip = np.linalg.norm(px[3] - px[0])                       # the strip's width on screen
+    ink = d > 0.5
+    edges = ((ink[:, 1:] != ink[:, :-1]) & face[:, 1:] & face[:, :-1]).sum() \
+        + ((ink[1:] != ink[:-1]) & face[1:] & face[:-1]).sum()
+    width = 2 * (ink & face).sum() / max(edges, 1)              # ink area over half its outline
+    assert 8.0 < strip < 14.0 and face.sum() > 1000, (strip, face.sum())
+    assert d[face].mean() > 0.4, d[face].mean()                 # dark, still
+    assert width < strip / 3.0, (width, strip)
+    assert np.mean(~ink[face]) > 0.25, np.mean(~ink[face])
 
 # --------------------------------------------------------------------------- field and phases
 
@@ -457,3 +521,76 @@ def test_a_round_caps_rim_does_not_wind_the_field_round_it():
     assert np.abs(np.mean(np.exp(2j * np.arctan2(d[:, 1], d[:, 0])))) > 0.95
     side = np.abs(n[:, 2]) < 0.1
     assert np.all(np.abs(field.direction[side, 2]) < 0.05)
+
+
+def _slab(h=0.05, wave=0.1, fold=2.0, x0=-0.2):
+    """A slab whose top (z over [-1, 1]^2, flat bottom at z = -0.6) folds along y = 0,
+    deeper towards x = 1: a crease where the fold turns by more than 40 degrees, fading
+    out inside the top about a third of the way in; the top on a gentle wave (curvature
+    directions that wander, about half trusted)."""
+    n = int(round(2 / h))
+    t = np.linspace(-1, 1, n + 1)
+    a, b = np.meshgrid(t, t, indexing="ij")
+
+    def top(x, y):
+        k = fold * np.clip((x - x0) / (1 - x0), 0, 1)
+        return -0.5 * k * np.abs(y) + wave * np.sin(1.7 * x + 0.3) * np.cos(1.3 * y + 0.5)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    q = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    quads = np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+    sheets = [np.stack([a, b, top(a, b)], -1), np.stack([a, b, np.full_like(a, -0.6)], -1)]
+    up = (a + 1) / 2
+    for fixed in (-1.0, 1.0):
+        for x, y in ((np.full_like(b, fixed), b), (b, np.full_like(b, fixed))):
+            sheets.append(np.stack([x, y, -0.6 + up * (top(x, y) + 0.6)], -1))
+    m = trimesh.Trimesh(np.vstack([s.reshape(-1, 3) for s in sheets]),
+                        np.vstack([quads + k * (n + 1) ** 2 for k in range(len(sheets))]))
+    m.merge_vertices()
+    m.update_faces(m.nondegenerate_faces())
+    m.remove_unreferenced_vertices()
+    trimesh.repair.fix_normals(m)
+    return m
+
+
+def _stripe_singularities(v, f, x, psi, freq):
+    """Per face, the stripe pattern's index (Knöppel et al. 2015): the winding of the
+    phase psi (V,) against the phase the field x (V, 3; any sign) asks for."""
+    x = x / np.linalg.norm(x, axis=1, keepdims=True)
+    sign = [np.ones(len(f))] + [np.where(np.einsum("ij,ij->i", x[f[:, 0]], x[f[:, k]]) < 0, -1.0, 1.0)
+                                for k in (1, 2)]
+    xs = [x[f[:, k]] * sign[k][:, None] for k in range(3)]
+    ps = [np.where(sign[k] > 0, psi[f[:, k]], np.conj(psi[f[:, k]])) for k in range(3)]
+    total = np.zeros(len(f))
+    for k in range(3):
+        a, b = k, (k + 1) % 3
+        e = v[f[:, b]] - v[f[:, a]]
+        om = 0.5 * freq * (np.einsum("ij,ij->i", xs[a], e) + np.einsum("ij,ij->i", xs[b], e))
+        total += om + np.angle(ps[b] * np.conj(ps[a]) * np.exp(-1j * om))
+    return np.round(total / (2 * np.pi)).astype(int)
+
+
+def test_a_crease_fading_into_a_wavy_face_leaves_the_stripes_without_singular_points():
+    """The slab's top, bounded by creases, with a crease that fades out inside it: its
+    field follows the borders where the wave's curvature directions wander, so neither
+    stripe pattern has a singular point within 0.4 of the crease's end (following them,
+    the field turned faster than the stripes can: 4 and 3 there, like the hooked stroke
+    where a crease fades into fandisk's front face)."""
+    from nprcli.geometry.stripes import crease_borders
+    from nprcli.passes.hatch import EDGES_PER_PERIOD, hatch_mesh, solve_field
+
+    mesh = from_trimesh(_slab(), name="slab")
+    field, _, _ = solve_field(mesh, 0.15)
+    v, f = field.vertices, field.faces
+    hv, hn, hf, topo = hatch_mesh(mesh)
+    bt, bw, chain, _ = crease_borders(hv, hn, hf, topo)
+    inside = (np.abs(hv[:, 0]) < np.abs(hv[:, 0]).max() - 0.05) & (hn[:, 2] > 0.3)    # the top, off its rim
+    fold = (bw > 0) & (np.abs(hv[:, 1]) < 1e-6) & inside
+    end = hv[fold][np.argmin(hv[fold, 0])]
+    assert fold.sum() > 20 and end[0] > hv[:, 0].min() + 0.5, (fold.sum(), end)   # it ends inside the top
+    freq = 2 * np.pi / max(0.08, EDGES_PER_PERIOD * np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1).mean())
+    near = np.linalg.norm(v[f].mean(1) - end, axis=1) < 0.4
+    found = []
+    for col, grad in ((3, np.cross(field.normals, field.direction)), (4, field.direction)):
+        psi = stripe_phases(v, f, grad, freq, seed=col)
+        found.append(int(np.count_nonzero(_stripe_singularities(v, f, grad, psi, freq)[near])))
+    assert found == [0, 0], found
