@@ -366,7 +366,6 @@ def _two_level_solve(A, b, P):
     factored: the field's smooth part), then at most FIELD_STEPS conjugate-gradient steps
     preconditioned by Jacobi plus that coarse solve (the detail the clusters miss)."""
     from scipy import sparse
-    from scipy.sparse.linalg import LinearOperator, cg
 
     nc = P.shape[1]
     Ac = (P.conj().T @ A @ P).tocoo()
@@ -382,8 +381,36 @@ def _two_level_solve(A, b, P):
         xy = lu.solve(np.concatenate([rc.real, rc.imag]))
         return P @ (xy[:nc] + 1j * xy[nc:])
 
-    x, _ = cg(A, b, x0=on_clusters(b), rtol=FIELD_RTOL, maxiter=FIELD_STEPS,
-              M=LinearOperator(A.shape, matvec=lambda r: dinv * r + on_clusters(r), dtype=np.complex128))
+    return _pcg(A, b, on_clusters(b), lambda r: dinv * r + on_clusters(r), FIELD_STEPS, FIELD_RTOL)
+
+
+def _rdot(a: np.ndarray, b: np.ndarray) -> float:
+    """Re(a^H b) of complex vectors, by numpy's own loop: a threaded BLAS's dot of a 35 k
+    vector (what ``np.vdot`` and scipy's ``cg`` call) took 7-8 ms against 0.03 on a busy
+    2-core machine, waking its threads for each."""
+    return float(np.einsum("i,i->", np.ascontiguousarray(a).view(np.float64),
+                           np.ascontiguousarray(b).view(np.float64)))
+
+
+def _pcg(A, b, x, precondition, steps: int, rtol: float) -> np.ndarray:
+    """Preconditioned conjugate gradients on the Hermitian positive definite ``A`` from
+    ``x``: at most ``steps`` steps, or until the residual is ``rtol`` of ``b``."""
+    x = np.array(x, np.complex128)
+    r = b - A @ x
+    z = precondition(r)
+    p = z.copy()
+    rz = _rdot(r, z)
+    stop = (rtol ** 2) * _rdot(b, b)
+    for _ in range(int(steps)):
+        if _rdot(r, r) <= stop or rz <= 0.0:
+            break
+        q = A @ p
+        alpha = rz / _rdot(p, q)
+        x += alpha * p
+        r -= alpha * q
+        z = precondition(r)
+        rz, rz_last = _rdot(r, z), rz
+        p = z + (rz / rz_last) * p
     return x
 
 
