@@ -12,6 +12,7 @@ from scipy.spatial import cKDTree
 from styles_helpers import LIGHT, sphere_ndotl
 
 from nprcli.geometry.samples import point_hierarchy
+from nprcli.mesh import from_trimesh
 from nprcli.renderer import Renderer
 
 SIZE = 512
@@ -313,3 +314,47 @@ def test_dots_do_not_touch_up_to_half_ink(sphere_mesh, engine):
         sel = (t >= lo) & (t < hi)
         rows.append((lo, int(merged[sel].sum()), int(sel.sum())))
     assert all(n > 40 and m <= 0.08 * n for _, m, n in rows), rows
+
+
+# --------------------------------------------------------------------------- dark tones
+
+
+def _slab(style: str, angle: float, ndl: float, size: int = 256) -> np.ndarray:
+    """A 2 x 2 slab turned ``angle`` degrees about the vertical, seen from the front
+    (orthographic), lit so that its front face has N.L = ``ndl``: the image (floats)."""
+    m = trimesh.creation.box((2.0, 2.0, 0.3))
+    m.apply_transform(trimesh.transformations.rotation_matrix(np.radians(angle), [0, 1, 0]))
+    a = np.radians(angle) + np.arccos(ndl)
+    r = Renderer(from_trimesh(m, name="slab"), style, size=(size, size), ssaa=2, projection="orthographic",
+                 set=[f"light.direction=[{np.sin(a):.6f}, 0.0, {np.cos(a):.6f}]", "light.ambient=0.0",
+                      "outline.enabled=false", "camera.fit=turn", "camera.elevation=0"])
+    return np.asarray(r.render(azimuth=0).convert("RGB")).astype(np.float64) / 255.0
+
+
+def _coherence(d: np.ndarray, mask: np.ndarray) -> float:
+    """The coherence of the ink's structure tensor over mask, (l1 - l2) / (l1 + l2) of
+    the summed outer products of its gradients (slightly blurred): 0 where the marks
+    have no common direction (round dots, dots merged alike in every direction), towards
+    1 for rows of merged dots."""
+    gy, gx = np.gradient(ndimage.gaussian_filter(d, 1.0))
+    jxx, jyy, jxy = (gx * gx)[mask].sum(), (gy * gy)[mask].sum(), (gx * gy)[mask].sum()
+    return float(np.hypot(jxx - jyy, 2.0 * jxy) / (jxx + jyy))
+
+
+@pytest.mark.parametrize("ndl", [0.45, 0.3])
+def test_dark_dots_on_a_slanted_face_form_no_rows(engine, ndl):
+    """A face at 70 degrees to the view in a dark tone (0.64, 0.76): its dots merge into
+    a dark mass alike in every direction, not into rows along the slant.  A prefix of the
+    hierarchy there is about 3x closer along the slant than across it on screen; when the
+    least distance lapsed past a coverage of 0.6, the merged dots ran as rows across the
+    face (the ink's coherence 0.34 and 0.24 at 256 px; 0.07 and 0.06 since, and about
+    0.01 on a face seen face-on)."""
+    st, sh = _slab("stipple", 70.0, ndl), _slab("shaded", 70.0, ndl)
+    tone = 1.0 - sh @ np.array([0.2126, 0.7152, 0.0722])
+    surface = np.abs(sh - 1.0).sum(-1) > 1e-3
+    front = np.bincount(np.round(tone[surface] * 100).astype(int)).argmax() / 100    # the larger face's tone
+    face = ndimage.binary_erosion(surface & (np.abs(tone - front) < 0.01), iterations=6)
+    d = 1.0 - st.mean(-1)
+    assert face.sum() > 8000
+    assert abs(d[face].mean() - tone[face].mean()) < 0.1, (d[face].mean(), tone[face].mean())
+    assert _coherence(d, face) < 0.15, _coherence(d, face)

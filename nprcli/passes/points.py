@@ -38,11 +38,24 @@ MAX_GROWTH = 2.2
 #: depth (the near side of the model, perspective)
 NEAR_FACTOR = 1.4
 #: the least distance between two dots' centres, over the sum of their radii, up to the
-#: coverage SPACING_TO[0] (tests/test_stipple_dots.py counts touching pairs), lapsing by
-#: SPACING_TO[1]: darker, the dots merge as the tone darkens (the relaxed hierarchy keeps
-#: most of its points that far apart up to a coverage of 0.5; the dart-thrown one before
-#: it, only to 0.3)
-SPACING, SPACING_TO = 1.1, (0.5, 0.6)
+#: coverage SPACING_TO[0], falling to 1 (the dots still apart) by SPACING_TO[1]
+#: (tests/test_stipple_dots.py counts touching pairs: the relaxed hierarchy keeps most of
+#: its points that far apart up to a coverage of 0.5; the dart-thrown one before it, only
+#: to 0.3)
+SPACING, SPACING_TO = 1.1, (0.3, 0.5)
+#: darker, the rule holds on (the same least distance in every direction on screen: no
+#: rows of merged dots along a slant): the gap below lapses by DARK[1], and from there the
+#: factor falls by DARK[0] per unit of coverage (0.7 at 0.95), so that the dots overlap
+#: and merge into a dark mass with small irregular holes, the ink following the tone
+#: (tests/test_stipple_dots.py)
+DARK = (1.0, 0.65)
+#: from LIFT[0] to LIFT[1] the candidates' density on a slanted face rises from the
+#: face-on one on screen to the face-on one on the surface (1 / N.V denser on screen), so
+#: that the rule finds dots across the slant as close as along it
+LIFT = (0.45, 0.65)
+#: the densest candidates, as nominal coverage (density x the light tones' dot area) on
+#: a face-on surface: the hierarchy holds enough points for it on the model's near side
+DENSE = 0.28
 #: and the least paper between two dots, pixels at a 1024-px height (closer, they read as
 #: one mark)
 GAP = 1.0
@@ -129,7 +142,7 @@ class PointsPass(PassKind):
         p = self.ctx.params
         cam = frame.camera
         radius = 0.5 * frame.width_px(p["dot_size"])
-        peak = min(nominal_coverage(p["dot_ink"]), SEPARATE)
+        peak = min(nominal_coverage(p["dot_ink"]), DENSE)
         scale = self.screen_scale(frame) * (1.0 if cam.orthographic else NEAR_FACTOR)
         area = float(stipple_area(frame.mesh))
         need = peak * scale * scale * area / (math.pi * radius * radius)
@@ -172,6 +185,7 @@ class PointsPass(PassKind):
             "u_radius": radius, "u_dot_ink": p["dot_ink"], "u_separate": SEPARATE, "u_max_growth": MAX_GROWTH,
             "u_edges": p["edges"], "u_ink": tuple(p["ink"]), "u_exposure": p["exposure"],
             "u_gray_threshold": p["gray_threshold"], "u_spacing": SPACING, "u_spacing_to": SPACING_TO,
+            "u_dark": DARK, "u_lift": LIFT, "u_dense": DENSE,
             "u_cell": cell, "u_gap": frame.width_px(GAP),
         })
         frame.targets["gbuffer.light"].use(0)

@@ -24,33 +24,56 @@
 // below (against full radii), above (against those bounds), below again, ..., and the
 // dots are drawn at a lower bound, so that no two touch (fewer give way to dots that
 // shrink or are left out themselves).
-// The rule holds up to the coverage u_spacing_to.x (0.5: the relaxed hierarchy's points
-// are far enough apart for most dots to keep that distance there) and lapses by
-// u_spacing_to.y, beyond which the dots merge as the tone darkens.
+// The rule holds at every tone, with a least distance that follows the coverage
+// (spacing_at): u_spacing x the sum of the radii and u_gap up to u_spacing_to.x, falling
+// to 1 x the sum (still apart) by u_spacing_to.y (0.5); the gap fades by u_dark.y, and
+// darker the factor falls below 1 (u_dark.x per unit of coverage): the dots overlap and
+// merge into a dark mass.  The distance is the same in every direction on screen, so
+// the merged dots form no rows: a prefix of the hierarchy on a slanted face is closer
+// along the slant than across it on screen, and dots left to merge by their own
+// distances alone merge along the slant first (the chains of dots that darker tones
+// once made).  Past u_lift.x the candidates' density on a slanted face rises, by
+// u_lift.y, from the face-on one on screen to the face-on one on the surface (denser
+// on screen by 1 / N.V), so that the screen-space rule picks a subset that is as far
+// apart across the slant as along it.
 #include "common.glsl"
 
 uniform float u_spacing;             // least centre distance over the sum of two dots' radii (0 = off)
-uniform float u_gap;                 // and the least paper between two dots, internal pixels
+uniform vec2 u_spacing_to;           // that factor falls to 1 from coverage .x to .y (the dots still apart)
+uniform float u_gap;                 // and the least paper between two dots, internal pixels (up to .y)
+uniform vec2 u_dark;                 // darker: (the factor's fall per unit coverage past .y, the coverage
+                                     // by which the gap is gone)
+uniform vec2 u_lift;                 // the candidates' density on slanted faces rises from coverage .x to .y
 uniform float u_cell;                // the candidates' grid cell, internal pixels
 uniform float u_radius;              // dot radius, internal pixels, in the light and middle tones
 uniform float u_max_growth;          // the largest dot radius, as a factor on u_radius
 uniform sampler2D u_candidates;      // the grid: (centre x, y, radius, rank); rank 2 = none
-uniform sampler2D u_radii;           // per cell: (a bound on the radius its dot is drawn at, weight of the rule)
+uniform sampler2D u_radii;           // per cell: (a bound on the radius its dot is drawn at, its coverage)
 
 ivec2 grid_size() { return ivec2(ceil(u_resolution / u_cell)); }
 
-// The radius a dot at c of this rank and full radius keeps (0: left out) where the rule
-// holds with weight w, against the dots of lower rank near it drawn at most at the
-// radii of u_radii.  It does not grow as those bounds grow: with upper bounds it is a
-// lower bound of the radius the dots would keep taken one by one in rank order, and the
-// other way round.
-float kept_radius(vec2 c, float rank, float full, float w) {
-    if (w <= 0.0) return full;
+// the least centre distance over the sum of two dots' radii at coverage c
+float spacing_at(float c) {
+    float a = clamp((c - u_spacing_to.x) / (u_spacing_to.y - u_spacing_to.x), 0.0, 1.0);
+    return mix(u_spacing, 1.0, a) - u_dark.x * max(c - u_dark.y, 0.0);
+}
+
+// and the least paper between them, internal pixels
+float gap_at(float c) { return u_gap * (1.0 - smoothstep(u_spacing_to.y, u_dark.y, c)); }
+
+// The radius a dot at c of this rank and full radius keeps (0: left out) at coverage
+// cover, against the dots of lower rank near it drawn at most at the radii of u_radii.
+// It does not grow as those bounds grow: with upper bounds it is a lower bound of the
+// radius the dots would keep taken one by one in rank order, and the other way round.
+float kept_radius(vec2 c, float rank, float full, float cover) {
+    if (u_spacing <= 0.0) return full;
+    float k = spacing_at(cover);
+    float gap = gap_at(cover);
     ivec2 g = grid_size();
     ivec2 cell = ivec2(floor(c / u_cell));
     float r = full;
     // neighbours of up to u_max_growth x u_radius
-    int reach = int(ceil((u_spacing * (full + u_max_growth * u_radius) + u_gap) / u_cell));
+    int reach = int(ceil((k * (full + u_max_growth * u_radius) + gap) / u_cell));
     for (int j = -reach; j <= reach; ++j) {
         for (int i = -reach; i <= reach; ++i) {
             ivec2 q = cell + ivec2(i, j);
@@ -58,7 +81,7 @@ float kept_radius(vec2 c, float rank, float full, float w) {
             vec4 o = texelFetch(u_candidates, q, 0);
             if (o.w >= rank) continue;
             float other = texelFetch(u_radii, q, 0).x;
-            r = min(r, mix(full, (length(o.xy - c) - u_gap) / u_spacing - other, w));
+            r = min(r, (length(o.xy - c) - gap) / k - other);
         }
     }
     return r < 0.35 * full ? 0.0 : r;
@@ -89,16 +112,16 @@ uniform sampler2D u_zbuffer;         // window depth
 uniform float u_density;             // points of the whole set per model unit^2
 uniform float u_dot_ink;             // the most coverage any tone gets
 uniform float u_separate;            // nominal coverage up to which dots keep their size and stay apart
+uniform float u_dense;               // the densest candidates, as nominal coverage at u_radius (face-on)
 uniform float u_edges;               // gain of the local contrast (edge) term on the tone
 uniform float u_exposure;
 uniform float u_gray_threshold;
 uniform vec4 u_ink;
-uniform vec2 u_spacing_to;           // the coverage up to which the distance holds, and where it lapses
 flat out vec2 v_center;
 flat out float v_radius;
 #if defined POINTS_CANDIDATES
 flat out vec4 v_cand;
-flat out float v_weight;
+flat out float v_cover;
 #endif
 // the share of the plane that discs of a blue-noise set cover at nominal coverage x
 // (density x disc area) is 1 - exp(-x - OVERLAP x^2) (measured on the hierarchy's sets;
@@ -108,7 +131,7 @@ const float OVERLAP = 0.8;
 void cull() {
     gl_Position = vec4(2.0, 2.0, 2.0, 1.0); gl_PointSize = 1.0; v_radius = 0.0;
 #if defined POINTS_CANDIDATES
-    v_cand = vec4(0.0); v_weight = 0.0;
+    v_cand = vec4(0.0); v_cover = 0.0;
 #endif
 }
 
@@ -117,11 +140,6 @@ float nominal(float c) {
     return (sqrt(1.0 + 4.0 * OVERLAP * l) - 1.0) / (2.0 * OVERLAP);
 }
 
-// how much of the minimum distance holds at coverage c: all of it up to u_spacing_to.x,
-// none from u_spacing_to.y
-float spacing_weight(float c) {
-    return u_spacing > 0.0 ? 1.0 - smoothstep(u_spacing_to.x, u_spacing_to.y, c) : 0.0;
-}
 const float SPACING_BOOST = 1.4;
 
 float tone_at(ivec2 p) { return dot(texelFetch(gbuffer_color, p, 0).rgb, LUMA) * u_exposure; }
@@ -168,18 +186,22 @@ bool dot_of(out vec2 center, out float radius, out float cover) {
     // (the dots that give way or shrink to keep their distance cover less, more so the
     // darker: the others grow to make up for it, up to 2.4x the nominal coverage at 0.45,
     // measured on the hierarchy's sets: tests/test_stipple_dots.py)
-    float held = spacing_weight(cover) * smoothstep(0.2, 0.45, cover);
+    float held = smoothstep(0.2, 0.45, cover);
     float x = nominal(cover) * (1.0 + SPACING_BOOST * held);
     float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
     // on a slanted surface the points come closer across the slant (their spacing there
     // is the face-on one x N.V): the density is capped lower so that they stay as far apart
     float cosv = max(abs(texelFetch(gbuffer_light, p, 0).z), 0.02);
     // (dens: the nominal coverage of the dots at u_radius; g: their growth); the dots grow
-    // up to u_max_growth x their size (blobs along the rims otherwise): beyond, more of them
+    // up to u_max_growth x their size (blobs along the rims otherwise): beyond, more of them,
+    // up to u_dense
     float g = min(sqrt(x / min(x, u_separate * cosv)), u_max_growth);
-    float dens = x / (g * g);
+    float dens = min(x / (g * g), u_dense);
     float r = u_radius * g;
-    float q = dens * s * s * cosv / (u_density * 3.14159265 * u_radius * u_radius);
+    // (darker, the candidates' density on the surface rises to the face-on one: denser on
+    // screen across the slant, for the screen-space rule to pick from)
+    float q = dens * s * s * pow(cosv, 1.0 - smoothstep(u_lift.x, u_lift.y, cover))
+            / (u_density * 3.14159265 * u_radius * u_radius);
     if (in_rank >= q) return false;
     radius = r;
     return true;
@@ -195,7 +217,7 @@ void main() {
     v_center = c;
     v_radius = r;
     v_cand = vec4(c, r, in_rank);
-    v_weight = spacing_weight(cover);
+    v_cover = cover;
     gl_Position = vec4(cell / g * 2.0 - 1.0, in_rank * 2.0 - 1.0, 1.0);
     gl_PointSize = 1.0;
 }
@@ -203,13 +225,12 @@ void main() {
 void main() {
     vec2 c; float r, cover;
     if (!dot_of(c, r, cover)) { cull(); return; }
-    float w = spacing_weight(cover);
-    if (w > 0.0) {
+    if (u_spacing > 0.0) {
         ivec2 g = grid_size();
         ivec2 cell = ivec2(floor(c / u_cell));
         // another candidate of lower rank holds this cell (closer than any spacing allows)
         if (texelFetch(u_candidates, clamp(cell, ivec2(0), g - 1), 0).w != in_rank) { cull(); return; }
-        r = kept_radius(c, in_rank, r, w);
+        r = kept_radius(c, in_rank, r, cover);
         if (r <= 0.0) { cull(); return; }
     }
     v_center = c;
@@ -222,10 +243,10 @@ void main() {
 
 #if defined FRAGMENT_SHADER && defined POINTS_CANDIDATES
 flat in vec4 v_cand;
-flat in float v_weight;
+flat in float v_cover;
 layout(location = 0) out vec4 o_color;
 layout(location = 1) out vec4 o_radius;     // the first bound: the full radius
-void main() { o_color = v_cand; o_radius = vec4(v_cand.z, v_weight, 0.0, 0.0); }
+void main() { o_color = v_cand; o_radius = vec4(v_cand.z, v_cover, 0.0, 0.0); }
 #elif defined FRAGMENT_SHADER
 flat in vec2 v_center;
 flat in float v_radius;
