@@ -155,6 +155,11 @@ bool dot_of(out vec2 center, out float radius, out float cover) {
     ivec2 p = ivec2(floor(center));
     ivec2 size = ivec2(u_resolution);
     if (clip.w <= 0.0 || any(lessThan(p, ivec2(0))) || any(greaterThanEqual(p, size))) return false;
+    // beyond the share the densest candidates take here, before the tone is looked up (the
+    // rank threshold below is at most this: dens <= u_dense, the slant's factor <= 1)
+    float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
+    float per_dens = s * s / (u_density * 3.14159265 * u_radius * u_radius);
+    if (in_rank >= u_dense * per_dens) return false;
     float zc = texelFetch(u_zbuffer, p, 0).x;
     if (zc >= 1.0) return false;
     // the surface's depth slope around p: a point on it is within ~0.7 px of p's centre
@@ -188,7 +193,6 @@ bool dot_of(out vec2 center, out float radius, out float cover) {
     // measured on the hierarchy's sets: tests/test_stipple_dots.py)
     float held = smoothstep(0.2, 0.45, cover);
     float x = nominal(cover) * (1.0 + SPACING_BOOST * held);
-    float s = 0.5 * u_resolution.y * u_proj[1][1] / (u_ortho > 0.5 ? 1.0 : -view.z);
     // on a slanted surface the points come closer across the slant (their spacing there
     // is the face-on one x N.V): the density is capped lower so that they stay as far apart
     float cosv = max(abs(texelFetch(gbuffer_light, p, 0).z), 0.02);
@@ -200,8 +204,7 @@ bool dot_of(out vec2 center, out float radius, out float cover) {
     float r = u_radius * g;
     // (darker, the candidates' density on the surface rises to the face-on one: denser on
     // screen across the slant, for the screen-space rule to pick from)
-    float q = dens * s * s * pow(cosv, 1.0 - smoothstep(u_lift.x, u_lift.y, cover))
-            / (u_density * 3.14159265 * u_radius * u_radius);
+    float q = dens * per_dens * pow(cosv, 1.0 - smoothstep(u_lift.x, u_lift.y, cover));
     if (in_rank >= q) return false;
     radius = r;
     return true;
