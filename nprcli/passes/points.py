@@ -48,7 +48,7 @@ SPACING, SPACING_TO = 1.1, (0.3, 0.5)
 #: factor falls by DARK[0] per unit of coverage (0.7 at 0.95), so that the dots overlap
 #: and merge into a dark mass with small irregular holes, the ink following the tone
 #: (tests/test_stipple_dots.py)
-DARK = (1.0, 0.65)
+DARK = (0.85, 0.6)
 #: from LIFT[0] to LIFT[1] the candidates' density on a slanted face rises from the
 #: face-on one on screen to the face-on one on the surface (1 / N.V denser on screen), so
 #: that the rule finds dots across the slant as close as along it
