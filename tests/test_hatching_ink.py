@@ -134,7 +134,9 @@ def test_strokes_on_a_torus_follow_its_principal_direction(engine, torus_mesh):
     assert np.mean(diff[inked] < np.radians(20)) >= 0.7, np.percentile(np.degrees(diff[inked]), [50, 70, 90])
 
 
-def _face_mask(cam, corners, shape):
+def _polygon_mask(cam, corners, shape, erode):
+    """The pixels of a convex polygon (model corners (N, 3)) on screen, eroded by
+    ``erode``, and its corners in pixels."""
     m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
     c = np.c_[corners, np.ones(len(corners))] @ m.T
     ndc = c[:, :2] / c[:, 3:]
@@ -148,24 +150,16 @@ def _face_mask(cam, corners, shape):
         a, b = px[k], px[(k + 1) % n]
         cross = (b[0] - a[0]) * (ys - a[1]) - (b[1] - a[1]) * (xs - a[0])
         inside &= cross * np.sign(area) > 0
-    return ndimage.binary_erosion(inside, iterations=6)
+    return ndimage.binary_erosion(inside, iterations=erode), px
 
+
+def _face_mask(cam, corners, shape):
+    return _polygon_mask(cam, corners, shape, 6)[0]
 
 
 def _quad_mask(cam, corners, shape, erode=2):
     """The pixels of a quad (model corners (4, 3)) on screen, eroded, and its corners in pixels."""
-    m = cam.projection_matrix() @ cam.view_matrix() @ cam.model_matrix()
-    c = np.c_[corners, np.ones(len(corners))] @ m.T
-    ndc = c[:, :2] / c[:, 3:]
-    h, w = shape
-    px = np.stack([(ndc[:, 0] + 1) / 2 * w, (1 - ndc[:, 1]) / 2 * h], -1)
-    ys, xs = np.mgrid[0:h, 0:w] + 0.5
-    inside = np.ones(shape, bool)
-    area = sum(px[k, 0] * px[(k + 1) % 4, 1] - px[(k + 1) % 4, 0] * px[k, 1] for k in range(4))
-    for k in range(4):
-        a, b = px[k], px[(k + 1) % 4]
-        inside &= ((b[0] - a[0]) * (ys - a[1]) - (b[1] - a[1]) * (xs - a[0])) * np.sign(area) > 0
-    return ndimage.binary_erosion(inside, iterations=erode), px
+    return _polygon_mask(cam, corners, shape, erode)
 
 
 def test_a_narrow_dark_strip_gets_strokes_not_one_fat_one(engine):
@@ -194,23 +188,6 @@ def test_a_narrow_dark_strip_gets_strokes_not_one_fat_one(engine):
 # --------------------------------------------------------------------------- field and phases
 
 
-def test_stripe_phases_on_a_plane_grow_along_the_field():
-    xs, ys = np.meshgrid(np.linspace(-1, 1, 21), np.linspace(-1, 1, 21), indexing="ij")
-    v = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], -1)
-    idx = np.arange(xs.size).reshape(xs.shape)
-    a0, a1, a2, a3 = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
-    f = np.concatenate([np.stack([a0, a1, a2], -1), np.stack([a0, a2, a3], -1)])
-    grad = np.tile([1.0, 0.0, 0.0], (len(v), 1))
-    freq = 2 * np.pi / 0.25
-    ph = corner_phases(v, f, grad, stripe_phases(v, f, grad, freq), freq)
-    # per face: the phase's gradient from its three corners
-    e1, e2 = v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]
-    a = np.stack([e1[:, :2], e2[:, :2]], 1)
-    b = np.stack([ph[:, 1] - ph[:, 0], ph[:, 2] - ph[:, 0]], -1)
-    g = np.linalg.solve(a, b[..., None])[..., 0]
-    assert np.allclose(g[:, 0], freq, rtol=1e-3) and np.allclose(g[:, 1], 0.0, atol=1e-3 * freq)
-
-
 def _grid_plane(n):
     xs, ys = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n), indexing="ij")
     v = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], -1)
@@ -224,6 +201,15 @@ def _phase_gradients(v, f, ph):
     a = np.stack([e1[:, :2], e2[:, :2]], 1)
     b = np.stack([ph[:, 1] - ph[:, 0], ph[:, 2] - ph[:, 0]], -1)
     return np.linalg.solve(a, b[..., None])[..., 0]
+
+
+def test_stripe_phases_on_a_plane_grow_along_the_field():
+    v, f = _grid_plane(21)
+    grad = np.tile([1.0, 0.0, 0.0], (len(v), 1))
+    freq = 2 * np.pi / 0.25
+    ph = corner_phases(v, f, grad, stripe_phases(v, f, grad, freq), freq)
+    g = _phase_gradients(v, f, ph)          # per face, from its three corners
+    assert np.allclose(g[:, 0], freq, rtol=1e-3) and np.allclose(g[:, 1], 0.0, atol=1e-3 * freq)
 
 
 def test_stripe_phases_of_a_large_part_from_its_clusters_match_the_full_solve(monkeypatch):
